@@ -1,0 +1,76 @@
+"""Shared dependencies: the database session, the current user and role checks."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, status
+from fastapi.security import OAuth2PasswordBearer
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.auth import Role, TokenError, decode_token
+from backend.db.models import RevokedToken, User
+
+oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
+
+
+def get_db(request: Request) -> Iterator[Session]:
+    db = request.app.state.session_factory()
+    try:
+        yield db
+    finally:
+        db.close()
+
+
+DB = Annotated[Session, Depends(get_db)]
+
+
+@dataclass(frozen=True)
+class CurrentUser:
+    username: str
+    role: Role
+    jti: str
+
+
+def _unauthorized(message: str) -> HTTPException:
+    return HTTPException(status.HTTP_401_UNAUTHORIZED, message, headers={"WWW-Authenticate": "Bearer"})
+
+
+def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUser:
+    if not token:
+        raise _unauthorized("not authenticated: send a bearer token from POST /api/v1/auth/token")
+    try:
+        claims = decode_token(secret, token)
+    except TokenError as exc:
+        raise _unauthorized(str(exc)) from exc
+    user = db.scalar(select(User).where(User.username == claims.username))
+    if user is None:
+        raise _unauthorized("the user of this token no longer exists")
+    if user.token_generation != claims.generation or db.get(RevokedToken, claims.jti) is not None:
+        raise _unauthorized("token has been revoked; log in again")
+    return CurrentUser(username=user.username, role=Role(user.role), jti=claims.jti)
+
+
+def get_current_user(
+    request: Request, db: DB, token: Annotated[str | None, Depends(oauth2_scheme)]
+) -> CurrentUser:
+    return authenticate_token(db, request.app.state.secret_key, token)
+
+
+def require(role: Role) -> Callable[..., CurrentUser]:
+    def checker(user: Annotated[CurrentUser, Depends(get_current_user)]) -> CurrentUser:
+        if not user.role.allows(role):
+            raise HTTPException(
+                status.HTTP_403_FORBIDDEN, f"this needs the {role.value} role; you are {user.role}"
+            )
+        return user
+
+    return checker
+
+
+Viewer = Annotated[CurrentUser, Depends(require(Role.viewer))]
+Operator = Annotated[CurrentUser, Depends(require(Role.operator))]
+Admin = Annotated[CurrentUser, Depends(require(Role.admin))]

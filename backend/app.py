@@ -1,0 +1,105 @@
+"""The FastAPI application factory."""
+
+from __future__ import annotations
+
+import logging
+import secrets
+import sys
+from contextlib import asynccontextmanager
+
+from fastapi import APIRouter, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import HTMLResponse
+from fastapi.staticfiles import StaticFiles
+from sqlalchemy import select, text
+from sqlalchemy.orm import Session
+
+from backend import audit
+from backend.api.body_limit import BodySizeLimit
+from backend.api.errors import install_error_handlers
+from backend.api.routes import auth, fields, users
+from backend.auth import LoginRateLimiter, Role, hash_password, load_or_create_secret
+from backend.config import Settings, get_settings
+from backend.db.migrate import upgrade
+from backend.db.models import User
+from backend.db.session import make_engine, make_session_factory
+
+log = logging.getLogger("mowfleet")
+
+API_PREFIX = "/api/v1"
+
+PLACEHOLDER = """<!doctype html><html><head><meta charset="utf-8"><title>mowfleet</title></head>
+<body><h1>mowfleet</h1><p>The map UI is not built yet: run <code>make run</code> (it builds frontend/).
+The API is at <a href="/docs">/docs</a>.</p></body></html>"""
+
+
+def ensure_first_admin(db: Session, settings: Settings) -> str | None:
+    """Creates user `admin` when no admin exists; returns the generated password if one was made."""
+    if db.scalar(select(User).where(User.role == Role.admin.value)) is not None:
+        return None
+    password = settings.admin_password or secrets.token_urlsafe(12)
+    db.add(User(username="admin", password_hash=hash_password(password), role=Role.admin.value))
+    audit.record(db, "system", "user.create", "admin", detail="first admin")
+    db.commit()
+    return None if settings.admin_password else password
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+    engine = make_engine(settings.resolved_database_url())
+    session_factory = make_session_factory(engine)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        upgrade(engine=engine)
+        with session_factory() as db:
+            generated = ensure_first_admin(db, settings)
+        if generated:
+            print(f"mowfleet: created user 'admin' with password: {generated}", file=sys.stderr, flush=True)
+        yield
+        engine.dispose()
+
+    app = FastAPI(
+        title="mowfleet",
+        version="0.1.0",
+        description="Plans, dispatches and watches the work of large autonomous GPS-RTK mowers.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.engine = engine
+    app.state.session_factory = session_factory
+    app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
+    app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
+
+    install_error_handlers(app)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "PUT", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+
+    api = APIRouter(prefix=API_PREFIX)
+    for module in (auth, users, fields):
+        api.include_router(module.router)
+
+    @api.get("/health", tags=["health"])
+    def health() -> dict:
+        with engine.connect() as conn:
+            conn.execute(text("SELECT 1"))
+        return {"status": "ok", "database": "ok"}
+
+    app.include_router(api)
+
+    index = settings.static_dir / "index.html"
+    if index.exists():
+        app.mount("/", StaticFiles(directory=settings.static_dir, html=True), name="ui")
+    else:
+
+        @app.get("/", response_class=HTMLResponse, include_in_schema=False)
+        def placeholder() -> str:
+            return PLACEHOLDER
+
+    return app

@@ -1,0 +1,55 @@
+"""All settings of the backend, from environment variables `MOWFLEET_*` (one place)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="MOWFLEET_", extra="ignore")
+
+    # storage
+    data_dir: Path = REPO_ROOT / "data"
+    database_url: str = ""  # default: SQLite under data_dir
+
+    # web
+    host: str = "127.0.0.1"
+    port: int = 8000
+    cors_origins: list[str] = Field(default_factory=list)
+    static_dir: Path = REPO_ROOT / "frontend" / "dist"
+    tile_url: str = ""  # e.g. https://tile.openstreetmap.org/{z}/{x}/{y}.png; empty: metric grid only
+    max_body_bytes: int = 5 * 1024 * 1024
+
+    # security
+    admin_password: str = ""  # first admin's password; generated and printed once when empty
+    secret_key: str = ""  # token signing key; generated and kept under data_dir when empty
+    token_expire_minutes: int = 12 * 60
+    login_attempts_per_minute: int = 10
+
+    # fleet link (Zenoh)
+    # "peer": an embedded endpoint listening on zenoh_listen; "client": connect to a router at zenoh_connect
+    zenoh_mode: str = "peer"
+    zenoh_listen: str = "tcp/127.0.0.1:7447"
+    zenoh_connect: str = ""  # router endpoint in client mode, e.g. tcp/zenoh:7447
+    zenoh_user: str = ""
+    zenoh_password: str = ""
+
+    # simulated mowers started by `mowfleet serve`
+    sim_mowers: int = 3
+    sim_time_scale: float = 1.0
+
+    def resolved_database_url(self) -> str:
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir / 'mowfleet.db').as_posix()}"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

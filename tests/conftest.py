@@ -1,0 +1,110 @@
+"""Shared fixtures: a migrated database on SQLite and on PostgreSQL, and an app client per test."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from sqlalchemy import create_engine, text
+
+from backend.db.models import Base
+
+PG_ADMIN_URL = os.environ.get("MOWFLEET_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgresql").split(",") if b]
+SHARED = Path(__file__).resolve().parent.parent.parent / "shared"
+
+
+def _pg_database() -> Iterator[str]:
+    name = f"mowfleet_test_{uuid.uuid4().hex[:10]}"
+    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        yield PG_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
+    finally:
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+
+@pytest.fixture(scope="session", params=BACKENDS)
+def database_url(request, tmp_path_factory) -> Iterator[str]:
+    """One migrated database per backend for the session; tables are emptied after every test."""
+    from backend.db.migrate import upgrade
+
+    if request.param == "sqlite":
+        url = f"sqlite:///{tmp_path_factory.mktemp('db') / 'mowfleet.db'}"
+        upgrade(url)
+        yield url
+    else:
+        gen = _pg_database()
+        url = next(gen)
+        upgrade(url)
+        yield url
+        gen.close()
+
+
+def _empty_all_tables(url: str) -> None:
+    engine = create_engine(url)
+    with engine.begin() as conn:
+        for table in reversed(Base.metadata.sorted_tables):
+            conn.execute(table.delete())
+    engine.dispose()
+
+
+@pytest.fixture
+def settings(database_url, tmp_path):
+    from backend.config import Settings
+
+    s = Settings(
+        database_url=database_url,
+        data_dir=tmp_path,
+        admin_password="admin-pass-1",
+        secret_key="test-secret-key-that-is-long-enough-for-hs256",
+        static_dir=tmp_path / "no-ui",
+    )
+    yield s
+    _empty_all_tables(database_url)
+
+
+@pytest.fixture
+def app(settings):
+    from backend.app import create_app
+
+    return create_app(settings)
+
+
+@pytest.fixture
+def client(app):
+    from fastapi.testclient import TestClient
+
+    with TestClient(app) as c:
+        yield c
+
+
+def login(client, username: str = "admin", password: str = "admin-pass-1") -> dict[str, str]:
+    r = client.post("/api/v1/auth/token", data={"username": username, "password": password})
+    assert r.status_code == 200, r.text
+    return {"Authorization": f"Bearer {r.json()['access_token']}"}
+
+
+@pytest.fixture
+def admin_headers(client) -> dict[str, str]:
+    return login(client)
+
+
+@pytest.fixture
+def make_user(client, admin_headers):
+    def _make(username: str, role: str, password: str = "password-123") -> dict[str, str]:
+        r = client.post(
+            "/api/v1/users",
+            json={"username": username, "password": password, "role": role},
+            headers=admin_headers,
+        )
+        assert r.status_code == 201, r.text
+        return login(client, username, password)
+
+    return _make
