@@ -1,0 +1,147 @@
+import itertools
+import json
+import math
+
+import pytest
+from pynmeagps import GET, NMEAMessage
+
+from protocol.geo import LocalFrame
+
+FRAME = LocalFrame(-1.5, 52.0)
+
+
+def rect_loop(w=60.0, h=40.0, step=0.3):
+    pts = []
+    corners = [(0, 0), (w, 0), (w, h), (0, h), (0, 0)]
+    for (x0, y0), (x1, y1) in itertools.pairwise(corners):
+        n = max(1, int(math.dist((x0, y0), (x1, y1)) / step))
+        pts += [(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n) for k in range(n)]
+    pts.append((0.05, 0.02))  # the driver stops a few cm from where they started
+    return pts
+
+
+def gga(lon, lat, quality=4, second=0):
+    return NMEAMessage(
+        "GN",
+        "GGA",
+        GET,
+        hpnmeamode=True,
+        time=f"12:{second // 60 % 60:02d}:{second % 60:02d}",
+        lat=lat,
+        NS="N" if lat >= 0 else "S",
+        lon=lon,
+        EW="E" if lon >= 0 else "W",
+        quality=quality,
+        numSV=14,
+        HDOP=0.6,
+        alt=80.0,
+        altUnit="M",
+        sep=47.0,
+        sepUnit="M",
+        diffAge=1.0,
+        diffStation=1,
+    ).serialize()
+
+
+def nmea_log(points_xy, bad_lines=True):
+    lines = [gga(*FRAME.to_wgs84(30, 20), quality=1)]  # a float fix before RTK is fixed: skipped
+    for i, (x, y) in enumerate(points_xy):
+        lon, lat = FRAME.to_wgs84(x, y)
+        lines.append(gga(lon, lat, second=i))
+        if bad_lines and i == 10:
+            lines.append(b"$GNGGA,garbage*00\r\n")
+            lines.append(b"\x00\xff binary noise\r\n")
+            lines.append(b"$GNRMC,120000.00,A,5200.0,N,00130.0,W,0.1,0.0,131226,,,R*00\r\n")
+    return b"".join(lines)
+
+
+def upload(client, headers, content, fmt, name="recorded"):
+    return client.post(
+        "/api/v1/fields/import",
+        files={"file": (f"f.{fmt}", content, "application/octet-stream")},
+        data={"name": name, "format": fmt},
+        headers=headers,
+    )
+
+
+def test_nmea_boundary_becomes_a_field(client, admin_headers):
+    r = upload(client, admin_headers, nmea_log(rect_loop()), "nmea")
+    assert r.status_code == 201, r.text
+    f = r.json()
+    assert f["area_m2"] == pytest.approx(2400, rel=0.005)
+    ring = f["geometry"]["coordinates"][0]
+    # a straight-sided loop simplifies to its corners (within a few centimetres)
+    assert len(ring) <= 8
+    corners = [FRAME.to_local(*p) for p in ring]
+    for cx, cy in [(0, 0), (60, 0), (60, 40), (0, 40)]:
+        assert min(math.dist((cx, cy), c) for c in corners) < 0.1
+
+
+def test_nmea_without_rtk_fix_or_not_closing_is_explained(client, admin_headers):
+    only_float = b"".join(gga(*FRAME.to_wgs84(x, y), quality=5) for x, y in rect_loop())
+    r = upload(client, admin_headers, only_float, "nmea")
+    assert r.status_code == 422
+    assert "no RTK-fixed (quality 4)" in r.json()["detail"] and "quality 5" in r.json()["detail"]
+
+    open_track = nmea_log(rect_loop()[:-200])
+    r = upload(client, admin_headers, open_track, "nmea")
+    assert r.status_code == 422 and "does not close" in r.json()["detail"]
+
+    r = upload(client, admin_headers, b"\x89PNG\r\n\x1a\n not nmea at all", "nmea")
+    assert r.status_code == 422
+    assert client.get("/api/v1/fields", headers=admin_headers).json() == []
+
+
+def _field_geometry():
+    shell = FRAME.coords_to_wgs84([(0, 0), (80, 0), (80, 50), (0, 50), (0, 0)])
+    hole = FRAME.coords_to_wgs84([(30, 20), (40, 20), (40, 30), (30, 30), (30, 20)])
+    return {"type": "Polygon", "coordinates": [[list(p) for p in shell], [list(p) for p in hole]]}
+
+
+def test_geojson_and_kml_round_trip(client, admin_headers):
+    feature = {"type": "Feature", "properties": {}, "geometry": _field_geometry()}
+    collection = json.dumps({"type": "FeatureCollection", "features": [feature]}).encode()
+    r = upload(client, admin_headers, collection, "geojson", name="from geojson")
+    assert r.status_code == 201, r.text
+    fid = r.json()["id"]
+    assert r.json()["area_m2"] == pytest.approx(3900, rel=1e-3)
+
+    kml = client.get(f"/api/v1/fields/{fid}/export?format=kml", headers=admin_headers)
+    assert kml.status_code == 200 and "innerBoundaryIs" in kml.text
+    r2 = upload(client, admin_headers, kml.content, "kml", name="from kml")
+    assert r2.status_code == 201, r2.text
+    assert r2.json()["area_m2"] == pytest.approx(r.json()["area_m2"], rel=1e-6)
+    assert r2.json()["geometry"]["coordinates"][1][0] == pytest.approx(
+        r.json()["geometry"]["coordinates"][1][0], abs=1e-9
+    )
+
+    gj = client.get(f"/api/v1/fields/{fid}/export?format=geojson", headers=admin_headers)
+    assert gj.json()["type"] == "Feature" and gj.json()["geometry"] == r.json()["geometry"]
+    assert client.get(f"/api/v1/fields/{fid}/export?format=shp", headers=admin_headers).status_code == 422
+
+
+@pytest.mark.parametrize(
+    ("content", "fmt", "message"),
+    [
+        (b"{not json", "geojson", "not valid GeoJSON"),
+        (b'{"type": "FeatureCollection", "features": []}', "geojson", "no features"),
+        (b"<kml><Document></Document></kml>", "kml", "no Polygon"),
+        (b"<kml><Placemark><Polygon>", "kml", "not valid KML"),
+        (
+            b'<?xml version="1.0"?><!DOCTYPE x [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]><kml>&b;</kml>',
+            "kml",
+            "not valid KML",
+        ),
+        (
+            b"<kml><Placemark><Polygon><outerBoundaryIs><LinearRing><coordinates>1,x 2,3"
+            b"</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>",
+            "kml",
+            "bad coordinate",
+        ),
+        (b"whatever", "shapefile", "format must be geojson, kml or nmea"),
+    ],
+)
+def test_bad_files_are_named(client, admin_headers, content, fmt, message):
+    r = upload(client, admin_headers, content, fmt)
+    assert r.status_code == 422, r.text
+    assert message in r.json()["detail"]

@@ -1,0 +1,86 @@
+"""The real server process as `make run` starts it: UI at /, OpenAPI at /docs, a field read back."""
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+BIN = Path(sys.executable).parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def server(tmp_path, database_url):
+    port = free_port()
+    env = {
+        **os.environ,
+        "MOWFLEET_DATA_DIR": str(tmp_path),
+        "MOWFLEET_DATABASE_URL": database_url,
+        "MOWFLEET_ADMIN_PASSWORD": "",
+        "MOWFLEET_SIM_MOWERS": "0",
+    }
+    log = (tmp_path / "server.log").open("w+")
+    proc = subprocess.Popen(
+        [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
+    )
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    else:
+        proc.kill()
+        log.seek(0)
+        pytest.fail("server did not start:\n" + log.read())
+    yield base, tmp_path / "server.log"
+    proc.terminate()
+    proc.wait(10)
+    from tests.conftest import _empty_all_tables
+
+    _empty_all_tables(database_url)
+
+
+def test_served_system_with_a_generated_admin_password(server):
+    base, log_path = server
+    assert "mowfleet" in httpx.get(f"{base}/").text
+    assert httpx.get(f"{base}/docs").status_code == 200
+    assert "/api/v1/fields" in httpx.get(f"{base}/openapi.json").json()["paths"]
+
+    line = next(li for li in log_path.read_text().splitlines() if "created user 'admin' with password" in li)
+    password = line.rsplit(": ", 1)[1].strip()
+    token = httpx.post(f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}).json()
+    headers = {"Authorization": f"Bearer {token['access_token']}"}
+    ring = [[7.0, 46.0], [7.001, 46.0], [7.001, 46.001], [7.0, 46.001], [7.0, 46.0]]
+    created = httpx.post(
+        f"{base}/api/v1/fields",
+        json={"name": "curl field", "geometry": {"type": "Polygon", "coordinates": [ring]}},
+        headers=headers,
+    )
+    assert created.status_code == 201
+    got = httpx.get(f"{base}/api/v1/fields/{created.json()['id']}", headers=headers).json()
+    assert got["geometry"]["coordinates"][0] == ring
+
+
+def test_db_upgrade_command_migrates_a_fresh_database(tmp_path):
+    env = {**os.environ, "MOWFLEET_DATABASE_URL": f"sqlite:///{tmp_path / 'fresh.db'}"}
+    out = subprocess.run(
+        [BIN / "mowfleet", "db", "upgrade"], env=env, capture_output=True, text=True, check=True
+    )
+    assert "latest revision" in out.stdout
+    cur = subprocess.run(
+        [BIN / "mowfleet", "db", "current"], env=env, capture_output=True, text=True, check=True
+    )
+    assert cur.stdout.strip() != "empty"
