@@ -91,6 +91,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             conn.execute(text("SELECT 1"))
         return {"status": "ok", "database": "ok"}
 
+    @api.get("/ui-config", tags=["health"])
+    def ui_config() -> dict:
+        """What the map UI needs to know about this deployment (no secrets)."""
+        return {"tile_url": settings.tile_url, "version": app.version}
+
     app.include_router(api)
 
     index = settings.static_dir / "index.html"
