@@ -17,12 +17,14 @@ from sqlalchemy.orm import Session
 from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
-from backend.api.routes import auth, fields, users
+from backend.api.routes import alerts, auth, fields, live, missions, mowers, users
 from backend.auth import LoginRateLimiter, Role, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
 from backend.db.models import User
 from backend.db.session import make_engine, make_session_factory
+from backend.fleet.hub import LiveHub
+from backend.fleet.service import FleetService
 
 log = logging.getLogger("mowfleet")
 
@@ -56,8 +58,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             generated = ensure_first_admin(db, settings)
         if generated:
             print(f"mowfleet: created user 'admin' with password: {generated}", file=sys.stderr, flush=True)
-        yield
-        engine.dispose()
+        if settings.fleet_link:
+            fleet = FleetService(settings, session_factory, LiveHub())
+            await fleet.start()
+            app.state.fleet = fleet
+        try:
+            yield
+        finally:
+            if app.state.fleet is not None:
+                await app.state.fleet.stop()
+                app.state.fleet = None
+            engine.dispose()
 
     app = FastAPI(
         title="mowfleet",
@@ -70,6 +81,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.session_factory = session_factory
     app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
     app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
+    app.state.fleet = None
 
     install_error_handlers(app)
     if settings.cors_origins:
@@ -82,7 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, fields):
+    for module in (auth, users, fields, mowers, missions, alerts, live):
         api.include_router(module.router)
 
     @api.get("/health", tags=["health"])

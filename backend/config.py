@@ -33,12 +33,22 @@ class Settings(BaseSettings):
     login_attempts_per_minute: int = 10
 
     # fleet link (Zenoh)
+    fleet_link: bool = True  # open the Zenoh session at start
     # "peer": an embedded endpoint listening on zenoh_listen; "client": connect to a router at zenoh_connect
     zenoh_mode: str = "peer"
     zenoh_listen: str = "tcp/127.0.0.1:7447"
     zenoh_connect: str = ""  # router endpoint in client mode, e.g. tcp/zenoh:7447
     zenoh_user: str = ""
     zenoh_password: str = ""
+
+    # missions and telemetry
+    dispatch_attempts: int = 3
+    dispatch_timeout_s: float = 2.0  # per attempt
+    command_timeout_s: float = 2.0
+    mower_stale_s: float = 5.0  # online needs the liveliness token and telemetry newer than this
+    track_resolution_m: float = 0.1  # a track point is kept when the mower moved this far (0: every sample)
+    track_max_interval_s: float = 5.0  # ... or when this long passed since the last kept point
+    ingest_flush_s: float = 0.5
 
     # simulated mowers started by `mowfleet serve`
     sim_mowers: int = 3

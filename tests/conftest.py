@@ -17,6 +17,14 @@ BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgre
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared"
 
 
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def _pg_database() -> Iterator[str]:
     name = f"mowfleet_test_{uuid.uuid4().hex[:10]}"
     admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
@@ -65,6 +73,7 @@ def settings(database_url, tmp_path):
         admin_password="admin-pass-1",
         secret_key="test-secret-key-that-is-long-enough-for-hs256",
         static_dir=tmp_path / "no-ui",
+        zenoh_listen=f"tcp/127.0.0.1:{free_port()}",
     )
     yield s
     _empty_all_tables(database_url)

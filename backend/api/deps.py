@@ -74,3 +74,10 @@ def require(role: Role) -> Callable[..., CurrentUser]:
 Viewer = Annotated[CurrentUser, Depends(require(Role.viewer))]
 Operator = Annotated[CurrentUser, Depends(require(Role.operator))]
 Admin = Annotated[CurrentUser, Depends(require(Role.admin))]
+
+
+def get_fleet(request: Request):
+    fleet = getattr(request.app.state, "fleet", None)
+    if fleet is None or fleet.link is None:
+        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "the fleet link is not running")
+    return fleet

@@ -82,3 +82,90 @@ class PlanOut(BaseModel):
     stats: dict[str, Any]
     geojson: dict[str, Any]
     created_at: datetime
+
+
+class MowerCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    id: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+    name: str = Field(default="", max_length=200)
+    approved: bool = True
+
+
+class MowerOut(BaseModel):
+    id: str
+    name: str
+    online: bool
+    approved: bool
+    last_seen: datetime | None
+    telemetry: dict[str, Any] | None
+    mission_id: int | None
+
+
+class MowerCommandIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    command: Literal[
+        "estop", "estop_reset", "deck_height", "return_to_start", "record_boundary_start", "manual_drive"
+    ]
+    deck_height_cm: float | None = Field(default=None, ge=8, le=30, allow_inf_nan=False)
+    speed_mps: float | None = Field(default=None, ge=-2, le=2, allow_inf_nan=False)
+    steering_deg: float | None = Field(default=None, ge=-45, le=45, allow_inf_nan=False)
+    duration_s: float | None = Field(default=None, gt=0, le=2, allow_inf_nan=False)
+
+
+class BoundaryStopIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(min_length=1, max_length=200)
+
+    _name = field_validator("name")(_clean_name)
+
+
+class CommandOut(BaseModel):
+    accepted: bool
+    reason: str
+    data: dict[str, Any] = Field(default_factory=dict)
+
+
+class MissionIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    plan_id: int
+    mower_id: str = Field(min_length=1, max_length=64)
+
+
+class TransitionOut(BaseModel):
+    at: datetime
+    from_state: str
+    to_state: str
+    by: str
+    reason: str
+
+
+class MissionOut(BaseModel):
+    id: int
+    plan_id: int
+    field_id: int
+    mower_id: str
+    state: str
+    reason: str
+    progress: float
+    covered_fraction: float
+    predicted_covered_fraction: float | None
+    created_by: str
+    created_at: datetime
+    updated_at: datetime
+    started_at: datetime | None
+    ended_at: datetime | None
+    duration_s: float | None
+    mowed_area_m2: float
+    field_area_m2: float
+    transitions: list[TransitionOut] = Field(default_factory=list)
+
+
+class AlertOut(BaseModel):
+    id: int
+    mower_id: str
+    mission_id: int | None
+    code: str
+    message: str
+    at: datetime
+    acknowledged_by: str | None
+    acknowledged_at: datetime | None

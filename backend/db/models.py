@@ -80,3 +80,91 @@ class AuditEntry(Base):
     target: Mapped[str] = mapped_column(String(128))
     result: Mapped[str] = mapped_column(String(32))
     detail: Mapped[str] = mapped_column(Text, default="")
+
+
+class MowerRecord(Base):
+    """A mower known to the fleet; only approved mowers may be given missions."""
+
+    __tablename__ = "mowers"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    approved: Mapped[bool] = mapped_column(default=False)
+    first_seen: Mapped[datetime] = mapped_column(default=utcnow)
+    last_seen: Mapped[datetime | None] = mapped_column(nullable=True)
+    last_telemetry: Mapped[dict[str, Any] | None] = mapped_column(nullable=True)
+    # the newest telemetry sequence stored, per agent boot: where gap filling starts after a restart
+    boot: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    last_seq: Mapped[int] = mapped_column(Integer, default=-1)
+
+
+class MissionRecord(Base):
+    __tablename__ = "missions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="RESTRICT"), index=True)
+    mower_id: Mapped[str] = mapped_column(ForeignKey("mowers.id", ondelete="RESTRICT"), index=True)
+    state: Mapped[str] = mapped_column(String(16), default="pending")
+    reason: Mapped[str] = mapped_column(Text, default="")
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    covered_fraction: Mapped[float] = mapped_column(Float, default=0.0)
+    segment: Mapped[int] = mapped_column(Integer, default=0)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(nullable=True)
+    ended_at: Mapped[datetime | None] = mapped_column(nullable=True)
+
+
+class MissionTransition(Base):
+    """Every state change of a mission, with who made it and why."""
+
+    __tablename__ = "mission_transitions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"), index=True)
+    at: Mapped[datetime] = mapped_column(default=utcnow)
+    from_state: Mapped[str] = mapped_column(String(16))
+    to_state: Mapped[str] = mapped_column(String(16))
+    by: Mapped[str] = mapped_column(String(64))
+    reason: Mapped[str] = mapped_column(Text, default="")
+
+
+class TrackPoint(Base):
+    """A telemetry sample kept for a mower's track (at the configured resolution)."""
+
+    __tablename__ = "track_points"
+    __table_args__ = (
+        Index("ix_track_points_mission_seq", "mission_id", "boot", "seq"),
+        Index("ix_track_points_mower_t", "mower_id", "t"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    mower_id: Mapped[str] = mapped_column(String(64))
+    mission_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    boot: Mapped[str] = mapped_column(String(64))
+    seq: Mapped[int] = mapped_column(Integer)
+    t: Mapped[float] = mapped_column(Float)
+    lon: Mapped[float] = mapped_column(Float)
+    lat: Mapped[float] = mapped_column(Float)
+    x: Mapped[float | None] = mapped_column(Float, nullable=True)
+    y: Mapped[float | None] = mapped_column(Float, nullable=True)
+    heading_deg: Mapped[float] = mapped_column(Float)
+    speed_mps: Mapped[float] = mapped_column(Float)
+    fix_quality: Mapped[int] = mapped_column(Integer)
+    cutting: Mapped[bool] = mapped_column()
+
+
+class Alert(Base):
+    """An alert raised by a mower; operators acknowledge it."""
+
+    __tablename__ = "alerts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    mower_id: Mapped[str] = mapped_column(String(64), index=True)
+    mission_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    code: Mapped[str] = mapped_column(String(64))
+    message: Mapped[str] = mapped_column(Text, default="")
+    at: Mapped[datetime] = mapped_column(default=utcnow)
+    acknowledged_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    acknowledged_at: Mapped[datetime | None] = mapped_column(nullable=True)

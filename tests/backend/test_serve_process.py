@@ -28,6 +28,7 @@ def server(tmp_path, database_url):
         "MOWFLEET_DATABASE_URL": database_url,
         "MOWFLEET_ADMIN_PASSWORD": "",
         "MOWFLEET_SIM_MOWERS": "0",
+        "MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}",
     }
     log = (tmp_path / "server.log").open("w+")
     proc = subprocess.Popen(

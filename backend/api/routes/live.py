@@ -1,0 +1,64 @@
+"""WebSocket /live: telemetry, mission changes and alerts as they happen (token as ?token=)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+
+from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
+
+from backend.api.deps import authenticate_token
+
+router = APIRouter(tags=["live"])
+
+
+@router.websocket("/live")
+async def live(ws: WebSocket) -> None:
+    app = ws.app
+    token = ws.query_params.get("token")
+    try:
+        with app.state.session_factory() as db:
+            user = authenticate_token(db, app.state.secret_key, token)
+    except HTTPException as exc:
+        await ws.close(code=4401, reason=str(exc.detail)[:120])
+        return
+    fleet = getattr(app.state, "fleet", None)
+    if fleet is None:
+        await ws.close(code=1013, reason="the fleet link is not running")
+        return
+    await ws.accept()
+    client = fleet.hub.connect()
+    mowers = ws.query_params.get("mowers")
+    if mowers:
+        client.mowers = set(mowers.split(","))
+    await ws.send_text(json.dumps({"type": "hello", "user": user.username, "role": user.role.value}))
+    for m in list(fleet.mowers.values()):
+        if m.telemetry is not None and (client.mowers is None or m.id in client.mowers):
+            await ws.send_text(json.dumps({"type": "telemetry", "mower_id": m.id, "telemetry": m.telemetry}))
+
+    async def pump() -> None:
+        while True:
+            text = await client.queue.get()
+            if client.overflowed:
+                await ws.close(code=1013, reason="client too slow; reconnect")
+                return
+            await ws.send_text(text)
+
+    async def listen() -> None:
+        while True:
+            msg = await ws.receive_text()
+            with contextlib.suppress(ValueError, TypeError):
+                data = json.loads(msg)
+                if isinstance(data, dict) and isinstance(data.get("mowers"), list):
+                    client.mowers = {str(x) for x in data["mowers"]} or None
+
+    tasks = [asyncio.create_task(pump()), asyncio.create_task(listen())]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        for t in tasks:
+            t.cancel()
+        fleet.hub.disconnect(client)

@@ -1,0 +1,249 @@
+"""Missions: create, dispatch, pause, resume, abort; state, track and coverage."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Query, status
+from sqlalchemy import select
+
+from backend import audit
+from backend.api.deps import DB, Operator, Viewer, get_fleet
+from backend.api.routes.mowers import fleet_error
+from backend.api.schemas import MissionIn, MissionOut, TransitionOut
+from backend.db.models import (
+    FieldRecord,
+    MissionRecord,
+    MissionTransition,
+    MowerRecord,
+    PlanRecord,
+    TrackPoint,
+)
+from backend.fields.frames import frame_of, to_local_geometry
+from backend.fleet.coverage import footprint
+from backend.fleet.service import FleetError, FleetService
+from protocol.messages import CommandName
+
+router = APIRouter(prefix="/missions", tags=["missions"])
+Fleet = Annotated[FleetService, Depends(get_fleet)]
+
+
+def _get(db, mission_id: int) -> MissionRecord:
+    m = db.get(MissionRecord, mission_id)
+    if m is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mission with id {mission_id}")
+    return m
+
+
+def mission_out(
+    db, m: MissionRecord, fleet: FleetService | None, with_transitions: bool = True
+) -> MissionOut:
+    plan = db.get(PlanRecord, m.plan_id)
+    field = db.get(FieldRecord, plan.field_id)
+    live = fleet.live_coverage(m.id) if fleet else None
+    covered = live if live is not None else m.covered_fraction
+    missed = plan.stats.get("predicted_missed_fraction")
+    end = m.ended_at or (m.updated_at if m.started_at else None)
+    transitions = []
+    if with_transitions:
+        rows = db.scalars(
+            select(MissionTransition)
+            .where(MissionTransition.mission_id == m.id)
+            .order_by(MissionTransition.id)
+        )
+        transitions = [
+            TransitionOut(at=t.at, from_state=t.from_state, to_state=t.to_state, by=t.by, reason=t.reason)
+            for t in rows
+        ]
+    return MissionOut(
+        id=m.id,
+        plan_id=m.plan_id,
+        field_id=plan.field_id,
+        mower_id=m.mower_id,
+        state=m.state,
+        reason=m.reason,
+        progress=m.progress,
+        covered_fraction=covered,
+        predicted_covered_fraction=None if missed is None else 1.0 - float(missed),
+        created_by=m.created_by,
+        created_at=m.created_at,
+        updated_at=m.updated_at,
+        started_at=m.started_at,
+        ended_at=m.ended_at,
+        duration_s=(end - m.started_at).total_seconds() if m.started_at and end else None,
+        mowed_area_m2=covered * field.area_m2,
+        field_area_m2=field.area_m2,
+        transitions=transitions,
+    )
+
+
+@router.post("", response_model=MissionOut, status_code=201)
+def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
+    if db.get(PlanRecord, body.plan_id) is None:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"plan_id: no plan with id {body.plan_id}")
+    mower = db.get(MowerRecord, body.mower_id)
+    if mower is None:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"mower_id: no mower {body.mower_id!r}")
+    if not mower.approved:
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"mower {body.mower_id} is unregistered; an admin must approve it first"
+        )
+    m = MissionRecord(plan_id=body.plan_id, mower_id=body.mower_id, state="pending", created_by=user.username)
+    db.add(m)
+    db.flush()
+    db.add(
+        MissionTransition(
+            mission_id=m.id, from_state="", to_state="pending", by=user.username, reason="created"
+        )
+    )
+    audit.record(
+        db, user.username, "mission.create", f"mission {m.id}", detail=f"plan {body.plan_id} on {mower.id}"
+    )
+    db.commit()
+    return mission_out(db, m, fleet)
+
+
+@router.get("", response_model=list[MissionOut])
+def list_missions(
+    db: DB,
+    fleet: Fleet,
+    _user: Viewer,
+    mower_id: str | None = None,
+    state: str | None = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+) -> list[MissionOut]:
+    q = select(MissionRecord).order_by(MissionRecord.id.desc()).limit(limit)
+    if mower_id:
+        q = q.where(MissionRecord.mower_id == mower_id)
+    if state:
+        q = q.where(MissionRecord.state == state)
+    return [mission_out(db, m, fleet, with_transitions=False) for m in db.scalars(q)]
+
+
+@router.get("/{mission_id}", response_model=MissionOut)
+def read_mission(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> MissionOut:
+    return mission_out(db, _get(db, mission_id), fleet)
+
+
+async def _act(mission_id: int, action: str, db, fleet: FleetService, user) -> MissionOut:
+    _get(db, mission_id)
+    try:
+        if action == "dispatch":
+            await fleet.dispatch(mission_id, user.username)
+        else:
+            await fleet.mission_command(mission_id, CommandName(action), user.username)
+    except FleetError as exc:
+        raise fleet_error(exc) from exc
+    db.expire_all()
+    return mission_out(db, _get(db, mission_id), fleet)
+
+
+@router.post("/{mission_id}/dispatch", response_model=MissionOut)
+async def dispatch(mission_id: int, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
+    return await _act(mission_id, "dispatch", db, fleet, user)
+
+
+@router.post("/{mission_id}/pause", response_model=MissionOut)
+async def pause(mission_id: int, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
+    return await _act(mission_id, "pause", db, fleet, user)
+
+
+@router.post("/{mission_id}/resume", response_model=MissionOut)
+async def resume(mission_id: int, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
+    return await _act(mission_id, "resume", db, fleet, user)
+
+
+@router.post("/{mission_id}/abort", response_model=MissionOut)
+async def abort(mission_id: int, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
+    return await _act(mission_id, "abort", db, fleet, user)
+
+
+def _track_rows(db, mission_id: int):
+    return db.execute(
+        select(
+            TrackPoint.lon,
+            TrackPoint.lat,
+            TrackPoint.x,
+            TrackPoint.y,
+            TrackPoint.cutting,
+            TrackPoint.speed_mps,
+            TrackPoint.t,
+        )
+        .where(TrackPoint.mission_id == mission_id)
+        .order_by(TrackPoint.boot, TrackPoint.seq)
+    ).all()
+
+
+@router.get("/{mission_id}/track")
+def track(mission_id: int, db: DB, _user: Viewer) -> dict:
+    """The track as driven, in the plan format: runs split where cutting or direction changes."""
+    _get(db, mission_id)
+    rows = _track_rows(db, mission_id)
+    features, run, key = [], [], None
+    for lon, lat, _x, _y, cutting, speed, _t in rows:
+        k = (bool(cutting), "reverse" if speed < -0.05 else "forward")
+        if key is not None and k != key:
+            if len(run) > 1:
+                features.append((key, run))
+            run = run[-1:]
+        key = k
+        run.append([lon, lat])
+    if key is not None and len(run) > 1:
+        features.append((key, run))
+    return {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {
+                    "seq": i,
+                    "kind": "swath" if cut else "transit",
+                    "direction": d,
+                    "cutting": cut,
+                },
+                "geometry": {"type": "LineString", "coordinates": coords},
+            }
+            for i, ((cut, d), coords) in enumerate(features)
+        ],
+        "stats": {"points": len(rows)},
+    }
+
+
+@router.get("/{mission_id}/coverage")
+def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
+    """The mowed area (the swept cutter footprint) as a GeoJSON Feature in WGS84."""
+    m = _get(db, mission_id)
+    plan = db.get(PlanRecord, m.plan_id)
+    field = db.get(FieldRecord, plan.field_id)
+    frame = frame_of(field.origin_lon, field.origin_lat)
+    local_field = to_local_geometry(field.geometry, frame)
+    rows = [r for r in _track_rows(db, mission_id) if r.x is not None]
+    mowed = footprint(
+        [(r.x, r.y) for r in rows], [bool(r.cutting) for r in rows], float(plan.params["cut_width_m"])
+    )
+    mowed = mowed.intersection(local_field).simplify(0.02)
+    from shapely.geometry import mapping
+
+    def conv(obj):
+        if isinstance(obj[0], int | float):
+            lon, lat = frame.to_wgs84(obj[0], obj[1])
+            return [lon, lat]
+        return [conv(o) for o in obj]
+
+    geom = mapping(mowed)
+    coords = geom.get("coordinates", [])
+    if geom["type"] == "GeometryCollection" or not coords:
+        geometry = {"type": "MultiPolygon", "coordinates": []}
+    else:
+        geometry = {"type": geom["type"], "coordinates": conv(coords)}
+    live = fleet.live_coverage(m.id)
+    return {
+        "type": "Feature",
+        "properties": {
+            "mission_id": m.id,
+            "covered_fraction": live if live is not None else m.covered_fraction,
+            "mowed_area_m2": mowed.area,
+            "field_area_m2": field.area_m2,
+        },
+        "geometry": geometry,
+    }

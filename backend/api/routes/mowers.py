@@ -1,0 +1,122 @@
+"""Mowers: the fleet with live state; approval (admin); commands; boundary recording."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, status
+from sqlalchemy import select
+
+from backend import audit
+from backend.api.deps import DB, Admin, Operator, Viewer, get_fleet
+from backend.api.routes.fields import _store, _validated, field_out
+from backend.api.schemas import BoundaryStopIn, CommandOut, FieldOut, MowerCommandIn, MowerCreate, MowerOut
+from backend.db.models import MissionRecord, MowerRecord
+from backend.fields.formats import boundary_from_track
+from backend.fields.validation import GeometryError
+from backend.fleet.service import FleetError, FleetService
+from protocol.messages import CommandName
+
+router = APIRouter(prefix="/mowers", tags=["mowers"])
+Fleet = Annotated[FleetService, Depends(get_fleet)]
+
+OPEN_STATES = ("pending", "dispatched", "running", "paused")
+
+
+def fleet_error(exc: FleetError) -> HTTPException:
+    return HTTPException(exc.status, exc.message)
+
+
+def mower_out(db, m: MowerRecord, fleet: FleetService | None) -> MowerOut:
+    mission_id = db.scalar(
+        select(MissionRecord.id)
+        .where(MissionRecord.mower_id == m.id, MissionRecord.state.in_(OPEN_STATES[1:]))
+        .order_by(MissionRecord.id.desc())
+        .limit(1)
+    )
+    live = fleet.telemetry_of(m.id) if fleet else None
+    return MowerOut(
+        id=m.id,
+        name=m.name,
+        online=bool(fleet and fleet.is_online(m.id)),
+        approved=m.approved,
+        last_seen=m.last_seen,
+        telemetry=live if live is not None else m.last_telemetry,
+        mission_id=mission_id,
+    )
+
+
+def _get(db, mower_id: str) -> MowerRecord:
+    m = db.get(MowerRecord, mower_id)
+    if m is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mower {mower_id!r}")
+    return m
+
+
+@router.get("", response_model=list[MowerOut])
+def list_mowers(db: DB, fleet: Fleet, _user: Viewer) -> list[MowerOut]:
+    return [mower_out(db, m, fleet) for m in db.scalars(select(MowerRecord).order_by(MowerRecord.id))]
+
+
+@router.get("/{mower_id}", response_model=MowerOut)
+def read_mower(mower_id: str, db: DB, fleet: Fleet, _user: Viewer) -> MowerOut:
+    return mower_out(db, _get(db, mower_id), fleet)
+
+
+@router.post("", response_model=MowerOut, status_code=201)
+def register_mower(body: MowerCreate, db: DB, fleet: Fleet, admin: Admin) -> MowerOut:
+    if db.get(MowerRecord, body.id) is not None:
+        raise HTTPException(status.HTTP_409_CONFLICT, f"mower {body.id!r} is already registered")
+    m = MowerRecord(id=body.id, name=body.name or body.id, approved=body.approved)
+    db.add(m)
+    audit.record(db, admin.username, "mower.register", body.id, detail=f"approved={body.approved}")
+    db.commit()
+    fleet.set_approved(m.id, m.approved)
+    return mower_out(db, m, fleet)
+
+
+@router.post("/{mower_id}/approve", response_model=MowerOut)
+def approve_mower(mower_id: str, db: DB, fleet: Fleet, admin: Admin) -> MowerOut:
+    m = _get(db, mower_id)
+    m.approved = True
+    audit.record(db, admin.username, "mower.approve", mower_id)
+    db.commit()
+    fleet.set_approved(mower_id, True)
+    return mower_out(db, m, fleet)
+
+
+@router.post("/{mower_id}/commands", response_model=CommandOut)
+async def command_mower(
+    mower_id: str, body: MowerCommandIn, db: DB, fleet: Fleet, user: Operator
+) -> CommandOut:
+    _get(db, mower_id)
+    params = body.model_dump(exclude={"command"}, exclude_none=True)
+    try:
+        reply = await fleet.command(mower_id, CommandName(body.command), user.username, **params)
+    except FleetError as exc:
+        raise fleet_error(exc) from exc
+    if not reply.accepted:
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"mower {mower_id} refused {body.command}: {reply.reason}"
+        )
+    return CommandOut(accepted=True, reason=reply.reason, data=reply.data)
+
+
+@router.post("/{mower_id}/record-boundary/stop", response_model=FieldOut, status_code=201)
+async def stop_recording(
+    mower_id: str, body: BoundaryStopIn, db: DB, fleet: Fleet, user: Operator
+) -> FieldOut:
+    """Stops boundary recording on the mower and makes a field of the loop it drove."""
+    _get(db, mower_id)
+    try:
+        reply = await fleet.command(mower_id, CommandName.record_boundary_stop, user.username)
+    except FleetError as exc:
+        raise fleet_error(exc) from exc
+    if not reply.accepted:
+        raise HTTPException(status.HTTP_409_CONFLICT, f"mower {mower_id} refused: {reply.reason}")
+    points = [tuple(p) for p in reply.data.get("points", [])]
+    try:
+        geometry = boundary_from_track(points)
+    except GeometryError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"recorded boundary: {exc}") from exc
+    return field_out(_store(db, user.username, body.name, _validated(geometry)))

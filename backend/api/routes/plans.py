@@ -1,0 +1,80 @@
+"""Coverage plans of a field: POST /fields/{id}/plans, GET /fields/{id}/plans, GET /plans/{id}."""
+
+from __future__ import annotations
+
+import asyncio
+
+from fastapi import APIRouter, HTTPException, status
+from sqlalchemy import select
+
+from backend import audit
+from backend.api.deps import DB, Operator, Viewer
+from backend.api.routes.fields import get_field
+from backend.api.schemas import PlanIn, PlanOut
+from backend.db.models import PlanRecord
+from backend.fields.frames import frame_of, to_local_geometry
+from backend.planning import PlanningError, PlanParams, plan_field
+
+router = APIRouter(tags=["plans"])
+
+
+def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
+    fc = dict(p.geojson_local)
+    features = []
+    for f in fc.get("features", []):
+        g = f["geometry"]
+        features.append({**f, "geometry": {"type": g["type"], "coordinates": to_wgs84(g["coordinates"])}})
+    geojson = {**fc, "features": features}
+    return PlanOut(
+        id=p.id, field_id=p.field_id, params=p.params, stats=p.stats, geojson=geojson, created_at=p.created_at
+    )
+
+
+def _wgs84_converter(field):
+    frame = frame_of(field.origin_lon, field.origin_lat)
+    return lambda coords: [list(c) for c in frame.coords_to_wgs84(coords)]
+
+
+@router.post("/fields/{field_id}/plans", response_model=PlanOut, status_code=201)
+async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> PlanOut:
+    field = get_field(db, field_id)
+    local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
+    params = PlanParams(
+        cut_width_m=body.cut_width_m,
+        min_turn_radius_m=body.min_turn_radius_m,
+        pattern=body.pattern,
+        headland_passes=None if body.headland_passes in (None, "auto") else int(body.headland_passes),
+        angle_deg=None if body.angle_deg in (None, "auto") else float(body.angle_deg),
+    )
+    try:
+        plan = await asyncio.to_thread(plan_field, local, params)
+    except PlanningError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"cannot plan this field: {exc}") from exc
+    record = PlanRecord(
+        field_id=field.id,
+        params=body.model_dump(mode="json"),
+        stats=plan.stats,
+        geojson_local=plan.to_feature_collection(),
+        created_by=user.username,
+    )
+    db.add(record)
+    db.flush()
+    audit.record(db, user.username, "plan.create", f"plan {record.id}", detail=f"field {field.id}")
+    db.commit()
+    return plan_out(record, _wgs84_converter(field))
+
+
+@router.get("/fields/{field_id}/plans", response_model=list[PlanOut])
+def list_plans(field_id: int, db: DB, _user: Viewer) -> list[PlanOut]:
+    field = get_field(db, field_id)
+    conv = _wgs84_converter(field)
+    rows = db.scalars(select(PlanRecord).where(PlanRecord.field_id == field_id).order_by(PlanRecord.id))
+    return [plan_out(p, conv) for p in rows]
+
+
+@router.get("/plans/{plan_id}", response_model=PlanOut)
+def read_plan(plan_id: int, db: DB, _user: Viewer) -> PlanOut:
+    p = db.get(PlanRecord, plan_id)
+    if p is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no plan with id {plan_id}")
+    return plan_out(p, _wgs84_converter(p.field))

@@ -1,0 +1,45 @@
+"""The live hub: fans telemetry, mission changes and alerts out to WebSocket clients."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+CLIENT_QUEUE = 50_000
+
+
+@dataclass(eq=False)
+class Client:
+    queue: asyncio.Queue[str] = field(default_factory=lambda: asyncio.Queue(CLIENT_QUEUE))
+    mowers: set[str] | None = None  # None: every mower
+    overflowed: bool = False
+
+
+class LiveHub:
+    def __init__(self) -> None:
+        self.clients: set[Client] = set()
+        self.sent = 0
+
+    def connect(self) -> Client:
+        c = Client()
+        self.clients.add(c)
+        return c
+
+    def disconnect(self, client: Client) -> None:
+        self.clients.discard(client)
+
+    def publish(self, message: dict[str, Any], mower_id: str | None = None) -> None:
+        """Called on the event loop. A client too slow to keep up is marked and dropped by its sender."""
+        if not self.clients:
+            return
+        text = json.dumps(message, separators=(",", ":"))
+        for c in self.clients:
+            if c.overflowed or (mower_id is not None and c.mowers is not None and mower_id not in c.mowers):
+                continue
+            try:
+                c.queue.put_nowait(text)
+                self.sent += 1
+            except asyncio.QueueFull:
+                c.overflowed = True

@@ -1,0 +1,113 @@
+"""The backend's one Zenoh session: presence, telemetry and events in; missions and commands out.
+
+Zenoh callbacks run on Zenoh's threads: they only put the raw sample on a queue and return (never block,
+never call Zenoh from a callback). The fleet service drains the queue on the event loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import queue
+import threading
+import time
+from dataclasses import dataclass
+
+import zenoh
+
+from protocol import keys
+from protocol.messages import Heartbeat, encode
+from protocol.zenoh_config import session_config
+
+log = logging.getLogger("mowfleet.link")
+
+HEARTBEAT_PERIOD_S = 0.5
+
+
+@dataclass(frozen=True)
+class Incoming:
+    kind: str  # "telemetry" | "event" | "alive" | "gone"
+    mower_id: str
+    payload: bytes
+    received: float  # time.time() when Zenoh handed it over
+
+
+class FleetLink:
+    def __init__(self, mode: str, listen: str, connect: str, user: str = "", password: str = "") -> None:
+        self.inbox: queue.SimpleQueue[Incoming] = queue.SimpleQueue()
+        self.rejected = 0  # samples on our keys that carried no valid mower id
+        self._closing = threading.Event()
+        cfg = session_config(
+            mode,
+            listen=[listen] if mode == "peer" and listen else [],
+            connect=[connect] if connect else [],
+            user=user,
+            password=password,
+        )
+        self.session = zenoh.open(cfg)
+        self._decls: list = []
+        self._decls.append(self.session.liveliness().declare_token(keys.SERVER_ALIVE))
+        self._decls.append(self.session.declare_subscriber(keys.ALL_TELEMETRY, self._on_telemetry))
+        self._decls.append(self.session.declare_subscriber(keys.ALL_EVENTS, self._on_event))
+        self._decls.append(
+            self.session.liveliness().declare_subscriber(keys.ALL_ALIVE, self._on_alive, history=True)
+        )
+        self._heartbeat_pub = self.session.declare_publisher(
+            keys.SERVER_HEARTBEAT, congestion_control=zenoh.CongestionControl.DROP
+        )
+        self._decls.append(self._heartbeat_pub)
+        self._hb_thread = threading.Thread(target=self._heartbeat_loop, name="zenoh-heartbeat", daemon=True)
+        self._hb_thread.start()
+
+    # -- callbacks (Zenoh threads): hand over and return ------------------------------------------------
+    def _put(self, kind: str, sample: zenoh.Sample) -> None:
+        mower_id = keys.mower_id_of(str(sample.key_expr))
+        if mower_id is None:
+            self.rejected += 1
+            return
+        payload = sample.payload.to_bytes() if kind in ("telemetry", "event") else b""
+        self.inbox.put(Incoming(kind, mower_id, payload, time.time()))
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        self._put("telemetry", sample)
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        self._put("event", sample)
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        self._put("alive" if sample.kind == zenoh.SampleKind.PUT else "gone", sample)
+
+    def _heartbeat_loop(self) -> None:
+        while not self._closing.wait(HEARTBEAT_PERIOD_S):
+            try:
+                self._heartbeat_pub.put(encode(Heartbeat(t=time.time())))
+            except Exception:  # session closing
+                return
+
+    # -- outgoing (call from a worker thread, not the event loop) ---------------------------------------
+    def query(self, key: str, payload: bytes, timeout_s: float) -> list[bytes]:
+        """Sends a query and returns the payloads of the ok replies (an empty list: nobody answered)."""
+        out = []
+        for reply in self.session.get(key, payload=payload, timeout=timeout_s):
+            if reply.ok is not None:
+                out.append(reply.ok.payload.to_bytes())
+            else:
+                log.warning("error reply on %s: %s", key, reply.err.payload.to_bytes()[:200])
+        return out
+
+    def alive_mowers(self, timeout_s: float = 1.0) -> list[str]:
+        ids = []
+        for reply in self.session.liveliness().get(keys.ALL_ALIVE, timeout=timeout_s):
+            if reply.ok is not None:
+                mid = keys.mower_id_of(str(reply.ok.key_expr))
+                if mid:
+                    ids.append(mid)
+        return ids
+
+    def close(self) -> None:
+        self._closing.set()
+        self._hb_thread.join(timeout=2)
+        for d in reversed(self._decls):
+            with contextlib.suppress(Exception):
+                d.undeclare()
+        self.session.close()

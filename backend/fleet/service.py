@@ -1,0 +1,741 @@
+"""The fleet service: presence, telemetry ingest, live coverage, dispatch and commands.
+
+It runs on the backend's event loop. Zenoh samples arrive on the link's queue; the ingest loop drains
+it, keeps each mower's live state, stamps live coverage, fans messages out to the live hub, and writes
+tracks to the database in batches from a worker thread. Database trouble does not lose samples: the batch
+stays buffered and is written when the database is back.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import insert, select, update
+from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend import audit
+from backend.config import Settings
+from backend.db.models import Alert, FieldRecord, MissionRecord, MowerRecord, PlanRecord, TrackPoint
+from backend.fields.frames import frame_of, local_geojson, to_local_geometry
+from backend.fleet.coverage import CoverageGrid
+from backend.fleet.hub import LiveHub
+from backend.fleet.link import FleetLink, Incoming
+from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
+from protocol import keys
+from protocol.messages import (
+    MAX_EVENT_BYTES,
+    MAX_TELEMETRY_BYTES,
+    Command,
+    CommandName,
+    Event,
+    EventKind,
+    MissionOrder,
+    MissionState,
+    ProtocolError,
+    ReplayRequest,
+    Reply,
+    Status,
+    Telemetry,
+    decode,
+    encode,
+    plan_hash,
+)
+
+log = logging.getLogger("mowfleet.fleet")
+
+MAX_MISSING = 50_000  # sequence numbers awaited per mower for gap filling
+MAX_BUFFERED_ROWS = 2_000_000
+
+
+class FleetError(Exception):
+    """A fleet operation that cannot be done; ``status`` is the HTTP status to answer with."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+@dataclass
+class MowerLive:
+    id: str
+    approved: bool = False
+    alive: bool = False
+    last_seen: float = 0.0  # time.time() of the newest telemetry
+    telemetry: dict[str, Any] | None = None
+    boot: str | None = None
+    seen_max: int = -1
+    contiguous: int = -1  # every seq up to here was received
+    missing: set[int] = field(default_factory=set)
+    last_kept: tuple[float, float, float] | None = None  # x-or-lon, y-or-lat, t of the last kept track point
+    replaying: bool = False
+    dirty: bool = False  # telemetry not yet written to the database
+
+    def online(self, now: float, stale_s: float) -> bool:
+        return self.alive and (self.telemetry is None or now - self.last_seen <= stale_s)
+
+
+@dataclass
+class ActiveMission:
+    id: int
+    mower_id: str
+    coverage: CoverageGrid
+    progress: float = 0.0
+    segment: int = 0
+    dirty: bool = False
+
+
+class FleetService:
+    def __init__(self, settings: Settings, session_factory: sessionmaker[Session], hub: LiveHub) -> None:
+        self.settings = settings
+        self.sf = session_factory
+        self.hub = hub
+        self.link: FleetLink | None = None
+        self.mowers: dict[str, MowerLive] = {}
+        self.active: dict[int, ActiveMission] = {}
+        self.rows: deque[dict[str, Any]] = deque()
+        self.stats = {"received": 0, "ingested": 0, "duplicates": 0, "invalid": 0, "replayed": 0, "stored": 0}
+        self.latency_ms: deque[float] = deque(maxlen=100_000)
+        self._tasks: list[asyncio.Task] = []
+        self._flush_lock = asyncio.Lock()
+        self._db_ok = True
+
+    # -- life cycle --------------------------------------------------------------------------------------
+    async def start(self) -> None:
+        s = self.settings
+        self._event_loop = asyncio.get_running_loop()
+        await asyncio.to_thread(self._load_state)
+        self.link = await asyncio.to_thread(
+            FleetLink, s.zenoh_mode, s.zenoh_listen, s.zenoh_connect, s.zenoh_user, s.zenoh_password
+        )
+        self._tasks = [
+            asyncio.create_task(self._ingest_loop(), name="ingest"),
+            asyncio.create_task(self._flush_loop(), name="flush"),
+            asyncio.create_task(self._presence_loop(), name="presence"),
+        ]
+
+    async def stop(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await t
+        self._drain()
+        await self.flush()
+        if self.link is not None:
+            await asyncio.to_thread(self.link.close)
+            self.link = None
+
+    def _load_state(self) -> None:
+        """Mowers and unfinished missions from the database: the starting point of reconciliation."""
+        with self.sf() as db:
+            for m in db.scalars(select(MowerRecord)):
+                self.mowers[m.id] = MowerLive(
+                    id=m.id,
+                    approved=m.approved,
+                    telemetry=m.last_telemetry,
+                    boot=m.boot,
+                    seen_max=m.last_seq,
+                    contiguous=m.last_seq,
+                )
+            open_states = [s.value for s in MissionState if s not in TERMINAL and s != MissionState.pending]
+            for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(open_states))):
+                self._activate(db, mission)
+
+    def _activate(self, db: Session, mission: MissionRecord) -> ActiveMission:
+        plan = db.get(PlanRecord, mission.plan_id)
+        fld = db.get(FieldRecord, plan.field_id)
+        local = to_local_geometry(fld.geometry, frame_of(fld.origin_lon, fld.origin_lat))
+        grid = CoverageGrid(local, float(plan.params["cut_width_m"]))
+        self._replay_coverage(db, mission.id, grid)
+        am = ActiveMission(mission.id, mission.mower_id, grid, mission.progress, mission.segment)
+        self.active[mission.id] = am
+        return am
+
+    def _replay_coverage(self, db: Session, mission_id: int, grid: CoverageGrid) -> None:
+        rows = db.execute(
+            select(TrackPoint.x, TrackPoint.y, TrackPoint.cutting)
+            .where(TrackPoint.mission_id == mission_id)
+            .order_by(TrackPoint.boot, TrackPoint.seq)
+        )
+        for x, y, cutting in rows:
+            if cutting and x is not None:
+                grid.add(x, y)
+            else:
+                grid.lift()
+
+    # -- ingest ------------------------------------------------------------------------------------------
+    async def _ingest_loop(self) -> None:
+        while True:
+            n = self._drain()
+            await asyncio.sleep(0.005 if n else 0.02)
+
+    def _drain(self, limit: int = 20_000) -> int:
+        if self.link is None:
+            return 0
+        n = 0
+        inbox = self.link.inbox
+        while n < limit:
+            try:
+                item = inbox.get_nowait()
+            except Exception:
+                break
+            n += 1
+            try:
+                self._handle(item)
+            except Exception:  # one bad sample must never stop ingest
+                self.stats["invalid"] += 1
+                log.exception("could not handle a %s sample from %s", item.kind, item.mower_id)
+        return n
+
+    def _handle(self, item: Incoming) -> None:
+        if item.kind == "telemetry":
+            self._on_telemetry(item)
+        elif item.kind == "event":
+            self._on_event(item)
+        elif item.kind == "alive":
+            m = self._mower(item.mower_id)
+            m.alive = True
+            self.hub.publish({"type": "mower", "mower_id": m.id, "online": True}, m.id)
+            asyncio.get_running_loop().create_task(self.reconcile(m.id))
+        elif item.kind == "gone":
+            m = self._mower(item.mower_id)
+            m.alive = False
+            self.hub.publish({"type": "mower", "mower_id": m.id, "online": False}, m.id)
+
+    def _mower(self, mower_id: str) -> MowerLive:
+        m = self.mowers.get(mower_id)
+        if m is None:
+            m = self.mowers[mower_id] = MowerLive(id=mower_id)
+            self.rows.append({"_mower_new": mower_id})
+        return m
+
+    def _accept_seq(self, m: MowerLive, boot: str, seq: int) -> bool:
+        """True for a sample not seen before; notes gaps to fill."""
+        if m.boot != boot:
+            m.boot, m.seen_max, m.contiguous, m.missing = boot, -1, -1, set()
+        if seq > m.seen_max:
+            if seq > m.seen_max + 1 and len(m.missing) < MAX_MISSING:
+                gap = range(m.seen_max + 1, min(seq, m.seen_max + 1 + MAX_MISSING - len(m.missing)))
+                m.missing.update(gap)
+            m.seen_max = seq
+        elif seq in m.missing:
+            m.missing.discard(seq)
+        else:
+            return False
+        m.contiguous = (min(m.missing) - 1) if m.missing else m.seen_max
+        return True
+
+    def _on_telemetry(self, item: Incoming) -> None:
+        self.stats["received"] += 1
+        try:
+            t = decode(Telemetry, item.payload, MAX_TELEMETRY_BYTES)
+        except ProtocolError as exc:
+            self.stats["invalid"] += 1
+            log.warning("telemetry from %s refused: %s", item.mower_id, exc)
+            return
+        if t.mower_id != item.mower_id:
+            self.stats["invalid"] += 1
+            log.warning("telemetry on %s's key claims to be from %s: refused", item.mower_id, t.mower_id)
+            return
+        m = self._mower(item.mower_id)
+        if not self._accept_seq(m, t.boot, t.seq):
+            self.stats["duplicates"] += 1
+            return
+        self.stats["ingested"] += 1
+        if t.replayed:
+            self.stats["replayed"] += 1
+        data = t.model_dump(mode="json")
+        newest = m.telemetry is None or t.t >= float(m.telemetry.get("t", 0)) or not t.replayed
+        if newest:
+            m.telemetry = data
+            m.last_seen = time.time()
+        m.dirty = True
+        if m.missing and not m.replaying and m.alive:
+            asyncio.get_running_loop().create_task(self._fill_gaps(m.id))
+        self._keep_track_point(m, t)
+        am = self.active.get(t.mission_id) if t.mission_id is not None else None
+        if am is not None and am.mower_id == m.id and t.x is not None and t.y is not None:
+            if t.cutting:
+                am.coverage.add(t.x, t.y)
+            else:
+                am.coverage.lift()
+            if newest:
+                am.progress = t.progress
+                am.segment = t.segment or 0
+            am.dirty = True
+        msg = {"type": "telemetry", "mower_id": m.id, "telemetry": data}
+        if am is not None:
+            msg["covered_fraction"] = am.coverage.fraction
+        self.hub.publish(msg, m.id)
+        self.latency_ms.append((time.time() - t.t) * 1000.0)
+
+    def _keep_track_point(self, m: MowerLive, t: Telemetry) -> None:
+        s = self.settings
+        x = t.x if t.x is not None else t.lon * 111_320.0 * math.cos(math.radians(t.lat))
+        y = t.y if t.y is not None else t.lat * 110_540.0
+        last = m.last_kept
+        if (
+            last is not None
+            and not t.replayed
+            and math.dist((x, y), last[:2]) < s.track_resolution_m
+            and t.t - last[2] < s.track_max_interval_s
+        ):
+            return
+        m.last_kept = (x, y, t.t)
+        if len(self.rows) >= MAX_BUFFERED_ROWS:
+            self.rows.popleft()
+            log.error("track buffer full: the oldest buffered point was dropped")
+        self.rows.append(
+            {
+                "mower_id": m.id,
+                "mission_id": t.mission_id,
+                "boot": t.boot,
+                "seq": t.seq,
+                "t": t.t,
+                "lon": t.lon,
+                "lat": t.lat,
+                "x": t.x,
+                "y": t.y,
+                "heading_deg": t.heading_deg,
+                "speed_mps": t.speed_mps,
+                "fix_quality": t.fix_quality,
+                "cutting": t.cutting,
+            }
+        )
+
+    def _on_event(self, item: Incoming) -> None:
+        try:
+            ev = decode(Event, item.payload, MAX_EVENT_BYTES)
+        except ProtocolError as exc:
+            self.stats["invalid"] += 1
+            log.warning("event from %s refused: %s", item.mower_id, exc)
+            return
+        if ev.mower_id != item.mower_id:
+            self.stats["invalid"] += 1
+            return
+        asyncio.get_running_loop().create_task(asyncio.to_thread(self._apply_event, ev))
+
+    def _apply_event(self, ev: Event) -> None:
+        with self.sf() as db:
+            if ev.kind == EventKind.alert:
+                alert = Alert(
+                    mower_id=ev.mower_id, mission_id=ev.mission_id, code=ev.code, message=ev.message
+                )
+                db.add(alert)
+                db.commit()
+                self._publish_threadsafe(
+                    {
+                        "type": "alert",
+                        "id": alert.id,
+                        "mower_id": ev.mower_id,
+                        "mission_id": ev.mission_id,
+                        "code": ev.code,
+                        "message": ev.message,
+                        "at": alert.at.isoformat(),
+                    },
+                    ev.mower_id,
+                )
+            if ev.mission_id is not None and ev.mission_state is not None:
+                mission = db.get(MissionRecord, ev.mission_id)
+                if mission is None or mission.mower_id != ev.mower_id:
+                    return
+                target = MissionState(ev.mission_state)
+                if can_transition(MissionState(mission.state), target):
+                    transition(db, mission, target, f"mower:{ev.mower_id}", ev.message)
+                    if ev.progress is not None:
+                        mission.progress = ev.progress
+                    self._finish_if_terminal(mission)
+                    db.commit()
+                    self._publish_mission(mission)
+
+    def _publish_threadsafe(self, msg: dict[str, Any], mower_id: str | None) -> None:
+        """Hands a hub message to the event loop (callers may run on worker threads)."""
+        self._event_loop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
+
+    def _publish_mission(self, mission: MissionRecord) -> None:
+        am = self.active.get(mission.id)
+        msg = {
+            "type": "mission",
+            "mission_id": mission.id,
+            "mower_id": mission.mower_id,
+            "state": mission.state,
+            "reason": mission.reason,
+            "progress": mission.progress,
+            "covered_fraction": am.coverage.fraction if am else mission.covered_fraction,
+        }
+        self._publish_threadsafe(msg, mission.mower_id)
+
+    def _finish_if_terminal(self, mission: MissionRecord) -> None:
+        if MissionState(mission.state) in TERMINAL:
+            am = self.active.pop(mission.id, None)
+            if am is not None:
+                mission.covered_fraction = am.coverage.fraction
+                if mission.state == MissionState.completed.value:
+                    mission.progress = 1.0
+
+    async def _fill_gaps(self, mower_id: str) -> None:
+        """Asks the agent for the telemetry it kept that never arrived (a link or backend outage)."""
+        m = self.mowers[mower_id]
+        if m.replaying or not m.missing or self.link is None:
+            return
+        m.replaying = True
+        try:
+            first, last = min(m.missing), max(m.missing)
+            req = ReplayRequest(boot=m.boot or "", first_seq=first, last_seq=last)
+            replies = await asyncio.to_thread(
+                self.link.query, keys.replay(mower_id), encode(req), self.settings.command_timeout_s * 2
+            )
+            for payload in replies:
+                for line in payload.splitlines():
+                    if line:
+                        self._on_telemetry(Incoming("telemetry", mower_id, line, time.time()))
+            if m.missing and replies:
+                # the agent no longer has these (its buffer is bounded): stop waiting for them
+                log.warning("mower %s could not replay %d samples", mower_id, len(m.missing))
+                m.missing.clear()
+                m.contiguous = m.seen_max
+        except Exception:
+            log.exception("gap filling for %s failed", mower_id)
+        finally:
+            m.replaying = False
+
+    # -- database ----------------------------------------------------------------------------------------
+    async def _flush_loop(self) -> None:
+        while True:
+            await asyncio.sleep(self.settings.ingest_flush_s)
+            await self.flush()
+
+    async def flush(self) -> None:
+        async with self._flush_lock:
+            batch = list(self.rows)
+            dirty_mowers = [m for m in self.mowers.values() if m.dirty]
+            dirty_missions = [a for a in self.active.values() if a.dirty]
+            if not (batch or dirty_mowers or dirty_missions):
+                return
+            for x in (*dirty_mowers, *dirty_missions):
+                x.dirty = False
+            mower_rows = [
+                {
+                    "id": m.id,
+                    "last_telemetry": m.telemetry,
+                    "boot": m.boot,
+                    "last_seq": m.contiguous,
+                    "last_seen": datetime.fromtimestamp(m.last_seen, UTC) if m.last_seen else None,
+                }
+                for m in dirty_mowers
+            ]
+            mission_rows = [
+                {
+                    "id": a.id,
+                    "progress": a.progress,
+                    "segment": a.segment,
+                    "covered_fraction": a.coverage.fraction,
+                }
+                for a in dirty_missions
+            ]
+            try:
+                await asyncio.to_thread(self._write, batch, mower_rows, mission_rows)
+            except SQLAlchemyError as exc:
+                if self._db_ok:
+                    log.error("database unavailable, %d track points buffered: %s", len(batch), exc)
+                self._db_ok = False
+                for x in (*dirty_mowers, *dirty_missions):
+                    x.dirty = True
+                return
+            self._db_ok = True
+            for _ in range(len(batch)):
+                self.rows.popleft()
+            self.stats["stored"] += sum(1 for r in batch if "_mower_new" not in r)
+
+    def _write(self, batch, mower_rows, mission_rows) -> None:
+        new_ids = [r["_mower_new"] for r in batch if "_mower_new" in r]
+        points = [r for r in batch if "_mower_new" not in r]
+        with self.sf() as db:
+            known = (
+                set(db.scalars(select(MowerRecord.id).where(MowerRecord.id.in_(new_ids))))
+                if new_ids
+                else set()
+            )
+            for mid in new_ids:
+                if mid not in known:
+                    known.add(mid)
+                    db.add(MowerRecord(id=mid, name=mid, approved=False))
+                    audit.record(db, "system", "mower.seen", mid, detail="unregistered mower appeared")
+            db.flush()
+            if points:
+                db.execute(insert(TrackPoint), points)
+            if mower_rows:
+                db.execute(update(MowerRecord), mower_rows)
+            for r in mission_rows:
+                mission = db.get(MissionRecord, r["id"])
+                if mission is not None and MissionState(mission.state) not in TERMINAL:
+                    mission.progress = r["progress"]
+                    mission.segment = r["segment"]
+                    mission.covered_fraction = r["covered_fraction"]
+            db.commit()
+
+    # -- presence ----------------------------------------------------------------------------------------
+    async def _presence_loop(self) -> None:
+        online: dict[str, bool] = {}
+        while True:
+            await asyncio.sleep(1.0)
+            now = time.time()
+            for m in list(self.mowers.values()):
+                state = m.online(now, self.settings.mower_stale_s)
+                if online.get(m.id) != state:
+                    online[m.id] = state
+                    self.hub.publish({"type": "mower", "mower_id": m.id, "online": state}, m.id)
+
+    def is_online(self, mower_id: str) -> bool:
+        m = self.mowers.get(mower_id)
+        return m is not None and m.online(time.time(), self.settings.mower_stale_s)
+
+    def set_approved(self, mower_id: str, approved: bool) -> None:
+        self._mower(mower_id).approved = approved
+
+    # -- reconciliation ----------------------------------------------------------------------------------
+    async def reconcile(self, mower_id: str) -> None:
+        """Brings missions in line with what the agent says it is doing (after a restart of either side)."""
+        if self.link is None:
+            return
+        try:
+            replies = await asyncio.to_thread(
+                self.link.query, keys.status(mower_id), b"{}", self.settings.command_timeout_s
+            )
+        except Exception:
+            log.exception("status query to %s failed", mower_id)
+            return
+        if not replies:
+            return
+        try:
+            st = decode(Status, replies[0], MAX_EVENT_BYTES)
+        except ProtocolError as exc:
+            log.warning("status from %s refused: %s", mower_id, exc)
+            return
+        await asyncio.to_thread(self._apply_status, mower_id, st)
+        m = self.mowers.get(mower_id)
+        if m is not None and m.boot == st.boot and st.last_telemetry_seq > m.seen_max:
+            m.missing.update(
+                range(m.seen_max + 1, min(st.last_telemetry_seq + 1, m.seen_max + 1 + MAX_MISSING))
+            )
+            m.seen_max = st.last_telemetry_seq
+            await self._fill_gaps(mower_id)
+
+    def _apply_status(self, mower_id: str, st: Status) -> None:
+        with self.sf() as db:
+            open_missions = db.scalars(
+                select(MissionRecord).where(
+                    MissionRecord.mower_id == mower_id,
+                    MissionRecord.state.in_(["dispatched", "running", "paused"]),
+                )
+            ).all()
+            for mission in open_missions:
+                if st.mission_id == mission.id and st.mission_state is not None:
+                    target = MissionState(st.mission_state)
+                    if target != MissionState(mission.state) and can_transition(
+                        MissionState(mission.state), target
+                    ):
+                        transition(
+                            db, mission, target, "reconcile", f"mower {mower_id} reports {target.value}"
+                        )
+                        mission.progress = st.progress
+                elif st.mission_id != mission.id:
+                    transition(
+                        db,
+                        mission,
+                        MissionState.failed,
+                        "reconcile",
+                        f"mower {mower_id} no longer has this mission (it reports "
+                        f"{'mission ' + str(st.mission_id) if st.mission_id else 'none'})",
+                    )
+                self._finish_if_terminal(mission)
+                db.commit()
+                self._publish_mission(mission)
+
+    # -- dispatch and commands ---------------------------------------------------------------------------
+    def _order(self, db: Session, mission: MissionRecord, start_segment: int = 0) -> MissionOrder:
+        plan = db.get(PlanRecord, mission.plan_id)
+        fld = db.get(FieldRecord, plan.field_id)
+        frame = frame_of(fld.origin_lon, fld.origin_lat)
+        local = to_local_geometry(fld.geometry, frame)
+        return MissionOrder(
+            mission_id=mission.id,
+            origin=(fld.origin_lon, fld.origin_lat),
+            field=local_geojson(local),
+            plan=plan.geojson_local,
+            cut_width_m=float(plan.params["cut_width_m"]),
+            min_turn_radius_m=float(plan.params["min_turn_radius_m"]),
+            speed_mps=float(plan.params.get("speed_mps", 1.5)),
+            start_segment=start_segment,
+            plan_hash=plan_hash(plan.geojson_local),
+        )
+
+    def _require_ready(self, mower_id: str) -> None:
+        m = self.mowers.get(mower_id)
+        if m is None or not m.approved:
+            raise FleetError(409, f"mower {mower_id} is not approved; an admin must approve it first")
+        if not self.is_online(mower_id):
+            raise FleetError(409, f"mower {mower_id} is offline")
+        if self.link is None:
+            raise FleetError(503, "the fleet link is not running")
+
+    async def dispatch(self, mission_id: int, user: str) -> None:
+        def prepare():
+            with self.sf() as db:
+                mission = db.get(MissionRecord, mission_id)
+                if mission is None:
+                    raise FleetError(404, f"no mission with id {mission_id}")
+                if mission.state != MissionState.pending.value:
+                    raise FleetError(
+                        409, f"mission {mission_id} is {mission.state}; only a pending one is dispatched"
+                    )
+                return mission.mower_id, encode(self._order(db, mission))
+
+        mower_id, payload = await asyncio.to_thread(prepare)
+        self._require_ready(mower_id)
+        s = self.settings
+        reply: Reply | None = None
+        for _attempt in range(s.dispatch_attempts):
+            answers = await asyncio.to_thread(
+                self.link.query, keys.mission(mower_id), payload, s.dispatch_timeout_s
+            )
+            if answers:
+                try:
+                    reply = decode(Reply, answers[0], MAX_EVENT_BYTES)
+                except ProtocolError as exc:
+                    reply = Reply(accepted=False, reason=f"unreadable reply ({exc})")
+                break
+        if reply is None:
+            reason = (
+                f"mower {mower_id} did not acknowledge the mission after {s.dispatch_attempts} attempts "
+                f"({s.dispatch_attempts * s.dispatch_timeout_s:g} s)"
+            )
+        elif not reply.accepted:
+            reason = f"rejected by mower {mower_id}: {reply.reason}"
+        else:
+            reason = ""
+
+        def record():
+            with self.sf() as db:
+                mission = db.get(MissionRecord, mission_id)
+                target = MissionState.dispatched if not reason else MissionState.failed
+                transition(db, mission, target, user, reason or "accepted by the mower")
+                audit.record(
+                    db,
+                    user,
+                    "mission.dispatch",
+                    f"mission {mission_id}",
+                    "ok" if not reason else "failed",
+                    reason,
+                )
+                if not reason:
+                    self._activate(db, mission)
+                db.commit()
+                self._publish_mission(mission)
+
+        await asyncio.to_thread(record)
+        if reply is None:
+            raise FleetError(504, reason)
+        if reason:
+            raise FleetError(409, reason)
+
+    async def command(
+        self, mower_id: str, name: CommandName, user: str, mission_id: int | None = None, **params: Any
+    ) -> Reply:
+        """Sends a command and waits for the agent's acknowledgement (audited either way)."""
+        m = self.mowers.get(mower_id)
+        if m is None:
+            raise FleetError(404, f"no mower {mower_id}")
+        if not m.approved:
+            raise FleetError(409, f"mower {mower_id} is not approved")
+        if not self.is_online(mower_id):
+            await asyncio.to_thread(
+                self._audit, user, f"command.{name.value}", mower_id, "refused", "offline"
+            )
+            raise FleetError(409, f"mower {mower_id} is offline; the command was not sent")
+        cmd = Command(
+            command=name, command_id=uuid.uuid4().hex, issued_by=user, mission_id=mission_id, **params
+        )
+        answers = await asyncio.to_thread(
+            self.link.query, keys.cmd(mower_id), encode(cmd), self.settings.command_timeout_s
+        )
+        if not answers:
+            await asyncio.to_thread(self._audit, user, f"command.{name.value}", mower_id, "timeout", "")
+            raise FleetError(504, f"mower {mower_id} did not acknowledge {name.value} in time")
+        try:
+            reply = decode(Reply, answers[0], 16 * 1024 * 1024)
+        except ProtocolError as exc:
+            raise FleetError(502, f"mower {mower_id} answered unreadably: {exc}") from exc
+        await asyncio.to_thread(
+            self._audit,
+            user,
+            f"command.{name.value}",
+            mower_id,
+            "accepted" if reply.accepted else "rejected",
+            reply.reason,
+        )
+        return reply
+
+    def _audit(self, user: str, action: str, target: str, result: str, detail: str) -> None:
+        with self.sf() as db:
+            audit.record(db, user, action, target, result, detail)
+            db.commit()
+
+    async def mission_command(self, mission_id: int, name: CommandName, user: str) -> None:
+        targets = {
+            CommandName.pause: MissionState.paused,
+            CommandName.resume: MissionState.running,
+            CommandName.abort: MissionState.aborted,
+        }
+
+        def load():
+            with self.sf() as db:
+                mission = db.get(MissionRecord, mission_id)
+                if mission is None:
+                    raise FleetError(404, f"no mission with id {mission_id}")
+                target = targets[name]
+                if not can_transition(MissionState(mission.state), target):
+                    raise FleetError(409, f"mission {mission_id} is {mission.state}; it cannot {name.value}")
+                return mission.mower_id, mission.state
+
+        mower_id, state = await asyncio.to_thread(load)
+        if name == CommandName.abort and state == MissionState.pending.value:
+            await asyncio.to_thread(
+                self._set_state, mission_id, MissionState.aborted, user, "aborted before dispatch"
+            )
+            return
+        reply = await self.command(mower_id, name, user, mission_id=mission_id)
+        if not reply.accepted:
+            raise FleetError(409, f"mower {mower_id} refused to {name.value}: {reply.reason}")
+        await asyncio.to_thread(self._set_state, mission_id, targets[name], user, f"{name.value} by {user}")
+
+    def _set_state(self, mission_id: int, target: MissionState, user: str, reason: str) -> None:
+        with self.sf() as db:
+            mission = db.get(MissionRecord, mission_id)
+            try:
+                transition(db, mission, target, user, reason)
+            except TransitionError:
+                return  # the agent's own event got there first
+            self._finish_if_terminal(mission)
+            audit.record(db, user, f"mission.{target.value}", f"mission {mission_id}")
+            db.commit()
+            self._publish_mission(mission)
+
+    def live_coverage(self, mission_id: int) -> float | None:
+        am = self.active.get(mission_id)
+        return am.coverage.fraction if am else None
+
+    def telemetry_of(self, mower_id: str) -> dict[str, Any] | None:
+        m = self.mowers.get(mower_id)
+        return m.telemetry if m else None
