@@ -414,7 +414,10 @@ class FleetService:
     async def _flush_loop(self) -> None:
         while True:
             await asyncio.sleep(self.settings.ingest_flush_s)
-            await self.flush()
+            try:
+                await self.flush()
+            except Exception:
+                log.exception("flushing telemetry to the database failed; it stays buffered")
 
     async def flush(self) -> None:
         async with self._flush_lock:
@@ -446,7 +449,7 @@ class FleetService:
             ]
             try:
                 await asyncio.to_thread(self._write, batch, mower_rows, mission_rows)
-            except SQLAlchemyError as exc:
+            except (SQLAlchemyError, OSError) as exc:
                 if self._db_ok:
                     log.error("database unavailable, %d track points buffered: %s", len(batch), exc)
                 self._db_ok = False

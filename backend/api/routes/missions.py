@@ -175,9 +175,10 @@ def _track_rows(db, mission_id: int):
 
 
 @router.get("/{mission_id}/track")
-def track(mission_id: int, db: DB, _user: Viewer) -> dict:
+async def track(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
     """The track as driven, in the plan format: runs split where cutting or direction changes."""
     _get(db, mission_id)
+    await fleet.flush()  # what has been received is in the answer
     rows = _track_rows(db, mission_id)
     features, run, key = [], [], None
     for lon, lat, _x, _y, cutting, speed, _t in rows:
@@ -210,9 +211,10 @@ def track(mission_id: int, db: DB, _user: Viewer) -> dict:
 
 
 @router.get("/{mission_id}/coverage")
-def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
+async def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
     """The mowed area (the swept cutter footprint) as a GeoJSON Feature in WGS84."""
     m = _get(db, mission_id)
+    await fleet.flush()
     plan = db.get(PlanRecord, m.plan_id)
     field = db.get(FieldRecord, plan.field_id)
     frame = frame_of(field.origin_lon, field.origin_lat)

@@ -1,0 +1,251 @@
+"""The agent's remote monitoring link over Zenoh: presence, telemetry and events up; missions and commands down.
+
+- a liveliness token ``mowfleet/v1/mower/{id}/alive`` while the session is up;
+- telemetry on ``.../telemetry`` at the GPS rate; every sample is also kept in a bounded ring so that what
+  was published while the link was down can be replayed (queryable ``.../replay``) and tracks have no gaps;
+- events on ``.../event`` (reliable); while the link is down they wait in an outbox and go out in order
+  when it is back;
+- queryables ``.../mission``, ``.../cmd``, ``.../status`` answered by the agent core.
+
+Queries are taken from Zenoh's FIFO channels by our own thread (never inside a Zenoh callback); the link is
+"up" while the backend's heartbeat keeps arriving.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Protocol
+
+import zenoh
+
+from protocol import keys
+from protocol.messages import (
+    MAX_COMMAND_BYTES,
+    MAX_MISSION_BYTES,
+    Command,
+    Event,
+    MissionOrder,
+    ProtocolError,
+    Reply,
+    ReplayRequest,
+    Status,
+    Telemetry,
+    decode,
+    encode,
+)
+from protocol.zenoh_config import session_config
+
+log = logging.getLogger("mower.link")
+
+REPLAY_CHUNK = 500
+
+
+class AgentCore(Protocol):
+    """What the link needs from the agent (answers must be quick: they run on the link's thread)."""
+
+    def on_mission(self, order: MissionOrder) -> Reply: ...
+
+    def on_command(self, cmd: Command) -> Reply: ...
+
+    def status(self) -> Status: ...
+
+
+class AgentLink:
+    def __init__(
+        self,
+        mower_id: str,
+        endpoint: str,
+        core: AgentCore,
+        user: str = "",
+        password: str = "",
+        ring_size: int = 9000,  # 30 min at 5 Hz
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        if not keys.valid_mower_id(mower_id):
+            raise ValueError(f"invalid mower id {mower_id!r}")
+        self.mower_id = mower_id
+        self.endpoint = endpoint
+        self.core = core
+        self.user, self.password = user, password
+        self.clock = clock
+        self.ring: deque[Telemetry] = deque(maxlen=ring_size)
+        self.outbox: deque[Event] = deque(maxlen=10_000)
+        self.last_heartbeat: float | None = None
+        self.session: zenoh.Session | None = None
+        self._decls: list = []
+        self._tel_pub = self._ev_pub = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.query_errors = 0
+
+    # -- life cycle --------------------------------------------------------------------------------------
+    def start(self) -> None:
+        t = threading.Thread(target=self._connect_loop, name="link-connect", daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def _connect_loop(self) -> None:
+        delay = 0.2
+        while not self._stop.is_set():
+            try:
+                self._open()
+                return
+            except Exception as exc:
+                log.info("link: cannot reach %s yet (%s); retrying", self.endpoint, exc)
+                self._stop.wait(delay)
+                delay = min(delay * 2, 2.0)
+
+    def _open(self) -> None:
+        cfg = session_config("client", connect=[self.endpoint], user=self.user, password=self.password)
+        session = zenoh.open(cfg)
+        mid = self.mower_id
+        decls = [
+            session.liveliness().declare_token(keys.alive(mid)),
+            session.declare_subscriber(keys.SERVER_HEARTBEAT, self._on_heartbeat),
+        ]
+        tel = session.declare_publisher(keys.telemetry(mid), congestion_control=zenoh.CongestionControl.DROP)
+        ev = session.declare_publisher(
+            keys.event(mid),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+        )
+        decls += [tel, ev]
+        handlers = {
+            keys.mission(mid): self._answer_mission,
+            keys.cmd(mid): self._answer_command,
+            keys.status(mid): self._answer_status,
+            keys.replay(mid): self._answer_replay,
+        }
+        for key, handler in handlers.items():
+            q = session.declare_queryable(key)
+            decls.append(q)
+            t = threading.Thread(
+                target=self._serve, args=(q, handler), name=f"link-{key.rsplit('/', 1)[1]}", daemon=True
+            )
+            t.start()
+            self._threads.append(t)
+        with self._lock:
+            self.session, self._decls, self._tel_pub, self._ev_pub = session, decls, tel, ev
+        log.info("link: session open to %s", self.endpoint)
+
+    def close(self) -> None:
+        self._stop.set()
+        with self._lock:
+            session, decls = self.session, self._decls
+            self.session, self._decls, self._tel_pub, self._ev_pub = None, [], None, None
+        for d in reversed(decls):
+            try:
+                d.undeclare()
+            except Exception:
+                pass
+        if session is not None:
+            session.close()
+
+    # -- link state --------------------------------------------------------------------------------------
+    def _on_heartbeat(self, _sample: zenoh.Sample) -> None:
+        was_up = self.up()
+        self.last_heartbeat = self.clock()
+        if not was_up:
+            threading.Thread(target=self._flush_outbox, daemon=True).start()
+
+    def link_age(self) -> float:
+        """Seconds since the backend was last heard (infinite before the first time)."""
+        return float("inf") if self.last_heartbeat is None else self.clock() - self.last_heartbeat
+
+    def up(self, timeout_s: float = 1.5) -> bool:
+        return self.link_age() <= timeout_s
+
+    # -- up ----------------------------------------------------------------------------------------------
+    def publish_telemetry(self, t: Telemetry) -> None:
+        self.ring.append(t)
+        pub = self._tel_pub
+        if pub is not None:
+            try:
+                pub.put(encode(t))
+            except Exception as exc:  # session closing underneath us: the ring keeps the sample
+                log.debug("telemetry not sent: %s", exc)
+
+    def publish_event(self, e: Event) -> None:
+        if not self.up() or self._ev_pub is None:
+            self.outbox.append(e)
+            return
+        self._flush_outbox()
+        self._send_event(e)
+
+    def _send_event(self, e: Event) -> bool:
+        pub = self._ev_pub
+        if pub is None:
+            return False
+        try:
+            pub.put(encode(e))
+            return True
+        except Exception:
+            return False
+
+    def _flush_outbox(self) -> None:
+        while self.outbox:
+            e = self.outbox[0]
+            if not self._send_event(e):
+                return
+            self.outbox.popleft()
+
+    # -- down: queries on our own threads ----------------------------------------------------------------
+    def _serve(self, queryable, handler) -> None:
+        while not self._stop.is_set():
+            try:
+                query = queryable.recv()
+            except Exception:
+                return  # undeclared
+            try:
+                for payload in handler(query):
+                    query.reply(query.key_expr, payload)
+            except Exception:
+                self.query_errors += 1
+                log.exception("answering %s failed", query.key_expr)
+            finally:
+                query.drop()
+
+    @staticmethod
+    def _payload(query) -> bytes:
+        return query.payload.to_bytes() if query.payload is not None else b""
+
+    def _answer_mission(self, query):
+        try:
+            order = decode(MissionOrder, self._payload(query), MAX_MISSION_BYTES)
+        except ProtocolError as exc:
+            self.query_errors += 1
+            yield encode(Reply(accepted=False, reason=str(exc)))
+            return
+        yield encode(self.core.on_mission(order))
+
+    def _answer_command(self, query):
+        try:
+            cmd = decode(Command, self._payload(query), MAX_COMMAND_BYTES)
+        except ProtocolError as exc:
+            self.query_errors += 1
+            yield encode(Reply(accepted=False, reason=str(exc)))
+            return
+        yield encode(self.core.on_command(cmd))
+
+    def _answer_status(self, _query):
+        st = self.core.status()
+        st.last_telemetry_seq = self.ring[-1].seq if self.ring else -1
+        yield encode(st)
+
+    def _answer_replay(self, query):
+        try:
+            req = decode(ReplayRequest, self._payload(query), MAX_COMMAND_BYTES)
+        except ProtocolError:
+            self.query_errors += 1
+            return
+        wanted = [t for t in list(self.ring) if t.boot == req.boot and req.first_seq <= t.seq <= req.last_seq]
+        for i in range(0, len(wanted), REPLAY_CHUNK):
+            chunk = wanted[i : i + REPLAY_CHUNK]
+            yield b"\n".join(encode(t.model_copy(update={"replayed": True})) for t in chunk)
+        if not wanted:
+            yield b""

@@ -1,0 +1,333 @@
+"""The backend's fleet service and the agent's link over a real Zenoh TCP session on 127.0.0.1.
+
+The mower here is a scripted agent core behind the real AgentLink; the full agent runs in tests/e2e.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+
+import pytest
+
+from backend.db.models import PlanRecord
+from onboard_agent.link import AgentLink
+from protocol.geo import LocalFrame
+from protocol.messages import (
+    Command,
+    CommandName,
+    Event,
+    EventKind,
+    MissionOrder,
+    MissionState,
+    Reply,
+    Status,
+    Telemetry,
+    plan_hash,
+)
+
+FRAME = LocalFrame(5.0, 45.0)
+
+
+def wait_for(cond, timeout=10.0, what="condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+class ScriptedCore:
+    """A mower core that accepts well-formed missions and acknowledges commands."""
+
+    def __init__(self, mower_id: str) -> None:
+        self.mower_id = mower_id
+        self.boot = uuid.uuid4().hex[:8]
+        self.mission: MissionOrder | None = None
+        self.state: MissionState | None = None
+        self.commands: list[Command] = []
+        self.reject_reason = ""
+
+    def on_mission(self, order: MissionOrder) -> Reply:
+        if plan_hash(order.plan) != order.plan_hash:
+            return Reply(accepted=False, reason="plan hash does not match")
+        if self.reject_reason:
+            return Reply(accepted=False, reason=self.reject_reason)
+        self.mission, self.state = order, MissionState.running
+        return Reply(accepted=True)
+
+    def on_command(self, cmd: Command) -> Reply:
+        self.commands.append(cmd)
+        if cmd.command == CommandName.pause:
+            self.state = MissionState.paused
+        elif cmd.command == CommandName.resume:
+            self.state = MissionState.running
+        elif cmd.command == CommandName.abort:
+            self.state = MissionState.aborted
+        return Reply(accepted=True)
+
+    def status(self) -> Status:
+        return Status(
+            mower_id=self.mower_id,
+            boot=self.boot,
+            t=time.time(),
+            mission_id=self.mission.mission_id if self.mission else None,
+            mission_state=self.state,
+        )
+
+
+def square(size=40.0):
+    return [list(p) for p in FRAME.coords_to_wgs84([(0, 0), (size, 0), (size, size), (0, size), (0, 0)])]
+
+
+def simple_plan():
+    feats = []
+    for k in range(3):
+        x = 1.0 + k * 1.2
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": {"seq": k, "kind": "swath", "direction": "forward", "cutting": True},
+                "geometry": {"type": "LineString", "coordinates": [[x, 1.0], [x, 39.0]]},
+            }
+        )
+    return {"type": "FeatureCollection", "features": feats, "stats": {"predicted_missed_fraction": 0.9}}
+
+
+@pytest.fixture
+def fleet_app(client, admin_headers, settings, app):
+    endpoint = settings.zenoh_listen
+    field = client.post(
+        "/api/v1/fields",
+        json={"name": "f", "geometry": {"type": "Polygon", "coordinates": [square()]}},
+        headers=admin_headers,
+    ).json()
+    with app.state.session_factory() as db:
+        plan = PlanRecord(
+            field_id=field["id"],
+            params={"cut_width_m": 1.2, "min_turn_radius_m": 2.77},
+            stats={"predicted_missed_fraction": 0.9},
+            geojson_local=simple_plan(),
+            created_by="t",
+        )
+        db.add(plan)
+        db.commit()
+        plan_id = plan.id
+    return endpoint, plan_id
+
+
+@pytest.fixture
+def mower(fleet_app, client, admin_headers):
+    endpoint, _ = fleet_app
+    r = client.post("/api/v1/mowers", json={"id": "m1", "name": "Mower 1"}, headers=admin_headers)
+    assert r.status_code == 201
+    core = ScriptedCore("m1")
+    link = AgentLink("m1", endpoint, core)
+    link.start()
+    stop = threading.Event()
+    seq = [0]
+
+    def publish():
+        while not stop.is_set():
+            m = core.mission
+            x, y = 1.0 + 0.0, 1.0 + seq[0] * 0.3
+            lon, lat = FRAME.to_wgs84(x, y)
+            link.publish_telemetry(
+                Telemetry(
+                    mower_id="m1",
+                    boot=core.boot,
+                    seq=seq[0],
+                    t=time.time(),
+                    lon=lon,
+                    lat=lat,
+                    x=x,
+                    y=y,
+                    fix_quality=4,
+                    cutting=m is not None and core.state == MissionState.running,
+                    mission_id=m.mission_id if m else None,
+                    mission_state=core.state,
+                    progress=min(1.0, seq[0] / 200),
+                )
+            )
+            seq[0] += 1
+            time.sleep(0.05)
+
+    t = threading.Thread(target=publish, daemon=True)
+    t.start()
+    wait_for(
+        lambda: (
+            (b := client.get("/api/v1/mowers/m1", headers=admin_headers).json())["online"]
+            and b["telemetry"] is not None
+        ),
+        what="online with telemetry",
+    )
+    yield core, link, seq
+    stop.set()
+    t.join()
+    link.close()
+
+
+def test_presence_and_live_telemetry(client, admin_headers, mower):
+    core, link, _ = mower
+    body = client.get("/api/v1/mowers/m1", headers=admin_headers).json()
+    assert body["approved"] and body["online"]
+    assert body["telemetry"]["fix_quality"] == 4
+    link.close()
+    wait_for(
+        lambda: not client.get("/api/v1/mowers/m1", headers=admin_headers).json()["online"], what="offline"
+    )
+
+
+def test_dispatch_pause_resume_complete_with_transitions(client, admin_headers, mower, fleet_app, app):
+    core, link, _ = mower
+    _, plan_id = fleet_app
+    m = client.post(
+        "/api/v1/missions", json={"plan_id": plan_id, "mower_id": "m1"}, headers=admin_headers
+    ).json()
+    assert m["state"] == "pending"
+    r = client.post(f"/api/v1/missions/{m['id']}/dispatch", headers=admin_headers)
+    assert r.status_code == 200, r.text
+    assert r.json()["state"] == "dispatched"
+    assert core.mission.mission_id == m["id"] and core.mission.cut_width_m == 1.2
+    link.publish_event(
+        Event(
+            mower_id="m1",
+            boot=core.boot,
+            seq=1,
+            t=time.time(),
+            kind=EventKind.state,
+            code="running",
+            mission_id=m["id"],
+            mission_state=MissionState.running,
+        )
+    )
+    wait_for(
+        lambda: client.get(f"/api/v1/missions/{m['id']}", headers=admin_headers).json()["state"] == "running",
+        what="running",
+    )
+    assert client.post(f"/api/v1/missions/{m['id']}/pause", headers=admin_headers).json()["state"] == "paused"
+    assert core.commands[-1].command == CommandName.pause
+    assert (
+        client.post(f"/api/v1/missions/{m['id']}/resume", headers=admin_headers).json()["state"] == "running"
+    )
+    wait_for(
+        lambda: (
+            client.get(f"/api/v1/missions/{m['id']}", headers=admin_headers).json()["covered_fraction"] > 0
+        ),
+        what="coverage",
+    )
+    link.publish_event(
+        Event(
+            mower_id="m1",
+            boot=core.boot,
+            seq=2,
+            t=time.time(),
+            kind=EventKind.state,
+            code="completed",
+            mission_id=m["id"],
+            mission_state=MissionState.completed,
+        )
+    )
+    done = wait_for(
+        lambda: (
+            (b := client.get(f"/api/v1/missions/{m['id']}", headers=admin_headers).json())["state"]
+            == "completed"
+            and b
+        ),
+        what="completed",
+    )
+    assert [t["to_state"] for t in done["transitions"]] == [
+        "pending",
+        "dispatched",
+        "running",
+        "paused",
+        "running",
+        "completed",
+    ]
+    assert done["transitions"][3]["by"] == "admin"
+    assert done["transitions"][2]["by"] == "mower:m1"
+    assert done["progress"] == 1.0 and done["covered_fraction"] > 0
+    track = client.get(f"/api/v1/missions/{m['id']}/track", headers=admin_headers).json()
+    assert track["stats"]["points"] > 3
+    cov = client.get(f"/api/v1/missions/{m['id']}/coverage", headers=admin_headers).json()
+    assert cov["geometry"]["type"] in ("Polygon", "MultiPolygon") and cov["properties"]["mowed_area_m2"] > 0
+
+
+def test_a_rejected_mission_fails_with_the_mowers_reason(client, admin_headers, mower, fleet_app):
+    core, _, _ = mower
+    core.reject_reason = "cutting width 1.2 m does not match the deck (2.4 m)"
+    _, plan_id = fleet_app
+    m = client.post(
+        "/api/v1/missions", json={"plan_id": plan_id, "mower_id": "m1"}, headers=admin_headers
+    ).json()
+    r = client.post(f"/api/v1/missions/{m['id']}/dispatch", headers=admin_headers)
+    assert r.status_code == 409
+    assert "rejected by mower m1: cutting width" in r.json()["detail"]
+    body = client.get(f"/api/v1/missions/{m['id']}", headers=admin_headers).json()
+    assert body["state"] == "failed" and "cutting width" in body["reason"]
+
+
+def test_commands_to_an_offline_or_unknown_mower_get_clear_errors(client, admin_headers, fleet_app):
+    _, plan_id = fleet_app
+    client.post("/api/v1/mowers", json={"id": "ghost"}, headers=admin_headers)
+    m = client.post(
+        "/api/v1/missions", json={"plan_id": plan_id, "mower_id": "ghost"}, headers=admin_headers
+    ).json()
+    r = client.post(f"/api/v1/missions/{m['id']}/dispatch", headers=admin_headers)
+    assert r.status_code == 409 and "ghost is offline" in r.json()["detail"]
+    assert client.get(f"/api/v1/missions/{m['id']}", headers=admin_headers).json()["state"] == "pending"
+    r = client.post("/api/v1/mowers/ghost/commands", json={"command": "estop"}, headers=admin_headers)
+    assert r.status_code == 409 and "offline" in r.json()["detail"]
+    r = client.post("/api/v1/mowers/nobody/commands", json={"command": "estop"}, headers=admin_headers)
+    assert r.status_code == 404
+
+
+def test_an_unapproved_mower_is_listed_but_gets_no_missions(client, admin_headers, fleet_app):
+    endpoint, plan_id = fleet_app
+    core = ScriptedCore("stranger")
+    link = AgentLink("stranger", endpoint, core)
+    link.start()
+    try:
+        lon, lat = FRAME.to_wgs84(5, 5)
+        wait_for(lambda: link.session is not None, what="session")
+        for i in range(40):
+            link.publish_telemetry(
+                Telemetry(mower_id="stranger", boot=core.boot, seq=i, t=time.time(), lon=lon, lat=lat)
+            )
+            time.sleep(0.05)
+            if any(x["id"] == "stranger" for x in client.get("/api/v1/mowers", headers=admin_headers).json()):
+                break
+        listed = {x["id"]: x for x in client.get("/api/v1/mowers", headers=admin_headers).json()}
+        assert listed["stranger"]["approved"] is False
+        r = client.post(
+            "/api/v1/missions", json={"plan_id": plan_id, "mower_id": "stranger"}, headers=admin_headers
+        )
+        assert r.status_code == 409 and "unregistered" in r.json()["detail"]
+        assert (
+            client.post("/api/v1/mowers/stranger/approve", headers=admin_headers).json()["approved"] is True
+        )
+        r = client.post(
+            "/api/v1/missions", json={"plan_id": plan_id, "mower_id": "stranger"}, headers=admin_headers
+        )
+        assert r.status_code == 201
+    finally:
+        link.close()
+
+
+def test_telemetry_published_during_an_outage_is_filled_in(client, admin_headers, mower, app):
+    core, link, seq = mower
+    fleet = app.state.fleet
+    # the mower keeps publishing, but its samples are lost on the way for a while
+    real_pub = link._tel_pub
+    link._tel_pub = None
+    time.sleep(1.0)
+    lost_from = fleet.mowers["m1"].seen_max + 1
+    link._tel_pub = real_pub
+    wait_for(lambda: fleet.mowers["m1"].seen_max > lost_from + 5, what="new samples")
+    wait_for(lambda: not fleet.mowers["m1"].missing, what="gap filled")
+    m = fleet.mowers["m1"]
+    assert m.contiguous == m.seen_max
+    assert fleet.stats["replayed"] >= 10
