@@ -1,4 +1,4 @@
-"""The agent's remote monitoring link over Zenoh: presence, telemetry and events up; missions and commands down.
+"""The agent's remote monitoring link over Zenoh: presence, telemetry and events up; missions, commands down.
 
 - a liveliness token ``mowfleet/v1/mower/{id}/alive`` while the session is up;
 - telemetry on ``.../telemetry`` at the GPS rate; every sample is also kept in a bounded ring so that what
@@ -13,6 +13,7 @@ Queries are taken from Zenoh's FIFO channels by our own thread (never inside a Z
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -30,8 +31,8 @@ from protocol.messages import (
     Event,
     MissionOrder,
     ProtocolError,
-    Reply,
     ReplayRequest,
+    Reply,
     Status,
     Telemetry,
     decode,
@@ -139,10 +140,8 @@ class AgentLink:
             session, decls = self.session, self._decls
             self.session, self._decls, self._tel_pub, self._ev_pub = None, [], None, None
         for d in reversed(decls):
-            try:
+            with contextlib.suppress(Exception):
                 d.undeclare()
-            except Exception:
-                pass
         if session is not None:
             session.close()
 

@@ -171,7 +171,7 @@ def mower(fleet_app, client, admin_headers):
 
 
 def test_presence_and_live_telemetry(client, admin_headers, mower):
-    core, link, _ = mower
+    _core, link, _ = mower
     body = client.get("/api/v1/mowers/m1", headers=admin_headers).json()
     assert body["approved"] and body["online"]
     assert body["telemetry"]["fix_quality"] == 4
@@ -318,7 +318,7 @@ def test_an_unapproved_mower_is_listed_but_gets_no_missions(client, admin_header
 
 
 def test_telemetry_published_during_an_outage_is_filled_in(client, admin_headers, mower, app):
-    core, link, seq = mower
+    _core, link, _seq = mower
     fleet = app.state.fleet
     # the mower keeps publishing, but its samples are lost on the way for a while
     real_pub = link._tel_pub
