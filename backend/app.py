@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
-from backend.api.routes import alerts, auth, fields, live, missions, mowers, users
+from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, users
 from backend.auth import LoginRateLimiter, Role, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
@@ -94,7 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, fields, mowers, missions, alerts, live):
+    for module in (auth, users, fields, mowers, missions, alerts, fleet, live):
         api.include_router(module.router)
 
     @api.get("/health", tags=["health"])

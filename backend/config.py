@@ -49,6 +49,7 @@ class Settings(BaseSettings):
     track_resolution_m: float = 0.1  # a track point is kept when the mower moved this far (0: every sample)
     track_max_interval_s: float = 5.0  # ... or when this long passed since the last kept point
     ingest_flush_s: float = 0.5
+    mower_snapshot_s: float = 5.0  # how often each mower's latest telemetry is written to the database
 
     # simulated mowers started by `mowfleet serve`
     sim_mowers: int = 3

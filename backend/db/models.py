@@ -136,7 +136,7 @@ class TrackPoint(Base):
     __tablename__ = "track_points"
     __table_args__ = (
         Index("ix_track_points_mission_seq", "mission_id", "boot", "seq"),
-        Index("ix_track_points_mower_t", "mower_id", "t"),
+        Index("ix_track_points_mower_seq", "mower_id", "boot", "seq"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)

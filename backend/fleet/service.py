@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import insert, select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -55,6 +55,23 @@ log = logging.getLogger("mowfleet.fleet")
 
 MAX_MISSING = 50_000  # sequence numbers awaited per mower for gap filling
 MAX_BUFFERED_ROWS = 2_000_000
+
+
+TRACK_COLUMNS = (
+    "mower_id", "mission_id", "boot", "seq", "t", "lon", "lat", "x", "y", "heading_deg", "speed_mps",
+    "fix_quality", "cutting",
+)
+
+
+def _insert_track_points(db: Session, rows: list[tuple]) -> None:
+    """One executemany through the driver: the hot path of ingest, kept short so it holds the GIL briefly."""
+    conn = db.connection()
+    mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"
+    sql = (
+        f"INSERT INTO track_points ({', '.join(TRACK_COLUMNS)}) "
+        f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))})"
+    )
+    conn.exec_driver_sql(sql, rows)
 
 
 class FleetError(Exception):
@@ -103,12 +120,14 @@ class FleetService:
         self.link: FleetLink | None = None
         self.mowers: dict[str, MowerLive] = {}
         self.active: dict[int, ActiveMission] = {}
-        self.rows: deque[dict[str, Any]] = deque()
+        self.rows: deque[tuple] = deque()  # track points (TRACK_COLUMNS) not yet written
+        self.new_mowers: list[str] = []  # mower ids heard for the first time, not yet written
         self.stats = {"received": 0, "ingested": 0, "duplicates": 0, "invalid": 0, "replayed": 0, "stored": 0}
         self.latency_ms: deque[float] = deque(maxlen=100_000)
         self._tasks: list[asyncio.Task] = []
         self._flush_lock = asyncio.Lock()
-        self._db_ok = True
+        self.db_ok = True
+        self._last_snapshot = 0.0
 
     # -- life cycle --------------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -130,8 +149,9 @@ class FleetService:
         for t in self._tasks:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
-        self._drain()
-        await self.flush()
+        while self._drain():
+            pass
+        await self.flush(all_mowers=True)
         if self.link is not None:
             await asyncio.to_thread(self.link.close)
             self.link = None
@@ -140,13 +160,18 @@ class FleetService:
         """Mowers and unfinished missions from the database: the starting point of reconciliation."""
         with self.sf() as db:
             for m in db.scalars(select(MowerRecord)):
+                last = m.last_seq
+                if m.boot is not None:
+                    # the snapshot may be older than the newest stored point
+                    stored = db.scalar(
+                        select(func.max(TrackPoint.seq)).where(
+                            TrackPoint.mower_id == m.id, TrackPoint.boot == m.boot, TrackPoint.seq > last
+                        )
+                    )
+                    last = max(last, stored if stored is not None else -1)
                 self.mowers[m.id] = MowerLive(
-                    id=m.id,
-                    approved=m.approved,
-                    telemetry=m.last_telemetry,
-                    boot=m.boot,
-                    seen_max=m.last_seq,
-                    contiguous=m.last_seq,
+                    id=m.id, approved=m.approved, telemetry=m.last_telemetry, boot=m.boot,
+                    seen_max=last, contiguous=last,
                 )
             open_states = [s.value for s in MissionState if s not in TERMINAL and s != MissionState.pending]
             for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(open_states))):
@@ -178,9 +203,10 @@ class FleetService:
     async def _ingest_loop(self) -> None:
         while True:
             n = self._drain()
-            await asyncio.sleep(0.005 if n else 0.02)
+            # small chunks, so WebSocket senders run between them
+            await asyncio.sleep(0 if n else 0.01)
 
-    def _drain(self, limit: int = 20_000) -> int:
+    def _drain(self, limit: int = 250) -> int:
         if self.link is None:
             return 0
         n = 0
@@ -217,7 +243,7 @@ class FleetService:
         m = self.mowers.get(mower_id)
         if m is None:
             m = self.mowers[mower_id] = MowerLive(id=mower_id)
-            self.rows.append({"_mower_new": mower_id})
+            self.new_mowers.append(mower_id)
         return m
 
     def _accept_seq(self, m: MowerLive, boot: str, seq: int) -> bool:
@@ -297,21 +323,8 @@ class FleetService:
             self.rows.popleft()
             log.error("track buffer full: the oldest buffered point was dropped")
         self.rows.append(
-            {
-                "mower_id": m.id,
-                "mission_id": t.mission_id,
-                "boot": t.boot,
-                "seq": t.seq,
-                "t": t.t,
-                "lon": t.lon,
-                "lat": t.lat,
-                "x": t.x,
-                "y": t.y,
-                "heading_deg": t.heading_deg,
-                "speed_mps": t.speed_mps,
-                "fix_quality": t.fix_quality,
-                "cutting": t.cutting,
-            }
+            (m.id, t.mission_id, t.boot, t.seq, t.t, t.lon, t.lat, t.x, t.y, t.heading_deg, t.speed_mps,
+             t.fix_quality, t.cutting)
         )
 
     def _on_event(self, item: Incoming) -> None:
@@ -419,12 +432,18 @@ class FleetService:
             except Exception:
                 log.exception("flushing telemetry to the database failed; it stays buffered")
 
-    async def flush(self) -> None:
+    async def flush(self, all_mowers: bool = False) -> None:
+        """Writes buffered track points, mission progress and (every mower_snapshot_s) mower snapshots."""
         async with self._flush_lock:
             batch = list(self.rows)
-            dirty_mowers = [m for m in self.mowers.values() if m.dirty]
+            new_ids, self.new_mowers = self.new_mowers, []
+            now = time.monotonic()
+            snapshot = all_mowers or now - self._last_snapshot >= self.settings.mower_snapshot_s
+            if snapshot:
+                self._last_snapshot = now
+            dirty_mowers = [m for m in self.mowers.values() if m.dirty] if snapshot else []
             dirty_missions = [a for a in self.active.values() if a.dirty]
-            if not (batch or dirty_mowers or dirty_missions):
+            if not (batch or new_ids or dirty_mowers or dirty_missions):
                 return
             for x in (*dirty_mowers, *dirty_missions):
                 x.dirty = False
@@ -448,22 +467,21 @@ class FleetService:
                 for a in dirty_missions
             ]
             try:
-                await asyncio.to_thread(self._write, batch, mower_rows, mission_rows)
+                await asyncio.to_thread(self._write, new_ids, batch, mower_rows, mission_rows)
             except (SQLAlchemyError, OSError) as exc:
-                if self._db_ok:
+                if self.db_ok:
                     log.error("database unavailable, %d track points buffered: %s", len(batch), exc)
-                self._db_ok = False
+                self.db_ok = False
                 for x in (*dirty_mowers, *dirty_missions):
                     x.dirty = True
+                self.new_mowers.extend(new_ids)
                 return
-            self._db_ok = True
+            self.db_ok = True
             for _ in range(len(batch)):
                 self.rows.popleft()
-            self.stats["stored"] += sum(1 for r in batch if "_mower_new" not in r)
+            self.stats["stored"] += len(batch)
 
-    def _write(self, batch, mower_rows, mission_rows) -> None:
-        new_ids = [r["_mower_new"] for r in batch if "_mower_new" in r]
-        points = [r for r in batch if "_mower_new" not in r]
+    def _write(self, new_ids, points, mower_rows, mission_rows) -> None:
         with self.sf() as db:
             known = (
                 set(db.scalars(select(MowerRecord.id).where(MowerRecord.id.in_(new_ids))))
@@ -477,7 +495,7 @@ class FleetService:
                     audit.record(db, "system", "mower.seen", mid, detail="unregistered mower appeared")
             db.flush()
             if points:
-                db.execute(insert(TrackPoint), points)
+                _insert_track_points(db, points)
             if mower_rows:
                 db.execute(update(MowerRecord), mower_rows)
             for r in mission_rows:

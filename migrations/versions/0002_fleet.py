@@ -64,7 +64,7 @@ def upgrade() -> None:
     )
     with op.batch_alter_table("track_points", schema=None) as batch_op:
         batch_op.create_index("ix_track_points_mission_seq", ["mission_id", "boot", "seq"], unique=False)
-        batch_op.create_index("ix_track_points_mower_t", ["mower_id", "t"], unique=False)
+        batch_op.create_index("ix_track_points_mower_seq", ["mower_id", "boot", "seq"], unique=False)
 
     op.create_table(
         "missions",
@@ -117,7 +117,7 @@ def downgrade() -> None:
 
     op.drop_table("missions")
     with op.batch_alter_table("track_points", schema=None) as batch_op:
-        batch_op.drop_index("ix_track_points_mower_t")
+        batch_op.drop_index("ix_track_points_mower_seq")
         batch_op.drop_index("ix_track_points_mission_seq")
 
     op.drop_table("track_points")

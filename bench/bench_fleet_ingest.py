@@ -1,0 +1,216 @@
+"""Telemetry ingest benchmark: N mowers at F Hz into one backend process, watched over the WebSocket.
+
+    .venv/bin/python bench/bench_fleet_ingest.py [--mowers 1000] [--hz 5] [--seconds 30] [--database URL]
+
+Runs the real backend (`mowfleet serve`) as its own process, a load generator publishing telemetry for many
+mower ids over Zenoh TCP on 127.0.0.1, a raw Zenoh subscriber (the receive rate Zenoh itself delivers) and a
+WebSocket client of /api/v1/live; prints samples lost, publish-to-WebSocket latency, the backend's CPU per
+sample and the ratio of its ingest rate to the raw Zenoh receive rate measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import websockets
+import zenoh
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from protocol import keys  # noqa: E402
+from protocol.zenoh_config import session_config  # noqa: E402
+
+BIN = Path(sys.executable).parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+GENERATOR = r'''
+import json, sys, time, zenoh
+sys.path.insert(0, sys.argv[5])
+from protocol.zenoh_config import session_config
+endpoint, n, hz, seconds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+s = zenoh.open(session_config("client", connect=[endpoint]))
+pubs = [s.declare_publisher(f"mowfleet/v1/mower/load-{i:04d}/telemetry",
+                            congestion_control=zenoh.CongestionControl.BLOCK) for i in range(n)]
+time.sleep(1.0)
+tmpl = ('{"v":1,"mower_id":"load-%04d","boot":"b","seq":%d,"t":%.6f,"lon":%.8f,"lat":%.8f,'
+        '"heading_deg":90.0,"speed_mps":1.5,"fix_quality":4,"cutting":false}')
+period = 1.0 / hz
+start = time.time()
+sent = 0
+for k in range(int(seconds * hz)):
+    tick = start + k * period
+    delay = tick - time.time()
+    if delay > 0:
+        time.sleep(delay)
+    for i, p in enumerate(pubs):
+        p.put(tmpl % (i, k, time.time(), 8.0 + i * 1e-5, 47.0 + k * 1e-6))
+        sent += 1
+print(json.dumps({"sent": sent, "seconds": time.time() - start}))
+for p in pubs:
+    p.undeclare()
+s.close()
+'''
+
+
+async def ws_client(url: str, stop: threading.Event, out: dict) -> None:
+    counts: dict[str, set[int]] = {}
+    lat: list[float] = []
+    async with websockets.connect(url, max_size=None, max_queue=None) as ws:
+        out["connected"] = True
+        while not stop.is_set():
+            try:
+                text = await asyncio.wait_for(ws.recv(), timeout=0.5)
+            except TimeoutError:
+                continue
+            now = time.time()
+            msg = json.loads(text)
+            if msg.get("type") != "telemetry":
+                continue
+            tel = msg["telemetry"]
+            if not msg["mower_id"].startswith("load-"):
+                continue
+            counts.setdefault(msg["mower_id"], set()).add(tel["seq"])
+            lat.append((now - tel["t"]) * 1000.0)
+    out["counts"] = counts
+    out["latency_ms"] = lat
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mowers", type=int, default=1000)
+    ap.add_argument("--hz", type=float, default=5.0)
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--database", default="", help="database URL (default: SQLite in a temp dir)")
+    args = ap.parse_args()
+
+    tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
+    port, zport = free_port(), free_port()
+    endpoint = f"tcp/127.0.0.1:{zport}"
+    env = {
+        **os.environ, "MOWFLEET_DATA_DIR": str(tmp), "MOWFLEET_ADMIN_PASSWORD": "bench-admin-pw",
+        "MOWFLEET_ZENOH_LISTEN": endpoint, "MOWFLEET_SIM_MOWERS": "0",
+    }
+    if args.database:
+        env["MOWFLEET_DATABASE_URL"] = args.database
+    log = (tmp / "server.log").open("w")
+    server = subprocess.Popen([BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log,
+                              stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(150):
+            try:
+                if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        token = httpx.post(f"{base}/api/v1/auth/token",
+                           data={"username": "admin", "password": "bench-admin-pw"}).json()["access_token"]
+        headers = {"Authorization": f"Bearer {token}"}
+
+        raw = {"n": 0, "first": None, "last": None}
+
+        def on_raw(_s):
+            t = time.time()
+            raw["n"] += 1
+            raw["first"] = raw["first"] or t
+            raw["last"] = t
+
+        sub_session = zenoh.open(session_config("client", connect=[endpoint]))
+        raw_sub = sub_session.declare_subscriber(keys.ALL_TELEMETRY, on_raw)
+
+        stop = threading.Event()
+        ws_out: dict = {}
+        ws_thread = threading.Thread(
+            target=lambda: asyncio.run(ws_client(f"ws://127.0.0.1:{port}/api/v1/live?token={token}", stop, ws_out)),
+            daemon=True,
+        )
+        ws_thread.start()
+        while not ws_out.get("connected"):
+            time.sleep(0.05)
+
+        stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
+        cpu0 = cpu_seconds(server.pid)
+        if os.environ.get("BENCH_PROFILE"):
+            subprocess.Popen(["py-spy", "record", "-d", str(int(args.seconds)), "-o", os.environ["BENCH_PROFILE"],
+                              "-f", "raw", "-p", str(server.pid), "-t"])
+        gen = subprocess.run(
+            [sys.executable, "-c", GENERATOR, endpoint, str(args.mowers), str(args.hz), str(args.seconds),
+             str(ROOT)],
+            capture_output=True, text=True, check=True,
+        )
+        generated = json.loads(gen.stdout.strip().splitlines()[-1])
+        time.sleep(3.0)  # let the pipeline drain
+        cpu1 = cpu_seconds(server.pid)
+        stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
+        stop.set()
+        ws_thread.join(10)
+        raw_sub.undeclare()
+        sub_session.close()
+    finally:
+        server.terminate()
+        server.wait(20)
+
+    sent = generated["sent"]
+    ingested = stats1["ingested"] - stats0["ingested"]
+    counts = ws_out.get("counts", {})
+    ws_received = sum(len(v) for v in counts.values())
+    lat = sorted(ws_out.get("latency_ms", []))
+
+    def pct(q):
+        return lat[min(len(lat) - 1, int(q * len(lat)))] if lat else float("nan")
+
+    raw_rate = raw["n"] / (raw["last"] - raw["first"]) if raw["n"] > 1 else float("nan")
+    ingest_rate = ingested / generated["seconds"]
+    cpu = cpu1 - cpu0
+    rows = [
+        ("mowers x rate", f"{args.mowers} x {args.hz:g} Hz for {args.seconds:g} s"),
+        ("samples published", sent),
+        ("raw Zenoh subscriber received", raw["n"]),
+        ("backend ingested", ingested),
+        ("samples lost (published - ingested)", sent - ingested),
+        ("WebSocket client received", ws_received),
+        ("samples lost on the WebSocket", sent - ws_received),
+        ("publish -> WebSocket latency p50 / p99 / max (ms)", f"{pct(0.5):.1f} / {pct(0.99):.1f} / {pct(1.0):.1f}"),
+        ("publish -> backend ingest latency p50 / p99 (ms, backend's own)",
+         f"{stats1['ingest_latency_ms_p50']:.1f} / {stats1['ingest_latency_ms_p99']:.1f}"),
+        ("raw Zenoh receive rate (samples/s)", f"{raw_rate:.0f}"),
+        ("backend ingest rate (samples/s)", f"{ingest_rate:.0f}"),
+        ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}"),
+        ("backend CPU per sample (us)", f"{cpu / max(ingested, 1) * 1e6:.1f}"),
+        ("backend CPU (core share during the run)", f"{cpu / generated['seconds']:.2f}"),
+        ("track points stored", stats1["stored"] - stats0["stored"]),
+        ("invalid / duplicates", f"{stats1['invalid'] - stats0['invalid']} / "
+                                 f"{stats1['duplicates'] - stats0['duplicates']}"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    print("telemetry ingest benchmark")
+    for name, value in rows:
+        print(f"  {name:<{width}}  {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
