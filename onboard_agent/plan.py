@@ -1,0 +1,217 @@
+"""Loading a plan GeoJSON (the shared plan and track format) into local-metre segments and legs.
+
+A plan is a FeatureCollection of LineStrings in driving order, each with ``seq``, ``kind``
+(swath|headland|turn|transit), ``direction`` (forward|reverse) and ``cutting``. Coordinates are local metres
+(``local=True``) or WGS84 lon/lat; WGS84 plans are projected into the field's local frame, whose origin is the
+top-level ``"origin": [lon, lat]`` if present, else the plan's first coordinate.
+
+A *leg* is a maximal run of consecutive segments with the same driving direction: the trackers follow a leg
+as one continuous polyline (so they look ahead across a swath-to-turn joint) and a change of direction
+between legs is a cusp, where the vehicle stops and reverses.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from shapely.geometry import shape
+from shapely.geometry.base import BaseGeometry
+from shapely.ops import transform as shapely_transform
+
+from protocol.geo import LocalFrame
+
+KINDS = ("swath", "headland", "turn", "transit")
+FORWARD = 1
+REVERSE = -1
+_DIRECTIONS = {"forward": FORWARD, "reverse": REVERSE}
+
+
+class PlanError(ValueError):
+    """A plan that cannot be driven; the message says what is wrong and where."""
+
+
+@dataclass(frozen=True)
+class PlanSegment:
+    """One plan feature in local metres. ``direction`` is +1 (forward) or -1 (reverse)."""
+
+    seq: int
+    kind: str
+    direction: int
+    cutting: bool
+    points: np.ndarray  # (N, 2), driving order
+
+    @property
+    def length(self) -> float:
+        return float(np.sum(np.hypot(*np.diff(self.points, axis=0).T)))
+
+
+@dataclass(frozen=True)
+class Leg:
+    """Consecutive segments driven in one direction, concatenated into one polyline."""
+
+    direction: int
+    segment_indices: tuple[int, ...]  # into Plan.segments
+    points: np.ndarray  # (N, 2) without repeated joints
+    edge_segment: np.ndarray  # (N-1,) plan segment index of each edge
+
+
+@dataclass
+class Plan:
+    segments: list[PlanSegment]
+    frame: LocalFrame | None = None  # None for a plan given in local metres
+    field: BaseGeometry | None = None  # the field polygon in local metres, if the plan carries one
+    stats: dict[str, Any] = dc_field(default_factory=dict)
+
+    @property
+    def local(self) -> bool:
+        return self.frame is None
+
+    def legs(self) -> list[Leg]:
+        return build_legs(self.segments)
+
+    @property
+    def length(self) -> float:
+        return sum(s.length for s in self.segments)
+
+
+def _parse_direction(value: Any, where: str) -> int:
+    if value not in _DIRECTIONS:
+        raise PlanError(f"{where}: direction must be 'forward' or 'reverse', got {value!r}")
+    return _DIRECTIONS[value]
+
+
+def _clean_points(coords: Any, where: str) -> np.ndarray:
+    try:
+        arr = np.asarray(coords, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise PlanError(f"{where}: coordinates are not numbers") from exc
+    if arr.ndim != 2 or arr.shape[1] < 2 or arr.shape[0] < 2:
+        raise PlanError(f"{where}: a LineString needs at least two [x, y] positions")
+    arr = arr[:, :2]
+    if not np.all(np.isfinite(arr)):
+        raise PlanError(f"{where}: coordinates must be finite")
+    keep = np.ones(len(arr), dtype=bool)
+    keep[1:] = np.hypot(*np.diff(arr, axis=0).T) > 1e-9
+    arr = arr[keep]
+    if len(arr) < 2:
+        raise PlanError(f"{where}: LineString has zero length")
+    return arr
+
+
+def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
+    """Build a :class:`Plan` from a parsed plan GeoJSON document."""
+    if not isinstance(doc, Mapping) or doc.get("type") != "FeatureCollection":
+        raise PlanError("plan: expected a GeoJSON FeatureCollection")
+    features = doc.get("features")
+    if not isinstance(features, list) or not features:
+        raise PlanError("plan: the FeatureCollection has no features")
+
+    frame: LocalFrame | None = None
+    if not local:
+        origin = doc.get("origin")
+        if origin is None:
+            first = features[0].get("geometry", {}).get("coordinates", [[None, None]])[0]
+            origin = first
+        try:
+            frame = LocalFrame(float(origin[0]), float(origin[1]))
+        except (TypeError, ValueError, IndexError) as exc:
+            raise PlanError(f"plan: bad frame origin {origin!r}: {exc}") from exc
+
+    segments: list[PlanSegment] = []
+    for i, feat in enumerate(features):
+        where = f"feature {i}"
+        geom = feat.get("geometry") if isinstance(feat, Mapping) else None
+        if not isinstance(geom, Mapping) or geom.get("type") != "LineString":
+            raise PlanError(f"{where}: geometry must be a LineString")
+        props = feat.get("properties") or {}
+        kind = props.get("kind", "swath")
+        if kind not in KINDS:
+            raise PlanError(f"{where}: kind must be one of {', '.join(KINDS)}, got {kind!r}")
+        pts = _clean_points(geom.get("coordinates"), where)
+        if frame is not None:
+            pts = np.asarray(frame.coords_to_local(pts), dtype=float)
+        segments.append(
+            PlanSegment(
+                seq=int(props.get("seq", i)),
+                kind=kind,
+                direction=_parse_direction(props.get("direction", "forward"), where),
+                cutting=bool(props.get("cutting", kind in ("swath", "headland"))),
+                points=pts,
+            )
+        )
+
+    field_geom = None
+    if doc.get("field") is not None:
+        field_geom = load_field(doc["field"], frame)
+    return Plan(segments=segments, frame=frame, field=field_geom, stats=dict(doc.get("stats") or {}))
+
+
+def load_field(doc: Mapping[str, Any], frame: LocalFrame | None) -> BaseGeometry:
+    """A field polygon from a GeoJSON Feature, FeatureCollection (first feature) or geometry, local metres."""
+    if doc.get("type") == "FeatureCollection":
+        if not doc.get("features"):
+            raise PlanError("field: empty FeatureCollection")
+        doc = doc["features"][0]
+    if doc.get("type") == "Feature":
+        doc = doc.get("geometry") or {}
+    try:
+        geom = shape(doc)
+    except Exception as exc:  # shapely raises several types for malformed geometry
+        raise PlanError(f"field: not a GeoJSON geometry: {exc}") from exc
+    if geom.geom_type not in ("Polygon", "MultiPolygon"):
+        raise PlanError(f"field: expected a Polygon or MultiPolygon, got {geom.geom_type}")
+    if frame is not None:
+        geom = shapely_transform(lambda x, y, z=None: frame.to_local(x, y), geom)
+    if not geom.is_valid:
+        geom = geom.buffer(0)
+    return geom
+
+
+def load_plan(source: str | Path | Mapping[str, Any], local: bool = False) -> Plan:
+    """Load a plan from a file path or an already parsed GeoJSON mapping."""
+    if isinstance(source, Mapping):
+        return plan_from_geojson(source, local)
+    path = Path(source)
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        raise PlanError(f"{path}: cannot read: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise PlanError(f"{path}: not JSON: {exc}") from exc
+    return plan_from_geojson(doc, local)
+
+
+def build_legs(segments: list[PlanSegment]) -> list[Leg]:
+    """Group consecutive same-direction segments into legs (direction changes are cusps)."""
+    legs: list[Leg] = []
+    start = 0
+    for i in range(1, len(segments) + 1):
+        if i == len(segments) or segments[i].direction != segments[start].direction:
+            legs.append(_make_leg(segments, list(range(start, i))))
+            start = i
+    return legs
+
+
+def _make_leg(segments: list[PlanSegment], idx: list[int]) -> Leg:
+    pts: list[np.ndarray] = []
+    owner: list[np.ndarray] = []
+    for k in idx:
+        p = segments[k].points
+        # a repeated joint is dropped; a gap is bridged by a straight edge owned by the later segment
+        if pts and math.dist(pts[-1][-1], p[0]) < 1e-6:
+            p = p[1:]
+        if len(p) == 0:
+            continue
+        n_edges = len(p) if pts else len(p) - 1
+        pts.append(p)
+        owner.append(np.full(n_edges, k, dtype=int))
+    points = np.vstack(pts)
+    edges = np.concatenate(owner)
+    return Leg(segments[idx[0]].direction, tuple(idx), points, edges)
