@@ -1,0 +1,155 @@
+"""Following a whole plan: legs, cusps (stop, switch direction, continue), speed profile and progress.
+
+The follower owns the speed: it accelerates and decelerates at bounded rates, slows down to a creep speed
+when the end of a leg (a cusp, or the end of the plan) approaches, stops there, switches to the next leg in
+the opposite direction and drives on. The steering comes from a tracker (``Controller``); a tracker that does
+not support reverse (Stanley) has reverse legs driven by ``reverse_controller``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from onboard_agent.control.base import Controller, PathRef, VehicleState
+from onboard_agent.control.path import LegPath, wrap_angle
+from onboard_agent.control.pure_pursuit import PurePursuitController
+from onboard_agent.plan import Plan, PlanSegment
+
+
+@dataclass(frozen=True)
+class Command:
+    steer: float  # rad, left positive
+    speed: float  # m/s, negative in reverse
+
+
+@dataclass(frozen=True)
+class FollowerStatus:
+    state: str  # tracking | stopping | done
+    leg: int
+    segment: int  # index into Plan.segments
+    seq: int
+    kind: str
+    cutting: bool
+    direction: int
+    cross_track_m: float  # estimated, rear axle, left of travel positive
+    heading_error_rad: float
+    progress_m: float
+    plan_length_m: float
+    cusps: int
+
+    @property
+    def fraction(self) -> float:
+        return min(1.0, self.progress_m / self.plan_length_m) if self.plan_length_m > 0 else 1.0
+
+
+class PathFollower:
+    def __init__(
+        self,
+        plan: Plan,
+        controller: Controller,
+        speed: float = 1.5,
+        *,
+        reverse_controller: Controller | None = None,
+        accel: float = 0.8,
+        decel: float = 0.8,
+        creep_speed: float = 0.15,
+        end_tolerance: float = 0.03,
+        stopped_speed: float = 0.02,
+    ) -> None:
+        if speed <= 0:
+            raise ValueError("speed must be positive")
+        self.plan = plan
+        self.controller = controller
+        self.reverse_controller = reverse_controller
+        if not controller.supports_reverse and reverse_controller is None:
+            self.reverse_controller = PurePursuitController()
+        self.speed = speed
+        self.accel, self.decel = accel, decel
+        self.creep_speed = creep_speed
+        self.end_tolerance = end_tolerance
+        self.stopped_speed = stopped_speed
+        self.paths = [LegPath(leg) for leg in plan.legs()]
+        self._leg_start = [0.0]
+        for p in self.paths[:-1]:
+            self._leg_start.append(self._leg_start[-1] + p.total)
+        self.plan_length = self._leg_start[-1] + self.paths[-1].total
+        self.leg = 0
+        self.hint: int | None = None  # first projection searches the whole first leg
+        self.state = "tracking"
+        self.cusps = 0
+        self._v_cmd = 0.0
+        self.paused = False  # e.g. no RTK fix: brake to a stop and hold the position on the plan
+        self._status: FollowerStatus | None = None
+
+    @property
+    def path(self) -> LegPath:
+        return self.paths[self.leg]
+
+    @property
+    def done(self) -> bool:
+        return self.state == "done"
+
+    @property
+    def status(self) -> FollowerStatus | None:
+        return self._status
+
+    def active_controller(self) -> Controller:
+        if self.path.direction < 0 and not self.controller.supports_reverse:
+            assert self.reverse_controller is not None
+            return self.reverse_controller
+        return self.controller
+
+    def _target_speed(self, remaining: float) -> float:
+        if self.state != "tracking" or self.paused:
+            return 0.0
+        brake = math.sqrt(2.0 * self.decel * max(remaining, 0.0)) + self.creep_speed
+        return min(self.speed, brake)
+
+    def _ramp(self, target: float, dt: float) -> float:
+        step = (self.accel if abs(target) > abs(self._v_cmd) else self.decel) * dt
+        self._v_cmd += max(-step, min(step, target - self._v_cmd))
+        return self._v_cmd
+
+    def update(self, state: VehicleState, dt: float) -> Command:
+        """One control step from the estimated rear-axle state; returns the steering and speed command."""
+        if self.state == "done":
+            return Command(state.steer, self._ramp(0.0, dt))
+        path = self.path
+        p = path.project(state.x, state.y, self.hint)
+        self.hint = p.edge
+        remaining = path.total - p.s
+        if self.state == "tracking" and remaining <= self.end_tolerance:
+            self.state = "stopping"
+        if self.state == "stopping" and abs(state.v) < self.stopped_speed and abs(self._v_cmd) < 1e-3:
+            if self.leg + 1 < len(self.paths):
+                self.leg += 1
+                self.cusps += 1
+                self.state = "tracking"
+                path = self.path
+                p = path.project(state.x, state.y, 0)
+                self.hint = p.edge
+                remaining = path.total - p.s
+            else:
+                self.state = "done"
+        speed = self._ramp(path.direction * self._target_speed(remaining), dt)
+        ref = PathRef(path, path.direction, speed, self.hint)
+        steer, speed_out = self.active_controller().steer(state, ref, dt)
+        seg_index = path.segment_of_edge(p.edge)
+        seg: PlanSegment = self.plan.segments[seg_index]
+        yaw_travel = state.yaw if path.direction > 0 else state.yaw + math.pi
+        self._status = FollowerStatus(
+            state=self.state,
+            leg=self.leg,
+            segment=seg_index,
+            seq=seg.seq,
+            kind=seg.kind,
+            cutting=seg.cutting,
+            direction=path.direction,
+            cross_track_m=p.e,
+            heading_error_rad=wrap_angle(yaw_travel - p.heading),
+            progress_m=self._leg_start[self.leg] + min(max(p.s, 0.0), path.total),
+            plan_length_m=self.plan_length,
+            cusps=self.cusps,
+        )
+        return Command(steer, speed_out)

@@ -1,0 +1,114 @@
+"""Delay-aware LQR tracker: a steering-lag state in the model and a latency-compensating pose predictor.
+
+Error model at the rear axle, in the frame of the direction of travel (``s`` = +1 forward, -1 reverse, speed
+``u = |v|``, path curvature ``kappa``, virtual steering ``d = s * delta``, its feed-forward
+``d_ff = atan(L kappa)`` and ``d~ = d - d_ff``):
+
+    e'   = u psi                        cross-track error, left positive
+    psi' = (u / L) d~                   heading error
+    d~'  = (d~_cmd - d~) / tau          first-order steering lag                                  (L1)
+
+Discretised with a zero-order hold over the control period, x = [e, psi, d~] and the gain K minimises
+sum(x' Q x + r d~_cmd^2) (discrete Riccati equation, solved by iteration and cached per speed). The command is
+
+    delta_cmd = s * (d_ff(s_ahead) - K x),   e clipped to +-e_sat so that far from the path it
+                                               approaches at a bounded angle                      (L2)
+
+with the feed-forward taken ``u * tau`` ahead (preview over the steering lag). The loop delay is modelled
+twice: the steering lag is a state of the model (its value comes from the estimator's actuator model of the
+commands sent) and ``models_delay`` makes the pose estimator extrapolate each GNSS fix over the known latency
+with the commands sent since it was measured (a Smith-predictor-style state extrapolation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from onboard_agent.control.base import PathRef, VehicleState, clamp, travel_yaw
+from onboard_agent.control.path import wrap_angle
+
+
+def _expm(m: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with a Taylor series (small, well-scaled matrices)."""
+    norm = float(np.max(np.sum(np.abs(m), axis=1)))
+    k = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.5 else 0
+    a = m / (2**k)
+    result = np.eye(len(m))
+    term = np.eye(len(m))
+    for n in range(1, 14):
+        term = term @ a / n
+        result = result + term
+    for _ in range(k):
+        result = result @ result
+    return result
+
+
+def discrete_model(u: float, wheelbase: float, tau: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of (L1) at speed ``u``."""
+    a = np.array([[0.0, u, 0.0], [0.0, 0.0, u / wheelbase], [0.0, 0.0, -1.0 / tau]])
+    b = np.array([[0.0], [0.0], [1.0 / tau]])
+    m = np.zeros((4, 4))
+    m[:3, :3] = a
+    m[:3, 3:] = b
+    em = _expm(m * dt)
+    return em[:3, :3], em[:3, 3:]
+
+
+def dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: float, iters: int = 5000) -> np.ndarray:
+    """Gain of the infinite-horizon discrete LQR by Riccati iteration."""
+    p = q.copy()
+    for _ in range(iters):
+        bp = b.T @ p
+        k = np.linalg.solve(r + bp @ b, bp @ a)
+        p_next = q + a.T @ p @ (a - b @ k)
+        if np.max(np.abs(p_next - p)) < 1e-10 * max(1.0, float(np.max(np.abs(p)))):
+            p = p_next
+            break
+        p = p_next
+    bp = b.T @ p
+    return np.linalg.solve(r + bp @ b, bp @ a).ravel()
+
+
+@dataclass
+class LqrDelayController:
+    wheelbase: float = 1.6
+    max_steer: float = math.radians(30.0)
+    steer_tau: float = 0.15
+    control_dt: float = 0.05
+    q_e: float = 1.0 / 0.05**2  # weight of 5 cm cross-track error
+    q_psi: float = 1.0 / math.radians(3.0) ** 2
+    q_delta: float = 0.0
+    r: float = 1.0 / math.radians(10.0) ** 2
+    e_sat: float = 0.5  # m
+    name: str = "lqr"
+    supports_reverse: bool = True
+    models_delay: bool = True
+    _gains: dict[int, tuple[float, float, float]] = field(default_factory=dict, repr=False)
+
+    def reset(self) -> None:
+        pass
+
+    def gain(self, u: float) -> tuple[float, float, float]:
+        key = max(2, round(u * 10))  # 0.1 m/s buckets, at least 0.2 m/s
+        if key not in self._gains:
+            a, b = discrete_model(key / 10.0, self.wheelbase, self.steer_tau, self.control_dt)
+            q = np.diag([self.q_e, self.q_psi, self.q_delta])
+            k = dlqr(a, b, q, self.r)
+            self._gains[key] = (float(k[0]), float(k[1]), float(k[2]))
+        return self._gains[key]
+
+    def steer(self, state: VehicleState, ref: PathRef, dt: float) -> tuple[float, float]:
+        s = ref.direction
+        p = ref.project(state.x, state.y)
+        u = max(abs(state.v), abs(ref.speed))
+        psi = wrap_angle(travel_yaw(state.yaw, s) - p.heading)
+        kappa = ref.path.curvature_at(p.s + u * self.steer_tau)
+        d_ff = math.atan(self.wheelbase * kappa)
+        d_tilde = s * state.steer - math.atan(self.wheelbase * p.curvature)
+        k_e, k_psi, k_d = self.gain(u)
+        e = clamp(p.e, self.e_sat)
+        cmd = d_ff - (k_e * e + k_psi * psi + k_d * d_tilde)
+        return clamp(s * cmd, self.max_steer), ref.speed
