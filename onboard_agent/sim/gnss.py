@@ -1,0 +1,89 @@
+"""A GPS-RTK rover receiver with a dual-antenna heading, emitting NMEA (GGA, GST, HDT, RMC, VTG).
+
+Position error = white noise (``noise_m`` per axis) + a slow drift, a first-order Gauss-Markov process per
+axis with RMS ``drift_m`` and correlation time ``drift_tau_s``:
+
+    b[k+1] = phi b[k] + sqrt(1 - phi^2) drift_m w[k],   phi = exp(-T / drift_tau_s),  w ~ N(0, 1)
+
+Fix quality is 4 (RTK fixed) except inside scheduled events: ``"float"`` (quality 5, larger noise) or
+``"outage"`` (a GGA without position, quality 0, and no heading). Deterministic for a given numpy Generator.
+The sentences of one epoch are delivered together, ``latency_s`` after the measurement.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from onboard_agent.gps.heading import true_heading_from_yaw
+from onboard_agent.sim import nmea_emit
+from onboard_agent.sim.vehicle import VehicleSim
+from protocol.geo import LocalFrame
+
+
+@dataclass(frozen=True)
+class GnssEvent:
+    start_s: float
+    end_s: float
+    kind: str  # "float" | "outage"
+
+
+@dataclass(frozen=True)
+class GnssConfig:
+    rate_hz: float = 5.0
+    latency_s: float = 0.1
+    noise_m: float = 0.01
+    drift_m: float = 0.01
+    drift_tau_s: float = 60.0
+    heading_noise_deg: float = 0.3
+    dual_antenna: bool = True
+    float_noise_m: float = 0.10
+    antenna_offset: float = 0.0  # antenna ahead of the rear axle centre (m)
+    aux_every: int = 5  # RMC, VTG and GST once every N epochs (every epoch without a dual antenna)
+    events: tuple[GnssEvent, ...] = ()
+    utc_start_s: float = 10 * 3600.0
+
+
+class GnssSim:
+    def __init__(self, config: GnssConfig, frame: LocalFrame, rng: np.random.Generator) -> None:
+        self.config = config
+        self.frame = frame
+        self.rng = rng
+        self.period = 1.0 / config.rate_hz
+        self._phi = math.exp(-self.period / config.drift_tau_s) if config.drift_tau_s > 0 else 0.0
+        self._bias = rng.normal(0.0, config.drift_m, 2) if config.drift_m > 0 else np.zeros(2)
+        self._epoch = 0
+
+    def _state(self, t: float) -> str:
+        for ev in self.config.events:
+            if ev.start_s <= t < ev.end_s:
+                return ev.kind
+        return "fixed"
+
+    def measure(self, t: float, vehicle: VehicleSim) -> bytes:
+        """The NMEA sentences of the epoch measured at simulation time ``t``."""
+        c = self.config
+        self._epoch += 1
+        w = self.rng.standard_normal(5)
+        self._bias = self._phi * self._bias + math.sqrt(1.0 - self._phi**2) * c.drift_m * w[:2]
+        utc = c.utc_start_s + t
+        state = self._state(t)
+        if state == "outage":
+            return nmea_emit.gga(utc, math.nan, math.nan, 0)
+        noise = c.float_noise_m if state == "float" else c.noise_m
+        ax = vehicle.x + c.antenna_offset * math.cos(vehicle.yaw) + self._bias[0] + noise * w[2]
+        ay = vehicle.y + c.antenna_offset * math.sin(vehicle.yaw) + self._bias[1] + noise * w[3]
+        lon, lat = self.frame.to_wgs84(ax, ay)
+        out = [nmea_emit.gga(utc, lat, lon, 5 if state == "float" else 4)]
+        if c.dual_antenna:
+            heading = true_heading_from_yaw(vehicle.yaw) + c.heading_noise_deg * w[4]
+            out.append(nmea_emit.hdt(heading))
+        if not c.dual_antenna or self._epoch % c.aux_every == 0:
+            travel = vehicle.yaw if vehicle.v >= 0 else vehicle.yaw + math.pi
+            cog = true_heading_from_yaw(travel) + c.heading_noise_deg * w[4]
+            out.append(nmea_emit.rmc(utc, lat, lon, vehicle.v, cog))
+            out.append(nmea_emit.vtg(vehicle.v, cog))
+            out.append(nmea_emit.gst(utc, math.hypot(noise, c.drift_m)))
+        return b"".join(out)

@@ -1,0 +1,166 @@
+"""Running the onboard stack against the simulated vehicle and GNSS, faster than real time.
+
+Each physics step (``physics_dt``) the vehicle integrates; every GNSS period the receiver simulator measures
+and queues an epoch of NMEA that is delivered ``latency_s`` later to the agent's real parsing path
+(:class:`GnssReceiver`); every control period the agent estimates its pose (dead reckoning from the last fix,
+over the latency too for a delay-aware tracker), gates autonomy on RTK fixed, and the path follower commands
+steering and speed. Ground truth (the cutter centre and its cross-track error against the plan) is sampled
+at ``track_hz``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from onboard_agent.control.base import Controller, VehicleParams
+from onboard_agent.control.estimator import PoseEstimator
+from onboard_agent.control.follower import Command, PathFollower
+from onboard_agent.gps.gate import FixGate
+from onboard_agent.gps.receiver import GnssReceiver
+from onboard_agent.plan import Plan
+from onboard_agent.sim.gnss import GnssConfig, GnssSim
+from onboard_agent.sim.vehicle import VehicleSim
+from protocol.geo import LocalFrame
+
+# frame used to emit NMEA for plans given in local metres (any place works; the agent converts back)
+DEFAULT_ORIGIN = (8.5400, 47.3700)
+
+
+@dataclass
+class SimConfig:
+    speed: float = 1.5
+    physics_dt: float = 0.01
+    control_dt: float = 0.05
+    track_hz: float = 10.0
+    seed: int = 0
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    gnss: GnssConfig = field(default_factory=GnssConfig)
+    start_pose: tuple[float, float, float] | None = None  # rear axle x, y, yaw; default: on the plan start
+    cutter_offset: float = 0.8
+    max_time_s: float | None = None  # default: generous bound from the plan length
+
+
+@dataclass
+class SimRun:
+    """Ground-truth samples of a run (arrays of equal length) and run figures."""
+
+    t: np.ndarray
+    xy: np.ndarray  # cutter centre (true)
+    rear_xy: np.ndarray  # rear axle centre (true)
+    e: np.ndarray  # true cross-track error of the cutter centre (left of travel positive)
+    segment: np.ndarray  # plan segment index being driven
+    direction: np.ndarray
+    since_cusp: np.ndarray  # time since the start or the last cusp (s)
+    dist: np.ndarray  # distance travelled by the rear axle (m)
+    autonomous: np.ndarray  # gate open
+    duration_s: float
+    wall_s: float
+    completed: bool
+    cusps: int
+    rejected_nmea: int
+
+
+def initial_pose(plan: Plan) -> tuple[float, float, float]:
+    seg = plan.segments[0]
+    (x0, y0), (x1, y1) = seg.points[0], seg.points[1]
+    heading = math.atan2(y1 - y0, x1 - x0)
+    return float(x0), float(y0), heading if seg.direction > 0 else heading + math.pi
+
+
+def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None) -> SimRun:
+    cfg = config or SimConfig()
+    frame = plan.frame or LocalFrame(*DEFAULT_ORIGIN)
+    rng = np.random.default_rng(cfg.seed)
+    x, y, yaw = cfg.start_pose or initial_pose(plan)
+    veh = VehicleSim(x=x, y=y, yaw=yaw, params=cfg.vehicle, cutter_offset=cfg.cutter_offset)
+    gnss = GnssSim(cfg.gnss, frame, rng)
+    receiver = GnssReceiver(frame)
+    gate = FixGate()
+    latency = cfg.gnss.latency_s if controller.models_delay else 0.0
+    estimator = PoseEstimator(cfg.vehicle, latency_s=latency)
+    follower = PathFollower(plan, controller, cfg.speed)
+    truth_hint: int | None = None
+    truth_leg = -1
+
+    n_ctrl = max(1, round(cfg.control_dt / cfg.physics_dt))
+    n_gnss = max(1, round(1.0 / (cfg.gnss.rate_hz * cfg.physics_dt)))
+    n_track = max(1, round(1.0 / (cfg.track_hz * cfg.physics_dt)))
+    max_time = cfg.max_time_s or (120.0 + 3.0 * follower.plan_length / cfg.speed + 30.0 * len(follower.paths))
+    n_max = int(max_time / cfg.physics_dt)
+    ant = cfg.gnss.antenna_offset
+
+    pending: deque[tuple[float, bytes]] = deque()
+    cmd = Command(0.0, 0.0)
+    keys = ("t", "x", "y", "rx", "ry", "e", "seg", "dir", "since", "d", "auto")
+    rec: dict[str, list] = {k: [] for k in keys}
+    cusp_t = 0.0
+    cusps = 0
+    dist = 0.0
+    last_rx, last_ry = veh.x, veh.y
+    wall0 = time.perf_counter()
+    step = 0
+    for step in range(n_max):
+        t = step * cfg.physics_dt
+        if step % n_gnss == 0:
+            pending.append((t + cfg.gnss.latency_s, gnss.measure(t, veh)))
+        while pending and pending[0][0] <= t + 1e-9:
+            if receiver.feed(pending.popleft()[1], t):
+                fix = receiver.fix
+                assert fix is not None
+                gate.update(t, fix.quality)
+                heading = receiver.heading.yaw(t, follower.path.direction)
+                if fix.quality in (4, 5) and heading is not None:
+                    hx, hy = math.cos(heading[0]), math.sin(heading[0])
+                    estimator.fix(t, fix.x - ant * hx, fix.y - ant * hy, heading[0])
+        if step % n_ctrl == 0:
+            state = estimator.predict(t)
+            if estimator.valid:
+                follower.paused = not gate.ok(t)
+                cmd = follower.update(state, cfg.control_dt)
+            estimator.command(t, cmd.steer, cmd.speed)
+            if follower.cusps != cusps:
+                cusps, cusp_t = follower.cusps, t
+            if follower.done and abs(veh.v) < 1e-3:
+                break
+        if step % n_track == 0:
+            if follower.leg != truth_leg:
+                truth_leg, truth_hint = follower.leg, 0 if follower.leg > 0 else None
+            cx, cy = veh.cutter()
+            p = follower.path.project(cx, cy, truth_hint)
+            truth_hint = p.edge
+            rec["t"].append(t)
+            rec["x"].append(cx)
+            rec["y"].append(cy)
+            rec["rx"].append(veh.x)
+            rec["ry"].append(veh.y)
+            rec["e"].append(p.e)
+            rec["seg"].append(follower.path.segment_of_edge(p.edge))
+            rec["dir"].append(follower.path.direction)
+            rec["since"].append(t - cusp_t)
+            rec["d"].append(dist)
+            rec["auto"].append(gate.ok(t))
+        veh.step(cmd.steer, cmd.speed, cfg.physics_dt)
+        dist += math.hypot(veh.x - last_rx, veh.y - last_ry)
+        last_rx, last_ry = veh.x, veh.y
+    wall = time.perf_counter() - wall0
+    return SimRun(
+        t=np.asarray(rec["t"]),
+        xy=np.column_stack([rec["x"], rec["y"]]),
+        rear_xy=np.column_stack([rec["rx"], rec["ry"]]),
+        e=np.asarray(rec["e"]),
+        segment=np.asarray(rec["seg"], dtype=int),
+        direction=np.asarray(rec["dir"], dtype=int),
+        since_cusp=np.asarray(rec["since"]),
+        dist=np.asarray(rec["d"]),
+        autonomous=np.asarray(rec["auto"], dtype=bool),
+        duration_s=(step + 1) * cfg.physics_dt,
+        wall_s=wall,
+        completed=follower.done,
+        cusps=follower.cusps,
+        rejected_nmea=receiver.rejected,
+    )

@@ -1,0 +1,53 @@
+"""Kinematic bicycle at the rear axle with a lagging, rate-limited steering actuator.
+
+    x'     = v cos(yaw)
+    y'     = v sin(yaw)
+    yaw'   = v tan(delta) / L
+    delta' = clip((delta_cmd - delta) / tau, +-rate),  |delta| <= delta_max
+    v'     = clip(v_cmd - v, +-a_max * dt) per step
+
+Fixed step, no sleeping: one step is a few float operations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from onboard_agent.control.base import VehicleParams
+
+
+@dataclass
+class VehicleSim:
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    v: float = 0.0
+    steer: float = 0.0
+    params: VehicleParams = field(default_factory=VehicleParams)
+    accel_max: float = 1.0  # m/s^2
+    cutter_offset: float = 0.8  # cutter centre ahead of the rear axle (m)
+
+    def step(self, steer_cmd: float, speed_cmd: float, dt: float) -> None:
+        p = self.params
+        steer_cmd = max(-p.max_steer, min(p.max_steer, steer_cmd))
+        rate = (steer_cmd - self.steer) * (1.0 - math.exp(-dt / p.steer_tau))
+        lim = p.steer_rate * dt
+        self.steer += max(-lim, min(lim, rate))
+        dv = speed_cmd - self.v
+        lim_v = self.accel_max * dt
+        self.v += max(-lim_v, min(lim_v, dv))
+        ds = self.v * dt
+        self.x += ds * math.cos(self.yaw)
+        self.y += ds * math.sin(self.yaw)
+        self.yaw += ds * math.tan(self.steer) / p.wheelbase
+        if self.yaw > math.pi:
+            self.yaw -= 2 * math.pi
+        elif self.yaw < -math.pi:
+            self.yaw += 2 * math.pi
+
+    def cutter(self) -> tuple[float, float]:
+        return (
+            self.x + self.cutter_offset * math.cos(self.yaw),
+            self.y + self.cutter_offset * math.sin(self.yaw),
+        )
