@@ -133,6 +133,8 @@ def to_wgs84(doc: dict[str, Any], lon0: float, lat0: float) -> dict[str, Any]:
         coords = frame.coords_to_wgs84(f["geometry"]["coordinates"])
         feats.append({**f, "geometry": {"type": "LineString", "coordinates": [list(c) for c in coords]}})
     out = {**doc, "features": feats, "origin": [lon0, lat0]}
+    if "start" in doc:
+        out["start"] = list(frame.to_wgs84(*doc["start"]))
     if "field" in doc:
         ring = frame.coords_to_wgs84(doc["field"]["coordinates"][0])
         out["field"] = {"type": "Polygon", "coordinates": [[list(c) for c in ring]]}

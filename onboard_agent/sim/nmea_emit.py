@@ -29,24 +29,23 @@ def _utc(seconds_of_day: float) -> str:
     return f"{h:02d}{m:02d}{s:02d}.{c:02d}"
 
 
-def _lat(lat: float, decimals: int = 8) -> str:
-    hemi = "N" if lat >= 0 else "S"
-    a = abs(lat)
+def _dmm(value: float, deg_width: int, hemispheres: str, decimals: int = 8) -> str:
+    """Degrees as (d)ddmm.mmmmmmmm plus hemisphere letter."""
+    hemi = hemispheres[0] if value >= 0 else hemispheres[1]
+    a = abs(value)
     deg = int(a)
     minutes = round((a - deg) * 60.0, decimals)
     if minutes >= 60.0:
         deg, minutes = deg + 1, 0.0
-    return f"{deg:02d}{minutes:0{3 + decimals}.{decimals}f},{hemi}"
+    return f"{deg:0{deg_width}d}{minutes:0{3 + decimals}.{decimals}f},{hemi}"
 
 
-def _lon(lon: float, decimals: int = 8) -> str:
-    hemi = "E" if lon >= 0 else "W"
-    a = abs(lon)
-    deg = int(a)
-    minutes = round((a - deg) * 60.0, decimals)
-    if minutes >= 60.0:
-        deg, minutes = deg + 1, 0.0
-    return f"{deg:03d}{minutes:0{3 + decimals}.{decimals}f},{hemi}"
+def _lat(lat: float) -> str:
+    return _dmm(lat, 2, "NS")
+
+
+def _lon(lon: float) -> str:
+    return _dmm(lon, 3, "EW")
 
 
 def gga(utc_s: float, lat: float, lon: float, quality: int, num_sv: int = 18, hdop: float = 0.7,

@@ -1,0 +1,129 @@
+"""The ``mower-agent`` command: ``simulate`` (the onboard stack against the simulator) and ``run``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from onboard_agent.control.registry import CONTROLLERS, DEFAULT_CONTROLLER
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mower-agent", description="mowfleet onboard agent")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="drive a plan with the onboard stack against the simulated mower")
+    sim.add_argument("plan", help="plan GeoJSON (FeatureCollection of LineStrings in driving order)")
+    sim.add_argument("--local", action="store_true", help="coordinates are local metres, not WGS84")
+    sim.add_argument("--controller", default=DEFAULT_CONTROLLER, choices=sorted(CONTROLLERS))
+    sim.add_argument("--speed", type=_positive, default=1.5, help="m/s (default 1.5)")
+    sim.add_argument("--gps-hz", type=_positive, default=5.0, help="GNSS rate (default 5)")
+    sim.add_argument("--gps-noise-m", type=_non_negative, default=0.01, help="white noise per axis (m)")
+    sim.add_argument("--gps-drift-m", type=_non_negative, default=0.01, help="slow drift RMS per axis (m)")
+    sim.add_argument("--latency-s", type=_non_negative, default=0.1, help="GNSS latency (s)")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--cut-width", type=_positive, default=1.2, help="cutting width for coverage (m)")
+    sim.add_argument("--settle-s", type=_non_negative, default=1.0,
+                     help="seconds after a cusp left out of the cross-track statistics")
+    sim.add_argument("--field", help="field GeoJSON for the missed fraction (default: the plan's 'field')")
+    sim.add_argument("--out", help="write the driven track (GeoJSON, plan format) here")
+
+    run = sub.add_parser("run", help="the real agent (needs the fleet link)")
+    run.add_argument("--id", required=True)
+    run.add_argument("--sim", action="store_true")
+    run.add_argument("--zenoh", default="tcp/127.0.0.1:7447")
+    run.add_argument("--gps", help="NMEA source: tcp://HOST:PORT or a serial device[@baud]")
+    run.add_argument("--can", help="CAN channel of the drives")
+    return parser
+
+
+def _fail(message: str) -> int:
+    print(f"mower-agent: {message}", file=sys.stderr)
+    return 2
+
+
+def simulate_main(args: argparse.Namespace) -> int:
+    from onboard_agent.control.registry import make_controller
+    from onboard_agent.plan import PlanError, load_field, load_plan
+    from onboard_agent.sim.report import summarize, track_geojson
+    from onboard_agent.sim.runner import SimConfig, initial_pose, simulate
+
+    try:
+        plan = load_plan(args.plan, local=args.local)
+        field = None
+        if args.field:
+            try:
+                doc = json.loads(Path(args.field).read_text())
+            except (OSError, json.JSONDecodeError) as exc:
+                return _fail(f"{args.field}: cannot read field: {exc}")
+            field = load_field(doc, plan.frame)
+    except PlanError as exc:
+        return _fail(str(exc))
+
+    cfg = SimConfig(speed=args.speed, seed=args.seed)
+    cfg.gnss = replace(
+        cfg.gnss,
+        rate_hz=args.gps_hz,
+        noise_m=args.gps_noise_m,
+        drift_m=args.gps_drift_m,
+        latency_s=args.latency_s,
+    )
+    start = _plan_start(args.plan, plan)
+    if start is not None:
+        cfg.start_pose = start
+    controller = make_controller(args.controller, cfg.vehicle, cfg.control_dt)
+    run = simulate(plan, controller, cfg)
+    stats = {"controller": args.controller, "seed": args.seed}
+    stats.update(summarize(run, plan, cut_width=args.cut_width, settle_s=args.settle_s, field=field))
+    if start is None:
+        stats["start_pose"] = [round(v, 4) for v in initial_pose(plan)]
+    if args.out:
+        try:
+            Path(args.out).write_text(json.dumps(track_geojson(run, plan, stats)))
+        except OSError as exc:
+            return _fail(f"{args.out}: cannot write track: {exc.strerror}")
+    print(json.dumps(stats))
+    return 0
+
+
+def _plan_start(path: str, plan) -> tuple[float, float, float] | None:
+    """A top-level ``"start": [x, y]`` (plan coordinates): the mower starts there facing along the plan."""
+    doc = json.loads(Path(path).read_text())
+    start = doc.get("start")
+    if not (isinstance(start, list) and len(start) >= 2):
+        return None
+    x, y = float(start[0]), float(start[1])
+    if plan.frame is not None:
+        x, y = plan.frame.to_local(x, y)
+    from onboard_agent.sim.runner import initial_pose
+
+    return float(x), float(y), initial_pose(plan)[2]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "simulate":
+        return simulate_main(args)
+    return _fail("run: the fleet link (Zenoh) is not available in this build; use `mower-agent simulate`")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
