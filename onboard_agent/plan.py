@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import transform as shapely_transform
 
 from protocol.geo import LocalFrame
 
@@ -168,7 +168,7 @@ def load_field(doc: Mapping[str, Any], frame: LocalFrame | None) -> BaseGeometry
     if geom.geom_type not in ("Polygon", "MultiPolygon"):
         raise PlanError(f"field: expected a Polygon or MultiPolygon, got {geom.geom_type}")
     if frame is not None:
-        geom = shapely_transform(lambda x, y, z=None: frame.to_local(x, y), geom)
+        geom = shapely.transform(geom, lambda c: np.column_stack(frame.to_local(c[:, 0], c[:, 1])))
     if not geom.is_valid:
         geom = geom.buffer(0)
     return geom
