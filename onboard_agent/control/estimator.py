@@ -61,6 +61,18 @@ class PoseEstimator:
         self._v = speed_cmd
         self._history.append((t, self._v, self._steer))
 
+    def fix_position(self, t_now: float, x: float, y: float) -> None:
+        """A position-only fix (no heading source): the yaw stays dead-reckoned. Needs a prior full fix."""
+        if self.valid:
+            state = self.predict(t_now)
+            self.fix(t_now, x, y, state.yaw - self._yaw_change_over_latency(t_now))
+
+    def _yaw_change_over_latency(self, t_now: float) -> float:
+        if self.latency_s <= 0.0:
+            return 0.0
+        w = self._v * math.tan(self._steer) / self.params.wheelbase
+        return w * self.latency_s
+
     def fix(self, t_now: float, x: float, y: float, yaw: float) -> None:
         """A GNSS pose (rear-axle reference) received at ``t_now``."""
         self.predict(t_now)

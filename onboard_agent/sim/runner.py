@@ -29,6 +29,7 @@ from protocol.geo import LocalFrame
 
 # frame used to emit NMEA for plans given in local metres (any place works; the agent converts back)
 DEFAULT_ORIGIN = (8.5400, 47.3700)
+ACQUIRE_SPEED = 0.4  # m/s, heading acquisition from the course over ground
 
 
 @dataclass
@@ -114,14 +115,21 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
                 assert fix is not None
                 gate.update(t, fix.quality)
                 heading = receiver.heading.yaw(t, follower.path.direction)
-                if fix.quality in (4, 5) and heading is not None:
-                    hx, hy = math.cos(heading[0]), math.sin(heading[0])
-                    estimator.fix(t, fix.x - ant * hx, fix.y - ant * hy, heading[0])
+                if fix.quality in (4, 5):
+                    yaw = heading[0] if heading is not None else estimator.predict(t).yaw
+                    hx, hy = math.cos(yaw), math.sin(yaw)
+                    if heading is not None:
+                        estimator.fix(t, fix.x - ant * hx, fix.y - ant * hy, yaw)
+                    else:
+                        estimator.fix_position(t, fix.x - ant * hx, fix.y - ant * hy)
         if step % n_ctrl == 0:
             state = estimator.predict(t)
             if estimator.valid:
                 follower.paused = not gate.ok(t)
                 cmd = follower.update(state, cfg.control_dt)
+            elif gate.ok(t):
+                # no heading yet (no dual antenna): creep straight until the course over ground is usable
+                cmd = Command(0.0, follower.path.direction * ACQUIRE_SPEED)
             estimator.command(t, cmd.steer, cmd.speed)
             if follower.cusps != cusps:
                 cusps, cusp_t = follower.cusps, t

@@ -1,0 +1,56 @@
+import json
+import subprocess
+import sys
+
+from plan_fixtures import paper_experiment_plan, to_wgs84
+
+from onboard_agent.cli import main
+
+KEYS = {"cross_track_rms_m", "cross_track_p95_m", "cross_track_max_m", "missed_fraction", "duration_s",
+        "wall_time_s", "real_time_factor", "cross_track_rms_forward_m", "cross_track_rms_reverse_m"}
+
+
+def test_simulate_end_to_end_writes_stats_and_a_track(tmp_path, capsys):
+    plan = tmp_path / "plan.geojson"
+    plan.write_text(json.dumps(paper_experiment_plan(length=10.0, n_lines=2)))
+    out = tmp_path / "track.geojson"
+    code = main(["simulate", str(plan), "--local", "--controller", "zhou", "--seed", "3", "--out", str(out)])
+    assert code == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats.keys() >= KEYS and stats["completed"]
+    assert 0.0 <= stats["missed_fraction"] < 0.2
+    track = json.loads(out.read_text())
+    assert track["type"] == "FeatureCollection" and track["features"]
+    props = track["features"][0]["properties"]
+    assert {"seq", "kind", "direction", "cutting"} <= props.keys()
+    n_points = sum(len(f["geometry"]["coordinates"]) for f in track["features"])
+    assert n_points >= 10 * stats["duration_s"] * 0.9  # sampled at 10 Hz or more
+
+
+def test_simulate_wgs84_plan_through_the_console_script(tmp_path):
+    plan = tmp_path / "plan.geojson"
+    plan.write_text(json.dumps(to_wgs84(paper_experiment_plan(length=8.0, n_lines=2), 8.54, 47.37)))
+    out = tmp_path / "track.geojson"
+    proc = subprocess.run(
+        [sys.executable, "-m", "onboard_agent.cli", "simulate", str(plan), "--out", str(out)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    stats = json.loads(proc.stdout)
+    assert stats["cross_track_rms_m"] < 0.5
+    lon, lat = json.loads(out.read_text())["features"][-1]["geometry"]["coordinates"][-1]
+    assert abs(lon - 8.54) < 0.01 and abs(lat - 47.37) < 0.01
+
+
+def test_bad_input_exits_2_with_one_clear_line(tmp_path, capsys):
+    bad = tmp_path / "bad.geojson"
+    bad.write_text('{"type": "FeatureCollection", "features": []}')
+    assert main(["simulate", str(bad), "--local"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no features" in err and len(err.splitlines()) == 1
+    assert main(["simulate", str(tmp_path / "missing.geojson")]) == 2
+
+
+def test_run_needs_the_fleet_link(capsys):
+    assert main(["run", "--id", "m1"]) == 2
+    assert "fleet link" in capsys.readouterr().err
