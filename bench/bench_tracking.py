@@ -25,14 +25,14 @@ from dataclasses import dataclass
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from plan_fixtures import paper_experiment_plan, paper_field_plan, straight_plan  # noqa: E402
+from plan_fixtures import paper_experiment_plan, paper_field_plan, straight_plan
 
-from onboard_agent.control.registry import make_controller  # noqa: E402
-from onboard_agent.control.zhou import ZhouController  # noqa: E402
-from onboard_agent.plan import load_plan  # noqa: E402
-from onboard_agent.sim.metrics import settling_distance  # noqa: E402
-from onboard_agent.sim.report import summarize  # noqa: E402
-from onboard_agent.sim.runner import SimConfig, simulate  # noqa: E402
+from onboard_agent.control.registry import make_controller
+from onboard_agent.control.zhou import ZhouController
+from onboard_agent.plan import load_plan
+from onboard_agent.sim.metrics import settling_distance
+from onboard_agent.sim.report import summarize
+from onboard_agent.sim.runner import SimConfig, simulate
 
 CUT_WIDTH = 1.2
 
@@ -94,7 +94,7 @@ def evaluate(entry: Entry, quick: bool) -> dict:
     return {
         "field": field_run(entry, quick),
         "step_fwd": step_run(entry, "forward"),
-        "step_rev": step_run(entry, "reverse") if make_controller(entry.controller).supports_reverse else None,
+        "step_rev": step_run(entry, "reverse"),
         "exp": experiment_run(entry),
     }
 

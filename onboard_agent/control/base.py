@@ -56,6 +56,7 @@ class Controller(Protocol):
     name: str
     supports_reverse: bool
     models_delay: bool  # the estimator then predicts the pose over the known GNSS latency
+    fix_gain: float  # share of each fix the estimator takes (1: reset to it; less: blend with the prediction)
 
     def steer(self, state: VehicleState, ref: PathRef, dt: float) -> tuple[float, float]: ...
 

@@ -25,9 +25,14 @@ def integrate(x: float, y: float, yaw: float, v: float, delta: float, dt: float,
 
 
 class PoseEstimator:
-    def __init__(self, params: VehicleParams | None = None, latency_s: float = 0.0) -> None:
+    def __init__(
+        self, params: VehicleParams | None = None, latency_s: float = 0.0, fix_gain: float = 1.0
+    ) -> None:
+        if not 0.0 < fix_gain <= 1.0:
+            raise ValueError("fix_gain must be in (0, 1]")
         self.params = params or VehicleParams()
         self.latency_s = latency_s
+        self.fix_gain = fix_gain
         self.valid = False
         self._x = self._y = self._yaw = 0.0
         self._t = 0.0
@@ -76,15 +81,16 @@ class PoseEstimator:
     def fix(self, t_now: float, x: float, y: float, yaw: float) -> None:
         """A GNSS pose (rear-axle reference) received at ``t_now``."""
         self.predict(t_now)
-        self.valid = True
         t_meas = t_now - self.latency_s
-        if self.latency_s <= 0.0 or not self._history:
-            self._x, self._y, self._yaw = x, y, yaw
-            return
-        hist = list(self._history)
-        for i, (t0, v, steer) in enumerate(hist):
-            t1 = hist[i + 1][0] if i + 1 < len(hist) else t_now
-            a, b = max(t0, t_meas), min(t1, t_now)
-            if b > a:
-                x, y, yaw = integrate(x, y, yaw, v, steer, b - a, self.params.wheelbase)
-        self._x, self._y, self._yaw = x, y, yaw
+        if self.latency_s > 0.0 and self._history:
+            hist = list(self._history)
+            for i, (t0, v, steer) in enumerate(hist):
+                t1 = hist[i + 1][0] if i + 1 < len(hist) else t_now
+                a, b = max(t0, t_meas), min(t1, t_now)
+                if b > a:
+                    x, y, yaw = integrate(x, y, yaw, v, steer, b - a, self.params.wheelbase)
+        g = self.fix_gain if self.valid else 1.0
+        self._x += g * (x - self._x)
+        self._y += g * (y - self._y)
+        self._yaw += g * math.atan2(math.sin(yaw - self._yaw), math.cos(yaw - self._yaw))
+        self.valid = True

@@ -17,7 +17,9 @@ sum(x' Q x + r d~_cmd^2) (discrete Riccati equation, solved by iteration and cac
 with the feed-forward taken ``u * tau`` ahead (preview over the steering lag). The loop delay is modelled
 twice: the steering lag is a state of the model (its value comes from the estimator's actuator model of the
 commands sent) and ``models_delay`` makes the pose estimator extrapolate each GNSS fix over the known latency
-with the commands sent since it was measured (a Smith-predictor-style state extrapolation).
+with the commands sent since it was measured (a Smith-predictor-style state extrapolation). Because that
+prediction is good, each fix is blended in with ``fix_gain`` = 0.3 instead of replacing the pose (a fixed-gain
+observer), which filters the fixes' white noise; the slow drift passes through (nothing on board can see it).
 """
 
 from __future__ import annotations
@@ -81,11 +83,12 @@ class LqrDelayController:
     q_e: float = 1.0 / 0.05**2  # weight of 5 cm cross-track error
     q_psi: float = 1.0 / math.radians(3.0) ** 2
     q_delta: float = 0.0
-    r: float = 1.0 / math.radians(10.0) ** 2
+    r: float = 1.0 / math.radians(15.0) ** 2
     e_sat: float = 0.5  # m
     name: str = "lqr"
     supports_reverse: bool = True
     models_delay: bool = True
+    fix_gain: float = 0.3
     _gains: dict[int, tuple[float, float, float]] = field(default_factory=dict, repr=False)
 
     def reset(self) -> None:

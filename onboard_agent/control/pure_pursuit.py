@@ -30,6 +30,7 @@ class PurePursuitController:
     name: str = "pure_pursuit"
     supports_reverse: bool = True
     models_delay: bool = False
+    fix_gain: float = 1.0
 
     def reset(self) -> None:
         pass

@@ -27,6 +27,7 @@ class StanleyController:
     name: str = "stanley"
     supports_reverse: bool = False
     models_delay: bool = False
+    fix_gain: float = 1.0
 
     def reset(self) -> None:
         pass

@@ -70,6 +70,7 @@ class ZhouController:
     name: str = "zhou"
     supports_reverse: bool = True
     models_delay: bool = False
+    fix_gain: float = 1.0
 
     def reset(self) -> None:
         pass

@@ -43,6 +43,7 @@ class SimConfig:
     gnss: GnssConfig = field(default_factory=GnssConfig)
     start_pose: tuple[float, float, float] | None = None  # rear axle x, y, yaw; default: on the plan start
     cutter_offset: float = 0.8
+    fix_gain: float | None = None  # estimator's blend of each fix; default: the tracker's own setting
     max_time_s: float | None = None  # default: generous bound from the plan length
 
 
@@ -83,7 +84,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     receiver = GnssReceiver(frame)
     gate = FixGate()
     latency = cfg.gnss.latency_s if controller.models_delay else 0.0
-    estimator = PoseEstimator(cfg.vehicle, latency_s=latency)
+    estimator = PoseEstimator(cfg.vehicle, latency_s=latency, fix_gain=cfg.fix_gain or controller.fix_gain)
     follower = PathFollower(plan, controller, cfg.speed)
     truth_hint: int | None = None
     truth_leg = -1
