@@ -110,7 +110,7 @@ def m(v: float | None) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--jobs", type=int, default=1, help="parallel runs (more than 1 lowers the RTF shown)")
     args = ap.parse_args()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         results = list(pool.map(evaluate, ENTRIES, [args.quick] * len(ENTRIES)))

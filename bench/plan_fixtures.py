@@ -5,6 +5,8 @@ parallel swaths along y, ``width`` apart, alternately driven forward and in reve
 lateral shifts of two arcs of radius ``turn_radius`` (>= the 2.77 m minimum turning radius) beyond the swath
 ends, with a cusp (stop and change of direction) after each shift. Curves are sampled every ``step`` metres.
 
+Each swath runs on straight for 1.5 m before its S-shift (a lead-out).
+
 - :func:`paper_field_plan`: the seed paper's field, polygon (0,0),(0,50),(50,100),(120,50),(150,0),(50,-50),
   cut into 1.2 m strips; each swath spans its strip's extent in the field, so the cutter's full width reaches
   the boundary.
@@ -59,9 +61,17 @@ def _feature(seq: int, kind: str, direction: str, cutting: bool, pts: np.ndarray
 
 
 def round_trip_plan(
-    lines: list[tuple[float, float, float]], width: float, turn_radius: float = 3.2, step: float = 0.25
+    lines: list[tuple[float, float, float]],
+    width: float,
+    turn_radius: float = 3.2,
+    step: float = 0.25,
+    lead_out: float = 1.5,
 ) -> list[dict[str, Any]]:
-    """Features for swaths ``(x, y_lo, y_hi)`` (increasing x, ``width`` apart), even ones forward."""
+    """Features for swaths ``(x, y_lo, y_hi)`` (increasing x, ``width`` apart), even ones forward.
+
+    Each swath runs on straight for ``lead_out`` metres before its S-shift, so that the cutter (ahead of the
+    rear axle forward, behind it in reverse) leaves the swath before the steering starts to turn.
+    """
     feats: list[dict[str, Any]] = []
     delta = 2.0 * turn_radius * math.sin(math.acos(1.0 - width / (2.0 * turn_radius)))
 
@@ -79,12 +89,12 @@ def round_trip_plan(
             break
         nx, nlo, nhi = lines[k + 1]
         if fwd:  # top: forward S-shift, cusp, reverse into the next swath
-            ya = max(hi, nhi)
+            ya = max(hi, nhi) + lead_out
             add("transit", "forward", False, _line(hi, ya, x, step))
             add("turn", "forward", False, s_shift((x, ya), +1, nx - x, turn_radius, step))
             add("transit", "reverse", False, _line(ya + delta, nhi, nx, step))
         else:  # bottom: reverse S-shift, cusp, forward into the next swath
-            yb = min(lo, nlo)
+            yb = min(lo, nlo) - lead_out
             add("transit", "reverse", False, _line(lo, yb, x, step))
             add("turn", "reverse", False, s_shift((x, yb), -1, nx - x, turn_radius, step))
             add("transit", "forward", False, _line(yb - delta, nlo, nx, step))
