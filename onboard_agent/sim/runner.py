@@ -18,10 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from onboard_agent.control.base import Controller, VehicleParams
-from onboard_agent.control.estimator import PoseEstimator
-from onboard_agent.control.follower import Command, PathFollower
-from onboard_agent.gps.gate import FixGate
-from onboard_agent.gps.receiver import GnssReceiver
+from onboard_agent.control.follower import Command
+from onboard_agent.control.stack import TrackingStack
 from onboard_agent.plan import Plan
 from onboard_agent.sim.gnss import GnssConfig, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
@@ -29,7 +27,6 @@ from protocol.geo import LocalFrame
 
 # frame used to emit NMEA for plans given in local metres (any place works; the agent converts back)
 DEFAULT_ORIGIN = (8.5400, 47.3700)
-ACQUIRE_SPEED = 0.4  # m/s, heading acquisition from the course over ground
 
 
 @dataclass
@@ -81,11 +78,17 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     x, y, yaw = cfg.start_pose or initial_pose(plan)
     veh = VehicleSim(x=x, y=y, yaw=yaw, params=cfg.vehicle, cutter_offset=cfg.cutter_offset)
     gnss = GnssSim(cfg.gnss, frame, rng)
-    receiver = GnssReceiver(frame)
-    gate = FixGate()
-    latency = cfg.gnss.latency_s if controller.models_delay else 0.0
-    estimator = PoseEstimator(cfg.vehicle, latency_s=latency, fix_gain=cfg.fix_gain or controller.fix_gain)
-    follower = PathFollower(plan, controller, cfg.speed)
+    stack = TrackingStack(
+        plan,
+        controller,
+        frame=frame,
+        speed=cfg.speed,
+        params=cfg.vehicle,
+        latency_s=cfg.gnss.latency_s,
+        antenna_offset=cfg.gnss.antenna_offset,
+        fix_gain=cfg.fix_gain,
+    )
+    follower = stack.follower
     truth_hint: int | None = None
     truth_leg = -1
 
@@ -94,7 +97,6 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     n_track = max(1, round(1.0 / (cfg.track_hz * cfg.physics_dt)))
     max_time = cfg.max_time_s or (120.0 + 3.0 * follower.plan_length / cfg.speed + 30.0 * len(follower.paths))
     n_max = int(max_time / cfg.physics_dt)
-    ant = cfg.gnss.antenna_offset
 
     pending: deque[tuple[float, bytes]] = deque()
     cmd = Command(0.0, 0.0)
@@ -111,27 +113,9 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         if step % n_gnss == 0:
             pending.append((t + cfg.gnss.latency_s, gnss.measure(t, veh)))
         while pending and pending[0][0] <= t + 1e-9:
-            if receiver.feed(pending.popleft()[1], t):
-                fix = receiver.fix
-                assert fix is not None
-                gate.update(t, fix.quality)
-                heading = receiver.heading.yaw(t, follower.path.direction)
-                if fix.quality in (4, 5):
-                    yaw = heading[0] if heading is not None else estimator.predict(t).yaw
-                    hx, hy = math.cos(yaw), math.sin(yaw)
-                    if heading is not None:
-                        estimator.fix(t, fix.x - ant * hx, fix.y - ant * hy, yaw)
-                    else:
-                        estimator.fix_position(t, fix.x - ant * hx, fix.y - ant * hy)
+            stack.feed_nmea(pending.popleft()[1], t)
         if step % n_ctrl == 0:
-            state = estimator.predict(t)
-            if estimator.valid:
-                follower.paused = not gate.ok(t)
-                cmd = follower.update(state, cfg.control_dt)
-            elif gate.ok(t):
-                # no heading yet (no dual antenna): creep straight until the course over ground is usable
-                cmd = Command(0.0, follower.path.direction * ACQUIRE_SPEED)
-            estimator.command(t, cmd.steer, cmd.speed)
+            cmd = stack.step(t, cfg.control_dt)
             if follower.cusps != cusps:
                 cusps, cusp_t = follower.cusps, t
             if follower.done and abs(veh.v) < 1e-3:
@@ -152,7 +136,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
             rec["dir"].append(follower.path.direction)
             rec["since"].append(t - cusp_t)
             rec["d"].append(dist)
-            rec["auto"].append(gate.ok(t))
+            rec["auto"].append(stack.autonomous(t))
         veh.step(cmd.steer, cmd.speed, cfg.physics_dt)
         dist += math.hypot(veh.x - last_rx, veh.y - last_ry)
         last_rx, last_ry = veh.x, veh.y
@@ -171,5 +155,5 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         wall_s=wall,
         completed=follower.done,
         cusps=follower.cusps,
-        rejected_nmea=receiver.rejected,
+        rejected_nmea=stack.receiver.rejected,
     )
