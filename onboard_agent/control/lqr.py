@@ -24,6 +24,7 @@ observer), which filters the fixes' white noise; the slow drift passes through (
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -74,6 +75,15 @@ def dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: float, iters: int = 500
     return np.linalg.solve(r + bp @ b, bp @ a).ravel()
 
 
+@functools.lru_cache(maxsize=256)
+def _gain(
+    u: float, wheelbase: float, tau: float, dt: float, q_e: float, q_psi: float, q_d: float, r: float
+) -> tuple[float, float, float]:
+    a, b = discrete_model(u, wheelbase, tau, dt)
+    k = dlqr(a, b, np.diag([q_e, q_psi, q_d]), r)
+    return float(k[0]), float(k[1]), float(k[2])
+
+
 @dataclass
 class LqrDelayController:
     wheelbase: float = 1.6
@@ -97,10 +107,10 @@ class LqrDelayController:
     def gain(self, u: float) -> tuple[float, float, float]:
         key = max(2, round(u * 10))  # 0.1 m/s buckets, at least 0.2 m/s
         if key not in self._gains:
-            a, b = discrete_model(key / 10.0, self.wheelbase, self.steer_tau, self.control_dt)
-            q = np.diag([self.q_e, self.q_psi, self.q_delta])
-            k = dlqr(a, b, q, self.r)
-            self._gains[key] = (float(k[0]), float(k[1]), float(k[2]))
+            self._gains[key] = _gain(
+                key / 10.0, self.wheelbase, self.steer_tau, self.control_dt, self.q_e, self.q_psi,
+                self.q_delta, self.r,
+            )
         return self._gains[key]
 
     def steer(self, state: VehicleState, ref: PathRef, dt: float) -> tuple[float, float]:

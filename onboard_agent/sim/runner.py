@@ -32,7 +32,7 @@ DEFAULT_ORIGIN = (8.5400, 47.3700)
 @dataclass
 class SimConfig:
     speed: float = 1.5
-    physics_dt: float = 0.01
+    physics_dt: float = 0.025  # control (20 Hz), GNSS (5 Hz) and track (10 Hz) periods are multiples
     control_dt: float = 0.05
     track_hz: float = 10.0
     seed: int = 0

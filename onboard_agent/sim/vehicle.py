@@ -6,7 +6,7 @@
     delta' = clip((delta_cmd - delta) / tau, +-rate),  |delta| <= delta_max
     v'     = clip(v_cmd - v, +-a_max * dt) per step
 
-Fixed step, no sleeping: one step is a few float operations.
+Fixed step (midpoint rule for the pose), no sleeping: one step is a few float operations.
 """
 
 from __future__ import annotations
@@ -38,9 +38,11 @@ class VehicleSim:
         lim_v = self.accel_max * dt
         self.v += max(-lim_v, min(lim_v, dv))
         ds = self.v * dt
-        self.x += ds * math.cos(self.yaw)
-        self.y += ds * math.sin(self.yaw)
-        self.yaw += ds * math.tan(self.steer) / p.wheelbase
+        dyaw = ds * math.tan(self.steer) / p.wheelbase
+        mid = self.yaw + 0.5 * dyaw  # midpoint rule: second-order accurate on arcs
+        self.x += ds * math.cos(mid)
+        self.y += ds * math.sin(mid)
+        self.yaw += dyaw
         if self.yaw > math.pi:
             self.yaw -= 2 * math.pi
         elif self.yaw < -math.pi:
