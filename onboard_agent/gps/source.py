@@ -44,11 +44,16 @@ class SerialNmeaSource:
     def __init__(self, port: str, baudrate: int = 115200, timeout: float = 0.2) -> None:
         import serial  # pyserial; imported here so the simulator does not need a serial stack
 
-        self._serial = serial.Serial(port, baudrate=baudrate, timeout=timeout)
+        # serial_for_url also takes pyserial URLs (rfc2217://, socket://, loop:// for tests)
+        self._serial = serial.serial_for_url(port, baudrate=baudrate, timeout=timeout)
 
     def read(self) -> bytes:
         n = max(1, self._serial.in_waiting)
         return self._serial.read(n)
+
+    def write(self, data: bytes) -> None:
+        """Send to the receiver (configuration commands; on ``loop://`` it comes back on ``read``)."""
+        self._serial.write(data)
 
     def close(self) -> None:
         self._serial.close()

@@ -4,7 +4,7 @@ import threading
 import pytest
 
 from onboard_agent.gps.receiver import GnssReceiver
-from onboard_agent.gps.source import SourceClosed, TcpNmeaSource, open_source
+from onboard_agent.gps.source import SerialNmeaSource, SourceClosed, TcpNmeaSource, open_source
 from onboard_agent.sim import nmea_emit
 from protocol.geo import LocalFrame
 
@@ -45,3 +45,18 @@ def test_bad_source_specs_are_rejected():
         open_source("tcp://localhost")
     with pytest.raises(ValueError):
         open_source("/dev/ttyUSB0@fast")
+
+
+def test_serial_source_reads_through_pyserial():
+    src = open_source("loop://@9600")
+    assert isinstance(src, SerialNmeaSource)
+    frame = LocalFrame(8.54, 47.37)
+    rx = GnssReceiver(frame)
+    try:
+        src.write(nmea_emit.hdt(270.0))
+        for _ in range(5):
+            rx.feed(src.read(), t=0.0)
+    finally:
+        src.close()
+    yaw, source = rx.heading.yaw(0.0, 1)
+    assert source == "hdt" and abs(abs(yaw) - 3.14159) < 1e-3
