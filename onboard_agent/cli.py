@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--cut-width", type=_positive, default=1.2, help="cutting width for coverage (m)")
     sim.add_argument("--settle-s", type=_non_negative, default=1.0,
                      help="seconds after a cusp left out of the cross-track statistics")
+    sim.add_argument("--no-dual-antenna", action="store_true",
+                     help="no HDT heading: the agent uses the course over ground")
+    sim.add_argument("--gnss-event", action="append", default=[], metavar="START:END:float|outage",
+                     help="RTK float or an outage between START and END seconds (repeatable)")
     sim.add_argument("--field", help="field GeoJSON for the missed fraction (default: the plan's 'field')")
     sim.add_argument("--out", help="write the driven track (GeoJSON, plan format) here")
 
@@ -78,6 +82,10 @@ def simulate_main(args: argparse.Namespace) -> int:
     except PlanError as exc:
         return _fail(str(exc))
 
+    try:
+        events = tuple(_event(text) for text in args.gnss_event)
+    except ValueError as exc:
+        return _fail(str(exc))
     cfg = SimConfig(speed=args.speed, seed=args.seed)
     cfg.gnss = replace(
         cfg.gnss,
@@ -85,6 +93,8 @@ def simulate_main(args: argparse.Namespace) -> int:
         noise_m=args.gps_noise_m,
         drift_m=args.gps_drift_m,
         latency_s=args.latency_s,
+        dual_antenna=not args.no_dual_antenna,
+        events=events,
     )
     start = _plan_start(args.plan, plan)
     if start is not None:
@@ -102,6 +112,19 @@ def simulate_main(args: argparse.Namespace) -> int:
             return _fail(f"{args.out}: cannot write track: {exc.strerror}")
     print(json.dumps(stats))
     return 0
+
+
+def _event(text: str):
+    from onboard_agent.sim.gnss import GnssEvent
+
+    parts = text.split(":")
+    try:
+        start, end, kind = float(parts[0]), float(parts[1]), parts[2]
+    except (IndexError, ValueError):
+        raise ValueError(f"--gnss-event {text!r}: expected START:END:float|outage") from None
+    if kind not in ("float", "outage") or not end > start:
+        raise ValueError(f"--gnss-event {text!r}: expected START < END and kind float or outage")
+    return GnssEvent(start, end, kind)
 
 
 def _plan_start(path: str, plan) -> tuple[float, float, float] | None:

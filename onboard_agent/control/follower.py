@@ -34,7 +34,8 @@ class FollowerStatus:
     direction: int
     cross_track_m: float  # estimated, rear axle, left of travel positive
     heading_error_rad: float
-    progress_m: float
+    segment_progress_m: float  # along the current segment
+    progress_m: float  # along the whole plan
     plan_length_m: float
     cusps: int
 
@@ -148,6 +149,7 @@ class PathFollower:
             direction=path.direction,
             cross_track_m=p.e,
             heading_error_rad=wrap_angle(yaw_travel - p.heading),
+            segment_progress_m=max(p.s - path.segment_start[seg_index], 0.0),
             progress_m=self._leg_start[self.leg] + min(max(p.s, 0.0), path.total),
             plan_length_m=self.plan_length,
             cusps=self.cusps,

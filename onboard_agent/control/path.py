@@ -61,6 +61,10 @@ class LegPath:
         kv = np.concatenate(([0.0], k_inner, [0.0]))
         self.edge_curvature = 0.5 * (kv[:-1] + kv[1:])
         self.n_edges = len(lengths)
+        # arc length at which each plan segment of the leg starts
+        self.segment_start: dict[int, float] = {}
+        for i, seg in enumerate(leg.edge_segment.tolist()):
+            self.segment_start.setdefault(int(seg), float(self.s0[i]))
         self.window_back_m = window_back_m
         self.window_ahead_m = window_ahead_m
 

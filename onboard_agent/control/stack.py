@@ -25,6 +25,7 @@ from onboard_agent.control.base import Controller, VehicleParams, VehicleState
 from onboard_agent.control.estimator import PoseEstimator
 from onboard_agent.control.follower import Command, FollowerStatus, PathFollower
 from onboard_agent.gps.gate import FixGate
+from onboard_agent.gps.heading import HeadingSelector
 from onboard_agent.gps.receiver import GnssReceiver
 from onboard_agent.plan import Plan
 from protocol.geo import LocalFrame
@@ -42,12 +43,14 @@ class TrackingStack:
         latency_s: float = 0.1,
         antenna_offset: float = 0.0,
         fix_gain: float | None = None,
+        gnss_rate_hz: float = 5.0,
         gate: FixGate | None = None,
         acquire_speed: float = 0.4,
     ) -> None:
         self.params = params or VehicleParams()
-        self.receiver = GnssReceiver(frame)
-        self.gate = gate or FixGate()
+        max_age = max(0.6, 2.5 / gnss_rate_hz)  # a fix (or heading) older than 2.5 periods is stale
+        self.receiver = GnssReceiver(frame, HeadingSelector(max_age_s=max_age))
+        self.gate = gate or FixGate(max_age_s=max_age)
         self.estimator = PoseEstimator(
             self.params,
             latency_s=latency_s if controller.models_delay else 0.0,

@@ -87,6 +87,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         latency_s=cfg.gnss.latency_s,
         antenna_offset=cfg.gnss.antenna_offset,
         fix_gain=cfg.fix_gain,
+        gnss_rate_hz=cfg.gnss.rate_hz,
     )
     follower = stack.follower
     truth_hint: int | None = None
