@@ -116,13 +116,15 @@ def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
     frame: LocalFrame | None = None
     if not local:
         origin = doc.get("origin")
-        if origin is None:
-            first = features[0].get("geometry", {}).get("coordinates", [[None, None]])[0]
-            origin = first
         try:
+            if origin is None:
+                origin = features[0]["geometry"]["coordinates"][0]
             frame = LocalFrame(float(origin[0]), float(origin[1]))
-        except (TypeError, ValueError, IndexError) as exc:
-            raise PlanError(f"plan: bad frame origin {origin!r}: {exc}") from exc
+        except (TypeError, ValueError, IndexError, KeyError) as exc:
+            raise PlanError(
+                "plan: the frame origin must be a top-level 'origin': [lon, lat] or the first feature's "
+                f"first coordinate; got {origin!r}"
+            ) from exc
 
     segments: list[PlanSegment] = []
     for i, feat in enumerate(features):

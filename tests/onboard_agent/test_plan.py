@@ -60,3 +60,12 @@ def test_projection_sign_and_arc_length():
 def test_bad_plans_raise_plan_errors_saying_where(doc, message):
     with pytest.raises(PlanError, match=message):
         load_plan(doc, local=True)
+
+
+def test_wgs84_plan_without_origin_uses_its_first_coordinate():
+    doc = to_wgs84(straight_plan(10.0), 8.54, 47.37)
+    doc.pop("origin")
+    plan = load_plan(doc)
+    assert plan.frame.lon0 == doc["features"][0]["geometry"]["coordinates"][0][0]
+    assert abs(plan.segments[0].points[0]).max() < 1e-6
+    assert plan.segments[0].length == pytest.approx(10.0, abs=1e-3)
