@@ -46,7 +46,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-GENERATOR = r'''
+GENERATOR = r"""
 import json, sys, time, zenoh
 sys.path.insert(0, sys.argv[5])
 from protocol.zenoh_config import session_config
@@ -72,7 +72,7 @@ print(json.dumps({"sent": sent, "seconds": time.time() - start}))
 for p in pubs:
     p.undeclare()
 s.close()
-'''
+"""
 
 
 async def ws_client(url: str, stop: threading.Event, out: dict) -> None:
@@ -110,14 +110,18 @@ def main() -> int:
     port, zport = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
     env = {
-        **os.environ, "MOWFLEET_DATA_DIR": str(tmp), "MOWFLEET_ADMIN_PASSWORD": "bench-admin-pw",
-        "MOWFLEET_ZENOH_LISTEN": endpoint, "MOWFLEET_SIM_MOWERS": "0",
+        **os.environ,
+        "MOWFLEET_DATA_DIR": str(tmp),
+        "MOWFLEET_ADMIN_PASSWORD": "bench-admin-pw",
+        "MOWFLEET_ZENOH_LISTEN": endpoint,
+        "MOWFLEET_SIM_MOWERS": "0",
     }
     if args.database:
         env["MOWFLEET_DATABASE_URL"] = args.database
     log = (tmp / "server.log").open("w")
-    server = subprocess.Popen([BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log,
-                              stderr=subprocess.STDOUT)
+    server = subprocess.Popen(
+        [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
+    )
     base = f"http://127.0.0.1:{port}"
     try:
         for _ in range(150):
@@ -126,8 +130,9 @@ def main() -> int:
                     break
             except httpx.HTTPError:
                 time.sleep(0.2)
-        token = httpx.post(f"{base}/api/v1/auth/token",
-                           data={"username": "admin", "password": "bench-admin-pw"}).json()["access_token"]
+        token = httpx.post(
+            f"{base}/api/v1/auth/token", data={"username": "admin", "password": "bench-admin-pw"}
+        ).json()["access_token"]
         headers = {"Authorization": f"Bearer {token}"}
 
         raw = {"n": 0, "first": None, "last": None}
@@ -144,7 +149,9 @@ def main() -> int:
         stop = threading.Event()
         ws_out: dict = {}
         ws_thread = threading.Thread(
-            target=lambda: asyncio.run(ws_client(f"ws://127.0.0.1:{port}/api/v1/live?token={token}", stop, ws_out)),
+            target=lambda: asyncio.run(
+                ws_client(f"ws://127.0.0.1:{port}/api/v1/live?token={token}", stop, ws_out)
+            ),
             daemon=True,
         )
         ws_thread.start()
@@ -154,12 +161,35 @@ def main() -> int:
         stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
         cpu0 = cpu_seconds(server.pid)
         if os.environ.get("BENCH_PROFILE"):
-            subprocess.Popen(["py-spy", "record", "-d", str(int(args.seconds)), "-o", os.environ["BENCH_PROFILE"],
-                              "-f", "raw", "-p", str(server.pid), "-t"])
+            subprocess.Popen(
+                [
+                    "py-spy",
+                    "record",
+                    "-d",
+                    str(int(args.seconds)),
+                    "-o",
+                    os.environ["BENCH_PROFILE"],
+                    "-f",
+                    "raw",
+                    "-p",
+                    str(server.pid),
+                    "-t",
+                ]
+            )
         gen = subprocess.run(
-            [sys.executable, "-c", GENERATOR, endpoint, str(args.mowers), str(args.hz), str(args.seconds),
-             str(ROOT)],
-            capture_output=True, text=True, check=True,
+            [
+                sys.executable,
+                "-c",
+                GENERATOR,
+                endpoint,
+                str(args.mowers),
+                str(args.hz),
+                str(args.seconds),
+                str(ROOT),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
         )
         generated = json.loads(gen.stdout.strip().splitlines()[-1])
         time.sleep(3.0)  # let the pipeline drain
@@ -193,17 +223,24 @@ def main() -> int:
         ("samples lost (published - ingested)", sent - ingested),
         ("WebSocket client received", ws_received),
         ("samples lost on the WebSocket", sent - ws_received),
-        ("publish -> WebSocket latency p50 / p99 / max (ms)", f"{pct(0.5):.1f} / {pct(0.99):.1f} / {pct(1.0):.1f}"),
-        ("publish -> backend ingest latency p50 / p99 (ms, backend's own)",
-         f"{stats1['ingest_latency_ms_p50']:.1f} / {stats1['ingest_latency_ms_p99']:.1f}"),
+        (
+            "publish -> WebSocket latency p50 / p99 / max (ms)",
+            f"{pct(0.5):.1f} / {pct(0.99):.1f} / {pct(1.0):.1f}",
+        ),
+        (
+            "publish -> backend ingest latency p50 / p99 (ms, backend's own)",
+            f"{stats1['ingest_latency_ms_p50']:.1f} / {stats1['ingest_latency_ms_p99']:.1f}",
+        ),
         ("raw Zenoh receive rate (samples/s)", f"{raw_rate:.0f}"),
         ("backend ingest rate (samples/s)", f"{ingest_rate:.0f}"),
         ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}"),
         ("backend CPU per sample (us)", f"{cpu / max(ingested, 1) * 1e6:.1f}"),
         ("backend CPU (core share during the run)", f"{cpu / generated['seconds']:.2f}"),
         ("track points stored", stats1["stored"] - stats0["stored"]),
-        ("invalid / duplicates", f"{stats1['invalid'] - stats0['invalid']} / "
-                                 f"{stats1['duplicates'] - stats0['duplicates']}"),
+        (
+            "invalid / duplicates",
+            f"{stats1['invalid'] - stats0['invalid']} / {stats1['duplicates'] - stats0['duplicates']}",
+        ),
     ]
     width = max(len(r[0]) for r in rows)
     print("telemetry ingest benchmark")
