@@ -1,0 +1,413 @@
+"""The safety supervisor: decides, every control cycle, whether the mower may drive and cut.
+
+A pure class driven by a clock you pass in: ``SafetySupervisor.update(now, inputs) -> Decision``. It reads no
+clock, starts no thread and touches no hardware; the agent's main loop applies the decision to the motors
+(``Decision.halted`` -> ``MotorInterface.stop()``; ``Decision.speed_limit_mps`` caps the commanded speed).
+Because the decision is computed in the same call that sees the fault, the stop is commanded in the same
+control cycle: the time from a fault to the stop command is at most one control period (tested).
+
+What it watches (the seed paper, section II: GPS-RTK for centimetre navigation, radar for obstacles, the
+remote monitoring link, and the handshake interface that detects a crashed controller):
+
+==============  ============================================================  =======  ===============
+reason          condition (defaults in :class:`SafetyConfig`)                 action   cleared by
+==============  ============================================================  =======  ===============
+EMERGENCY_STOP  the e-stop input is set, or ``emergency_stop()`` was called    halt     ``reset_estop``
+OUTSIDE_FIELD   the vehicle footprint leaves the field grown by a margin      halt     ``resume``
+LINK_LOST       no message from the remote link for more than 3 s             halt     ``resume``
+LOOP_OVERRUN    the control loop has not ticked for more than 3 periods       halt     automatic, 1 s
+NO_RTK_FIX      the last fix is not RTK fixed (GGA quality 4)                 halt     automatic, 1 s
+STALE_POSITION  the last fix is older than 0.5 s                              halt     automatic, 1 s
+OBSTACLE        radar obstacle closer than 2 m                                halt     automatic, 1 s
+OBSTACLE_NEAR   radar obstacle closer than 5 m                                slow     automatic
+==============  ============================================================  =======  ===============
+
+The policy behind the last column: a reason clears *automatically* when its condition has stayed clear for
+its debounce time (``*_clear_s``), because the condition itself is the whole story (the fix is back and has
+held for a second; the person in front of the radar has walked away). Leaving the field and losing the link
+mean the mower has been somewhere or done something nobody saw, so an operator must look and
+:meth:`SafetySupervisor.resume` explicitly; ``resume`` only clears a reason whose condition is gone. An
+emergency stop is latched until :meth:`SafetySupervisor.reset_estop` with the e-stop input released, and a
+``resume`` never clears it.
+
+The supervisor only halts: it never drops the mission. The executor keeps its place in the plan and carries
+on when ``Decision.autonomy_allowed`` is true again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+from shapely import prepared
+from shapely.geometry import Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from onboard_agent.watchdog import Watchdog
+
+RTK_FIXED = 4
+"""NMEA GGA fix quality of an RTK fixed solution (centimetre level)."""
+
+
+class Reason(StrEnum):
+    EMERGENCY_STOP = "emergency_stop"
+    OUTSIDE_FIELD = "outside_field"
+    LINK_LOST = "link_lost"
+    LOOP_OVERRUN = "loop_overrun"
+    NO_RTK_FIX = "no_rtk_fix"
+    STALE_POSITION = "stale_position"
+    OBSTACLE = "obstacle"
+    OBSTACLE_NEAR = "obstacle_near"
+
+
+class Action(StrEnum):
+    RUN = "run"
+    SLOW = "slow"
+    HALT = "halt"
+
+
+class ClearPolicy(StrEnum):
+    AUTO = "auto"
+    RESUME = "resume"
+    RESET = "reset"
+
+
+POLICY: dict[Reason, ClearPolicy] = {
+    Reason.EMERGENCY_STOP: ClearPolicy.RESET,
+    Reason.OUTSIDE_FIELD: ClearPolicy.RESUME,
+    Reason.LINK_LOST: ClearPolicy.RESUME,
+    Reason.LOOP_OVERRUN: ClearPolicy.AUTO,
+    Reason.NO_RTK_FIX: ClearPolicy.AUTO,
+    Reason.STALE_POSITION: ClearPolicy.AUTO,
+    Reason.OBSTACLE: ClearPolicy.AUTO,
+    Reason.OBSTACLE_NEAR: ClearPolicy.AUTO,
+}
+"""How each reason is cleared (see the module docstring)."""
+
+ACTION: dict[Reason, Action] = {reason: Action.HALT for reason in Reason} | {
+    Reason.OBSTACLE_NEAR: Action.SLOW
+}
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Thresholds of the supervisor. Times in seconds, distances in metres."""
+
+    required_fix_quality: int = RTK_FIXED
+    fix_stale_s: float = 0.5
+    fix_clear_s: float = 1.0
+    """A regained fix must be RTK fixed and fresh for this long before NO_RTK_FIX / STALE_POSITION clear."""
+    obstacle_stop_m: float = 2.0
+    obstacle_slow_m: float = 5.0
+    obstacle_hysteresis_m: float = 0.5
+    """Once halted for an obstacle, it must be this much farther than ``obstacle_stop_m`` to count as gone."""
+    obstacle_clear_s: float = 1.0
+    slow_speed_mps: float = 0.5
+    link_timeout_s: float = 3.0
+    loop_period_s: float = 0.02
+    loop_overrun_periods: float = 3.0
+    loop_clear_s: float = 1.0
+    field_margin_m: float = 0.5
+    """How far the footprint may reach beyond the field boundary (headland passes cut right up to it)."""
+    footprint_front_m: float = 2.2
+    footprint_rear_m: float = 0.4
+    footprint_half_width_m: float = 1.2
+    """The vehicle and its deck as a rectangle around the pose point (the rear axle centre), along the
+    heading: ``front`` ahead of it, ``rear`` behind it, ``half_width`` to each side."""
+
+    def __post_init__(self) -> None:
+        positive = (
+            "fix_stale_s",
+            "link_timeout_s",
+            "loop_period_s",
+            "loop_overrun_periods",
+            "obstacle_stop_m",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SafetyConfig.{name} must be positive, got {getattr(self, name)!r}")
+        if self.obstacle_slow_m < self.obstacle_stop_m:
+            raise ValueError("SafetyConfig.obstacle_slow_m must not be less than obstacle_stop_m")
+
+
+@dataclass(frozen=True)
+class SafetyInputs:
+    """What the supervisor sees in one cycle. Times are on the same clock as ``now``; ``None`` means never.
+
+    ``position`` is the pose point (rear axle centre) in the field's local metres; with ``heading_rad``
+    (east = 0, counter-clockwise) the whole footprint is checked, without it only the point.
+    """
+
+    fix_quality: int = 0
+    last_fix_time: float | None = None
+    obstacle_distance_m: float | None = None
+    last_link_time: float | None = None
+    last_loop_tick: float | None = None
+    position: tuple[float, float] | None = None
+    heading_rad: float | None = None
+    estop: bool = False
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One active reason: why, since when, and whether its condition is still there."""
+
+    reason: Reason
+    message: str
+    since: float
+    condition_present: bool
+
+    @property
+    def action(self) -> Action:
+        return ACTION[self.reason]
+
+    @property
+    def clears_by(self) -> ClearPolicy:
+        return POLICY[self.reason]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The verdict of one cycle. ``findings`` holds every active reason, halting ones first."""
+
+    now: float
+    action: Action
+    speed_limit_mps: float | None
+    """0.0 when halted, the slow speed when slowing down, ``None`` when unrestricted."""
+    findings: tuple[Finding, ...] = ()
+    raised: tuple[Reason, ...] = ()
+    """Reasons that became active in this cycle (for the event stream)."""
+    cleared: tuple[Reason, ...] = ()
+    """Reasons that stopped being active in this cycle."""
+
+    @property
+    def halted(self) -> bool:
+        """Traction must be 0 and the blade off."""
+        return self.action is Action.HALT
+
+    @property
+    def blade_allowed(self) -> bool:
+        return not self.halted
+
+    @property
+    def autonomy_allowed(self) -> bool:
+        """The mission may drive on (possibly slowly)."""
+        return not self.halted
+
+    @property
+    def reasons(self) -> tuple[Reason, ...]:
+        return tuple(f.reason for f in self.findings)
+
+    @property
+    def awaiting_operator(self) -> tuple[Reason, ...]:
+        """Latched reasons whose condition is gone: a ``resume()`` (or ``reset_estop()``) would clear them."""
+        return tuple(
+            f.reason for f in self.findings if f.clears_by is not ClearPolicy.AUTO and not f.condition_present
+        )
+
+    @property
+    def message(self) -> str:
+        return "; ".join(f.message for f in self.findings) if self.findings else "all clear"
+
+
+@dataclass
+class _Active:
+    message: str
+    since: float
+    present: bool = True
+    clear_since: float | None = None
+
+
+@dataclass
+class SafetySupervisor:
+    """Evaluate :class:`SafetyInputs` against :class:`SafetyConfig` once per control cycle."""
+
+    config: SafetyConfig = field(default_factory=SafetyConfig)
+    field_polygon: BaseGeometry | None = None
+    _active: dict[Reason, _Active] = field(default_factory=dict, init=False, repr=False)
+    _fix_watch: Watchdog | None = field(default=None, init=False, repr=False)
+    _link_watch: Watchdog | None = field(default=None, init=False, repr=False)
+    _loop_watch: Watchdog | None = field(default=None, init=False, repr=False)
+    _estop_requested: str | None = field(default=None, init=False, repr=False)
+    _reported: frozenset[Reason] = field(default=frozenset(), init=False, repr=False)
+    _allowed_area: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.set_field(self.field_polygon)
+
+    # -- commands -----------------------------------------------------------------------------------------
+
+    def set_field(self, polygon: BaseGeometry | None) -> None:
+        """The field the mower must stay in (local metres), or ``None`` to not check (transit, manual)."""
+        if polygon is not None and (polygon.is_empty or not polygon.is_valid):
+            raise ValueError("the field polygon must be a valid, non-empty polygon in local metres")
+        self.field_polygon = polygon
+        self._allowed_area = (
+            None
+            if polygon is None
+            else prepared.prep(polygon.buffer(self.config.field_margin_m, join_style="mitre"))
+        )
+
+    def emergency_stop(self, source: str = "remote command") -> None:
+        """Latch an emergency stop from software (a remote e-stop command); it acts on the next update."""
+        self._estop_requested = source
+
+    def reset_estop(self, inputs: SafetyInputs) -> bool:
+        """Clear a latched emergency stop if the e-stop input is released; True if none remains."""
+        if inputs.estop:
+            return False
+        self._estop_requested = None
+        self._active.pop(Reason.EMERGENCY_STOP, None)
+        return True
+
+    def resume(self) -> tuple[Reason, ...]:
+        """Operator's resume: clear latched reasons (field, link) whose condition is gone.
+
+        Returns the halting reasons that remain active (empty: autonomy may go on at the next update).
+        An emergency stop is not cleared here; see :meth:`reset_estop`.
+        """
+        for reason, state in list(self._active.items()):
+            if POLICY[reason] is ClearPolicy.RESUME and not state.present:
+                del self._active[reason]
+        return tuple(r for r in self._active if ACTION[r] is Action.HALT)
+
+    # -- the cycle ----------------------------------------------------------------------------------------
+
+    def update(self, now: float, inputs: SafetyInputs) -> Decision:
+        conditions = self._conditions(now, inputs)
+        for reason in Reason:
+            self._track(reason, conditions.get(reason), now)
+        before, after = self._reported, frozenset(self._active)
+        self._reported = after
+
+        findings = tuple(
+            sorted(
+                (Finding(r, s.message, s.since, s.present) for r, s in self._active.items()),
+                key=lambda f: (f.action is not Action.HALT, list(Reason).index(f.reason)),
+            )
+        )
+        if any(f.action is Action.HALT for f in findings):
+            action, limit = Action.HALT, 0.0
+        elif findings:
+            action, limit = Action.SLOW, self.config.slow_speed_mps
+        else:
+            action, limit = Action.RUN, None
+        order = list(Reason)
+        return Decision(
+            now=now,
+            action=action,
+            speed_limit_mps=limit,
+            findings=findings,
+            raised=tuple(sorted(after - before, key=order.index)),
+            cleared=tuple(sorted(before - after, key=order.index)),
+        )
+
+    def _track(self, reason: Reason, message: str | None, now: float) -> None:
+        state = self._active.get(reason)
+        if message is not None:
+            if state is None:
+                self._active[reason] = _Active(message, now)
+            else:
+                state.message, state.present, state.clear_since = message, True, None
+            return
+        if state is None:
+            return
+        state.present = False
+        if POLICY[reason] is not ClearPolicy.AUTO:
+            return
+        if state.clear_since is None:
+            state.clear_since = now
+        if now - state.clear_since >= self._clear_time(reason):
+            del self._active[reason]
+
+    def _clear_time(self, reason: Reason) -> float:
+        c = self.config
+        return {
+            Reason.LOOP_OVERRUN: c.loop_clear_s,
+            Reason.NO_RTK_FIX: c.fix_clear_s,
+            Reason.STALE_POSITION: c.fix_clear_s,
+            Reason.OBSTACLE: c.obstacle_clear_s,
+        }.get(reason, 0.0)
+
+    def _conditions(self, now: float, inputs: SafetyInputs) -> dict[Reason, str]:
+        c = self.config
+        found: dict[Reason, str] = {}
+
+        if inputs.estop or self._estop_requested is not None:
+            found[Reason.EMERGENCY_STOP] = (
+                "emergency stop pressed" if inputs.estop else f"emergency stop ({self._estop_requested})"
+            )
+
+        self._link_watch = _fed(self._link_watch, c.link_timeout_s, now, inputs.last_link_time)
+        if self._link_watch.expired(now):
+            found[Reason.LINK_LOST] = f"no message from the remote link for {self._link_watch.age(now):.1f} s"
+
+        loop_budget = c.loop_period_s * c.loop_overrun_periods
+        self._loop_watch = _fed(self._loop_watch, loop_budget, now, inputs.last_loop_tick)
+        if self._loop_watch.expired(now):
+            age = self._loop_watch.age(now)
+            found[Reason.LOOP_OVERRUN] = (
+                f"control loop overrun: no tick for {age * 1000:.0f} ms ({age / c.loop_period_s:.1f} periods)"
+            )
+
+        if inputs.fix_quality != c.required_fix_quality:
+            found[Reason.NO_RTK_FIX] = (
+                f"GNSS fix quality {inputs.fix_quality}, need {c.required_fix_quality} (RTK fixed)"
+            )
+        self._fix_watch = _fed(self._fix_watch, c.fix_stale_s, now, inputs.last_fix_time)
+        if self._fix_watch.expired(now):
+            found[Reason.STALE_POSITION] = f"position is stale: last fix {self._fix_watch.age(now):.2f} s ago"
+
+        d = inputs.obstacle_distance_m
+        if d is not None and math.isfinite(d):
+            stop_at = c.obstacle_stop_m + (
+                c.obstacle_hysteresis_m if Reason.OBSTACLE in self._active else 0.0
+            )
+            if d < stop_at:
+                found[Reason.OBSTACLE] = f"obstacle at {d:.1f} m (stop below {c.obstacle_stop_m:.1f} m)"
+            elif d < c.obstacle_slow_m:
+                found[Reason.OBSTACLE_NEAR] = (
+                    f"obstacle at {d:.1f} m, slowing down (below {c.obstacle_slow_m:.1f} m)"
+                )
+
+        if self._allowed_area is not None and inputs.position is not None:
+            outside = self._outside_field(inputs.position, inputs.heading_rad)
+            if outside is not None:
+                found[Reason.OUTSIDE_FIELD] = outside
+        return found
+
+    def _outside_field(self, position: tuple[float, float], heading_rad: float | None) -> str | None:
+        assert self._allowed_area is not None and self.field_polygon is not None
+        shape = Point(position) if heading_rad is None else footprint(position, heading_rad, self.config)
+        if self._allowed_area.contains(shape):
+            return None
+        distance = self.field_polygon.boundary.distance(Point(position))
+        where = "outside" if not self.field_polygon.contains(Point(position)) else "reaching out of"
+        return (
+            f"vehicle {where} the field (margin {self.config.field_margin_m:.2f} m); "
+            f"pose {distance:.2f} m from the boundary"
+        )
+
+
+def footprint(position: tuple[float, float], heading_rad: float, config: SafetyConfig) -> Polygon:
+    """The vehicle-and-deck rectangle at a pose, in the field's local metres."""
+    x, y = position
+    cos_h, sin_h = math.cos(heading_rad), math.sin(heading_rad)
+    corners: Sequence[tuple[float, float]] = (
+        (config.footprint_front_m, config.footprint_half_width_m),
+        (-config.footprint_rear_m, config.footprint_half_width_m),
+        (-config.footprint_rear_m, -config.footprint_half_width_m),
+        (config.footprint_front_m, -config.footprint_half_width_m),
+    )
+    return Polygon([(x + a * cos_h - b * sin_h, y + a * sin_h + b * cos_h) for a, b in corners])
+
+
+def _fed(watch: Watchdog | None, timeout_s: float, now: float, last: float | None) -> Watchdog:
+    """A watchdog armed at the supervisor's first update and kicked with the input's latest time."""
+    if watch is None:
+        watch = Watchdog(timeout_s, started_at=now if last is None else min(last, now))
+    if last is not None:
+        watch.kick(last)
+    return watch
