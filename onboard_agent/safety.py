@@ -2,7 +2,18 @@
 
 A pure class driven by a clock you pass in: ``SafetySupervisor.update(now, inputs) -> Decision``. It reads no
 clock, starts no thread and touches no hardware; the agent's main loop applies the decision to the motors
-(``Decision.halted`` -> ``MotorInterface.stop()``; ``Decision.speed_limit_mps`` caps the commanded speed).
+in the same cycle::
+
+    decision = supervisor.update(now, inputs)
+    if decision.emergency:
+        motors.quick_stop()
+    elif decision.halted:
+        motors.stop()
+    else:
+        motors.set_wheel_speeds(decision.limit_wheel_speeds(speeds))
+        motors.set_blade(blade_wanted and decision.blade_allowed)
+    motors.heartbeat(now)
+
 Because the decision is computed in the same call that sees the fault, the stop is commanded in the same
 control cycle: the time from a fault to the stop command is at most one control period (tested).
 
@@ -15,6 +26,7 @@ reason          condition (defaults in :class:`SafetyConfig`)                 ac
 EMERGENCY_STOP  the e-stop input is set, or ``emergency_stop()`` was called    halt     ``reset_estop``
 OUTSIDE_FIELD   the vehicle footprint leaves the field grown by a margin      halt     ``resume``
 LINK_LOST       no message from the remote link for more than 3 s             halt     ``resume``
+DRIVE_FAULT     a motor drive reports a fault, a quick stop, or went silent   halt     ``resume``
 LOOP_OVERRUN    the control loop has not ticked for more than 3 periods       halt     automatic, 1 s
 NO_RTK_FIX      the last fix is not RTK fixed (GGA quality 4)                 halt     automatic, 1 s
 STALE_POSITION  the last fix is older than 0.5 s                              halt     automatic, 1 s
@@ -25,8 +37,10 @@ OBSTACLE_NEAR   radar obstacle closer than 5 m                                sl
 The policy behind the last column: a reason clears *automatically* when its condition has stayed clear for
 its debounce time (``*_clear_s``), because the condition itself is the whole story (the fix is back and has
 held for a second; the person in front of the radar has walked away). Leaving the field and losing the link
-mean the mower has been somewhere or done something nobody saw, so an operator must look and
-:meth:`SafetySupervisor.resume` explicitly; ``resume`` only clears a reason whose condition is gone. An
+mean the mower has been somewhere or done something nobody saw, and a drive fault (or a drive's own
+handshake trip) means the machine itself misbehaved, so an operator must look and
+:meth:`SafetySupervisor.resume` explicitly; ``resume`` only clears a reason whose condition is gone (for a
+drive fault: after ``MotorInterface.reset_faults()`` has brought the drives back). An
 emergency stop is latched until :meth:`SafetySupervisor.reset_estop` with the e-stop input released, and a
 ``resume`` never clears it.
 
@@ -55,6 +69,7 @@ class Reason(StrEnum):
     EMERGENCY_STOP = "emergency_stop"
     OUTSIDE_FIELD = "outside_field"
     LINK_LOST = "link_lost"
+    DRIVE_FAULT = "drive_fault"
     LOOP_OVERRUN = "loop_overrun"
     NO_RTK_FIX = "no_rtk_fix"
     STALE_POSITION = "stale_position"
@@ -78,6 +93,7 @@ POLICY: dict[Reason, ClearPolicy] = {
     Reason.EMERGENCY_STOP: ClearPolicy.RESET,
     Reason.OUTSIDE_FIELD: ClearPolicy.RESUME,
     Reason.LINK_LOST: ClearPolicy.RESUME,
+    Reason.DRIVE_FAULT: ClearPolicy.RESUME,
     Reason.LOOP_OVERRUN: ClearPolicy.AUTO,
     Reason.NO_RTK_FIX: ClearPolicy.AUTO,
     Reason.STALE_POSITION: ClearPolicy.AUTO,
@@ -148,6 +164,8 @@ class SafetyInputs:
     position: tuple[float, float] | None = None
     heading_rad: float | None = None
     estop: bool = False
+    drive_faults: tuple[str, ...] = ()
+    """``MotorStatus.faults``: what is wrong with the motor drives, if anything."""
 
 
 @dataclass(frozen=True)
@@ -195,6 +213,23 @@ class Decision:
     def autonomy_allowed(self) -> bool:
         """The mission may drive on (possibly slowly)."""
         return not self.halted
+
+    @property
+    def emergency(self) -> bool:
+        """An emergency stop is active: use ``MotorInterface.quick_stop()`` rather than ``stop()``."""
+        return any(f.reason is Reason.EMERGENCY_STOP for f in self.findings)
+
+    def limit_wheel_speeds(self, speeds_mps: Sequence[float]) -> tuple[float, ...]:
+        """Scale the wheel speeds so the fastest is within ``speed_limit_mps``, keeping their ratios (the
+        Ackermann differential of the paper's eq. 3 stays right when slowed down)."""
+        speeds = tuple(float(v) for v in speeds_mps)
+        if self.speed_limit_mps is None:
+            return speeds
+        fastest = max((abs(v) for v in speeds), default=0.0)
+        if fastest <= self.speed_limit_mps:
+            return speeds
+        scale = self.speed_limit_mps / fastest
+        return tuple(v * scale for v in speeds)
 
     @property
     def reasons(self) -> tuple[Reason, ...]:
@@ -339,6 +374,9 @@ class SafetySupervisor:
             found[Reason.EMERGENCY_STOP] = (
                 "emergency stop pressed" if inputs.estop else f"emergency stop ({self._estop_requested})"
             )
+
+        if inputs.drive_faults:
+            found[Reason.DRIVE_FAULT] = "motor drives: " + "; ".join(inputs.drive_faults)
 
         self._link_watch = _fed(self._link_watch, c.link_timeout_s, now, inputs.last_link_time)
         if self._link_watch.expired(now):

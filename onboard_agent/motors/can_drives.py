@@ -121,7 +121,6 @@ class CanDrives:
         self._started = False
         self._bringing_up = False
         self._quick_stop = False
-        self._blade = False
 
     # -- bring-up -----------------------------------------------------------------------------------------
 
@@ -286,8 +285,8 @@ class CanDrives:
         unasked = not (self._quick_stop or self._bringing_up)
         if state is State.QUICK_STOP_ACTIVE and unasked and d.tripped is None:
             d.tripped = "quick stop by the drive"
-        if state is not State.FAULT and d.error_code and d.error_code != 0x8130:
-            d.error_code = 0
+        if state is State.OPERATION_ENABLED:
+            d.error_code = 0  # (the drive also sends EMCY 0000 on a fault reset)
         acknowledged = d.statusword & ds.SW_SETPOINT_ACKNOWLEDGE
         if acknowledged and d.setpoint_sent == d.target:
             d.setpoint_pending = False
@@ -311,7 +310,6 @@ class CanDrives:
         self._set_positions(Role.DECK_LIFT, counts)
 
     def set_blade(self, on: bool) -> None:
-        self._blade = bool(on)
         self._set_positions(Role.BLADE_CLUTCH, self.config.blade_engaged_counts if on else 0)
 
     def stop(self) -> None:
@@ -328,7 +326,6 @@ class CanDrives:
             self._quick_stop = True
             for d in self._traction:
                 d.target = 0
-        self._blade = False
         self._set_positions(Role.BLADE_CLUTCH, 0)
         self._send(self._setpoint_frames())
 
@@ -336,7 +333,6 @@ class CanDrives:
         self._require_started()
         with self._lock:
             self._quick_stop = False
-            self._blade = False
             for d in self._drives.values():
                 d.fault_reset = d.state is State.FAULT
                 d.tripped = None

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
+from onboard_agent.motors import SimulatedDrives
 from onboard_agent.safety import Action, Reason, SafetyConfig, SafetyInputs, SafetySupervisor
 
 PERIOD = 0.02
@@ -61,6 +62,10 @@ FAULTS = {
     Reason.OBSTACLE: (lambda now: healthy(now, obstacle_distance_m=1.5 if now >= 1.0 else None), 1.0),
     Reason.LINK_LOST: (lambda now: healthy(now, last_link_time=min(now, 1.0)), 4.0),
     Reason.LOOP_OVERRUN: (lambda now: healthy(now, last_loop_tick=min(now, 1.0)), 1.0 + 3 * PERIOD),
+    Reason.DRIVE_FAULT: (
+        lambda now: healthy(now, drive_faults=("steering: fault",) if now >= 1.0 else ()),
+        1.0,
+    ),
     Reason.OUTSIDE_FIELD: (
         lambda now: healthy(now, position=(-5.0, 20.0) if now >= 1.0 else (50.0, 20.0)),
         1.0,
@@ -140,6 +145,7 @@ def test_obstacle_gone_clears_automatically_after_its_debounce():
     [
         (Reason.LINK_LOST, {"last_link_time": 0.0}, {}),
         (Reason.OUTSIDE_FIELD, {"position": (-5.0, 20.0)}, {}),
+        (Reason.DRIVE_FAULT, {"drive_faults": ("traction_fl (node 1): fault 0x2310",)}, {}),
     ],
     ids=str,
 )
@@ -234,6 +240,7 @@ _step = st.fixed_dictionaries(
         "loop_age": st.sampled_from([0.0, PERIOD, 4 * PERIOD]),
         "x": st.sampled_from([50.0, 149.0, -3.0]),
         "estop": st.booleans(),
+        "drive_fault": st.booleans(),
         "resume": st.booleans(),
     }
 )
@@ -259,6 +266,7 @@ def test_a_present_fault_always_halts_whatever_came_before(steps):
             position=(s["x"], 10.0),
             heading_rad=None,
             estop=s["estop"],
+            drive_faults=("steering: fault",) if s["drive_fault"] else (),
         )
         decision = sup.update(now, inputs)
         fault_present = (
@@ -269,8 +277,49 @@ def test_a_present_fault_always_halts_whatever_came_before(steps):
             or s["loop_age"] > 3 * PERIOD
             or s["x"] < -0.5
             or s["estop"]
+            or s["drive_fault"]
         )
         if fault_present:
             assert decision.halted and decision.speed_limit_mps == 0.0
         assert decision.halted == (not decision.autonomy_allowed)
         assert decision.halted == any(f.action is Action.HALT for f in decision.findings)
+
+
+def control_cycle(sup: SafetySupervisor, drives: SimulatedDrives, now: float, inputs: SafetyInputs) -> None:
+    """The agent's cycle as the safety module's docstring prescribes it."""
+    decision = sup.update(now, inputs)
+    if decision.emergency:
+        drives.quick_stop()
+    elif decision.halted:
+        drives.stop()
+    else:
+        drives.set_wheel_speeds(decision.limit_wheel_speeds([1.5, 1.6, 1.45, 1.55]))
+        drives.set_blade(decision.blade_allowed)
+    drives.heartbeat(now)
+
+
+@pytest.mark.parametrize("reason", [Reason.OBSTACLE, Reason.EMERGENCY_STOP, Reason.STALE_POSITION], ids=str)
+def test_motors_are_stopped_within_one_control_period_of_the_fault(reason):
+    make, due = FAULTS[reason]
+    sup, drives = supervisor(), SimulatedDrives()
+    drives.start()
+    now, stopped_at = 0.0031, None
+    while now < due + 1.0:
+        control_cycle(sup, drives, now, make(now))
+        status = drives.status()
+        if now < due:
+            assert status.wheel_speeds_mps[1] == pytest.approx(1.6) and status.blade_on
+        elif stopped_at is None and status.wheel_speeds_mps == (0.0, 0.0, 0.0, 0.0) and not status.blade_on:
+            stopped_at = now
+        now += PERIOD
+    assert stopped_at is not None and stopped_at - due <= PERIOD + 1e-9
+    assert drives.status().ready is (reason is not Reason.EMERGENCY_STOP), "e-stop must quick-stop the drives"
+
+
+def test_slowing_down_keeps_the_ratio_between_the_wheels():
+    sup, drives = supervisor(), SimulatedDrives()
+    drives.start()
+    control_cycle(sup, drives, 0.0, healthy(0.0, obstacle_distance_m=3.0))
+    fl, fr, rl, rr = drives.status().wheel_speeds_mps
+    assert max(fl, fr, rl, rr) == pytest.approx(0.5)
+    assert fr / fl == pytest.approx(1.6 / 1.5) and rr / rl == pytest.approx(1.55 / 1.45)
