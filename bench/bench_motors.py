@@ -40,11 +40,7 @@ def main() -> None:
     config = MotorConfig()
     channel = f"bench-{uuid.uuid4().hex[:6]}"
     figures: dict[str, float | int] = {}
-    with DriveEmulator.for_config(
-        channel,
-        config,
-        deck_height_cm=20.0,
-    ) as emu:
+    with DriveEmulator.for_config(channel, config, deck_height_cm=20.0) as emu:
         drives = CanDrives(f"virtual:{channel}", config)
         t0 = time.perf_counter()
         drives.start()
