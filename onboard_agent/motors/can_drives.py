@@ -77,6 +77,9 @@ class _Drive:
     error_code: int = 0
     tripped: str | None = None
     """A quick stop the drive took by itself (the handshake): held until ``reset_faults``."""
+    recovering: bool = False
+    """``reset_faults`` was called and the drive has not reported OPERATION_ENABLED since: a statusword
+    still showing the old quick stop is not a new trip."""
     setpoint_pending: bool = False
     setpoint_sent: int | None = None
 
@@ -124,7 +127,11 @@ class CanDrives:
 
     # -- bring-up -----------------------------------------------------------------------------------------
 
-    def start(self) -> None:
+    def start(self, *, reset_faults: bool = False) -> None:
+        """Bring the drives up; raises :class:`MotorError` naming each drive that did not come up.
+
+        A drive found in FAULT fails the bring-up, unless ``reset_faults`` (the operator has seen it).
+        """
         if self._started:
             return
         if self._bus is None:
@@ -134,7 +141,7 @@ class CanDrives:
         self._notifier = can.Notifier(self._bus, [self._on_message])
         self._bringing_up = True
         try:
-            self._bring_up()
+            self._bring_up(reset_faults)
         except BaseException:
             self.close()
             raise
@@ -142,7 +149,7 @@ class CanDrives:
             self._bringing_up = False
         self._started = True
 
-    def _bring_up(self) -> None:
+    def _bring_up(self, reset_faults: bool) -> None:
         self._send([co.nmt(co.NmtCommand.RESET_COMMUNICATION)])
         self._wait_until(
             lambda: all(d.booted for d in self._drives.values()),
@@ -154,30 +161,39 @@ class CanDrives:
             self._configure(drive)
         self._send([co.nmt(co.NmtCommand.START)])
 
-        def not_enabled() -> str:
+        def not_enabled(drives: list[_Drive]) -> str:
             return "drives not enabled: " + ", ".join(
                 f"{d.label} {d.state.value}"
                 + (f" ({ds.describe_emcy(d.error_code)})" if d.error_code else "")
-                for d in self._drives.values()
-                if d.state is not State.OPERATION_ENABLED
+                for d in drives
             )
 
         deadline = self._clock() + self._bringup_timeout_s
+        resets_left = 1 if reset_faults else 0
         while True:
             self._cycle()
+            time.sleep(self._cycle_s)
             with self._lock:
                 if all(d.state is State.OPERATION_ENABLED for d in self._drives.values()):
                     return
                 failed = [d for d in self._drives.values() if d.state is State.FAULT]
+                if failed and resets_left:
+                    resets_left -= 1
+                    for d in failed:
+                        d.fault_reset = True
+                    failed = []
+                late = [d for d in self._drives.values() if d.state is not State.OPERATION_ENABLED]
             if failed or self._clock() > deadline:
-                raise MotorError(not_enabled())
-            time.sleep(self._cycle_s)
+                raise MotorError(not_enabled(failed or late))
 
     def _configure(self, d: _Drive) -> None:
         cfg = self.config
         device_type = self._read(d, co.DEVICE_TYPE)
         if device_type & 0xFFFF != ds.DEVICE_PROFILE_402:
             raise MotorError(f"{d.label} is not a CiA 402 drive (device type 0x{device_type:08X})")
+        error_code = self._read(d, ds.ERROR_CODE)
+        with self._lock:
+            d.error_code = error_code
         velocity = d.spec.mode is Mode.PROFILE_VELOCITY
         self._write(d, ds.MODES_OF_OPERATION, d.spec.mode)
         self._write(d, ds.QUICK_STOP_OPTION, ds.QUICK_STOP_STAY)
@@ -282,11 +298,12 @@ class CanDrives:
         d.statusword = ds.STATUSWORD.decode(data[0:2])
         d.actual = ds.VELOCITY_ACTUAL.decode(data[2:6])
         state = d.state
-        unasked = not (self._quick_stop or self._bringing_up)
+        unasked = not (self._quick_stop or self._bringing_up or d.recovering)
         if state is State.QUICK_STOP_ACTIVE and unasked and d.tripped is None:
             d.tripped = "quick stop by the drive"
         if state is State.OPERATION_ENABLED:
             d.error_code = 0  # (the drive also sends EMCY 0000 on a fault reset)
+            d.recovering = False
         acknowledged = d.statusword & ds.SW_SETPOINT_ACKNOWLEDGE
         if acknowledged and d.setpoint_sent == d.target:
             d.setpoint_pending = False
@@ -336,6 +353,7 @@ class CanDrives:
             for d in self._drives.values():
                 d.fault_reset = d.state is State.FAULT
                 d.tripped = None
+                d.recovering = True
                 if d.spec.role is Role.TRACTION:
                     d.target, d.halt = 0, False
                 elif d.spec.role is Role.BLADE_CLUTCH:

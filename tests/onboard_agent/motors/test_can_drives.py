@@ -158,6 +158,21 @@ def test_start_fails_clearly_when_a_drive_is_missing(channel):
             drives.start()
 
 
+def test_a_drive_faulted_before_bring_up_fails_start_unless_told_to_reset(channel):
+    with DriveEmulator.for_config(channel, CONFIG) as emu:
+        emu.inject_fault(6, 0x4310)
+        drives = CanDrives(f"virtual:{channel}", CONFIG)
+        with pytest.raises(
+            MotorError, match=r"deck_lift_fl \(node 6\) fault \(0x4310 drive over-temperature\)"
+        ):
+            drives.start()
+        drives.start(reset_faults=True)
+        try:
+            assert drives.status().ready
+        finally:
+            drives.close()
+
+
 def test_commands_before_start_are_refused(channel):
     drives = CanDrives(f"virtual:{channel}", CONFIG)
     with pytest.raises(MotorError, match="not started"):
