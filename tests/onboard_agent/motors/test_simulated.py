@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from onboard_agent.motors import DeckHeightError, MotorConfig, MotorError, MotorInterface, SimulatedDrives
 from onboard_agent.motors.cia402 import State
@@ -96,3 +98,49 @@ def test_injected_fault_and_reset(drives):
     assert not s.ready and s.faults == ("traction_fl over-current",) and s.wheel_speeds_mps[0] == 0.0
     drives.reset_faults()
     assert drives.status().ready and drives.status().faults == ()
+
+
+_calls = st.one_of(
+    st.tuples(st.just("wheels"), st.lists(st.floats(-10, 10), min_size=4, max_size=4)),
+    st.tuples(st.just("steer"), st.floats(-2, 2)),
+    st.tuples(st.just("deck"), st.floats(0, 40)),
+    st.tuples(st.just("blade"), st.booleans()),
+    st.tuples(st.just("stop")),
+    st.tuples(st.just("quick_stop")),
+    st.tuples(st.just("reset")),
+    st.tuples(st.just("beat"), st.floats(0.0, 0.5)),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(_calls, max_size=50))
+def test_random_command_sequences_keep_the_drives_within_limits(calls):
+    drives = SimulatedDrives()
+    drives.start()
+    cfg, now = drives.config, 0.0
+    for call in calls:
+        name = call[0]
+        if name == "wheels":
+            drives.set_wheel_speeds(call[1])
+        elif name == "steer":
+            drives.set_steering_angle(call[1])
+        elif name == "deck":
+            if cfg.deck_min_cm <= call[1] <= cfg.deck_max_cm:
+                drives.set_deck_height(call[1])
+            else:
+                with pytest.raises(DeckHeightError):
+                    drives.set_deck_height(call[1])
+        elif name == "blade":
+            drives.set_blade(call[1])
+        elif name == "beat":
+            now += call[1]
+            drives.check(now)
+            drives.heartbeat(now)
+        else:
+            {"stop": drives.stop, "quick_stop": drives.quick_stop, "reset": drives.reset_faults}[name]()
+        s = drives.status()
+        assert all(abs(v) <= cfg.max_wheel_speed_mps for v in s.wheel_speeds_mps)
+        assert abs(s.steering_rad) <= cfg.max_steering_rad
+        assert cfg.deck_min_cm <= s.deck_height_cm <= cfg.deck_max_cm
+        if not s.ready:
+            assert s.wheel_speeds_mps == (0.0, 0.0, 0.0, 0.0) and not s.blade_on
