@@ -46,6 +46,8 @@ _COMMUNICATION: list[tuple[co.Var, int, bool]] = [
     (co.CONSUMER_HEARTBEAT.at(0), 1, False),
     (co.CONSUMER_HEARTBEAT, 0, True),
     (co.PRODUCER_HEARTBEAT_MS, 0, True),
+    (co.RPDO1_COB_ID, co.RPDO1_BASE, True),  # + node id, see _reset_communication
+    (co.TPDO1_COB_ID, co.TPDO1_BASE, True),
     (co.RPDO1_TRANSMISSION, co.TRANSMISSION_ASYNC, True),
     (co.RPDO1_MAPPING, 0, True),
     (co.TPDO1_TRANSMISSION, co.TRANSMISSION_SYNC, True),
@@ -117,11 +119,8 @@ class EmulatedDrive:
     def _reset_communication(self) -> None:
         for var, value, _ in _COMMUNICATION:
             self.od[var.key] = value
-        self.od[co.RPDO1_COB_ID.key] = co.RPDO1_BASE + self.node_id
-        self.od[co.TPDO1_COB_ID.key] = co.TPDO1_BASE + self.node_id
-        self._vars[co.RPDO1_COB_ID.key] = co.RPDO1_COB_ID
-        self._vars[co.TPDO1_COB_ID.key] = co.TPDO1_COB_ID
-        self._writable |= {co.RPDO1_COB_ID.key, co.TPDO1_COB_ID.key}
+        self.od[co.RPDO1_COB_ID.key] += self.node_id
+        self.od[co.TPDO1_COB_ID.key] += self.node_id
         self.nmt = co.NmtState.BOOT_UP
         self._handshake: Watchdog | None = None
         self._next_heartbeat: float | None = None
