@@ -41,12 +41,22 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--latency-s", type=_non_negative, default=0.1, help="GNSS latency (s)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--cut-width", type=_positive, default=1.2, help="cutting width for coverage (m)")
-    sim.add_argument("--settle-s", type=_non_negative, default=1.0,
-                     help="seconds after a cusp left out of the cross-track statistics")
-    sim.add_argument("--no-dual-antenna", action="store_true",
-                     help="no HDT heading: the agent uses the course over ground")
-    sim.add_argument("--gnss-event", action="append", default=[], metavar="START:END:float|outage",
-                     help="RTK float or an outage between START and END seconds (repeatable)")
+    sim.add_argument(
+        "--settle-s",
+        type=_non_negative,
+        default=1.0,
+        help="seconds after a cusp left out of the cross-track statistics",
+    )
+    sim.add_argument(
+        "--no-dual-antenna", action="store_true", help="no HDT heading: the agent uses the course over ground"
+    )
+    sim.add_argument(
+        "--gnss-event",
+        action="append",
+        default=[],
+        metavar="START:END:float|outage",
+        help="RTK float or an outage between START and END seconds (repeatable)",
+    )
     sim.add_argument("--field", help="field GeoJSON for the missed fraction (default: the plan's 'field')")
     sim.add_argument("--out", help="write the driven track (GeoJSON, plan format) here")
 
@@ -55,7 +65,28 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--sim", action="store_true")
     run.add_argument("--zenoh", default="tcp/127.0.0.1:7447")
     run.add_argument("--gps", help="NMEA source: tcp://HOST:PORT or a serial device[@baud]")
-    run.add_argument("--can", help="CAN channel of the drives")
+    run.add_argument("--can", help="CAN channel of the drives, e.g. socketcan:can0")
+    run.add_argument(
+        "--time-scale",
+        type=_positive,
+        default=1.0,
+        help="simulation: agent time runs this many times faster than the wall clock",
+    )
+    run.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        help="where the accepted mission is kept across restarts (default ./data/agent)",
+    )
+    run.add_argument("--home", default="8.5400,47.3700", help="simulation: lon,lat where the mower waits")
+    run.add_argument("--cut-width", type=_positive, default=1.2, help="the deck's cutting width (m)")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument(
+        "--link-loss",
+        choices=["halt", "continue"],
+        default="halt",
+        help="what to do when the backend is not heard for the link timeout",
+    )
     return parser
 
 
@@ -145,7 +176,37 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "simulate":
         return simulate_main(args)
-    return _fail("run: the fleet link (Zenoh) is not available in this build; use `mower-agent simulate`")
+    return run_main(args)
+
+
+def run_main(args: argparse.Namespace) -> int:
+    from onboard_agent.runtime import RunOptions, run
+    from protocol.keys import valid_mower_id
+
+    if not valid_mower_id(args.id):
+        return _fail(f"--id {args.id!r}: use letters, digits, '-', '_' or '.' (at most 64)")
+    if not args.zenoh.startswith("tcp/"):
+        return _fail(f"--zenoh {args.zenoh!r}: expected tcp/HOST:PORT")
+    try:
+        lon, lat = (float(v) for v in args.home.split(","))
+    except ValueError:
+        return _fail(f"--home {args.home!r}: expected LON,LAT")
+    state_dir = args.state_dir or Path("data") / "agent"
+    return run(
+        RunOptions(
+            mower_id=args.id,
+            zenoh=args.zenoh,
+            sim=args.sim,
+            gps=args.gps,
+            can=args.can,
+            time_scale=args.time_scale,
+            state_dir=state_dir,
+            home=(lon, lat),
+            cut_width_m=args.cut_width,
+            seed=args.seed,
+            link_loss_policy=args.link_loss,
+        )
+    )
 
 
 if __name__ == "__main__":

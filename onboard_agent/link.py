@@ -65,6 +65,7 @@ class AgentLink:
         password: str = "",
         ring_size: int = 9000,  # 30 min at 5 Hz
         clock: Callable[[], float] = time.time,
+        extra: dict[str, Callable[[bytes], Reply]] | None = None,
     ) -> None:
         if not keys.valid_mower_id(mower_id):
             raise ValueError(f"invalid mower id {mower_id!r}")
@@ -83,6 +84,7 @@ class AgentLink:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self.query_errors = 0
+        self.extra = extra or {}  # more queryables under the mower's prefix: leaf -> handler(payload)
 
     # -- life cycle --------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -122,6 +124,8 @@ class AgentLink:
             keys.status(mid): self._answer_status,
             keys.replay(mid): self._answer_replay,
         }
+        for leaf, fn in self.extra.items():
+            handlers[f"{keys.PREFIX}/mower/{mid}/{leaf}"] = self._extra_handler(fn)
         for key, handler in handlers.items():
             q = session.declare_queryable(key)
             decls.append(q)
@@ -208,6 +212,12 @@ class AgentLink:
                 log.exception("answering %s failed", query.key_expr)
             finally:
                 query.drop()
+
+    def _extra_handler(self, fn: Callable[[bytes], Reply]):
+        def handler(query):
+            yield encode(fn(self._payload(query)))
+
+        return handler
 
     @staticmethod
     def _payload(query) -> bytes:

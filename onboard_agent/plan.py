@@ -190,6 +190,36 @@ def load_plan(source: str | Path | Mapping[str, Any], local: bool = False) -> Pl
     return plan_from_geojson(doc, local)
 
 
+def rear_axle_plan(plan: Plan, cutter_offset: float) -> Plan:
+    """The path the rear axle must drive so that the cutter centre drives the plan.
+
+    A plan is the cutter centre's path (its footprint, buffered by W/2, is what the planner keeps inside the
+    field), while the trackers steer the rear axle (the leading axle in reverse, as the paper's law needs).
+    The cutter sits ``cutter_offset`` ahead of the rear axle along the body, so each point moves back along
+    the body heading: behind the cutter along travel when driving forward, ahead of it in reverse. At a cusp
+    travel and body heading flip together, so the shifted path stays continuous there.
+    """
+    if cutter_offset == 0.0:
+        return plan
+    out = []
+    for seg in plan.segments:
+        pts = seg.points
+        tangent = np.gradient(pts, axis=0)
+        norm = np.hypot(tangent[:, 0], tangent[:, 1])
+        norm[norm == 0] = 1.0
+        body = seg.direction * tangent / norm[:, None]
+        out.append(
+            PlanSegment(
+                seq=seg.seq,
+                kind=seg.kind,
+                direction=seg.direction,
+                cutting=seg.cutting,
+                points=pts - cutter_offset * body,
+            )
+        )
+    return Plan(segments=out, frame=plan.frame, field=plan.field, stats=plan.stats)
+
+
 def build_legs(segments: list[PlanSegment]) -> list[Leg]:
     """Group consecutive same-direction segments into legs (direction changes are cusps)."""
     legs: list[Leg] = []

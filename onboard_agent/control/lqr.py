@@ -108,8 +108,14 @@ class LqrDelayController:
         key = max(2, round(u * 10))  # 0.1 m/s buckets, at least 0.2 m/s
         if key not in self._gains:
             self._gains[key] = _gain(
-                key / 10.0, self.wheelbase, self.steer_tau, self.control_dt, self.q_e, self.q_psi,
-                self.q_delta, self.r,
+                key / 10.0,
+                self.wheelbase,
+                self.steer_tau,
+                self.control_dt,
+                self.q_e,
+                self.q_psi,
+                self.q_delta,
+                self.r,
             )
         return self._gains[key]
 

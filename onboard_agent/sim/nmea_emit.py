@@ -48,8 +48,16 @@ def _lon(lon: float) -> str:
     return _dmm(lon, 3, "EW")
 
 
-def gga(utc_s: float, lat: float, lon: float, quality: int, num_sv: int = 18, hdop: float = 0.7,
-        alt: float = 50.0, diff_age: float = 1.0) -> bytes:
+def gga(
+    utc_s: float,
+    lat: float,
+    lon: float,
+    quality: int,
+    num_sv: int = 18,
+    hdop: float = 0.7,
+    alt: float = 50.0,
+    diff_age: float = 1.0,
+) -> bytes:
     if quality == 0 or not (math.isfinite(lat) and math.isfinite(lon)):
         return sentence(f"{TALKER}GGA,{_utc(utc_s)},,,,,0,00,,,M,,M,,")
     return sentence(
@@ -62,8 +70,16 @@ def hdt(heading_deg: float) -> bytes:
     return sentence(f"{TALKER}HDT,{heading_deg % 360.0:.3f},T")
 
 
-def rmc(utc_s: float, lat: float, lon: float, speed_mps: float, cog_deg: float, date: str = "010626",
-        valid: bool = True, mode: str = "R") -> bytes:
+def rmc(
+    utc_s: float,
+    lat: float,
+    lon: float,
+    speed_mps: float,
+    cog_deg: float,
+    date: str = "010626",
+    valid: bool = True,
+    mode: str = "R",
+) -> bytes:
     knots = abs(speed_mps) * 3600.0 / 1852.0
     return sentence(
         f"{TALKER}RMC,{_utc(utc_s)},{'A' if valid else 'V'},{_lat(lat)},{_lon(lon)},{knots:.3f},"

@@ -20,7 +20,7 @@ import numpy as np
 from onboard_agent.control.base import Controller, VehicleParams
 from onboard_agent.control.follower import Command
 from onboard_agent.control.stack import TrackingStack
-from onboard_agent.plan import Plan
+from onboard_agent.plan import Plan, rear_axle_plan
 from onboard_agent.sim.gnss import GnssConfig, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
 from protocol.geo import LocalFrame
@@ -75,11 +75,12 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     cfg = config or SimConfig()
     frame = plan.frame or LocalFrame(*DEFAULT_ORIGIN)
     rng = np.random.default_rng(cfg.seed)
-    x, y, yaw = cfg.start_pose or initial_pose(plan)
+    driven = rear_axle_plan(plan, cfg.cutter_offset)  # the cutter drives the plan; the rear axle this
+    x, y, yaw = cfg.start_pose or initial_pose(driven)
     veh = VehicleSim(x=x, y=y, yaw=yaw, params=cfg.vehicle, cutter_offset=cfg.cutter_offset)
     gnss = GnssSim(cfg.gnss, frame, rng)
     stack = TrackingStack(
-        plan,
+        driven,
         controller,
         frame=frame,
         speed=cfg.speed,
@@ -125,7 +126,8 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
             if follower.leg != truth_leg:
                 truth_leg, truth_hint = follower.leg, 0 if follower.leg > 0 else None
             cx, cy = veh.cutter()
-            p = follower.path.project(cx, cy, truth_hint)
+            # true cross-track: the rear axle against its path (on a swath, the cutter's against the plan)
+            p = follower.path.project(veh.x, veh.y, truth_hint)
             truth_hint = p.edge
             rec["t"].append(t)
             rec["x"].append(cx)

@@ -6,8 +6,17 @@ from plan_fixtures import paper_experiment_plan, to_wgs84
 
 from onboard_agent.cli import main
 
-KEYS = {"cross_track_rms_m", "cross_track_p95_m", "cross_track_max_m", "missed_fraction", "duration_s",
-        "wall_time_s", "real_time_factor", "cross_track_rms_forward_m", "cross_track_rms_reverse_m"}
+KEYS = {
+    "cross_track_rms_m",
+    "cross_track_p95_m",
+    "cross_track_max_m",
+    "missed_fraction",
+    "duration_s",
+    "wall_time_s",
+    "real_time_factor",
+    "cross_track_rms_forward_m",
+    "cross_track_rms_reverse_m",
+}
 
 
 def test_simulate_end_to_end_writes_stats_and_a_track(tmp_path, capsys):
@@ -33,7 +42,10 @@ def test_simulate_wgs84_plan_through_the_console_script(tmp_path):
     out = tmp_path / "track.geojson"
     proc = subprocess.run(
         [sys.executable, "-m", "onboard_agent.cli", "simulate", str(plan), "--out", str(out)],
-        capture_output=True, text=True, timeout=60, check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     stats = json.loads(proc.stdout)
@@ -51,6 +63,8 @@ def test_bad_input_exits_2_with_one_clear_line(tmp_path, capsys):
     assert main(["simulate", str(tmp_path / "missing.geojson")]) == 2
 
 
-def test_run_needs_the_fleet_link(capsys):
-    assert main(["run", "--id", "m1"]) == 2
-    assert "fleet link" in capsys.readouterr().err
+def test_run_refuses_bad_arguments_clearly(capsys):
+    assert main(["run", "--id", "m1/../x", "--sim"]) == 2
+    assert "--id" in capsys.readouterr().err
+    assert main(["run", "--id", "m1", "--sim", "--zenoh", "udp/1.2.3.4:7447"]) == 2
+    assert "tcp/HOST:PORT" in capsys.readouterr().err

@@ -45,14 +45,22 @@ def test_projection_sign_and_arc_length():
         ({"type": "FeatureCollection", "features": []}, "no features"),
         ({"type": "FeatureCollection", "features": [{"geometry": {"type": "Point"}}]}, "LineString"),
         (
-            {"type": "FeatureCollection", "features": [
-                {"geometry": {"type": "LineString", "coordinates": [[0, 0], [0, 1]]},
-                 "properties": {"direction": "sideways"}}]},
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {
+                        "geometry": {"type": "LineString", "coordinates": [[0, 0], [0, 1]]},
+                        "properties": {"direction": "sideways"},
+                    }
+                ],
+            },
             "direction",
         ),
         (
-            {"type": "FeatureCollection", "features": [
-                {"geometry": {"type": "LineString", "coordinates": [[0, 0]]}, "properties": {}}]},
+            {
+                "type": "FeatureCollection",
+                "features": [{"geometry": {"type": "LineString", "coordinates": [[0, 0]]}, "properties": {}}],
+            },
             "two",
         ),
     ],

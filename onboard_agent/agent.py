@@ -1,0 +1,596 @@
+"""The onboard agent: mission executor, safety supervisor, motors and the remote monitoring link in one loop.
+
+Every control period the loop reads the GNSS receiver's NMEA, asks the safety supervisor whether the mower
+may drive and cut, steps the tracking stack along the mission's plan, turns the command into wheel speeds
+and steering through the Ackermann kinematics (eqs. 1-3) and hands them to the drives, feeding the drives'
+handshake watchdog. At the GPS rate it publishes telemetry; state changes and alerts go out as events.
+
+The same loop drives the real machine (NMEA from a serial port or TCP, CAN drives) and a simulated one
+(:class:`~onboard_agent.sim.world.SimWorld`), and it is the :class:`~onboard_agent.link.AgentCore` that
+answers missions and commands. The accepted mission and how far it got are kept on disk, so a restarted
+agent resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from shapely.geometry import LineString, shape
+
+from onboard_agent.control.base import VehicleParams
+from onboard_agent.control.follower import Command as DriveCommand
+from onboard_agent.control.registry import make_controller
+from onboard_agent.control.stack import TrackingStack
+from onboard_agent.gps.receiver import GnssReceiver
+from onboard_agent.kinematics import AckermannGeometry
+from onboard_agent.motors import MotorInterface
+from onboard_agent.plan import Plan, PlanError, plan_from_geojson, rear_axle_plan
+from onboard_agent.power import PowerSystem
+from onboard_agent.safety import Reason, SafetyConfig, SafetyInputs, SafetySupervisor
+from protocol.geo import LocalFrame
+from protocol.messages import (
+    Command,
+    CommandName,
+    Event,
+    EventKind,
+    MissionOrder,
+    MissionState,
+    Power,
+    Reply,
+    Status,
+    Telemetry,
+    plan_hash,
+)
+
+log = logging.getLogger("mower.agent")
+
+ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
+MAX_STEER = VehicleParams().max_steer
+
+
+@dataclass
+class AgentConfig:
+    mower_id: str
+    cut_width_m: float = 1.2  # the deck's cutting width
+    min_turn_radius_m: float = 1.6 / math.tan(math.radians(30.0))
+    controller: str = "lqr"
+    speed_mps: float = 1.5
+    control_hz: float = 20.0
+    telemetry_hz: float = 5.0
+    cutter_offset_m: float = 0.8  # cutter centre ahead of the rear axle
+    link_loss_policy: str = "halt"  # halt: stop when the backend is not heard; continue: mow on
+    link_timeout_s: float = 3.0
+    state_dir: Path | None = None
+    home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where the mower waits without a mission
+    width_tolerance_m: float = 0.05
+
+
+class MissionRun:
+    """An accepted mission: the plan from a segment on, its tracking stack, and where it got to."""
+
+    def __init__(self, order: MissionOrder, config: AgentConfig, start_segment: int = 0) -> None:
+        self.order = order
+        self.frame = LocalFrame(*order.origin)
+        full = plan_from_geojson(order.plan, local=True)
+        if not 0 <= start_segment < len(full.segments):
+            start_segment = 0
+        self.full = full
+        self.start_segment = start_segment
+        plan = rear_axle_plan(
+            Plan(segments=full.segments[start_segment:], frame=None, field=None, stats=full.stats),
+            config.cutter_offset_m,
+        )
+        self.offset_m = sum(s.length for s in full.segments[:start_segment])
+        self.total_m = full.length
+        self.field = shape(order.field)
+        params = VehicleParams()
+        self.stack = TrackingStack(
+            plan,
+            make_controller(config.controller, params, 1.0 / config.control_hz),
+            frame=self.frame,
+            speed=min(order.speed_mps, config.speed_mps),
+            params=params,
+        )
+        self.state = MissionState.dispatched
+
+    @property
+    def segment(self) -> int:
+        st = self.stack.status
+        return self.start_segment + (st.segment if st else 0)
+
+    @property
+    def progress(self) -> float:
+        st = self.stack.status
+        done = self.offset_m + (st.progress_m if st else 0.0)
+        return 1.0 if self.stack.done else min(1.0, done / self.total_m) if self.total_m > 0 else 1.0
+
+    @property
+    def cutting(self) -> bool:
+        st = self.stack.status
+        return bool(st and st.cutting)
+
+
+@dataclass
+class ManualDrive:
+    speed: float
+    steer: float
+    until: float
+
+
+@dataclass
+class MowerAgent:
+    """The agent core. ``io`` is the vehicle: a SimWorld, or the real receiver and drives."""
+
+    config: AgentConfig
+    motors: MotorInterface
+    world: Any = None  # SimWorld in simulation
+    nmea_source: Any = None  # a reader with .read() -> bytes on the real machine
+    clock: Callable[[], float] = time.time
+    publish_telemetry: Callable[[Telemetry], None] = lambda t: None
+    publish_event: Callable[[Event], None] = lambda e: None
+    link_age: Callable[[], float] = lambda: 0.0
+    boot: str = field(default_factory=lambda: uuid.uuid4().hex[:12])
+
+    def __post_init__(self) -> None:
+        c = self.config
+        self.lock = threading.RLock()
+        self.kin = AckermannGeometry()
+        self.safety = SafetySupervisor(
+            SafetyConfig(link_timeout_s=c.link_timeout_s, loop_period_s=1.0 / c.control_hz)
+        )
+        self.power = PowerSystem()
+        self.mission: MissionRun | None = None
+        self.finished: MissionRun | None = None  # the last mission that ended, for status
+        self.receiver = GnssReceiver(LocalFrame(*c.home))
+        self.manual: ManualDrive | None = None
+        self.recording: list[tuple[float, float]] | None = None
+        self.deck_height_cm = 8.0
+        self.t = 0.0  # agent time (seconds, simulated in simulation)
+        self._seq = 0
+        self._event_seq = 0
+        self._next_telemetry = 0.0
+        self._last_tick: float | None = None
+        self._last_save = -math.inf
+        self._decision = None
+        self._command = DriveCommand(0.0, 0.0)
+        self.power.start_engine()
+        if self.world is not None:
+            self.motors.start()
+        self._restore()
+
+    # -- persistence -------------------------------------------------------------------------------------
+    @property
+    def _state_file(self) -> Path | None:
+        d = self.config.state_dir
+        return None if d is None else d / f"agent-{self.config.mower_id}.json"
+
+    def _save(self) -> None:
+        path = self._state_file
+        if path is None:
+            return
+        m = self.mission
+        data: dict[str, Any] = {"mission": None}
+        if m is not None:
+            data["mission"] = {
+                "order": m.order.model_dump(mode="json"),
+                "segment": m.segment,
+                "state": m.state.value,
+            }
+        if self.world is not None:
+            v = self.world.vehicle
+            lon, lat = self.world.position_wgs84()
+            data["sim_pose"] = {"lon": lon, "lat": lat, "yaw": v.yaw}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(data))
+        tmp.replace(path)
+
+    def _restore(self) -> None:
+        path = self._state_file
+        if path is None or not path.exists():
+            return
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            log.error("agent state %s unreadable (%s): starting without a mission", path, exc)
+            return
+        pose = data.get("sim_pose")
+        if pose and self.world is not None:
+            frame = self.world.frame
+            x, y = frame.to_local(pose["lon"], pose["lat"])
+            self.world.place(frame, x, y, pose["yaw"])
+        saved = data.get("mission")
+        if not saved:
+            return
+        try:
+            order = MissionOrder.model_validate(saved["order"])
+            run = MissionRun(order, self.config, start_segment=int(saved["segment"]))
+        except (PlanError, ValueError, KeyError) as exc:
+            log.error("saved mission unusable (%s): starting without it", exc)
+            return
+        run.state = MissionState(saved["state"])
+        self.mission = run
+        self.safety.set_field(run.field)
+        if self.world is not None and pose:
+            lon, lat = pose["lon"], pose["lat"]
+            x, y = run.frame.to_local(lon, lat)
+            self.world.place(run.frame, x, y, pose["yaw"])
+        log.info("resuming mission %s from segment %s (%s)", order.mission_id, run.segment, run.state)
+
+    # -- AgentCore: missions, commands, status (called on the link's threads) ---------------------------
+    def on_mission(self, order: MissionOrder) -> Reply:
+        c = self.config
+        with self.lock:
+            if plan_hash(order.plan) != order.plan_hash:
+                return Reply(
+                    accepted=False, reason="plan hash does not match its content (corrupted in transit)"
+                )
+            current = self.mission
+            if current is not None and current.order.mission_id == order.mission_id:
+                return Reply(accepted=True, reason="already accepted")
+            if current is not None and current.state in (MissionState.running, MissionState.dispatched):
+                return Reply(
+                    accepted=False,
+                    reason=f"busy with mission {current.order.mission_id} ({current.state.value}); "
+                    "abort it first",
+                )
+            if abs(order.cut_width_m - c.cut_width_m) > c.width_tolerance_m:
+                return Reply(
+                    accepted=False,
+                    reason=f"plan is for a {order.cut_width_m:g} m cut; "
+                    f"this mower's deck cuts {c.cut_width_m:g} m",
+                )
+            if order.min_turn_radius_m + 1e-6 < c.min_turn_radius_m:
+                return Reply(
+                    accepted=False,
+                    reason=f"plan turns at {order.min_turn_radius_m:.2f} m radius; this mower needs at least "
+                    f"{c.min_turn_radius_m:.2f} m",
+                )
+            try:
+                run = MissionRun(order, c, order.start_segment)
+            except (PlanError, ValueError, TypeError) as exc:
+                return Reply(accepted=False, reason=f"plan cannot be driven: {exc}")
+            # the old mission is kept until here: only an accepted mission replaces it
+            self.mission = run
+            self.manual = None
+            self.safety.set_field(run.field)
+            if self.world is not None:
+                self._bring_to_start(run)
+            self._save()
+        self._event(EventKind.state, "accepted", f"mission {order.mission_id} accepted", run)
+        return Reply(accepted=True)
+
+    def _bring_to_start(self, run: MissionRun) -> None:
+        """Simulation: the mower is brought to the plan's start (its cutter on the first point)."""
+        seg = run.full.segments[run.start_segment]
+        (x0, y0), (x1, y1) = seg.points[0], seg.points[1]
+        yaw = math.atan2(y1 - y0, x1 - x0) + (0.0 if seg.direction > 0 else math.pi)
+        off = self.config.cutter_offset_m
+        h = math.cos(yaw), math.sin(yaw)
+        self.world.place(run.frame, float(x0) - off * h[0], float(y0) - off * h[1], yaw)
+
+    def on_command(self, cmd: Command) -> Reply:
+        with self.lock:
+            reply = self._command_locked(cmd)
+        log.info("command %s -> %s %s", cmd.command.value, reply.accepted, reply.reason)
+        return reply
+
+    def _command_locked(self, cmd: Command) -> Reply:
+        m = self.mission
+        name = cmd.command
+        if name == CommandName.estop:
+            self.safety.emergency_stop(f"remote e-stop by {cmd.issued_by or 'operator'}")
+            return Reply(accepted=True, reason="emergency stop latched")
+        if name == CommandName.estop_reset:
+            ok = self.safety.reset_estop(SafetyInputs())
+            if ok:
+                self.motors.reset_faults()  # the drives were quick-stopped
+            return Reply(accepted=ok, reason="" if ok else "the e-stop input is still pressed")
+        if name == CommandName.deck_height:
+            if cmd.deck_height_cm is None:
+                return Reply(accepted=False, reason="deck_height needs deck_height_cm (8 to 30)")
+            try:
+                self.motors.set_deck_height(cmd.deck_height_cm)
+            except ValueError as exc:
+                return Reply(accepted=False, reason=str(exc))
+            self.deck_height_cm = cmd.deck_height_cm
+            return Reply(accepted=True)
+        if name in (CommandName.pause, CommandName.resume, CommandName.abort):
+            if m is None or m.state not in ACTIVE:
+                return Reply(accepted=False, reason="no mission in progress")
+            if cmd.mission_id is not None and cmd.mission_id != m.order.mission_id:
+                return Reply(accepted=False, reason=f"mission {cmd.mission_id} is not the one in progress")
+            if name == CommandName.pause:
+                self._set_state(m, MissionState.paused, f"paused by {cmd.issued_by}")
+            elif name == CommandName.resume:
+                self.motors.reset_faults()
+                remaining = self.safety.resume()
+                self._set_state(m, MissionState.running, f"resumed by {cmd.issued_by}")
+                if remaining:
+                    return Reply(
+                        accepted=True,
+                        reason="resumed; still halted by " + ", ".join(r.value for r in remaining),
+                    )
+            else:
+                self._set_state(m, MissionState.aborted, f"aborted by {cmd.issued_by}")
+                self.finished, self.mission = m, None
+                self.safety.set_field(None)
+            self._save()
+            return Reply(accepted=True)
+        if name == CommandName.return_to_start:
+            return self._return_to_start()
+        if name == CommandName.record_boundary_start:
+            if m is not None and m.state == MissionState.running:
+                return Reply(accepted=False, reason="pause or finish the mission before recording a boundary")
+            self.recording = []
+            return Reply(accepted=True, reason="recording RTK-fixed positions")
+        if name == CommandName.record_boundary_stop:
+            if self.recording is None:
+                return Reply(accepted=False, reason="no boundary recording in progress")
+            points, self.recording = self.recording, None
+            return Reply(accepted=True, data={"points": [list(p) for p in points]})
+        if name == CommandName.manual_drive:
+            if m is not None and m.state == MissionState.running:
+                return Reply(accepted=False, reason="pause the mission before driving by hand")
+            if cmd.speed_mps is None or cmd.steering_deg is None:
+                return Reply(accepted=False, reason="manual_drive needs speed_mps and steering_deg")
+            hold = min(cmd.duration_s or 0.5, 2.0)
+            self.manual = ManualDrive(cmd.speed_mps, math.radians(cmd.steering_deg), self.t + hold)
+            return Reply(accepted=True, reason=f"driving for {hold:g} s unless repeated")
+        return Reply(accepted=False, reason=f"unknown command {name}")
+
+    def _return_to_start(self) -> Reply:
+        m = self.mission or self.finished
+        if m is None:
+            return Reply(accepted=False, reason="no mission whose start to return to")
+        pose = self._pose_local(m)
+        start = m.full.segments[0].points[0]
+        if pose is None:
+            return Reply(accepted=False, reason="no position fix")
+        line = LineString([pose[:2], tuple(start)])
+        if not m.field.buffer(0.5).contains(line):
+            return Reply(
+                accepted=False, reason="the straight way back leaves the field or crosses an exclusion zone"
+            )
+        return Reply(accepted=False, reason="returning to start needs a planned transit; drive it by hand")
+
+    def status(self) -> Status:
+        with self.lock:
+            m = self.mission or self.finished
+            return Status(
+                mower_id=self.config.mower_id,
+                boot=self.boot,
+                t=self.clock(),
+                mission_id=m.order.mission_id if m else None,
+                mission_state=m.state if m else None,
+                plan_hash=m.order.plan_hash if m else None,
+                segment=m.segment if m else None,
+                progress=m.progress if m else 0.0,
+                safety=self._safety_text(),
+                recording=self.recording is not None,
+            )
+
+    # -- the loop ----------------------------------------------------------------------------------------
+    def tick(self, dt: float) -> None:
+        """One control period of ``dt`` seconds of agent time."""
+        with self.lock:
+            self._tick(dt)
+
+    def _tick(self, dt: float) -> None:
+        c = self.config
+        t = self.t
+        m = self.mission
+        # 1. sensors: apply last period's setpoints to the world, read what the receiver sent meanwhile
+        if self.world is not None:
+            status = self.motors.status()
+            rear = (status.wheel_speeds_mps[2] + status.wheel_speeds_mps[3]) / 2.0
+            data = self.world.advance(dt, status.steering_rad, rear)
+        else:
+            data = self.nmea_source.read() if self.nmea_source is not None else b""
+        self.t = t = t + dt
+        if data:
+            self.receiver.feed(data, t)
+            if m is not None:
+                m.stack.feed_nmea(data, t)
+            self._record_boundary()
+
+        # 2. safety
+        fix = self.receiver.fix
+        link_age = self.link_age()
+        last_link = (
+            t - link_age
+            if c.link_loss_policy == "halt" and math.isfinite(link_age)
+            else (t if c.link_loss_policy != "halt" else None)
+        )
+        pose = self._pose_local(m) if m is not None else None
+        motor_status = self.motors.status()
+        inputs = SafetyInputs(
+            fix_quality=fix.quality if fix else 0,
+            last_fix_time=fix.t if fix and fix.quality in (4, 5) else None,
+            obstacle_distance_m=self.world.obstacle_distance() if self.world is not None else None,
+            last_link_time=last_link,
+            last_loop_tick=self._last_tick if self._last_tick is not None else t,
+            position=pose[:2] if pose and m is not None and m.state == MissionState.running else None,
+            heading_rad=pose[2] if pose else None,
+            drive_faults=tuple(motor_status.faults),
+        )
+        decision = self.safety.update(t, inputs)
+        self._last_tick = t
+        self._announce_safety(decision, m)
+
+        # 3. what to drive
+        cmd = DriveCommand(self._command.steer, 0.0)
+        cutting = False
+        if m is not None and m.state == MissionState.dispatched:
+            self._set_state(m, MissionState.running, "started")
+        if m is not None and m.state == MissionState.running and decision.autonomy_allowed:
+            cmd = m.stack.step(t, dt)
+            cutting = m.cutting and decision.blade_allowed and self.power.reading().blade_available
+            if m.stack.done:
+                self._set_state(m, MissionState.completed, "plan completed")
+                self.finished, self.mission = m, None
+                self.safety.set_field(None)
+                self._save()
+        elif m is not None:
+            m.stack.estimator.command(t, cmd.steer, 0.0)
+        if self.manual is not None:
+            if t <= self.manual.until and not decision.emergency:
+                cmd = DriveCommand(self.manual.steer, self.manual.speed)
+            else:
+                self.manual = None
+        self._command = cmd
+
+        # 4. drives: Ackermann geometry of eqs. (1)-(3), limited by the supervisor
+        if decision.emergency:
+            self.motors.quick_stop()
+        elif decision.halted and self.manual is None:
+            self.motors.stop()
+        else:
+            steer = max(-MAX_STEER, min(MAX_STEER, cmd.steer))
+            w = self.kin.wheels(cmd.speed, steer)
+            speeds = decision.limit_wheel_speeds(
+                (w.speed_front_left, w.speed_front_right, w.speed_rear_left, w.speed_rear_right)
+            )
+            self.motors.set_steering_angle(steer)
+            self.motors.set_wheel_speeds(speeds)
+            self.motors.set_blade(cutting)
+        self.motors.heartbeat(t)
+        if hasattr(self.motors, "check"):
+            self.motors.check(t)
+        self.power.set_load(traction_w=abs(cmd.speed) * 1500.0, blade_on=cutting)
+        reading = self.power.update(t)
+        self._power_alerts(reading)
+
+        # 5. telemetry at the GPS rate, state on disk every 2 s
+        if t + 1e-9 >= self._next_telemetry:
+            self._next_telemetry = t + 1.0 / c.telemetry_hz
+            self._send_telemetry(t, m if self.mission is not None else self.finished, cutting, reading)
+        if t - self._last_save >= 2.0 and self.mission is not None:
+            self._last_save = t
+            self._save()
+
+    def _pose_local(self, m: MissionRun | None) -> tuple[float, float, float] | None:
+        """Cutter centre and yaw in the mission frame, from the estimator."""
+        if m is None or not m.stack.estimator.valid:
+            return None
+        s = m.stack.pose(self.t)
+        off = self.config.cutter_offset_m
+        return s.x + off * math.cos(s.yaw), s.y + off * math.sin(s.yaw), s.yaw
+
+    def _record_boundary(self) -> None:
+        fix = self.receiver.fix
+        if self.recording is None or fix is None or fix.quality != 4:
+            return
+        p = (fix.lon, fix.lat)
+        if not self.recording or self.recording[-1] != p:
+            self.recording.append(p)
+
+    def _send_telemetry(self, t: float, m: MissionRun | None, cutting: bool, reading) -> None:
+        fix = self.receiver.fix
+        pose = self._pose_local(self.mission) if self.mission is not None else None
+        if pose is not None:
+            lon, lat = self.mission.frame.to_wgs84(pose[0], pose[1])
+            x, y, yaw = pose
+        elif fix is not None and fix.quality in (4, 5) and math.isfinite(fix.lat):
+            lon, lat, x, y, yaw = fix.lon, fix.lat, None, None, None
+        elif self.world is not None:
+            lon, lat = self.world.position_wgs84()
+            x = y = yaw = None
+        else:
+            return
+        status = self.motors.status()
+        speed = (status.wheel_speeds_mps[2] + status.wheel_speeds_mps[3]) / 2.0
+        st = m.stack.status if m is not None else None
+        tel = Telemetry(
+            mower_id=self.config.mower_id,
+            boot=self.boot,
+            seq=self._seq,
+            t=self.clock(),
+            lon=lon,
+            lat=lat,
+            x=x,
+            y=y,
+            heading_deg=(90.0 - math.degrees(yaw)) % 360.0 if yaw is not None else 0.0,
+            speed_mps=speed,
+            steering_deg=math.degrees(status.steering_rad),
+            fix_quality=fix.quality if fix else 0,
+            deck_height_cm=status.deck_height_cm,
+            blade_on=status.blade_on,
+            cutting=cutting,
+            power=Power(
+                engine_on=reading.engine_on,
+                engine_rpm=reading.engine_rpm,
+                fuel_pct=reading.fuel_pct,
+                generator_on=reading.generator_on,
+                battery_pct=reading.battery_soc_pct,
+                battery_v=reading.battery_v,
+            ),
+            mission_id=m.order.mission_id if m else None,
+            mission_state=m.state if m else None,
+            progress=m.progress if m else 0.0,
+            segment=m.segment if m else None,
+            cross_track_m=st.cross_track_m if st else None,
+            cut_width_m=self.config.cut_width_m,
+            safety=self._safety_text(),
+        )
+        self._seq += 1
+        self.publish_telemetry(tel)
+
+    def _safety_text(self) -> str | None:
+        d = self._decision
+        return None if d is None or not d.findings else d.message
+
+    # -- events ------------------------------------------------------------------------------------------
+    def _event(self, kind: EventKind, code: str, message: str, m: MissionRun | None) -> None:
+        self._event_seq += 1
+        self.publish_event(
+            Event(
+                mower_id=self.config.mower_id,
+                boot=self.boot,
+                seq=self._event_seq,
+                t=self.clock(),
+                kind=kind,
+                code=code,
+                message=message[:1000],
+                mission_id=m.order.mission_id if m else None,
+                mission_state=m.state if m and kind == EventKind.state else None,
+                progress=m.progress if m else None,
+            )
+        )
+
+    def _set_state(self, m: MissionRun, state: MissionState, why: str) -> None:
+        if m.state == state:
+            return
+        m.state = state
+        log.info("mission %s: %s (%s)", m.order.mission_id, state.value, why)
+        self._event(EventKind.state, state.value, why, m)
+
+    def _announce_safety(self, decision, m: MissionRun | None) -> None:
+        self._decision = decision
+        for reason in decision.raised:
+            f = next((f for f in decision.findings if f.reason == reason), None)
+            code = {Reason.NO_RTK_FIX: "fix_lost", Reason.STALE_POSITION: "fix_lost"}.get(
+                reason, reason.value
+            )
+            self._event(EventKind.alert, code, f.message if f else reason.value, m)
+        for reason in decision.cleared:
+            self._event(EventKind.alert_cleared, reason.value, f"{reason.value} cleared", m)
+
+    def _power_alerts(self, reading) -> None:
+        seen = getattr(self, "_power_seen", frozenset())
+        now = frozenset(reading.alerts)
+        for alert in now - seen:
+            msg = next(
+                (x for x in reading.messages if alert.value.replace("_", " ") in x.lower()), alert.value
+            )
+            self._event(EventKind.alert, alert.value, msg, self.mission)
+        self._power_seen = now

@@ -1,0 +1,136 @@
+"""`mower-agent run`: the agent's main loop with its link, on the real machine or as a simulated mower.
+
+The loop ticks at the control rate. In simulation the agent's time runs ``time_scale`` times faster than
+the wall clock (a demo mission ends in minutes); the link's timeouts stay in wall seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from onboard_agent.agent import AgentConfig, MowerAgent
+from onboard_agent.link import AgentLink
+from protocol.geo import LocalFrame
+from protocol.messages import Reply
+
+log = logging.getLogger("mower.runtime")
+
+
+@dataclass
+class RunOptions:
+    mower_id: str
+    zenoh: str = "tcp/127.0.0.1:7447"
+    sim: bool = False
+    gps: str | None = None
+    can: str | None = None
+    time_scale: float = 1.0
+    state_dir: Path | None = None
+    home: tuple[float, float] = (8.5400, 47.3700)
+    cut_width_m: float = 1.2
+    seed: int = 0
+    link_loss_policy: str = "halt"
+
+
+def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
+    config = AgentConfig(
+        mower_id=opts.mower_id,
+        state_dir=opts.state_dir,
+        home=opts.home,
+        cut_width_m=opts.cut_width_m,
+        link_loss_policy=opts.link_loss_policy,
+    )
+    if opts.sim:
+        from onboard_agent.motors import SimulatedDrives
+        from onboard_agent.sim.world import SimWorld
+
+        world = SimWorld(frame=LocalFrame(*opts.home), seed=opts.seed)
+        agent = MowerAgent(config, motors=SimulatedDrives(), world=world)
+    else:
+        if not opts.gps or not opts.can:
+            raise SystemExit("mower-agent run: the real agent needs --gps and --can (or use --sim)")
+        from onboard_agent.gps.source import open_source
+        from onboard_agent.motors import CanDrives
+
+        motors = CanDrives(opts.can)
+        motors.start()
+        agent = MowerAgent(config, motors=motors, nmea_source=open_source(opts.gps))
+    link = AgentLink(
+        opts.mower_id,
+        opts.zenoh,
+        agent,
+        user=os.environ.get("MOWER_ZENOH_USER", ""),
+        password=os.environ.get("MOWER_ZENOH_PASSWORD", ""),
+        extra={"sim": lambda payload: sim_control(agent, payload)} if opts.sim else None,
+    )
+    agent.publish_telemetry = link.publish_telemetry
+    agent.publish_event = link.publish_event
+    agent.link_age = link.link_age
+    return agent, link
+
+
+def sim_control(agent: MowerAgent, payload: bytes) -> Reply:
+    """Simulation only: inject faults (``{"gnss": "fixed|float|outage", "obstacle_m": 1.5 | null}``)."""
+    try:
+        req = json.loads(payload or b"{}")
+        if not isinstance(req, dict):
+            raise ValueError("expected an object")
+        with agent.lock:
+            if "gnss" in req:
+                agent.world.set_gnss(str(req["gnss"]))
+            if "obstacle_m" in req:
+                v = req["obstacle_m"]
+                agent.world.faults.obstacle_m = None if v is None else float(v)
+    except (ValueError, TypeError) as exc:
+        return Reply(accepted=False, reason=f"bad sim control: {exc}")
+    return Reply(accepted=True)
+
+
+def run_loop(agent: MowerAgent, stop: threading.Event, time_scale: float = 1.0) -> None:
+    """Ticks the agent at its control rate until ``stop`` is set (agent time = wall time x time_scale)."""
+    dt = 1.0 / agent.config.control_hz
+    period = dt / time_scale
+    next_tick = time.monotonic()
+    while not stop.is_set():
+        agent.tick(dt)
+        next_tick += period
+        delay = next_tick - time.monotonic()
+        if delay > 0:
+            stop.wait(delay)
+        elif delay < -1.0:  # far behind (machine busy): do not try to catch up in a burst
+            next_tick = time.monotonic()
+
+
+def run(opts: RunOptions) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    agent, link = build(opts)
+    stop = threading.Event()
+
+    def _stop(*_):
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    link.start()
+    log.info(
+        "mower %s: %s, link to %s, time scale %g",
+        opts.mower_id,
+        "simulated" if opts.sim else "real",
+        opts.zenoh,
+        opts.time_scale,
+    )
+    try:
+        run_loop(agent, stop, opts.time_scale)
+    finally:
+        with agent.lock:
+            agent.motors.stop()
+            agent._save()
+        link.close()
+        agent.motors.close()
+    return 0

@@ -1,0 +1,224 @@
+"""The agent's main loop against the simulated world: missions, commands, safety stops, restart resume."""
+
+from __future__ import annotations
+
+import pytest
+from plan_fixtures import paper_experiment_plan
+from shapely.geometry import LineString, Point, mapping
+
+from onboard_agent.agent import AgentConfig, MowerAgent
+from onboard_agent.motors import SimulatedDrives
+from onboard_agent.sim.world import SimWorld
+from protocol.geo import LocalFrame
+from protocol.messages import Command, CommandName, EventKind, MissionOrder, MissionState, plan_hash
+
+ORIGIN = (8.54, 47.37)
+DT = 0.05
+
+
+def make_order(mission_id=1, cut_width=1.2, radius=3.2, lines=3, length=20.0) -> MissionOrder:
+    plan = paper_experiment_plan(length=length, n_lines=lines)
+    plan.pop("start", None)
+    path = LineString([p for f in plan["features"] for p in f["geometry"]["coordinates"]])
+    field = path.buffer(4.0)  # room for the turns: the footprint stays inside
+    plan.pop("field", None)
+    return MissionOrder(
+        mission_id=mission_id,
+        origin=ORIGIN,
+        field=mapping(field),
+        plan=plan,
+        cut_width_m=cut_width,
+        min_turn_radius_m=radius,
+        plan_hash=plan_hash(plan),
+    )
+
+
+class Recorder:
+    def __init__(self):
+        self.telemetry, self.events = [], []
+        self.silent_since: float | None = None  # agent time the backend was last heard, if it went silent
+        self.agent = None
+
+    def link_age(self) -> float:
+        return 0.0 if self.silent_since is None else self.agent.t - self.silent_since
+
+
+def make_agent(tmp_path=None, recorder=None, policy="halt") -> tuple[MowerAgent, Recorder]:
+    rec = recorder or Recorder()
+    world = SimWorld(frame=LocalFrame(*ORIGIN), seed=1)
+    agent = MowerAgent(
+        AgentConfig(mower_id="m1", state_dir=tmp_path, home=ORIGIN, link_loss_policy=policy),
+        motors=SimulatedDrives(),
+        world=world,
+        publish_telemetry=rec.telemetry.append,
+        publish_event=rec.events.append,
+        link_age=rec.link_age,
+    )
+    rec.agent = agent
+    return agent, rec
+
+
+def run(agent, seconds, until=None):
+    for _ in range(int(seconds / DT)):
+        agent.tick(DT)
+        if until is not None and until():
+            return True
+    return False
+
+
+def cmd(name, **kw):
+    return Command(command=name, command_id="c", issued_by="tester", **kw)
+
+
+def test_a_mission_is_driven_to_completion_with_telemetry_and_events():
+    agent, rec = make_agent()
+    order = make_order()
+    assert agent.on_mission(order).accepted
+    assert run(agent, 400, until=lambda: agent.mission is None)
+    assert agent.finished.state == MissionState.completed
+    codes = [e.code for e in rec.events if e.kind == EventKind.state]
+    assert codes[:2] == ["accepted", "running"] and codes[-1] == "completed"
+    seqs = [t.seq for t in rec.telemetry]
+    assert seqs == list(range(len(seqs)))
+    assert len(rec.telemetry) == pytest.approx(agent.t * 5, rel=0.02)  # 5 Hz of agent time
+    cutting = [t for t in rec.telemetry if t.cutting]
+    assert cutting and rec.telemetry[-1].progress == 1.0
+    # the reported cutter positions lie on the plan (cm level), and those flagged cutting near its swaths
+    path = LineString([p for f in order.plan["features"] for p in f["geometry"]["coordinates"]])
+    swaths = [
+        LineString(f["geometry"]["coordinates"]) for f in order.plan["features"] if f["properties"]["cutting"]
+    ]
+    on_path = [path.distance(shape({"type": "Point", "coordinates": [t.x, t.y]})) for t in cutting]
+    assert sorted(on_path)[int(0.9 * len(on_path))] < 0.05
+    near_swath = [
+        min(s.distance(shape({"type": "Point", "coordinates": [t.x, t.y]})) for s in swaths) for t in cutting
+    ]
+    assert max(near_swath) < 1.0
+
+
+def test_missions_that_do_not_fit_are_rejected_and_the_old_one_is_kept():
+    agent, _ = make_agent()
+    first = make_order(1)
+    assert agent.on_mission(first).accepted
+    bad_hash = first.model_copy(update={"mission_id": 2, "plan_hash": "0" * 64})
+    assert "hash" in agent.on_mission(bad_hash).reason
+    wide = make_order(3, cut_width=2.4)
+    r = agent.on_mission(wide)
+    assert not r.accepted
+    r = agent.on_mission(make_order(4))
+    assert not r.accepted and "busy with mission 1" in r.reason
+    agent.on_command(cmd(CommandName.abort))
+    assert "deck cuts 1.2 m" in agent.on_mission(make_order(5, cut_width=2.4)).reason
+    assert "radius" in agent.on_mission(make_order(6, radius=1.0)).reason
+    assert agent.on_mission(make_order(7)).accepted
+    assert agent.mission.order.mission_id == 7
+
+
+def _speed(agent):
+    s = agent.motors.status().wheel_speeds_mps
+    return max(abs(v) for v in s)
+
+
+def test_pause_stops_the_mower_and_resume_continues():
+    agent, _rec = make_agent()
+    agent.on_mission(make_order())
+    run(agent, 10)
+    assert _speed(agent) > 1.0
+    assert agent.on_command(cmd(CommandName.pause)).accepted
+    run(agent, 0.1)
+    assert _speed(agent) == 0.0 and not agent.motors.status().blade_on
+    seg = agent.mission.segment
+    run(agent, 5)
+    assert agent.world.vehicle.v == pytest.approx(0.0, abs=0.05)
+    assert agent.on_command(cmd(CommandName.resume)).accepted
+    run(agent, 5)
+    assert _speed(agent) > 0.5 and agent.mission.segment >= seg
+
+
+def test_losing_the_rtk_fix_stops_within_a_period_and_recovers_by_itself():
+    agent, rec = make_agent()
+    agent.on_mission(make_order())
+    run(agent, 8)
+    agent.world.set_gnss("float")
+    t0 = agent.t
+    assert run(agent, 2, until=lambda: _speed(agent) == 0.0)
+    assert agent.t - t0 <= 0.5 + DT  # stale or not-fixed within the 0.5 s staleness bound
+    assert any(e.kind == EventKind.alert and e.code == "fix_lost" for e in rec.events)
+    assert agent.mission.state == MissionState.running  # the mission is kept
+    agent.world.set_gnss("fixed")
+    assert run(agent, 5, until=lambda: _speed(agent) > 0.5)
+
+
+def test_obstacle_stops_and_emergency_stop_latches():
+    agent, rec = make_agent()
+    agent.on_mission(make_order())
+    run(agent, 8)
+    agent.world.faults.obstacle_m = 1.5
+    assert run(agent, 0.2, until=lambda: _speed(agent) == 0.0)
+    assert any(e.code == "obstacle" for e in rec.events)
+    agent.world.faults.obstacle_m = None
+    assert run(agent, 5, until=lambda: _speed(agent) > 0.5)
+    agent.on_command(cmd(CommandName.estop))
+    run(agent, 0.1)
+    assert _speed(agent) == 0.0
+    run(agent, 3)
+    assert _speed(agent) == 0.0  # latched
+    assert agent.on_command(cmd(CommandName.estop_reset)).accepted
+    assert run(agent, 5, until=lambda: _speed(agent) > 0.5)
+
+
+def test_link_loss_halts_after_the_timeout_and_resumes_only_on_command():
+    agent, rec = make_agent()
+    agent.on_mission(make_order())
+    run(agent, 8)
+    rec.silent_since = agent.t
+    assert run(agent, 3.5, until=lambda: _speed(agent) == 0.0)
+    assert 3.0 <= agent.t - rec.silent_since <= 3.0 + 2 * DT  # the link timeout, then within a period
+    assert any(e.code == "link_lost" for e in rec.events)
+    rec.silent_since = None
+    run(agent, 5)
+    assert _speed(agent) == 0.0  # still halted: someone must look first
+    agent.on_command(cmd(CommandName.resume))
+    assert run(agent, 5, until=lambda: _speed(agent) > 0.5)
+
+
+def test_with_policy_continue_a_lost_link_does_not_stop_the_mower():
+    agent, rec = make_agent(policy="continue")
+    agent.on_mission(make_order())
+    run(agent, 8)
+    rec.silent_since = agent.t
+    run(agent, 10)
+    assert _speed(agent) > 0.5
+
+
+def test_a_restarted_agent_resumes_its_mission_where_it_stopped(tmp_path):
+    agent, _rec = make_agent(tmp_path)
+    order = make_order(lines=4)
+    agent.on_mission(order)
+    run(agent, 60)
+    seg = agent.mission.segment
+    assert seg > 0
+    agent._save()
+    del agent  # killed
+
+    again, _rec2 = make_agent(tmp_path)
+    assert again.mission is not None and again.mission.order.mission_id == order.mission_id
+    assert again.mission.segment == seg
+    assert again.status().mission_state == MissionState.running
+    assert run(again, 400, until=lambda: again.mission is None)
+    assert again.finished.state == MissionState.completed
+
+
+def test_boundary_recording_and_manual_drive_with_dead_man_timeout():
+    agent, _ = make_agent()
+    run(agent, 2)
+    assert agent.on_command(cmd(CommandName.record_boundary_start)).accepted
+    for _ in range(40):  # drive a circle by hand, repeating the command like a held button
+        agent.on_command(cmd(CommandName.manual_drive, speed_mps=1.0, steering_deg=20.0, duration_s=0.5))
+        run(agent, 0.5)
+    agent.on_command(cmd(CommandName.manual_drive, speed_mps=1.0, steering_deg=20.0, duration_s=0.5))
+    run(agent, 2.0)  # no repeat: the dead-man timeout stops it
+    assert _speed(agent) == 0.0
+    r = agent.on_command(cmd(CommandName.record_boundary_stop))
+    assert r.accepted and len(r.data["points"]) > 50
+    assert not agent.on_command(cmd(CommandName.record_boundary_stop)).accepted
