@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from plan_fixtures import paper_experiment_plan
-from shapely.geometry import LineString, Point, mapping
+from shapely.geometry import LineString, mapping
 
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.motors import SimulatedDrives
@@ -85,15 +85,12 @@ def test_a_mission_is_driven_to_completion_with_telemetry_and_events():
     assert cutting and rec.telemetry[-1].progress == 1.0
     # the reported cutter positions lie on the plan (cm level), and those flagged cutting near its swaths
     path = LineString([p for f in order.plan["features"] for p in f["geometry"]["coordinates"]])
-    swaths = [
-        LineString(f["geometry"]["coordinates"]) for f in order.plan["features"] if f["properties"]["cutting"]
-    ]
-    on_path = [path.distance(shape({"type": "Point", "coordinates": [t.x, t.y]})) for t in cutting]
-    assert sorted(on_path)[int(0.9 * len(on_path))] < 0.05
-    near_swath = [
-        min(s.distance(shape({"type": "Point", "coordinates": [t.x, t.y]})) for s in swaths) for t in cutting
-    ]
-    assert max(near_swath) < 1.0
+    feats = order.plan["features"]
+    swaths = [LineString(f["geometry"]["coordinates"]) for f in feats if f["properties"]["cutting"]]
+    points = [Point(t.x, t.y) for t in cutting]
+    on_path = sorted(path.distance(p) for p in points)
+    assert on_path[int(0.9 * len(on_path))] < 0.05
+    assert max(min(s.distance(p) for s in swaths) for p in points) < 1.0
 
 
 def test_missions_that_do_not_fit_are_rejected_and_the_old_one_is_kept():
