@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from plan_fixtures import paper_experiment_plan
-from shapely.geometry import LineString, mapping
+from shapely.geometry import LineString, Point, mapping
 
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.motors import SimulatedDrives
