@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import secrets
 import sys
@@ -25,6 +26,7 @@ from backend.db.models import User
 from backend.db.session import make_engine, make_session_factory
 from backend.fleet.hub import LiveHub
 from backend.fleet.service import FleetService
+from backend.sim_fleet import SimFleet, register, sim_ids
 
 log = logging.getLogger("mowfleet")
 
@@ -58,13 +60,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             generated = ensure_first_admin(db, settings)
         if generated:
             print(f"mowfleet: created user 'admin' with password: {generated}", file=sys.stderr, flush=True)
+        sims = None
         if settings.fleet_link:
             fleet = FleetService(settings, session_factory, LiveHub())
             await fleet.start()
             app.state.fleet = fleet
+            if settings.sim_mowers:
+                ids = sim_ids(settings.sim_mowers)
+                await asyncio.to_thread(register, session_factory, ids)
+                for mid in ids:
+                    fleet.set_approved(mid, True)
+                sims = SimFleet(settings)
+                sims.start()
         try:
             yield
         finally:
+            if sims is not None:
+                await asyncio.to_thread(sims.stop)
             if app.state.fleet is not None:
                 await app.state.fleet.stop()
                 app.state.fleet = None

@@ -52,8 +52,9 @@ class Settings(BaseSettings):
     mower_snapshot_s: float = 5.0  # how often each mower's latest telemetry is written to the database
 
     # simulated mowers started by `mowfleet serve`
-    sim_mowers: int = 3
-    sim_time_scale: float = 1.0
+    sim_mowers: int = Field(default=3, ge=0, le=50)
+    sim_time_scale: float = Field(default=1.0, gt=0, le=100)
+    sim_home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where simulated mowers are parked
 
     def resolved_database_url(self) -> str:
         if self.database_url:

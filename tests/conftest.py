@@ -74,6 +74,7 @@ def settings(database_url, tmp_path):
         secret_key="test-secret-key-that-is-long-enough-for-hs256",
         static_dir=tmp_path / "no-ui",
         zenoh_listen=f"tcp/127.0.0.1:{free_port()}",
+        sim_mowers=0,
     )
     yield s
     _empty_all_tables(database_url)

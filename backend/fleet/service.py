@@ -58,8 +58,19 @@ MAX_BUFFERED_ROWS = 2_000_000
 
 
 TRACK_COLUMNS = (
-    "mower_id", "mission_id", "boot", "seq", "t", "lon", "lat", "x", "y", "heading_deg", "speed_mps",
-    "fix_quality", "cutting",
+    "mower_id",
+    "mission_id",
+    "boot",
+    "seq",
+    "t",
+    "lon",
+    "lat",
+    "x",
+    "y",
+    "heading_deg",
+    "speed_mps",
+    "fix_quality",
+    "cutting",
 )
 
 
@@ -170,8 +181,12 @@ class FleetService:
                     )
                     last = max(last, stored if stored is not None else -1)
                 self.mowers[m.id] = MowerLive(
-                    id=m.id, approved=m.approved, telemetry=m.last_telemetry, boot=m.boot,
-                    seen_max=last, contiguous=last,
+                    id=m.id,
+                    approved=m.approved,
+                    telemetry=m.last_telemetry,
+                    boot=m.boot,
+                    seen_max=last,
+                    contiguous=last,
                 )
             open_states = [s.value for s in MissionState if s not in TERMINAL and s != MissionState.pending]
             for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(open_states))):
@@ -323,8 +338,21 @@ class FleetService:
             self.rows.popleft()
             log.error("track buffer full: the oldest buffered point was dropped")
         self.rows.append(
-            (m.id, t.mission_id, t.boot, t.seq, t.t, t.lon, t.lat, t.x, t.y, t.heading_deg, t.speed_mps,
-             t.fix_quality, t.cutting)
+            (
+                m.id,
+                t.mission_id,
+                t.boot,
+                t.seq,
+                t.t,
+                t.lon,
+                t.lat,
+                t.x,
+                t.y,
+                t.heading_deg,
+                t.speed_mps,
+                t.fix_quality,
+                t.cutting,
+            )
         )
 
     def _on_event(self, item: Incoming) -> None:
