@@ -289,8 +289,8 @@ class CanDrives:
             elif function == co.EMCY_BASE and len(data) >= 3:
                 code, _ = co.parse_emcy(data)
                 d.error_code = code
-                if code == 0x8130 and d.tripped is None:
-                    d.tripped = ds.describe_emcy(code)
+                if code == co.EMCY_HEARTBEAT_ERROR:
+                    self._note_trip(d, ds.describe_emcy(code))
             elif function == co.SDO_RESPONSE_BASE:
                 d.sdo.put(co.parse_sdo(data, from_server=True))
 
@@ -298,15 +298,20 @@ class CanDrives:
         d.statusword = ds.STATUSWORD.decode(data[0:2])
         d.actual = ds.VELOCITY_ACTUAL.decode(data[2:6])
         state = d.state
-        unasked = not (self._quick_stop or self._bringing_up or d.recovering)
-        if state is State.QUICK_STOP_ACTIVE and unasked and d.tripped is None:
-            d.tripped = "quick stop by the drive"
+        if state is State.QUICK_STOP_ACTIVE:
+            self._note_trip(d, "quick stop by the drive")
         if state is State.OPERATION_ENABLED:
             d.error_code = 0  # (the drive also sends EMCY 0000 on a fault reset)
             d.recovering = False
         acknowledged = d.statusword & ds.SW_SETPOINT_ACKNOWLEDGE
         if acknowledged and d.setpoint_sent == d.target:
             d.setpoint_pending = False
+
+    def _note_trip(self, d: _Drive, why: str) -> None:
+        """Latch a stop the drive took by itself, unless it is explained: a quick stop we asked for, the
+        bring-up (whose own pauses may trip the handshake), or the echo of a state just reset."""
+        if not (self._quick_stop or self._bringing_up or d.recovering) and d.tripped is None:
+            d.tripped = why
 
     # -- commands -----------------------------------------------------------------------------------------
 

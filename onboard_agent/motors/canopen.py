@@ -138,6 +138,10 @@ def emcy(node_id: int, error_code: int, error_register: int) -> can.Message:
     return frame(EMCY_BASE + node_id, struct.pack("<HB5x", error_code, error_register))
 
 
+EMCY_HEARTBEAT_ERROR = 0x8130
+"""Emergency code: a heartbeat the device consumes has stopped (for a drive: the controller's)."""
+
+
 def parse_emcy(data: bytes) -> tuple[int, int]:
     code, register = struct.unpack("<HB", bytes(data[:3]))
     return code, register

@@ -32,7 +32,7 @@ from onboard_agent.motors.cia402 import Mode, State
 from onboard_agent.motors.config import MotorConfig, Role
 from onboard_agent.watchdog import Watchdog
 
-EMCY_HEARTBEAT_ERROR = 0x8130
+EMCY_HEARTBEAT_ERROR = co.EMCY_HEARTBEAT_ERROR
 EMCY_OVERCURRENT = 0x2310
 ERROR_REGISTER_GENERIC = 0x01
 ERROR_REGISTER_COMMUNICATION = 0x10
