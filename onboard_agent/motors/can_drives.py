@@ -25,6 +25,7 @@ the handshake and the emulator to write.
 from __future__ import annotations
 
 import contextlib
+import logging
 import queue
 import threading
 import time
@@ -46,6 +47,8 @@ from onboard_agent.motors.interface import (
     checked_wheel_speeds,
 )
 from onboard_agent.watchdog import Watchdog
+
+_log = logging.getLogger(__name__)
 
 HEARTBEAT_LOST_PERIODS = 3
 """A drive silent for this many of its heartbeat periods is reported offline."""
@@ -271,6 +274,13 @@ class CanDrives:
     # -- receiving ----------------------------------------------------------------------------------------
 
     def _on_message(self, msg: can.Message) -> None:
+        """The Notifier thread's listener; a frame it cannot read is logged, never fatal to the thread."""
+        try:
+            self._receive(msg)
+        except Exception:
+            _log.exception("cannot process CAN frame %s", msg)
+
+    def _receive(self, msg: can.Message) -> None:
         if msg.is_extended_id or msg.is_error_frame:
             return
         function, node_id = msg.arbitration_id & 0x780, msg.arbitration_id & 0x7F
