@@ -289,9 +289,9 @@ class SafetySupervisor:
         """Latch an emergency stop from software (a remote e-stop command); it acts on the next update."""
         self._estop_requested = source
 
-    def reset_estop(self, inputs: SafetyInputs) -> bool:
-        """Clear a latched emergency stop if the e-stop input is released; True if none remains."""
-        if inputs.estop:
+    def reset_estop(self, *, estop_pressed: bool) -> bool:
+        """Clear a latched emergency stop, if the e-stop button is released. True if none remains."""
+        if estop_pressed:
             return False
         self._estop_requested = None
         self._active.pop(Reason.EMERGENCY_STOP, None)

@@ -172,8 +172,8 @@ def test_emergency_stop_is_latched_until_reset_with_the_button_released():
     assert sup.update(0.2, healthy(0.2)).halted, "e-stop cleared on release without a reset"
     assert sup.resume() == (Reason.EMERGENCY_STOP,), "a mission resume must not clear an e-stop"
     assert sup.update(5.0, healthy(5.0)).halted
-    assert sup.reset_estop(healthy(5.0, estop=True)) is False
-    assert sup.reset_estop(healthy(5.0)) is True
+    assert sup.reset_estop(estop_pressed=True) is False
+    assert sup.reset_estop(estop_pressed=False) is True
     assert sup.update(5.02, healthy(5.02)).action is Action.RUN
 
 
@@ -185,7 +185,7 @@ def test_remote_emergency_stop_command_latches_too():
     assert decision.reasons == (Reason.EMERGENCY_STOP,)
     assert "operator pressed STOP" in decision.message
     assert sup.update(0.5, healthy(0.5)).halted
-    sup.reset_estop(healthy(0.5))
+    sup.reset_estop(estop_pressed=False)
     assert not sup.update(0.52, healthy(0.52)).halted
 
 
@@ -255,7 +255,7 @@ def test_a_present_fault_always_halts_whatever_came_before(steps):
         now += s["dt"]
         if s["resume"]:
             sup.resume()
-            sup.reset_estop(SafetyInputs(estop=s["estop"]))
+            sup.reset_estop(estop_pressed=s["estop"])
         inputs = healthy(
             now,
             fix_quality=s["fix_quality"],
