@@ -31,6 +31,7 @@ LOOP_OVERRUN    the control loop has not ticked for more than 3 periods       ha
 NO_RTK_FIX      the last fix is not RTK fixed (GGA quality 4)                 halt     automatic, 1 s
 STALE_POSITION  the last fix is older than 0.5 s                              halt     automatic, 1 s
 OBSTACLE        radar obstacle closer than 2 m                                halt     automatic, 1 s
+RADAR_STALE     no radar scan for more than 0.5 s (blind: obstacles unseen)   halt     automatic, 1 s
 OBSTACLE_NEAR   radar obstacle closer than 5 m                                slow     automatic
 ==============  ============================================================  =======  ===============
 
@@ -74,6 +75,7 @@ class Reason(StrEnum):
     NO_RTK_FIX = "no_rtk_fix"
     STALE_POSITION = "stale_position"
     OBSTACLE = "obstacle"
+    RADAR_STALE = "radar_stale"
     OBSTACLE_NEAR = "obstacle_near"
 
 
@@ -98,6 +100,7 @@ POLICY: dict[Reason, ClearPolicy] = {
     Reason.NO_RTK_FIX: ClearPolicy.AUTO,
     Reason.STALE_POSITION: ClearPolicy.AUTO,
     Reason.OBSTACLE: ClearPolicy.AUTO,
+    Reason.RADAR_STALE: ClearPolicy.AUTO,
     Reason.OBSTACLE_NEAR: ClearPolicy.AUTO,
 }
 """How each reason is cleared (see the module docstring)."""
@@ -120,6 +123,8 @@ class SafetyConfig:
     obstacle_hysteresis_m: float = 0.5
     """Once halted for an obstacle, it must be this much farther than ``obstacle_stop_m`` to count as gone."""
     obstacle_clear_s: float = 1.0
+    radar_timeout_s: float | None = 0.5
+    """A radar silent for longer is blind; ``None`` for a mower without radar (then nothing is watched)."""
     slow_speed_mps: float = 0.5
     link_timeout_s: float = 3.0
     loop_period_s: float = 0.02
@@ -159,6 +164,8 @@ class SafetyInputs:
     fix_quality: int = 0
     last_fix_time: float | None = None
     obstacle_distance_m: float | None = None
+    """Nearest obstacle in the last radar scan; ``None`` when the scan saw nothing."""
+    last_radar_time: float | None = None
     last_link_time: float | None = None
     last_loop_tick: float | None = None
     position: tuple[float, float] | None = None
@@ -265,6 +272,7 @@ class SafetySupervisor:
     _fix_watch: Watchdog | None = field(default=None, init=False, repr=False)
     _link_watch: Watchdog | None = field(default=None, init=False, repr=False)
     _loop_watch: Watchdog | None = field(default=None, init=False, repr=False)
+    _radar_watch: Watchdog | None = field(default=None, init=False, repr=False)
     _estop_requested: str | None = field(default=None, init=False, repr=False)
     _reported: frozenset[Reason] = field(default=frozenset(), init=False, repr=False)
     _allowed_area: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
@@ -364,6 +372,7 @@ class SafetySupervisor:
             Reason.NO_RTK_FIX: c.fix_clear_s,
             Reason.STALE_POSITION: c.fix_clear_s,
             Reason.OBSTACLE: c.obstacle_clear_s,
+            Reason.RADAR_STALE: c.obstacle_clear_s,
         }.get(reason, 0.0)
 
     def _conditions(self, now: float, inputs: SafetyInputs) -> dict[Reason, str]:
@@ -397,6 +406,13 @@ class SafetySupervisor:
         self._fix_watch = _fed(self._fix_watch, c.fix_stale_s, now, inputs.last_fix_time)
         if self._fix_watch.expired(now):
             found[Reason.STALE_POSITION] = f"position is stale: last fix {self._fix_watch.age(now):.2f} s ago"
+
+        if c.radar_timeout_s is not None:
+            self._radar_watch = _fed(self._radar_watch, c.radar_timeout_s, now, inputs.last_radar_time)
+            if self._radar_watch.expired(now):
+                found[Reason.RADAR_STALE] = (
+                    f"radar silent for {self._radar_watch.age(now):.2f} s: obstacles unseen"
+                )
 
         d = inputs.obstacle_distance_m
         if d is not None and math.isfinite(d):

@@ -22,6 +22,7 @@ def healthy(now: float, **changes) -> SafetyInputs:
         fix_quality=4,
         last_fix_time=now,
         obstacle_distance_m=None,
+        last_radar_time=now,
         last_link_time=now,
         last_loop_tick=now,
         position=(50.0, 20.0),
@@ -61,6 +62,7 @@ FAULTS = {
     Reason.STALE_POSITION: (lambda now: healthy(now, last_fix_time=min(now, 1.0)), 1.5),
     Reason.OBSTACLE: (lambda now: healthy(now, obstacle_distance_m=1.5 if now >= 1.0 else None), 1.0),
     Reason.LINK_LOST: (lambda now: healthy(now, last_link_time=min(now, 1.0)), 4.0),
+    Reason.RADAR_STALE: (lambda now: healthy(now, last_radar_time=min(now, 1.0)), 1.5),
     Reason.LOOP_OVERRUN: (lambda now: healthy(now, last_loop_tick=min(now, 1.0)), 1.0 + 3 * PERIOD),
     Reason.DRIVE_FAULT: (
         lambda now: healthy(now, drive_faults=("steering: fault",) if now >= 1.0 else ()),
@@ -218,7 +220,16 @@ def test_inputs_that_never_arrived_count_as_lost():
     decision = sup.update(0.0, nothing)
     assert decision.halted and Reason.NO_RTK_FIX in decision.reasons
     later = sup.update(3.5, nothing)
-    assert {Reason.STALE_POSITION, Reason.LINK_LOST, Reason.LOOP_OVERRUN} <= set(later.reasons)
+    assert {Reason.STALE_POSITION, Reason.LINK_LOST, Reason.LOOP_OVERRUN, Reason.RADAR_STALE} <= set(
+        later.reasons
+    )
+
+
+def test_a_mower_without_radar_can_switch_the_radar_watch_off():
+    for timeout, halted in ((0.5, True), (None, False)):
+        sup = SafetySupervisor(SafetyConfig(radar_timeout_s=timeout), field_polygon=FIELD)
+        sup.update(0.0, healthy(0.0, last_radar_time=None))
+        assert sup.update(5.0, healthy(5.0, last_radar_time=None)).halted is halted
 
 
 def test_bad_configuration_and_field_are_rejected():
