@@ -18,6 +18,7 @@ mission executor whether cutting is possible at all.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -64,6 +65,11 @@ class PowerConfig:
     battery_max_charge_w: float = 2000.0
     blade_w: float = 6000.0
     """Mechanical power the cutting table takes from the engine while the blades turn."""
+    vehicle_mass_kg: float = 900.0
+    rolling_resistance: float = 0.10
+    """Rolling resistance coefficient of the wheels on mown grass."""
+    traction_efficiency: float = 0.80
+    """Battery/DC bus to wheel: drives, motors and reducers."""
     aux_w: float = 300.0
     """Controller, GNSS, radios, radar, video: always on."""
     low_fuel_pct: float = 15.0
@@ -164,6 +170,15 @@ class PowerSystem:
             raise ValueError(f"traction power must be a non-negative number of watts, got {traction_w!r}")
         self.traction_w = traction_w
         self.blade_on = blade_on
+
+    def set_motion(self, wheel_speeds_mps: Sequence[float], blade_on: bool) -> None:
+        """The load from how the mower moves: rolling resistance at the mean wheel speed (flat ground)."""
+        speeds = [abs(float(v)) for v in wheel_speeds_mps]
+        mean_speed = sum(speeds) / len(speeds) if speeds else 0.0
+        c = self.config
+        self.set_load(
+            c.vehicle_mass_kg * 9.81 * c.rolling_resistance * mean_speed / c.traction_efficiency, blade_on
+        )
 
     def refuel(self, litres: float | None = None) -> None:
         self.fuel_l = (

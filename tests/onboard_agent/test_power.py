@@ -121,6 +121,15 @@ def test_the_model_is_deterministic_and_independent_of_the_update_rate():
     assert coarse.fuel_l == pytest.approx(fine.fuel_l, rel=1e-3)
 
 
+def test_driving_faster_draws_more_power_from_the_bus():
+    power = PowerSystem(CONFIG)
+    power.set_motion([1.5, 1.6, 1.4, 1.5], blade_on=True)
+    # 900 kg x 9.81 x 0.10 x 1.5 m/s / 0.8 = 1655 W, plus 300 W of equipment
+    assert power.update(1.0).load_w == pytest.approx(1655.4 + 300.0, abs=0.5)
+    power.set_motion([-0.5] * 4, blade_on=False)
+    assert power.update(2.0).load_w == pytest.approx(551.8 + 300.0, abs=0.5)
+
+
 def test_bad_inputs_are_refused():
     power = PowerSystem(CONFIG)
     power.update(5.0)
