@@ -25,6 +25,7 @@ the handshake and the emulator to write.
 from __future__ import annotations
 
 import contextlib
+import logging
 import queue
 import threading
 import time
@@ -46,6 +47,8 @@ from onboard_agent.motors.interface import (
     checked_wheel_speeds,
 )
 from onboard_agent.watchdog import Watchdog
+
+_log = logging.getLogger(__name__)
 
 HEARTBEAT_LOST_PERIODS = 3
 """A drive silent for this many of its heartbeat periods is reported offline."""
@@ -271,6 +274,13 @@ class CanDrives:
     # -- receiving ----------------------------------------------------------------------------------------
 
     def _on_message(self, msg: can.Message) -> None:
+        """The Notifier thread's listener; a frame it cannot read is logged, never fatal to the thread."""
+        try:
+            self._receive(msg)
+        except Exception:
+            _log.exception("cannot process CAN frame %s", msg)
+
+    def _receive(self, msg: can.Message) -> None:
         if msg.is_extended_id or msg.is_error_frame:
             return
         function, node_id = msg.arbitration_id & 0x780, msg.arbitration_id & 0x7F
@@ -289,8 +299,8 @@ class CanDrives:
             elif function == co.EMCY_BASE and len(data) >= 3:
                 code, _ = co.parse_emcy(data)
                 d.error_code = code
-                if code == 0x8130 and d.tripped is None:
-                    d.tripped = ds.describe_emcy(code)
+                if code == co.EMCY_HEARTBEAT_ERROR:
+                    self._note_trip(d, ds.describe_emcy(code))
             elif function == co.SDO_RESPONSE_BASE:
                 d.sdo.put(co.parse_sdo(data, from_server=True))
 
@@ -298,15 +308,20 @@ class CanDrives:
         d.statusword = ds.STATUSWORD.decode(data[0:2])
         d.actual = ds.VELOCITY_ACTUAL.decode(data[2:6])
         state = d.state
-        unasked = not (self._quick_stop or self._bringing_up or d.recovering)
-        if state is State.QUICK_STOP_ACTIVE and unasked and d.tripped is None:
-            d.tripped = "quick stop by the drive"
+        if state is State.QUICK_STOP_ACTIVE:
+            self._note_trip(d, "quick stop by the drive")
         if state is State.OPERATION_ENABLED:
             d.error_code = 0  # (the drive also sends EMCY 0000 on a fault reset)
             d.recovering = False
         acknowledged = d.statusword & ds.SW_SETPOINT_ACKNOWLEDGE
         if acknowledged and d.setpoint_sent == d.target:
             d.setpoint_pending = False
+
+    def _note_trip(self, d: _Drive, why: str) -> None:
+        """Latch a stop the drive took by itself, unless it is explained: a quick stop we asked for, the
+        bring-up (whose own pauses may trip the handshake), or the echo of a state just reset."""
+        if not (self._quick_stop or self._bringing_up or d.recovering) and d.tripped is None:
+            d.tripped = why
 
     # -- commands -----------------------------------------------------------------------------------------
 
