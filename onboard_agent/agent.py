@@ -291,7 +291,7 @@ class MowerAgent:
             self.safety.emergency_stop(f"remote e-stop by {cmd.issued_by or 'operator'}")
             return Reply(accepted=True, reason="emergency stop latched")
         if name == CommandName.estop_reset:
-            ok = self.safety.reset_estop(SafetyInputs())
+            ok = self.safety.reset_estop(estop_pressed=False)
             if ok:
                 self.motors.reset_faults()  # the drives were quick-stopped
             return Reply(accepted=ok, reason="" if ok else "the e-stop input is still pressed")
@@ -417,6 +417,7 @@ class MowerAgent:
             fix_quality=fix.quality if fix else 0,
             last_fix_time=fix.t if fix and fix.quality in (4, 5) else None,
             obstacle_distance_m=self.world.obstacle_distance() if self.world is not None else None,
+            last_radar_time=t if self.world is not None else None,  # the simulated radar always answers
             last_link_time=last_link,
             last_loop_tick=self._last_tick if self._last_tick is not None else t,
             position=pose[:2] if pose and m is not None and m.state == MissionState.running else None,
