@@ -502,7 +502,9 @@ class MowerAgent:
             lon, lat = self.mission.frame.to_wgs84(pose[0], pose[1])
             x, y, yaw = pose
         elif fix is not None and fix.quality in (4, 5) and math.isfinite(fix.lat):
-            lon, lat, x, y, yaw = fix.lon, fix.lat, None, None, None
+            lon, lat, x, y = fix.lon, fix.lat, None, None
+            heading = self.receiver.heading.yaw(t, 1)
+            yaw = heading[0] if heading is not None else None
         elif self.world is not None:
             lon, lat = self.world.position_wgs84()
             x = y = yaw = None

@@ -1,0 +1,32 @@
+import pytest
+
+from tests.system.harness import System
+
+
+@pytest.fixture
+def system(tmp_path):
+    s = System(tmp_path)
+    s.start_backend()
+    try:
+        yield s
+    except Exception:
+        print(s.logs())
+        raise
+    finally:
+        s.stop()
+
+
+@pytest.fixture(autouse=True)
+def _print_logs_on_failure(request, tmp_path):
+    yield
+    rep = getattr(request.node, "rep_call", None)
+    if rep is not None and rep.failed:
+        for f in sorted(tmp_path.glob("*.log")):
+            print(f"==== {f.name}\n" + f.read_text(errors="replace")[-3000:])
+
+
+@pytest.hookimpl(tryfirst=True, hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, "rep_" + rep.when, rep)

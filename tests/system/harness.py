@@ -1,0 +1,190 @@
+"""The whole system as separate processes on 127.0.0.1: the backend (`mowfleet serve`) and simulated mower
+agents (`mower-agent run --sim`) joined by Zenoh over TCP, driven through the REST API and the WebSocket."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import websockets
+
+BIN = Path(sys.executable).parent
+ADMIN_PASSWORD = "system-test-admin"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(cond, timeout=30.0, what="condition", every=0.1):
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        try:
+            last = cond()
+        except (httpx.HTTPError, OSError):
+            last = None
+        if last:
+            return last
+        time.sleep(every)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
+
+
+class LiveClient:
+    """A WebSocket client of /api/v1/live on its own thread, keeping every message."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self.messages: list[dict] = []
+        self._stop = threading.Event()
+        self._ready = threading.Event()
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
+        self._thread.start()
+        if not self._ready.wait(10):
+            raise AssertionError("the live WebSocket did not connect")
+
+    async def _run(self) -> None:
+        async with websockets.connect(self.url, max_size=None) as ws:
+            self._ready.set()
+            while not self._stop.is_set():
+                try:
+                    text = await asyncio.wait_for(ws.recv(), timeout=0.2)
+                except TimeoutError:
+                    continue
+                self.messages.append(json.loads(text))
+
+    def of_type(self, kind: str) -> list[dict]:
+        return [m for m in list(self.messages) if m.get("type") == kind]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+
+class System:
+    def __init__(self, root: Path, database_url: str | None = None, time_scale: float = 10.0) -> None:
+        self.root = root
+        self.port = free_port()
+        self.zport = free_port()
+        self.endpoint = f"tcp/127.0.0.1:{self.zport}"
+        self.base = f"http://127.0.0.1:{self.port}"
+        self.database_url = database_url
+        self.time_scale = time_scale
+        self.backend: subprocess.Popen | None = None
+        self.agents: dict[str, subprocess.Popen] = {}
+        self.token = ""
+
+    # -- processes ---------------------------------------------------------------------------------------
+    def start_backend(self, extra_env: dict[str, str] | None = None) -> None:
+        env = {
+            **os.environ, "MOWFLEET_DATA_DIR": str(self.root / "backend"), "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
+            "MOWFLEET_ZENOH_LISTEN": self.endpoint, "MOWFLEET_SIM_MOWERS": "0",
+            "MOWFLEET_STATIC_DIR": str(self.root / "no-ui"), **(extra_env or {}),
+        }
+        if self.database_url:
+            env["MOWFLEET_DATABASE_URL"] = self.database_url
+        log = (self.root / "backend.log").open("ab")
+        self.backend = subprocess.Popen(
+            [BIN / "mowfleet", "serve", "--port", str(self.port)], env=env, stdout=log, stderr=subprocess.STDOUT
+        )
+        wait_for(lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200, what="backend")
+        self.token = httpx.post(
+            f"{self.base}/api/v1/auth/token", data={"username": "admin", "password": ADMIN_PASSWORD}
+        ).json()["access_token"]
+
+    def kill_backend(self) -> None:
+        assert self.backend is not None
+        self.backend.send_signal(signal.SIGKILL)
+        self.backend.wait(10)
+
+    def start_agent(self, mower_id: str, *args: str) -> None:
+        log = (self.root / f"{mower_id}.log").open("ab")
+        self.agents[mower_id] = subprocess.Popen(
+            [BIN / "mower-agent", "run", "--id", mower_id, "--sim", "--zenoh", self.endpoint, "--time-scale",
+             f"{self.time_scale:g}", "--state-dir", str(self.root / "agents"), *args],
+            stdout=log, stderr=subprocess.STDOUT,
+        )
+
+    def kill_agent(self, mower_id: str) -> None:
+        p = self.agents.pop(mower_id)
+        p.send_signal(signal.SIGKILL)
+        p.wait(10)
+
+    def stop(self) -> None:
+        for p in self.agents.values():
+            p.terminate()
+        for p in self.agents.values():
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        if self.backend is not None and self.backend.poll() is None:
+            self.backend.terminate()
+            try:
+                self.backend.wait(15)
+            except subprocess.TimeoutExpired:
+                self.backend.kill()
+
+    def logs(self) -> str:
+        out = []
+        for f in sorted(self.root.glob("*.log")):
+            out.append(f"==== {f.name}\n" + f.read_text(errors="replace")[-4000:])
+        return "\n".join(out)
+
+    # -- API ---------------------------------------------------------------------------------------------
+    @property
+    def headers(self) -> dict[str, str]:
+        return {"Authorization": f"Bearer {self.token}"}
+
+    def api(self, method: str, path: str, **kw) -> httpx.Response:
+        return httpx.request(method, f"{self.base}/api/v1{path}", headers=self.headers, timeout=60, **kw)
+
+    def ok(self, method: str, path: str, **kw) -> dict:
+        r = self.api(method, path, **kw)
+        assert r.status_code < 300, f"{method} {path}: {r.status_code} {r.text}"
+        return r.json()
+
+    def live(self) -> LiveClient:
+        return LiveClient(f"ws://127.0.0.1:{self.port}/api/v1/live?token={self.token}")
+
+    def register(self, mower_id: str) -> None:
+        r = self.api("POST", "/mowers", json={"id": mower_id, "name": mower_id})
+        assert r.status_code in (201, 409), r.text
+
+    def wait_online(self, mower_id: str, timeout: float = 30.0) -> dict:
+        return wait_for(
+            lambda: (m := self.ok("GET", f"/mowers/{mower_id}"))["online"] and m["telemetry"] and m,
+            timeout, f"{mower_id} online",
+        )
+
+    def mission(self, mission_id: int) -> dict:
+        return self.ok("GET", f"/missions/{mission_id}")
+
+    def wait_state(self, mission_id: int, state: str, timeout: float = 60.0) -> dict:
+        return wait_for(lambda: (m := self.mission(mission_id))["state"] == state and m, timeout,
+                        f"mission {mission_id} {state}", every=0.25)
+
+    def sim(self, mower_id: str, **faults) -> None:
+        """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""
+        import zenoh
+
+        from protocol.zenoh_config import session_config
+
+        s = zenoh.open(session_config("client", connect=[self.endpoint]))
+        try:
+            replies = list(s.get(f"mowfleet/v1/mower/{mower_id}/sim", payload=json.dumps(faults).encode(),
+                                 timeout=5))
+            assert replies and replies[0].ok is not None, "the simulated mower did not answer"
+        finally:
+            s.close()

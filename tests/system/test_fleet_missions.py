@@ -1,0 +1,82 @@
+"""Issue: the fleet link end to end. Backend and two simulated agents as separate processes over Zenoh TCP."""
+
+from __future__ import annotations
+
+from protocol.geo import LocalFrame
+from tests.system.harness import wait_for
+
+FRAME = LocalFrame(8.5400, 47.3700)
+
+
+def rectangle(w: float, h: float, x0: float = 20.0, y0: float = 20.0) -> dict:
+    ring = FRAME.coords_to_wgs84([(x0, y0), (x0 + w, y0), (x0 + w, y0 + h), (x0, y0 + h), (x0, y0)])
+    return {"type": "Polygon", "coordinates": [[list(p) for p in ring]]}
+
+
+def test_plan_dispatch_watch_pause_resume_complete(system):
+    for mid in ("m1", "m2"):
+        system.register(mid)
+        system.start_agent(mid)
+    live = system.live()
+    try:
+        field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(30, 18)})
+        plan = system.ok("POST", f"/fields/{field['id']}/plans", json={
+            "cut_width_m": 1.2, "min_turn_radius_m": 2.77, "pattern": "auto", "headland_passes": "auto",
+            "angle_deg": "auto"})
+        predicted = 1.0 - plan["stats"]["predicted_missed_fraction"]
+        system.wait_online("m1")
+        system.wait_online("m2")
+
+        m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
+        assert m["state"] == "pending"
+        assert system.ok("POST", f"/missions/{m['id']}/dispatch")["state"] in ("dispatched", "running")
+        system.wait_state(m["id"], "running", 20)
+        wait_for(lambda: system.mission(m["id"])["progress"] > 0.1, 120, "progress")
+
+        paused = system.ok("POST", f"/missions/{m['id']}/pause")
+        assert paused["state"] == "paused"
+        p0 = system.mission(m["id"])["progress"]
+        wait_for(lambda: abs(system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"]) < 0.01, 10, "standstill")
+        assert system.mission(m["id"])["progress"] - p0 < 0.02
+
+        assert system.ok("POST", f"/missions/{m['id']}/resume")["state"] == "running"
+        done = system.wait_state(m["id"], "completed", 300)
+
+        states = [t["to_state"] for t in done["transitions"]]
+        assert states[:3] == ["pending", "dispatched", "running"] and states[-1] == "completed"
+        assert "paused" in states
+        # the live view saw the mission move and the mower drive
+        tel = [x for x in live.of_type("telemetry") if x["mower_id"] == "m1" and x["telemetry"]["mission_id"]]
+        assert len(tel) > 100
+        assert any(x["state"] == "paused" for x in live.of_type("mission") if x["mission_id"] == m["id"])
+        # covered fraction at the end matches the plan's prediction within one point
+        assert abs(done["covered_fraction"] - predicted) <= 0.01, (done["covered_fraction"], predicted)
+        coverage = system.ok("GET", f"/missions/{m['id']}/coverage")
+        assert coverage["geometry"]["type"] in ("Polygon", "MultiPolygon")
+        track = system.ok("GET", f"/missions/{m['id']}/track")
+        assert any(f["properties"]["direction"] == "reverse" for f in track["features"]) or plan["stats"][
+            "reversals"] == 0
+    finally:
+        live.close()
+
+
+def test_rejected_mission_and_offline_mower_get_clear_errors(system):
+    system.register("m1")
+    system.register("m-offline")
+    system.start_agent("m1", "--cut-width", "2.4")  # a wider deck than the plan is for
+    field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(20, 12)})
+    plan = system.ok("POST", f"/fields/{field['id']}/plans", json={
+        "cut_width_m": 1.2, "min_turn_radius_m": 2.77, "pattern": "auto", "headland_passes": "auto",
+        "angle_deg": "auto"})
+    system.wait_online("m1")
+    m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
+    r = system.api("POST", f"/missions/{m['id']}/dispatch")
+    assert r.status_code == 409
+    assert "rejected by mower m1" in r.json()["detail"] and "2.4 m" in r.json()["detail"]
+    assert system.mission(m["id"])["state"] == "failed"
+
+    m2 = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m-offline"})
+    r = system.api("POST", f"/missions/{m2['id']}/dispatch")
+    assert r.status_code == 409 and "m-offline is offline" in r.json()["detail"]
+    r = system.api("POST", "/mowers/m-offline/commands", json={"command": "deck_height", "deck_height_cm": 12})
+    assert r.status_code == 409 and "offline" in r.json()["detail"]
