@@ -88,17 +88,26 @@ class System:
     # -- processes ---------------------------------------------------------------------------------------
     def start_backend(self, extra_env: dict[str, str] | None = None) -> None:
         env = {
-            **os.environ, "MOWFLEET_DATA_DIR": str(self.root / "backend"), "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
-            "MOWFLEET_ZENOH_LISTEN": self.endpoint, "MOWFLEET_SIM_MOWERS": "0",
-            "MOWFLEET_STATIC_DIR": str(self.root / "no-ui"), **(extra_env or {}),
+            **os.environ,
+            "MOWFLEET_DATA_DIR": str(self.root / "backend"),
+            "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
+            "MOWFLEET_ZENOH_LISTEN": self.endpoint,
+            "MOWFLEET_SIM_MOWERS": "0",
+            "MOWFLEET_STATIC_DIR": str(self.root / "no-ui"),
+            **(extra_env or {}),
         }
         if self.database_url:
             env["MOWFLEET_DATABASE_URL"] = self.database_url
         log = (self.root / "backend.log").open("ab")
         self.backend = subprocess.Popen(
-            [BIN / "mowfleet", "serve", "--port", str(self.port)], env=env, stdout=log, stderr=subprocess.STDOUT
+            [BIN / "mowfleet", "serve", "--port", str(self.port)],
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
         )
-        wait_for(lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200, what="backend")
+        wait_for(
+            lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200, what="backend"
+        )
         self.token = httpx.post(
             f"{self.base}/api/v1/auth/token", data={"username": "admin", "password": ADMIN_PASSWORD}
         ).json()["access_token"]
@@ -111,9 +120,22 @@ class System:
     def start_agent(self, mower_id: str, *args: str) -> None:
         log = (self.root / f"{mower_id}.log").open("ab")
         self.agents[mower_id] = subprocess.Popen(
-            [BIN / "mower-agent", "run", "--id", mower_id, "--sim", "--zenoh", self.endpoint, "--time-scale",
-             f"{self.time_scale:g}", "--state-dir", str(self.root / "agents"), *args],
-            stdout=log, stderr=subprocess.STDOUT,
+            [
+                BIN / "mower-agent",
+                "run",
+                "--id",
+                mower_id,
+                "--sim",
+                "--zenoh",
+                self.endpoint,
+                "--time-scale",
+                f"{self.time_scale:g}",
+                "--state-dir",
+                str(self.root / "agents"),
+                *args,
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
         )
 
     def kill_agent(self, mower_id: str) -> None:
@@ -165,15 +187,20 @@ class System:
     def wait_online(self, mower_id: str, timeout: float = 30.0) -> dict:
         return wait_for(
             lambda: (m := self.ok("GET", f"/mowers/{mower_id}"))["online"] and m["telemetry"] and m,
-            timeout, f"{mower_id} online",
+            timeout,
+            f"{mower_id} online",
         )
 
     def mission(self, mission_id: int) -> dict:
         return self.ok("GET", f"/missions/{mission_id}")
 
     def wait_state(self, mission_id: int, state: str, timeout: float = 60.0) -> dict:
-        return wait_for(lambda: (m := self.mission(mission_id))["state"] == state and m, timeout,
-                        f"mission {mission_id} {state}", every=0.25)
+        return wait_for(
+            lambda: (m := self.mission(mission_id))["state"] == state and m,
+            timeout,
+            f"mission {mission_id} {state}",
+            every=0.25,
+        )
 
     def sim(self, mower_id: str, **faults) -> None:
         """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""
@@ -183,8 +210,9 @@ class System:
 
         s = zenoh.open(session_config("client", connect=[self.endpoint]))
         try:
-            replies = list(s.get(f"mowfleet/v1/mower/{mower_id}/sim", payload=json.dumps(faults).encode(),
-                                 timeout=5))
+            replies = list(
+                s.get(f"mowfleet/v1/mower/{mower_id}/sim", payload=json.dumps(faults).encode(), timeout=5)
+            )
             assert replies and replies[0].ok is not None, "the simulated mower did not answer"
         finally:
             s.close()

@@ -20,9 +20,17 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
     live = system.live()
     try:
         field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(30, 18)})
-        plan = system.ok("POST", f"/fields/{field['id']}/plans", json={
-            "cut_width_m": 1.2, "min_turn_radius_m": 2.77, "pattern": "auto", "headland_passes": "auto",
-            "angle_deg": "auto"})
+        plan = system.ok(
+            "POST",
+            f"/fields/{field['id']}/plans",
+            json={
+                "cut_width_m": 1.2,
+                "min_turn_radius_m": 2.77,
+                "pattern": "auto",
+                "headland_passes": "auto",
+                "angle_deg": "auto",
+            },
+        )
         predicted = 1.0 - plan["stats"]["predicted_missed_fraction"]
         system.wait_online("m1")
         system.wait_online("m2")
@@ -36,7 +44,9 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
         paused = system.ok("POST", f"/missions/{m['id']}/pause")
         assert paused["state"] == "paused"
         p0 = system.mission(m["id"])["progress"]
-        wait_for(lambda: abs(system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"]) < 0.01, 10, "standstill")
+        wait_for(
+            lambda: abs(system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"]) < 0.01, 10, "standstill"
+        )
         assert system.mission(m["id"])["progress"] - p0 < 0.02
 
         assert system.ok("POST", f"/missions/{m['id']}/resume")["state"] == "running"
@@ -54,8 +64,10 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
         coverage = system.ok("GET", f"/missions/{m['id']}/coverage")
         assert coverage["geometry"]["type"] in ("Polygon", "MultiPolygon")
         track = system.ok("GET", f"/missions/{m['id']}/track")
-        assert any(f["properties"]["direction"] == "reverse" for f in track["features"]) or plan["stats"][
-            "reversals"] == 0
+        assert (
+            any(f["properties"]["direction"] == "reverse" for f in track["features"])
+            or plan["stats"]["reversals"] == 0
+        )
     finally:
         live.close()
 
@@ -65,9 +77,17 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     system.register("m-offline")
     system.start_agent("m1", "--cut-width", "2.4")  # a wider deck than the plan is for
     field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(20, 12)})
-    plan = system.ok("POST", f"/fields/{field['id']}/plans", json={
-        "cut_width_m": 1.2, "min_turn_radius_m": 2.77, "pattern": "auto", "headland_passes": "auto",
-        "angle_deg": "auto"})
+    plan = system.ok(
+        "POST",
+        f"/fields/{field['id']}/plans",
+        json={
+            "cut_width_m": 1.2,
+            "min_turn_radius_m": 2.77,
+            "pattern": "auto",
+            "headland_passes": "auto",
+            "angle_deg": "auto",
+        },
+    )
     system.wait_online("m1")
     m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
     r = system.api("POST", f"/missions/{m['id']}/dispatch")
@@ -78,5 +98,7 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     m2 = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m-offline"})
     r = system.api("POST", f"/missions/{m2['id']}/dispatch")
     assert r.status_code == 409 and "m-offline is offline" in r.json()["detail"]
-    r = system.api("POST", "/mowers/m-offline/commands", json={"command": "deck_height", "deck_height_cm": 12})
+    r = system.api(
+        "POST", "/mowers/m-offline/commands", json={"command": "deck_height", "deck_height_cm": 12}
+    )
     assert r.status_code == 409 and "offline" in r.json()["detail"]
