@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Query, status
+from shapely.geometry import mapping
 from sqlalchemy import select
 
 from backend import audit
@@ -220,24 +222,9 @@ async def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict
     frame = frame_of(field.origin_lon, field.origin_lat)
     local_field = to_local_geometry(field.geometry, frame)
     rows = [r for r in _track_rows(db, mission_id) if r.x is not None]
-    mowed = footprint(
-        [(r.x, r.y) for r in rows], [bool(r.cutting) for r in rows], float(plan.params["cut_width_m"])
-    )
-    mowed = mowed.intersection(local_field).simplify(0.02)
-    from shapely.geometry import mapping
-
-    def conv(obj):
-        if isinstance(obj[0], int | float):
-            lon, lat = frame.to_wgs84(obj[0], obj[1])
-            return [lon, lat]
-        return [conv(o) for o in obj]
-
-    geom = mapping(mowed)
-    coords = geom.get("coordinates", [])
-    if geom["type"] == "GeometryCollection" or not coords:
-        geometry = {"type": "MultiPolygon", "coordinates": []}
-    else:
-        geometry = {"type": geom["type"], "coordinates": conv(coords)}
+    width = float(plan.params["cut_width_m"])
+    # the union of the footprint is CPU work: off the event loop, so ingest goes on meanwhile
+    mowed, geometry = await asyncio.to_thread(_coverage_geometry, rows, width, local_field, frame)
     live = fleet.live_coverage(m.id)
     return {
         "type": "Feature",
@@ -249,3 +236,19 @@ async def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict
         },
         "geometry": geometry,
     }
+
+
+def _coverage_geometry(rows, width: float, local_field, frame):
+    mowed = footprint([(r.x, r.y) for r in rows], [bool(r.cutting) for r in rows], width)
+    mowed = mowed.intersection(local_field).simplify(0.02)
+
+    def conv(obj):
+        if isinstance(obj[0], int | float):
+            return list(frame.to_wgs84(obj[0], obj[1]))
+        return [conv(o) for o in obj]
+
+    geom = mapping(mowed)
+    coords = geom.get("coordinates", [])
+    if geom["type"] == "GeometryCollection" or not coords:
+        return mowed, {"type": "MultiPolygon", "coordinates": []}
+    return mowed, {"type": geom["type"], "coordinates": conv(coords)}
