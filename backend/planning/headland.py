@@ -1,0 +1,127 @@
+"""Headland passes: closed loops along the field boundary and around every exclusion zone.
+
+Pass i runs at distance d_i = (i + 1/2) W from the boundary, so n passes mow a band n W wide: the ends of
+the swaths and the zone where the mower changes lines. A loop must be drivable, so its curvature radius is
+kept >= R on both sides:
+
+- convex corners are rounded by a morphological opening with a disc of radius R;
+- at a reflex corner of the field (and at every corner of an exclusion zone) the exact offset is an arc
+  of radius d_i < R around the corner, too tight. A disc of radius R is removed there, centred behind the
+  corner so that it just contains that arc; the loop then swings around the corner on a radius-R arc,
+  the smallest detour the mower can drive. The dent it leaves beside the exact offset is
+  (R - d_i)(1 - cos(phi / 2)) for a corner turning by phi, which is nothing for gentle corners.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from shapely.geometry import LinearRing, MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.geometry.polygon import orient
+
+from backend.planning.geometry import quad_segs_for
+
+
+def polygons_of(geom: BaseGeometry) -> list[Polygon]:
+    if geom.is_empty:
+        return []
+    if isinstance(geom, Polygon):
+        return [geom]
+    if isinstance(geom, MultiPolygon):
+        return list(geom.geoms)
+    return [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon) and not g.is_empty]
+
+
+def reflex_corners(field: Polygon) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reflex corners of the field as seen from inside (every convex corner of a hole is one).
+
+    Returns (vertices, bisectors pointing into the field, turning angles in radians).
+    """
+    field = orient(field, 1.0)
+    verts, bis, turn = [], [], []
+    for ring in [field.exterior, *field.interiors]:
+        pts = np.asarray(ring.coords)[:-1]
+        if len(pts) < 3:
+            continue
+        e_in = pts - np.roll(pts, 1, axis=0)
+        e_out = np.roll(pts, -1, axis=0) - pts
+        e_in /= np.linalg.norm(e_in, axis=1, keepdims=True)
+        e_out /= np.linalg.norm(e_out, axis=1, keepdims=True)
+        cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+        dot = np.clip((e_in * e_out).sum(axis=1), -1.0, 1.0)
+        reflex = cross < -1e-12
+        n_in = np.column_stack([-e_in[:, 1], e_in[:, 0]])
+        n_out = np.column_stack([-e_out[:, 1], e_out[:, 0]])
+        b = n_in + n_out
+        norm = np.linalg.norm(b, axis=1, keepdims=True)
+        ok = reflex & (norm[:, 0] > 1e-9)
+        verts.append(pts[ok])
+        bis.append(b[ok] / norm[ok])
+        turn.append(np.arccos(dot[ok]))
+    if not verts:
+        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0)
+    return np.vstack(verts), np.vstack(bis), np.concatenate(turn)
+
+
+def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
+    """Region whose boundary is the drivable loop at ``offset`` from the field's edges (see module doc)."""
+    q = quad_segs_for(max(radius, offset))
+    region = field.buffer(-offset, quad_segs=q)
+    if region.is_empty:
+        return region
+    if offset < radius:
+        verts, bis, _ = reflex_corners(field)
+        if len(verts):
+            centres = verts - (radius - offset) * bis
+            discs = shapely.buffer(shapely.points(centres), radius, quad_segs=q)
+            region = region.difference(shapely.union_all(discs))
+    if radius > 1e-3 and not region.is_empty:
+        region = region.buffer(-radius, quad_segs=q).buffer(radius, quad_segs=q)
+    return region
+
+
+def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
+    """Closed loops of a pass region: (coords, hole_index) with hole_index -1 for outer boundaries.
+
+    Outer loops run counter-clockwise, loops around holes clockwise, so the field is always on the left.
+    """
+    out: list[tuple[np.ndarray, int]] = []
+    for poly in polygons_of(region):
+        poly = orient(poly, 1.0)
+        out.append((np.asarray(poly.exterior.coords), -1))
+        for j, ring in enumerate(poly.interiors):
+            out.append((np.asarray(ring.coords), j))
+    return out
+
+
+def headland_loops(field: Polygon, cut_width: float, radius: float, passes: int) -> list[list[np.ndarray]]:
+    """Loops of each pass, outermost first: ``result[i]`` lists the closed loops of pass i."""
+    result = []
+    for i in range(passes):
+        region = pass_region(field, (i + 0.5) * cut_width, radius)
+        if region.is_empty:
+            break
+        result.append([c for c, _ in loops(region) if LinearRing(c).length > 1e-6])
+    return result
+
+
+def inner_region(field: Polygon, cut_width: float, passes: int, overlap: float) -> BaseGeometry:
+    """What the swaths must cover: the field less the band mowed by ``passes`` headland passes."""
+    if passes == 0:
+        return field
+    return field.buffer(-(passes * cut_width - overlap), quad_segs=quad_segs_for(passes * cut_width))
+
+
+def ring_length(coords: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(coords, axis=0).T).sum())
+
+
+def safe_region(field: Polygon, cut_width: float) -> BaseGeometry:
+    """Where the cutter centre may go: footprint (disc of W/2) inside the field, with 0.1 mm to spare."""
+    return field.buffer(-(cut_width / 2 + 1e-4), quad_segs=quad_segs_for(cut_width, 0.05))
+
+
+__all__ = ["headland_loops", "inner_region", "loops", "math", "pass_region", "reflex_corners", "safe_region"]

@@ -1,0 +1,376 @@
+"""The planning pipeline: field polygon in local metres -> ordered, drivable coverage path.
+
+Stages (each a module of its own): validate -> swath angle (:mod:`angle`) -> swath frame, eq. (4)
+(:mod:`geometry`) -> headland loops (:mod:`headland`) -> swath lines, eqs. (5)-(6) (:mod:`swaths`) ->
+cells (:mod:`decompose`) -> pattern per cell (:mod:`patterns`, :mod:`turns`) -> route and transits
+(:mod:`route`) -> figures and constraint checks (:mod:`metrics`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+from backend.planning import metrics
+from backend.planning.angle import search_angle
+from backend.planning.decompose import Cell, build_cells, clip_to_safe
+from backend.planning.geometry import SwathFrame
+from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
+from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
+from backend.planning.route import Router, longest_edge_start, ring_from, ring_pose, shift_to_loop
+from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
+from backend.planning.turns import Manoeuvre, s_curve_length
+from backend.planning.types import Plan, PlanningError, PlanParams, Segment
+from backend.planning.validate import check_field
+
+MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
+SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
+
+
+def auto_passes(params: PlanParams, pattern: str) -> int:
+    """Headland passes the line changes need: the S-shift (round trip) or the U-turn (boustrophedon)
+    must fit between the swath ends and the field edge, with the footprint inside."""
+    w, r = params.cut_width_m, params.turn_radius
+    reach = s_curve_length(w, r) if pattern == "round_trip" else r
+    return max(1, math.ceil((reach + w / 2) / w - 1e-9))
+
+
+@dataclass
+class PartResult:
+    segments: list[Segment] = field(default_factory=list)
+    swaths: int = 0
+    unresolved_transits: int = 0
+    headland_passes: int = 0
+
+
+class _PartPlanner:
+    """Plans one connected polygon in its swath frame."""
+
+    def __init__(self, poly: Polygon, params: PlanParams, angle: float, pattern: str, passes: int) -> None:
+        self.p = params
+        self.pattern = pattern
+        self.frame = SwathFrame(poly.exterior.coords[0], angle)
+        self.field = self.frame.geom_to_local(poly)
+        self.w, self.r = params.cut_width_m, params.turn_radius
+        self.safe = safe_region(self.field, self.w)
+        if self.safe.is_empty:
+            raise PlanningError(
+                f"field is too narrow for a {self.w:g} m cutter: no point is {self.w / 2:g} m from its edges"
+            )
+        # what manoeuvres are checked against: the footprint may touch the edge (headland pass 0 runs at
+        # exactly W/2) but stays half the 1 mm tolerance inside it
+        self.allowed = self.field.buffer(-(self.w / 2 - 5e-4), quad_segs=64)
+        shapely.prepare(self.allowed)
+        self.passes = passes
+
+    def ok(self, pts: np.ndarray) -> bool:
+        return bool(self.allowed.contains(shapely.linestrings(pts)))
+
+    # -- stages -----------------------------------------------------------------------------------
+    def loops(self) -> tuple[list[np.ndarray], dict[int, list[np.ndarray]]]:
+        per_pass = headland_loops(self.field, self.w, self.r, self.passes)
+        self.passes = len(per_pass)
+        holes = [Polygon(h) for h in self.field.interiors]
+        boundary: list[np.ndarray] = []
+        around: dict[int, list[np.ndarray]] = {}
+        for pass_loops in per_pass:
+            for ring in pass_loops:
+                area = _signed_area(ring)
+                if area > 0:
+                    boundary.append(ring)
+                    continue
+                poly = Polygon(ring)
+                key = next((j for j, h in enumerate(holes) if poly.contains(h.representative_point())), -1)
+                around.setdefault(key, []).append(ring)
+        return boundary, around
+
+    def cells(self) -> list[Cell]:
+        if self.passes > 0:
+            inner = inner_region(self.field, self.w, self.passes, SWATH_OVERLAP * self.w)
+            if inner.is_empty:
+                return []
+            xs = line_positions(inner, self.w)
+        else:
+            inner = self.field
+            xs = line_positions(self.safe.buffer(self.w / 2), self.w)
+        sxmin, _, sxmax, _ = self.safe.bounds
+        xs = np.clip(xs, sxmin + 1e-3, sxmax - 1e-3)
+        need = need_intervals(boundary_edges(inner), xs, self.w)
+        safe = line_intervals(boundary_edges(self.safe), xs)
+        lines = [clip_to_safe(x, n, s) for x, n, s in zip(xs, need, safe, strict=True)]
+        return build_cells(lines, s_curve_length(self.w, self.r))
+
+    def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
+        fn = round_trip if self.pattern == "round_trip" else boustrophedon
+        return fn(cell.swaths, self.r, self.ok, mirror)
+
+    # -- assembling -------------------------------------------------------------------------------
+    def run(self) -> PartResult:
+        boundary, around = self.loops()
+        cells = self.cells()
+        roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
+        router = Router(self.ok, self.r, roads)
+        out = PathBuilder()
+        res = PartResult(headland_passes=self.passes)
+        pose = None
+        if boundary:
+            pose = self._drive_loops(out, boundary, None, router, res)
+        jobs: list[tuple[str, object]] = [("cell", c) for c in cells] + [("loops", g) for g in around.values()]
+        while jobs:
+            i, variant = self._nearest(jobs, pose)
+            kind, job = jobs.pop(i)
+            if kind == "loops":
+                pose = self._drive_loops(out, job, pose, router, res)
+                continue
+            pose = self._drive_cell(out, job, variant, pose, router, res, jobs)
+        segs = [
+            Segment(self.frame.to_field(pc.coords), pc.kind, pc.direction, pc.cutting) for pc in out.pieces
+        ]
+        res.segments = segs
+        res.swaths = sum(1 for s in segs if s.kind == "swath")
+        return res
+
+    def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
+        best = (math.inf, 0, None)
+        for i, (kind, job) in enumerate(jobs):
+            if kind == "loops":
+                p = job[0][0]
+                d = 0.0 if pose is None else math.hypot(p[0] - pose[0], p[1] - pose[1])
+                d = min(d, *(np.hypot(*(job[0] - np.array(pose[:2])).T)) if pose is not None else d)
+                cand = [(d, None)]
+            else:
+                cand = [(self._dist(pose, _cell_start(job, m)), m) for m in MIRRORS]
+            for d, m in cand:
+                if d < best[0] - 1e-9:
+                    best = (d, i, m)
+        return best[1], best[2]
+
+    @staticmethod
+    def _dist(pose, start) -> float:
+        if pose is None:
+            return 0.0
+        return math.hypot(start[0] - pose[0], start[1] - pose[1])
+
+    def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
+        if pose is None:
+            return
+        if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9 and abs(
+            math.remainder(goal[2] - pose[2], 2 * math.pi)
+        ) < 1e-9:
+            return
+        m = router.connect(pose, goal)
+        if m is None:
+            res.unresolved_transits += 1
+            m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
+        out.add_manoeuvre(m, "transit", cutting=False)
+
+    def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> None:
+        """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
+        then extended back to the joining point), so the approach finds room to straighten up."""
+        start = _start_pose(first)
+        if pose is None:
+            return
+        x, y, h = start
+        motion = h + (math.pi if first.direction == "reverse" else 0.0)
+        back = 0.0
+        while back <= 8 * self.r:
+            gx, gy = x - back * math.cos(motion), y - back * math.sin(motion)
+            if back == 0.0 or self.ok(np.array([[gx, gy], [x, y]])):
+                m = router.direct(pose, (gx, gy, h))
+                if m is not None:
+                    out.add_manoeuvre(m, "transit", cutting=False)
+                    out.add(np.array([[gx, gy], [x, y]]), first.kind, first.direction, first.cutting)
+                    return
+            else:
+                break
+            back += 1.0
+        self._transit(out, pose, start, router, res)
+
+    def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
+        mirrors = [mirror] + [m for m in MIRRORS if m != mirror]
+        best: CellPath | None = None
+        for m in mirrors:
+            path = self.cover(cell, m)
+            if path.done == len(cell.swaths):
+                best = path
+                break
+            if self.pattern == "round_trip" and (best is None or path.done > best.done):
+                best = path
+        n = len(cell.swaths)
+        if best is None or best.done < n:
+            if self.pattern == "boustrophedon" or best is None:
+                if n > 1:
+                    jobs.append(("cell", Cell(cell.swaths[: n // 2])))
+                    jobs.append(("cell", Cell(cell.swaths[n // 2 :])))
+                    return pose
+            else:
+                used = mirrors[[self.cover(cell, m).done for m in mirrors].index(best.done)]
+                rest = cell.swaths[best.done :] if used.fx > 0 else cell.swaths[: n - best.done]
+                jobs.append(("cell", Cell(rest)))
+        first = best.builder.pieces[0]
+        self._enter(out, first, pose, router, res)
+        for pc in best.builder.pieces:
+            out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
+        return _end_pose(best.builder.pieces[-1])
+
+    def _drive_loops(self, out, group: list[np.ndarray], pose, router, res) -> tuple:
+        ring = group[0]
+        if pose is None:
+            start = longest_edge_start(ring)  # the middle of the longest straight side
+        else:
+            line = shapely.LineString(ring)
+            start = float(line.project(shapely.Point(pose[0], pose[1])))
+        ring = ring_from(ring, start)
+        p0, _ = ring_pose(ring, 0.0)
+        self._transit(out, pose, p0, router, res)
+        for k, _ in enumerate(group):
+            out.add(ring, "headland", "forward")
+            end, _ = ring_pose(ring, 0.0)
+            if k + 1 == len(group):
+                return end
+            nxt = group[k + 1]
+            shift = shift_to_loop(end, nxt, self.w, self.r, self.ok)
+            if shift is not None:
+                m, d = shift
+                out.add_manoeuvre(m, "turn")
+                ring = ring_from(nxt, d)
+            else:
+                line = shapely.LineString(nxt)
+                ring = ring_from(nxt, float(line.project(shapely.Point(end[0], end[1]))))
+                self._transit(out, end, ring_pose(ring, 0.0)[0], router, res)
+        return ring_pose(ring, 0.0)[0]
+
+
+def _signed_area(ring: np.ndarray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
+
+
+def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float]:
+    s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
+    return (s.x, s.a if m.fy > 0 else s.b)
+
+
+def _motion(coords: np.ndarray, at_end: bool) -> float:
+    d = coords[-1] - coords[-2] if at_end else coords[1] - coords[0]
+    return math.atan2(d[1], d[0])
+
+
+def _start_pose(pc) -> tuple[float, float, float]:
+    h = _motion(pc.coords, False) + (math.pi if pc.direction == "reverse" else 0.0)
+    return (float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
+
+
+def _end_pose(pc) -> tuple[float, float, float]:
+    h = _motion(pc.coords, True) + (math.pi if pc.direction == "reverse" else 0.0)
+    return (float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
+
+
+def _duration(segments: list[Segment], p: PlanParams) -> float:
+    t = 0.0
+    for s in segments:
+        if s.kind == "turn":
+            v = min(p.turn_speed_mps, p.reverse_speed_mps) if s.direction == "reverse" else p.turn_speed_mps
+        else:
+            v = p.reverse_speed_mps if s.direction == "reverse" else p.speed_mps
+        t += s.length / v
+    return t + _cusps(segments) * p.cusp_time_s
+
+
+def _cusps(segments: list[Segment]) -> int:
+    return sum(1 for a, b in zip(segments, segments[1:], strict=False) if a.direction != b.direction)
+
+
+def _turns(segments: list[Segment]) -> int:
+    return sum(1 for i, s in enumerate(segments) if s.kind == "turn" and (i == 0 or segments[i - 1].kind != "turn"))
+
+
+def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int) -> tuple:
+    """Plan every part of the field with one pattern, angle and number of passes (no search)."""
+    segments: list[Segment] = []
+    exempt: list[int] = []
+    swaths = unresolved = 0
+    used_passes = passes
+    for poly in sorted(polygons_of(field), key=lambda g: -g.area):
+        part = _PartPlanner(poly, params, angle, pattern, passes).run()
+        if not part.segments:
+            continue
+        if segments:
+            exempt.append(len(segments))
+            segments.append(
+                Segment(np.array([segments[-1].coords[-1], part.segments[0].coords[0]]), "transit", cutting=False)
+            )
+        segments.extend(part.segments)
+        swaths += part.swaths
+        unresolved += part.unresolved_transits
+        used_passes = min(used_passes, part.headland_passes)
+    return segments, exempt, swaths, unresolved, used_passes
+
+
+def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
+    """Plan a coverage path for ``polygon`` (local metres; holes are exclusion zones)."""
+    t0 = time.perf_counter()
+    field_geom = check_field(polygon)
+    w = params.cut_width_m
+    if field_geom.buffer(-w / 2).is_empty:
+        raise PlanningError(
+            f"field is too narrow for a {w:g} m cutter: nowhere is the mower {w / 2:g} m from every edge"
+        )
+    patterns = ["round_trip", "boustrophedon"] if params.pattern == "auto" else [params.pattern]
+    best = None
+    for pattern in patterns:
+        passes = params.headland_passes if params.headland_passes is not None else auto_passes(params, pattern)
+        angle = params.angle_deg if params.angle_deg is not None else search_angle(field_geom, params, pattern, passes)
+        segments, exempt, swaths, unresolved, used = plan_once(field_geom, params, pattern, angle, passes)
+        if not segments:
+            continue
+        t_sweep = time.perf_counter()
+        missed = metrics.missed_fraction(segments, field_geom, w)
+        t_sweep = time.perf_counter() - t_sweep
+        cand = (pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep)
+        if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+            best = cand
+    if best is None:
+        raise PlanningError(
+            f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
+            f"{params.min_turn_radius_m:g} m turning radius"
+        )
+    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep = best
+    stats = {
+        "pattern": pattern,
+        "angle_deg": round(float(angle) % 180.0, 6),
+        "headland_passes": used,
+        "field_area_m2": float(field_geom.area),
+        "path_length_m": sum(s.length for s in segments),
+        "cutting_length_m": sum(s.length for s in segments if s.cutting),
+        "swaths": swaths,
+        "turns": _turns(segments),
+        "reversals": _cusps(segments),
+        "transits": sum(1 for s in segments if s.kind == "transit"),
+        "unresolved_transits": unresolved,
+        "est_duration_s": _duration(segments, params),
+        "predicted_missed_fraction": missed,
+        "missed_area_m2": missed * field_geom.area,
+        "cut_width_m": w,
+        "min_turn_radius_m": params.min_turn_radius_m,
+        "sweep_seconds": t_sweep,
+    }
+    stats["planning_seconds"] = time.perf_counter() - t0
+    return Plan(segments, stats, exempt=exempt)
+
+
+def _objective(cand: tuple, params: PlanParams, field_geom: BaseGeometry) -> float:
+    """Time to mow, plus three times what mowing the grass left uncut would take, plus a heavy price
+    for every transit that could not be planned inside the field."""
+    segments, unresolved, missed = cand[2], cand[5], cand[7]
+    missed_time = missed * field_geom.area / params.cut_width_m / params.speed_mps
+    return _duration(segments, params) + 3.0 * missed_time + 1e6 * unresolved
+
+
+__all__ = ["plan_field", "plan_once", "replace"]

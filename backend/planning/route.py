@@ -1,0 +1,122 @@
+"""Routing: driving the headland loops, ordering the cells and planning transits between them.
+
+Transits stay inside the region the cutter centre may use (so they never leave the field nor cross an
+exclusion zone) and keep curvature radius >= R: a forward or reverse Dubins path, else one through a
+waypoint on a headland loop, which is itself a drivable road around the field and every obstacle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import shapely
+
+from backend.planning.turns import Manoeuvre, Pose, dubins, reverse_dubins, s_curve_length
+
+Checker = Callable[[np.ndarray], bool]
+
+
+def ring_pose(coords: np.ndarray, dist: float) -> tuple[Pose, int]:
+    """Pose at arc length ``dist`` along a closed ring and the index of the segment it lies on."""
+    seg = np.diff(coords, axis=0)
+    lens = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(lens)])
+    dist = dist % cum[-1]
+    i = int(np.clip(np.searchsorted(cum, dist, side="right") - 1, 0, len(seg) - 1))
+    f = (dist - cum[i]) / lens[i] if lens[i] > 0 else 0.0
+    p = coords[i] + f * seg[i]
+    return (float(p[0]), float(p[1]), math.atan2(seg[i, 1], seg[i, 0])), i
+
+
+def ring_from(coords: np.ndarray, dist: float) -> np.ndarray:
+    """The closed ring re-started at arc length ``dist`` (start and end point equal)."""
+    (x, y, _), i = ring_pose(coords, dist)
+    body = np.vstack([coords[i + 1 : -1], coords[: i + 1]])
+    pts = np.vstack([[x, y], body, [x, y]])
+    keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9])
+    return pts[keep]
+
+
+def longest_edge_start(coords: np.ndarray) -> float:
+    """Arc length of the middle of the ring's longest straight run (collinear edges merged), where a
+    loop can start and end on a straight line, ready for an S-shift."""
+    lens = np.hypot(*np.diff(coords, axis=0).T)
+    # merge collinear runs so a long straight side made of several edges counts as one
+    heading = np.arctan2(*np.diff(coords, axis=0).T[::-1])
+    best, best_len, run_start, run_len = 0, -1.0, 0, 0.0
+    cum = np.concatenate([[0.0], np.cumsum(lens)])
+    for i in range(len(lens)):
+        if i > 0 and abs(math.remainder(heading[i] - heading[i - 1], 2 * math.pi)) < 1e-6:
+            run_len += lens[i]
+        else:
+            run_start, run_len = i, lens[i]
+        if run_len > best_len:
+            best, best_len = run_start, run_len
+    return float(cum[best] + best_len / 2)
+
+
+class Router:
+    """Plans transits between poses inside the centre region."""
+
+    def __init__(self, ok: Checker, radius: float, roads: list[np.ndarray], spacing: float = 6.0) -> None:
+        self.ok = ok
+        self.radius = radius
+        poses = []
+        for ring in roads:
+            length = float(np.hypot(*np.diff(ring, axis=0).T).sum())
+            for d in np.arange(0.0, length, spacing):
+                (x, y, h), _ = ring_pose(ring, d)
+                poses.append((x, y, h))
+                poses.append((x, y, h + math.pi))
+        self.waypoints = np.array(poses) if poses else np.empty((0, 3))
+
+    def direct(self, p: Pose, q: Pose) -> Manoeuvre | None:
+        cands = sorted(dubins(p, q, self.radius) + reverse_dubins(p, q, self.radius), key=lambda m: m.length)
+        for m in cands:
+            if self.ok(m.points()):
+                return m
+        return None
+
+    def connect(self, p: Pose, q: Pose, tries: int = 40) -> Manoeuvre | None:
+        m = self.direct(p, q)
+        if m is not None or not len(self.waypoints):
+            return m
+        w = self.waypoints
+        cost = np.hypot(w[:, 0] - p[0], w[:, 1] - p[1]) + np.hypot(w[:, 0] - q[0], w[:, 1] - q[1])
+        best = None
+        for i in np.argsort(cost, kind="stable")[:tries]:
+            wp = tuple(map(float, w[i]))
+            a = self.direct(p, wp)
+            if a is None:
+                continue
+            b = self.direct(wp, q)
+            if b is None:
+                continue
+            cand = Manoeuvre(a.pieces + b.pieces)
+            if best is None or cand.length < best.length:
+                best = cand
+        return best
+
+
+def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: Checker):
+    """S-shift from pose ``p`` onto a neighbouring loop ``lateral`` metres to the left.
+
+    Returns (manoeuvre, arc length on ``ring`` where the shift ends) or None.
+    """
+    line = shapely.LineString(ring)
+    ls = s_curve_length(lateral, radius)
+    x, y, h = p
+    nx, ny = -math.sin(h), math.cos(h)
+    for extra in np.arange(0.0, 8.0 * radius + 1e-9, 0.5):
+        ahead = ls + extra
+        tx, ty = x + ahead * math.cos(h) + lateral * nx, y + ahead * math.sin(h) + lateral * ny
+        d = float(line.project(shapely.Point(tx, ty)))
+        q, _ = ring_pose(ring, d)
+        if abs(math.remainder(q[2] - h, 2 * math.pi)) > math.radians(60):
+            continue
+        for m in dubins(p, q, radius):
+            if m.length < 2.0 * ahead + 2 * radius and ok(m.points()):
+                return m, d
+    return None

@@ -1,0 +1,186 @@
+"""Line changes and turns with curvature radius >= R.
+
+- :func:`s_curve`: the S-shift that moves the mower sideways onto the next line without a U-turn (two
+  opposite arcs of radius R). It is how the paper's round-trip pattern (forward along one line, backward
+  along the next) changes lines with a mower whose R exceeds W/2, planned rather than left to the controller.
+- :func:`dubins`: the shortest forward paths between two poses (Dubins 1957, words LSL, RSR, LSR, RSL,
+  RLR, LRL), used for U-turns between swaths and for transits.
+- :func:`k_turn`: a three-point turn (forward arc, reverse straight, forward arc) for a U-turn to a line
+  closer than 2R, where no forward path of radius R exists without a wide bulb.
+
+Every function returns a :class:`Manoeuvre`: pieces of constant driving direction, each an (N, 2) array.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from backend.planning.geometry import CURVE_STEP_M, arc, join, polyline_length, straight
+
+Pose = tuple[float, float, float]
+
+
+@dataclass
+class Manoeuvre:
+    pieces: list[tuple[np.ndarray, str]]
+
+    @property
+    def length(self) -> float:
+        return sum(polyline_length(p) for p, _ in self.pieces)
+
+    @property
+    def cusps(self) -> int:
+        return sum(1 for a, b in zip(self.pieces, self.pieces[1:], strict=False) if a[1] != b[1])
+
+    def points(self) -> np.ndarray:
+        return join([p for p, _ in self.pieces])
+
+
+def s_curve_length(lateral: float, radius: float) -> float:
+    """Distance along the line that an S-shift of ``lateral`` metres takes with radius R."""
+    lat = abs(lateral)
+    if lat <= 2 * radius:
+        theta = math.acos(1 - lat / (2 * radius))
+        return 2 * radius * math.sin(theta)
+    return 2 * radius
+
+
+def s_curve(pose: Pose, lateral: float, radius: float, direction: str = "forward") -> Manoeuvre:
+    """S-shift from ``pose`` to the parallel line ``lateral`` metres to the left of the motion direction.
+
+    For ``direction='reverse'`` the mower keeps its heading and moves backwards: the curve is laid along
+    the opposite of the heading and ``lateral`` is measured to the left of that motion.
+    """
+    x, y, h = pose
+    motion = h if direction == "forward" else h + math.pi
+    sigma = 1.0 if lateral >= 0 else -1.0
+    lat = abs(lateral)
+    if lat < 1e-9:
+        return Manoeuvre([(straight(x, y, motion, 0.0), direction)])
+    if lat <= 2 * radius:
+        theta = math.acos(1 - lat / (2 * radius))
+        a1, h1 = arc(x, y, motion, radius, sigma * theta)
+        a2, _ = arc(a1[-1, 0], a1[-1, 1], h1, radius, -sigma * theta)
+        pts = join([a1, a2])
+    else:
+        a1, h1 = arc(x, y, motion, radius, sigma * math.pi / 2)
+        s = straight(a1[-1, 0], a1[-1, 1], h1, lat - 2 * radius)
+        a2, _ = arc(s[-1, 0], s[-1, 1], h1, radius, -sigma * math.pi / 2)
+        pts = join([a1, s, a2])
+    return Manoeuvre([(pts, direction)])
+
+
+def _mod2pi(a: float) -> float:
+    return a % (2 * math.pi)
+
+
+def _dubins_words(alpha: float, beta: float, d: float) -> dict[str, tuple[float, float, float]]:
+    """Normalised Dubins word parameters (Shkel and Lumelsky 2001) for unit radius."""
+    sa, sb, ca, cb = math.sin(alpha), math.sin(beta), math.cos(alpha), math.cos(beta)
+    cab = math.cos(alpha - beta)
+    words: dict[str, tuple[float, float, float]] = {}
+    p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
+    if p2 >= 0:
+        t1 = math.atan2(cb - ca, d + sa - sb)
+        words["LSL"] = (_mod2pi(-alpha + t1), math.sqrt(p2), _mod2pi(beta - t1))
+    p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
+    if p2 >= 0:
+        t1 = math.atan2(ca - cb, d - sa + sb)
+        words["RSR"] = (_mod2pi(alpha - t1), math.sqrt(p2), _mod2pi(-beta + t1))
+    p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
+    if p2 >= 0:
+        p = math.sqrt(p2)
+        t1 = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
+        words["LSR"] = (_mod2pi(-alpha + t1), p, _mod2pi(-_mod2pi(beta) + t1))
+    p2 = d * d - 2 + 2 * cab - 2 * d * (sa + sb)
+    if p2 >= 0:
+        p = math.sqrt(p2)
+        t1 = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
+        words["RSL"] = (_mod2pi(alpha - t1), p, _mod2pi(beta - t1))
+    c = (6.0 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8.0
+    if abs(c) <= 1:
+        p = _mod2pi(2 * math.pi - math.acos(c))
+        t = _mod2pi(alpha - math.atan2(ca - cb, d - sa + sb) + p / 2)
+        words["RLR"] = (t, p, _mod2pi(alpha - beta - t + p))
+    c = (6.0 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8.0
+    if abs(c) <= 1:
+        p = _mod2pi(2 * math.pi - math.acos(c))
+        t = _mod2pi(-alpha - math.atan2(ca - cb, d + sa - sb) + p / 2)
+        words["LRL"] = (t, p, _mod2pi(_mod2pi(beta) - alpha - t + p))
+    return words
+
+
+def _trace(start: Pose, word: str, params: tuple[float, float, float], radius: float) -> np.ndarray:
+    x, y, h = start
+    parts = []
+    for letter, value in zip(word, params, strict=True):
+        if value * radius < 1e-6:
+            continue
+        if letter == "S":
+            seg = straight(x, y, h, value * radius)
+        else:
+            seg, h = arc(x, y, h, radius, value if letter == "L" else -value)
+        parts.append(seg)
+        x, y = seg[-1]
+    return join(parts) if parts else np.array([[x, y], [x, y]])
+
+
+def dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
+    """All valid forward Dubins paths from ``start`` to ``goal``, shortest first."""
+    dx, dy = goal[0] - start[0], goal[1] - start[1]
+    d = math.hypot(dx, dy) / radius
+    theta = _mod2pi(math.atan2(dy, dx)) if d > 1e-12 else 0.0
+    alpha, beta = _mod2pi(start[2] - theta), _mod2pi(goal[2] - theta)
+    out = []
+    tol = max(1e-6, 1e-6 * radius * (1 + d))
+    for word, params in _dubins_words(alpha, beta, d).items():
+        pts = _trace(start, word, params, radius)
+        if math.hypot(pts[-1, 0] - goal[0], pts[-1, 1] - goal[1]) <= tol:
+            pts[-1] = goal[:2]
+            out.append(Manoeuvre([(pts, "forward")]))
+    out.sort(key=lambda m: m.length)
+    return out
+
+
+def reverse_dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
+    """All-reverse paths: a forward Dubins path from goal to start, driven backwards."""
+    return [Manoeuvre([(m.points()[::-1].copy(), "reverse")]) for m in dubins(goal, start, radius)]
+
+
+def k_turn(start: Pose, lateral: float, along: float, radius: float) -> Manoeuvre:
+    """Three-point U-turn onto the opposite heading, ``lateral`` metres to the left (negative: right).
+
+    ``along`` is how far ahead (along the start heading) the goal lies. Pieces: an optional forward
+    straight, a forward quarter arc, a reverse straight of 2R - |lateral|, a forward quarter arc, an
+    optional forward straight.
+    """
+    x, y, h = start
+    sigma = 1.0 if lateral >= 0 else -1.0
+    pieces: list[tuple[np.ndarray, str]] = []
+    if along > 1e-9:
+        s = straight(x, y, h, along)
+        x, y = s[-1]
+        pieces.append((s, "forward"))
+    a1, h1 = arc(x, y, h, radius, sigma * math.pi / 2)
+    back = 2 * radius - abs(lateral)
+    s = straight(a1[-1, 0], a1[-1, 1], h1, -back)
+    a2, h2 = arc(s[-1, 0], s[-1, 1], h1, radius, sigma * math.pi / 2)
+    if pieces:
+        pieces[0] = (join([pieces[0][0], a1]), "forward")
+    else:
+        pieces.append((a1, "forward"))
+    if back > 1e-9:
+        pieces.append((s, "reverse"))
+        pieces.append((a2, "forward"))
+    else:
+        pieces[-1] = (join([pieces[-1][0], s, a2]), "forward")
+    if along < -1e-9:
+        tail = straight(a2[-1, 0], a2[-1, 1], h2, -along)
+        pieces[-1] = (join([pieces[-1][0], tail]), "forward")
+    return Manoeuvre(pieces)
+
+
+__all__ = ["CURVE_STEP_M", "Manoeuvre", "Pose", "dubins", "k_turn", "reverse_dubins", "s_curve", "s_curve_length"]

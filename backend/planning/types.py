@@ -1,0 +1,137 @@
+"""Plain types of the coverage planner: parameters, segments, plans and the planning error."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+Pattern = Literal["auto", "round_trip", "boustrophedon"]
+Kind = Literal["swath", "headland", "turn", "transit"]
+Direction = Literal["forward", "reverse"]
+
+PATTERNS = ("auto", "round_trip", "boustrophedon")
+
+
+class PlanningError(ValueError):
+    """The field or the vehicle makes a plan impossible; the message says why, in words a user understands."""
+
+
+@dataclass(frozen=True)
+class PlanParams:
+    """Vehicle and pattern parameters.
+
+    ``angle_deg`` is the swath direction as a compass bearing in the field's local frame: degrees clockwise
+    from +y (north), so 0 means swaths run north-south and 90 east-west. It is the angle gamma of the
+    paper's eq. (4) (the y' axis is the swath direction). ``None`` lets the planner search for the best one.
+    ``headland_passes=None`` picks the number of passes the chosen line-change manoeuvre needs.
+    """
+
+    cut_width_m: float
+    min_turn_radius_m: float
+    pattern: Pattern = "auto"
+    headland_passes: int | None = None
+    angle_deg: float | None = None
+    speed_mps: float = 1.5
+    reverse_speed_mps: float = 1.0
+    turn_speed_mps: float = 1.0
+    cusp_time_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "cut width": self.cut_width_m,
+            "minimum turning radius": self.min_turn_radius_m,
+            "speed": self.speed_mps,
+            "reverse speed": self.reverse_speed_mps,
+            "turn speed": self.turn_speed_mps,
+            "cusp time": self.cusp_time_s,
+        }
+        for name, value in checks.items():
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise PlanningError(f"{name} must be a finite number, got {value!r}")
+        if self.cut_width_m <= 0:
+            raise PlanningError(f"cut width must be positive, got {self.cut_width_m} m")
+        if self.min_turn_radius_m < 0:
+            raise PlanningError(f"minimum turning radius must not be negative, got {self.min_turn_radius_m} m")
+        for name in ("speed", "reverse speed", "turn speed"):
+            if checks[name] <= 0:
+                raise PlanningError(f"{name} must be positive, got {checks[name]} m/s")
+        if self.cusp_time_s < 0:
+            raise PlanningError(f"cusp time must not be negative, got {self.cusp_time_s} s")
+        if self.pattern not in PATTERNS:
+            raise PlanningError(f"pattern must be one of {', '.join(PATTERNS)}, got {self.pattern!r}")
+        if self.headland_passes is not None and (
+            isinstance(self.headland_passes, bool)
+            or not isinstance(self.headland_passes, int)
+            or self.headland_passes < 0
+        ):
+            raise PlanningError(f"headland passes must be a non-negative integer, got {self.headland_passes!r}")
+        if self.angle_deg is not None and (
+            not isinstance(self.angle_deg, int | float) or not math.isfinite(self.angle_deg)
+        ):
+            raise PlanningError(f"angle must be a finite number of degrees, got {self.angle_deg!r}")
+
+    @property
+    def turn_radius(self) -> float:
+        """Radius used for every planned curve: at least R, and never zero (a pivot is not a curve)."""
+        return max(self.min_turn_radius_m, 1e-3)
+
+
+@dataclass
+class Segment:
+    """One piece of the path driven without changing kind, direction or cutter state."""
+
+    coords: np.ndarray
+    kind: Kind
+    direction: Direction = "forward"
+    cutting: bool = True
+
+    def __post_init__(self) -> None:
+        self.coords = np.asarray(self.coords, dtype=float).reshape(-1, 2)
+
+    @property
+    def length(self) -> float:
+        if len(self.coords) < 2:
+            return 0.0
+        return float(np.hypot(*np.diff(self.coords, axis=0).T).sum())
+
+
+Transform = Callable[[Sequence[Sequence[float]]], Sequence[Sequence[float]]]
+
+
+@dataclass
+class Plan:
+    """An ordered, drivable coverage path and its figures."""
+
+    segments: list[Segment]
+    stats: dict[str, Any] = field(default_factory=dict)
+    #: indices of transits between separate parts of a multi-part field (they must leave the field)
+    exempt: list[int] = field(default_factory=list)
+
+    def to_feature_collection(self, transform: Transform | None = None) -> dict[str, Any]:
+        """GeoJSON FeatureCollection in driving order (CONTRACT "Plan and track format").
+
+        ``transform`` maps an (N, 2) list of local coordinates to output coordinates, for example
+        ``LocalFrame.coords_to_wgs84``; without it the coordinates stay in local metres.
+        """
+        features = []
+        for seq, seg in enumerate(self.segments):
+            coords = seg.coords.tolist()
+            if transform is not None:
+                coords = [list(map(float, c)) for c in transform(coords)]
+            features.append(
+                {
+                    "type": "Feature",
+                    "geometry": {"type": "LineString", "coordinates": coords},
+                    "properties": {
+                        "seq": seq,
+                        "kind": seg.kind,
+                        "direction": seg.direction,
+                        "cutting": bool(seg.cutting),
+                    },
+                }
+            )
+        return {"type": "FeatureCollection", "features": features, "stats": dict(self.stats)}
