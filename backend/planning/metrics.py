@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -26,7 +27,9 @@ def covered_area(segments: Sequence[Segment], field: BaseGeometry, cut_width: fl
     lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
     if not lines:
         return 0.0
-    strips = shapely.buffer(np.array(lines, dtype=object), cut_width / 2, cap_style="flat", join_style="round")
+    strips = shapely.buffer(
+        np.array(lines, dtype=object), cut_width / 2, cap_style="flat", join_style="round"
+    )
     swept = shapely.union_all(strips)
     return float(shapely.intersection(swept, field).area)
 
@@ -67,15 +70,15 @@ def vehicle_headings(segments: Sequence[Segment]) -> tuple[np.ndarray, np.ndarra
 def min_turn_radius(segments: Sequence[Segment]) -> float:
     """Smallest radius driven: heading change per distance at every vertex, cusps included.
 
-    A vertex between chords a and b turning by dtheta counts as radius min(a, b, 0.25 m) / dtheta, so a
-    sampled arc of radius R measures R, and a kink between long straights is judged as if it were taken
-    within 0.25 m.
+    A vertex between chords a and b turning by dtheta counts as radius min((a + b) / 2, 0.25 m) / dtheta:
+    a sampled arc of radius R measures R (and more where it meets its tangent), and a kink between long
+    straights is judged as if it were taken within 0.25 m.
     """
     h, ln = vehicle_headings(segments)
     if len(h) < 2:
         return math.inf
     dth = np.abs((np.diff(h) + math.pi) % (2 * math.pi) - math.pi)
-    local = np.minimum(np.minimum(ln[:-1], ln[1:]), CURVE_SPACING_M)
+    local = np.minimum((ln[:-1] + ln[1:]) / 2, CURVE_SPACING_M)
     with np.errstate(divide="ignore"):
         r = np.where(dth > 1e-9, local / dth, math.inf)
     return float(r.min())
@@ -113,7 +116,9 @@ def footprint_violations(
     allowed = field.buffer(-(cut_width / 2 - TOLERANCE_M), quad_segs=64)
     shapely.prepare(allowed)
     skip = set(exempt)
-    lines = [shapely.linestrings(s.coords) for i, s in enumerate(segments) if i not in skip and len(s.coords) > 1]
+    lines = [
+        shapely.linestrings(s.coords) for i, s in enumerate(segments) if i not in skip and len(s.coords) > 1
+    ]
     if not lines:
         return 0
     inside = shapely.contains(allowed, np.array(lines, dtype=object))
@@ -124,7 +129,7 @@ def gaps(segments: Sequence[Segment], exempt: Sequence[int] = ()) -> float:
     """Largest jump between the end of one segment and the start of the next."""
     skip = set(exempt)
     worst = 0.0
-    for i, (a, b) in enumerate(zip(segments, segments[1:], strict=False)):
+    for i, (a, b) in enumerate(itertools.pairwise(segments)):
         if i + 1 in skip:
             continue
         worst = max(worst, float(np.hypot(*(b.coords[0] - a.coords[-1]))))
@@ -132,7 +137,11 @@ def gaps(segments: Sequence[Segment], exempt: Sequence[int] = ()) -> float:
 
 
 def check_constraints(
-    segments: Sequence[Segment], field: BaseGeometry, cut_width: float, radius: float, exempt: Sequence[int] = ()
+    segments: Sequence[Segment],
+    field: BaseGeometry,
+    cut_width: float,
+    radius: float,
+    exempt: Sequence[int] = (),
 ) -> dict:
     """All hard constraints at once; ``ok`` is True when every one holds. ``exempt`` lists transits
     between separate parts of a multi-part field, which cannot stay inside it."""

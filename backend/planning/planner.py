@@ -8,6 +8,7 @@ cells (:mod:`decompose`) -> pattern per cell (:mod:`patterns`, :mod:`turns`) -> 
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -121,7 +122,8 @@ class _PartPlanner:
         pose = None
         if boundary:
             pose = self._drive_loops(out, boundary, None, router, res)
-        jobs: list[tuple[str, object]] = [("cell", c) for c in cells] + [("loops", g) for g in around.values()]
+        jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
+        jobs += [("loops", g) for g in around.values()]
         while jobs:
             i, variant = self._nearest(jobs, pose)
             kind, job = jobs.pop(i)
@@ -284,11 +286,12 @@ def _duration(segments: list[Segment], p: PlanParams) -> float:
 
 
 def _cusps(segments: list[Segment]) -> int:
-    return sum(1 for a, b in zip(segments, segments[1:], strict=False) if a.direction != b.direction)
+    return sum(1 for a, b in itertools.pairwise(segments) if a.direction != b.direction)
 
 
 def _turns(segments: list[Segment]) -> int:
-    return sum(1 for i, s in enumerate(segments) if s.kind == "turn" and (i == 0 or segments[i - 1].kind != "turn"))
+    starts = [s.kind == "turn" and (i == 0 or segments[i - 1].kind != "turn") for i, s in enumerate(segments)]
+    return sum(starts)
 
 
 def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int) -> tuple:
@@ -303,9 +306,8 @@ def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: floa
             continue
         if segments:
             exempt.append(len(segments))
-            segments.append(
-                Segment(np.array([segments[-1].coords[-1], part.segments[0].coords[0]]), "transit", cutting=False)
-            )
+            hop = np.array([segments[-1].coords[-1], part.segments[0].coords[0]])
+            segments.append(Segment(hop, "transit", cutting=False))
         segments.extend(part.segments)
         swaths += part.swaths
         unresolved += part.unresolved_transits
@@ -325,8 +327,12 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
     patterns = ["round_trip", "boustrophedon"] if params.pattern == "auto" else [params.pattern]
     best = None
     for pattern in patterns:
-        passes = params.headland_passes if params.headland_passes is not None else auto_passes(params, pattern)
-        angle = params.angle_deg if params.angle_deg is not None else search_angle(field_geom, params, pattern, passes)
+        passes = params.headland_passes
+        if passes is None:
+            passes = auto_passes(params, pattern)
+        angle = params.angle_deg
+        if angle is None:
+            angle = search_angle(field_geom, params, pattern, passes)
         segments, exempt, swaths, unresolved, used = plan_once(field_geom, params, pattern, angle, passes)
         if not segments:
             continue

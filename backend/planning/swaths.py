@@ -94,4 +94,4 @@ def need_intervals(edges: np.ndarray, xs: np.ndarray, cut_width: float) -> list[
     centre = line_intervals(edges, xs)
     left = line_intervals(edges, xs - half)
     right = line_intervals(edges, xs + half)
-    return [merge_intervals(np.vstack([c, l, r])) for c, l, r in zip(centre, left, right, strict=True)]
+    return [merge_intervals(np.vstack(t)) for t in zip(centre, left, right, strict=True)]

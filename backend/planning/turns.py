@@ -183,4 +183,13 @@ def k_turn(start: Pose, lateral: float, along: float, radius: float) -> Manoeuvr
     return Manoeuvre(pieces)
 
 
-__all__ = ["CURVE_STEP_M", "Manoeuvre", "Pose", "dubins", "k_turn", "reverse_dubins", "s_curve", "s_curve_length"]
+__all__ = [
+    "CURVE_STEP_M",
+    "Manoeuvre",
+    "Pose",
+    "dubins",
+    "k_turn",
+    "reverse_dubins",
+    "s_curve",
+    "s_curve_length",
+]

@@ -55,7 +55,9 @@ class PlanParams:
         if self.cut_width_m <= 0:
             raise PlanningError(f"cut width must be positive, got {self.cut_width_m} m")
         if self.min_turn_radius_m < 0:
-            raise PlanningError(f"minimum turning radius must not be negative, got {self.min_turn_radius_m} m")
+            raise PlanningError(
+                f"minimum turning radius must not be negative, got {self.min_turn_radius_m} m"
+            )
         for name in ("speed", "reverse speed", "turn speed"):
             if checks[name] <= 0:
                 raise PlanningError(f"{name} must be positive, got {checks[name]} m/s")
@@ -68,7 +70,9 @@ class PlanParams:
             or not isinstance(self.headland_passes, int)
             or self.headland_passes < 0
         ):
-            raise PlanningError(f"headland passes must be a non-negative integer, got {self.headland_passes!r}")
+            raise PlanningError(
+                f"headland passes must be a non-negative integer, got {self.headland_passes!r}"
+            )
         if self.angle_deg is not None and (
             not isinstance(self.angle_deg, int | float) or not math.isfinite(self.angle_deg)
         ):
