@@ -10,6 +10,10 @@ kept >= R on both sides:
   corner so that it just contains that arc; the loop then swings around the corner on a radius-R arc,
   the smallest detour the mower can drive. The dent it leaves beside the exact offset is
   (R - d_i)(1 - cos(phi / 2)) for a corner turning by phi, which is nothing for gentle corners.
+
+The polygon operations approximate arcs by chords and leave small kinks where pieces meet, so the loops
+are built with 10 % more than R (:data:`RADIUS_MARGIN`) and millimetre spikes are removed; the plan's
+curvature check then finds every loop at R or wider.
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
 from backend.planning.geometry import quad_segs_for
+
+RADIUS_MARGIN = 1.1
+SPIKE_CHORD_M = 0.01
 
 
 def polygons_of(geom: BaseGeometry) -> list[Polygon]:
@@ -68,6 +75,7 @@ def reflex_corners(field: Polygon) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
     """Region whose boundary is the drivable loop at ``offset`` from the field's edges (see module doc)."""
+    radius = radius * RADIUS_MARGIN
     q = quad_segs_for(max(radius, offset))
     region = field.buffer(-offset, quad_segs=q)
     if region.is_empty:
@@ -83,6 +91,23 @@ def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
     return region
 
 
+def remove_spikes(ring: np.ndarray) -> np.ndarray:
+    """Drop vertices of a closed ring that turn sharply next to a chord shorter than 1 cm."""
+    pts = ring[:-1]
+    changed = True
+    while changed and len(pts) > 4:
+        changed = False
+        prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
+        a, b = pts - prev, nxt - pts
+        la, lb = np.hypot(*a.T), np.hypot(*b.T)
+        cos = (a * b).sum(axis=1) / np.maximum(la * lb, 1e-30)
+        bad = (cos < math.cos(0.3)) & (np.minimum(la, lb) < SPIKE_CHORD_M) | (la < 1e-9)
+        if bad.any():
+            pts = pts[~bad]
+            changed = True
+    return np.vstack([pts, pts[:1]])
+
+
 def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
     """Closed loops of a pass region: (coords, hole_index) with hole_index -1 for outer boundaries.
 
@@ -91,9 +116,9 @@ def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
     out: list[tuple[np.ndarray, int]] = []
     for poly in polygons_of(region):
         poly = orient(poly, 1.0)
-        out.append((np.asarray(poly.exterior.coords), -1))
+        out.append((remove_spikes(np.asarray(poly.exterior.coords)), -1))
         for j, ring in enumerate(poly.interiors):
-            out.append((np.asarray(ring.coords), j))
+            out.append((remove_spikes(np.asarray(ring.coords)), j))
     return out
 
 

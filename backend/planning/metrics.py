@@ -3,7 +3,8 @@
 - Coverage: every cutting segment swept by a bar of width W (the path buffered by W/2 with flat ends),
   united, clipped to the field; the rest of the field is the predicted missed area.
 - Constraints: the footprint (path buffered by W/2, round ends) stays inside the field and out of every
-  exclusion zone, within 1 mm; no curve is tighter than R, forward or reverse, cusps included; on curves
+  exclusion zone, within 1 mm; no curve is tighter than R, forward or reverse, cusps included, and no
+  single vertex turns more than a sampled arc of radius R would; on curves
   points are 0.25 m apart or closer; consecutive segments join.
 """
 
@@ -67,21 +68,50 @@ def vehicle_headings(segments: Sequence[Segment]) -> tuple[np.ndarray, np.ndarra
     return np.concatenate(heads), np.concatenate(lens)
 
 
-def min_turn_radius(segments: Sequence[Segment]) -> float:
-    """Smallest radius driven: heading change per distance at every vertex, cusps included.
+CURVATURE_WINDOW_M = 0.5
 
-    A vertex between chords a and b turning by dtheta counts as radius min((a + b) / 2, 0.25 m) / dtheta:
-    a sampled arc of radius R measures R (and more where it meets its tangent), and a kink between long
-    straights is judged as if it were taken within 0.25 m.
-    """
+
+def _turning(segments: Sequence[Segment]) -> tuple[np.ndarray, np.ndarray]:
+    """Body heading change at every vertex of the path and the path length between chord midpoints."""
     h, ln = vehicle_headings(segments)
     if len(h) < 2:
+        return np.empty(0), np.empty(0)
+    dth = (np.diff(h) + math.pi) % (2 * math.pi) - math.pi
+    return dth, (ln[:-1] + ln[1:]) / 2
+
+
+def min_turn_radius(segments: Sequence[Segment], window: float = CURVATURE_WINDOW_M) -> float:
+    """Smallest radius driven, cusps included: heading change over every stretch of ``window`` metres.
+
+    On a polyline the heading changes only at vertices, so curvature is measured as the net heading change
+    across a short stretch divided by its length; a sampled arc of radius R measures R whatever its chord
+    lengths, and the chord-level jitter of polygon operations does not count as a curve. A single sharp
+    kink is caught by :func:`max_kink`.
+    """
+    dth, span = _turning(segments)
+    if not len(dth):
         return math.inf
-    dth = np.abs((np.diff(h) + math.pi) % (2 * math.pi) - math.pi)
-    local = np.minimum((ln[:-1] + ln[1:]) / 2, CURVE_SPACING_M)
-    with np.errstate(divide="ignore"):
-        r = np.where(dth > 1e-9, local / dth, math.inf)
+    cum_t = np.concatenate([[0.0], np.cumsum(dth)])
+    cum_s = np.concatenate([[0.0], np.cumsum(span)])
+    j = np.searchsorted(cum_s, cum_s + window, side="left")
+    j = np.minimum(j, len(cum_s) - 1)
+    length = cum_s[j] - cum_s
+    turn = np.abs(cum_t[j] - cum_t)
+    ok = length > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(ok & (turn > 1e-9), np.maximum(length, window) / turn, math.inf)
     return float(r.min())
+
+
+def max_kink(segments: Sequence[Segment]) -> float:
+    """Largest heading change at a single vertex (radians)."""
+    dth, _ = _turning(segments)
+    return float(np.abs(dth).max()) if len(dth) else 0.0
+
+
+def kink_limit(radius: float) -> float:
+    """A sampled arc turns by at most CURVE_STEP / R per vertex; allow half as much again."""
+    return max(0.1, 1.5 * 0.2 / max(radius, 1e-3))
 
 
 def max_curve_spacing(segments: Sequence[Segment], radius: float) -> float:
@@ -150,7 +180,9 @@ def check_constraints(
         default=math.inf,
     )
     spacing = max_curve_spacing(segments, radius)
+    kink = max((max_kink(run) for run in _runs(segments, exempt)), default=0.0)
     out = {
+        "max_kink_deg": math.degrees(kink),
         "footprint_violations": footprint_violations(segments, field, cut_width, exempt),
         "min_radius_m": rmin,
         "max_curve_spacing_m": spacing,
@@ -160,6 +192,7 @@ def check_constraints(
         out["footprint_violations"] == 0
         and rmin >= radius * (1 - 1e-3) - 1e-6
         and spacing <= CURVE_SPACING_M + 1e-9
+        and kink <= kink_limit(radius)
         and out["max_gap_m"] <= TOLERANCE_M
     )
     return out

@@ -348,6 +348,11 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"{params.min_turn_radius_m:g} m turning radius"
         )
     pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep = best
+    if unresolved:
+        raise PlanningError(
+            f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
+            f"{unresolved} part(s) of it cannot be reached without leaving the field"
+        )
     stats = {
         "pattern": pattern,
         "angle_deg": round(float(angle) % 180.0, 6),

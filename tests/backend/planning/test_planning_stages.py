@@ -1,0 +1,150 @@
+"""Each stage of the planner on its own."""
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Polygon
+
+from backend.planning import PlanningError, PlanParams
+from backend.planning.decompose import Swath, build_cells, clip_to_safe
+from backend.planning.geometry import SwathFrame
+from backend.planning.headland import headland_loops, pass_region, reflex_corners
+from backend.planning.metrics import covered_area, min_turn_radius
+from backend.planning.patterns import skip_order
+from backend.planning.swaths import boundary_edges, line_intervals, line_positions
+from backend.planning.turns import dubins, k_turn, s_curve, s_curve_length
+from backend.planning.types import Segment
+from backend.planning.validate import check_field
+
+R, W = 2.77, 1.2
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"cut_width_m": 0, "min_turn_radius_m": 1}, "cut width"),
+        ({"cut_width_m": -1, "min_turn_radius_m": 1}, "cut width"),
+        ({"cut_width_m": 1, "min_turn_radius_m": -0.1}, "turning radius"),
+        ({"cut_width_m": float("nan"), "min_turn_radius_m": 1}, "finite"),
+        ({"cut_width_m": 1, "min_turn_radius_m": float("inf")}, "finite"),
+        ({"cut_width_m": 1, "min_turn_radius_m": 1, "pattern": "spiral"}, "pattern"),
+        ({"cut_width_m": 1, "min_turn_radius_m": 1, "headland_passes": -1}, "headland"),
+    ],
+)
+def test_params_reject_impossible_vehicles(kwargs, words):
+    with pytest.raises(PlanningError, match=words):
+        PlanParams(**kwargs)
+
+
+def test_invalid_field_says_where():
+    with pytest.raises(PlanningError, match=r"self-intersection at \(5, 5\)"):
+        check_field(Polygon([(0, 0), (10, 10), (10, 0), (0, 10)]))
+
+
+def test_eq4_puts_first_edge_on_y_axis_and_inverts(paper_field):
+    pts = np.asarray(paper_field.exterior.coords)
+    # first edge (0,0)->(0,50) is due north: bearing 0 puts it on the y' axis
+    frame = SwathFrame(pts[0], 0.0)
+    local = frame.to_local(pts)
+    assert np.allclose(local[1], [0, 50])
+    frame = SwathFrame(pts[0], 90.0)  # swaths due east: an east-going vector becomes +y'
+    assert np.allclose(frame.to_local(np.array([10.0, 0.0])), [0, 10])
+    assert np.allclose(frame.to_field(frame.to_local(pts)), pts)
+
+
+def test_eq5_intersections_of_a_convex_polygon(paper_field):
+    edges = boundary_edges(paper_field)
+    (iv,) = line_intervals(edges, np.array([25.0]))
+    # x = 25 meets (0,50)-(50,100) at y = 75 and (50,-50)-(0,0) at y = -25
+    assert iv.ravel().tolist() == pytest.approx([-25.0, 75.0])
+
+
+def test_line_through_a_hole_has_two_intervals(pond_field):
+    (iv,) = line_intervals(boundary_edges(pond_field), np.array([50.0]))
+    assert len(iv) == 2 and iv[0, 0] == pytest.approx(0) and iv[1, 1] == pytest.approx(60)
+
+
+def test_lines_reach_both_extremes_so_no_last_swath_is_missing():
+    region = Polygon([(0, 0), (10.1, 0), (10.1, 5), (0, 5)])
+    xs = line_positions(region, W)
+    assert xs[0] - W / 2 == pytest.approx(0) and xs[-1] + W / 2 == pytest.approx(10.1)
+    assert np.diff(xs).max() <= W + 1e-9
+
+
+def test_reflex_corners_of_an_l_and_of_a_hole(l_field, pond_field):
+    v, _, _ = reflex_corners(l_field)
+    assert v.tolist() == [[30.0, 30.0]]
+    v, _, _ = reflex_corners(pond_field)
+    assert len(v) == 4  # every corner of the pond
+
+
+def test_headland_loops_are_drivable_and_inside(l_field):
+    loops = headland_loops(l_field, W, R, 3)
+    assert len(loops) == 3
+    for i, pass_loops in enumerate(loops):
+        for ring in pass_loops:
+            seg = Segment(ring, "headland")
+            assert min_turn_radius([seg]) >= R * 0.999
+            d = (i + 0.5) * W
+            assert l_field.exterior.distance(LineString(ring)) >= d - 1e-3
+
+
+def test_headland_region_shrinks_to_nothing_in_a_tiny_field():
+    assert pass_region(Polygon([(0, 0), (3, 0), (3, 3), (0, 3)]), 0.6, R).is_empty
+
+
+def test_s_curve_shifts_one_width_with_radius_r():
+    m = s_curve((0.0, 0.0, math.pi / 2), -W, R)
+    end = m.points()[-1]
+    assert end == pytest.approx([W, s_curve_length(W, R)])
+    assert min_turn_radius([Segment(m.points(), "turn")]) >= R * 0.999
+    back = s_curve((0.0, 0.0, math.pi / 2), W, R, "reverse")
+    assert back.points()[-1] == pytest.approx([W, -s_curve_length(W, R)])
+
+
+@pytest.mark.parametrize("goal", [(10.0, 5.0, 1.0), (8.0, 0.0, -math.pi / 2), (1.2, 0.0, -math.pi / 2)])
+def test_dubins_reaches_the_goal_with_radius_r(goal):
+    paths = dubins((0.0, 0.0, math.pi / 2), goal, R)
+    assert paths
+    pts = paths[0].points()
+    assert pts[-1] == pytest.approx(goal[:2], abs=1e-6)
+    assert min_turn_radius([Segment(pts, "turn")]) >= R * 0.999
+    assert all(a.length <= b.length for a, b in zip(paths, paths[1:], strict=False))
+
+
+def test_k_turn_reaches_the_neighbouring_line_reversed():
+    m = k_turn((0.0, 0.0, math.pi / 2), -W, 0.0, R)
+    assert m.cusps == 2
+    assert m.points()[-1] == pytest.approx([W, 0.0], abs=1e-9)
+
+
+def test_skip_order_keeps_turns_wider_than_2r():
+    order = skip_order(24, 6)
+    assert sorted(order) == list(range(24))
+    jumps = [abs(b - a) for a, b in zip(order, order[1:], strict=False)]
+    assert sum(j >= 5 for j in jumps) >= 20
+
+
+def test_decomposition_splits_a_u_around_its_notch():
+    def line(x, parts):
+        return [Swath(x, a, b, a - 2, b + 2) for a, b in parts]
+
+    rows = [line(0, [(0, 50)]), line(1.2, [(0, 10), (40, 50)]), line(2.4, [(0, 10), (40, 50)]), line(3.6, [(0, 50)])]
+    cells = build_cells(rows, min_overlap=3.4)
+    assert len(cells) == 4
+    assert sum(len(c.swaths) for c in cells) == 6
+
+
+def test_clip_to_safe_drops_what_no_centre_reaches():
+    out = clip_to_safe(0.0, np.array([[0.0, 10.0]]), np.array([[2.0, 8.0]]))
+    assert [(s.a, s.b) for s in out] == [(2.0, 8.0)]
+    assert clip_to_safe(0.0, np.array([[0.0, 1.0]]), np.array([[2.0, 8.0]])) == []
+
+
+def test_coverage_sweep_of_two_touching_strips():
+    field = Polygon([(0, 0), (2.4, 0), (2.4, 10), (0, 10)])
+    segs = [Segment([(0.6, 0), (0.6, 10)], "swath"), Segment([(1.8, 10), (1.8, 0)], "swath", "reverse")]
+    assert covered_area(segs, field, W) == pytest.approx(24.0, rel=1e-6)
+    segs[1].cutting = False
+    assert covered_area(segs, field, W) == pytest.approx(12.0, rel=1e-6)
