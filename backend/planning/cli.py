@@ -65,7 +65,8 @@ def load_field(path: str, local: bool):
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise BadInput(f"{path} is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from exc
+        where = f"line {exc.lineno}, column {exc.colno}"
+        raise BadInput(f"{path} is not valid JSON: {exc.msg} at {where}") from exc
     geom = _geometry(doc)
     if geom.get("type") not in ("Polygon", "MultiPolygon"):
         raise BadInput(f"expected a Polygon or MultiPolygon, got {geom.get('type')!r}")

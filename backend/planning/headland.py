@@ -84,7 +84,9 @@ def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
         verts, bis, _ = reflex_corners(field)
         if len(verts):
             centres = verts - (radius - offset) * bis
-            discs = shapely.buffer(shapely.points(centres), radius, quad_segs=q)
+            # circumscribed polygons, so the chords never cut inside the true disc
+            grown = radius / math.cos(math.pi / (4 * q))
+            discs = shapely.buffer(shapely.points(centres), grown, quad_segs=q)
             region = region.difference(shapely.union_all(discs))
     if radius > 1e-3 and not region.is_empty:
         region = region.buffer(-radius, quad_segs=q).buffer(radius, quad_segs=q)

@@ -1,5 +1,6 @@
 """Each stage of the planner on its own."""
 
+import itertools
 import math
 
 import numpy as np
@@ -110,7 +111,7 @@ def test_dubins_reaches_the_goal_with_radius_r(goal):
     pts = paths[0].points()
     assert pts[-1] == pytest.approx(goal[:2], abs=1e-6)
     assert min_turn_radius([Segment(pts, "turn")]) >= R * 0.999
-    assert all(a.length <= b.length for a, b in zip(paths, paths[1:], strict=False))
+    assert all(a.length <= b.length for a, b in itertools.pairwise(paths))
 
 
 def test_k_turn_reaches_the_neighbouring_line_reversed():
@@ -122,7 +123,7 @@ def test_k_turn_reaches_the_neighbouring_line_reversed():
 def test_skip_order_keeps_turns_wider_than_2r():
     order = skip_order(24, 6)
     assert sorted(order) == list(range(24))
-    jumps = [abs(b - a) for a, b in zip(order, order[1:], strict=False)]
+    jumps = [abs(b - a) for a, b in itertools.pairwise(order)]
     assert sum(j >= 5 for j in jumps) >= 20
 
 
@@ -130,7 +131,8 @@ def test_decomposition_splits_a_u_around_its_notch():
     def line(x, parts):
         return [Swath(x, a, b, a - 2, b + 2) for a, b in parts]
 
-    rows = [line(0, [(0, 50)]), line(1.2, [(0, 10), (40, 50)]), line(2.4, [(0, 10), (40, 50)]), line(3.6, [(0, 50)])]
+    notch = [(0, 10), (40, 50)]
+    rows = [line(0, [(0, 50)]), line(1.2, notch), line(2.4, notch), line(3.6, [(0, 50)])]
     cells = build_cells(rows, min_overlap=3.4)
     assert len(cells) == 4
     assert sum(len(c.swaths) for c in cells) == 6
