@@ -76,7 +76,7 @@ def reflex_corners(field: Polygon) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
     """Region whose boundary is the drivable loop at ``offset`` from the field's edges (see module doc)."""
     radius = radius * RADIUS_MARGIN
-    q = quad_segs_for(max(radius, offset))
+    q = quad_segs_for(max(radius, offset), step=0.12)
     region = field.buffer(-offset, quad_segs=q)
     if region.is_empty:
         return region

@@ -47,6 +47,7 @@ class PartResult:
     segments: list[Segment] = field(default_factory=list)
     swaths: int = 0
     unresolved_transits: int = 0
+    unreachable_swaths: int = 0
     headland_passes: int = 0
 
 
@@ -172,12 +173,12 @@ class _PartPlanner:
             m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
         out.add_manoeuvre(m, "transit", cutting=False)
 
-    def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> None:
+    def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> bool:
         """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
         then extended back to the joining point), so the approach finds room to straighten up."""
         start = _start_pose(first)
         if pose is None:
-            return
+            return True
         x, y, h = start
         motion = h + (math.pi if first.direction == "reverse" else 0.0)
         back = 0.0
@@ -188,11 +189,15 @@ class _PartPlanner:
                 if m is not None:
                     out.add_manoeuvre(m, "transit", cutting=False)
                     out.add(np.array([[gx, gy], [x, y]]), first.kind, first.direction, first.cutting)
-                    return
+                    return True
             else:
                 break
             back += 1.0
-        self._transit(out, pose, start, router, res)
+        m = router.connect(pose, start)
+        if m is None:
+            return False
+        out.add_manoeuvre(m, "transit", cutting=False)
+        return True
 
     def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
         mirrors = [mirror] + [m for m in MIRRORS if m != mirror]
@@ -216,7 +221,9 @@ class _PartPlanner:
                 rest = cell.swaths[best.done :] if used.fx > 0 else cell.swaths[: n - best.done]
                 jobs.append(("cell", Cell(rest)))
         first = best.builder.pieces[0]
-        self._enter(out, first, pose, router, res)
+        if not self._enter(out, first, pose, router, res):
+            res.unreachable_swaths += len(cell.swaths)
+            return pose
         for pc in best.builder.pieces:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
         return _end_pose(best.builder.pieces[-1])
@@ -298,7 +305,7 @@ def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: floa
     """Plan every part of the field with one pattern, angle and number of passes (no search)."""
     segments: list[Segment] = []
     exempt: list[int] = []
-    swaths = unresolved = 0
+    swaths = unresolved = unreachable = 0
     used_passes = passes
     for poly in sorted(polygons_of(field), key=lambda g: -g.area):
         part = _PartPlanner(poly, params, angle, pattern, passes).run()
@@ -311,8 +318,9 @@ def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: floa
         segments.extend(part.segments)
         swaths += part.swaths
         unresolved += part.unresolved_transits
+        unreachable += part.unreachable_swaths
         used_passes = min(used_passes, part.headland_passes)
-    return segments, exempt, swaths, unresolved, used_passes
+    return segments, exempt, swaths, unresolved, used_passes, unreachable
 
 
 def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
@@ -333,13 +341,15 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         angle = params.angle_deg
         if angle is None:
             angle = search_angle(field_geom, params, pattern, passes)
-        segments, exempt, swaths, unresolved, used = plan_once(field_geom, params, pattern, angle, passes)
+        segments, exempt, swaths, unresolved, used, unreachable = plan_once(
+            field_geom, params, pattern, angle, passes
+        )
         if not segments:
             continue
         t_sweep = time.perf_counter()
         missed = metrics.missed_fraction(segments, field_geom, w)
         t_sweep = time.perf_counter() - t_sweep
-        cand = (pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep)
+        cand = (pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable)
         if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
             best = cand
     if best is None:
@@ -347,8 +357,8 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep = best
-    if unresolved:
+    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable = best
+    if unresolved or (unreachable and missed > 0.5):
         raise PlanningError(
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
             f"{unresolved} part(s) of it cannot be reached without leaving the field"
@@ -365,6 +375,7 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         "reversals": _cusps(segments),
         "transits": sum(1 for s in segments if s.kind == "transit"),
         "unresolved_transits": unresolved,
+        "unreachable_swaths": unreachable,
         "est_duration_s": _duration(segments, params),
         "predicted_missed_fraction": missed,
         "missed_area_m2": missed * field_geom.area,

@@ -1,0 +1,128 @@
+"""Coverage planner benchmark: missed area, path length ratio, time and constraint status per field.
+
+Run: .venv/bin/python bench/bench_planner.py
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import resource
+import sys
+import time
+from pathlib import Path
+
+from shapely.geometry import Point, Polygon, box
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning.metrics import check_constraints
+
+W, R = 1.2, 2.77
+FIXTURE = Path("/work/shared/fixtures/paper_field.geojson")
+
+
+def paper() -> Polygon:
+    if FIXTURE.exists():
+        from shapely.geometry import shape
+
+        return shape(json.loads(FIXTURE.read_text())["geometry"])
+    return Polygon([(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)])
+
+
+def big_field() -> Polygon:
+    """About 100 ha, 200 vertices, 10 ponds."""
+    n = 200
+    pts = []
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        r = 560 * (1 + 0.06 * math.sin(5 * a) + 0.03 * math.cos(11 * a))
+        pts.append((r * math.cos(a), r * math.sin(a)))
+    outer = Polygon(pts)
+    ponds = []
+    for k in range(10):
+        a = 2 * math.pi * k / 10
+        c = (
+            Point(300 * math.cos(a), 300 * math.sin(a))
+            if k % 2
+            else Point(150 * math.cos(a), 150 * math.sin(a))
+        )
+        ponds.append(c.buffer(12 + 2 * k, quad_segs=4))
+    return Polygon(outer.exterior.coords, [p.exterior.coords for p in ponds])
+
+
+def park() -> Polygon:
+    trees = [Point(15 + 14 * i, 12 + 13 * j).buffer(0.4, quad_segs=3) for i in range(6) for j in range(4)]
+    return Polygon(box(0, 0, 100, 64).exterior.coords, [t.exterior.coords for t in trees])
+
+
+def acute() -> Polygon:
+    a = math.radians(15)
+    return Polygon([(0, 0), (200 * math.cos(a), 200 * math.sin(a)), (200, 0)]).union(box(150, -40, 200, 0))
+
+
+FIELDS = {
+    "paper field": (paper, {}),
+    "L shape": (lambda: Polygon([(0, 0), (120, 0), (120, 40), (40, 40), (40, 110), (0, 110)]), {}),
+    "U shape": (
+        lambda: Polygon([(0, 0), (120, 0), (120, 90), (85, 90), (85, 30), (35, 30), (35, 90), (0, 90)]),
+        {},
+    ),
+    "15 deg corner": (acute, {}),
+    "thin strip 23 deg": (
+        lambda: Polygon(
+            [
+                (0, 0),
+                (300 * math.cos(0.4), 300 * math.sin(0.4)),
+                (300 * math.cos(0.4) - 12 * math.sin(0.4), 300 * math.sin(0.4) + 12 * math.cos(0.4)),
+                (-12 * math.sin(0.4), 12 * math.cos(0.4)),
+            ]
+        ),
+        {},
+    ),
+    "park, 24 trees": (park, {}),
+    "100 ha, 200 vertices, 10 ponds": (big_field, {"cut_width_m": 2.4}),
+}
+
+
+def row(name: str, field: Polygon, **kw) -> None:
+    params = PlanParams(cut_width_m=kw.pop("cut_width_m", W), min_turn_radius_m=R, **kw)
+    t0 = time.perf_counter()
+    try:
+        plan = plan_field(field, params)
+    except PlanningError as exc:
+        print(f"{name:34s} error: {exc}")
+        return
+    wall = time.perf_counter() - t0
+    s = plan.stats
+    c = check_constraints(plan.segments, field, params.cut_width_m, R, plan.exempt)
+    ratio = s["path_length_m"] * params.cut_width_m / s["field_area_m2"]
+    status = "ok" if c["ok"] else f"BROKEN {c}"
+    print(
+        f"{name:34s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
+        f"{100 * s['predicted_missed_fraction']:8.3f} {ratio:7.3f} {s['planning_seconds']:7.3f} "
+        f"{s['sweep_seconds']:6.3f} {wall:7.3f}  {status}"
+    )
+
+
+def main() -> None:
+    print(f"W = {W} m (100 ha field: 2.4 m), R = {R} m")
+    print(
+        f"{'field':34s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
+        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s}  constraints"
+    )
+    for name, (make, kw) in FIELDS.items():
+        row(name, make(), **kw)
+    f = paper()
+    print("\npaper field, each pattern:")
+    for pattern in ("round_trip", "boustrophedon"):
+        row(f"  {pattern}", f, pattern=pattern)
+    row("  round_trip, 2 passes", f, pattern="round_trip", headland_passes=2)
+    row("  paper's pure round trip, no headland", f, pattern="round_trip", headland_passes=0, angle_deg=0.0)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"\npeak RSS {rss:.0f} MB   (paper: 7.15 % missed; Fields2Cover 2.1: 0.67 %, 1.063 x, 0.14 s)")
+
+
+if __name__ == "__main__":
+    main()

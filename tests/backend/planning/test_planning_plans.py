@@ -1,0 +1,235 @@
+"""Whole plans: the hard constraints, coverage, the output format and the CLI."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Polygon
+from shapely.geometry import box as shp_box
+
+from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning.cli import main
+from backend.planning.metrics import check_constraints
+
+W, R = 1.2, 2.77
+
+
+def assert_drivable(plan, field, w=W, r=R):
+    c = check_constraints(plan.segments, field, w, r, plan.exempt)
+    assert c["ok"], c
+    assert plan.stats["unresolved_transits"] == 0
+
+
+@pytest.mark.parametrize("pattern", ["round_trip", "boustrophedon"])
+def test_paper_field_is_drivable_and_nearly_all_mowed(paper_field, pattern):
+    plan = plan_field(paper_field, PlanParams(W, R, pattern=pattern))
+    assert_drivable(plan, paper_field)
+    assert plan.stats["predicted_missed_fraction"] < 0.005  # the paper left 7.15 %
+    assert plan.stats["pattern"] == pattern
+
+
+def test_round_trip_alternates_forward_and_reverse_without_u_turns(paper_field):
+    plan = plan_field(paper_field, PlanParams(W, R, pattern="round_trip", headland_passes=0, angle_deg=0))
+    swaths = [s for s in plan.segments if s.kind == "swath"]
+    assert {s.direction for s in swaths} == {"forward", "reverse"}
+    # the mower always faces the same way: forward swaths go one way, reverse swaths the same heading
+    for s in swaths:
+        dy = s.coords[-1][1] - s.coords[0][1]
+        assert (dy > 0) == (s.direction == "forward")
+    assert plan.stats["reversals"] >= len(swaths) - 1
+    assert_drivable(plan, paper_field)
+
+
+def test_stats_and_feature_collection_follow_the_contract(paper_field):
+    plan = plan_field(paper_field, PlanParams(W, R))
+    keys = {
+        "path_length_m",
+        "cutting_length_m",
+        "swaths",
+        "turns",
+        "reversals",
+        "est_duration_s",
+        "predicted_missed_fraction",
+        "angle_deg",
+        "planning_seconds",
+        "pattern",
+        "headland_passes",
+        "field_area_m2",
+    }
+    assert keys <= plan.stats.keys()
+    fc = plan.to_feature_collection()
+    assert fc["type"] == "FeatureCollection" and fc["stats"] == plan.stats
+    seqs = [f["properties"]["seq"] for f in fc["features"]]
+    assert seqs == list(range(len(seqs)))
+    for f in fc["features"]:
+        assert f["geometry"]["type"] == "LineString"
+        assert f["properties"]["kind"] in {"swath", "headland", "turn", "transit"}
+        assert f["properties"]["direction"] in {"forward", "reverse"}
+    json.dumps(fc)
+    moved = plan.to_feature_collection(lambda c: [(x + 1000, y) for x, y in c])
+    assert moved["features"][0]["geometry"]["coordinates"][0][0] == pytest.approx(
+        fc["features"][0]["geometry"]["coordinates"][0][0] + 1000
+    )
+
+
+def test_given_angle_is_used_and_plan_is_deterministic(paper_field):
+    a = plan_field(paper_field, PlanParams(W, R, angle_deg=30.0))
+    b = plan_field(paper_field, PlanParams(W, R, angle_deg=30.0))
+    assert a.stats["angle_deg"] == 30.0
+    assert [s.coords.tolist() for s in a.segments] == [s.coords.tolist() for s in b.segments]
+
+
+@pytest.mark.parametrize("pattern", ["round_trip", "boustrophedon"])
+def test_l_field_and_pond_field_keep_every_constraint(l_field, pond_field, pattern):
+    for field in (l_field, pond_field):
+        plan = plan_field(field, PlanParams(W, R, pattern=pattern))
+        assert_drivable(plan, field)
+        assert plan.stats["predicted_missed_fraction"] < 0.03
+
+
+def test_no_segment_enters_the_pond(pond_field):
+    plan = plan_field(pond_field, PlanParams(W, R))
+    pond = Polygon(pond_field.interiors[0])
+    for s in plan.segments:
+        from shapely.geometry import LineString
+
+        assert LineString(s.coords).buffer(W / 2 - 1e-3).intersection(pond).area == pytest.approx(0, abs=1e-6)
+
+
+def test_narrow_and_tiny_fields_are_explained():
+    with pytest.raises(PlanningError, match="too narrow"):
+        plan_field(shp_box(0, 0, 30, 1.0), PlanParams(W, R))
+    with pytest.raises(PlanningError, match="too small"):
+        plan_field(shp_box(0, 0, 3, 3), PlanParams(W, R))
+
+
+def test_multipolygon_plans_every_part():
+    from shapely.geometry import MultiPolygon
+
+    field = MultiPolygon([shp_box(0, 0, 40, 30), shp_box(60, 0, 100, 30)])
+    plan = plan_field(field, PlanParams(W, R))
+    assert plan.stats["predicted_missed_fraction"] < 0.03
+    assert_drivable(plan, field)
+
+
+@st.composite
+def fields(draw):
+    """Star-shaped polygons (possibly non-convex) of 40-120 m with up to two rectangular ponds."""
+    n = draw(st.integers(4, 9))
+    angles = sorted(draw(st.lists(st.floats(0, 2 * math.pi), min_size=n, max_size=n, unique=True)))
+    if max(b - a for a, b in zip(angles, angles[1:] + [angles[0] + 2 * math.pi], strict=True)) > 2.5:
+        angles = [i * 2 * math.pi / n for i in range(n)]
+    radii = draw(st.lists(st.floats(30, 60), min_size=n, max_size=n))
+    poly = Polygon([(r * math.cos(a), r * math.sin(a)) for a, r in zip(angles, radii, strict=True)])
+    holes = []
+    for _ in range(draw(st.integers(0, 2))):
+        cx, cy = draw(st.floats(-15, 15)), draw(st.floats(-15, 15))
+        s = draw(st.floats(2, 6))
+        hole = shp_box(cx - s, cy - s, cx + s, cy + s)
+        if poly.buffer(-12).contains(hole) and all(hole.distance(h) > 12 for h in holes):
+            holes.append(hole)
+    return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(field=fields(), pattern=st.sampled_from(["round_trip", "boustrophedon"]))
+def test_random_fields_keep_constraints_and_coverage(field, pattern):
+    params = PlanParams(W, R, pattern=pattern)
+    plan = plan_field(field, params)
+    assert_drivable(plan, field)
+    assert plan.stats["predicted_missed_fraction"] < 0.05
+    again = plan_field(field, params)
+    assert [s.coords.tolist() for s in again.segments] == [s.coords.tolist() for s in plan.segments]
+
+
+def test_cli_local_prints_stats_and_writes_plan(tmp_path, capsys):
+    src = tmp_path / "f.geojson"
+    src.write_text(json.dumps({"type": "Feature", "geometry": shp_box(0, 0, 40, 30).__geo_interface__}))
+    out = tmp_path / "plan.geojson"
+    rc = main([str(src), "--cut-width", "1.2", "--min-turn-radius", "2.77", "--local", "--out", str(out)])
+    assert rc == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["swaths"] > 0 and 0 <= stats["predicted_missed_fraction"] < 0.05
+    fc = json.loads(out.read_text())
+    assert fc["features"] and fc["stats"]["swaths"] == stats["swaths"]
+
+
+def test_cli_wgs84_round_trips_through_the_local_frame(tmp_path):
+    from protocol.geo import LocalFrame
+
+    frame = LocalFrame(8.5, 47.3)
+    ring = frame.coords_to_wgs84(list(shp_box(0, 0, 40, 30).exterior.coords))
+    src = tmp_path / "f.geojson"
+    src.write_text(
+        json.dumps(
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {
+                        "type": "Feature",
+                        "properties": {},
+                        "geometry": {"type": "Polygon", "coordinates": [ring]},
+                    }
+                ],
+            }
+        )
+    )
+    out = tmp_path / "plan.geojson"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "backend.cli",
+            "plan",
+            str(src),
+            "--cut-width",
+            "1.2",
+            "--min-turn-radius",
+            "2.77",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    stats = json.loads(proc.stdout)
+    assert stats["field_area_m2"] == pytest.approx(1200, rel=1e-3)
+    lon, lat = json.loads(out.read_text())["features"][0]["geometry"]["coordinates"][0]
+    assert 8.49 < lon < 8.51 and 47.29 < lat < 47.31
+
+
+@pytest.mark.parametrize(
+    "doc, args, words",
+    [
+        (
+            {"type": "Polygon", "coordinates": [[[0, 0], [10, 10], [10, 0], [0, 10], [0, 0]]]},
+            [],
+            "self-intersection",
+        ),
+        ({"type": "Point", "coordinates": [0, 0]}, [], "Polygon"),
+        (
+            {"type": "Polygon", "coordinates": [[[0, 0], [40, 0], [40, 30], [0, 0]]]},
+            ["--angle", "north"],
+            "angle",
+        ),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, doc, args, words):
+    src = tmp_path / "f.geojson"
+    src.write_text(json.dumps(doc))
+    rc = main([str(src), "--cut-width", "1.2", "--min-turn-radius", "2.77", "--local", *args])
+    err = capsys.readouterr().err
+    assert rc == 2 and words in err and err.count("\n") == 1
+
+
+def test_cli_rejects_non_positive_width(tmp_path, capsys):
+    src = tmp_path / "f.geojson"
+    src.write_text(json.dumps(shp_box(0, 0, 40, 30).__geo_interface__))
+    assert main([str(src), "--cut-width", "0", "--min-turn-radius", "2.77", "--local"]) == 2
+    assert "cut width" in capsys.readouterr().err
