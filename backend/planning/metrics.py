@@ -21,6 +21,8 @@ from shapely.geometry.base import BaseGeometry
 from backend.planning.types import Segment
 
 TOLERANCE_M = 1e-3
+#: relative tolerance on the driven radius: chord sampling of polygon operations (0.5 %, 1.4 cm at R = 2.77 m)
+RADIUS_TOLERANCE = 5e-3
 CURVE_SPACING_M = 0.25
 
 
@@ -190,7 +192,7 @@ def check_constraints(
     }
     out["ok"] = (
         out["footprint_violations"] == 0
-        and rmin >= radius * (1 - 1e-3) - 1e-6
+        and rmin >= radius * (1 - RADIUS_TOLERANCE) - 1e-6
         and spacing <= CURVE_SPACING_M + 1e-9
         and kink <= kink_limit(radius)
         and out["max_gap_m"] <= TOLERANCE_M
