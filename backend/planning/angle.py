@@ -21,13 +21,16 @@ from backend.planning.types import PlanParams
 MAX_LINES = 120
 
 
+MAX_EDGE_CANDIDATES = 24
+
+
 def candidate_angles(field: BaseGeometry, step_deg: float = 5.0) -> np.ndarray:
-    """Compass bearings (degrees in [0, 180)) of every boundary edge of some length, plus a regular grid."""
+    """Compass bearings (degrees in [0, 180)) of the longest boundary edges, plus a regular grid."""
     edges = boundary_edges(field)
     d = edges[:, 2:] - edges[:, :2]
     length = np.hypot(d[:, 0], d[:, 1])
-    keep = length >= 0.02 * length.max() if len(length) else length > 0
-    bearings = np.degrees(np.arctan2(d[keep, 0], d[keep, 1])) % 180.0
+    longest = np.argsort(-length, kind="stable")[:MAX_EDGE_CANDIDATES]
+    bearings = np.degrees(np.arctan2(d[longest, 0], d[longest, 1])) % 180.0
     grid = np.arange(0.0, 180.0, step_deg)
     return np.unique(np.round(np.concatenate([bearings, grid]), 6) % 180.0)
 
@@ -57,17 +60,27 @@ def angle_cost(edges_xy: np.ndarray, angle_deg: float, params: PlanParams, patte
     return straight / params.speed_mps + changes * line_change_seconds(params, pattern)
 
 
-def search_angle(field: BaseGeometry, params: PlanParams, pattern: str, passes: int) -> float:
-    """Bearing (degrees clockwise from +y) of the swaths that minimises the estimated time."""
+def _swath_area(field: BaseGeometry, params: PlanParams, passes: int) -> tuple[BaseGeometry, np.ndarray]:
     parts = polygons_of(field)
     region = max(parts, key=lambda p: p.area) if parts else field
     inner = inner_region(region, params.cut_width_m, passes, 0.0)
     if inner.is_empty or inner.area < 0.05 * region.area:
         inner = region
-    edges = boundary_edges(inner)
+    return region, boundary_edges(inner)
+
+
+def estimate(field: BaseGeometry, params: PlanParams, pattern: str, passes: int, angle_deg: float) -> float:
+    """Estimated seconds of the pattern at a given angle (the cheap objective)."""
+    _, edges = _swath_area(field, params, passes)
+    return angle_cost(edges, angle_deg, params, pattern)
+
+
+def search_angle(field: BaseGeometry, params: PlanParams, pattern: str, passes: int) -> tuple[float, float]:
+    """Bearing (degrees clockwise from +y) of the swaths that minimises the estimated time, and that time."""
+    region, edges = _swath_area(field, params, passes)
     best_angle, best_cost = 0.0, math.inf
     for a in candidate_angles(region):
         cost = angle_cost(edges, float(a), params, pattern)
         if cost < best_cost - 1e-9:
             best_angle, best_cost = float(a), cost
-    return best_angle
+    return best_angle, best_cost

@@ -79,7 +79,9 @@ def join(parts: list[np.ndarray]) -> np.ndarray:
     """Concatenate polylines that share their end points."""
     out = [parts[0]]
     for p in parts[1:]:
-        out.append(p[1:] if len(p) and np.allclose(p[0], out[-1][-1], atol=1e-9) else p)
+        last = out[-1][-1]
+        same = len(p) and abs(p[0][0] - last[0]) <= 1e-9 and abs(p[0][1] - last[1]) <= 1e-9
+        out.append(p[1:] if same else p)
     return np.vstack(out)
 
 

@@ -177,8 +177,10 @@ def check_constraints(
 ) -> dict:
     """All hard constraints at once; ``ok`` is True when every one holds. ``exempt`` lists transits
     between separate parts of a multi-part field, which cannot stay inside it."""
+    # curvature within each stretch driven in one direction (at a cusp the mower stops and may steer
+    # freely), heading continuity (kinks) along the whole path, cusps included
     rmin = min(
-        (min_turn_radius(run) for run in _runs(segments, exempt)),
+        (min_turn_radius(part) for run in _runs(segments, exempt) for part in _by_direction(run)),
         default=math.inf,
     )
     spacing = max_curve_spacing(segments, radius)
@@ -198,6 +200,16 @@ def check_constraints(
         and out["max_gap_m"] <= TOLERANCE_M
     )
     return out
+
+
+def _by_direction(run: list[Segment]) -> list[list[Segment]]:
+    parts: list[list[Segment]] = []
+    for s in run:
+        if parts and parts[-1][-1].direction == s.direction:
+            parts[-1].append(s)
+        else:
+            parts.append([s])
+    return parts
 
 
 def _runs(segments: Sequence[Segment], exempt: Sequence[int]) -> list[list[Segment]]:

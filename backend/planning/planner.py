@@ -19,7 +19,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
-from backend.planning.angle import search_angle
+from backend.planning.angle import estimate, search_angle
 from backend.planning.decompose import Cell, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
@@ -32,13 +32,15 @@ from backend.planning.validate import check_field
 
 MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
+GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
-    """Headland passes the line changes need: the S-shift (round trip) or the U-turn (boustrophedon)
-    must fit between the swath ends and the field edge, with the footprint inside."""
+    """Headland passes the line changes need, between the swath ends and the field edge."""
     w, r = params.cut_width_m, params.turn_radius
-    reach = s_curve_length(w, r) if pattern == "round_trip" else r
+    # round trip: the wedge an S-shift leaves beside the next line lies in the shift's second half,
+    # so that half must fall in the headland; boustrophedon: a U-turn reaches R beyond the line end
+    reach = s_curve_length(w, r) / 2 if pattern == "round_trip" else r
     return max(1, math.ceil((reach + w / 2) / w - 1e-9))
 
 
@@ -121,8 +123,6 @@ class _PartPlanner:
         out = PathBuilder()
         res = PartResult(headland_passes=self.passes)
         pose = None
-        if boundary:
-            pose = self._drive_loops(out, boundary, None, router, res)
         jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
         jobs += [("loops", g) for g in around.values()]
         while jobs:
@@ -132,6 +132,9 @@ class _PartPlanner:
                 pose = self._drive_loops(out, job, pose, router, res)
                 continue
             pose = self._drive_cell(out, job, variant, pose, router, res, jobs)
+        if boundary:
+            # the headland last, innermost pass first, each S-shift stepping outwards
+            pose = self._drive_loops(out, boundary[::-1], pose, router, res, lateral=-self.w)
         segs = [
             Segment(self.frame.to_field(pc.coords), pc.kind, pc.direction, pc.cutting) for pc in out.pieces
         ]
@@ -143,9 +146,8 @@ class _PartPlanner:
         best = (math.inf, 0, None)
         for i, (kind, job) in enumerate(jobs):
             if kind == "loops":
-                p = job[0][0]
-                d = 0.0 if pose is None else math.hypot(p[0] - pose[0], p[1] - pose[1])
-                d = min(d, *(np.hypot(*(job[0] - np.array(pose[:2])).T)) if pose is not None else d)
+                ring = job[0]
+                d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
                 cand = [(self._dist(pose, _cell_start(job, m)), m) for m in MIRRORS]
@@ -228,23 +230,35 @@ class _PartPlanner:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
         return _end_pose(best.builder.pieces[-1])
 
-    def _drive_loops(self, out, group: list[np.ndarray], pose, router, res) -> tuple:
-        ring = group[0]
+    def _join_loop(self, out, ring: np.ndarray, pose, router, res) -> np.ndarray:
+        """Re-start ``ring`` where the mower can join it from ``pose`` and drive the transit there."""
         if pose is None:
-            start = longest_edge_start(ring)  # the middle of the longest straight side
-        else:
-            line = shapely.LineString(ring)
-            start = float(line.project(shapely.Point(pose[0], pose[1])))
-        ring = ring_from(ring, start)
-        p0, _ = ring_pose(ring, 0.0)
-        self._transit(out, pose, p0, router, res)
+            return ring_from(ring, longest_edge_start(ring))  # the middle of the longest straight side
+        line = shapely.LineString(ring)
+        near = float(line.project(shapely.Point(pose[0], pose[1])))
+        for ahead in np.arange(0.0, 12.0 * self.r, 1.0):
+            q, _ = ring_pose(ring, near + ahead)
+            m = router.direct(pose, q)
+            if m is not None:
+                out.add_manoeuvre(m, "transit", cutting=False)
+                return ring_from(ring, near + ahead)
+        ring = ring_from(ring, near)
+        self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
+        return ring
+
+    def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
+        """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
+        (default W to the left: away from the hole the loops surround)."""
+        lateral = self.w if lateral is None else lateral
+        ring = self._join_loop(out, group[0], pose, router, res)
         for k, _ in enumerate(group):
             out.add(ring, "headland", "forward")
-            end, _ = ring_pose(ring, 0.0)
+            d = ring[-1] - ring[-2]
+            end = (float(ring[-1, 0]), float(ring[-1, 1]), math.atan2(d[1], d[0]))  # as the loop arrives
             if k + 1 == len(group):
                 return end
             nxt = group[k + 1]
-            shift = shift_to_loop(end, nxt, self.w, self.r, self.ok)
+            shift = shift_to_loop(end, nxt, lateral, self.r, self.ok)
             if shift is not None:
                 m, d = shift
                 out.add_manoeuvre(m, "turn")
@@ -333,14 +347,19 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"field is too narrow for a {w:g} m cutter: nowhere is the mower {w / 2:g} m from every edge"
         )
     patterns = ["round_trip", "boustrophedon"] if params.pattern == "auto" else [params.pattern]
-    best = None
+    options = []
     for pattern in patterns:
         passes = params.headland_passes
         if passes is None:
             passes = auto_passes(params, pattern)
-        angle = params.angle_deg
-        if angle is None:
-            angle = search_angle(field_geom, params, pattern, passes)
+        if params.angle_deg is None:
+            angle, cost = search_angle(field_geom, params, pattern, passes)
+        else:
+            angle, cost = params.angle_deg, estimate(field_geom, params, pattern, passes, params.angle_deg)
+        options.append((cost, pattern, angle, passes))
+    options.sort()
+    best = None
+    for _, pattern, angle, passes in options:
         segments, exempt, swaths, unresolved, used, unreachable = plan_once(
             field_geom, params, pattern, angle, passes
         )
@@ -352,6 +371,9 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         cand = (pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable)
         if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
             best = cand
+        # the cheap estimate picked this pattern first; plan the other only if this one disappoints
+        if not unresolved and missed < GOOD_ENOUGH_MISSED:
+            break
     if best is None:
         raise PlanningError(
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import shapely
 
-from backend.planning.turns import Manoeuvre, Pose, dubins, reverse_dubins, s_curve_length
+from backend.planning.turns import Manoeuvre, Pose, dubins_candidates, s_curve_length
 
 Checker = Callable[[np.ndarray], bool]
 
@@ -73,8 +73,8 @@ class Router:
         self.waypoints = np.array(poses) if poses else np.empty((0, 3))
 
     def direct(self, p: Pose, q: Pose) -> Manoeuvre | None:
-        cands = sorted(dubins(p, q, self.radius) + reverse_dubins(p, q, self.radius), key=lambda m: m.length)
-        for m in cands:
+        """Shortest forward or reverse Dubins path from p to q that stays inside."""
+        for m in dubins_candidates(p, q, self.radius):
             if self.ok(m.points()):
                 return m
         return None
@@ -116,7 +116,9 @@ def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: 
         q, _ = ring_pose(ring, d)
         if abs(math.remainder(q[2] - h, 2 * math.pi)) > math.radians(60):
             continue
-        for m in dubins(p, q, radius):
-            if m.length < 2.0 * ahead + 2 * radius and ok(m.points()):
+        for m in dubins_candidates(p, q, radius, reverse=False):
+            if m.length >= 2.0 * ahead + 2 * radius:
+                break
+            if ok(m.points()):
                 return m, d
     return None

@@ -128,21 +128,50 @@ def _trace(start: Pose, word: str, params: tuple[float, float, float], radius: f
     return join(parts) if parts else np.array([[x, y], [x, y]])
 
 
-def dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
-    """All valid forward Dubins paths from ``start`` to ``goal``, shortest first."""
+def dubins_words(start: Pose, goal: Pose, radius: float) -> list[tuple[float, str, tuple]]:
+    """(length, word, parameters) of every Dubins word from ``start`` to ``goal``, shortest first."""
     dx, dy = goal[0] - start[0], goal[1] - start[1]
     d = math.hypot(dx, dy) / radius
     theta = _mod2pi(math.atan2(dy, dx)) if d > 1e-12 else 0.0
     alpha, beta = _mod2pi(start[2] - theta), _mod2pi(goal[2] - theta)
-    out = []
-    tol = max(1e-6, 1e-6 * radius * (1 + d))
-    for word, params in _dubins_words(alpha, beta, d).items():
-        pts = _trace(start, word, params, radius)
-        if math.hypot(pts[-1, 0] - goal[0], pts[-1, 1] - goal[1]) <= tol:
-            pts[-1] = goal[:2]
-            out.append(Manoeuvre([(pts, "forward")]))
-    out.sort(key=lambda m: m.length)
-    return out
+    words = [(sum(p) * radius, w, p) for w, p in _dubins_words(alpha, beta, d).items()]
+    return sorted(words, key=lambda t: (t[0], t[1]))
+
+
+def trace_word(start: Pose, goal: Pose, word: str, params: tuple, radius: float) -> np.ndarray | None:
+    """Sample a Dubins word; None if it does not end at ``goal`` (a degenerate solution)."""
+    pts = _trace(start, word, params, radius)
+    d = math.hypot(goal[0] - start[0], goal[1] - start[1]) / radius
+    if math.hypot(pts[-1, 0] - goal[0], pts[-1, 1] - goal[1]) > max(1e-6, 1e-6 * radius * (1 + d)):
+        return None
+    pts[-1] = goal[:2]
+    return pts
+
+
+def dubins_candidates(start: Pose, goal: Pose, radius: float, reverse: bool = True):
+    """Forward (and all-reverse) Dubins paths from ``start`` to ``goal``, shortest first, sampled lazily.
+
+    A reverse path is a forward path from goal to start driven backwards, so the body keeps the
+    headings of both poses.
+    """
+    cands = [(length, 0, w, p) for length, w, p in dubins_words(start, goal, radius)]
+    if reverse:
+        cands += [(length, 1, w, p) for length, w, p in dubins_words(goal, start, radius)]
+    cands.sort(key=lambda c: (c[0], c[1], c[2]))
+    for _, backwards, word, params in cands:
+        if backwards:
+            pts = trace_word(goal, start, word, params, radius)
+            if pts is not None:
+                yield Manoeuvre([(pts[::-1].copy(), "reverse")])
+        else:
+            pts = trace_word(start, goal, word, params, radius)
+            if pts is not None:
+                yield Manoeuvre([(pts, "forward")])
+
+
+def dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
+    """All valid forward Dubins paths from ``start`` to ``goal``, shortest first."""
+    return list(dubins_candidates(start, goal, radius, reverse=False))
 
 
 def reverse_dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
@@ -188,6 +217,7 @@ __all__ = [
     "Manoeuvre",
     "Pose",
     "dubins",
+    "dubins_candidates",
     "k_turn",
     "reverse_dubins",
     "s_curve",

@@ -36,7 +36,7 @@ class PlanParams:
     headland_passes: int | None = None
     angle_deg: float | None = None
     speed_mps: float = 1.5
-    reverse_speed_mps: float = 1.0
+    reverse_speed_mps: float = 1.5
     turn_speed_mps: float = 1.0
     cusp_time_s: float = 2.0
 
