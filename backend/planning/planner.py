@@ -24,7 +24,14 @@ from backend.planning.decompose import Cell, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
-from backend.planning.route import Router, longest_edge_start, ring_from, ring_pose, shift_to_loop
+from backend.planning.route import (
+    Router,
+    longest_edge_start,
+    ring_from,
+    ring_pose,
+    shift_to_loop,
+    straight_stations,
+)
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
 from backend.planning.turns import Manoeuvre, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
@@ -236,12 +243,13 @@ class _PartPlanner:
             return ring_from(ring, longest_edge_start(ring))  # the middle of the longest straight side
         line = shapely.LineString(ring)
         near = float(line.project(shapely.Point(pose[0], pose[1])))
-        for ahead in np.arange(0.0, 12.0 * self.r, 1.0):
-            q, _ = ring_pose(ring, near + ahead)
+        # join on a straight stretch, so the transit ends exactly on the loop's heading
+        for at in straight_stations(ring, near, 12.0 * self.r + 20.0)[:60]:
+            q, _ = ring_pose(ring, at)
             m = router.direct(pose, q)
             if m is not None:
                 out.add_manoeuvre(m, "transit", cutting=False)
-                return ring_from(ring, near + ahead)
+                return ring_from(ring, at)
         ring = ring_from(ring, near)
         self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
         return ring

@@ -39,6 +39,23 @@ def ring_from(coords: np.ndarray, dist: float) -> np.ndarray:
     return pts[keep]
 
 
+def straight_stations(ring: np.ndarray, start: float, reach: float, step: float = 1.0) -> list[float]:
+    """Arc lengths, from ``start`` onwards (around the ring, within ``reach``), of points on straight
+    stretches: chords of 1 m or more, keeping 0.25 m from their ends. Falls back to every ``step`` metres
+    when the ring has no straight stretch (a loop around a small tree)."""
+    seg = np.diff(ring, axis=0)
+    lens = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(lens)])
+    total = cum[-1]
+    out = []
+    for i in np.nonzero(lens >= 1.0)[0]:
+        out.extend(np.arange(cum[i] + 0.25, cum[i + 1] - 0.25 + 1e-9, step).tolist())
+    if not out:
+        out = np.arange(0.0, total, step).tolist()
+    ahead = sorted(((d - start) % total, d) for d in out)
+    return [d for a, d in ahead if a <= reach]
+
+
 def longest_edge_start(coords: np.ndarray) -> float:
     """Arc length of the middle of the ring's longest straight run (collinear edges merged), where a
     loop can start and end on a straight line, ready for an S-shift."""
@@ -103,21 +120,21 @@ class Router:
 def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: Checker):
     """S-shift from pose ``p`` onto a neighbouring loop ``lateral`` metres to the left.
 
-    Returns (manoeuvre, arc length on ``ring`` where the shift ends) or None.
+    The shift ends on a straight stretch of ``ring`` (so it meets the loop on its exact heading), as
+    soon after one S-shift length as the field allows. Returns (manoeuvre, arc length on ``ring`` where
+    the shift ends) or None.
     """
     line = shapely.LineString(ring)
     ls = s_curve_length(lateral, radius)
     x, y, h = p
-    nx, ny = -math.sin(h), math.cos(h)
-    for extra in np.arange(0.0, 8.0 * radius + 1e-9, 0.5):
-        ahead = ls + extra
-        tx, ty = x + ahead * math.cos(h) + lateral * nx, y + ahead * math.sin(h) + lateral * ny
-        d = float(line.project(shapely.Point(tx, ty)))
+    d0 = float(line.project(shapely.Point(x, y)))
+    for d in straight_stations(ring, d0 + ls, 8.0 * radius, step=0.5):
         q, _ = ring_pose(ring, d)
         if abs(math.remainder(q[2] - h, 2 * math.pi)) > math.radians(60):
             continue
+        ahead = (q[0] - x) * math.cos(h) + (q[1] - y) * math.sin(h)
         for m in dubins_candidates(p, q, radius, reverse=False):
-            if m.length >= 2.0 * ahead + 2 * radius:
+            if m.length >= 2.0 * abs(ahead) + 2 * radius:
                 break
             if ok(m.points()):
                 return m, d

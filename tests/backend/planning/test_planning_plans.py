@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon
 from shapely.geometry import box as shp_box
@@ -135,14 +135,10 @@ def fields(draw):
     return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
 
 
-@pytest.mark.xfail(
-    reason="known weakness: on some random fields with ponds a headland loop or its join measures up to "
-    "~5 % below R (polygon chord sampling); see the planner report",
-    strict=False,
-)
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(field=fields(), pattern=st.just("round_trip"))
+@settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(field=fields(), pattern=st.sampled_from(["round_trip", "boustrophedon"]))
 def test_random_fields_keep_constraints_and_coverage(field, pattern):
+    note(field.wkt)
     params = PlanParams(W, R, pattern=pattern)
     plan = plan_field(field, params)
     assert_drivable(plan, field)
