@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session
 from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
-from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, users
+from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, plans, users
 from backend.auth import LoginRateLimiter, Role, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
@@ -106,7 +106,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, fields, mowers, missions, alerts, fleet, live):
+    for module in (auth, users, fields, plans, mowers, missions, alerts, fleet, live):
         api.include_router(module.router)
 
     @api.get("/health", tags=["health"])

@@ -55,6 +55,7 @@ log = logging.getLogger("mower.agent")
 
 ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
 MAX_STEER = VehicleParams().max_steer
+DECK_HALF_DEPTH_M = 0.3
 
 
 @dataclass
@@ -144,8 +145,16 @@ class MowerAgent:
         c = self.config
         self.lock = threading.RLock()
         self.kin = AckermannGeometry()
+        # the leave-the-field guard watches the cutting deck around the cutter centre: the planner keeps the
+        # deck's footprint in the field (the body may overhang the boundary on the outer headland pass)
         self.safety = SafetySupervisor(
-            SafetyConfig(link_timeout_s=c.link_timeout_s, loop_period_s=1.0 / c.control_hz)
+            SafetyConfig(
+                link_timeout_s=c.link_timeout_s,
+                loop_period_s=1.0 / c.control_hz,
+                footprint_front_m=DECK_HALF_DEPTH_M,
+                footprint_rear_m=DECK_HALF_DEPTH_M,
+                footprint_half_width_m=c.cut_width_m / 2.0,
+            )
         )
         self.power = PowerSystem()
         self.mission: MissionRun | None = None
@@ -249,7 +258,7 @@ class MowerAgent:
                     reason=f"plan is for a {order.cut_width_m:g} m cut; "
                     f"this mower's deck cuts {c.cut_width_m:g} m",
                 )
-            if order.min_turn_radius_m + 1e-6 < c.min_turn_radius_m:
+            if order.min_turn_radius_m + 0.01 < c.min_turn_radius_m:  # 1 cm: 2.77 m is the nominal 2.771 m
                 return Reply(
                     accepted=False,
                     reason=f"plan turns at {order.min_turn_radius_m:.2f} m radius; this mower needs at least "
@@ -406,11 +415,11 @@ class MowerAgent:
         # 2. safety
         fix = self.receiver.fix
         link_age = self.link_age()
-        last_link = (
-            t - link_age
-            if c.link_loss_policy == "halt" and math.isfinite(link_age)
-            else (t if c.link_loss_policy != "halt" else None)
-        )
+        driving = m is not None and m.state == MissionState.running
+        if c.link_loss_policy != "halt" or not driving:
+            last_link = t  # an idle mower is not endangered by a silent backend
+        else:
+            last_link = t - link_age if math.isfinite(link_age) else None
         pose = self._pose_local(m) if m is not None else None
         motor_status = self.motors.status()
         inputs = SafetyInputs(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
@@ -65,7 +65,7 @@ class PlanIn(BaseModel):
     min_turn_radius_m: float = Field(ge=0, le=100, allow_inf_nan=False)
     pattern: Literal["auto", "round_trip", "boustrophedon"] = "auto"
     headland_passes: int | Literal["auto"] | None = Field(default="auto")
-    angle_deg: float | Literal["auto"] | None = Field(default="auto", allow_inf_nan=False)
+    angle_deg: Annotated[float, Field(allow_inf_nan=False, ge=-360, le=360)] | Literal["auto"] | None = "auto"
 
     @field_validator("headland_passes")
     @classmethod

@@ -143,7 +143,9 @@ class FleetService:
     # -- life cycle --------------------------------------------------------------------------------------
     async def start(self) -> None:
         s = self.settings
-        self._event_loop = asyncio.get_running_loop()
+        self._aloop = asyncio.get_running_loop()
+        self._state_lock = asyncio.Lock()
+        self._events: asyncio.Queue[Event] = asyncio.Queue()
         await asyncio.to_thread(self._load_state)
         self.link = await asyncio.to_thread(
             FleetLink, s.zenoh_mode, s.zenoh_listen, s.zenoh_connect, s.zenoh_user, s.zenoh_password
@@ -152,6 +154,7 @@ class FleetService:
             asyncio.create_task(self._ingest_loop(), name="ingest"),
             asyncio.create_task(self._flush_loop(), name="flush"),
             asyncio.create_task(self._presence_loop(), name="presence"),
+            asyncio.create_task(self._events_worker(), name="events"),
         ]
 
     async def stop(self) -> None:
@@ -365,7 +368,17 @@ class FleetService:
         if ev.mower_id != item.mower_id:
             self.stats["invalid"] += 1
             return
-        asyncio.get_running_loop().create_task(asyncio.to_thread(self._apply_event, ev))
+        self._events.put_nowait(ev)
+
+    async def _events_worker(self) -> None:
+        """Events are applied one at a time, in order, and never in the middle of a dispatch or command."""
+        while True:
+            ev = await self._events.get()
+            try:
+                async with self._state_lock:
+                    await asyncio.to_thread(self._apply_event, ev)
+            except Exception:
+                log.exception("applying event %s from %s failed", ev.code, ev.mower_id)
 
     def _apply_event(self, ev: Event) -> None:
         with self.sf() as db:
@@ -392,8 +405,18 @@ class FleetService:
                 if mission is None or mission.mower_id != ev.mower_id:
                     return
                 target = MissionState(ev.mission_state)
+                by = f"mower:{ev.mower_id}"
+                if mission.state == MissionState.pending.value and target in (
+                    MissionState.running,
+                    MissionState.paused,
+                    MissionState.completed,
+                ):
+                    # the mower has it, so it was dispatched (its acknowledgement was lost on the way)
+                    transition(
+                        db, mission, MissionState.dispatched, by, "the mower reports it has the mission"
+                    )
                 if can_transition(MissionState(mission.state), target):
-                    transition(db, mission, target, f"mower:{ev.mower_id}", ev.message)
+                    transition(db, mission, target, by, ev.message)
                     if ev.progress is not None:
                         mission.progress = ev.progress
                     self._finish_if_terminal(mission)
@@ -402,7 +425,7 @@ class FleetService:
 
     def _publish_threadsafe(self, msg: dict[str, Any], mower_id: str | None) -> None:
         """Hands a hub message to the event loop (callers may run on worker threads)."""
-        self._event_loop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
+        self._aloop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
 
     def _publish_mission(self, mission: MissionRecord) -> None:
         am = self.active.get(mission.id)
@@ -572,7 +595,8 @@ class FleetService:
         except ProtocolError as exc:
             log.warning("status from %s refused: %s", mower_id, exc)
             return
-        await asyncio.to_thread(self._apply_status, mower_id, st)
+        async with self._state_lock:
+            await asyncio.to_thread(self._apply_status, mower_id, st)
         m = self.mowers.get(mower_id)
         if m is not None and m.boot == st.boot and st.last_telemetry_seq > m.seen_max:
             m.missing.update(
@@ -651,6 +675,10 @@ class FleetService:
                     )
                 return mission.mower_id, encode(self._order(db, mission))
 
+        async with self._state_lock:
+            await self._dispatch_locked(mission_id, user, prepare)
+
+    async def _dispatch_locked(self, mission_id: int, user: str, prepare) -> None:
         mower_id, payload = await asyncio.to_thread(prepare)
         self._require_ready(mower_id)
         s = self.settings
@@ -758,6 +786,10 @@ class FleetService:
                     raise FleetError(409, f"mission {mission_id} is {mission.state}; it cannot {name.value}")
                 return mission.mower_id, mission.state
 
+        async with self._state_lock:
+            await self._mission_command_locked(mission_id, name, user, load, targets)
+
+    async def _mission_command_locked(self, mission_id, name, user, load, targets) -> None:
         mower_id, state = await asyncio.to_thread(load)
         if name == CommandName.abort and state == MissionState.pending.value:
             await asyncio.to_thread(

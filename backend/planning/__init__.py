@@ -1,7 +1,7 @@
 """Coverage path planning for GPS-RTK mowers (pure library: field polygon in local metres, plan out).
 
-    from backend.planning import PlanParams, plan_field, Plan, PlanningError
-    plan = plan_field(polygon, PlanParams(cut_width_m=1.2, min_turn_radius_m=2.77))
+from backend.planning import PlanParams, plan_field, Plan, PlanningError
+plan = plan_field(polygon, PlanParams(cut_width_m=1.2, min_turn_radius_m=2.77))
 """
 
 from backend.planning.planner import plan_field

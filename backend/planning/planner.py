@@ -172,9 +172,10 @@ class _PartPlanner:
     def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
         if pose is None:
             return
-        if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9 and abs(
-            math.remainder(goal[2] - pose[2], 2 * math.pi)
-        ) < 1e-9:
+        if (
+            math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9
+            and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
+        ):
             return
         m = router.connect(pose, goal)
         if m is None:
