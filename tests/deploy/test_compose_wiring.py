@@ -86,7 +86,11 @@ def test_each_simulated_mower_may_only_use_its_own_prefix():
         assert svc["environment"]["MOWER_ZENOH_USER"] == mower_id, name
         assert cmd[cmd.index("--zenoh") + 1] == "tcp/zenoh:7447"
         policy = policies[mower_id]
-        publish_rules = [rules[r] for r in policy["rules"] if "put" in rules[r]["messages"]]
+        publish_rules = [
+            rules[r]
+            for r in policy["rules"]
+            if "put" in rules[r]["messages"] and "ingress" in rules[r]["flows"]
+        ]
         assert publish_rules, f"{mower_id} cannot publish at all"
         for rule in publish_rules:
             assert rule["key_exprs"] == [f"mowfleet/v1/mower/{mower_id}/**"]

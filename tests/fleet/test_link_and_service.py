@@ -220,7 +220,10 @@ def test_dispatch_pause_resume_complete_with_transitions(client, admin_headers, 
         what="coverage",
     )
     wait_for(
-        lambda: client.get(f"/api/v1/missions/{m['id']}/track", headers=admin_headers).json()["stats"]["points"] > 3,
+        lambda: (
+            client.get(f"/api/v1/missions/{m['id']}/track", headers=admin_headers).json()["stats"]["points"]
+            > 3
+        ),
         what="track points",
     )
     link.publish_event(

@@ -1,0 +1,98 @@
+"""The deployment's Zenoh router authenticates every session and confines each mower to its own key prefix."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import zenoh
+
+from protocol import keys
+from protocol.zenoh_config import session_config
+from tests.deploy.zenoh_router import credentials, free_port, open_router
+
+CREDS = credentials()
+
+
+@pytest.fixture
+def router():
+    port = free_port()
+    r = open_router(port)
+    sessions: list[zenoh.Session] = []
+
+    def client(user: str, password: str | None = None) -> zenoh.Session:
+        s = zenoh.open(
+            session_config(
+                "client",
+                connect=[f"tcp/127.0.0.1:{port}"],
+                user=user,
+                password=CREDS[user] if password is None else password,
+            )
+        )
+        sessions.append(s)
+        return s
+
+    yield client
+    for s in sessions:
+        s.close()
+    r.close()
+
+
+def test_bad_credentials_are_refused(router):
+    with pytest.raises(zenoh.ZError):
+        router("sim-1", "not-the-password")
+    with pytest.raises(zenoh.ZError):
+        router("intruder", "whatever")
+
+
+def test_a_mower_publishing_as_another_is_not_heard(router):
+    backend = router("backend")
+    heard: list[tuple[str, bytes]] = []
+    backend.declare_subscriber(
+        keys.ALL_TELEMETRY, lambda s: heard.append((str(s.key_expr), s.payload.to_bytes()))
+    )
+    m1 = router("sim-1")
+    time.sleep(0.5)
+    m1.put(keys.telemetry("sim-1"), b"mine")
+    m1.put(keys.telemetry("sim-2"), b"spoofed")
+    m1.put(keys.event("sim-2"), b"spoofed")
+    time.sleep(0.5)
+    assert heard == [(keys.telemetry("sim-1"), b"mine")]
+
+
+def test_only_the_backend_sends_missions_and_commands(router):
+    backend = router("backend")
+    m1 = router("sim-1")
+    m2 = router("sim-2")
+    asked: list[str] = []
+
+    def answer(q):
+        asked.append(str(q.key_expr))
+        q.reply(q.key_expr, b'{"accepted": true}')
+        q.drop()
+
+    m1.declare_queryable(keys.cmd("sim-1"), answer)
+    time.sleep(0.5)
+    assert [r.ok.payload.to_bytes() for r in m2.get(keys.cmd("sim-1"), timeout=2) if r.ok] == []
+    assert asked == []
+    assert [r.ok.payload.to_bytes() for r in backend.get(keys.cmd("sim-1"), timeout=2) if r.ok] == [
+        b'{"accepted": true}'
+    ]
+    assert asked == [keys.cmd("sim-1")]
+
+
+def test_a_mower_cannot_listen_to_another_or_fake_the_server(router):
+    m1 = router("sim-1")
+    m2 = router("sim-2")
+    heard: list[str] = []
+    m2.declare_subscriber(keys.ALL_TELEMETRY, lambda s: heard.append(str(s.key_expr)))
+    beats: list[bytes] = []
+    m2.declare_subscriber(keys.SERVER_HEARTBEAT, lambda s: beats.append(s.payload.to_bytes()))
+    backend = router("backend")
+    time.sleep(0.5)
+    m1.put(keys.telemetry("sim-1"), b"private")
+    m1.put(keys.SERVER_HEARTBEAT, b"fake")
+    backend.put(keys.SERVER_HEARTBEAT, b"real")
+    time.sleep(0.5)
+    assert heard == []
+    assert beats == [b"real"]
