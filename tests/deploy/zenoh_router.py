@@ -1,4 +1,4 @@
-"""The deployment's Zenoh router (deploy/zenoh/router.json5), run by zenoh-python in router mode on 127.0.0.1."""
+"""The deployment's Zenoh router (deploy/zenoh/router.json5) in zenoh-python router mode on 127.0.0.1."""
 
 from __future__ import annotations
 
