@@ -19,7 +19,7 @@ from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
 from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, plans, users
-from backend.auth import LoginRateLimiter, Role, hash_password, load_or_create_secret
+from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
 from backend.db.models import User
@@ -50,6 +50,7 @@ def ensure_first_admin(db: Session, settings: Settings) -> str | None:
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
+    configure_hashing(settings.argon2_time_cost, settings.argon2_memory_kib)
     engine = make_engine(settings.resolved_database_url())
     session_factory = make_session_factory(engine)
 

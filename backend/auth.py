@@ -14,9 +14,16 @@ from pathlib import Path
 
 import jwt
 from pwdlib import PasswordHash
+from pwdlib.hashers.argon2 import Argon2Hasher
 
-_hasher = PasswordHash.recommended()  # Argon2id
+_hasher = PasswordHash.recommended()  # Argon2id, 64 MiB, 3 passes
 ALGORITHM = "HS256"
+
+
+def configure_hashing(time_cost: int, memory_kib: int) -> None:
+    """Argon2id cost of new hashes (existing hashes carry their own parameters and still verify)."""
+    global _hasher
+    _hasher = PasswordHash((Argon2Hasher(time_cost=time_cost, memory_cost=memory_kib),))
 
 
 class Role(StrEnum):

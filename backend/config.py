@@ -31,6 +31,8 @@ class Settings(BaseSettings):
     secret_key: str = ""  # token signing key; generated and kept under data_dir when empty
     token_expire_minutes: int = 12 * 60
     login_attempts_per_minute: int = 10
+    argon2_time_cost: int = Field(default=3, ge=1, le=10)
+    argon2_memory_kib: int = Field(default=65536, ge=1024, le=1048576)
 
     # fleet link (Zenoh)
     fleet_link: bool = True  # open the Zenoh session at start

@@ -75,6 +75,9 @@ def settings(database_url, tmp_path):
         static_dir=tmp_path / "no-ui",
         zenoh_listen=f"tcp/127.0.0.1:{free_port()}",
         sim_mowers=0,
+        fleet_link=False,  # REST tests need no Zenoh session; tests of the fleet turn it on
+        argon2_time_cost=1,  # cheap hashes keep the suite fast; production keeps the strong default
+        argon2_memory_kib=1024,
     )
     yield s
     _empty_all_tables(database_url)
