@@ -87,6 +87,8 @@ class System:
 
     # -- processes ---------------------------------------------------------------------------------------
     def start_backend(self, extra_env: dict[str, str] | None = None) -> None:
+        self.extra_env = extra_env or getattr(self, "extra_env", None)
+        extra_env = self.extra_env
         env = {
             **os.environ,
             "MOWFLEET_DATA_DIR": str(self.root / "backend"),

@@ -1,0 +1,221 @@
+"""Faults survived with the backend and simulated agents as real processes over Zenoh TCP on 127.0.0.1.
+
+Each test drives a real mission part of the way, breaks something (SIGKILL, a cut link, a lost database, a
+lost RTK fix, an obstacle) and checks that the mower fails safe, nothing is lost and the system comes back.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+import time
+
+import pytest
+
+from tests.system.harness import System, wait_for
+from tests.system.proxy import CuttableProxy
+from tests.system.test_fleet_missions import rectangle
+
+EVERY_SAMPLE = {"MOWFLEET_TRACK_RESOLUTION_M": "0", "MOWFLEET_TRACK_MAX_INTERVAL_S": "0"}
+PLAN = {
+    "cut_width_m": 1.2,
+    "min_turn_radius_m": 2.77,
+    "pattern": "round_trip",
+    "headland_passes": 0,
+    "angle_deg": "auto",
+}
+
+
+def start_mission(system: System, mower_id: str = "m1", size=(40, 24)) -> dict:
+    field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(*size)})
+    plan = system.ok("POST", f"/fields/{field['id']}/plans", json=PLAN)
+    system.wait_online(mower_id)
+    m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mower_id})
+    system.ok("POST", f"/missions/{m['id']}/dispatch")
+    system.wait_state(m["id"], "running", 20)
+    return m
+
+
+def telemetry(system: System, mower_id: str = "m1") -> dict:
+    return system.ok("GET", f"/mowers/{mower_id}")["telemetry"]
+
+
+def track_seqs(db_path, mission_id: int) -> list[tuple[str, int]]:
+    with sqlite3.connect(db_path) as conn:
+        return conn.execute(
+            "SELECT boot, seq FROM track_points WHERE mission_id = ? ORDER BY boot, seq", (mission_id,)
+        ).fetchall()
+
+
+def assert_no_gaps(rows: list[tuple[str, int]]) -> int:
+    boots = {b for b, _ in rows}
+    assert len(boots) == 1, boots
+    seqs = [s for _, s in rows]
+    assert len(seqs) == len(set(seqs)), "a sample was stored twice"
+    missing = sorted(set(range(seqs[0], seqs[-1] + 1)) - set(seqs))
+    assert not missing, f"{len(missing)} samples lost, first {missing[:5]}"
+    return len(seqs)
+
+
+@pytest.fixture
+def every_sample_system(tmp_path):
+    s = System(tmp_path)
+    s.start_backend(EVERY_SAMPLE)
+    yield s
+    s.stop()
+
+
+def test_agent_killed_mid_mission_resumes_where_it_stopped(system):
+    system.register("m1")
+    system.start_agent("m1")
+    m = start_mission(system)
+    wait_for(lambda: system.mission(m["id"])["progress"] > 0.15, 120, "progress")
+    system.kill_agent("m1")
+    before = system.mission(m["id"])
+    seg = telemetry(system)["segment"]
+    time.sleep(1.0)
+    system.start_agent("m1")
+    system.wait_online("m1")
+    t = wait_for(
+        lambda: (x := telemetry(system))["mission_id"] == m["id"] and x, 20, "telemetry of the mission"
+    )
+    assert t["segment"] >= seg - 1  # it took up the mission where it had got to
+    after = wait_for(
+        lambda: (x := system.mission(m["id"]))["progress"] > before["progress"] + 0.05 and x,
+        120,
+        "progress after the restart",
+    )
+    assert after["state"] == "running"
+    assert after["covered_fraction"] > before["covered_fraction"]  # coverage goes on
+
+
+def test_backend_killed_mid_mission_loses_no_sample_and_reconciles(every_sample_system):
+    system = every_sample_system
+    system.register("m1")
+    system.start_agent("m1")
+    m = start_mission(system)
+    wait_for(lambda: system.mission(m["id"])["progress"] > 0.1, 120, "progress")
+    system.kill_backend()
+    time.sleep(6.0)  # longer than the link timeout: the mower halts (its configured policy)
+    system.start_backend()
+    t0 = time.monotonic()
+    wait_for(lambda: system.ok("GET", "/mowers/m1")["online"], 10, "mower back online")
+    state = wait_for(lambda: (x := system.mission(m["id"]))["state"] == "running" and x, 10, "reconciled")
+    reconciled_s = time.monotonic() - t0
+    assert reconciled_s <= 5.0, reconciled_s
+    halted = telemetry(system)
+    assert halted["speed_mps"] == 0.0 and "link" in (halted["safety"] or "")
+    # telemetry published while the backend was down was kept by the agent and filled in
+    db = system.root / "backend" / "mowfleet.db"
+    wait_for(lambda: assert_no_gaps(track_seqs(db, m["id"])) > 0, 20, "complete track")
+    # the operator resumes; the mission goes on
+    system.ok("POST", f"/missions/{m['id']}/resume")
+    wait_for(lambda: abs(telemetry(system)["speed_mps"]) > 0.3, 20, "moving again")
+    assert state["progress"] > 0.1
+    n = assert_no_gaps(track_seqs(db, m["id"]))
+    print(f"backend kill: reconciled in {reconciled_s:.1f} s, {n} samples, none lost")
+
+
+def test_link_cut_for_30_s_halts_after_the_timeout_and_resumes_only_on_command(every_sample_system):
+    system = every_sample_system
+    proxy = CuttableProxy(system.zport)
+    try:
+        system.register("m1")
+        system.start_agent("m1", zenoh=f"tcp/127.0.0.1:{proxy.port}")
+        m = start_mission(system)
+        wait_for(lambda: system.mission(m["id"])["progress"] > 0.05, 120, "progress")
+        cut_at = time.time()
+        proxy.cut()
+        time.sleep(30.0)
+        proxy.restore()
+        wait_for(lambda: system.ok("GET", "/mowers/m1")["online"], 30, "link back")
+        db = system.root / "backend" / "mowfleet.db"
+        wait_for(lambda: assert_no_gaps(track_seqs(db, m["id"])) > 0, 30, "the cut filled in")
+        with sqlite3.connect(db) as conn:
+            rows = conn.execute(
+                "SELECT t, speed_mps FROM track_points WHERE mission_id = ? AND t > ? ORDER BY seq",
+                (m["id"], cut_at),
+            ).fetchall()
+        stopped_at = next(t for t, v in rows if v == 0.0)
+        halt_after = stopped_at - cut_at
+        assert 3.0 <= halt_after <= 3.0 + 1.0, halt_after  # link timeout 3 s, then within 1 s
+        assert all(v == 0.0 for t, v in rows if t > stopped_at)  # and it stayed halted
+        time.sleep(2.0)
+        assert telemetry(system)["speed_mps"] == 0.0  # link back, still halted: only a command resumes
+        system.ok("POST", f"/missions/{m['id']}/resume")
+        wait_for(lambda: abs(telemetry(system)["speed_mps"]) > 0.3, 20, "moving again")
+        print(f"link cut: halted {halt_after:.2f} s after the cut")
+    finally:
+        proxy.close()
+
+
+def test_lost_rtk_fix_and_obstacle_stop_the_mower_and_alert_the_operator(system):
+    system.register("m1")
+    system.start_agent("m1")
+    live = system.live()
+    try:
+        m = start_mission(system)
+        wait_for(lambda: abs(telemetry(system)["speed_mps"]) > 1.0, 30, "mowing")
+        system.sim("m1", gnss="float")
+        wait_for(lambda: telemetry(system)["speed_mps"] == 0.0, 5, "stop on RTK float")
+        wait_for(lambda: any(a["code"] == "fix_lost" for a in live.of_type("alert")), 5, "fix alert")
+        system.sim("m1", gnss="fixed")
+        wait_for(lambda: abs(telemetry(system)["speed_mps"]) > 0.3, 20, "going on when the fix is back")
+        system.sim("m1", obstacle_m=1.0)
+        wait_for(lambda: telemetry(system)["speed_mps"] == 0.0, 5, "stop for the obstacle")
+        wait_for(lambda: any(a["code"] == "obstacle" for a in live.of_type("alert")), 5, "obstacle alert")
+        alerts = system.ok("GET", "/alerts?unacknowledged=true")
+        assert {"fix_lost", "obstacle"} <= {a["code"] for a in alerts}
+        system.sim("m1", obstacle_m=None)
+        wait_for(lambda: abs(telemetry(system)["speed_mps"]) > 0.3, 20, "going on when the way is clear")
+        assert system.mission(m["id"])["state"] == "running"
+        acked = system.ok("POST", f"/alerts/{alerts[0]['id']}/acknowledge")
+        assert acked["acknowledged_by"] == "admin"
+    finally:
+        live.close()
+
+
+def test_database_unavailable_answers_503_buffers_ingest_and_loses_nothing(tmp_path):
+    import uuid
+
+    from sqlalchemy import create_engine, text
+
+    from tests.conftest import PG_ADMIN_URL
+
+    name = f"mowfleet_fault_{uuid.uuid4().hex[:8]}"
+    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    proxy = CuttableProxy(5432)
+    url = f"postgresql+psycopg://postgres@127.0.0.1:{proxy.port}/{name}?connect_timeout=3"
+    system = System(tmp_path, database_url=url)
+    try:
+        system.start_backend(EVERY_SAMPLE)
+        system.register("m1")
+        system.start_agent("m1")
+        m = start_mission(system)
+        wait_for(lambda: system.mission(m["id"])["progress"] > 0.05, 120, "progress")
+        proxy.cut()
+        r = wait_for(lambda: (x := system.api("GET", "/fields")).status_code == 503 and x, 15, "503")
+        assert "database unavailable" in r.json()["detail"]
+        time.sleep(8.0)  # the mower goes on; the backend buffers its telemetry
+        proxy.restore()
+        wait_for(lambda: system.api("GET", "/fields").status_code == 200, 30, "database back")
+        direct = create_engine(PG_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}")
+
+        def stored():
+            with direct.connect() as conn:
+                return conn.execute(
+                    text("SELECT boot, seq FROM track_points WHERE mission_id = :m ORDER BY boot, seq"),
+                    {"m": m["id"]},
+                ).fetchall()
+
+        n = wait_for(lambda: assert_no_gaps([tuple(r) for r in stored()]) > 0, 30, "buffer written")
+        assert n > 100
+        direct.dispose()
+        print(f"database outage: {n} samples stored, none lost")
+    finally:
+        system.stop()
+        proxy.close()
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
