@@ -1,0 +1,238 @@
+// Typed client of the REST API under /api/v1. Every failure becomes an ApiError carrying the server's `detail`.
+
+import type {
+  ExportFormat,
+  FeatureCollection,
+  Field,
+  FieldInput,
+  ImportFormat,
+  Mission,
+  Mower,
+  Plan,
+  PlanParams,
+  Role,
+  Token,
+  UiConfig,
+  User,
+} from "./types";
+
+export const API_BASE = "/api/v1";
+
+export class ApiError extends Error {
+  constructor(
+    readonly status: number,
+    readonly detail: string,
+  ) {
+    super(detail);
+    this.name = "ApiError";
+  }
+
+  /** The endpoint does not exist on this server (yet). */
+  get missing(): boolean {
+    return this.status === 404 || this.status === 405 || this.status === 501;
+  }
+}
+
+interface RequestOptions {
+  json?: unknown;
+  form?: FormData | URLSearchParams;
+  query?: Record<string, string>;
+  raw?: boolean;
+}
+
+export interface Download {
+  blob: Blob;
+  filename: string;
+}
+
+function detailOf(body: unknown, fallback: string): string {
+  if (body && typeof body === "object" && "detail" in body) {
+    const detail = (body as { detail: unknown }).detail;
+    if (typeof detail === "string") return detail;
+    if (Array.isArray(detail)) {
+      return detail
+        .map((d) => (d && typeof d === "object" && "msg" in d ? String((d as { msg: unknown }).msg) : String(d)))
+        .join("; ");
+    }
+  }
+  return fallback;
+}
+
+function filenameOf(res: Response, fallback: string): string {
+  const cd = res.headers.get("content-disposition") ?? "";
+  const m = /filename="?([^";]+)"?/i.exec(cd);
+  return m?.[1] ?? fallback;
+}
+
+export class Api {
+  constructor(
+    private readonly token: () => string | null,
+    private readonly onUnauthorized: () => void = () => {},
+  ) {}
+
+  private async send(method: string, path: string, opts: RequestOptions = {}): Promise<Response> {
+    const headers: Record<string, string> = { Accept: "application/json" };
+    const token = this.token();
+    if (token) headers.Authorization = `Bearer ${token}`;
+    let body: BodyInit | undefined;
+    if (opts.json !== undefined) {
+      headers["Content-Type"] = "application/json";
+      body = JSON.stringify(opts.json);
+    } else if (opts.form) {
+      body = opts.form;
+    }
+    const qs = opts.query ? `?${new URLSearchParams(opts.query).toString()}` : "";
+    let res: Response;
+    try {
+      res = await fetch(`${API_BASE}${path}${qs}`, { method, headers, body });
+    } catch {
+      throw new ApiError(0, "the server cannot be reached; check the connection");
+    }
+    if (!res.ok) {
+      let parsed: unknown = null;
+      try {
+        parsed = await res.json();
+      } catch {
+        // not JSON: keep the status text
+      }
+      const err = new ApiError(res.status, detailOf(parsed, `${res.status} ${res.statusText}`.trim()));
+      if (res.status === 401 && token) this.onUnauthorized();
+      throw err;
+    }
+    return res;
+  }
+
+  private async call<T>(method: string, path: string, opts: RequestOptions = {}): Promise<T> {
+    const res = await this.send(method, path, opts);
+    if (res.status === 204) return undefined as T;
+    return (await res.json()) as T;
+  }
+
+  private async download(path: string, query: Record<string, string>, fallback: string): Promise<Download> {
+    const res = await this.send("GET", path, { query });
+    return { blob: await res.blob(), filename: filenameOf(res, fallback) };
+  }
+
+  // auth
+  login(username: string, password: string): Promise<Token> {
+    const form = new URLSearchParams({ username, password });
+    return this.call<Token>("POST", "/auth/token", { form });
+  }
+  logout(): Promise<void> {
+    return this.call<void>("POST", "/auth/logout");
+  }
+  me(): Promise<User> {
+    return this.call<User>("GET", "/auth/me");
+  }
+  uiConfig(): Promise<UiConfig> {
+    return this.call<UiConfig>("GET", "/ui-config");
+  }
+
+  // users (admin)
+  listUsers(): Promise<User[]> {
+    return this.call<User[]>("GET", "/users");
+  }
+  createUser(username: string, password: string, role: Role): Promise<User> {
+    return this.call<User>("POST", "/users", { json: { username, password, role } });
+  }
+  deleteUser(username: string): Promise<void> {
+    return this.call<void>("DELETE", `/users/${encodeURIComponent(username)}`);
+  }
+
+  // fields
+  listFields(): Promise<Field[]> {
+    return this.call<Field[]>("GET", "/fields");
+  }
+  createField(body: FieldInput): Promise<Field> {
+    return this.call<Field>("POST", "/fields", { json: body });
+  }
+  updateField(id: number, body: FieldInput): Promise<Field> {
+    return this.call<Field>("PUT", `/fields/${id}`, { json: body });
+  }
+  deleteField(id: number): Promise<void> {
+    return this.call<void>("DELETE", `/fields/${id}`);
+  }
+  importField(file: File, name: string, format: ImportFormat): Promise<Field> {
+    const form = new FormData();
+    form.append("file", file);
+    form.append("name", name);
+    form.append("format", format);
+    return this.call<Field>("POST", "/fields/import", { form });
+  }
+  exportField(id: number, format: ExportFormat): Promise<Download> {
+    return this.download(`/fields/${id}/export`, { format }, `field-${id}.${format}`);
+  }
+
+  // plans
+  createPlan(fieldId: number, params: PlanParams): Promise<Plan> {
+    return this.call<Plan>("POST", `/fields/${fieldId}/plans`, { json: params });
+  }
+  getPlan(id: number): Promise<Plan> {
+    return this.call<Plan>("GET", `/plans/${id}`);
+  }
+  /** The plans of a field, newest first; null when the server has no such listing. */
+  listPlans(fieldId: number): Promise<Plan[] | null> {
+    return orNullWhenMissing(this.call<Plan[]>("GET", `/fields/${fieldId}/plans`));
+  }
+
+  // fleet
+  /** null when the server has no fleet service. */
+  listMowers(): Promise<Mower[] | null> {
+    return orNullWhenMissing(this.call<Mower[]>("GET", "/mowers"));
+  }
+  approveMower(id: string): Promise<Mower> {
+    return this.call<Mower>("POST", `/mowers/${encodeURIComponent(id)}/approve`);
+  }
+
+  // missions
+  createMission(planId: number, mowerId: string): Promise<Mission> {
+    return this.call<Mission>("POST", "/missions", { json: { plan_id: planId, mower_id: mowerId } });
+  }
+  missionCommand(id: number, command: "dispatch" | "pause" | "resume" | "abort"): Promise<Mission> {
+    return this.call<Mission>("POST", `/missions/${id}/${command}`);
+  }
+  getMission(id: number): Promise<Mission> {
+    return this.call<Mission>("GET", `/missions/${id}`);
+  }
+  /** null when the server has no mission listing. */
+  listMissions(): Promise<Mission[] | null> {
+    return orNullWhenMissing(this.call<Mission[]>("GET", "/missions"));
+  }
+  missionCoverage(id: number): Promise<FeatureCollection> {
+    return this.call<FeatureCollection>("GET", `/missions/${id}/coverage`);
+  }
+  missionTrack(id: number): Promise<FeatureCollection> {
+    return this.call<FeatureCollection>("GET", `/missions/${id}/track`);
+  }
+  exportMission(id: number, what: "track" | "coverage"): Promise<Download> {
+    return this.download(`/missions/${id}/${what}`, {}, `mission-${id}-${what}.geojson`);
+  }
+}
+
+async function orNullWhenMissing<T>(p: Promise<T>): Promise<T | null> {
+  try {
+    return await p;
+  } catch (err) {
+    if (err instanceof ApiError && err.missing) return null;
+    throw err;
+  }
+}
+
+/** The message to show a user for any failure. */
+export function messageOf(err: unknown): string {
+  if (err instanceof ApiError) return err.detail;
+  if (err instanceof Error) return err.message;
+  return String(err);
+}
+
+/** Hands a downloaded file to the browser as a file save. */
+export function saveDownload(d: Download): void {
+  const url = URL.createObjectURL(d.blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = d.filename;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
+}

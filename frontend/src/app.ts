@@ -1,0 +1,171 @@
+// The operator's screen after login: header, tabbed side panels and the map, wired to the live feed.
+
+import { Api } from "./api";
+import { allows, clearSession, type Session } from "./auth";
+import { AppState, type AppContext } from "./context";
+import { h } from "./dom";
+import { EventBus } from "./events";
+import { LiveFeed, type LiveStatus } from "./live";
+import { FieldsLayer } from "./map/fields-layer";
+import { FleetLayer } from "./map/fleet-layer";
+import { createMap, parseLatLon } from "./map/map-view";
+import { MissionLayer } from "./map/mission-layer";
+import { PlanLayer } from "./map/plan-layer";
+import { AlertsBanner } from "./panels/alerts-panel";
+import { FieldsPanel } from "./panels/fields-panel";
+import { FleetPanel } from "./panels/fleet-panel";
+import { MissionsPanel } from "./panels/missions-panel";
+import { PlanPanel } from "./panels/plan-panel";
+import { UsersPanel } from "./panels/users-panel";
+import type { LiveMessage, Mission, Role, Telemetry, UiConfig } from "./types";
+
+interface Tab {
+  id: string;
+  label: string;
+  needs: Role;
+  element: HTMLElement;
+  onShow?: () => void;
+}
+
+const LIVE_LABELS: Record<LiveStatus, string> = { connecting: "connecting…", open: "live", closed: "offline" };
+
+export function startApp(root: HTMLElement, session: Session, config: UiConfig): void {
+  const api = new Api(
+    () => session.token,
+    () => logout(false),
+  );
+  const mapEl = h("div", { class: "map", id: "map", testid: "map" });
+  const mapWrap = h("main", { class: "map-wrap" }, mapEl);
+  const sidebar = h("aside", { class: "sidebar" });
+  const liveBadge = h("span", { class: "live live-closed", testid: "live-status", title: "live feed" }, LIVE_LABELS.closed);
+  const header = h(
+    "header",
+    { class: "topbar" },
+    h("div", { class: "brand" }, h("span", { class: "brand-mark" }), "mowfleet"),
+    liveBadge,
+    h("div", { class: "spacer" }),
+    h("span", { class: "user", testid: "session-user" }, session.username),
+    h("span", { class: `role role-${session.role}`, testid: "role-badge" }, session.role),
+    h("button", { class: "ghost", testid: "logout", onclick: () => logout(true) }, "Log out"),
+  );
+  root.replaceChildren(h("div", { class: "app" }, header, h("div", { class: "app-body" }, sidebar, mapWrap)));
+
+  const { map } = createMap(mapEl, config.tile_url);
+  const bus = new EventBus();
+  const state = new AppState();
+  const ctx: AppContext = {
+    api,
+    session,
+    bus,
+    map,
+    state,
+    layers: {
+      fields: new FieldsLayer(map, (id) => fieldsPanel.select(id)),
+      plan: new PlanLayer(map),
+      mission: new MissionLayer(map),
+      fleet: new FleetLayer(map, (id) => bus.emit("mower-focus", id)),
+    },
+  };
+
+  const fieldsPanel = new FieldsPanel(ctx);
+  const planPanel = new PlanPanel(ctx);
+  const fleetPanel = new FleetPanel(ctx);
+  const missionsPanel = new MissionsPanel(ctx);
+  const usersPanel = new UsersPanel(ctx);
+  const alerts = new AlertsBanner(ctx);
+  header.insertBefore(alerts.counter, header.querySelector(".spacer"));
+  mapWrap.append(alerts.element, gotoForm(ctx));
+
+  const tabs: Tab[] = [
+    { id: "fields", label: "Fields", needs: "viewer", element: fieldsPanel.element },
+    { id: "plan", label: "Plan", needs: "viewer", element: planPanel.element },
+    { id: "fleet", label: "Fleet", needs: "viewer", element: fleetPanel.element },
+    { id: "missions", label: "Missions", needs: "viewer", element: missionsPanel.element },
+    { id: "users", label: "Users", needs: "admin", element: usersPanel.element, onShow: () => void usersPanel.load() },
+  ].filter((t) => allows(session.role, t.needs as Role)) as Tab[];
+  const nav = h("nav", { class: "tabs", role: "tablist" });
+  const host = h("div", { class: "panel-host" });
+  const show = (id: string): void => {
+    for (const t of tabs) {
+      const active = t.id === id;
+      t.element.hidden = !active;
+      nav.querySelector(`[data-tab="${t.id}"]`)?.classList.toggle("active", active);
+      if (active) t.onShow?.();
+    }
+  };
+  for (const t of tabs) {
+    nav.append(h("button", { role: "tab", "data-tab": t.id, testid: `tab-${t.id}`, onclick: () => show(t.id) }, t.label));
+    host.append(t.element);
+  }
+  sidebar.append(nav, host);
+  bus.on("tab-request", show);
+  bus.on("mower-focus", () => show("fleet"));
+  show("fields");
+
+  const live = new LiveFeed(
+    () => session.token,
+    (msg) => onLive(msg),
+    (status) => {
+      liveBadge.textContent = LIVE_LABELS[status];
+      liveBadge.className = `live live-${status}`;
+    },
+  );
+
+  function onLive(msg: LiveMessage): void {
+    if (msg.type === "telemetry") {
+      const id = msg.mower_id ?? (msg as { id?: string }).id;
+      if (id) fleetPanel.telemetry(String(id), (msg.telemetry ?? msg) as Telemetry);
+    } else if (msg.type === "mission") {
+      const m = (msg.mission ?? msg) as Partial<Mission> & { mission_id?: number };
+      const id = m.id ?? m.mission_id;
+      if (typeof id === "number") missionsPanel.update({ ...m, id });
+    } else if (msg.type === "alert") {
+      const kind = msg.kind ?? msg.alert ?? "alert";
+      const at = msg.at ?? msg.ts ?? new Date().toISOString();
+      bus.emit("alert", {
+        key: msg.id !== undefined ? String(msg.id) : `${msg.mower_id ?? ""}|${kind}|${at}`,
+        id: msg.id,
+        mower_id: msg.mower_id,
+        mission_id: msg.mission_id,
+        kind,
+        message: msg.message ?? "",
+        at,
+      });
+    }
+  }
+
+  function logout(tellServer: boolean): void {
+    live.stop();
+    fleetPanel.stop();
+    missionsPanel.stop();
+    const done = (): void => {
+      clearSession();
+      location.reload();
+    };
+    if (tellServer) api.logout().then(done, done);
+    else done();
+  }
+
+  void fieldsPanel.load();
+  fleetPanel.start();
+  missionsPanel.start();
+  live.start();
+}
+
+function gotoForm(ctx: AppContext): HTMLElement {
+  const input = h("input", { type: "text", testid: "goto-input", placeholder: "lat, lon", "aria-label": "go to lat, lon" });
+  const form = h(
+    "form",
+    { class: "map-tools" },
+    input,
+    h("button", { type: "submit", testid: "goto-submit", title: "Go to this position" }, "Go"),
+    h("button", { type: "button", testid: "fit-fields", title: "Show all fields", onclick: () => ctx.layers.fields.fit() }, "All fields"),
+  );
+  form.addEventListener("submit", (e) => {
+    e.preventDefault();
+    const ll = parseLatLon(input.value);
+    input.classList.toggle("invalid", ll === null);
+    if (ll) ctx.map.setView(ll, 18, { animate: false });
+  });
+  return form;
+}

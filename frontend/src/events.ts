@@ -1,0 +1,34 @@
+// A small typed event bus between the panels and the map layers.
+
+import type { Alert, Field, Mission, Mower, Plan } from "./types";
+
+export interface AppEvents {
+  "fields-changed": Field[];
+  "field-selected": Field | null;
+  "plan-ready": Plan;
+  "mowers-changed": Mower[];
+  "mower-focus": string;
+  "mission-changed": Mission;
+  alert: Alert;
+  "tab-request": string;
+}
+
+type Handler<T> = (payload: T) => void;
+
+export class EventBus {
+  private handlers = new Map<keyof AppEvents, Set<Handler<never>>>();
+
+  on<K extends keyof AppEvents>(event: K, handler: Handler<AppEvents[K]>): () => void {
+    let set = this.handlers.get(event);
+    if (!set) {
+      set = new Set();
+      this.handlers.set(event, set);
+    }
+    set.add(handler as Handler<never>);
+    return () => set.delete(handler as Handler<never>);
+  }
+
+  emit<K extends keyof AppEvents>(event: K, payload: AppEvents[K]): void {
+    for (const h of this.handlers.get(event) ?? []) (h as Handler<AppEvents[K]>)(payload);
+  }
+}

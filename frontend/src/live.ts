@@ -1,0 +1,70 @@
+// The live feed: WebSocket /api/v1/live?token=..., JSON messages of type telemetry, mission or alert.
+// Reconnects with exponential backoff (1 s doubling to 30 s) for as long as it is wanted.
+
+import { API_BASE } from "./api";
+import type { LiveMessage } from "./types";
+
+export type LiveStatus = "connecting" | "open" | "closed";
+
+const MIN_DELAY_MS = 1000;
+const MAX_DELAY_MS = 30_000;
+
+export class LiveFeed {
+  private ws: WebSocket | null = null;
+  private delay = MIN_DELAY_MS;
+  private timer: number | undefined;
+  private stopped = true;
+
+  constructor(
+    private readonly token: () => string | null,
+    private readonly onMessage: (msg: LiveMessage) => void,
+    private readonly onStatus: (status: LiveStatus) => void,
+  ) {}
+
+  start(): void {
+    this.stopped = false;
+    this.connect();
+  }
+
+  stop(): void {
+    this.stopped = true;
+    window.clearTimeout(this.timer);
+    this.ws?.close(1000, "logout");
+    this.ws = null;
+    this.onStatus("closed");
+  }
+
+  private url(): string {
+    const proto = location.protocol === "https:" ? "wss:" : "ws:";
+    return `${proto}//${location.host}${API_BASE}/live?token=${encodeURIComponent(this.token() ?? "")}`;
+  }
+
+  private connect(): void {
+    if (this.stopped || !this.token()) return;
+    this.onStatus("connecting");
+    const ws = new WebSocket(this.url());
+    this.ws = ws;
+    ws.onopen = () => {
+      this.delay = MIN_DELAY_MS;
+      this.onStatus("open");
+    };
+    ws.onmessage = (ev: MessageEvent) => {
+      if (typeof ev.data !== "string") return;
+      let msg: unknown;
+      try {
+        msg = JSON.parse(ev.data);
+      } catch {
+        return;
+      }
+      if (msg && typeof msg === "object" && "type" in msg) this.onMessage(msg as LiveMessage);
+    };
+    ws.onclose = () => {
+      if (this.ws !== ws) return;
+      this.ws = null;
+      this.onStatus("closed");
+      if (this.stopped) return;
+      this.timer = window.setTimeout(() => this.connect(), this.delay);
+      this.delay = Math.min(MAX_DELAY_MS, this.delay * 2);
+    };
+  }
+}

@@ -1,0 +1,35 @@
+// A mission on the map: the area mowed so far (coverage polygons) and the track driven.
+
+import L from "./leaflet";
+import type { FeatureCollection } from "../types";
+
+export class MissionLayer {
+  private readonly coverage = L.geoJSON(undefined, {
+    style: () => ({ color: "#16a34a", weight: 0, fillColor: "#22c55e", fillOpacity: 0.35 }),
+    interactive: false,
+  });
+  private readonly track = L.geoJSON(undefined, {
+    style: () => ({ color: "#0e7490", weight: 2, opacity: 0.9 }),
+    interactive: false,
+  });
+
+  constructor(map: L.Map) {
+    this.coverage.addTo(map);
+    this.track.addTo(map);
+  }
+
+  setCoverage(fc: FeatureCollection | null): void {
+    this.coverage.clearLayers();
+    if (fc) this.coverage.addData(fc as unknown as GeoJSON.GeoJsonObject);
+  }
+
+  setTrack(fc: FeatureCollection | null): void {
+    this.track.clearLayers();
+    if (fc) this.track.addData(fc as unknown as GeoJSON.GeoJsonObject);
+  }
+
+  clear(): void {
+    this.setCoverage(null);
+    this.setTrack(null);
+  }
+}

@@ -1,0 +1,372 @@
+// Missions: dispatch a plan to a mower, follow the active mission (state, progress, mowed area, trail),
+// pause / resume / abort it, and look back at finished missions with their report and exports.
+
+import { messageOf, saveDownload } from "../api";
+import { can, type AppContext } from "../context";
+import { h, replaceChildren, showError } from "../dom";
+import { formatArea, formatDuration, formatPercent, formatTime } from "../format";
+import { ACTIVE_STATES, type Mission, type MissionState } from "../types";
+
+const POLL_MS = 2000;
+const COVERAGE_MS = 5000;
+const HISTORY_MS = 15_000;
+
+const COMMANDS_BY_STATE: Record<MissionState, Array<"pause" | "resume" | "abort">> = {
+  pending: ["abort"],
+  dispatched: ["pause", "abort"],
+  running: ["pause", "abort"],
+  paused: ["resume", "abort"],
+  completed: [],
+  aborted: [],
+  failed: [],
+};
+
+/** progress as 0..1 whether the server sends a fraction or a percentage. */
+export function progressFraction(m: Mission): number {
+  const p = typeof m.progress === "number" ? m.progress : (m.covered_fraction ?? 0);
+  const f = p > 1 ? p / 100 : p;
+  return Math.min(1, Math.max(0, f));
+}
+
+function durationOf(m: Mission): number | null {
+  if (typeof m.duration_s === "number") return m.duration_s;
+  const start = m.started_at ? Date.parse(m.started_at) : NaN;
+  const endIso = m.finished_at ?? m.ended_at;
+  const end = endIso ? Date.parse(endIso) : ACTIVE_STATES.includes(m.state) ? Date.now() : NaN;
+  return Number.isFinite(start) && Number.isFinite(end) ? Math.max(0, (end - start) / 1000) : null;
+}
+
+export class MissionsPanel {
+  readonly element: HTMLElement;
+  private readonly planSelect = h("select", { testid: "dispatch-plan" });
+  private readonly mowerSelect = h("select", { testid: "dispatch-mower" });
+  private readonly dispatchButton = h("button", { type: "submit", class: "primary", testid: "dispatch-submit" }, "Dispatch");
+  private readonly error = h("div", { class: "error", testid: "mission-error", role: "alert", hidden: true });
+  private readonly card = h("div", { class: "mission-card", testid: "mission-card", hidden: true });
+  private readonly history = h("ul", { class: "item-list", testid: "mission-history" });
+  private readonly report = h("div", { class: "report", testid: "mission-report", hidden: true });
+  private current: Mission | null = null;
+  private pollTimer: number | undefined;
+  private coverageTimer: number | undefined;
+  private historyTimer: number | undefined;
+
+  constructor(private readonly ctx: AppContext) {
+    const operator = can(ctx, "operator");
+    const form = h(
+      "form",
+      { class: "dispatch-form", testid: "dispatch-form" },
+      h("h3", {}, "Dispatch"),
+      h("label", {}, "Plan", this.planSelect),
+      h("label", {}, "Mower", this.mowerSelect),
+      h("div", { class: "toolbar" }, this.dispatchButton),
+    );
+    form.addEventListener("submit", (e) => {
+      e.preventDefault();
+      void this.dispatch();
+    });
+    this.element = h(
+      "section",
+      { class: "panel", testid: "missions-panel" },
+      operator ? form : null,
+      this.error,
+      this.card,
+      h("h3", { class: "list-title" }, "Mission history"),
+      this.history,
+      this.report,
+    );
+    for (const sel of [this.planSelect, this.mowerSelect]) sel.addEventListener("change", () => this.updateDispatchEnabled());
+    ctx.bus.on("plan-ready", (plan) => {
+      this.renderPlanOptions();
+      this.planSelect.value = String(plan.id);
+    });
+    ctx.bus.on("fields-changed", () => this.renderPlanOptions());
+    ctx.bus.on("mowers-changed", () => this.renderMowerOptions());
+    this.renderPlanOptions();
+    this.renderMowerOptions();
+  }
+
+  start(): void {
+    void this.loadHistory();
+  }
+
+  stop(): void {
+    window.clearTimeout(this.pollTimer);
+    window.clearTimeout(this.coverageTimer);
+    window.clearTimeout(this.historyTimer);
+  }
+
+  private renderPlanOptions(): void {
+    const plans = [...this.ctx.state.plans.values()].sort((a, b) => b.id - a.id);
+    const keep = this.planSelect.value;
+    replaceChildren(
+      this.planSelect,
+      plans.length === 0 ? h("option", { value: "" }, "No plan yet: plan a field first") : null,
+      ...plans.map((p) => h("option", { value: String(p.id) }, `Plan ${p.id} · ${this.ctx.state.fieldName(p.field_id)}`)),
+    );
+    if (plans.some((p) => String(p.id) === keep)) this.planSelect.value = keep;
+    this.updateDispatchEnabled();
+  }
+
+  private renderMowerOptions(): void {
+    const mowers = this.ctx.state.mowers.filter((m) => m.approved);
+    const keep = this.mowerSelect.value;
+    replaceChildren(
+      this.mowerSelect,
+      mowers.length === 0 ? h("option", { value: "" }, "No approved mower") : null,
+      ...mowers.map((m) =>
+        h(
+          "option",
+          { value: m.id, disabled: !m.online || (m.mission_id !== null && m.mission_id !== undefined) },
+          `${m.name}${m.online ? "" : " (offline)"}${m.mission_id ? ` (on mission ${m.mission_id})` : ""}`,
+        ),
+      ),
+    );
+    if (mowers.some((m) => m.id === keep)) this.mowerSelect.value = keep;
+    this.updateDispatchEnabled();
+  }
+
+  private updateDispatchEnabled(): void {
+    this.dispatchButton.disabled = !this.planSelect.value || !this.mowerSelect.value;
+  }
+
+  private async dispatch(): Promise<void> {
+    const planId = Number(this.planSelect.value);
+    const mowerId = this.mowerSelect.value;
+    if (!planId || !mowerId) return;
+    showError(this.error, "");
+    this.dispatchButton.disabled = true;
+    try {
+      const created = await this.ctx.api.createMission(planId, mowerId);
+      this.track(created);
+      const dispatched = await this.ctx.api.missionCommand(created.id, "dispatch");
+      this.update(dispatched);
+      this.ctx.layers.fleet.clearTrail(mowerId);
+      this.ctx.bus.emit("mower-focus", mowerId);
+    } catch (err) {
+      showError(this.error, messageOf(err));
+    } finally {
+      this.updateDispatchEnabled();
+    }
+  }
+
+  private async command(cmd: "pause" | "resume" | "abort"): Promise<void> {
+    const m = this.current;
+    if (!m) return;
+    showError(this.error, "");
+    try {
+      this.update(await this.ctx.api.missionCommand(m.id, cmd));
+    } catch (err) {
+      showError(this.error, messageOf(err));
+    }
+  }
+
+  /** Follows a mission in the card, polling its state and coverage while it is active. */
+  private track(m: Mission): void {
+    this.current = m;
+    this.ctx.state.missions.set(m.id, m);
+    this.ctx.layers.mission.clear();
+    this.renderCard();
+    this.renderHistory();
+    window.clearTimeout(this.pollTimer);
+    window.clearTimeout(this.coverageTimer);
+    void this.pollMission(m.id);
+    void this.pollCoverage(m.id);
+    void this.ctx.api
+      .missionTrack(m.id)
+      .then((fc) => this.current?.id === m.id && this.ctx.layers.mission.setTrack(fc))
+      .catch(() => undefined);
+  }
+
+  /** A mission update from a REST answer or the live feed. */
+  update(patch: Partial<Mission> & { id: number }): void {
+    const old = this.ctx.state.missions.get(patch.id);
+    const m = { ...(old ?? {}), ...patch } as Mission;
+    this.ctx.state.missions.set(m.id, m);
+    if (this.current?.id === m.id) {
+      this.current = m;
+      this.renderCard();
+    } else if (!this.current && m.state && ACTIVE_STATES.includes(m.state)) {
+      this.track(m);
+      return;
+    }
+    this.renderHistory();
+  }
+
+  private async pollMission(id: number): Promise<void> {
+    if (this.current?.id !== id) return;
+    try {
+      this.update(await this.ctx.api.getMission(id));
+    } catch {
+      // the next poll or the live feed will tell
+    }
+    if (this.current?.id === id && ACTIVE_STATES.includes(this.current.state)) {
+      this.pollTimer = window.setTimeout(() => void this.pollMission(id), POLL_MS);
+    }
+  }
+
+  private async pollCoverage(id: number): Promise<void> {
+    if (this.current?.id !== id) return;
+    try {
+      this.ctx.layers.mission.setCoverage(await this.ctx.api.missionCoverage(id));
+    } catch {
+      // coverage appears with the next poll
+    }
+    if (this.current?.id === id && ACTIVE_STATES.includes(this.current.state)) {
+      this.coverageTimer = window.setTimeout(() => void this.pollCoverage(id), COVERAGE_MS);
+    }
+  }
+
+  private async loadHistory(): Promise<void> {
+    try {
+      const missions = await this.ctx.api.listMissions();
+      for (const m of missions ?? []) {
+        this.ctx.state.missions.set(m.id, { ...(this.ctx.state.missions.get(m.id) ?? {}), ...m });
+      }
+      if (!this.current) {
+        const active = (missions ?? []).filter((m) => ACTIVE_STATES.includes(m.state)).sort((a, b) => b.id - a.id)[0];
+        if (active) this.track(active);
+      }
+      if (missions === null) {
+        this.renderHistory("The mission service is not available on this server.");
+        this.historyTimer = window.setTimeout(() => void this.loadHistory(), HISTORY_MS * 2);
+        return;
+      }
+    } catch {
+      // keep what is known
+    }
+    this.renderHistory();
+    this.historyTimer = window.setTimeout(() => void this.loadHistory(), HISTORY_MS);
+  }
+
+  private renderCard(): void {
+    const m = this.current;
+    if (!m) {
+      this.card.hidden = true;
+      return;
+    }
+    this.card.hidden = false;
+    const fraction = progressFraction(m);
+    const allowed = COMMANDS_BY_STATE[m.state] ?? [];
+    const operator = can(this.ctx, "operator");
+    const button = (cmd: "pause" | "resume" | "abort", label: string, cls = ""): HTMLButtonElement =>
+      h(
+        "button",
+        { class: cls, testid: `mission-${cmd}`, disabled: !allowed.includes(cmd), onclick: () => void this.command(cmd) },
+        label,
+      );
+    replaceChildren(
+      this.card,
+      h(
+        "div",
+        { class: "mission-head" },
+        h("strong", {}, `Mission ${m.id}`),
+        h("span", { class: `state state-${m.state}`, testid: "mission-state" }, m.state),
+      ),
+      h("div", { class: "muted" }, `${this.ctx.state.mowerName(m.mower_id)} · plan ${m.plan_id}`),
+      h(
+        "div",
+        {
+          class: "progress",
+          testid: "mission-progress",
+          role: "progressbar",
+          "aria-valuemin": 0,
+          "aria-valuemax": 100,
+          "aria-valuenow": Math.round(fraction * 100),
+        },
+        h("div", { class: "progress-fill", style: `width: ${(fraction * 100).toFixed(1)}%` }),
+        h("span", { class: "progress-text" }, formatPercent(fraction, 1)),
+      ),
+      typeof m.covered_fraction === "number"
+        ? h("div", { class: "muted" }, `Field covered: ${formatPercent(m.covered_fraction > 1 ? m.covered_fraction / 100 : m.covered_fraction)}`)
+        : null,
+      operator
+        ? h(
+            "div",
+            { class: "toolbar" },
+            button("pause", "Pause"),
+            button("resume", "Resume"),
+            button("abort", "Abort", "danger"),
+          )
+        : null,
+      ACTIVE_STATES.includes(m.state)
+        ? null
+        : h("button", { testid: "mission-close", onclick: () => this.closeCard() }, "Close"),
+    );
+  }
+
+  private closeCard(): void {
+    if (this.current) this.showReport(this.current);
+    this.current = null;
+    this.renderCard();
+  }
+
+  private renderHistory(note?: string): void {
+    const missions = [...this.ctx.state.missions.values()].sort((a, b) => b.id - a.id);
+    if (missions.length === 0) {
+      replaceChildren(this.history, h("li", { class: "empty" }, note ?? "No missions yet."));
+      return;
+    }
+    replaceChildren(
+      this.history,
+      ...missions.map((m) =>
+        h(
+          "li",
+          { class: "item", "data-mission-id": m.id, onclick: () => this.showReport(m) },
+          h("span", { class: "item-name" }, `Mission ${m.id}`),
+          h("span", { class: `state state-${m.state}` }, m.state),
+          h("span", { class: "item-meta" }, `${this.ctx.state.mowerName(m.mower_id)} · ${formatTime(m.started_at ?? m.created_at)}`),
+        ),
+      ),
+    );
+  }
+
+  private showReport(m: Mission): void {
+    const plan = this.ctx.state.plans.get(m.plan_id);
+    const fieldId = m.field_id ?? plan?.field_id;
+    const field = this.ctx.state.fields.find((f) => f.id === fieldId);
+    const covered = typeof m.covered_fraction === "number" ? (m.covered_fraction > 1 ? m.covered_fraction / 100 : m.covered_fraction) : null;
+    const mowedArea = m.covered_area_m2 ?? (covered !== null && field ? covered * field.area_m2 : null);
+    const missed = m.missed_fraction ?? (covered !== null ? 1 - covered : null);
+    const duration = durationOf(m);
+    replaceChildren(
+      this.report,
+      h("h4", {}, `Report · mission ${m.id} (${m.state})`),
+      h(
+        "dl",
+        { class: "stat-grid" },
+        h("div", { class: "stat" }, h("dt", {}, "Field"), h("dd", {}, field?.name ?? "–")),
+        h("div", { class: "stat" }, h("dt", {}, "Mower"), h("dd", {}, this.ctx.state.mowerName(m.mower_id))),
+        h("div", { class: "stat" }, h("dt", {}, "Area mowed"), h("dd", { testid: "report-area" }, mowedArea !== null ? formatArea(mowedArea) : "–")),
+        h("div", { class: "stat" }, h("dt", {}, "Duration"), h("dd", { testid: "report-duration" }, duration !== null ? formatDuration(duration) : "–")),
+        h("div", { class: "stat" }, h("dt", {}, "Missed area"), h("dd", { testid: "report-missed" }, missed !== null ? formatPercent(missed, 2) : "–")),
+        h("div", { class: "stat" }, h("dt", {}, "Started"), h("dd", {}, formatTime(m.started_at))),
+      ),
+      h(
+        "div",
+        { class: "toolbar" },
+        h("button", { onclick: () => void this.showOnMap(m.id) }, "Show on map"),
+        h("button", { testid: "export-track", onclick: () => void this.exportMission(m.id, "track") }, "Export track"),
+        h("button", { testid: "export-coverage", onclick: () => void this.exportMission(m.id, "coverage") }, "Export coverage"),
+      ),
+    );
+    this.report.hidden = false;
+  }
+
+  private async showOnMap(id: number): Promise<void> {
+    try {
+      const [track, coverage] = await Promise.all([this.ctx.api.missionTrack(id), this.ctx.api.missionCoverage(id)]);
+      this.ctx.layers.mission.setTrack(track);
+      this.ctx.layers.mission.setCoverage(coverage);
+    } catch (err) {
+      showError(this.error, messageOf(err));
+    }
+  }
+
+  private async exportMission(id: number, what: "track" | "coverage"): Promise<void> {
+    try {
+      saveDownload(await this.ctx.api.exportMission(id, what));
+    } catch (err) {
+      showError(this.error, messageOf(err));
+    }
+  }
+}

@@ -1,0 +1,209 @@
+// Coverage planning for the selected field: the parameters form, the preview on the map and the figures.
+
+import { messageOf } from "../api";
+import { can, type AppContext } from "../context";
+import { h, replaceChildren, showError } from "../dom";
+import { formatDuration, formatLength, formatPercent } from "../format";
+import { SEGMENT_STYLES } from "../map/plan-layer";
+import type { Field, Pattern, Plan, PlanParams, PlanStats } from "../types";
+
+/** The planner's figures, in the order operators read them. */
+const FIGURES: Array<[keyof PlanStats & string, string, (v: number) => string]> = [
+  ["path_length_m", "Path length", formatLength],
+  ["cutting_length_m", "Cutting length", formatLength],
+  ["est_duration_s", "Estimated time", formatDuration],
+  ["predicted_missed_fraction", "Predicted missed area", (v) => formatPercent(v, 2)],
+  ["swaths", "Swaths", String],
+  ["turns", "Turns", String],
+  ["reversals", "Reversals", String],
+  ["angle_deg", "Swath angle", (v) => `${v.toFixed(1)}°`],
+  ["planning_seconds", "Planning time", (v) => `${v.toFixed(2)} s`],
+];
+
+export class PlanPanel {
+  readonly element: HTMLElement;
+  private readonly title = h("h3", {});
+  private readonly form: HTMLFormElement;
+  private readonly error = h("div", { class: "error", testid: "plan-error", role: "alert", hidden: true });
+  private readonly stats = h("div", { class: "stats", testid: "plan-stats" });
+  private readonly history = h("ul", { class: "item-list", testid: "plan-list" });
+  private readonly submit = h("button", { type: "submit", class: "primary", testid: "plan-submit" }, "Plan coverage");
+  private readonly inputs = {
+    cutWidth: h("input", { type: "number", testid: "plan-cut-width", min: 0.1, max: 20, step: 0.01, value: "2.4", required: true }),
+    turnRadius: h("input", { type: "number", testid: "plan-turn-radius", min: 0, max: 100, step: 0.01, value: "2.77", required: true }),
+    pattern: h(
+      "select",
+      { testid: "plan-pattern" },
+      h("option", { value: "auto" }, "Auto (best of both)"),
+      h("option", { value: "round_trip" }, "Round trip (with reversing)"),
+      h("option", { value: "boustrophedon" }, "Boustrophedon (U-turns)"),
+    ),
+    headland: h(
+      "select",
+      { testid: "plan-headland" },
+      h("option", { value: "auto" }, "Auto"),
+      ...Array.from({ length: 7 }, (_, i) => h("option", { value: String(i) }, String(i))),
+    ),
+    angle: h("input", { type: "number", testid: "plan-angle", min: -180, max: 180, step: 0.1, placeholder: "auto" }),
+  };
+
+  constructor(private readonly ctx: AppContext) {
+    const operator = can(ctx, "operator");
+    const i = this.inputs;
+    this.form = h(
+      "form",
+      { class: "plan-form", testid: "plan-form" },
+      h("label", {}, "Cutting width (m)", i.cutWidth),
+      h("label", {}, "Min. turning radius (m)", i.turnRadius),
+      h("label", {}, "Pattern", i.pattern),
+      h("label", {}, "Headland passes", i.headland),
+      h("label", {}, "Swath angle (° from east, empty = auto)", i.angle),
+      operator ? h("div", { class: "toolbar" }, this.submit) : null,
+    );
+    if (!operator) for (const el of Object.values(i)) el.disabled = true;
+    this.form.addEventListener("submit", (e) => {
+      e.preventDefault();
+      void this.plan();
+    });
+    this.element = h(
+      "section",
+      { class: "panel", testid: "plan-panel" },
+      this.title,
+      this.form,
+      this.error,
+      this.stats,
+      h(
+        "div",
+        { class: "legend", testid: "plan-legend" },
+        ...SEGMENT_STYLES.map((s) =>
+          h(
+            "span",
+            { class: "legend-item" },
+            h("span", {
+              class: "swatch",
+              style: `border-top: 3px ${s.options.dashArray ? "dashed" : "solid"} ${s.options.color}`,
+            }),
+            s.label,
+          ),
+        ),
+      ),
+      h("h3", { class: "list-title" }, "Plans of this field"),
+      this.history,
+    );
+    ctx.bus.on("field-selected", (f) => this.onField(f));
+    this.onField(null);
+  }
+
+  private params(): PlanParams {
+    const i = this.inputs;
+    const angle = i.angle.value.trim();
+    return {
+      cut_width_m: Number(i.cutWidth.value),
+      min_turn_radius_m: Number(i.turnRadius.value),
+      pattern: i.pattern.value as Pattern,
+      headland_passes: i.headland.value === "auto" ? "auto" : Number(i.headland.value),
+      angle_deg: angle === "" ? "auto" : Number(angle),
+    };
+  }
+
+  private onField(field: Field | null): void {
+    showError(this.error, "");
+    this.title.textContent = field ? `Plan for “${field.name}”` : "Plan";
+    this.form.hidden = !field;
+    if (!field) {
+      replaceChildren(this.stats, h("p", { class: "muted" }, "Select a field (Fields tab or the map) to plan its coverage."));
+      replaceChildren(this.history);
+      return;
+    }
+    const shown = this.ctx.layers.plan.shownPlanId;
+    const plan = shown !== null ? this.ctx.state.plans.get(shown) : undefined;
+    if (plan && plan.field_id === field.id) this.renderStats(plan);
+    else {
+      this.ctx.layers.plan.clear();
+      replaceChildren(this.stats);
+    }
+    void this.loadHistory(field.id);
+  }
+
+  private async loadHistory(fieldId: number): Promise<void> {
+    try {
+      const plans = await this.ctx.api.listPlans(fieldId);
+      for (const p of plans ?? []) this.ctx.state.plans.set(p.id, p);
+    } catch {
+      // the listing is a convenience; the plans made in this session are still shown
+    }
+    if (this.ctx.state.selectedFieldId === fieldId) this.renderHistory(fieldId);
+  }
+
+  private renderHistory(fieldId: number): void {
+    const plans = [...this.ctx.state.plans.values()].filter((p) => p.field_id === fieldId).sort((a, b) => b.id - a.id);
+    if (plans.length === 0) {
+      replaceChildren(this.history, h("li", { class: "empty" }, "No plans yet."));
+      return;
+    }
+    replaceChildren(
+      this.history,
+      ...plans.map((p) =>
+        h(
+          "li",
+          {
+            class: p.id === this.ctx.layers.plan.shownPlanId ? "item selected" : "item",
+            "data-plan-id": p.id,
+            onclick: () => this.show(p, true),
+          },
+          h("span", { class: "item-name" }, `Plan ${p.id}`),
+          h(
+            "span",
+            { class: "item-meta" },
+            `${String(p.params.pattern ?? "")} · ${p.params.cut_width_m ?? "?"} m` +
+              (typeof p.stats.path_length_m === "number" ? ` · ${formatLength(p.stats.path_length_m)}` : ""),
+          ),
+        ),
+      ),
+    );
+  }
+
+  private async plan(): Promise<void> {
+    const field = this.ctx.state.selectedField();
+    if (!field || this.submit.disabled) return;
+    showError(this.error, "");
+    this.submit.disabled = true;
+    this.submit.textContent = "Planning…";
+    try {
+      const plan = await this.ctx.api.createPlan(field.id, this.params());
+      this.ctx.state.plans.set(plan.id, plan);
+      this.show(plan, false);
+    } catch (err) {
+      showError(this.error, messageOf(err));
+    } finally {
+      this.submit.disabled = false;
+      this.submit.textContent = "Plan coverage";
+    }
+  }
+
+  private show(plan: Plan, fit: boolean): void {
+    const t0 = performance.now();
+    const points = this.ctx.layers.plan.show(plan);
+    if (fit) this.ctx.layers.plan.fit();
+    this.renderStats(plan, points, performance.now() - t0);
+    this.renderHistory(plan.field_id);
+    this.ctx.bus.emit("plan-ready", plan);
+  }
+
+  private renderStats(plan: Plan, points?: number, drawMs?: number): void {
+    const rows = FIGURES.filter(([key]) => typeof plan.stats[key] === "number").map(([key, label, fmt]) =>
+      h("div", { class: "stat", "data-stat": key }, h("dt", {}, label), h("dd", {}, fmt(plan.stats[key] as number))),
+    );
+    replaceChildren(
+      this.stats,
+      h("h4", {}, `Plan ${plan.id}`),
+      h("dl", { class: "stat-grid" }, ...rows),
+      points !== undefined
+        ? h("p", { class: "muted", testid: "plan-draw-info" }, `${points.toLocaleString("en-US")} points drawn in ${Math.round(drawMs ?? 0)} ms`)
+        : null,
+      can(this.ctx, "operator")
+        ? h("button", { testid: "plan-to-mission", onclick: () => this.ctx.bus.emit("tab-request", "missions") }, "Dispatch this plan…")
+        : null,
+    );
+  }
+}

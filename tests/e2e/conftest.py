@@ -1,0 +1,220 @@
+"""The real backend as a process (temp SQLite, the built UI) and a real Chromium driven by Playwright.
+
+Every page records the requests it makes; a test fails if any leaves 127.0.0.1 or the page throws.
+Screenshots go to test-artifacts/e2e/.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+DIST = REPO / "frontend" / "dist"
+ARTIFACTS = REPO / "test-artifacts" / "e2e"
+CHROMIUM = Path(os.environ.get("MOWFLEET_CHROMIUM", "/usr/bin/chromium"))
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+ADMIN_PASSWORD = "admin-pass-e2e-1"
+PASSWORD = "password-e2e-1"
+VIEWPORT = {"width": 1400, "height": 900}
+
+pytestmark = pytest.mark.e2e
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    base: str
+    tokens: dict[str, str] = field(default_factory=dict)
+
+    def headers(self, username: str = "admin") -> dict[str, str]:
+        return {"Authorization": f"Bearer {self.tokens[username]}"}
+
+    def api(self, method: str, path: str, username: str = "admin", **kw) -> httpx.Response:
+        return httpx.request(
+            method, f"{self.base}/api/v1{path}", headers=self.headers(username), timeout=10, **kw
+        )
+
+
+def _login(base: str, username: str, password: str) -> str:
+    r = httpx.post(f"{base}/api/v1/auth/token", data={"username": username, "password": password}, timeout=10)
+    r.raise_for_status()
+    return r.json()["access_token"]
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory) -> Iterator[Server]:
+    """`mowfleet serve` on a free port with its own SQLite database, serving frontend/dist."""
+    if not (DIST / "index.html").exists():
+        pytest.fail("the UI is not built: run `make frontend` (npm ci && npm run build in frontend/)")
+    data = tmp_path_factory.mktemp("e2e-server")
+    port = _free_port()
+    env = {
+        **os.environ,
+        "MOWFLEET_DATA_DIR": str(data),
+        "MOWFLEET_DATABASE_URL": f"sqlite:///{data / 'mowfleet.db'}",
+        "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
+        "MOWFLEET_STATIC_DIR": str(DIST),
+        "MOWFLEET_SIM_MOWERS": "0",
+        "MOWFLEET_TILE_URL": "",
+        "MOWFLEET_LOGIN_ATTEMPTS_PER_MINUTE": "1000",
+    }
+    log = (data / "server.log").open("w+")
+    proc = subprocess.Popen(
+        [Path(sys.executable).parent / "mowfleet", "serve", "--port", str(port)],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            pass
+        if time.monotonic() > deadline or proc.poll() is not None:
+            proc.kill()
+            log.seek(0)
+            pytest.fail("the backend did not start:\n" + log.read())
+        time.sleep(0.2)
+    srv = Server(base)
+    srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
+    for role in ("operator", "viewer"):
+        srv.api(
+            "POST", "/users", json={"username": role, "password": PASSWORD, "role": role}
+        ).raise_for_status()
+        srv.tokens[role] = _login(base, role, PASSWORD)
+    yield srv
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    log.close()
+
+
+@pytest.fixture(autouse=True)
+def no_fields(server) -> None:
+    """Each test starts with no fields."""
+    for f in server.api("GET", "/fields").json():
+        server.api("DELETE", f"/fields/{f['id']}").raise_for_status()
+
+
+@pytest.fixture(scope="session")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    if not CHROMIUM.exists():
+        pytest.fail(f"no Chromium at {CHROMIUM}: run `make browser`")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@dataclass
+class Watch:
+    """What a page did that a test may not want: requests leaving 127.0.0.1, uncaught errors."""
+
+    hosts: set[str] = field(default_factory=set)
+    foreign: list[str] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+
+@pytest.fixture
+def watch() -> Watch:
+    return Watch()
+
+
+@pytest.fixture
+def page(browser, server, watch, request):
+    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True, base_url=server.base)
+    pg = context.new_page()
+    pg.set_default_timeout(8000)
+
+    def on_request(req) -> None:
+        host = urlsplit(req.url).hostname
+        if host is None:  # data:, blob:
+            return
+        watch.hosts.add(host)
+        if host != "127.0.0.1":
+            watch.foreign.append(req.url)
+
+    pg.on("request", on_request)
+    pg.on("pageerror", lambda exc: watch.errors.append(str(exc)))
+    yield pg
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    try:
+        pg.screenshot(path=str(ARTIFACTS / f"{re.sub(r'[^A-Za-z0-9_]+', '_', request.node.name)}.png"))
+    finally:
+        context.close()
+    assert not watch.foreign, f"requests left 127.0.0.1: {watch.foreign[:5]}"
+    assert not watch.errors, f"uncaught errors in the page: {watch.errors[:5]}"
+
+
+class UI:
+    """The operator's moves on the page."""
+
+    def __init__(self, page, server: Server) -> None:
+        self.page = page
+        self.server = server
+
+    def login(self, username: str = "admin", password: str | None = None) -> None:
+        self.page.goto("/")
+        self.page.get_by_test_id("login-user").fill(username)
+        self.page.get_by_test_id("login-password").fill(
+            password or (ADMIN_PASSWORD if username == "admin" else PASSWORD)
+        )
+        self.page.get_by_test_id("login-submit").click()
+        self.page.get_by_test_id("role-badge").wait_for()
+
+    def goto(self, lat: float, lon: float) -> None:
+        """Centres the map on a position at zoom 18 with the map's own 'go to' box."""
+        self.page.get_by_test_id("goto-input").fill(f"{lat}, {lon}")
+        self.page.get_by_test_id("goto-submit").click()
+
+    def map_centre(self) -> tuple[float, float]:
+        box = self.page.get_by_test_id("map").bounding_box()
+        return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+    def click_polygon(self, offsets: list[tuple[float, float]]) -> None:
+        """Clicks the corners of a polygon (pixel offsets from the map centre), then the first one again."""
+        cx, cy = self.map_centre()
+        for dx, dy in [*offsets, offsets[0]]:
+            self.page.mouse.click(cx + dx, cy + dy)
+            self.page.wait_for_timeout(60)
+
+    def field_item(self, name: str):
+        return self.page.get_by_test_id("field-list").locator("li", has_text=name)
+
+
+@pytest.fixture
+def ui(page, server) -> UI:
+    return UI(page, server)
