@@ -211,6 +211,11 @@ class UI:
             self.page.mouse.click(cx + dx, cy + dy)
             self.page.wait_for_timeout(60)
 
+    def screenshot(self, name: str) -> None:
+        """Keeps a screenshot worth looking at under test-artifacts/e2e/."""
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        self.page.screenshot(path=str(ARTIFACTS / name))
+
     def field_item(self, name: str):
         return self.page.get_by_test_id("field-list").locator("li", has_text=name)
 

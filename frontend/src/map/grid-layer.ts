@@ -18,12 +18,11 @@ const COLORS = {
   halo: "rgba(240, 244, 238, 0.92)",
 };
 
-/** The smallest of 1, 2, 5 x 10^k that is at least `raw`. */
+/** The one of 1, 2, 5 x 10^k nearest to `raw` (on a log scale). */
 export function niceStep(raw: number): number {
-  const exp = Math.floor(Math.log10(raw));
-  const base = 10 ** exp;
-  for (const m of [1, 2, 5, 10]) if (m * base >= raw) return m * base;
-  return 10 * base;
+  const base = 10 ** Math.floor(Math.log10(raw));
+  const candidates = [1, 2, 5, 10].map((m) => m * base);
+  return candidates.reduce((best, c) => (Math.abs(Math.log(c / raw)) < Math.abs(Math.log(best / raw)) ? c : best));
 }
 
 function groupDigits(v: number): string {
@@ -168,7 +167,7 @@ export class MetricGridLayer extends L.Layer {
   private drawGraticule(map: L.Map, ctx: CanvasRenderingContext2D, size: L.Point): void {
     const b = map.getBounds();
     const degPerPx = (b.getEast() - b.getWest()) / size.x;
-    const step = DEGREE_STEPS.find((s) => s >= degPerPx * TARGET_PX) ?? 30;
+    const step = DEGREE_STEPS.find((s) => s >= degPerPx * TARGET_PX * 0.7) ?? 30;
     const south = Math.max(-85, b.getSouth());
     const north = Math.min(85, b.getNorth());
     ctx.lineWidth = 1;
