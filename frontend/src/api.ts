@@ -1,10 +1,12 @@
 // Typed client of the REST API under /api/v1. Every failure becomes an ApiError carrying the server's `detail`.
 
 import type {
+  AlertRecord,
   ExportFormat,
   FeatureCollection,
   Field,
   FieldInput,
+  GeoJsonObject,
   ImportFormat,
   Mission,
   Mower,
@@ -198,11 +200,22 @@ export class Api {
   listMissions(): Promise<Mission[] | null> {
     return orNullWhenMissing(this.call<Mission[]>("GET", "/missions"));
   }
-  missionCoverage(id: number): Promise<FeatureCollection> {
-    return this.call<FeatureCollection>("GET", `/missions/${id}/coverage`);
+  /** The mowed area: a GeoJSON Feature (Polygon / MultiPolygon) or FeatureCollection. */
+  missionCoverage(id: number): Promise<GeoJsonObject> {
+    return this.call<GeoJsonObject>("GET", `/missions/${id}/coverage`);
   }
+  /** The track as driven, in the plan format (FeatureCollection of LineStrings). */
   missionTrack(id: number): Promise<FeatureCollection> {
     return this.call<FeatureCollection>("GET", `/missions/${id}/track`);
+  }
+
+  // alerts
+  /** The alerts nobody has acknowledged yet; null when the server keeps no alerts. */
+  openAlerts(): Promise<AlertRecord[] | null> {
+    return orNullWhenMissing(this.call<AlertRecord[]>("GET", "/alerts", { query: { unacknowledged: "true" } }));
+  }
+  acknowledgeAlert(id: number): Promise<AlertRecord> {
+    return this.call<AlertRecord>("POST", `/alerts/${id}/acknowledge`);
   }
   exportMission(id: number, what: "track" | "coverage"): Promise<Download> {
     return this.download(`/missions/${id}/${what}`, {}, `mission-${id}-${what}.geojson`);

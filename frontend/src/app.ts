@@ -11,7 +11,7 @@ import { FleetLayer } from "./map/fleet-layer";
 import { createMap, parseLatLon } from "./map/map-view";
 import { MissionLayer } from "./map/mission-layer";
 import { PlanLayer } from "./map/plan-layer";
-import { AlertsBanner } from "./panels/alerts-panel";
+import { AlertsBanner, alertKey } from "./panels/alerts-panel";
 import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
@@ -109,28 +109,51 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
       liveBadge.textContent = LIVE_LABELS[status];
       liveBadge.className = `live live-${status}`;
     },
+    () => logout(false),
   );
 
   function onLive(msg: LiveMessage): void {
-    if (msg.type === "telemetry") {
-      const id = msg.mower_id ?? (msg as { id?: string }).id;
-      if (id) fleetPanel.telemetry(String(id), (msg.telemetry ?? msg) as Telemetry);
-    } else if (msg.type === "mission") {
-      const m = (msg.mission ?? msg) as Partial<Mission> & { mission_id?: number };
-      const id = m.id ?? m.mission_id;
-      if (typeof id === "number") missionsPanel.update({ ...m, id });
-    } else if (msg.type === "alert") {
-      const kind = msg.kind ?? msg.alert ?? "alert";
-      const at = msg.at ?? msg.ts ?? new Date().toISOString();
-      bus.emit("alert", {
-        key: msg.id !== undefined ? String(msg.id) : `${msg.mower_id ?? ""}|${kind}|${at}`,
-        id: msg.id,
-        mower_id: msg.mower_id,
-        mission_id: msg.mission_id,
-        kind,
-        message: msg.message ?? "",
-        at,
-      });
+    switch (msg.type) {
+      case "telemetry": {
+        if (!msg.mower_id) return;
+        const t = msg.telemetry ?? (msg as unknown as Telemetry);
+        fleetPanel.telemetry(msg.mower_id, t);
+        const missionId = t.mission_id;
+        if (typeof missionId === "number" && state.missions.has(missionId)) {
+          const patch: Partial<Mission> & { id: number } = { id: missionId };
+          if (typeof t.progress === "number") patch.progress = t.progress;
+          if (typeof msg.covered_fraction === "number") patch.covered_fraction = msg.covered_fraction;
+          missionsPanel.update(patch);
+        }
+        return;
+      }
+      case "mower":
+        if (msg.mower_id && typeof msg.online === "boolean") fleetPanel.setOnline(msg.mower_id, msg.online);
+        return;
+      case "mission": {
+        const m = (msg.mission ?? msg) as Partial<Mission> & { mission_id?: number; type?: string };
+        const id = typeof m.id === "number" ? m.id : m.mission_id;
+        if (typeof id !== "number") return;
+        const { type: _type, mission_id: _mid, ...patch } = m;
+        missionsPanel.update({ ...patch, id });
+        return;
+      }
+      case "alert": {
+        const kind = msg.code ?? msg.kind ?? "alert";
+        const at = msg.at ?? new Date().toISOString();
+        bus.emit("alert", {
+          key: alertKey(msg.id, msg.mower_id, kind, at),
+          id: msg.id,
+          mower_id: msg.mower_id,
+          mission_id: msg.mission_id,
+          kind,
+          message: msg.message ?? "",
+          at,
+        });
+        return;
+      }
+      default:
+        return;
     }
   }
 
@@ -138,6 +161,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     live.stop();
     fleetPanel.stop();
     missionsPanel.stop();
+    alerts.stop();
     const done = (): void => {
       clearSession();
       location.reload();
@@ -149,6 +173,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   void fieldsPanel.load();
   fleetPanel.start();
   missionsPanel.start();
+  alerts.start();
   live.start();
 }
 

@@ -1,5 +1,6 @@
 // The live feed: WebSocket /api/v1/live?token=..., JSON messages of type telemetry, mission or alert.
-// Reconnects with exponential backoff (1 s doubling to 30 s) for as long as it is wanted.
+// Reconnects with exponential backoff (1 s doubling to 30 s) for as long as it is wanted; a close with
+// code 4401 (token refused) ends the session instead.
 
 import { API_BASE } from "./api";
 import type { LiveMessage } from "./types";
@@ -7,6 +8,8 @@ import type { LiveMessage } from "./types";
 export type LiveStatus = "connecting" | "open" | "closed";
 
 const MIN_DELAY_MS = 1000;
+/** Close code of the server when the token is not (or no longer) valid. */
+const CLOSE_UNAUTHORIZED = 4401;
 const MAX_DELAY_MS = 30_000;
 
 export class LiveFeed {
@@ -19,6 +22,7 @@ export class LiveFeed {
     private readonly token: () => string | null,
     private readonly onMessage: (msg: LiveMessage) => void,
     private readonly onStatus: (status: LiveStatus) => void,
+    private readonly onUnauthorized: () => void = () => {},
   ) {}
 
   start(): void {
@@ -58,10 +62,15 @@ export class LiveFeed {
       }
       if (msg && typeof msg === "object" && "type" in msg) this.onMessage(msg as LiveMessage);
     };
-    ws.onclose = () => {
+    ws.onclose = (ev: CloseEvent) => {
       if (this.ws !== ws) return;
       this.ws = null;
       this.onStatus("closed");
+      if (ev.code === CLOSE_UNAUTHORIZED) {
+        this.stopped = true;
+        this.onUnauthorized();
+        return;
+      }
       if (this.stopped) return;
       this.timer = window.setTimeout(() => this.connect(), this.delay);
       this.delay = Math.min(MAX_DELAY_MS, this.delay * 2);

@@ -19,6 +19,12 @@ export interface LineStringFeature<P> {
   properties: P;
 }
 
+/** Any GeoJSON object (a Feature or a FeatureCollection, as the server sends it). */
+export interface GeoJsonObject {
+  type: string;
+  [member: string]: unknown;
+}
+
 export interface FeatureCollection<F = unknown> {
   type: "FeatureCollection";
   features: F[];
@@ -106,15 +112,29 @@ export interface Plan {
   created_at?: string;
 }
 
+/** The hybrid power system: engine, generator, battery pack. */
+export interface Power {
+  engine_on?: boolean;
+  fuel_pct?: number;
+  battery_pct?: number;
+  battery_v?: number;
+  [key: string]: unknown;
+}
+
 export interface Telemetry {
   lon?: number;
   lat?: number;
-  heading_deg?: number;
-  speed_mps?: number;
-  fix_quality?: number;
+  heading_deg?: number; // compass, 0 = north, clockwise
+  speed_mps?: number; // signed: negative when reversing
+  fix_quality?: number; // GGA quality, 4 = RTK fixed
   battery_pct?: number | null;
   fuel_pct?: number | null;
+  power?: Power;
+  mission_id?: number | null;
   progress?: number;
+  cutting?: boolean;
+  cross_track_m?: number | null;
+  safety?: string | null; // why the mower is halted, if it is
   [key: string]: unknown;
 }
 
@@ -132,31 +152,55 @@ export type MissionState = "pending" | "dispatched" | "running" | "paused" | "co
 
 export const ACTIVE_STATES: readonly MissionState[] = ["pending", "dispatched", "running", "paused"];
 
+export interface MissionTransition {
+  at: string;
+  from_state: string;
+  to_state: string;
+  by: string;
+  reason: string;
+}
+
 export interface Mission {
   id: number;
   plan_id: number;
   mower_id: string;
   state: MissionState;
-  progress?: number; // 0..1
-  covered_fraction?: number; // 0..1 of the field
-  covered_area_m2?: number;
-  missed_fraction?: number;
+  field_id?: number;
+  reason?: string;
+  progress?: number; // 0..1 along the plan
+  covered_fraction?: number; // 0..1 of the field mowed
+  predicted_covered_fraction?: number | null;
+  mowed_area_m2?: number;
+  field_area_m2?: number;
   created_at?: string;
+  updated_at?: string;
   started_at?: string | null;
-  finished_at?: string | null;
   ended_at?: string | null;
   duration_s?: number | null;
-  field_id?: number;
+  transitions?: MissionTransition[];
   [key: string]: unknown;
+}
+
+/** An alert as GET /alerts lists it. */
+export interface AlertRecord {
+  id: number;
+  mower_id: string;
+  mission_id: number | null;
+  code: string;
+  message: string;
+  at: string;
+  acknowledged_by: string | null;
+  acknowledged_at: string | null;
 }
 
 export type AlertKind = "fix_lost" | "obstacle" | "link_lost" | "low_battery" | string;
 
+/** An alert on screen until acknowledged. */
 export interface Alert {
-  key: string; // local identity, for acknowledgement
-  id?: number | string;
+  key: string; // local identity
+  id?: number; // the server's, when it keeps alerts
   mower_id?: string;
-  mission_id?: number;
+  mission_id?: number | null;
   kind: AlertKind;
   message: string;
   at: string;
@@ -164,16 +208,17 @@ export interface Alert {
 
 /** Messages of the WebSocket /api/v1/live. */
 export type LiveMessage =
-  | ({ type: "telemetry"; mower_id: string; telemetry?: Telemetry } & Telemetry)
-  | ({ type: "mission"; mission?: Mission } & Partial<Mission> & { mission_id?: number })
+  | { type: "hello"; user?: string; role?: Role }
+  | { type: "telemetry"; mower_id: string; telemetry?: Telemetry; covered_fraction?: number }
+  | { type: "mower"; mower_id: string; online?: boolean }
+  | ({ type: "mission"; mission_id?: number; mission?: Mission } & Partial<Mission>)
   | {
       type: "alert";
-      id?: number | string;
+      id?: number;
       mower_id?: string;
-      mission_id?: number;
+      mission_id?: number | null;
+      code?: string;
       kind?: string;
-      alert?: string;
       message?: string;
       at?: string;
-      ts?: string;
     };

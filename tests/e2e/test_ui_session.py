@@ -52,6 +52,7 @@ def test_operator_has_no_user_admin_and_admin_manages_users(ui, page):
     expect(page.get_by_test_id("draw-field")).to_be_visible()
     expect(page.get_by_test_id("tab-users")).to_have_count(0)
     page.get_by_test_id("logout").click()
+    expect(page.get_by_test_id("login-submit")).to_be_visible()
 
     ui.login("admin")
     page.get_by_test_id("tab-users").click()

@@ -1,7 +1,7 @@
 // A mission on the map: the area mowed so far (coverage polygons) and the track driven.
 
 import L from "./leaflet";
-import type { FeatureCollection } from "../types";
+import type { GeoJsonObject } from "../types";
 
 export class MissionLayer {
   private readonly coverage = L.geoJSON(undefined, {
@@ -18,18 +18,25 @@ export class MissionLayer {
     this.track.addTo(map);
   }
 
-  setCoverage(fc: FeatureCollection | null): void {
+  setCoverage(fc: GeoJsonObject | null): void {
     this.coverage.clearLayers();
-    if (fc) this.coverage.addData(fc as unknown as GeoJSON.GeoJsonObject);
+    if (fc && hasGeometry(fc)) this.coverage.addData(fc as unknown as GeoJSON.GeoJsonObject);
   }
 
-  setTrack(fc: FeatureCollection | null): void {
+  setTrack(fc: GeoJsonObject | null): void {
     this.track.clearLayers();
-    if (fc) this.track.addData(fc as unknown as GeoJSON.GeoJsonObject);
+    if (fc && hasGeometry(fc)) this.track.addData(fc as unknown as GeoJSON.GeoJsonObject);
   }
 
   clear(): void {
     this.setCoverage(null);
     this.setTrack(null);
   }
+}
+
+/** Leaflet throws on a Feature whose geometry has no coordinates (nothing mowed yet). */
+function hasGeometry(obj: GeoJsonObject): boolean {
+  if (obj.type === "FeatureCollection") return Array.isArray(obj.features) && obj.features.length > 0;
+  const geometry = (obj.type === "Feature" ? obj.geometry : obj) as { coordinates?: unknown } | null;
+  return Array.isArray(geometry?.coordinates) && geometry.coordinates.length > 0;
 }

@@ -1,10 +1,14 @@
-// Alerts from the mowers (fix lost, obstacle, link lost, low battery) stay in a banner over the map until
-// an operator acknowledges them.
+// Alerts from the mowers (fix lost, obstacle, link lost, low battery, ...) stay in a banner over the map
+// until an operator acknowledges them; the server records who acknowledged which alert.
 
-import { type AppContext } from "../context";
+import { ApiError, messageOf } from "../api";
+import { can, type AppContext } from "../context";
 import { h, replaceChildren } from "../dom";
 import { formatTime } from "../format";
-import type { Alert } from "../types";
+import type { Alert, AlertRecord } from "../types";
+
+const REFRESH_MS = 20_000;
+const SHOWN = 5;
 
 const KIND_LABELS: Record<string, string> = {
   fix_lost: "RTK fix lost",
@@ -13,41 +17,97 @@ const KIND_LABELS: Record<string, string> = {
   low_battery: "Low battery",
   low_fuel: "Low fuel",
   estop: "Emergency stop",
+  left_field: "Left the field",
 };
 
 export function kindLabel(kind: string): string {
   return KIND_LABELS[kind] ?? kind.replace(/_/g, " ");
 }
 
+export function alertKey(id: number | undefined, mowerId: string | undefined, kind: string, at: string): string {
+  return id !== undefined ? `id:${id}` : `${mowerId ?? ""}|${kind}|${at}`;
+}
+
+function fromRecord(r: AlertRecord): Alert {
+  return {
+    key: alertKey(r.id, r.mower_id, r.code, r.at),
+    id: r.id,
+    mower_id: r.mower_id,
+    mission_id: r.mission_id,
+    kind: r.code,
+    message: r.message,
+    at: r.at,
+  };
+}
+
 export class AlertsBanner {
   readonly element = h("div", { class: "alert-banner", testid: "alert-banner", role: "alert", hidden: true });
   readonly counter = h("span", { class: "alert-count", testid: "alert-count", hidden: true });
-  private readonly open: Alert[] = [];
+  private open: Alert[] = [];
+  private timer: number | undefined;
 
   constructor(private readonly ctx: AppContext) {
     ctx.bus.on("alert", (a) => this.add(a));
   }
 
-  add(alert: Alert): void {
-    if (this.open.some((a) => a.key === alert.key)) return;
-    this.open.unshift(alert);
-    this.render();
+  start(): void {
+    void this.refresh();
   }
 
-  private acknowledge(key: string): void {
-    const i = this.open.findIndex((a) => a.key === key);
-    if (i >= 0) this.open.splice(i, 1);
+  stop(): void {
+    window.clearTimeout(this.timer);
+  }
+
+  /** The server's open alerts: new ones appear, ones acknowledged elsewhere go. */
+  private async refresh(): Promise<void> {
+    try {
+      const records = await this.ctx.api.openAlerts();
+      if (records !== null) {
+        const keys = new Set(records.map((r) => alertKey(r.id, r.mower_id, r.code, r.at)));
+        this.open = this.open.filter((a) => a.id === undefined || keys.has(a.key));
+        for (const r of records) this.add(fromRecord(r), false);
+        this.render();
+      }
+    } catch {
+      // the live feed still brings new alerts
+    }
+    this.timer = window.setTimeout(() => void this.refresh(), REFRESH_MS);
+  }
+
+  add(alert: Alert, render = true): void {
+    if (this.open.some((a) => a.key === alert.key)) return;
+    this.open.push(alert);
+    this.open.sort((a, b) => Date.parse(b.at) - Date.parse(a.at));
+    if (render) this.render();
+  }
+
+  private async acknowledge(alert: Alert, button: HTMLButtonElement): Promise<void> {
+    button.disabled = true;
+    try {
+      if (alert.id !== undefined) await this.ctx.api.acknowledgeAlert(alert.id);
+    } catch (err) {
+      if (!(err instanceof ApiError && err.status === 404)) {
+        button.disabled = false;
+        button.title = messageOf(err);
+        return;
+      }
+    }
+    this.open = this.open.filter((a) => a.key !== alert.key);
     this.render();
   }
 
   private render(): void {
-    this.element.hidden = this.open.length === 0;
-    this.counter.hidden = this.open.length === 0;
-    this.counter.textContent = `${this.open.length} alert${this.open.length === 1 ? "" : "s"}`;
+    const n = this.open.length;
+    this.element.hidden = n === 0;
+    this.counter.hidden = n === 0;
+    this.counter.textContent = `${n} alert${n === 1 ? "" : "s"}`;
+    const operator = can(this.ctx, "operator");
     replaceChildren(
       this.element,
-      ...this.open.slice(0, 5).map((a) =>
-        h(
+      ...this.open.slice(0, SHOWN).map((a) => {
+        const ack = h("button", { testid: "alert-ack" }, "Acknowledge");
+        ack.addEventListener("click", () => void this.acknowledge(a, ack));
+        return h(
           "div",
           { class: `alert-item alert-${a.kind}`, testid: "alert-item", "data-alert-kind": a.kind },
           h("strong", {}, kindLabel(a.kind)),
@@ -56,10 +116,10 @@ export class AlertsBanner {
             { class: "alert-text", onclick: () => a.mower_id && this.ctx.bus.emit("mower-focus", a.mower_id) },
             `${this.ctx.state.mowerName(a.mower_id)}${a.message ? ` — ${a.message}` : ""} · ${formatTime(a.at)}`,
           ),
-          h("button", { testid: "alert-ack", onclick: () => this.acknowledge(a.key) }, "Acknowledge"),
-        ),
-      ),
-      this.open.length > 5 ? h("div", { class: "alert-more" }, `and ${this.open.length - 5} more`) : null,
+          operator ? ack : null,
+        );
+      }),
+      n > SHOWN ? h("div", { class: "alert-more" }, `and ${n - SHOWN} more`) : null,
     );
   }
 }

@@ -3,7 +3,7 @@
 import { messageOf } from "../api";
 import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
-import { fixLabel, formatPercent, formatSpeed, formatTime } from "../format";
+import { fixLabel, formatSpeed, formatTime } from "../format";
 import type { Mower, Telemetry } from "../types";
 
 const POLL_MS = 5000;
@@ -75,6 +75,18 @@ export class FleetPanel {
     }
   }
 
+  /** A mower came online or went offline (live feed). */
+  setOnline(mowerId: string, online: boolean): void {
+    const m = this.ctx.state.mowers.find((x) => x.id === mowerId);
+    if (!m) {
+      void this.poll(); // a mower we do not know yet
+      return;
+    }
+    m.online = online;
+    this.ctx.layers.fleet.update(m.id, m.telemetry, m);
+    this.render();
+  }
+
   private focus(id: string): void {
     this.focused = id;
     this.ctx.layers.fleet.focus(id);
@@ -102,13 +114,10 @@ export class FleetPanel {
   private row(m: Mower): HTMLElement {
     const t = m.telemetry ?? {};
     const fix = fixLabel(typeof t.fix_quality === "number" ? t.fix_quality : undefined);
-    const energy =
-      typeof t.battery_pct === "number"
-        ? `battery ${formatPercent(t.battery_pct / 100, 0)}`
-        : typeof t.fuel_pct === "number"
-          ? `fuel ${formatPercent(t.fuel_pct / 100, 0)}`
-          : "energy –";
-    const low = (t.battery_pct ?? t.fuel_pct ?? 100) < 20;
+    const { battery, fuel } = energyOf(t);
+    const speed = typeof t.speed_mps === "number" ? t.speed_mps : null;
+    const chip = (text: string, level = "", testid?: string): HTMLElement =>
+      h("span", { class: `chip ${level}`, testid }, text);
     return h(
       "li",
       {
@@ -122,16 +131,18 @@ export class FleetPanel {
         { class: "mower-head" },
         h("span", { class: `dot ${m.online ? "on" : "off"}`, title: m.online ? "online" : "offline" }),
         h("span", { class: "item-name" }, m.name),
-        h("span", { class: "item-meta" }, m.online ? "online" : `offline · last seen ${formatTime(m.last_seen)}`),
+        h("span", { class: "item-meta", testid: "mower-online" }, m.online ? "online" : `offline · last seen ${formatTime(m.last_seen)}`),
       ),
       h(
         "div",
         { class: "chips" },
-        h("span", { class: `chip ${fix.level}`, testid: "mower-fix" }, fix.text),
-        h("span", { class: `chip ${low ? "bad" : ""}`, testid: "mower-energy" }, energy),
-        h("span", { class: "chip" }, typeof t.speed_mps === "number" ? formatSpeed(t.speed_mps) : "speed –"),
-        h("span", { class: "chip", testid: "mower-mission" }, m.mission_id !== null && m.mission_id !== undefined ? `mission ${m.mission_id}` : "idle"),
-        m.approved ? null : h("span", { class: "chip warn" }, "not approved"),
+        chip(fix.text, fix.level, "mower-fix"),
+        battery !== null ? chip(`battery ${Math.round(battery)} %`, battery < 20 ? "bad" : "", "mower-battery") : null,
+        fuel !== null ? chip(`fuel ${Math.round(fuel)} %`, fuel < 15 ? "bad" : "", "mower-fuel") : null,
+        chip(speed === null ? "speed –" : `${formatSpeed(Math.abs(speed))}${speed < -0.05 ? " reversing" : ""}`, "", "mower-speed"),
+        chip(m.mission_id !== null && m.mission_id !== undefined ? `mission ${m.mission_id}` : "idle", "", "mower-mission"),
+        t.safety ? chip(`halted: ${t.safety}`, "bad", "mower-safety") : null,
+        m.approved ? null : chip("not approved", "warn"),
       ),
       !m.approved && can(this.ctx, "admin")
         ? h(
@@ -148,4 +159,13 @@ export class FleetPanel {
         : null,
     );
   }
+}
+
+/** Battery and fuel levels in percent, flat or under `power`. */
+export function energyOf(t: Telemetry): { battery: number | null; fuel: number | null } {
+  const pick = (...vs: unknown[]): number | null => {
+    for (const v of vs) if (typeof v === "number" && Number.isFinite(v)) return v;
+    return null;
+  };
+  return { battery: pick(t.battery_pct, t.power?.battery_pct), fuel: pick(t.fuel_pct, t.power?.fuel_pct) };
 }

@@ -23,17 +23,20 @@ const COMMANDS_BY_STATE: Record<MissionState, Array<"pause" | "resume" | "abort"
 
 /** progress as 0..1 whether the server sends a fraction or a percentage. */
 export function progressFraction(m: Mission): number {
-  const p = typeof m.progress === "number" ? m.progress : (m.covered_fraction ?? 0);
-  const f = p > 1 ? p / 100 : p;
-  return Math.min(1, Math.max(0, f));
+  return fractionOf(m.progress) ?? fractionOf(m.covered_fraction) ?? 0;
 }
 
 function durationOf(m: Mission): number | null {
   if (typeof m.duration_s === "number") return m.duration_s;
   const start = m.started_at ? Date.parse(m.started_at) : NaN;
-  const endIso = m.finished_at ?? m.ended_at;
-  const end = endIso ? Date.parse(endIso) : ACTIVE_STATES.includes(m.state) ? Date.now() : NaN;
+  const end = m.ended_at ? Date.parse(m.ended_at) : ACTIVE_STATES.includes(m.state) ? Date.now() : NaN;
   return Number.isFinite(start) && Number.isFinite(end) ? Math.max(0, (end - start) / 1000) : null;
+}
+
+/** A fraction 0..1, whether the server sends a fraction or a percentage. */
+function fractionOf(v: unknown): number | null {
+  if (typeof v !== "number" || !Number.isFinite(v)) return null;
+  return Math.min(1, Math.max(0, v > 1 ? v / 100 : v));
 }
 
 export class MissionsPanel {
@@ -276,9 +279,10 @@ export class MissionsPanel {
         h("div", { class: "progress-fill", style: `width: ${(fraction * 100).toFixed(1)}%` }),
         h("span", { class: "progress-text" }, formatPercent(fraction, 1)),
       ),
-      typeof m.covered_fraction === "number"
-        ? h("div", { class: "muted" }, `Field covered: ${formatPercent(m.covered_fraction > 1 ? m.covered_fraction / 100 : m.covered_fraction)}`)
+      fractionOf(m.covered_fraction) !== null
+        ? h("div", { class: "muted", testid: "mission-covered" }, `Field mowed: ${formatPercent(fractionOf(m.covered_fraction)!)}`)
         : null,
+      m.reason ? h("div", { class: "muted", testid: "mission-reason" }, m.reason) : null,
       operator
         ? h(
             "div",
@@ -324,9 +328,10 @@ export class MissionsPanel {
     const plan = this.ctx.state.plans.get(m.plan_id);
     const fieldId = m.field_id ?? plan?.field_id;
     const field = this.ctx.state.fields.find((f) => f.id === fieldId);
-    const covered = typeof m.covered_fraction === "number" ? (m.covered_fraction > 1 ? m.covered_fraction / 100 : m.covered_fraction) : null;
-    const mowedArea = m.covered_area_m2 ?? (covered !== null && field ? covered * field.area_m2 : null);
-    const missed = m.missed_fraction ?? (covered !== null ? 1 - covered : null);
+    const covered = fractionOf(m.covered_fraction);
+    const fieldArea = m.field_area_m2 ?? field?.area_m2;
+    const mowedArea = m.mowed_area_m2 ?? (covered !== null && fieldArea !== undefined ? covered * fieldArea : null);
+    const missedArea = covered !== null && fieldArea !== undefined ? (1 - covered) * fieldArea : null;
     const duration = durationOf(m);
     replaceChildren(
       this.report,
@@ -338,9 +343,11 @@ export class MissionsPanel {
         h("div", { class: "stat" }, h("dt", {}, "Mower"), h("dd", {}, this.ctx.state.mowerName(m.mower_id))),
         h("div", { class: "stat" }, h("dt", {}, "Area mowed"), h("dd", { testid: "report-area" }, mowedArea !== null ? formatArea(mowedArea) : "–")),
         h("div", { class: "stat" }, h("dt", {}, "Duration"), h("dd", { testid: "report-duration" }, duration !== null ? formatDuration(duration) : "–")),
-        h("div", { class: "stat" }, h("dt", {}, "Missed area"), h("dd", { testid: "report-missed" }, missed !== null ? formatPercent(missed, 2) : "–")),
+        h("div", { class: "stat" }, h("dt", {}, "Missed area"), h("dd", { testid: "report-missed" }, missedArea !== null && covered !== null ? `${formatArea(missedArea)} · ${formatPercent(1 - covered, 2)}` : "–")),
         h("div", { class: "stat" }, h("dt", {}, "Started"), h("dd", {}, formatTime(m.started_at))),
+        h("div", { class: "stat" }, h("dt", {}, "Ended"), h("dd", {}, formatTime(m.ended_at))),
       ),
+      m.reason ? h("p", { class: "muted" }, m.reason) : null,
       h(
         "div",
         { class: "toolbar" },
