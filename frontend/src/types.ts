@@ -122,6 +122,7 @@ export interface Power {
 }
 
 export interface Telemetry {
+  t?: number; // the agent's clock, unix seconds
   lon?: number;
   lat?: number;
   heading_deg?: number; // compass, 0 = north, clockwise

@@ -211,6 +211,15 @@ class UI:
             self.page.mouse.click(cx + dx, cy + dy)
             self.page.wait_for_timeout(60)
 
+    def fill(self, values: dict[str, str]) -> None:
+        """Fills form controls by data-testid: text is typed, a <select> gets the option of that value."""
+        for testid, value in values.items():
+            control = self.page.get_by_test_id(testid)
+            if control.evaluate("el => el.tagName") == "SELECT":
+                control.select_option(value)
+            else:
+                control.fill(value)
+
     def screenshot(self, name: str) -> None:
         """Keeps a screenshot worth looking at under test-artifacts/e2e/."""
         ARTIFACTS.mkdir(parents=True, exist_ok=True)

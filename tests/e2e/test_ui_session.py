@@ -56,9 +56,7 @@ def test_operator_has_no_user_admin_and_admin_manages_users(ui, page):
 
     ui.login("admin")
     page.get_by_test_id("tab-users").click()
-    page.get_by_test_id("user-name").fill("night-shift")
-    page.get_by_test_id("user-password").fill("short")
-    page.get_by_test_id("user-role").select_option("operator")
+    ui.fill({"user-name": "night-shift", "user-password": "short", "user-role": "operator"})
     page.get_by_test_id("user-create").click()
     expect(page.get_by_test_id("user-error")).to_contain_text("password")
     page.get_by_test_id("user-password").fill("long-enough-1")

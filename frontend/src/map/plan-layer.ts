@@ -13,9 +13,9 @@ export interface SegmentStyle {
 
 /** Legend order; the first matching rule styles a segment. */
 export const SEGMENT_STYLES: SegmentStyle[] = [
-  { key: "reverse", label: "Reversing", options: { color: "#c026d3", weight: 2.5, dashArray: "5 4" } },
+  { key: "reverse", label: "Reversing", options: { color: "#dc2626", weight: 2.5, dashArray: "5 4" } },
   { key: "swath", label: "Swath (cutting)", options: { color: "#15803d", weight: 2 } },
-  { key: "headland", label: "Headland pass", options: { color: "#1d4ed8", weight: 2.5 } },
+  { key: "headland", label: "Headland pass", options: { color: "#6d28d9", weight: 2.5 } },
   { key: "turn", label: "Turn", options: { color: "#ea580c", weight: 1.8 } },
   { key: "transit", label: "Transit (not cutting)", options: { color: "#64748b", weight: 1.8, dashArray: "2 5" } },
 ];

@@ -51,6 +51,11 @@ export class FleetPanel {
   }
 
   private setMowers(mowers: Mower[]): void {
+    // a list fetched a moment ago may be older than what the live feed has brought since
+    for (const m of mowers) {
+      const known = this.ctx.state.mowers.find((x) => x.id === m.id)?.telemetry;
+      if (known && isNewer(known, m.telemetry)) m.telemetry = known;
+    }
     this.ctx.state.mowers = mowers;
     this.ctx.layers.fleet.setMowers(mowers);
     this.ctx.bus.emit("mowers-changed", mowers);
@@ -159,6 +164,11 @@ export class FleetPanel {
         : null,
     );
   }
+}
+
+/** Whether telemetry `a` is more recent than `b` by the agent's clock `t` (unix seconds). */
+function isNewer(a: Telemetry, b: Telemetry | null): boolean {
+  return typeof a.t === "number" && (typeof b?.t !== "number" || a.t > b.t);
 }
 
 /** Battery and fuel levels in percent, flat or under `power`. */

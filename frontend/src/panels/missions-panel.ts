@@ -9,6 +9,7 @@ import { ACTIVE_STATES, type Mission, type MissionState } from "../types";
 
 const POLL_MS = 2000;
 const COVERAGE_MS = 5000;
+const COVERAGE_MIN_MS = 1000;
 const HISTORY_MS = 15_000;
 
 const COMMANDS_BY_STATE: Record<MissionState, Array<"pause" | "resume" | "abort">> = {
@@ -52,6 +53,8 @@ export class MissionsPanel {
   private pollTimer: number | undefined;
   private coverageTimer: number | undefined;
   private historyTimer: number | undefined;
+  private coverageFetchedAt = 0;
+  private coverageQueued = false;
 
   constructor(private readonly ctx: AppContext) {
     const operator = can(ctx, "operator");
@@ -186,8 +189,10 @@ export class MissionsPanel {
     const m = { ...(old ?? {}), ...patch } as Mission;
     this.ctx.state.missions.set(m.id, m);
     if (this.current?.id === m.id) {
+      const ended = old !== undefined && ACTIVE_STATES.includes(old.state) && !ACTIVE_STATES.includes(m.state);
       this.current = m;
       this.renderCard();
+      if (ended || (m.covered_fraction ?? 0) > (old?.covered_fraction ?? 0) + 0.002) this.coverageSoon(m.id);
     } else if (!this.current && m.state && ACTIVE_STATES.includes(m.state)) {
       this.track(m);
       return;
@@ -209,6 +214,7 @@ export class MissionsPanel {
 
   private async pollCoverage(id: number): Promise<void> {
     if (this.current?.id !== id) return;
+    this.coverageFetchedAt = Date.now();
     try {
       this.ctx.layers.mission.setCoverage(await this.ctx.api.missionCoverage(id));
     } catch {
@@ -217,6 +223,18 @@ export class MissionsPanel {
     if (this.current?.id === id && ACTIVE_STATES.includes(this.current.state)) {
       this.coverageTimer = window.setTimeout(() => void this.pollCoverage(id), COVERAGE_MS);
     }
+  }
+
+  /** Fetches the mowed area again shortly (at most every COVERAGE_MIN_MS) when the mission moved on. */
+  private coverageSoon(id: number): void {
+    if (this.coverageQueued) return;
+    this.coverageQueued = true;
+    const wait = Math.max(0, this.coverageFetchedAt + COVERAGE_MIN_MS - Date.now());
+    window.setTimeout(() => {
+      this.coverageQueued = false;
+      window.clearTimeout(this.coverageTimer);
+      void this.pollCoverage(id);
+    }, wait);
   }
 
   private async loadHistory(): Promise<void> {
