@@ -41,7 +41,7 @@ test: venv frontend browser
 	$(BIN)/ruff check backend onboard_agent protocol tests bench migrations
 	$(BIN)/python -m pytest
 
-bench: venv
+bench: venv frontend browser
 	@for b in bench/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 clean:

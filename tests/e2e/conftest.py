@@ -6,45 +6,21 @@ Screenshots go to test-artifacts/e2e/.
 
 from __future__ import annotations
 
-import os
 import re
-import socket
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
+from contextlib import ExitStack
 from dataclasses import dataclass, field
-from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-DIST = REPO / "frontend" / "dist"
+from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, BackendFailed, running_backend
+
 ARTIFACTS = REPO / "test-artifacts" / "e2e"
-CHROMIUM = Path(os.environ.get("MOWFLEET_CHROMIUM", "/usr/bin/chromium"))
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 ADMIN_PASSWORD = "admin-pass-e2e-1"
 PASSWORD = "password-e2e-1"
 VIEWPORT = {"width": 1400, "height": 900}
-
-pytestmark = pytest.mark.e2e
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -73,51 +49,18 @@ def server(tmp_path_factory) -> Iterator[Server]:
     if not (DIST / "index.html").exists():
         pytest.fail("the UI is not built: run `make frontend` (npm ci && npm run build in frontend/)")
     data = tmp_path_factory.mktemp("e2e-server")
-    port = _free_port()
-    env = {
-        **os.environ,
-        "MOWFLEET_DATA_DIR": str(data),
-        "MOWFLEET_DATABASE_URL": f"sqlite:///{data / 'mowfleet.db'}",
-        "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
-        "MOWFLEET_STATIC_DIR": str(DIST),
-        "MOWFLEET_SIM_MOWERS": "0",
-        "MOWFLEET_TILE_URL": "",
-        "MOWFLEET_LOGIN_ATTEMPTS_PER_MINUTE": "1000",
-    }
-    log = (data / "server.log").open("w+")
-    proc = subprocess.Popen(
-        [Path(sys.executable).parent / "mowfleet", "serve", "--port", str(port)],
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
-    while True:
+    with ExitStack() as stack:
         try:
-            if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        if time.monotonic() > deadline or proc.poll() is not None:
-            proc.kill()
-            log.seek(0)
-            pytest.fail("the backend did not start:\n" + log.read())
-        time.sleep(0.2)
-    srv = Server(base)
-    srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
-    for role in ("operator", "viewer"):
-        srv.api(
-            "POST", "/users", json={"username": role, "password": PASSWORD, "role": role}
-        ).raise_for_status()
-        srv.tokens[role] = _login(base, role, PASSWORD)
-    yield srv
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-    log.close()
+            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
+        except BackendFailed as exc:
+            pytest.fail(str(exc))
+        srv = Server(base)
+        srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
+        for role in ("operator", "viewer"):
+            user = {"username": role, "password": PASSWORD, "role": role}
+            srv.api("POST", "/users", json=user).raise_for_status()
+            srv.tokens[role] = _login(base, role, PASSWORD)
+        yield srv
 
 
 @pytest.fixture(autouse=True)
@@ -125,6 +68,12 @@ def no_fields(server) -> None:
     """Each test starts with no fields."""
     for f in server.api("GET", "/fields").json():
         server.api("DELETE", f"/fields/{f['id']}").raise_for_status()
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        if "/tests/e2e/" in str(item.path):
+            item.add_marker(pytest.mark.e2e)
 
 
 @pytest.fixture(scope="session")
