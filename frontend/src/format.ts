@@ -40,6 +40,12 @@ export function formatTime(iso: string | null | undefined): string {
   return Number.isNaN(d.getTime()) ? iso : d.toLocaleString("en-GB", { hour12: false });
 }
 
+/** The time of day (hh:mm:ss) of an ISO time stamp. */
+export function formatClock(iso: string): string {
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? iso : d.toLocaleTimeString("en-GB", { hour12: false });
+}
+
 /** NMEA GGA fix quality as operators know it. */
 export function fixLabel(q: number | undefined): { text: string; level: "good" | "warn" | "bad" } {
   switch (q) {

@@ -117,7 +117,7 @@ def test_fleet_list_markers_and_a_mission_from_dispatch_to_report(ui, page, stub
     m2 = page.get_by_test_id("mower-list").locator("[data-mower-id=m2]")
     expect(m2).to_contain_text("offline")
     expect(m2).to_contain_text("not approved")
-    expect(m2.get_by_test_id("approve-mower")).to_have_count(0)  # admins approve
+    expect(m2.get_by_test_id("approve-mower")).to_be_hidden()  # admins approve
     marker = page.locator(".mf-mower[data-mower-id=m1] svg")
     expect(marker).to_have_attribute("style", re.compile(r"rotate\(90deg\)"))
     m1.click()

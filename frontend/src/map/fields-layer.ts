@@ -31,6 +31,7 @@ export class FieldsLayer {
       if (handler && layer instanceof L.Polygon) handler(layer);
       else layer.remove();
     });
+    map.on("pm:drawend", () => this.setDrawing(false));
   }
 
   setFields(fields: Field[]): void {
@@ -87,7 +88,11 @@ export class FieldsLayer {
   /** Starts drawing a polygon with clicks; the first corner clicked again finishes it. */
   private draw(style: L.PathOptions, done: (layer: L.Polygon) => void): void {
     this.cancelDraw();
-    this.onCreate = done;
+    this.onCreate = (layer) => {
+      this.setDrawing(false);
+      done(layer);
+    };
+    this.setDrawing(true);
     this.map.pm.enableDraw("Polygon", {
       pathOptions: style,
       templineStyle: { color: style.color ?? "#c2410c" },
@@ -99,7 +104,13 @@ export class FieldsLayer {
 
   cancelDraw(): void {
     this.onCreate = null;
+    this.setDrawing(false);
     this.map.pm.disableDraw();
+  }
+
+  /** While drawing, mower markers let clicks through to the map: every click places a corner. */
+  private setDrawing(on: boolean): void {
+    this.map.getContainer().classList.toggle("mf-drawing", on);
   }
 
   isDrawing(): boolean {

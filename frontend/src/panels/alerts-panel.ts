@@ -4,11 +4,11 @@
 import { ApiError, messageOf } from "../api";
 import { can, type AppContext } from "../context";
 import { h, replaceChildren } from "../dom";
-import { formatTime } from "../format";
+import { formatClock, formatTime } from "../format";
 import type { Alert, AlertRecord } from "../types";
 
 const REFRESH_MS = 20_000;
-const SHOWN = 5;
+const SHOWN = 3;
 
 const KIND_LABELS: Record<string, string> = {
   fix_lost: "RTK fix lost",
@@ -48,6 +48,7 @@ export class AlertsBanner {
 
   constructor(private readonly ctx: AppContext) {
     ctx.bus.on("alert", (a) => this.add(a));
+    ctx.bus.on("mowers-changed", () => this.render()); // mower names
   }
 
   start(): void {
@@ -96,15 +97,18 @@ export class AlertsBanner {
     this.render();
   }
 
+  private expanded = false;
+
   private render(): void {
     const n = this.open.length;
+    if (n <= SHOWN) this.expanded = false;
     this.element.hidden = n === 0;
     this.counter.hidden = n === 0;
     this.counter.textContent = `${n} alert${n === 1 ? "" : "s"}`;
     const operator = can(this.ctx, "operator");
     replaceChildren(
       this.element,
-      ...this.open.slice(0, SHOWN).map((a) => {
+      ...this.open.slice(0, this.expanded ? n : SHOWN).map((a) => {
         const ack = h("button", { testid: "alert-ack" }, "Acknowledge");
         ack.addEventListener("click", () => void this.acknowledge(a, ack));
         return h(
@@ -113,13 +117,31 @@ export class AlertsBanner {
           h("strong", {}, kindLabel(a.kind)),
           h(
             "span",
-            { class: "alert-text", onclick: () => a.mower_id && this.ctx.bus.emit("mower-focus", a.mower_id) },
-            `${this.ctx.state.mowerName(a.mower_id)}${a.message ? ` — ${a.message}` : ""} · ${formatTime(a.at)}`,
+            {
+              class: "alert-text",
+              title: `${a.message} (${formatTime(a.at)})`,
+              onclick: () => a.mower_id && this.ctx.bus.emit("mower-focus", a.mower_id),
+            },
+            `${this.ctx.state.mowerName(a.mower_id)}${a.message ? ` — ${a.message}` : ""}`,
           ),
+          h("span", { class: "alert-time" }, formatClock(a.at)),
           operator ? ack : null,
         );
       }),
-      n > SHOWN ? h("div", { class: "alert-more" }, `and ${n - SHOWN} more`) : null,
+      n > SHOWN
+        ? h(
+            "button",
+            {
+              class: "alert-more",
+              testid: "alert-more",
+              onclick: () => {
+                this.expanded = !this.expanded;
+                this.render();
+              },
+            },
+            this.expanded ? "Show fewer" : `${n - SHOWN} more alert${n - SHOWN === 1 ? "" : "s"}…`,
+          )
+        : null,
     );
   }
 }

@@ -17,6 +17,7 @@ export class FleetPanel {
   private timer: number | undefined;
   private renderQueued = false;
   private focused: string | null = null;
+  private rows = new Map<string, MowerRow>();
 
   constructor(private readonly ctx: AppContext) {
     this.element = h("section", { class: "panel", testid: "fleet-panel" }, this.status, this.error, this.list);
@@ -110,60 +111,80 @@ export class FleetPanel {
   private render(): void {
     const mowers = this.ctx.state.mowers;
     if (mowers.length === 0) {
+      this.rows.clear();
       replaceChildren(this.list, h("li", { class: "empty" }, "No mowers."));
       return;
     }
-    replaceChildren(this.list, ...mowers.map((m) => this.row(m)));
+    const ids = mowers.map((m) => m.id);
+    if (ids.join("\n") !== [...this.rows.keys()].join("\n")) {
+      this.rows = new Map(mowers.map((m) => [m.id, this.rows.get(m.id) ?? new MowerRow(m.id, this.ctx)]));
+      replaceChildren(this.list, ...[...this.rows.values()].map((r) => r.element));
+    }
+    for (const m of mowers) this.rows.get(m.id)?.update(m, m.id === this.focused, () => void this.approve(m));
   }
+}
 
-  private row(m: Mower): HTMLElement {
-    const t = m.telemetry ?? {};
-    const fix = fixLabel(typeof t.fix_quality === "number" ? t.fix_quality : undefined);
-    const { battery, fuel } = energyOf(t);
-    const speed = typeof t.speed_mps === "number" ? t.speed_mps : null;
-    const chip = (text: string, level = "", testid?: string): HTMLElement =>
-      h("span", { class: `chip ${level}`, testid }, text);
-    return h(
+/** One mower in the list; its elements stay while telemetry streams in, only their text changes. */
+class MowerRow {
+  readonly element: HTMLElement;
+  private readonly dot = h("span", { class: "dot" });
+  private readonly name = h("span", { class: "item-name" });
+  private readonly online = h("span", { class: "item-meta", testid: "mower-online" });
+  private readonly chips = h("div", { class: "chips" });
+  private readonly approveButton = h("button", { testid: "approve-mower" }, "Approve");
+  private onApprove: () => void = () => {};
+  private signature = "";
+
+  constructor(
+    id: string,
+    private readonly ctx: AppContext,
+  ) {
+    this.approveButton.addEventListener("click", (e) => {
+      e.stopPropagation();
+      this.onApprove();
+    });
+    this.element = h(
       "li",
-      {
-        class: `item mower${m.id === this.focused ? " selected" : ""}`,
-        "data-mower-id": m.id,
-        tabindex: 0,
-        onclick: () => this.ctx.bus.emit("mower-focus", m.id),
-      },
-      h(
-        "div",
-        { class: "mower-head" },
-        h("span", { class: `dot ${m.online ? "on" : "off"}`, title: m.online ? "online" : "offline" }),
-        h("span", { class: "item-name" }, m.name),
-        h("span", { class: "item-meta", testid: "mower-online" }, m.online ? "online" : `offline · last seen ${formatTime(m.last_seen)}`),
-      ),
-      h(
-        "div",
-        { class: "chips" },
-        chip(fix.text, fix.level, "mower-fix"),
-        battery !== null ? chip(`battery ${Math.round(battery)} %`, battery < 20 ? "bad" : "", "mower-battery") : null,
-        fuel !== null ? chip(`fuel ${Math.round(fuel)} %`, fuel < 15 ? "bad" : "", "mower-fuel") : null,
-        chip(speed === null ? "speed –" : `${formatSpeed(Math.abs(speed))}${speed < -0.05 ? " reversing" : ""}`, "", "mower-speed"),
-        chip(m.mission_id !== null && m.mission_id !== undefined ? `mission ${m.mission_id}` : "idle", "", "mower-mission"),
-        t.safety ? chip(`halted: ${t.safety}`, "bad", "mower-safety") : null,
-        m.approved ? null : chip("not approved", "warn"),
-      ),
-      !m.approved && can(this.ctx, "admin")
-        ? h(
-            "button",
-            {
-              testid: "approve-mower",
-              onclick: (e: Event) => {
-                e.stopPropagation();
-                void this.approve(m);
-              },
-            },
-            "Approve",
-          )
-        : null,
+      { class: "item mower", "data-mower-id": id, tabindex: 0, onclick: () => ctx.bus.emit("mower-focus", id) },
+      h("div", { class: "mower-head" }, this.dot, this.name, this.online),
+      this.chips,
+      this.approveButton,
     );
   }
+
+  update(m: Mower, focused: boolean, onApprove: () => void): void {
+    this.onApprove = onApprove;
+    this.element.classList.toggle("selected", focused);
+    this.dot.className = `dot ${m.online ? "on" : "off"}`;
+    this.dot.title = m.online ? "online" : "offline";
+    this.name.textContent = m.name;
+    this.online.textContent = m.online ? "online" : `offline · last seen ${formatTime(m.last_seen)}`;
+    this.approveButton.hidden = m.approved || !can(this.ctx, "admin");
+    const chips = chipsOf(m);
+    const signature = JSON.stringify(chips);
+    if (signature !== this.signature) {
+      this.signature = signature;
+      replaceChildren(this.chips, ...chips.map(([text, level, testid]) => h("span", { class: `chip ${level}`, testid }, text)));
+    }
+  }
+}
+
+/** The state of a mower as chips: [text, level, testid]. */
+function chipsOf(m: Mower): Array<[string, string, string]> {
+  const t = m.telemetry ?? {};
+  const fix = fixLabel(typeof t.fix_quality === "number" ? t.fix_quality : undefined);
+  const { battery, fuel } = energyOf(t);
+  const speed = typeof t.speed_mps === "number" ? t.speed_mps : null;
+  const chips: Array<[string, string, string]> = [[fix.text, fix.level, "mower-fix"]];
+  if (battery !== null) chips.push([`battery ${Math.round(battery)} %`, battery < 20 ? "bad" : "", "mower-battery"]);
+  if (fuel !== null) chips.push([`fuel ${Math.round(fuel)} %`, fuel < 15 ? "bad" : "", "mower-fuel"]);
+  const moving = speed === null ? "speed –" : `${formatSpeed(Math.abs(speed))}${speed < -0.05 ? " reversing" : ""}`;
+  chips.push([moving, "", "mower-speed"]);
+  const mission = m.mission_id !== null && m.mission_id !== undefined ? `mission ${m.mission_id}` : "idle";
+  chips.push([mission, "", "mower-mission"]);
+  if (t.safety) chips.push([`halted: ${t.safety}`, "bad", "mower-safety"]);
+  if (!m.approved) chips.push(["not approved", "warn", "mower-approval"]);
+  return chips;
 }
 
 /** Whether telemetry `a` is more recent than `b` by the agent's clock `t` (unix seconds). */

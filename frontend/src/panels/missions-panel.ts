@@ -5,39 +5,20 @@ import { messageOf, saveDownload } from "../api";
 import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
 import { formatArea, formatDuration, formatPercent, formatTime } from "../format";
-import { ACTIVE_STATES, type Mission, type MissionState } from "../types";
+import { ACTIVE_STATES, type Mission } from "../types";
+import { fractionOf, MissionCard, type MissionCommand } from "./mission-card";
 
 const POLL_MS = 2000;
 const COVERAGE_MS = 5000;
 const COVERAGE_MIN_MS = 1000;
+const COVERAGE_STEP = 0.002; // of the field: fetch the mowed area again when it grew by this much
 const HISTORY_MS = 15_000;
-
-const COMMANDS_BY_STATE: Record<MissionState, Array<"pause" | "resume" | "abort">> = {
-  pending: ["abort"],
-  dispatched: ["pause", "abort"],
-  running: ["pause", "abort"],
-  paused: ["resume", "abort"],
-  completed: [],
-  aborted: [],
-  failed: [],
-};
-
-/** progress as 0..1 whether the server sends a fraction or a percentage. */
-export function progressFraction(m: Mission): number {
-  return fractionOf(m.progress) ?? fractionOf(m.covered_fraction) ?? 0;
-}
 
 function durationOf(m: Mission): number | null {
   if (typeof m.duration_s === "number") return m.duration_s;
   const start = m.started_at ? Date.parse(m.started_at) : NaN;
   const end = m.ended_at ? Date.parse(m.ended_at) : ACTIVE_STATES.includes(m.state) ? Date.now() : NaN;
   return Number.isFinite(start) && Number.isFinite(end) ? Math.max(0, (end - start) / 1000) : null;
-}
-
-/** A fraction 0..1, whether the server sends a fraction or a percentage. */
-function fractionOf(v: unknown): number | null {
-  if (typeof v !== "number" || !Number.isFinite(v)) return null;
-  return Math.min(1, Math.max(0, v > 1 ? v / 100 : v));
 }
 
 export class MissionsPanel {
@@ -54,6 +35,8 @@ export class MissionsPanel {
   private coverageTimer: number | undefined;
   private historyTimer: number | undefined;
   private coverageFetchedAt = 0;
+  private coverageFetchedFraction = 0;
+  private cardView: MissionCard | null = null;
   private coverageQueued = false;
 
   constructor(private readonly ctx: AppContext) {
@@ -155,7 +138,7 @@ export class MissionsPanel {
     }
   }
 
-  private async command(cmd: "pause" | "resume" | "abort"): Promise<void> {
+  private async command(cmd: MissionCommand): Promise<void> {
     const m = this.current;
     if (!m) return;
     showError(this.error, "");
@@ -192,12 +175,12 @@ export class MissionsPanel {
       const ended = old !== undefined && ACTIVE_STATES.includes(old.state) && !ACTIVE_STATES.includes(m.state);
       this.current = m;
       this.renderCard();
-      if (ended || (m.covered_fraction ?? 0) > (old?.covered_fraction ?? 0) + 0.002) this.coverageSoon(m.id);
+      if (ended || (m.covered_fraction ?? 0) > this.coverageFetchedFraction + COVERAGE_STEP) this.coverageSoon(m.id);
     } else if (!this.current && m.state && ACTIVE_STATES.includes(m.state)) {
       this.track(m);
       return;
     }
-    this.renderHistory();
+    if (!old || old.state !== m.state) this.renderHistory();
   }
 
   private async pollMission(id: number): Promise<void> {
@@ -215,6 +198,7 @@ export class MissionsPanel {
   private async pollCoverage(id: number): Promise<void> {
     if (this.current?.id !== id) return;
     this.coverageFetchedAt = Date.now();
+    this.coverageFetchedFraction = this.current?.covered_fraction ?? 0;
     try {
       this.ctx.layers.mission.setCoverage(await this.ctx.api.missionCoverage(id));
     } catch {
@@ -263,57 +247,20 @@ export class MissionsPanel {
     const m = this.current;
     if (!m) {
       this.card.hidden = true;
+      this.cardView = null;
       return;
     }
-    this.card.hidden = false;
-    const fraction = progressFraction(m);
-    const allowed = COMMANDS_BY_STATE[m.state] ?? [];
-    const operator = can(this.ctx, "operator");
-    const button = (cmd: "pause" | "resume" | "abort", label: string, cls = ""): HTMLButtonElement =>
-      h(
-        "button",
-        { class: cls, testid: `mission-${cmd}`, disabled: !allowed.includes(cmd), onclick: () => void this.command(cmd) },
-        label,
+    if (this.cardView?.missionId !== m.id) {
+      this.cardView = new MissionCard(
+        m,
+        can(this.ctx, "operator"),
+        (cmd) => void this.command(cmd),
+        () => this.closeCard(),
       );
-    replaceChildren(
-      this.card,
-      h(
-        "div",
-        { class: "mission-head" },
-        h("strong", {}, `Mission ${m.id}`),
-        h("span", { class: `state state-${m.state}`, testid: "mission-state" }, m.state),
-      ),
-      h("div", { class: "muted" }, `${this.ctx.state.mowerName(m.mower_id)} · plan ${m.plan_id}`),
-      h(
-        "div",
-        {
-          class: "progress",
-          testid: "mission-progress",
-          role: "progressbar",
-          "aria-valuemin": 0,
-          "aria-valuemax": 100,
-          "aria-valuenow": Math.round(fraction * 100),
-        },
-        h("div", { class: "progress-fill", style: `width: ${(fraction * 100).toFixed(1)}%` }),
-        h("span", { class: "progress-text" }, formatPercent(fraction, 1)),
-      ),
-      fractionOf(m.covered_fraction) !== null
-        ? h("div", { class: "muted", testid: "mission-covered" }, `Field mowed: ${formatPercent(fractionOf(m.covered_fraction)!)}`)
-        : null,
-      m.reason ? h("div", { class: "muted", testid: "mission-reason" }, m.reason) : null,
-      operator
-        ? h(
-            "div",
-            { class: "toolbar" },
-            button("pause", "Pause"),
-            button("resume", "Resume"),
-            button("abort", "Abort", "danger"),
-          )
-        : null,
-      ACTIVE_STATES.includes(m.state)
-        ? null
-        : h("button", { testid: "mission-close", onclick: () => this.closeCard() }, "Close"),
-    );
+      replaceChildren(this.card, this.cardView.element);
+    }
+    this.cardView.update(m, this.ctx.state.mowerName(m.mower_id), ACTIVE_STATES.includes(m.state));
+    this.card.hidden = false;
   }
 
   private closeCard(): void {
@@ -333,7 +280,7 @@ export class MissionsPanel {
       ...missions.map((m) =>
         h(
           "li",
-          { class: "item", "data-mission-id": m.id, onclick: () => this.showReport(m) },
+          { class: "item", "data-mission-id": m.id, onclick: () => this.showReport(this.ctx.state.missions.get(m.id) ?? m) },
           h("span", { class: "item-name" }, `Mission ${m.id}`),
           h("span", { class: `state state-${m.state}` }, m.state),
           h("span", { class: "item-meta" }, `${this.ctx.state.mowerName(m.mower_id)} · ${formatTime(m.started_at ?? m.created_at)}`),

@@ -30,7 +30,7 @@ export class PlanPanel {
   private readonly submit = h("button", { type: "submit", class: "primary", testid: "plan-submit" }, "Plan coverage");
   private readonly inputs = {
     cutWidth: h("input", { type: "number", testid: "plan-cut-width", min: 0.1, max: 20, step: 0.01, value: "2.4", required: true }),
-    turnRadius: h("input", { type: "number", testid: "plan-turn-radius", min: 0, max: 100, step: 0.01, value: "2.77", required: true }),
+    turnRadius: h("input", { type: "number", testid: "plan-turn-radius", min: 0, max: 100, step: 0.01, value: "2.8", required: true }),
     pattern: h(
       "select",
       { testid: "plan-pattern" },
