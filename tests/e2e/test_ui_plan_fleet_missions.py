@@ -189,3 +189,34 @@ def test_admin_approves_a_new_mower(ui, page, stub):
     m2.get_by_test_id("approve-mower").click()
     expect(m2).not_to_contain_text("not approved")
     assert "POST /mowers/m2/approve" in stub.requests
+
+
+def test_live_feed_reconnects_after_a_drop_and_a_refused_token_ends_the_session(ui, page, stub):
+    ui.login("operator")
+    live = page.get_by_test_id("live-status")
+    expect(live).to_have_text("live")
+    stub.sockets[0].close(code=1011, reason="server restart")
+    expect(live).not_to_have_text("live")
+    expect(live).to_have_text("live")  # back after the first backoff step (1 s)
+    assert len(stub.sockets) == 2
+
+    stub.telemetry("m1", 50.0, 50.0, 180.0)  # the new connection delivers
+    expect(page.locator(".mf-mower[data-mower-id=m1] svg")).to_have_attribute(
+        "style", re.compile(r"rotate\(180deg\)")
+    )
+
+    stub.sockets[1].close(code=4401, reason="token has been revoked; log in again")
+    expect(page.get_by_test_id("login-submit")).to_be_visible()
+
+
+def test_a_corner_can_be_placed_on_top_of_a_mower(ui, page, stub):
+    ui.login("operator")
+    ui.goto(*reversed(lonlat(LON0, LAT0, -10, -10)))  # the map centred on mower m1
+    marker = page.locator(".mf-mower[data-mower-id=m1]")
+    expect(marker).to_be_visible()
+    page.get_by_test_id("draw-field").click()
+    ui.click_polygon([(0, 0), (200, 0), (200, 150), (0, 150)])  # the first corner right on the marker
+    page.get_by_test_id("field-name").fill("Around the mower")
+    page.get_by_test_id("save-field").click()
+    expect(ui.field_item("Around the mower")).to_be_visible()
+    expect(page.get_by_test_id("tab-fields")).to_have_class(re.compile("active"))  # no jump to the fleet

@@ -102,3 +102,32 @@ def test_metric_grid_base_layer_works_with_no_network(ui, page, watch):
     expect(page.locator(".leaflet-tile")).to_have_count(0)
     assert watch.hosts == {"127.0.0.1"}
     assert not watch.foreign
+
+
+def test_configured_tile_layer_is_used_under_the_grid(ui, page, watch):
+    """With a tile URL in /ui-config the map loads tiles from it and offers grid or tiles as base."""
+    tiles: list[str] = []
+    template = "http://127.0.0.1:9/tiles/{z}/{x}/{y}.png"
+    page.route(
+        "**/api/v1/ui-config", lambda route: route.fulfill(json={"tile_url": template, "version": "test"})
+    )
+
+    def tile(route) -> None:
+        tiles.append(route.request.url)
+        route.fulfill(status=200, content_type="image/png", body=PNG_1X1)
+
+    page.route("http://127.0.0.1:9/tiles/**", tile)
+    ui.login("viewer")
+    ui.goto(46.0, 7.0)
+    expect(page.locator(".leaflet-tile-loaded").first).to_be_attached()
+    assert tiles and all(re.search(r"/tiles/18/\d+/\d+\.png$", t) for t in tiles[-4:])
+    expect(page.locator(".leaflet-control-layers")).to_be_attached()
+    expect(page.get_by_test_id("grid-layer")).to_have_attribute("data-grid", re.compile("^UTM 32N"))
+    assert watch.hosts == {"127.0.0.1"}
+
+
+# a transparent 1x1 PNG
+PNG_1X1 = bytes.fromhex(
+    "89504e470d0a1a0a0000000d4948445200000001000000010806000000"
+    "1f15c4890000000d49444154789c6360000002000001e221bc330000000049454e44ae426082"
+)
