@@ -6,6 +6,7 @@ export interface AppEvents {
   "fields-changed": Field[];
   "field-selected": Field | null;
   "plan-ready": Plan;
+  "plans-changed": null;
   "mowers-changed": Mower[];
   "mower-focus": string;
   "mission-changed": Mission;

@@ -174,6 +174,14 @@ class UI:
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         self.page.screenshot(path=str(ARTIFACTS / name))
 
+    def drag(self, start: tuple[float, float], end: tuple[float, float]) -> None:
+        """Drags with the mouse between two points given as pixel offsets from the map centre."""
+        cx, cy = self.map_centre()
+        self.page.mouse.move(cx + start[0], cy + start[1])
+        self.page.mouse.down()
+        self.page.mouse.move(cx + end[0], cy + end[1], steps=6)
+        self.page.mouse.up()
+
     def field_item(self, name: str):
         return self.page.get_by_test_id("field-list").locator("li", has_text=name)
 

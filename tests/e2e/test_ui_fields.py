@@ -27,7 +27,13 @@ def test_draw_edit_rename_export_and_delete_a_field(ui, page, server):
     page.get_by_test_id("draw-field").click()
     expect(page.get_by_test_id("draw-hint")).to_be_visible()
     ui.click_polygon(RECTANGLE)
-    expect(page.get_by_test_id("draft-area")).to_contain_text("ha")
+    draft_area = page.get_by_test_id("draft-area")
+    expect(draft_area).to_contain_text("ha")
+    before = draft_area.inner_text()
+    ui.drag((200, 150), (260, 210))  # the draft's corners can be moved before saving
+    expect(draft_area).not_to_have_text(before)
+    ui.drag((260, 210), (200, 150))
+    expect(draft_area).to_have_text(before)
     page.get_by_test_id("field-name").fill("South lawn")
     page.get_by_test_id("save-field").click()
 
@@ -41,11 +47,7 @@ def test_draw_edit_rename_export_and_delete_a_field(ui, page, server):
 
     # drag the south-east corner 60 px further out, then save
     page.get_by_test_id("edit-field").click()
-    cx, cy = ui.map_centre()
-    page.mouse.move(cx + 200, cy + 150)
-    page.mouse.down()
-    page.mouse.move(cx + 260, cy + 210, steps=6)
-    page.mouse.up()
+    ui.drag((200, 150), (260, 210))
     page.get_by_test_id("field-name").fill("South lawn (extended)")
     page.get_by_test_id("save-field").click()
     expect(ui.field_item("South lawn (extended)")).to_be_visible()

@@ -117,13 +117,15 @@ export class FieldsLayer {
     return this.onCreate !== null;
   }
 
-  /** Draws a new field; the result stays on the map as an editable draft until saved or cleared. */
-  drawField(done: () => void): void {
+  /** Draws a new field; the result stays on the map as an editable draft until saved or cleared.
+   * `changed` is called whenever the operator moves, adds or removes a corner of the draft. */
+  drawField(done: () => void, changed: () => void): void {
     this.clearDraft();
     this.draw(DRAFT, (layer) => {
       layer.setStyle(DRAFT);
       this.draft = layer;
       layer.pm.enable({ allowSelfIntersection: true, snappable: true });
+      layer.on("pm:edit", changed);
       done();
     });
   }

@@ -169,14 +169,17 @@ export class FieldsPanel {
     this.hint.textContent = "Click on the map to place the corners; click the first corner again to finish. Esc cancels.";
     this.hint.hidden = false;
     this.renderEditor();
-    this.ctx.layers.fields.drawField(() => {
-      this.mode = "draft";
-      this.hint.hidden = true;
-      this.nameInput.value = this.suggestName();
-      this.renderEditor();
-      this.nameInput.focus();
-      this.nameInput.select();
-    });
+    this.ctx.layers.fields.drawField(
+      () => {
+        this.mode = "draft";
+        this.hint.hidden = true;
+        this.nameInput.value = this.suggestName();
+        this.renderEditor();
+        this.nameInput.focus();
+        this.nameInput.select();
+      },
+      () => this.renderEditor(),
+    );
   }
 
   private startHole(): void {

@@ -69,6 +69,7 @@ export class MissionsPanel {
       this.planSelect.value = String(plan.id);
     });
     ctx.bus.on("fields-changed", () => this.renderPlanOptions());
+    ctx.bus.on("plans-changed", () => this.renderPlanOptions());
     ctx.bus.on("mowers-changed", () => this.renderMowerOptions());
     this.renderPlanOptions();
     this.renderMowerOptions();

@@ -91,7 +91,20 @@ export class PlanPanel {
       this.history,
     );
     ctx.bus.on("field-selected", (f) => this.onField(f));
+    ctx.bus.on("fields-changed", (fields) => this.forgetDeleted(new Set(fields.map((f) => f.id))));
     this.onField(null);
+  }
+
+  /** Plans of deleted fields leave the map and the lists. */
+  private forgetDeleted(fieldIds: Set<number>): void {
+    let removed = false;
+    for (const [id, p] of this.ctx.state.plans) {
+      if (fieldIds.has(p.field_id)) continue;
+      this.ctx.state.plans.delete(id);
+      if (this.ctx.layers.plan.shownPlanId === id) this.ctx.layers.plan.clear();
+      removed = true;
+    }
+    if (removed) this.ctx.bus.emit("plans-changed", null);
   }
 
   private params(): PlanParams {
@@ -129,6 +142,7 @@ export class PlanPanel {
     try {
       const plans = await this.ctx.api.listPlans(fieldId);
       for (const p of plans ?? []) this.ctx.state.plans.set(p.id, p);
+      if (plans?.length) this.ctx.bus.emit("plans-changed", null);
     } catch {
       // the listing is a convenience; the plans made in this session are still shown
     }
