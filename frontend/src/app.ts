@@ -63,9 +63,16 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
       fields: new FieldsLayer(map, (id) => fieldsPanel.select(id)),
       plan: new PlanLayer(map),
       mission: new MissionLayer(map),
-      fleet: new FleetLayer(map, (id) => bus.emit("mower-focus", id)),
+      fleet: new FleetLayer(map, (id) => showMower(id)),
     },
   };
+
+  /** Focuses a mower on the map and shows it in the fleet list (a click on its marker or an alert). */
+  function showMower(id: string): void {
+    bus.emit("tab-request", "fleet");
+    bus.emit("mower-focus", id);
+  }
+  bus.on("mower-show", showMower);
 
   const fieldsPanel = new FieldsPanel(ctx);
   const planPanel = new PlanPanel(ctx);
@@ -99,7 +106,6 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   }
   sidebar.append(nav, host);
   bus.on("tab-request", show);
-  bus.on("mower-focus", () => show("fleet"));
   show("fields");
 
   const live = new LiveFeed(

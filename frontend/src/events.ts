@@ -8,7 +8,8 @@ export interface AppEvents {
   "plan-ready": Plan;
   "plans-changed": null;
   "mowers-changed": Mower[];
-  "mower-focus": string;
+  "mower-focus": string; // centre the map on the mower and highlight it
+  "mower-show": string; // the same, with the fleet list in view
   "mission-changed": Mission;
   alert: Alert;
   "tab-request": string;

@@ -130,7 +130,8 @@ def test_fleet_list_markers_and_a_mission_from_dispatch_to_report(ui, page, stub
     state = page.get_by_test_id("mission-state")
     expect(state).to_have_text("dispatched")
     assert "POST /missions" in stub.requests and "POST /missions/7/dispatch" in stub.requests
-    page.get_by_test_id("tab-missions").click()
+    expect(page.get_by_test_id("tab-missions")).to_have_class(re.compile("active"))  # the card stays in view
+    expect(page.locator(".mf-mower[data-mower-id=m1]")).to_have_class(re.compile("focused"))
 
     stub.mission_state(7, "running", 0.25, 0.25)
     for k in range(6):
@@ -220,3 +221,8 @@ def test_a_corner_can_be_placed_on_top_of_a_mower(ui, page, stub):
     page.get_by_test_id("save-field").click()
     expect(ui.field_item("Around the mower")).to_be_visible()
     expect(page.get_by_test_id("tab-fields")).to_have_class(re.compile("active"))  # no jump to the fleet
+    marker.click()  # once drawing is over, a click on a mower shows it in the fleet list
+    expect(page.get_by_test_id("tab-fleet")).to_have_class(re.compile("active"))
+    expect(page.get_by_test_id("mower-list").locator("[data-mower-id=m1]")).to_have_class(
+        re.compile("selected")
+    )

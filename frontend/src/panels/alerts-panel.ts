@@ -120,7 +120,7 @@ export class AlertsBanner {
             {
               class: "alert-text",
               title: `${a.message} (${formatTime(a.at)})`,
-              onclick: () => a.mower_id && this.ctx.bus.emit("mower-focus", a.mower_id),
+              onclick: () => a.mower_id && this.ctx.bus.emit("mower-show", a.mower_id),
             },
             `${this.ctx.state.mowerName(a.mower_id)}${a.message ? ` — ${a.message}` : ""}`,
           ),
