@@ -16,16 +16,9 @@ import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
 import { PlanPanel } from "./panels/plan-panel";
+import { type Section, Sidebar } from "./panels/sidebar";
 import { UsersPanel } from "./panels/users-panel";
-import type { LiveMessage, Mission, Role, Telemetry, UiConfig } from "./types";
-
-interface Tab {
-  id: string;
-  label: string;
-  needs: Role;
-  element: HTMLElement;
-  onShow?: () => void;
-}
+import type { LiveMessage, Mission, Telemetry, UiConfig } from "./types";
 
 const LIVE_LABELS: Record<LiveStatus, string> = { connecting: "connecting…", open: "live", closed: "offline" };
 
@@ -36,7 +29,6 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   );
   const mapEl = h("div", { class: "map", id: "map", testid: "map" });
   const mapWrap = h("main", { class: "map-wrap" }, mapEl);
-  const sidebar = h("aside", { class: "sidebar" });
   const liveBadge = h("span", { class: "live live-closed", testid: "live-status", title: "live feed" }, LIVE_LABELS.closed);
   const header = h(
     "header",
@@ -48,7 +40,8 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     h("span", { class: `role role-${session.role}`, testid: "role-badge" }, session.role),
     h("button", { class: "ghost", testid: "logout", onclick: () => logout(true) }, "Log out"),
   );
-  root.replaceChildren(h("div", { class: "app" }, header, h("div", { class: "app-body" }, sidebar, mapWrap)));
+  const body = h("div", { class: "app-body" }, h("aside", { class: "sidebar" }), mapWrap);
+  root.replaceChildren(h("div", { class: "app" }, header, body));
 
   const { map } = createMap(mapEl, config.tile_url);
   const bus = new EventBus();
@@ -83,30 +76,17 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   header.insertBefore(alerts.counter, header.querySelector(".spacer"));
   mapWrap.append(alerts.element, gotoForm(ctx));
 
-  const tabs: Tab[] = [
-    { id: "fields", label: "Fields", needs: "viewer", element: fieldsPanel.element },
-    { id: "plan", label: "Plan", needs: "viewer", element: planPanel.element },
-    { id: "fleet", label: "Fleet", needs: "viewer", element: fleetPanel.element },
-    { id: "missions", label: "Missions", needs: "viewer", element: missionsPanel.element },
-    { id: "users", label: "Users", needs: "admin", element: usersPanel.element, onShow: () => void usersPanel.load() },
-  ].filter((t) => allows(session.role, t.needs as Role)) as Tab[];
-  const nav = h("nav", { class: "tabs", role: "tablist" });
-  const host = h("div", { class: "panel-host" });
-  const show = (id: string): void => {
-    for (const t of tabs) {
-      const active = t.id === id;
-      t.element.hidden = !active;
-      nav.querySelector(`[data-tab="${t.id}"]`)?.classList.toggle("active", active);
-      if (active) t.onShow?.();
-    }
-  };
-  for (const t of tabs) {
-    nav.append(h("button", { role: "tab", "data-tab": t.id, testid: `tab-${t.id}`, onclick: () => show(t.id) }, t.label));
-    host.append(t.element);
-  }
-  sidebar.append(nav, host);
-  bus.on("tab-request", show);
-  show("fields");
+  const sections: Section[] = [
+    { id: "fields", label: "Fields", element: fieldsPanel.element },
+    { id: "plan", label: "Plan", element: planPanel.element },
+    { id: "fleet", label: "Fleet", element: fleetPanel.element },
+    { id: "missions", label: "Missions", element: missionsPanel.element },
+  ];
+  if (allows(session.role, "admin")) sections.push({ id: "users", label: "Users", element: usersPanel.element });
+  const sidebar = new Sidebar(sections);
+  body.firstElementChild?.replaceWith(sidebar.element);
+  bus.on("tab-request", (id) => sidebar.show(id));
+  if (allows(session.role, "admin")) void usersPanel.load();
 
   const live = new LiveFeed(
     () => session.token,

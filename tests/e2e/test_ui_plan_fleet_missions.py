@@ -108,7 +108,6 @@ def test_fleet_list_markers_and_a_mission_from_dispatch_to_report(ui, page, stub
     ui.login("operator")
     plan_the_field(ui, page)
 
-    page.get_by_test_id("tab-fleet").click()
     m1 = page.get_by_test_id("mower-list").locator("[data-mower-id=m1]")
     expect(m1).to_contain_text("RTK fixed")
     expect(m1).to_contain_text("battery 87 %")
@@ -123,14 +122,13 @@ def test_fleet_list_markers_and_a_mission_from_dispatch_to_report(ui, page, stub
     m1.click()
     expect(m1).to_have_class(re.compile("selected"))
 
-    page.get_by_test_id("tab-missions").click()
     expect(page.get_by_test_id("dispatch-plan")).to_have_value("100")
     page.get_by_test_id("dispatch-mower").select_option("m1")
     page.get_by_test_id("dispatch-submit").click()
     state = page.get_by_test_id("mission-state")
     expect(state).to_have_text("dispatched")
     assert "POST /missions" in stub.requests and "POST /missions/7/dispatch" in stub.requests
-    expect(page.get_by_test_id("tab-missions")).to_have_class(re.compile("active"))  # the card stays in view
+    expect(state).to_be_in_viewport()  # the card stays in view
     expect(page.locator(".mf-mower[data-mower-id=m1]")).to_have_class(re.compile("focused"))
 
     stub.mission_state(7, "running", 0.25, 0.25)
@@ -184,7 +182,6 @@ def test_fleet_list_markers_and_a_mission_from_dispatch_to_report(ui, page, stub
 
 def test_admin_approves_a_new_mower(ui, page, stub):
     ui.login("admin")
-    page.get_by_test_id("tab-fleet").click()
     m2 = page.get_by_test_id("mower-list").locator("[data-mower-id=m2]")
     expect(m2).to_contain_text("not approved")
     m2.get_by_test_id("approve-mower").click()
@@ -220,9 +217,10 @@ def test_a_corner_can_be_placed_on_top_of_a_mower(ui, page, stub):
     page.get_by_test_id("field-name").fill("Around the mower")
     page.get_by_test_id("save-field").click()
     expect(ui.field_item("Around the mower")).to_be_visible()
-    expect(page.get_by_test_id("tab-fields")).to_have_class(re.compile("active"))  # no jump to the fleet
+    expect(ui.field_item("Around the mower")).to_be_in_viewport()  # no jump to the fleet
     marker.click()  # once drawing is over, a click on a mower shows it in the fleet list
     expect(page.get_by_test_id("tab-fleet")).to_have_class(re.compile("active"))
+    expect(page.get_by_test_id("mower-list")).to_be_in_viewport()
     expect(page.get_by_test_id("mower-list").locator("[data-mower-id=m1]")).to_have_class(
         re.compile("selected")
     )

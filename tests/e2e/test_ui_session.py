@@ -39,10 +39,8 @@ def test_viewer_gets_a_read_only_ui(ui, page, server):
         expect(page.get_by_test_id(control)).to_have_count(0)
     expect(page.get_by_test_id("tab-users")).to_have_count(0)
 
-    page.get_by_test_id("tab-plan").click()
     expect(page.get_by_test_id("plan-submit")).to_have_count(0)
     expect(page.get_by_test_id("plan-cut-width")).to_be_disabled()
-    page.get_by_test_id("tab-missions").click()
     expect(page.get_by_test_id("dispatch-submit")).to_have_count(0)
 
 
@@ -55,7 +53,8 @@ def test_operator_has_no_user_admin_and_admin_manages_users(ui, page):
     expect(page.get_by_test_id("login-submit")).to_be_visible()
 
     ui.login("admin")
-    page.get_by_test_id("tab-users").click()
+    page.get_by_test_id("tab-users").click()  # jumps to the users panel
+    expect(page.get_by_test_id("user-name")).to_be_in_viewport()
     ui.fill({"user-name": "night-shift", "user-password": "short", "user-role": "operator"})
     page.get_by_test_id("user-create").click()
     expect(page.get_by_test_id("user-error")).to_contain_text("password")

@@ -23,6 +23,8 @@ export function createMap(container: HTMLElement, tileUrl: string): MapView {
   });
   restoreView(map);
   map.on("moveend", () => saveView(map));
+  // the layout around the map can change its size (side bar, window): Leaflet must know
+  new ResizeObserver(() => map.invalidateSize({ pan: false })).observe(container);
 
   const grid = new MetricGridLayer();
   grid.addTo(map);

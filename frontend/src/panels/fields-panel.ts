@@ -69,7 +69,7 @@ export class FieldsPanel {
       this.editor,
       this.error,
       this.notice,
-      h("h3", { class: "list-title" }, "Fields ", this.count),
+      h("h3", { class: "list-title" }, "All fields ", this.count),
       this.list,
     );
     document.addEventListener("keydown", (e) => {

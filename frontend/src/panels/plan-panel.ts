@@ -121,7 +121,8 @@ export class PlanPanel {
 
   private onField(field: Field | null): void {
     showError(this.error, "");
-    this.title.textContent = field ? `Plan for “${field.name}”` : "Plan";
+    this.title.textContent = field ? `Field “${field.name}”` : "";
+    this.title.hidden = !field;
     this.form.hidden = !field;
     if (!field) {
       replaceChildren(this.stats, h("p", { class: "muted" }, "Select a field (Fields tab or the map) to plan its coverage."));

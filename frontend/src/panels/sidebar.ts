@@ -1,0 +1,94 @@
+// The side bar: every panel stacked in one scrolling column, each under a header that folds it, with a
+// row of jump buttons on top. Nothing is ever on a hidden page, so every control is one scroll away.
+
+import { h } from "../dom";
+
+export interface Section {
+  id: string;
+  label: string;
+  element: HTMLElement;
+}
+
+const FOLDED_KEY = "mowfleet.folded";
+
+export class Sidebar {
+  readonly element: HTMLElement;
+  private readonly nav = h("nav", { class: "section-nav", "aria-label": "Panels" });
+  private readonly host = h("div", { class: "panel-host" });
+  private readonly sections = new Map<string, { wrapper: HTMLElement; toggle: HTMLButtonElement; body: HTMLElement }>();
+  private readonly folded: Set<string>;
+  /** The section jumped to, marked until the operator scrolls by hand (the bottom ones cannot reach the top). */
+  private pinned: string | null = null;
+
+  constructor(sections: Section[]) {
+    this.folded = new Set(readFolded());
+    for (const s of sections) {
+      const toggle = h(
+        "button",
+        { class: "section-toggle", testid: `section-${s.id}`, "aria-expanded": "true", onclick: () => this.fold(s.id) },
+        s.label,
+      );
+      const wrapper = h("section", { class: "sidebar-section", "data-section": s.id }, h("h2", {}, toggle), s.element);
+      this.sections.set(s.id, { wrapper, toggle, body: s.element });
+      this.host.append(wrapper);
+      this.nav.append(h("button", { "data-tab": s.id, testid: `tab-${s.id}`, onclick: () => this.show(s.id) }, s.label));
+      this.setFolded(s.id, this.folded.has(s.id));
+    }
+    this.host.addEventListener("scroll", () => this.spy(), { passive: true });
+    for (const ev of ["wheel", "touchmove", "keydown"]) {
+      this.host.addEventListener(ev, () => (this.pinned = null), { passive: true });
+    }
+    this.element = h("aside", { class: "sidebar" }, this.nav, this.host);
+    this.spy();
+  }
+
+  /** Unfolds a section and scrolls it to the top of the side bar. */
+  show(id: string): void {
+    const s = this.sections.get(id);
+    if (!s) return;
+    this.setFolded(id, false);
+    this.pinned = id;
+    this.host.scrollTo({ top: s.wrapper.offsetTop - this.host.offsetTop, behavior: "auto" });
+    this.markActive(id);
+  }
+
+  private fold(id: string): void {
+    this.setFolded(id, !this.folded.has(id));
+  }
+
+  private setFolded(id: string, folded: boolean): void {
+    const s = this.sections.get(id);
+    if (!s) return;
+    if (folded) this.folded.add(id);
+    else this.folded.delete(id);
+    s.body.hidden = folded;
+    s.toggle.setAttribute("aria-expanded", String(!folded));
+    s.wrapper.classList.toggle("folded", folded);
+    localStorage.setItem(FOLDED_KEY, JSON.stringify([...this.folded]));
+  }
+
+  /** The jump button of the section at the top of the view is marked. */
+  private spy(): void {
+    if (this.pinned) {
+      this.markActive(this.pinned);
+      return;
+    }
+    const top = this.host.scrollTop + 8;
+    let current = this.sections.keys().next().value ?? "";
+    for (const [id, s] of this.sections) if (s.wrapper.offsetTop - this.host.offsetTop <= top) current = id;
+    this.markActive(current);
+  }
+
+  private markActive(id: string): void {
+    for (const b of this.nav.querySelectorAll<HTMLElement>("[data-tab]")) b.classList.toggle("active", b.dataset.tab === id);
+  }
+}
+
+function readFolded(): string[] {
+  try {
+    const v = JSON.parse(localStorage.getItem(FOLDED_KEY) ?? "[]") as unknown;
+    return Array.isArray(v) ? v.filter((x): x is string => typeof x === "string") : [];
+  } catch {
+    return [];
+  }
+}
