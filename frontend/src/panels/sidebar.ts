@@ -17,8 +17,9 @@ export class Sidebar {
   private readonly host = h("div", { class: "panel-host" });
   private readonly sections = new Map<string, { wrapper: HTMLElement; toggle: HTMLButtonElement; body: HTMLElement }>();
   private readonly folded: Set<string>;
-  /** The section jumped to, marked until the operator scrolls by hand (the bottom ones cannot reach the top). */
-  private pinned: string | null = null;
+  /** The section jumped to stays marked until the side bar scrolls away from where the jump left it
+   * (the last sections cannot scroll up to the top). */
+  private pinned: { id: string; top: number } | null = null;
 
   constructor(sections: Section[]) {
     this.folded = new Set(readFolded());
@@ -35,9 +36,6 @@ export class Sidebar {
       this.setFolded(s.id, this.folded.has(s.id));
     }
     this.host.addEventListener("scroll", () => this.spy(), { passive: true });
-    for (const ev of ["wheel", "touchmove", "keydown"]) {
-      this.host.addEventListener(ev, () => (this.pinned = null), { passive: true });
-    }
     this.element = h("aside", { class: "sidebar" }, this.nav, this.host);
     this.spy();
   }
@@ -47,8 +45,8 @@ export class Sidebar {
     const s = this.sections.get(id);
     if (!s) return;
     this.setFolded(id, false);
-    this.pinned = id;
     this.host.scrollTo({ top: s.wrapper.offsetTop - this.host.offsetTop, behavior: "auto" });
+    this.pinned = { id, top: this.host.scrollTop };
     this.markActive(id);
   }
 
@@ -69,10 +67,11 @@ export class Sidebar {
 
   /** The jump button of the section at the top of the view is marked. */
   private spy(): void {
-    if (this.pinned) {
-      this.markActive(this.pinned);
+    if (this.pinned && Math.abs(this.host.scrollTop - this.pinned.top) <= 2) {
+      this.markActive(this.pinned.id);
       return;
     }
+    this.pinned = null;
     const top = this.host.scrollTop + 8;
     let current = this.sections.keys().next().value ?? "";
     for (const [id, s] of this.sections) if (s.wrapper.offsetTop - this.host.offsetTop <= top) current = id;
