@@ -76,7 +76,8 @@ export interface PlanParams {
   min_turn_radius_m: number;
   pattern: Pattern;
   headland_passes: number | "auto";
-  angle_deg: number | "auto";
+  /** Left out for "auto": the server's default is "auto". */
+  angle_deg?: number | "auto";
 }
 
 export type SegmentKind = "swath" | "headland" | "turn" | "transit";

@@ -107,6 +107,7 @@ def test_plan_form_preview_and_figures(ui, page, stub):
 def test_fleet_list_markers_and_a_mission_from_dispatch_to_report(ui, page, stub):
     ui.login("operator")
     plan_the_field(ui, page)
+    assert "angle_deg" not in stub.plans[100]["params"]  # an empty angle leaves it to the planner
 
     m1 = page.get_by_test_id("mower-list").locator("[data-mower-id=m1]")
     expect(m1).to_contain_text("RTK fixed")

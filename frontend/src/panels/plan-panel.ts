@@ -110,13 +110,14 @@ export class PlanPanel {
   private params(): PlanParams {
     const i = this.inputs;
     const angle = i.angle.value.trim();
-    return {
+    const params: PlanParams = {
       cut_width_m: Number(i.cutWidth.value),
       min_turn_radius_m: Number(i.turnRadius.value),
       pattern: i.pattern.value as Pattern,
       headland_passes: i.headland.value === "auto" ? "auto" : Number(i.headland.value),
-      angle_deg: angle === "" ? "auto" : Number(angle),
     };
+    if (angle !== "") params.angle_deg = Number(angle); // empty: the planner picks the angle
+    return params;
   }
 
   private onField(field: Field | null): void {
