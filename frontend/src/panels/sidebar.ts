@@ -37,7 +37,7 @@ export class Sidebar {
     }
     this.host.addEventListener("scroll", () => this.spy(), { passive: true });
     this.element = h("aside", { class: "sidebar" }, this.nav, this.host);
-    this.spy();
+    requestAnimationFrame(() => this.spy()); // once laid out
   }
 
   /** Unfolds a section and scrolls it to the top of the side bar. */
@@ -45,7 +45,7 @@ export class Sidebar {
     const s = this.sections.get(id);
     if (!s) return;
     this.setFolded(id, false);
-    this.host.scrollTo({ top: s.wrapper.offsetTop - this.host.offsetTop, behavior: "auto" });
+    this.host.scrollTo({ top: s.wrapper.offsetTop, behavior: "auto" });
     this.pinned = { id, top: this.host.scrollTop };
     this.markActive(id);
   }
@@ -74,7 +74,7 @@ export class Sidebar {
     this.pinned = null;
     const top = this.host.scrollTop + 8;
     let current = this.sections.keys().next().value ?? "";
-    for (const [id, s] of this.sections) if (s.wrapper.offsetTop - this.host.offsetTop <= top) current = id;
+    for (const [id, s] of this.sections) if (s.wrapper.offsetTop <= top) current = id;
     this.markActive(current);
   }
 
