@@ -1,4 +1,4 @@
-// The operator's screen after login: header, tabbed side panels and the map, wired to the live feed.
+// The operator's screen after login: header, side bar of panels and the map, wired to the live feed.
 
 import { Api } from "./api";
 import { allows, clearSession, type Session } from "./auth";
@@ -62,7 +62,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
 
   /** Focuses a mower on the map and shows it in the fleet list (a click on its marker or an alert). */
   function showMower(id: string): void {
-    bus.emit("tab-request", "fleet");
+    bus.emit("show-panel", "fleet");
     bus.emit("mower-focus", id);
   }
   bus.on("mower-show", showMower);
@@ -71,7 +71,6 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const planPanel = new PlanPanel(ctx);
   const fleetPanel = new FleetPanel(ctx);
   const missionsPanel = new MissionsPanel(ctx);
-  const usersPanel = new UsersPanel(ctx);
   const alerts = new AlertsBanner(ctx);
   header.insertBefore(alerts.counter, header.querySelector(".spacer"));
   mapWrap.append(alerts.element, gotoForm(ctx));
@@ -82,11 +81,14 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     { id: "fleet", label: "Fleet", element: fleetPanel.element },
     { id: "missions", label: "Missions", element: missionsPanel.element },
   ];
-  if (allows(session.role, "admin")) sections.push({ id: "users", label: "Users", element: usersPanel.element });
+  if (allows(session.role, "admin")) {
+    const usersPanel = new UsersPanel(ctx);
+    sections.push({ id: "users", label: "Users", element: usersPanel.element });
+    void usersPanel.load();
+  }
   const sidebar = new Sidebar(sections);
   body.firstElementChild?.replaceWith(sidebar.element);
-  bus.on("tab-request", (id) => sidebar.show(id));
-  if (allows(session.role, "admin")) void usersPanel.load();
+  bus.on("show-panel", (id) => sidebar.show(id));
 
   const live = new LiveFeed(
     () => session.token,

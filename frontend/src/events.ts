@@ -12,7 +12,7 @@ export interface AppEvents {
   "mower-show": string; // the same, with the fleet list in view
   "mission-changed": Mission;
   alert: Alert;
-  "tab-request": string;
+  "show-panel": string; // unfold a side bar panel and scroll it into view
 }
 
 type Handler<T> = (payload: T) => void;

@@ -437,7 +437,7 @@ export class FieldsPanel {
         ? h(
             "div",
             { class: "toolbar" },
-            h("button", { testid: "plan-field", onclick: () => this.ctx.bus.emit("tab-request", "plan") }, "Plan coverage…"),
+            h("button", { testid: "plan-field", onclick: () => this.ctx.bus.emit("show-panel", "plan") }, "Plan coverage…"),
             h("button", { class: "danger", testid: "delete-field", onclick: () => (confirmRow.hidden = false) }, "Delete"),
           )
         : null,

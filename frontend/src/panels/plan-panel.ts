@@ -126,7 +126,7 @@ export class PlanPanel {
     this.title.hidden = !field;
     this.form.hidden = !field;
     if (!field) {
-      replaceChildren(this.stats, h("p", { class: "muted" }, "Select a field (Fields tab or the map) to plan its coverage."));
+      replaceChildren(this.stats, h("p", { class: "muted" }, "Select a field in the list or on the map to plan its coverage."));
       replaceChildren(this.history);
       return;
     }
@@ -218,7 +218,7 @@ export class PlanPanel {
         ? h("p", { class: "muted", testid: "plan-draw-info" }, `${points.toLocaleString("en-US")} points drawn in ${Math.round(drawMs ?? 0)} ms`)
         : null,
       can(this.ctx, "operator")
-        ? h("button", { testid: "plan-to-mission", onclick: () => this.ctx.bus.emit("tab-request", "missions") }, "Dispatch this plan…")
+        ? h("button", { testid: "plan-to-mission", onclick: () => this.ctx.bus.emit("show-panel", "missions") }, "Dispatch this plan…")
         : null,
     );
   }
