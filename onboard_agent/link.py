@@ -42,7 +42,7 @@ from protocol.zenoh_config import session_config
 
 log = logging.getLogger("mower.link")
 
-REPLAY_CHUNK = 500
+REPLAY_CHUNK = 250  # samples per reply
 
 
 class AgentCore(Protocol):

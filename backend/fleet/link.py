@@ -88,7 +88,11 @@ class FleetLink:
     def query(self, key: str, payload: bytes, timeout_s: float) -> list[bytes]:
         """Sends a query and returns the payloads of the ok replies (an empty list: nobody answered)."""
         out = []
-        for reply in self.session.get(key, payload=payload, timeout=timeout_s):
+        # no consolidation: a replay answers in several replies on the same key, and all of them count
+        replies = self.session.get(
+            key, payload=payload, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE
+        )
+        for reply in replies:
             if reply.ok is not None:
                 out.append(reply.ok.payload.to_bytes())
             else:

@@ -53,7 +53,8 @@ from protocol.messages import (
 
 log = logging.getLogger("mowfleet.fleet")
 
-MAX_MISSING = 50_000  # sequence numbers awaited per mower for gap filling
+MAX_MISSING = 50_000
+REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
 MAX_BUFFERED_ROWS = 2_000_000
 
 
@@ -449,26 +450,36 @@ class FleetService:
                     mission.progress = 1.0
 
     async def _fill_gaps(self, mower_id: str) -> None:
-        """Asks the agent for the telemetry it kept that never arrived (a link or backend outage)."""
+        """Asks the agent for the telemetry it kept that never arrived (a link or backend outage).
+
+        Ranges of at most REPLAY_BATCH samples, oldest first. What the agent answers it no longer has (its
+        ring is bounded) stops being awaited; no answer at all leaves the gap for the next attempt.
+        """
         m = self.mowers[mower_id]
         if m.replaying or not m.missing or self.link is None:
             return
         m.replaying = True
         try:
-            first, last = min(m.missing), max(m.missing)
-            req = ReplayRequest(boot=m.boot or "", first_seq=first, last_seq=last)
-            replies = await asyncio.to_thread(
-                self.link.query, keys.replay(mower_id), encode(req), self.settings.command_timeout_s * 2
-            )
-            for payload in replies:
-                for line in payload.splitlines():
-                    if line:
-                        self._on_telemetry(Incoming("telemetry", mower_id, line, time.time()))
-            if m.missing and replies:
-                # the agent no longer has these (its buffer is bounded): stop waiting for them
-                log.warning("mower %s could not replay %d samples", mower_id, len(m.missing))
-                m.missing.clear()
-                m.contiguous = m.seen_max
+            while m.missing:
+                first = min(m.missing)
+                last = min(max(m.missing), first + REPLAY_BATCH - 1)
+                req = ReplayRequest(boot=m.boot or "", first_seq=first, last_seq=last)
+                replies = await asyncio.to_thread(
+                    self.link.query, keys.replay(mower_id), encode(req), self.settings.command_timeout_s * 2
+                )
+                if not replies:
+                    return
+                for payload in replies:
+                    for line in payload.splitlines():
+                        if line:
+                            self._on_telemetry(Incoming("telemetry", mower_id, line, time.time()))
+                gone = [s for s in range(first, last + 1) if s in m.missing]
+                if gone:
+                    log.warning(
+                        "mower %s no longer has %d samples (%d..%d)", mower_id, len(gone), first, last
+                    )
+                    m.missing.difference_update(gone)
+                m.contiguous = (min(m.missing) - 1) if m.missing else m.seen_max
         except Exception:
             log.exception("gap filling for %s failed", mower_id)
         finally:
@@ -782,7 +793,9 @@ class FleetService:
                 if mission is None:
                     raise FleetError(404, f"no mission with id {mission_id}")
                 target = targets[name]
-                if not can_transition(MissionState(mission.state), target):
+                # resuming a running mission clears what halted the mower (a lost link, leaving the field)
+                halted_running = name == CommandName.resume and mission.state == MissionState.running.value
+                if not halted_running and not can_transition(MissionState(mission.state), target):
                     raise FleetError(409, f"mission {mission_id} is {mission.state}; it cannot {name.value}")
                 return mission.mower_id, mission.state
 

@@ -119,7 +119,7 @@ class System:
         self.backend.send_signal(signal.SIGKILL)
         self.backend.wait(10)
 
-    def start_agent(self, mower_id: str, *args: str) -> None:
+    def start_agent(self, mower_id: str, *args: str, zenoh: str | None = None) -> None:
         log = (self.root / f"{mower_id}.log").open("ab")
         self.agents[mower_id] = subprocess.Popen(
             [
@@ -129,7 +129,7 @@ class System:
                 mower_id,
                 "--sim",
                 "--zenoh",
-                self.endpoint,
+                zenoh or self.endpoint,
                 "--time-scale",
                 f"{self.time_scale:g}",
                 "--state-dir",

@@ -46,6 +46,11 @@ def track_seqs(db_path, mission_id: int) -> list[tuple[str, int]]:
         ).fetchall()
 
 
+def gaps(rows: list[tuple[str, int]]) -> int:
+    seqs = {s for _, s in rows}
+    return len(set(range(min(seqs), max(seqs) + 1)) - seqs) if seqs else -1
+
+
 def assert_no_gaps(rows: list[tuple[str, int]]) -> int:
     boots = {b for b, _ in rows}
     assert len(boots) == 1, boots
@@ -106,7 +111,7 @@ def test_backend_killed_mid_mission_loses_no_sample_and_reconciles(every_sample_
     assert halted["speed_mps"] == 0.0 and "link" in (halted["safety"] or "")
     # telemetry published while the backend was down was kept by the agent and filled in
     db = system.root / "backend" / "mowfleet.db"
-    wait_for(lambda: assert_no_gaps(track_seqs(db, m["id"])) > 0, 20, "complete track")
+    wait_for(lambda: gaps(track_seqs(db, m["id"])) == 0, 20, "complete track")
     # the operator resumes; the mission goes on
     system.ok("POST", f"/missions/{m['id']}/resume")
     wait_for(lambda: abs(telemetry(system)["speed_mps"]) > 0.3, 20, "moving again")
@@ -127,9 +132,19 @@ def test_link_cut_for_30_s_halts_after_the_timeout_and_resumes_only_on_command(e
         proxy.cut()
         time.sleep(30.0)
         proxy.restore()
+        restored_at = time.time()
         wait_for(lambda: system.ok("GET", "/mowers/m1")["online"], 30, "link back")
         db = system.root / "backend" / "mowfleet.db"
-        wait_for(lambda: assert_no_gaps(track_seqs(db, m["id"])) > 0, 30, "the cut filled in")
+
+        def filled() -> bool:
+            with sqlite3.connect(db) as conn:
+                newest = conn.execute(
+                    "SELECT max(t) FROM track_points WHERE mission_id = ?", (m["id"],)
+                ).fetchone()
+            return newest[0] is not None and newest[0] > restored_at and gaps(track_seqs(db, m["id"])) == 0
+
+        wait_for(filled, 30, "the cut filled in")
+        assert_no_gaps(track_seqs(db, m["id"]))
         with sqlite3.connect(db) as conn:
             rows = conn.execute(
                 "SELECT t, speed_mps FROM track_points WHERE mission_id = ? AND t > ? ORDER BY seq",
@@ -137,7 +152,8 @@ def test_link_cut_for_30_s_halts_after_the_timeout_and_resumes_only_on_command(e
             ).fetchall()
         stopped_at = next(t for t, v in rows if v == 0.0)
         halt_after = stopped_at - cut_at
-        assert 3.0 <= halt_after <= 3.0 + 1.0, halt_after  # link timeout 3 s, then within 1 s
+        # the 3 s link timeout runs from the last heartbeat (every 0.5 s) before the cut; then within 1 s
+        assert 3.0 - 0.5 <= halt_after <= 3.0 + 1.0, halt_after
         assert all(v == 0.0 for t, v in rows if t > stopped_at)  # and it stayed halted
         time.sleep(2.0)
         assert telemetry(system)["speed_mps"] == 0.0  # link back, still halted: only a command resumes
@@ -209,7 +225,8 @@ def test_database_unavailable_answers_503_buffers_ingest_and_loses_nothing(tmp_p
                     {"m": m["id"]},
                 ).fetchall()
 
-        n = wait_for(lambda: assert_no_gaps([tuple(r) for r in stored()]) > 0, 30, "buffer written")
+        wait_for(lambda: gaps([tuple(r) for r in stored()]) == 0, 30, "buffer written")
+        n = assert_no_gaps([tuple(r) for r in stored()])
         assert n > 100
         direct.dispose()
         print(f"database outage: {n} samples stored, none lost")
