@@ -56,6 +56,7 @@ log = logging.getLogger("mower.agent")
 ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
 MAX_STEER = VehicleParams().max_steer
 DECK_HALF_DEPTH_M = 0.3
+POWER_ALERT_HOLD_S = 5.0
 
 
 @dataclass
@@ -171,6 +172,8 @@ class MowerAgent:
         self._last_save = -math.inf
         self._decision = None
         self._command = DriveCommand(0.0, 0.0)
+        self._power_since: dict[Any, float] = {}
+        self._power_reported: set[Any] = set()
         self.power.start_engine()
         if self.world is not None:
             self.motors.start()
@@ -587,7 +590,10 @@ class MowerAgent:
         self._event(EventKind.state, state.value, why, m)
 
     def _announce_safety(self, decision, m: MissionRun | None) -> None:
+        """Alerts for what halts or slows a mission; an idle mower waiting for its first fix alarms nobody."""
         self._decision = decision
+        if m is None or m.state not in (MissionState.running, MissionState.paused):
+            return
         for reason in decision.raised:
             f = next((f for f in decision.findings if f.reason == reason), None)
             code = {Reason.NO_RTK_FIX: "fix_lost", Reason.STALE_POSITION: "fix_lost"}.get(

@@ -39,7 +39,9 @@ def free_port() -> int:
 
 
 @contextmanager
-def running_backend(data_dir: Path, admin_password: str, timeout_s: float = 30.0) -> Iterator[str]:
+def running_backend(
+    data_dir: Path, admin_password: str, timeout_s: float = 30.0, extra_env: dict[str, str] | None = None
+) -> Iterator[str]:
     """`mowfleet serve` on a free port with a SQLite database in data_dir, serving the built UI; yields
     its base URL once /health answers, and stops it afterwards."""
     port = free_port()
@@ -52,6 +54,8 @@ def running_backend(data_dir: Path, admin_password: str, timeout_s: float = 30.0
         "MOWFLEET_SIM_MOWERS": "0",
         "MOWFLEET_TILE_URL": "",
         "MOWFLEET_LOGIN_ATTEMPTS_PER_MINUTE": "1000",
+        "MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}",
+        **(extra_env or {}),
     }
     with (data_dir / "server.log").open("w+") as log:
         proc = subprocess.Popen(

@@ -1,0 +1,110 @@
+"""The operator's whole workflow in a real Chromium against the real backend and a simulated mower over Zenoh:
+log in, draw a field with mouse clicks, plan, dispatch, watch the mower move and the mowed area grow, pause,
+resume, abort."""
+
+from __future__ import annotations
+
+import re
+import time
+from contextlib import ExitStack
+
+import pytest
+from playwright.sync_api import expect
+
+from tests.e2e.browser_env import BackendFailed, running_backend
+from tests.e2e.conftest import ADMIN_PASSWORD, Server, _login
+
+HOME_LON, HOME_LAT = 8.5400, 47.3700  # where the simulated mower is parked
+FIELD = [(-160, -100), (160, -100), (160, 100), (-160, 100)]  # pixels around the map centre, zoom 18
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """This module's own backend, with one simulated mower running ten times faster than real time."""
+    data = tmp_path_factory.mktemp("e2e-real-fleet")
+    extra = {
+        "MOWFLEET_SIM_MOWERS": "1",
+        "MOWFLEET_SIM_TIME_SCALE": "10",
+        "MOWFLEET_SIM_HOME": f"[{HOME_LON}, {HOME_LAT}]",
+    }
+    with ExitStack() as stack:
+        try:
+            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
+        except BackendFailed as exc:
+            pytest.fail(str(exc))
+        srv = Server(base)
+        srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
+        yield srv
+
+
+def wait_for(cond, timeout=30.0, what="condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):
+    wait_for(lambda: server.api("GET", "/mowers/sim-1").json().get("online"), 30, "the simulated mower")
+    ui.login("admin")
+    ui.goto(HOME_LAT + 0.0004, HOME_LON)
+    page.get_by_test_id("draw-field").click()
+    ui.click_polygon(FIELD)
+    page.get_by_test_id("field-name").fill("Browser lawn")
+    page.get_by_test_id("save-field").click()
+    item = ui.field_item("Browser lawn")
+    expect(item).to_be_visible()
+    item.click()
+
+    page.get_by_test_id("plan-field").click()
+    ui.fill(
+        {
+            "plan-cut-width": "1.2",
+            "plan-turn-radius": "2.8",
+            "plan-pattern": "round_trip",
+            "plan-headland": "0",
+        }
+    )
+    page.get_by_test_id("plan-submit").click()
+    stats = page.get_by_test_id("plan-stats")
+    expect(stats).to_contain_text("Swaths")
+    expect(stats).to_contain_text("Reversals")
+    ui.screenshot("real_plan_preview.png")
+
+    mower = page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]")
+    expect(mower).to_contain_text("RTK fixed")
+    page.get_by_test_id("dispatch-mower").select_option("sim-1")
+    page.get_by_test_id("dispatch-submit").click()
+    state = page.get_by_test_id("mission-state")
+    expect(state).to_have_text(re.compile("dispatched|running"), timeout=15000)
+    expect(state).to_have_text("running", timeout=15000)
+
+    # the mower drives the plan: its marker moves and the progress bar and mowed area grow
+    marker = page.locator(".mf-mower[data-mower-id=sim-1]")
+    first = marker.bounding_box()
+    progress = page.get_by_test_id("mission-progress")
+    wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) >= 5, 60, "progress in the browser")
+    moved = marker.bounding_box()
+    assert abs(moved["x"] - first["x"]) + abs(moved["y"] - first["y"]) > 10
+    expect(page.locator("path[fill='#22c55e']").first).to_be_visible(timeout=15000)  # mowed area drawn
+    ui.screenshot("real_mission_running.png")
+
+    page.get_by_test_id("mission-pause").click()
+    expect(state).to_have_text("paused", timeout=10000)
+    paused_at = int(progress.get_attribute("aria-valuenow"))
+    time.sleep(2.0)
+    assert int(progress.get_attribute("aria-valuenow")) <= paused_at + 1
+    page.get_by_test_id("mission-resume").click()
+    expect(state).to_have_text("running", timeout=10000)
+    wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) > paused_at + 2, 60, "progress again")
+
+    page.get_by_test_id("mission-abort").click()
+    expect(state).to_have_text("aborted", timeout=10000)
+    mission = server.api("GET", "/missions").json()[0]
+    assert mission["state"] == "aborted" and mission["covered_fraction"] > 0.03
+    states = [t["to_state"] for t in server.api("GET", f"/missions/{mission['id']}").json()["transitions"]]
+    assert states == ["pending", "dispatched", "running", "paused", "running", "aborted"]
+    ui.screenshot("real_mission_aborted.png")
