@@ -262,18 +262,22 @@ _step = st.fixed_dictionaries(
 def test_a_present_fault_always_halts_whatever_came_before(steps):
     sup = supervisor()
     now = 0.0
+    heard = {"fix": -math.inf, "link": -math.inf, "loop": -math.inf}  # signs of life never go back in time
     for s in steps:
         now += s["dt"]
+        heard["fix"] = max(heard["fix"], now - s["fix_age"])
+        heard["link"] = max(heard["link"], now - s["link_age"])
+        heard["loop"] = max(heard["loop"], now - s["loop_age"])
         if s["resume"]:
             sup.resume()
             sup.reset_estop(estop_pressed=s["estop"])
         inputs = healthy(
             now,
             fix_quality=s["fix_quality"],
-            last_fix_time=now - s["fix_age"],
+            last_fix_time=heard["fix"],
             obstacle_distance_m=s["obstacle"],
-            last_link_time=now - s["link_age"],
-            last_loop_tick=now - s["loop_age"],
+            last_link_time=heard["link"],
+            last_loop_tick=heard["loop"],
             position=(s["x"], 10.0),
             heading_rad=None,
             estop=s["estop"],
@@ -282,10 +286,10 @@ def test_a_present_fault_always_halts_whatever_came_before(steps):
         decision = sup.update(now, inputs)
         fault_present = (
             s["fix_quality"] != 4
-            or s["fix_age"] > 0.5
+            or now - heard["fix"] > 0.5
             or (s["obstacle"] is not None and s["obstacle"] < 2.0)
-            or s["link_age"] > 3.0
-            or s["loop_age"] > 3 * PERIOD
+            or now - heard["link"] > 3.0
+            or now - heard["loop"] > 3 * PERIOD
             or s["x"] < -0.5
             or s["estop"]
             or s["drive_fault"]
