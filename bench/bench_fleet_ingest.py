@@ -98,12 +98,47 @@ async def ws_client(url: str, stop: threading.Event, out: dict) -> None:
     out["latency_ms"] = lat
 
 
+API_PATHS = [
+    "/api/v1/fields",
+    "/api/v1/missions?limit=20",
+    "/api/v1/auth/me",
+    "/api/v1/alerts?unacknowledged=true",
+    "/api/v1/mowers/load-0001",
+]
+
+
+async def api_clients(base: str, headers: dict, n: int, stop: threading.Event, out: dict) -> None:
+    """n clients, each sending one request after another (the operators' browsers and scripts)."""
+    if n <= 0:
+        return
+
+    async def one(k: int) -> None:
+        async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10) as c:
+            i = k
+            while not stop.is_set():
+                path = API_PATHS[i % len(API_PATHS)]
+                i += 1
+                t0 = time.perf_counter()
+                try:
+                    r = await c.get(path)
+                    ok = r.status_code < 400 or (r.status_code == 404 and "mowers" in path)
+                except httpx.HTTPError:
+                    ok = False
+                out["latency_ms"].append((time.perf_counter() - t0) * 1000)
+                out["requests"] += 1
+                out["errors"] += 0 if ok else 1
+                await asyncio.sleep(1.0)  # a client polls about once a second, like the map UI
+
+    await asyncio.gather(*(one(k) for k in range(n)))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--mowers", type=int, default=1000)
     ap.add_argument("--hz", type=float, default=5.0)
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--database", default="", help="database URL (default: SQLite in a temp dir)")
+    ap.add_argument("--api-clients", type=int, default=0, help="concurrent REST clients (1 request/s each)")
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
@@ -159,6 +194,13 @@ def main() -> int:
             time.sleep(0.05)
 
         stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
+        api_stop = threading.Event()
+        api_out: dict = {"latency_ms": [], "errors": 0, "requests": 0}
+        api_thread = threading.Thread(
+            target=lambda: asyncio.run(api_clients(base, headers, args.api_clients, api_stop, api_out)),
+            daemon=True,
+        )
+        api_thread.start()
         cpu0 = cpu_seconds(server.pid)
         if os.environ.get("BENCH_PROFILE"):
             subprocess.Popen(
@@ -192,6 +234,8 @@ def main() -> int:
             check=True,
         )
         generated = json.loads(gen.stdout.strip().splitlines()[-1])
+        api_stop.set()
+        api_thread.join(30)
         time.sleep(3.0)  # let the pipeline drain
         cpu1 = cpu_seconds(server.pid)
         stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
@@ -242,6 +286,17 @@ def main() -> int:
             f"{stats1['invalid'] - stats0['invalid']} / {stats1['duplicates'] - stats0['duplicates']}",
         ),
     ]
+    if args.api_clients:
+        alat = sorted(api_out["latency_ms"])
+
+        def apct(q):
+            return alat[min(len(alat) - 1, int(q * len(alat)))] if alat else float("nan")
+
+        rows += [
+            ("REST clients (concurrent)", args.api_clients),
+            ("REST requests / errors", f"{api_out['requests']} / {api_out['errors']}"),
+            ("REST latency p50 / p99 / max (ms)", f"{apct(0.5):.1f} / {apct(0.99):.1f} / {apct(1.0):.1f}"),
+        ]
     width = max(len(r[0]) for r in rows)
     print("telemetry ingest benchmark")
     for name, value in rows:
