@@ -90,6 +90,35 @@ def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
             region = region.difference(shapely.union_all(discs))
     if radius > 1e-3 and not region.is_empty:
         region = region.buffer(-radius, quad_segs=q).buffer(radius, quad_segs=q)
+        region = _remove_cusps(region, radius, q)
+    return region
+
+
+#: a vertex turning more than this (radians) is a corner, not a step of a sampled arc
+CUSP_ANGLE = 0.15
+
+
+def _remove_cusps(region: BaseGeometry, radius: float, q: int, rounds: int = 3) -> BaseGeometry:
+    """Bite a disc of radius R out of every sharp concave corner, then re-open.
+
+    Where two pieces of an opening meet (between two trees, or two obstacles' detours) the loop has a
+    concave cusp no mower can follow; the bite replaces it by a radius-R arc just inside it.
+    """
+    grown = radius / math.cos(math.pi / (4 * q))
+    for _ in range(rounds):
+        bites = []
+        for poly in polygons_of(region):
+            v, b, turn = reflex_corners(poly)
+            sharp = turn > CUSP_ANGLE
+            if sharp.any():
+                bites.append(v[sharp] + (grown - 0.02) * b[sharp])
+        if not bites:
+            return region
+        discs = shapely.buffer(shapely.points(np.vstack(bites)), grown, quad_segs=q)
+        region = region.difference(shapely.union_all(discs))
+        if region.is_empty:
+            return region
+        region = region.buffer(-radius, quad_segs=q).buffer(radius, quad_segs=q)
     return region
 
 

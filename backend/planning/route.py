@@ -27,7 +27,12 @@ def ring_pose(coords: np.ndarray, dist: float) -> tuple[Pose, int]:
     i = int(np.clip(np.searchsorted(cum, dist, side="right") - 1, 0, len(seg) - 1))
     f = (dist - cum[i]) / lens[i] if lens[i] > 0 else 0.0
     p = coords[i] + f * seg[i]
-    return (float(p[0]), float(p[1]), math.atan2(seg[i, 1], seg[i, 0])), i
+    heading = math.atan2(seg[i, 1], seg[i, 0])
+    if f < 1e-9:
+        # at a vertex the tangent lies halfway between the two chords, as on a sampled arc
+        prev = seg[i - 1] if i > 0 else seg[-1]
+        heading += math.remainder(math.atan2(prev[1], prev[0]) - heading, 2 * math.pi) / 2
+    return (float(p[0]), float(p[1]), heading), i
 
 
 def ring_from(coords: np.ndarray, dist: float) -> np.ndarray:
@@ -41,8 +46,8 @@ def ring_from(coords: np.ndarray, dist: float) -> np.ndarray:
 
 def straight_stations(ring: np.ndarray, start: float, reach: float, step: float = 1.0) -> list[float]:
     """Arc lengths, from ``start`` onwards (around the ring, within ``reach``), of points on straight
-    stretches: chords of 1 m or more, keeping 0.25 m from their ends. Falls back to every ``step`` metres
-    when the ring has no straight stretch (a loop around a small tree)."""
+    stretches: chords of 1 m or more, keeping 0.25 m from their ends. Falls back to the ring's vertices
+    when it has no straight stretch (a loop around a small tree)."""
     seg = np.diff(ring, axis=0)
     lens = np.hypot(seg[:, 0], seg[:, 1])
     cum = np.concatenate([[0.0], np.cumsum(lens)])
@@ -51,7 +56,7 @@ def straight_stations(ring: np.ndarray, start: float, reach: float, step: float 
     for i in np.nonzero(lens >= 1.0)[0]:
         out.extend(np.arange(cum[i] + 0.25, cum[i + 1] - 0.25 + 1e-9, step).tolist())
     if not out:
-        out = np.arange(0.0, total, step).tolist()
+        out = cum[:-1].tolist()  # no straight stretch: the loop's own vertices
     ahead = sorted(((d - start) % total, d) for d in out)
     return [d for a, d in ahead if a <= reach]
 
