@@ -3,7 +3,8 @@
 For each candidate bearing (every edge direction of the field, and every 5 degrees) the field less its
 headland is cut by swath lines x' = kW (eqs. (4)-(6), on a sparser set of lines for speed) and the time
 of the pattern is estimated: straight length at mowing speed plus one line change per interval end, at
-the cost of the pattern's manoeuvre. The exact plan and the coverage sweep run only once, at the winner.
+the cost of the pattern's manoeuvre, plus the extra driving that staggered line ends (a boundary crossed
+obliquely) cause at each line change. The exact plan and the coverage sweep run only once, at the winner.
 """
 
 from __future__ import annotations
@@ -24,15 +25,22 @@ MAX_LINES = 120
 MAX_EDGE_CANDIDATES = 24
 
 
-def candidate_angles(field: BaseGeometry, step_deg: float = 5.0) -> np.ndarray:
-    """Compass bearings (degrees in [0, 180)) of the longest boundary edges, plus a regular grid."""
+EDGE_PREFERENCE = 1e-3
+
+
+def edge_bearings(field: BaseGeometry) -> np.ndarray:
+    """Compass bearings (degrees in [0, 180)) of the longest boundary edges."""
     edges = boundary_edges(field)
     d = edges[:, 2:] - edges[:, :2]
     length = np.hypot(d[:, 0], d[:, 1])
     longest = np.argsort(-length, kind="stable")[:MAX_EDGE_CANDIDATES]
-    bearings = np.degrees(np.arctan2(d[longest, 0], d[longest, 1])) % 180.0
+    return np.round(np.degrees(np.arctan2(d[longest, 0], d[longest, 1])) % 180.0, 6) % 180.0
+
+
+def candidate_angles(field: BaseGeometry, step_deg: float = 5.0) -> np.ndarray:
+    """The longest edges' bearings plus a regular grid of ``step_deg``."""
     grid = np.arange(0.0, 180.0, step_deg)
-    return np.unique(np.round(np.concatenate([bearings, grid]), 6) % 180.0)
+    return np.unique(np.round(np.concatenate([edge_bearings(field), grid]), 6) % 180.0)
 
 
 def line_change_seconds(params: PlanParams, pattern: str) -> float:
@@ -57,7 +65,29 @@ def angle_cost(edges_xy: np.ndarray, angle_deg: float, params: PlanParams, patte
     iv = line_intervals(rot, xs)
     straight = sum(float((i[:, 1] - i[:, 0]).sum()) for i in iv) * step
     changes = sum(len(i) for i in iv) * step
-    return straight / params.speed_mps + changes * line_change_seconds(params, pattern)
+    ends = np.array([(i[0, 0], i[-1, 1]) for i in iv if len(i)])
+    extra = _stagger(ends, params, pattern) * step
+    return (straight + extra) / params.speed_mps + changes * line_change_seconds(params, pattern)
+
+
+def _stagger(ends: np.ndarray, params: PlanParams, pattern: str) -> float:
+    """Extra straight driving that staggered line ends cause at the line changes.
+
+    Round trip: at the top, line k runs on to t = b_{k+1} + Ls and backs up to t; at the bottom the
+    same with a. Boustrophedon: the U-turn spans the difference between the two ends.
+    """
+    if len(ends) < 2:
+        return 0.0
+    a, b = ends[:, 0], ends[:, 1]
+    if pattern != "round_trip":
+        return float(np.abs(np.diff(b[::2])).sum() + np.abs(np.diff(a[1::2])).sum()) / 2
+    ls = s_curve_length(params.cut_width_m, params.turn_radius)
+    k = np.arange(len(ends) - 1)
+    top = k % 2 == 0
+    t = np.where(top, b[1:] + ls, a[1:] - ls)
+    e = np.where(top, np.maximum(b[:-1], t), np.minimum(a[:-1], t))
+    own = np.where(top, b[:-1], a[:-1])
+    return float((np.abs(e - own) + np.abs(e - t)).sum())
 
 
 def _swath_area(field: BaseGeometry, params: PlanParams, passes: int) -> tuple[BaseGeometry, np.ndarray]:
@@ -78,9 +108,13 @@ def estimate(field: BaseGeometry, params: PlanParams, pattern: str, passes: int,
 def search_angle(field: BaseGeometry, params: PlanParams, pattern: str, passes: int) -> tuple[float, float]:
     """Bearing (degrees clockwise from +y) of the swaths that minimises the estimated time, and that time."""
     region, edges = _swath_area(field, params, passes)
-    best_angle, best_cost = 0.0, math.inf
-    for a in candidate_angles(region):
-        cost = angle_cost(edges, float(a), params, pattern)
-        if cost < best_cost - 1e-9:
-            best_angle, best_cost = float(a), cost
-    return best_angle, best_cost
+    angles = candidate_angles(region)
+    costs = np.array([angle_cost(edges, float(a), params, pattern) for a in angles])
+    best = int(np.argmin(costs))
+    # within 0.1 % of the best, prefer swaths parallel to a field edge: whole strips along that edge
+    # and square line ends, which the estimate cannot see
+    along_edge = np.isin(np.round(angles, 6), np.round(edge_bearings(region), 6))
+    close = along_edge & (costs <= costs[best] * (1 + EDGE_PREFERENCE))
+    if close.any():
+        best = int(np.flatnonzero(close)[np.argmin(costs[close])])
+    return float(angles[best]), float(costs[best])
