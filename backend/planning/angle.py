@@ -50,7 +50,8 @@ def line_change_seconds(params: PlanParams, pattern: str) -> float:
     return (math.pi * r + max(0.0, 2 * r)) / params.turn_speed_mps
 
 
-def angle_cost(edges_xy: np.ndarray, angle_deg: float, params: PlanParams, pattern: str) -> float:
+def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) -> tuple:
+    """Straight length, interval count, line ends and line step of the swath lines at one angle."""
     g = math.radians(angle_deg)
     c, s = math.cos(g), math.sin(g)
     x = np.concatenate([edges_xy[:, 0:1], edges_xy[:, 2:3]], axis=1)
@@ -66,8 +67,18 @@ def angle_cost(edges_xy: np.ndarray, angle_deg: float, params: PlanParams, patte
     straight = sum(float((i[:, 1] - i[:, 0]).sum()) for i in iv) * step
     changes = sum(len(i) for i in iv) * step
     ends = np.array([(i[0, 0], i[-1, 1]) for i in iv if len(i)])
+    return straight, changes, ends, step
+
+
+def pattern_cost(figures: tuple, params: PlanParams, pattern: str) -> float:
+    """Estimated seconds of ``pattern`` from :func:`angle_figures`."""
+    straight, changes, ends, step = figures
     extra = _stagger(ends, params, pattern) * step
     return (straight + extra) / params.speed_mps + changes * line_change_seconds(params, pattern)
+
+
+def angle_cost(edges_xy: np.ndarray, angle_deg: float, params: PlanParams, pattern: str) -> float:
+    return pattern_cost(angle_figures(edges_xy, angle_deg, params), params, pattern)
 
 
 def _stagger(ends: np.ndarray, params: PlanParams, pattern: str) -> float:
@@ -105,16 +116,41 @@ def estimate(field: BaseGeometry, params: PlanParams, pattern: str, passes: int,
     return angle_cost(edges, angle_deg, params, pattern)
 
 
-def search_angle(field: BaseGeometry, params: PlanParams, pattern: str, passes: int) -> tuple[float, float]:
-    """Bearing (degrees clockwise from +y) of the swaths that minimises the estimated time, and that time."""
+def rank_angles(
+    field: BaseGeometry, params: PlanParams, patterns: list[str], passes: int
+) -> dict[str, list[tuple[float, float]]]:
+    """For each pattern, (estimated seconds, bearing) of every candidate angle, best first.
+
+    Within 0.1 % of the best, swaths parallel to a field edge are ranked first: whole strips along that
+    edge and square line ends, which the estimate cannot see.
+    """
     region, edges = _swath_area(field, params, passes)
     angles = candidate_angles(region)
-    costs = np.array([angle_cost(edges, float(a), params, pattern) for a in angles])
-    best = int(np.argmin(costs))
-    # within 0.1 % of the best, prefer swaths parallel to a field edge: whole strips along that edge
-    # and square line ends, which the estimate cannot see
-    along_edge = np.isin(np.round(angles, 6), np.round(edge_bearings(region), 6))
-    close = along_edge & (costs <= costs[best] * (1 + EDGE_PREFERENCE))
-    if close.any():
-        best = int(np.flatnonzero(close)[np.argmin(costs[close])])
-    return float(angles[best]), float(costs[best])
+    along_edge = set(np.round(edge_bearings(region), 6).tolist())
+    figures = [angle_figures(edges, float(a), params) for a in angles]
+    out = {}
+    for pattern in patterns:
+        costs = [(pattern_cost(f, params, pattern), float(a)) for f, a in zip(figures, angles, strict=True)]
+        best = min(c for c, _ in costs)
+        key = {
+            a: (0 if round(a, 6) in along_edge and c <= best * (1 + EDGE_PREFERENCE) else 1, c)
+            for c, a in costs
+        }
+        out[pattern] = sorted(costs, key=lambda ca: (key[ca[1]], ca[0], ca[1]))
+    return out
+
+
+def shortlist(ranked: list[tuple[float, float]], region: BaseGeometry, spread: float = 0.01) -> list[float]:
+    """The best angle and the best other edge-parallel angle within ``spread`` of its cost."""
+    best_cost, best = ranked[0]
+    edges = set(np.round(edge_bearings(region), 6).tolist())
+    for cost, a in ranked[1:]:
+        if round(a, 6) in edges and abs(a - best) > 1e-6 and cost <= best_cost * (1 + spread):
+            return [best, a]
+    return [best]
+
+
+def search_angle(field: BaseGeometry, params: PlanParams, pattern: str, passes: int) -> tuple[float, float]:
+    """Bearing (degrees clockwise from +y) of the swaths that minimises the estimated time, and that time."""
+    cost, angle = rank_angles(field, params, [pattern], passes)[pattern][0]
+    return angle, cost

@@ -19,7 +19,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
-from backend.planning.angle import estimate, search_angle
+from backend.planning.angle import estimate, rank_angles, shortlist
 from backend.planning.decompose import Cell, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
@@ -355,24 +355,26 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"field is too narrow for a {w:g} m cutter: nowhere is the mower {w / 2:g} m from every edge"
         )
     patterns = ["round_trip", "boustrophedon"] if params.pattern == "auto" else [params.pattern]
-    options = []
-    for pattern in patterns:
-        passes = params.headland_passes
-        if passes is None:
-            passes = auto_passes(params, pattern)
-        if params.angle_deg is None:
-            angle, cost = search_angle(field_geom, params, pattern, passes)
-        else:
-            angle, cost = params.angle_deg, estimate(field_geom, params, pattern, passes, params.angle_deg)
-        options.append((cost, pattern, angle, passes))
-    options.sort()
+    passes_for = {
+        p: params.headland_passes if params.headland_passes is not None else auto_passes(params, p)
+        for p in patterns
+    }
+    if params.angle_deg is None:
+        ranked = rank_angles(field_geom, params, patterns, min(passes_for.values()))
+        region = max(polygons_of(field_geom), key=lambda g: g.area)
+        options = sorted((ranked[p][0][0], p, shortlist(ranked[p], region)) for p in patterns)
+    else:
+        est = {p: estimate(field_geom, params, p, passes_for[p], params.angle_deg) for p in patterns}
+        options = sorted((est[p], p, [params.angle_deg]) for p in patterns)
     best = None
-    for _, pattern, angle, passes in options:
-        segments, exempt, swaths, unresolved, used, unreachable = plan_once(
-            field_geom, params, pattern, angle, passes
-        )
-        if not segments:
+    for _, pattern, angles in options:
+        # a short list of angles, each planned in full; the coverage sweep runs only for the winner
+        planned = [(a, plan_once(field_geom, params, pattern, a, passes_for[pattern])) for a in angles]
+        planned = [(a, r) for a, r in planned if r[0]]
+        if not planned:
             continue
+        angle, result = min(planned, key=lambda ar: _duration(ar[1][0], params) + 1e6 * ar[1][3])
+        segments, exempt, swaths, unresolved, used, unreachable = result
         t_sweep = time.perf_counter()
         missed = metrics.missed_fraction(segments, field_geom, w)
         t_sweep = time.perf_counter() - t_sweep
