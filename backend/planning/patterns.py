@@ -20,6 +20,11 @@ Checker = Callable[[np.ndarray], bool]
 UP, DOWN = math.pi / 2, -math.pi / 2
 #: How far a line change may slide along the lines, in steps, looking for room inside the field.
 SEARCH_STEPS = 48
+#: How much of an S-shift lies beyond the end of the next line's need interval. The grass an S-shift
+#: leaves uncut beside the next line is a wedge in the shift's second half; with half the shift in the
+#: headland, that wedge falls under the headland passes while the current line runs on only half a
+#: shift length (1 would leave nothing to the headland but double-mow a whole shift length per line).
+REACH = 0.5
 
 
 @dataclass
@@ -94,8 +99,8 @@ def round_trip(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror =
 
     The mower keeps facing +y': forward along line k, then, without a U-turn, backward along line k+1
     (Fig. 9). Each line change is an S-shift of two radius-R arcs, driven in the direction of the next
-    line and placed so that the next line is cut straight over its whole need interval: the shift ends
-    exactly where that interval ends, and the current line is extended (or backed up along) as needed.
+    line and placed :data:`REACH` of its length beyond the end of the next line's need interval; the
+    current line is extended (or backed up along) as needed.
     If the field leaves no room there, the shift slides along the lines, and if it fits nowhere the cell
     is cut short (``done``) and the route continues it from a transit.
     """
@@ -113,7 +118,7 @@ def round_trip(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror =
         ls = s_curve_length(lat, radius)
         if up:
             # reverse S-shift from (s.x, t) down to (n.x, t - ls)
-            want = n.b + ls
+            want = n.b + REACH * ls
             end = min(max(s.b, want, y), s.hi)
             cand = [min(want, end) - i * 0.5 for i in range(SEARCH_STEPS)]
             cand = [t for t in cand if t - ls >= n.lo - 1e-9 and t >= s.lo - 1e-9]
@@ -132,7 +137,7 @@ def round_trip(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror =
             out.add_manoeuvre(shift, "turn")
             y = t - ls
         else:
-            want = n.a - ls
+            want = n.a - REACH * ls
             end = max(min(s.a, want, y), s.lo)
             cand = [max(want, end) + i * 0.5 for i in range(SEARCH_STEPS)]
             cand = [t for t in cand if t + ls <= n.hi + 1e-9 and t <= s.hi + 1e-9]
