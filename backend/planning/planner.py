@@ -79,13 +79,31 @@ class _PartPlanner:
         self.allowed = self.field.buffer(-(self.w / 2 - 5e-4), quad_segs=64)
         shapely.prepare(self.allowed)
         self.passes = passes
+        self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
 
     # -- stages -----------------------------------------------------------------------------------
+    def _pass_loops(self) -> list[list[np.ndarray]]:
+        """Headland loops around the boundary and the large obstacles only; a small obstacle that a loop
+        would come too close to is promoted to a large one (and gets its own loops)."""
+        for _ in range(3):
+            large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
+            per_pass = headland_loops(Polygon(self.field.exterior, large), self.w, self.r, self.passes)
+            near = set()
+            for j, hole in enumerate(self.field.interiors):
+                if self.small[j]:
+                    guard = Polygon(hole).buffer(self.w / 2 + 1e-3)
+                    if any(guard.intersects(shapely.LineString(c)) for pl in per_pass for c in pl):
+                        near.add(j)
+            if not near:
+                return per_pass
+            self.small = [s and j not in near for j, s in enumerate(self.small)]
+        return headland_loops(self.field, self.w, self.r, self.passes)
+
     def loops(self) -> tuple[list[np.ndarray], dict[int, list[np.ndarray]]]:
-        per_pass = headland_loops(self.field, self.w, self.r, self.passes)
+        per_pass = self._pass_loops()
         self.passes = len(per_pass)
         holes = [Polygon(h) for h in self.field.interiors]
         boundary: list[np.ndarray] = []
@@ -97,13 +115,23 @@ class _PartPlanner:
                     boundary.append(ring)
                     continue
                 poly = Polygon(ring)
-                key = next((j for j, h in enumerate(holes) if poly.contains(h.representative_point())), -1)
-                around.setdefault(key, []).append(ring)
+                inside = [j for j, h in enumerate(holes) if poly.contains(h.representative_point())]
+                large = [j for j in inside if not self.small[j]]
+                if inside and not large:
+                    continue  # only small obstacles inside: the swaths go right up to them instead
+                around.setdefault(large[0] if large else -1, []).append(ring)
         return boundary, around
+
+    def _is_small(self, hole: Polygon) -> bool:
+        """An obstacle narrower than the turning circle (a tree, a post): a loop around it would stay R
+        away and leave a ring of grass, while straight swaths can pass it at W/2."""
+        return math.sqrt(hole.area / math.pi) < self.r
 
     def cells(self) -> list[Cell]:
         if self.passes > 0:
-            inner = inner_region(self.field, self.w, self.passes, SWATH_OVERLAP * self.w)
+            large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
+            body = Polygon(self.field.exterior, large)
+            inner = inner_region(body, self.w, self.passes, SWATH_OVERLAP * self.w)
             if inner.is_empty:
                 return []
             xs = line_positions(inner, self.w)
