@@ -83,18 +83,24 @@ FIELDS = {
     ),
     "park, 24 trees": (park, {}),
     "100 ha, 200 vertices, 10 ponds": (big_field, {"cut_width_m": 2.4}),
+    "100 ha, same, W = 1.2 m": (big_field, {}),
 }
 
 
-def row(name: str, field: Polygon, **kw) -> None:
+def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
+    """One table row; planning time is the median of ``repeat`` runs (the plan itself is deterministic)."""
     params = PlanParams(cut_width_m=kw.pop("cut_width_m", W), min_turn_radius_m=R, **kw)
-    t0 = time.perf_counter()
+    runs = []
     try:
-        plan = plan_field(field, params)
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            plan = plan_field(field, params)
+            runs.append((time.perf_counter() - t0, plan))
     except PlanningError as exc:
         print(f"{name:34s} error: {exc}")
         return
-    wall = time.perf_counter() - t0
+    runs.sort(key=lambda r: r[0])
+    wall, plan = runs[len(runs) // 2]
     s = plan.stats
     c = check_constraints(plan.segments, field, params.cut_width_m, R, plan.exempt)
     ratio = s["path_length_m"] * params.cut_width_m / s["field_area_m2"]
@@ -112,8 +118,9 @@ def main() -> None:
         f"{'field':34s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
         f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s}  constraints"
     )
+    plan_field(paper(), PlanParams(W, R))  # warm-up: imports and first-call set-up are not planning
     for name, (make, kw) in FIELDS.items():
-        row(name, make(), **kw)
+        row(name, make(), repeat=1 if "100 ha" in name else 3, **kw)
     f = paper()
     print("\npaper field, each pattern:")
     for pattern in ("round_trip", "boustrophedon"):
@@ -121,7 +128,9 @@ def main() -> None:
     row("  round_trip, 2 passes", f, pattern="round_trip", headland_passes=2)
     row("  paper's pure round trip, no headland", f, pattern="round_trip", headland_passes=0, angle_deg=0.0)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"\npeak RSS {rss:.0f} MB   (paper: 7.15 % missed; Fields2Cover 2.1: 0.67 %, 1.063 x, 0.14 s)")
+    print(f"\npeak RSS of this process (all fields) {rss:.0f} MB")
+    print("targets, paper field: missed <= 0.3 %, length <= 1.05 x, time <= 0.15 s")
+    print("reference: the paper 7.15 % missed; Fields2Cover 2.1: 0.67 %, 1.063 x, 0.14 s")
 
 
 if __name__ == "__main__":

@@ -185,17 +185,19 @@ class _PartPlanner:
                 d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
-                cand = [(self._dist(pose, _cell_start(job, m)), m) for m in MIRRORS]
+                cand = [(self._approach(pose, _cell_start(job, m)), m) for m in MIRRORS]
             for d, m in cand:
                 if d < best[0] - 1e-9:
                     best = (d, i, m)
         return best[1], best[2]
 
-    @staticmethod
-    def _dist(pose, start) -> float:
+    def _approach(self, pose, start) -> float:
+        """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
+        if the mower must turn round."""
         if pose is None:
             return 0.0
-        return math.hypot(start[0] - pose[0], start[1] - pose[1])
+        turn = abs(math.remainder(start[2] - pose[2], 2 * math.pi))
+        return math.hypot(start[0] - pose[0], start[1] - pose[1]) + self.r * turn
 
     def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
         if pose is None:
@@ -265,28 +267,40 @@ class _PartPlanner:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
         return _end_pose(best.builder.pieces[-1])
 
-    def _join_loop(self, out, ring: np.ndarray, pose, router, res) -> np.ndarray:
-        """Re-start ``ring`` where the mower can join it from ``pose`` and drive the transit there."""
-        if pose is None:
-            return ring_from(ring, longest_edge_start(ring))  # the middle of the longest straight side
+    def _find_join(self, ring: np.ndarray, pose, router: Router):
+        """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
+
+        Joins are on straight stretches, so the transit ends exactly on the loop's heading."""
         line = shapely.LineString(ring)
         near = float(line.project(shapely.Point(pose[0], pose[1])))
-        # join on a straight stretch, so the transit ends exactly on the loop's heading
         for at in straight_stations(ring, near, 12.0 * self.r + 20.0)[:60]:
-            q, _ = ring_pose(ring, at)
-            m = router.direct(pose, q)
+            m = router.direct(pose, ring_pose(ring, at)[0])
             if m is not None:
-                out.add_manoeuvre(m, "transit", cutting=False)
-                return ring_from(ring, at)
-        ring = ring_from(ring, near)
-        self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
-        return ring
+                return m, at
+        return None
 
     def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
         """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
-        (default W to the left: away from the hole the loops surround)."""
+        (default W to the left: away from the hole the loops surround). If the loops cannot be joined
+        in their own sense they are driven the other way round."""
         lateral = self.w if lateral is None else lateral
-        ring = self._join_loop(out, group[0], pose, router, res)
+        if pose is None:
+            ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
+        else:
+            join = self._find_join(group[0], pose, router)
+            if join is None:
+                flipped = [g[::-1].copy() for g in group]
+                join = self._find_join(flipped[0], pose, router)
+                if join is not None:
+                    group, lateral = flipped, -lateral
+            if join is not None:
+                m, at = join
+                out.add_manoeuvre(m, "transit", cutting=False)
+                ring = ring_from(group[0], at)
+            else:
+                line = shapely.LineString(group[0])
+                ring = ring_from(group[0], float(line.project(shapely.Point(pose[0], pose[1]))))
+                self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
         for k, _ in enumerate(group):
             out.add(ring, "headland", "forward")
             d = ring[-1] - ring[-2]
@@ -311,9 +325,11 @@ def _signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
-def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float]:
+def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float, float]:
+    """Pose where the pattern would start the cell in mirror ``m`` (the first line is driven forward,
+    facing +y' unless mirrored in y')."""
     s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
-    return (s.x, s.a if m.fy > 0 else s.b)
+    return (s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
 
 
 def _motion(coords: np.ndarray, at_end: bool) -> float:
