@@ -60,6 +60,8 @@ def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) ->
     rot = np.column_stack([xp[:, 0], yp[:, 0], xp[:, 1], yp[:, 1]])
     xmin, xmax = rot[:, [0, 2]].min(), rot[:, [0, 2]].max()
     w = params.cut_width_m
+    if not (math.isfinite(xmin) and math.isfinite(xmax)):
+        return math.inf, 0, np.empty((0, 2)), 1
     n_lines = max(1, math.ceil((xmax - xmin) / w))
     step = max(1, math.ceil(n_lines / MAX_LINES))
     xs = xmin + w / 2 + w * np.arange(0, n_lines, step)
@@ -73,6 +75,8 @@ def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) ->
 def pattern_cost(figures: tuple, params: PlanParams, pattern: str) -> float:
     """Estimated seconds of ``pattern`` from :func:`angle_figures`."""
     straight, changes, ends, step = figures
+    if not math.isfinite(straight):
+        return math.inf
     extra = _stagger(ends, params, pattern) * step
     return (straight + extra) / params.speed_mps + changes * line_change_seconds(params, pattern)
 

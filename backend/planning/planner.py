@@ -19,8 +19,8 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
-from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
-from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
+from backend.planning.angle import estimate, rank_angles, shortlist
+from backend.planning.decompose import Cell, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
@@ -40,9 +40,6 @@ from backend.planning.validate import check_field
 MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
 GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
-REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
-REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
-TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
@@ -149,108 +146,13 @@ class _PartPlanner:
         return build_cells(lines, s_curve_length(self.w, self.r))
 
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
-        """The cell's pattern in mirror ``mirror``, in the part's frame."""
         fn = round_trip if self.pattern == "round_trip" else boustrophedon
-        if cell.frame is None:
-            return fn(cell.swaths, self.r, self.ok, mirror)
-        to_main = self._to_main(cell.frame)
-        path = fn(cell.swaths, self.r, lambda pts: self.ok(to_main(pts)), mirror)
-        for pc in path.builder.pieces:
-            pc.coords = to_main(pc.coords)
-        return path
-
-    def _to_main(self, frame: SwathFrame):
-        return lambda pts: self.frame.to_local(frame.to_field(np.asarray(pts)))
-
-    # -- a swath angle per cell -----------------------------------------------------------------------
-    def reangle(self, cells: list[Cell]) -> list[Cell]:
-        """Give each large cell of a non-convex part its own best swath angle (an L's two arms, the
-        sides of a pond), when the estimate says it saves more than :data:`REANGLE_GAIN`."""
-        total = sum(c.length for c in cells)
-        if total <= 0:
-            return cells
-        self._cells_total = cells
-        out: list[Cell] = []
-        for cell in cells:
-            if cell.length < REANGLE_SHARE * total or len(cell.swaths) < 3:
-                out.append(cell)
-                continue
-            out.extend(self._split_reangled(cell) or self._reangled(cell) or [cell])
-        return out
-
-    def _reangled(self, cell: Cell) -> list[Cell] | None:
-        if len(self._cells_total) < 2:
-            return None  # a single cell already has the part's best angle
-        poly = self._cell_polygon(cell.swaths)
-        edges = boundary_edges(poly)
-        if not len(edges):
-            return None
-        here = angle_cost(edges, self.frame.angle_deg, self.p, self.pattern)
-        cost, angle = self._best_angle(edges, poly)
-        if cost > (1 - REANGLE_GAIN) * here:
-            return None
-        return self._cells_at(poly, angle)
-
-    def _best_angle(self, edges: np.ndarray, poly: BaseGeometry) -> tuple[float, float]:
-        costs = [
-            (angle_cost(edges, float(a), self.p, self.pattern), float(a)) for a in candidate_angles(poly)
-        ]
-        return min(costs)
-
-    def _cell_polygon(self, swaths: list[Swath]) -> BaseGeometry:
-        """The ground a run of swaths covers, in the field frame."""
-        half = self.w / 2
-        boxes = [shapely.box(s.x - half, s.a, s.x + half, s.b) for s in swaths]
-        return self.frame.geom_to_field(shapely.union_all(boxes).buffer(0))
-
-    def _split_reangled(self, cell: Cell) -> list[Cell] | None:
-        """The paper's split at angles over 180 degrees: cut the cell where its line ends jump (a reflex
-        corner) and give each piece its best angle, if the estimate says that pays for the extra transit."""
-        jump = max(8 * self.w, 2 * s_curve_length(self.w, self.r))
-        sw = cell.swaths
-        cuts = [
-            k
-            for k in range(1, len(sw))
-            if abs(sw[k].a - sw[k - 1].a) > jump or abs(sw[k].b - sw[k - 1].b) > jump
-        ]
-        if not cuts:
-            return None
-        pieces = [sw[i:j] for i, j in zip([0, *cuts], [*cuts, len(sw)], strict=True)]
-        whole = self._cell_polygon(sw)
-        here = angle_cost(boundary_edges(whole), self.frame.angle_deg, self.p, self.pattern)
-        plan, total = [], TRANSIT_ESTIMATE_S * (len(pieces) - 1)
-        for piece in pieces:
-            poly = self._cell_polygon(piece)
-            cost, angle = self._best_angle(boundary_edges(poly), poly)
-            total += cost
-            plan.append((poly, angle))
-        if total > (1 - REANGLE_GAIN) * here:
-            return None
-        out: list[Cell] = []
-        for poly, angle in plan:
-            out.extend(self._cells_at(poly, angle))
-        return out or None
-
-    def _cells_at(self, poly: BaseGeometry, angle: float) -> list[Cell]:
-        """Cells covering ``poly`` (field frame) with swaths at ``angle``."""
-        frame = SwathFrame(self.frame.to_field(np.asarray(self.field.exterior.coords[0])), angle)
-        local = frame.geom_to_local(poly)
-        safe = frame.geom_to_local(self.frame.geom_to_field(self.safe))
-        xs = line_positions(local, self.w)
-        sxmin, _, sxmax, _ = safe.bounds
-        xs = np.clip(xs, sxmin + 1e-3, sxmax - 1e-3)
-        need = need_intervals(boundary_edges(local), xs, self.w)
-        safe_iv = line_intervals(boundary_edges(safe), xs)
-        lines = [clip_to_safe(x, n, sv) for x, n, sv in zip(xs, need, safe_iv, strict=True)]
-        cells = build_cells(lines, s_curve_length(self.w, self.r))
-        for c in cells:
-            c.frame = frame
-        return cells or None
+        return fn(cell.swaths, self.r, self.ok, mirror)
 
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
         boundary, around = self.loops()
-        cells = self.reangle(self.cells())
+        cells = self.cells()
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
         router = Router(self.ok, self.r, roads)
         out = PathBuilder()
@@ -283,18 +185,11 @@ class _PartPlanner:
                 d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
-                cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
+                cand = [(self._approach(pose, _cell_start(job, m)), m) for m in MIRRORS]
             for d, m in cand:
                 if d < best[0] - 1e-9:
                     best = (d, i, m)
         return best[1], best[2]
-
-    def _cell_start(self, cell: Cell, m: Mirror) -> tuple[float, float, float]:
-        x, y, h = _cell_start(cell, m)
-        if cell.frame is None:
-            return x, y, h
-        a, b = self._to_main(cell.frame)(np.array([[x, y], [x + math.cos(h), y + math.sin(h)]]))
-        return float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0])
 
     def _approach(self, pose, start) -> float:
         """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
@@ -307,10 +202,9 @@ class _PartPlanner:
     def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
         if pose is None:
             return
-        if (
-            math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9
-            and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
-        ):
+        if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9 and abs(
+            math.remainder(goal[2] - pose[2], 2 * math.pi)
+        ) < 1e-9:
             return
         m = router.connect(pose, goal)
         if m is None:
@@ -347,25 +241,24 @@ class _PartPlanner:
     def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
         mirrors = [mirror] + [m for m in MIRRORS if m != mirror]
         best: CellPath | None = None
-        used = mirror
         for m in mirrors:
             path = self.cover(cell, m)
             if path.done == len(cell.swaths):
-                best, used = path, m
+                best = path
                 break
             if self.pattern == "round_trip" and (best is None or path.done > best.done):
-                best, used = path, m
+                best = path
         n = len(cell.swaths)
         if best is None or best.done < n:
             if self.pattern == "boustrophedon" or best is None:
                 if n > 1:
-                    jobs.append(("cell", Cell(cell.swaths[: n // 2], cell.frame)))
-                    jobs.append(("cell", Cell(cell.swaths[n // 2 :], cell.frame)))
+                    jobs.append(("cell", Cell(cell.swaths[: n // 2])))
+                    jobs.append(("cell", Cell(cell.swaths[n // 2 :])))
                     return pose
-                res.unreachable_swaths += n
-                return pose
-            rest = cell.swaths[best.done :] if used.fx > 0 else cell.swaths[: n - best.done]
-            jobs.append(("cell", Cell(rest, cell.frame)))
+            else:
+                used = mirrors[[self.cover(cell, m).done for m in mirrors].index(best.done)]
+                rest = cell.swaths[best.done :] if used.fx > 0 else cell.swaths[: n - best.done]
+                jobs.append(("cell", Cell(rest)))
         first = best.builder.pieces[0]
         if not self._enter(out, first, pose, router, res):
             res.unreachable_swaths += len(cell.swaths)

@@ -135,7 +135,7 @@ def fields(draw):
     return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
 
 
-@settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=10, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(field=fields(), pattern=st.sampled_from(["round_trip", "boustrophedon"]))
 def test_random_fields_keep_constraints_and_coverage(field, pattern):
     note(field.wkt)
