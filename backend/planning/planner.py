@@ -19,7 +19,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
-from backend.planning.angle import estimate, search_angle
+from backend.planning.angle import estimate, rank_angles, shortlist
 from backend.planning.decompose import Cell, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
@@ -79,13 +79,31 @@ class _PartPlanner:
         self.allowed = self.field.buffer(-(self.w / 2 - 5e-4), quad_segs=64)
         shapely.prepare(self.allowed)
         self.passes = passes
+        self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
 
     # -- stages -----------------------------------------------------------------------------------
+    def _pass_loops(self) -> list[list[np.ndarray]]:
+        """Headland loops around the boundary and the large obstacles only; a small obstacle that a loop
+        would come too close to is promoted to a large one (and gets its own loops)."""
+        for _ in range(3):
+            large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
+            per_pass = headland_loops(Polygon(self.field.exterior, large), self.w, self.r, self.passes)
+            near = set()
+            for j, hole in enumerate(self.field.interiors):
+                if self.small[j]:
+                    guard = Polygon(hole).buffer(self.w / 2 + 1e-3)
+                    if any(guard.intersects(shapely.LineString(c)) for pl in per_pass for c in pl):
+                        near.add(j)
+            if not near:
+                return per_pass
+            self.small = [s and j not in near for j, s in enumerate(self.small)]
+        return headland_loops(self.field, self.w, self.r, self.passes)
+
     def loops(self) -> tuple[list[np.ndarray], dict[int, list[np.ndarray]]]:
-        per_pass = headland_loops(self.field, self.w, self.r, self.passes)
+        per_pass = self._pass_loops()
         self.passes = len(per_pass)
         holes = [Polygon(h) for h in self.field.interiors]
         boundary: list[np.ndarray] = []
@@ -97,13 +115,23 @@ class _PartPlanner:
                     boundary.append(ring)
                     continue
                 poly = Polygon(ring)
-                key = next((j for j, h in enumerate(holes) if poly.contains(h.representative_point())), -1)
-                around.setdefault(key, []).append(ring)
+                inside = [j for j, h in enumerate(holes) if poly.contains(h.representative_point())]
+                large = [j for j in inside if not self.small[j]]
+                if inside and not large:
+                    continue  # only small obstacles inside: the swaths go right up to them instead
+                around.setdefault(large[0] if large else -1, []).append(ring)
         return boundary, around
+
+    def _is_small(self, hole: Polygon) -> bool:
+        """An obstacle narrower than the turning circle (a tree, a post): a loop around it would stay R
+        away and leave a ring of grass, while straight swaths can pass it at W/2."""
+        return math.sqrt(hole.area / math.pi) < self.r
 
     def cells(self) -> list[Cell]:
         if self.passes > 0:
-            inner = inner_region(self.field, self.w, self.passes, SWATH_OVERLAP * self.w)
+            large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
+            body = Polygon(self.field.exterior, large)
+            inner = inner_region(body, self.w, self.passes, SWATH_OVERLAP * self.w)
             if inner.is_empty:
                 return []
             xs = line_positions(inner, self.w)
@@ -157,17 +185,19 @@ class _PartPlanner:
                 d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
-                cand = [(self._dist(pose, _cell_start(job, m)), m) for m in MIRRORS]
+                cand = [(self._approach(pose, _cell_start(job, m)), m) for m in MIRRORS]
             for d, m in cand:
                 if d < best[0] - 1e-9:
                     best = (d, i, m)
         return best[1], best[2]
 
-    @staticmethod
-    def _dist(pose, start) -> float:
+    def _approach(self, pose, start) -> float:
+        """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
+        if the mower must turn round."""
         if pose is None:
             return 0.0
-        return math.hypot(start[0] - pose[0], start[1] - pose[1])
+        turn = abs(math.remainder(start[2] - pose[2], 2 * math.pi))
+        return math.hypot(start[0] - pose[0], start[1] - pose[1]) + self.r * turn
 
     def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
         if pose is None:
@@ -238,28 +268,40 @@ class _PartPlanner:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
         return _end_pose(best.builder.pieces[-1])
 
-    def _join_loop(self, out, ring: np.ndarray, pose, router, res) -> np.ndarray:
-        """Re-start ``ring`` where the mower can join it from ``pose`` and drive the transit there."""
-        if pose is None:
-            return ring_from(ring, longest_edge_start(ring))  # the middle of the longest straight side
+    def _find_join(self, ring: np.ndarray, pose, router: Router):
+        """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
+
+        Joins are on straight stretches, so the transit ends exactly on the loop's heading."""
         line = shapely.LineString(ring)
         near = float(line.project(shapely.Point(pose[0], pose[1])))
-        # join on a straight stretch, so the transit ends exactly on the loop's heading
         for at in straight_stations(ring, near, 12.0 * self.r + 20.0)[:60]:
-            q, _ = ring_pose(ring, at)
-            m = router.direct(pose, q)
+            m = router.direct(pose, ring_pose(ring, at)[0])
             if m is not None:
-                out.add_manoeuvre(m, "transit", cutting=False)
-                return ring_from(ring, at)
-        ring = ring_from(ring, near)
-        self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
-        return ring
+                return m, at
+        return None
 
     def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
         """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
-        (default W to the left: away from the hole the loops surround)."""
+        (default W to the left: away from the hole the loops surround). If the loops cannot be joined
+        in their own sense they are driven the other way round."""
         lateral = self.w if lateral is None else lateral
-        ring = self._join_loop(out, group[0], pose, router, res)
+        if pose is None:
+            ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
+        else:
+            join = self._find_join(group[0], pose, router)
+            if join is None:
+                flipped = [g[::-1].copy() for g in group]
+                join = self._find_join(flipped[0], pose, router)
+                if join is not None:
+                    group, lateral = flipped, -lateral
+            if join is not None:
+                m, at = join
+                out.add_manoeuvre(m, "transit", cutting=False)
+                ring = ring_from(group[0], at)
+            else:
+                line = shapely.LineString(group[0])
+                ring = ring_from(group[0], float(line.project(shapely.Point(pose[0], pose[1]))))
+                self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
         for k, _ in enumerate(group):
             out.add(ring, "headland", "forward")
             d = ring[-1] - ring[-2]
@@ -284,9 +326,11 @@ def _signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
-def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float]:
+def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float, float]:
+    """Pose where the pattern would start the cell in mirror ``m`` (the first line is driven forward,
+    facing +y' unless mirrored in y')."""
     s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
-    return (s.x, s.a if m.fy > 0 else s.b)
+    return (s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
 
 
 def _motion(coords: np.ndarray, at_end: bool) -> float:
@@ -356,24 +400,26 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"field is too narrow for a {w:g} m cutter: nowhere is the mower {w / 2:g} m from every edge"
         )
     patterns = ["round_trip", "boustrophedon"] if params.pattern == "auto" else [params.pattern]
-    options = []
-    for pattern in patterns:
-        passes = params.headland_passes
-        if passes is None:
-            passes = auto_passes(params, pattern)
-        if params.angle_deg is None:
-            angle, cost = search_angle(field_geom, params, pattern, passes)
-        else:
-            angle, cost = params.angle_deg, estimate(field_geom, params, pattern, passes, params.angle_deg)
-        options.append((cost, pattern, angle, passes))
-    options.sort()
+    passes_for = {
+        p: params.headland_passes if params.headland_passes is not None else auto_passes(params, p)
+        for p in patterns
+    }
+    if params.angle_deg is None:
+        ranked = rank_angles(field_geom, params, patterns, min(passes_for.values()))
+        region = max(polygons_of(field_geom), key=lambda g: g.area)
+        options = sorted((ranked[p][0][0], p, shortlist(ranked[p], region)) for p in patterns)
+    else:
+        est = {p: estimate(field_geom, params, p, passes_for[p], params.angle_deg) for p in patterns}
+        options = sorted((est[p], p, [params.angle_deg]) for p in patterns)
     best = None
-    for _, pattern, angle, passes in options:
-        segments, exempt, swaths, unresolved, used, unreachable = plan_once(
-            field_geom, params, pattern, angle, passes
-        )
-        if not segments:
+    for _, pattern, angles in options:
+        # a short list of angles, each planned in full; the coverage sweep runs only for the winner
+        planned = [(a, plan_once(field_geom, params, pattern, a, passes_for[pattern])) for a in angles]
+        planned = [(a, r) for a, r in planned if r[0]]
+        if not planned:
             continue
+        angle, result = min(planned, key=lambda ar: _duration(ar[1][0], params) + 1e6 * ar[1][3])
+        segments, exempt, swaths, unresolved, used, unreachable = result
         t_sweep = time.perf_counter()
         missed = metrics.missed_fraction(segments, field_geom, w)
         t_sweep = time.perf_counter() - t_sweep
