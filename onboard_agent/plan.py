@@ -46,9 +46,12 @@ class PlanSegment:
     direction: int
     cutting: bool
     points: np.ndarray  # (N, 2), driving order
+    nominal_length: float | None = None  # the length progress counts (a derived path keeps its source's)
 
     @property
     def length(self) -> float:
+        if self.nominal_length is not None:
+            return self.nominal_length
         return float(np.sum(np.hypot(*np.diff(self.points, axis=0).T)))
 
 
@@ -190,34 +193,88 @@ def load_plan(source: str | Path | Mapping[str, Any], local: bool = False) -> Pl
     return plan_from_geojson(doc, local)
 
 
-def rear_axle_plan(plan: Plan, cutter_offset: float) -> Plan:
+def rear_axle_plan(plan: Plan, cutter_offset: float, step: float = 0.05) -> Plan:
     """The path the rear axle must drive so that the cutter centre drives the plan.
 
     A plan is the cutter centre's path (its footprint, buffered by W/2, is what the planner keeps inside the
     field), while the trackers steer the rear axle (the leading axle in reverse, as the paper's law needs).
-    The cutter sits ``cutter_offset`` ahead of the rear axle along the body, so each point moves back along
-    the body heading: behind the cutter along travel when driving forward, ahead of it in reverse. At a cusp
-    travel and body heading flip together, so the shifted path stays continuous there.
+    The cutter sits ``d = cutter_offset`` ahead of the rear axle on the body axis, and the rear axle moves
+    along that axis, so the rear axle is the tractrix of the cutter path (the point dragged by it at distance
+    ``d``)::
+
+        r = c - d b,   b = (c - r) / |c - r|,   r' parallel to b                                    (T1)
+
+    Forward, the cutter leads: (T1) is integrated along the leg from the body heading the vehicle has at its
+    start (that of the previous leg's end, so the path stays continuous at a cusp). In reverse the cutter
+    trails and (T1) is stable only against the direction of travel: it is integrated from the leg's end
+    backwards, ending aligned with the plan. Where a reverse leg starts on a curve (a cusp followed directly
+    by an S-shift) its exact start pose differs from the pose the vehicle stops in; the tracker closes that
+    gap. On a straight line (T1) is the plan shifted by ``d`` along the body, as before.
     """
     if cutter_offset == 0.0:
         return plan
-    out = []
-    for seg in plan.segments:
-        pts = seg.points
-        tangent = np.gradient(pts, axis=0)
-        norm = np.hypot(tangent[:, 0], tangent[:, 1])
-        norm[norm == 0] = 1.0
-        body = seg.direction * tangent / norm[:, None]
-        out.append(
-            PlanSegment(
-                seq=seg.seq,
-                kind=seg.kind,
-                direction=seg.direction,
-                cutting=seg.cutting,
-                points=pts - cutter_offset * body,
-            )
-        )
-    return Plan(segments=out, frame=plan.frame, field=plan.field, stats=plan.stats)
+    out: list[PlanSegment | None] = [None] * len(plan.segments)
+    body = None  # body heading (unit vector) at the end of the previous leg
+    for leg in build_legs(plan.segments):
+        pieces = [plan.segments[k].points for k in leg.segment_indices]
+        dense, owner = _resample(pieces, step)
+        if leg.direction > 0:
+            if body is None:
+                body = _unit(dense[1] - dense[0])
+            rear = _tractrix(dense, cutter_offset, body)
+        else:
+            rear = _tractrix(dense[::-1], cutter_offset, _unit(dense[-2] - dense[-1]))[::-1]
+        body = _unit(dense[-1] - rear[-1])
+        for j, k in enumerate(leg.segment_indices):
+            seg = plan.segments[k]
+            idx = np.nonzero(owner == j)[0]
+            lo, hi = int(idx[0]), int(idx[-1])
+            pts = rear[max(lo - 1, 0) if j > 0 else lo : hi + 1]
+            out[k] = PlanSegment(seg.seq, seg.kind, seg.direction, seg.cutting, _simplify(pts), seg.length)
+    segments = [s for s in out if s is not None]
+    return Plan(segments=segments, frame=plan.frame, field=plan.field, stats=plan.stats)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / max(float(np.hypot(v[0], v[1])), 1e-12)
+
+
+def _resample(pieces: list[np.ndarray], step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points of consecutive polylines at most ``step`` apart, and the index of the piece each belongs to."""
+    pts: list[np.ndarray] = []
+    owner: list[np.ndarray] = []
+    for j, p in enumerate(pieces):
+        seg_len = np.hypot(*np.diff(p, axis=0).T)
+        parts = [p[:1]] if not pts else []
+        for a, b, length in zip(p[:-1], p[1:], seg_len, strict=True):
+            n = max(1, math.ceil(length / step))
+            t = np.arange(1, n + 1)[:, None] / n
+            parts.append(a + t * (b - a))
+        chunk = np.vstack(parts)
+        pts.append(chunk)
+        owner.append(np.full(len(chunk), j, dtype=int))
+    return np.vstack(pts), np.concatenate(owner)
+
+
+def _tractrix(cutter: np.ndarray, d: float, body0: np.ndarray) -> np.ndarray:
+    """(T1) along ``cutter`` (densely sampled), starting with body heading ``body0``."""
+    rear = np.empty_like(cutter)
+    rx, ry = cutter[0] - d * body0
+    for i, (cx, cy) in enumerate(cutter.tolist()):
+        bx, by = cx - rx, cy - ry
+        n = math.hypot(bx, by)
+        if n > 1e-12:
+            rx, ry = cx - d * bx / n, cy - d * by / n
+        rear[i] = rx, ry
+    return rear
+
+
+def _simplify(pts: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:
+    """Drops the points of straight runs (within ``tolerance`` metres), keeping the ends."""
+    if len(pts) <= 2:
+        return pts
+    simple = np.asarray(shapely.LineString(pts).simplify(tolerance, preserve_topology=False).coords)
+    return simple if len(simple) >= 2 else pts[[0, -1]]
 
 
 def build_legs(segments: list[PlanSegment]) -> list[Leg]:

@@ -1,9 +1,14 @@
 """Following a whole plan: legs, cusps (stop, switch direction, continue), speed profile and progress.
 
-The follower owns the speed: it accelerates and decelerates at bounded rates, slows down to a creep speed
-when the end of a leg (a cusp, or the end of the plan) approaches, stops there, switches to the next leg in
-the opposite direction and drives on. The steering comes from a tracker (``Controller``); a tracker that does
-not support reverse (Stanley) has reverse legs driven by ``reverse_controller``.
+The follower owns the speed: it accelerates and decelerates at bounded rates, keeps to each leg's speed
+profile (slower where the path's curvature changes faster than the steering can follow, see ``speed``),
+slows down to a creep speed when the end of a leg (a cusp, or the end of the plan) approaches, stops there,
+switches to the next leg in the opposite direction and drives on. Before moving off (at the start and after
+every cusp) it pre-steers: standing still, it turns the wheels to the tracker's command for the new leg,
+typically the curvature of an S-shift that starts right at the cusp, and waits until the steering is there.
+
+The steering comes from a tracker (``Controller``); a tracker that does not support reverse (Stanley) has
+reverse legs driven by ``reverse_controller``.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from dataclasses import dataclass
 from onboard_agent.control.base import Controller, PathRef, VehicleState
 from onboard_agent.control.path import LegPath, wrap_angle
 from onboard_agent.control.pure_pursuit import PurePursuitController
+from onboard_agent.control.speed import SpeedProfile
 from onboard_agent.plan import Plan, PlanSegment
 
 
@@ -57,6 +63,10 @@ class PathFollower:
         creep_speed: float = 0.15,
         end_tolerance: float = 0.03,
         stopped_speed: float = 0.02,
+        wheelbase: float = 1.6,
+        steer_rate: float = math.radians(40.0),
+        presteer_tolerance: float = math.radians(1.0),
+        presteer_timeout_s: float = 2.5,
     ) -> None:
         if speed <= 0:
             raise ValueError("speed must be positive")
@@ -71,10 +81,19 @@ class PathFollower:
         self.end_tolerance = end_tolerance
         self.stopped_speed = stopped_speed
         self.paths = [LegPath(leg) for leg in plan.legs()]
+        self.profiles = [
+            SpeedProfile(p, speed, wheelbase=wheelbase, steer_rate=steer_rate, decel=decel, creep=creep_speed)
+            for p in self.paths
+        ]
+        self.presteer_tolerance = presteer_tolerance
+        self.presteer_timeout_s = presteer_timeout_s
+        self._presteer_s: float | None = 0.0  # time spent pre-steering; None once moving
+        # progress is counted in the plan's own lengths (a rear-axle plan keeps those of the cutter's path)
+        self._leg_length = [sum(plan.segments[k].length for k in p.leg.segment_indices) for p in self.paths]
         self._leg_start = [0.0]
-        for p in self.paths[:-1]:
-            self._leg_start.append(self._leg_start[-1] + p.total)
-        self.plan_length = self._leg_start[-1] + self.paths[-1].total
+        for length in self._leg_length[:-1]:
+            self._leg_start.append(self._leg_start[-1] + length)
+        self.plan_length = self._leg_start[-1] + self._leg_length[-1]
         self.leg = 0
         self.hint: int | None = None  # first projection searches the whole first leg
         self.state = "tracking"
@@ -101,11 +120,25 @@ class PathFollower:
             return self.reverse_controller
         return self.controller
 
-    def _target_speed(self, remaining: float) -> float:
-        if self.state != "tracking" or self.paused:
+    def _target_speed(self, s: float, remaining: float) -> float:
+        if self.state != "tracking" or self.paused or self._presteer_s is not None:
             return 0.0
         brake = math.sqrt(2.0 * self.decel * max(remaining, 0.0)) + self.creep_speed
-        return min(self.speed, brake)
+        return min(self.speed, brake, max(self.profiles[self.leg].at(s), self.creep_speed))
+
+    def _leg_fraction(self, s: float) -> float:
+        if self.state != "tracking" or self.path.total <= 0:
+            return 1.0
+        return min(max(s / self.path.total, 0.0), 1.0)
+
+    def _presteer_done(self, state: VehicleState, steer: float, dt: float) -> None:
+        """Leaves the pre-steer pause once the steering has reached the command (or after a timeout)."""
+        if self._presteer_s is None:
+            return
+        self._presteer_s += dt
+        arrived = abs(state.steer - steer) <= self.presteer_tolerance
+        if arrived or self._presteer_s >= self.presteer_timeout_s:
+            self._presteer_s = None
 
     def _ramp(self, target: float, dt: float) -> float:
         step = (self.accel if abs(target) > abs(self._v_cmd) else self.decel) * dt
@@ -127,15 +160,18 @@ class PathFollower:
                 self.leg += 1
                 self.cusps += 1
                 self.state = "tracking"
+                self._presteer_s = 0.0
                 path = self.path
                 p = path.project(state.x, state.y, 0)
                 self.hint = p.edge
                 remaining = path.total - p.s
             else:
                 self.state = "done"
-        speed = self._ramp(path.direction * self._target_speed(remaining), dt)
+        speed = self._ramp(path.direction * self._target_speed(p.s, remaining), dt)
         ref = PathRef(path, path.direction, speed, self.hint)
         steer, speed_out = self.active_controller().steer(state, ref, dt)
+        if self.state == "tracking" and not self.paused:
+            self._presteer_done(state, steer, dt)
         seg_index = path.segment_of_edge(p.edge)
         seg: PlanSegment = self.plan.segments[seg_index]
         yaw_travel = state.yaw if path.direction > 0 else state.yaw + math.pi
@@ -150,7 +186,7 @@ class PathFollower:
             cross_track_m=p.e,
             heading_error_rad=wrap_angle(yaw_travel - p.heading),
             segment_progress_m=max(p.s - path.segment_start[seg_index], 0.0),
-            progress_m=self._leg_start[self.leg] + min(max(p.s, 0.0), path.total),
+            progress_m=self._leg_start[self.leg] + self._leg_length[self.leg] * self._leg_fraction(p.s),
             plan_length_m=self.plan_length,
             cusps=self.cusps,
         )

@@ -4,8 +4,8 @@ Each physics step (``physics_dt``) the vehicle integrates; every GNSS period the
 and queues an epoch of NMEA that is delivered ``latency_s`` later to the agent's real parsing path
 (:class:`GnssReceiver`); every control period the agent estimates its pose (dead reckoning from the last fix,
 over the latency too for a delay-aware tracker), gates autonomy on RTK fixed, and the path follower commands
-steering and speed. Ground truth (the cutter centre and its cross-track error against the plan) is sampled
-at ``track_hz``.
+steering and speed. Ground truth (the cutter centre and its cross-track error against the plan, that is the
+cutter's own path, not the rear-axle path the tracker follows) is sampled at ``track_hz``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 
 from onboard_agent.control.base import Controller, VehicleParams
 from onboard_agent.control.follower import Command
+from onboard_agent.control.path import LegPath
 from onboard_agent.control.stack import TrackingStack
 from onboard_agent.plan import Plan, rear_axle_plan
 from onboard_agent.sim.gnss import GnssConfig, GnssSim
@@ -91,6 +92,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         gnss_rate_hz=cfg.gnss.rate_hz,
     )
     follower = stack.follower
+    truth_paths = [LegPath(leg) for leg in plan.legs()]  # same legs as the driven plan, cutter coordinates
     truth_hint: int | None = None
     truth_leg = -1
 
@@ -126,8 +128,8 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
             if follower.leg != truth_leg:
                 truth_leg, truth_hint = follower.leg, 0 if follower.leg > 0 else None
             cx, cy = veh.cutter()
-            # true cross-track: the rear axle against its path (on a swath, the cutter's against the plan)
-            p = follower.path.project(veh.x, veh.y, truth_hint)
+            truth = truth_paths[follower.leg]
+            p = truth.project(cx, cy, truth_hint)  # true cross-track: the cutter against the plan
             truth_hint = p.edge
             rec["t"].append(t)
             rec["x"].append(cx)
@@ -135,7 +137,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
             rec["rx"].append(veh.x)
             rec["ry"].append(veh.y)
             rec["e"].append(p.e)
-            rec["seg"].append(follower.path.segment_of_edge(p.edge))
+            rec["seg"].append(truth.segment_of_edge(p.edge))
             rec["dir"].append(follower.path.direction)
             rec["since"].append(t - cusp_t)
             rec["d"].append(dist)

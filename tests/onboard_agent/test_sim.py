@@ -39,12 +39,18 @@ def test_follower_status_for_an_executor():
 
     plan = small_plan()
     follower = PathFollower(plan, make_controller("lqr"), speed=1.5)
-    cmd = follower.update(VehicleState(0.1, 1.0, math.pi / 2), 0.05)
+    state = VehicleState(0.1, 1.0, math.pi / 2)
+    cmd = follower.update(state, 0.05)
     st = follower.status
     assert st.state == "tracking" and st.kind == "swath" and st.direction == 1
     assert st.cross_track_m < 0  # right of travel
-    assert 0.0 < st.fraction < 0.2 and cmd.speed > 0
+    assert 0.0 < st.fraction < 0.2
+    assert cmd.speed == 0.0 and cmd.steer > 0.0  # pre-steering: wheels turn left before moving off
     assert abs(cmd.steer) <= math.radians(30) + 1e-9
+    for _ in range(10):  # the wheels follow the command; once there, the follower moves off
+        state.steer = cmd.steer
+        cmd = follower.update(state, 0.05)
+    assert cmd.speed > 0.0
 
 
 def test_vehicle_steering_lag_and_rate_limit():
