@@ -91,7 +91,7 @@ class LqrDelayController:
     steer_tau: float = 0.15
     control_dt: float = 0.05
     q_e: float = 1.0 / 0.05**2  # weight of 5 cm cross-track error
-    q_psi: float = 1.0 / math.radians(3.0) ** 2
+    q_psi: float = 1.0 / math.radians(1.5) ** 2
     q_delta: float = 0.0
     r: float = 1.0 / math.radians(15.0) ** 2
     e_sat: float = 0.5  # m

@@ -1,10 +1,15 @@
 """Turning a simulated run into the figures printed by ``mower-agent simulate`` and the driven track GeoJSON.
 
-Cross-track statistics are over cutting segments only, against the true cutter centre, excluding the first
-``settle_s`` seconds after the start and after every cusp (the vehicle is still accelerating from standstill
-there). The missed fraction is the share of the field not covered by the cutter (``cut_width`` wide) while
-cutting; the field is, in this order: the one given, the plan's top-level ``field``, or the buffered union of
-the planned cutting segments.
+Cross-track statistics are against the true cutter centre, excluding the first ``settle_s`` seconds after the
+start and after every cusp (the vehicle is still accelerating from standstill there). The headline figures
+(``cross_track_*``, per direction too) are over the cutting work passes, swaths and headland passes; cutting
+line changes (the planner's S-shifts are cutting turns) get their own ``cross_track_turn_*``: an S-shift that
+starts right at a cusp cannot be followed exactly by a cutter that trails the rear axle (reverse), so their
+errors are of another kind and size and are reported beside, not mixed in.
+
+The missed fraction is the share of the field not covered by the cutter (``cut_width`` wide) while cutting,
+turns included; the field is, in this order: the one given, the plan's top-level ``field``, or the buffered
+union of the planned cutting segments.
 """
 
 from __future__ import annotations
@@ -19,10 +24,14 @@ from onboard_agent.plan import Plan
 from onboard_agent.sim.metrics import cutting_runs, error_stats, missed_fraction, mowed_area, planned_area
 from onboard_agent.sim.runner import SimRun
 
+WORK_KINDS = ("swath", "headland")
 
-def stats_mask(run: SimRun, plan: Plan, settle_s: float) -> np.ndarray:
-    cutting = np.array([plan.segments[i].cutting for i in run.segment], dtype=bool)
-    return cutting & (run.since_cusp >= settle_s) & run.autonomous
+
+def stats_mask(run: SimRun, plan: Plan, settle_s: float, kinds: tuple[str, ...] = WORK_KINDS) -> np.ndarray:
+    """Samples that count: cutting, of one of ``kinds``, settled after a cusp, under autonomy."""
+    seg = plan.segments
+    chosen = np.array([seg[i].cutting and seg[i].kind in kinds for i in run.segment], dtype=bool)
+    return chosen & (run.since_cusp >= settle_s) & run.autonomous
 
 
 def summarize(
@@ -37,6 +46,7 @@ def summarize(
     all_stats = error_stats(run.e[mask])
     fwd = error_stats(run.e[mask & (run.direction > 0)])
     rev = error_stats(run.e[mask & (run.direction < 0)])
+    turns = error_stats(run.e[stats_mask(run, plan, settle_s, ("turn",))])
     if field is not None:
         area, source = field, "given"
     elif plan.field is not None:
@@ -57,6 +67,11 @@ def summarize(
         "cross_track_rms_reverse_m": r(rev["rms"]),
         "cross_track_p95_forward_m": r(fwd["p95"]),
         "cross_track_p95_reverse_m": r(rev["p95"]),
+        "cross_track_max_forward_m": r(fwd["max"]),
+        "cross_track_max_reverse_m": r(rev["max"]),
+        "cross_track_turn_rms_m": r(turns["rms"]),
+        "cross_track_turn_p95_m": r(turns["p95"]),
+        "cross_track_turn_max_m": r(turns["max"]),
         "missed_fraction": r(missed_fraction(area, mowed), 5),
         "field_source": source,
         "field_area_m2": round(float(area.area), 1),
