@@ -1,32 +1,40 @@
-"""Tracking benchmark: every tracker on the seed paper's field, a 1 m step and the paper's own experiment.
+"""Tracking benchmark: every tracker on the planner's own plan of the seed paper's field, a 1 m step and the
+paper's own experiment.
 
-Prints one table. Scenarios (all at 1.5 m/s, GNSS 5 Hz, 0.1 s latency, 1 cm white noise + 1 cm drift,
-0.15 s steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre):
+Prints two tables. All runs at 1.5 m/s, GNSS 5 Hz, 0.1 s latency, 1 cm white noise + 1 cm drift, 0.15 s
+steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre (0.8 m ahead of the rear axle):
 
-- field: the paper's polygon field (13 500 m2), round-trip plan, W = 1.2 m swaths 1.2 m apart
-  (no overlap), S-shifts of radius 3.2 m. rms/p95 over cutting swaths (1 s after each cusp left out), per
-  direction; missed = unmowed share of the field as actually driven.
+- field: the paper's polygon field (``fixtures/paper_field.geojson``, 13 500 m2) planned by
+  ``backend.planning.plan_field`` with W = 1.2 m, R = 2.77 m, pattern auto and round_trip (the paper's): swath
+  ends with a cusp followed directly by a cutting S-shift, headland passes around the boundary. rms/p95/max
+  over the cutting swaths and headland passes (1 s after each cusp left out), per direction (F, R); turn = the
+  cutting S-shifts; missed = unmowed share of the field as actually driven (plan = the plan's own prediction).
 - step: a 40 m straight line started 1 m to the side, forward and in reverse; settling = distance travelled
   until |e| < 5 cm for good.
 - paper exp.: the paper's section VI run, start (-1, 0), eight 30 m lines 1.2 m apart ending at (8.4, 0);
   its rms includes the initial 1 m step; missed over the 9.6 m x 30 m block.
 
-Usage: python bench/bench_tracking.py [--quick] (--quick: the first 20 swaths of the field only).
+Usage: python bench/bench_tracking.py [--quick] [--jobs N] (--quick: the first 20 swaths of each plan only).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from plan_fixtures import paper_experiment_plan, paper_field_plan, straight_plan
+from plan_fixtures import paper_experiment_plan, straight_plan
+from shapely.geometry import mapping, shape
 
+from backend.planning import PlanParams, plan_field
 from onboard_agent.control.registry import make_controller
 from onboard_agent.control.zhou import ZhouController
 from onboard_agent.plan import load_plan
@@ -35,6 +43,9 @@ from onboard_agent.sim.report import summarize
 from onboard_agent.sim.runner import SimConfig, simulate
 
 CUT_WIDTH = 1.2
+TURN_RADIUS = 2.77
+PAPER_FIELD = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "paper_field.geojson"
+PATTERNS = ("auto", "round_trip")
 
 
 @dataclass(frozen=True)
@@ -59,13 +70,32 @@ def controller_for(entry: Entry):
     return make_controller(entry.controller)
 
 
-def field_run(entry: Entry, quick: bool) -> dict:
-    doc = paper_field_plan(CUT_WIDTH)
+def field_path() -> Path:
+    for candidate in (PAPER_FIELD, Path("/work/shared/fixtures/paper_field.geojson")):
+        if candidate.exists():
+            return candidate
+    raise SystemExit(f"paper field not found at {PAPER_FIELD}")
+
+
+def field_plan(pattern: str, quick: bool) -> dict[str, Any]:
+    """The planner's plan of the paper field as plan GeoJSON (local metres, with the field)."""
+    doc = json.loads(field_path().read_text())
+    field = shape(doc.get("geometry", doc))
+    plan = plan_field(
+        field, PlanParams(cut_width_m=CUT_WIDTH, min_turn_radius_m=TURN_RADIUS, pattern=pattern)
+    )
+    fc = plan.to_feature_collection()
+    fc["field"] = mapping(field)
     if quick:
-        feats = doc["features"]
+        feats = fc["features"]
         swaths = [i for i, f in enumerate(feats) if f["properties"]["kind"] == "swath"]
-        doc = {**doc, "features": feats[: swaths[20]]}
-        doc.pop("field")
+        if len(swaths) > 20:
+            fc["features"] = feats[: swaths[20]]
+            fc.pop("field")
+    return fc
+
+
+def field_run(entry: Entry, doc: dict[str, Any]) -> dict:
     plan = load_plan(doc, local=True)
     run = simulate(plan, controller_for(entry), SimConfig(seed=1))
     return summarize(run, plan, cut_width=CUT_WIDTH)
@@ -90,21 +120,49 @@ def experiment_run(entry: Entry) -> dict:
     return out
 
 
-def evaluate(entry: Entry, quick: bool) -> dict:
-    return {
-        "field": field_run(entry, quick),
-        "step_fwd": step_run(entry, "forward"),
-        "step_rev": step_run(entry, "reverse"),
-        "exp": experiment_run(entry),
-    }
+def evaluate(job: tuple[str, Entry, Any]) -> Any:
+    kind, entry, arg = job
+    if kind == "field":
+        return field_run(entry, arg)
+    if kind == "step":
+        return step_run(entry, arg)
+    return experiment_run(entry)
 
 
 def cm(v: float | None) -> str:
-    return "  -  " if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:5.2f}"
+    return "  -  " if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:5.1f}"
 
 
 def m(v: float | None) -> str:
     return "  -  " if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:5.2f}"
+
+
+def print_field_table(title: str, stats: dict[str, Any], rows: list[tuple[Entry, dict]]) -> None:
+    print(
+        f"\n{title}: {stats['pattern']}, {stats['swaths']} swaths, {stats['reversals']} reversals, "
+        f"{stats['path_length_m'] / 1000:.1f} km, "
+        f"planned missed {100 * stats['predicted_missed_fraction']:.2f} %"
+    )
+    head = (
+        f"{'controller':<27}| {'rmsF':>5} {'p95F':>5} {'maxF':>5} | {'rmsR':>5} {'p95R':>5} {'maxR':>5} | "
+        f"{'turn':>5} {'tmax':>5} | {'miss%':>6} {'RTF':>5}"
+    )
+    print(head)
+    print(f"{'':<27}| {'swaths + headland, cm (F fwd, R rev)':<37} | {'rms, max cm':<11} | {'%':>6} {'x':>5}")
+    print("-" * len(head))
+    for entry, f in rows:
+        print(
+            f"{entry.label:<27}| {cm(f['cross_track_rms_forward_m'])} {cm(f['cross_track_p95_forward_m'])} "
+            f"{cm(f['cross_track_max_forward_m'])} | {cm(f['cross_track_rms_reverse_m'])} "
+            f"{cm(f['cross_track_p95_reverse_m'])} {cm(f['cross_track_max_reverse_m'])} | "
+            f"{cm(f['cross_track_turn_rms_m'])} {cm(f['cross_track_turn_max_m'])} | "
+            f"{100 * f['missed_fraction']:6.2f} {f['real_time_factor']:5.0f}"
+        )
+    ours = rows[-1][1]
+    print(
+        f"{ours['duration_s']:.0f} s simulated, {ours['distance_m'] / 1000:.1f} km driven, "
+        f"{ours['cusps']} cusps; not completed: {[e.label for e, f in rows if not f['completed']] or 'none'}"
+    )
 
 
 def main() -> int:
@@ -112,40 +170,49 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--jobs", type=int, default=1, help="parallel runs (more than 1 lowers the RTF shown)")
     args = ap.parse_args()
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        results = list(pool.map(evaluate, ENTRIES, [args.quick] * len(ENTRIES)))
 
-    title = "paper field" + (" (first 20 swaths)" if args.quick else "")
-    print(f"{title}: W = {CUT_WIDTH} m, 1.5 m/s, GNSS 5 Hz / 0.1 s / 1 cm + 1 cm drift, steering lag 0.15 s")
-    head = (
-        f"{'controller':<27}| {'rms':>5} {'p95':>5} {'rmsF':>5} {'rmsR':>5} {'p95F':>5} {'p95R':>5} "
-        f"{'max':>5} {'miss%':>6} {'RTF':>5} | {'stepF':>5} {'stepR':>5} | "
-        f"{'rms':>5} {'p95':>5} {'miss%':>6} {'settl':>5}"
+    plans: list[tuple[str, dict[str, Any]]] = []
+    for pattern in PATTERNS:
+        doc = field_plan(pattern, args.quick)
+        same = [name for name, d in plans if d["features"] == doc["features"]]
+        if same:
+            print(f"pattern {pattern}: the planner's plan is the one of pattern {same[0]} (not run twice)")
+            continue
+        plans.append((pattern, doc))
+    jobs: list[tuple[str, Entry, Any]] = [("field", e, doc) for _, doc in plans for e in ENTRIES]
+    jobs += [("step", e, d) for e in ENTRIES for d in ("forward", "reverse")]
+    jobs += [("exp", e, None) for e in ENTRIES]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        results = list(pool.map(evaluate, jobs))
+    by_job = dict(zip(range(len(jobs)), results, strict=True))
+
+    print(
+        f"W = {CUT_WIDTH} m, R = {TURN_RADIUS} m, 1.5 m/s, GNSS 5 Hz / 0.1 s / 1 cm + 1 cm drift, "
+        "steering lag 0.15 s"
     )
-    units = (
-        f"{'':<27}| {'field, cm (F fwd, R rev)':<41} {'%':>6} {'x':>5} | {'m':>5} {'m':>5} | "
-        f"{'paper exp. cm':<11} {'%':>6} {'m':>5}"
-    )
+    n = len(ENTRIES)
+    for k, (pattern, doc) in enumerate(plans):
+        rows = [(e, by_job[k * n + i]) for i, e in enumerate(ENTRIES)]
+        title = f"paper field, planner pattern {pattern}" + (" (first 20 swaths)" if args.quick else "")
+        print_field_table(title, doc["stats"], rows)
+
+    base = len(plans) * n
+    head = f"{'controller':<27}| {'stepF':>5} {'stepR':>5} | {'rms':>5} {'p95':>5} {'miss%':>6} {'settl':>5}"
+    print(f"\n{'':<27}| {'settling m':<11} | paper exp.: cm, %, m")
     print(head)
-    print(units)
     print("-" * len(head))
-    for entry, r in zip(ENTRIES, results, strict=True):
-        f, e = r["field"], r["exp"]
+    for i, entry in enumerate(ENTRIES):
+        fwd, rev = by_job[base + 2 * i], by_job[base + 2 * i + 1]
+        e = by_job[base + 2 * n + i]
         print(
-            f"{entry.label:<27}| {cm(f['cross_track_rms_m'])} {cm(f['cross_track_p95_m'])} "
-            f"{cm(f['cross_track_rms_forward_m'])} {cm(f['cross_track_rms_reverse_m'])} "
-            f"{cm(f['cross_track_p95_forward_m'])} {cm(f['cross_track_p95_reverse_m'])} "
-            f"{cm(f['cross_track_max_m'])} {100 * f['missed_fraction']:6.2f} {f['real_time_factor']:5.0f} | "
-            f"{m(r['step_fwd'])} {m(r['step_rev'])} | "
-            f"{cm(e['cross_track_rms_m'])} {cm(e['cross_track_p95_m'])} {100 * e['missed_fraction']:6.2f} "
-            f"{m(e['settling_m'])}"
+            f"{entry.label:<27}| {m(fwd)} {m(rev)} | "
+            f"{cm(e['cross_track_rms_m'])} {cm(e['cross_track_p95_m'])} "
+            f"{100 * e['missed_fraction']:6.2f} {m(e['settling_m'])}"
         )
-    ours = results[-1]["field"]
     print("-" * len(head))
     print(
-        f"targets: field rms <= 2 cm and p95 <= 4 cm both directions, step settling <= 6 m, missed <= 1.0 % "
-        f"(paper: 7.15 % simulated, 8.89 % prototype), RTF >= 50 x.  field time {ours['duration_s']:.0f} s "
-        f"simulated, {ours['distance_m'] / 1000:.1f} km driven, {ours['cusps']} cusps."
+        "targets: rms <= 2 cm and p95 <= 4 cm on swaths both directions, step settling <= 6 m, "
+        "missed <= 1.0 % (paper: 7.15 % simulated, 8.89 % prototype), RTF >= 50 x."
     )
     return 0
 
