@@ -12,6 +12,7 @@ between legs is a cusp, where the vehicle stops and reverses.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Mapping
@@ -209,64 +210,69 @@ def rear_axle_plan(plan: Plan, cutter_offset: float, step: float = 0.05) -> Plan
     trails and (T1) is stable only against the direction of travel: it is integrated from the leg's end
     backwards, ending aligned with the plan. Where a reverse leg starts on a curve (a cusp followed directly
     by an S-shift) its exact start pose differs from the pose the vehicle stops in; the tracker closes that
-    gap. On a straight line (T1) is the plan shifted by ``d`` along the body, as before.
+    gap. On a straight line (T1) is the plan shifted by ``d`` along the body.
     """
     if cutter_offset == 0.0:
         return plan
-    out: list[PlanSegment | None] = [None] * len(plan.segments)
+    out: list[PlanSegment] = []
     body = None  # body heading (unit vector) at the end of the previous leg
     for leg in build_legs(plan.segments):
         pieces = [plan.segments[k].points for k in leg.segment_indices]
-        dense, owner = _resample(pieces, step)
+        cutter = np.vstack([pieces[0][:1]] + [p[1:] for p in pieces])
+        joints = np.concatenate(([0.0], np.cumsum([_polyline_length(p) for p in pieces])))
         if leg.direction > 0:
             if body is None:
-                body = _unit(dense[1] - dense[0])
-            rear = _tractrix(dense, cutter_offset, body)
+                body = _unit(cutter[1] - cutter[0])
+            rear, station = _tractrix(cutter, cutter_offset, body, step)
         else:
-            rear = _tractrix(dense[::-1], cutter_offset, _unit(dense[-2] - dense[-1]))[::-1]
-        body = _unit(dense[-1] - rear[-1])
+            rear, station = _tractrix(cutter[::-1], cutter_offset, _unit(cutter[-2] - cutter[-1]), step)
+            rear, station = rear[::-1], joints[-1] - station[::-1]
+        body = _unit(cutter[-1] - rear[-1])
         for j, k in enumerate(leg.segment_indices):
             seg = plan.segments[k]
-            idx = np.nonzero(owner == j)[0]
-            lo, hi = int(idx[0]), int(idx[-1])
-            pts = rear[max(lo - 1, 0) if j > 0 else lo : hi + 1]
-            out[k] = PlanSegment(seg.seq, seg.kind, seg.direction, seg.cutting, _simplify(pts), seg.length)
-    segments = [s for s in out if s is not None]
-    return Plan(segments=segments, frame=plan.frame, field=plan.field, stats=plan.stats)
+            eps = 1e-9 * max(1.0, joints[-1])
+            pts = rear[(station >= joints[j] - eps) & (station <= joints[j + 1] + eps)]
+            out.append(PlanSegment(seg.seq, seg.kind, seg.direction, seg.cutting, _simplify(pts), seg.length))
+    return Plan(segments=out, frame=plan.frame, field=plan.field, stats=plan.stats)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / max(float(np.hypot(v[0], v[1])), 1e-12)
 
 
-def _resample(pieces: list[np.ndarray], step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points of consecutive polylines at most ``step`` apart, and the index of the piece each belongs to."""
-    pts: list[np.ndarray] = []
-    owner: list[np.ndarray] = []
-    for j, p in enumerate(pieces):
-        seg_len = np.hypot(*np.diff(p, axis=0).T)
-        parts = [p[:1]] if not pts else []
-        for a, b, length in zip(p[:-1], p[1:], seg_len, strict=True):
-            n = max(1, math.ceil(length / step))
-            t = np.arange(1, n + 1)[:, None] / n
-            parts.append(a + t * (b - a))
-        chunk = np.vstack(parts)
-        pts.append(chunk)
-        owner.append(np.full(len(chunk), j, dtype=int))
-    return np.vstack(pts), np.concatenate(owner)
+def _polyline_length(p: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
 
 
-def _tractrix(cutter: np.ndarray, d: float, body0: np.ndarray) -> np.ndarray:
-    """(T1) along ``cutter`` (densely sampled), starting with body heading ``body0``."""
-    rear = np.empty_like(cutter)
-    rx, ry = cutter[0] - d * body0
-    for i, (cx, cy) in enumerate(cutter.tolist()):
-        bx, by = cx - rx, cy - ry
-        n = math.hypot(bx, by)
-        if n > 1e-12:
-            rx, ry = cx - d * bx / n, cy - d * by / n
-        rear[i] = rx, ry
-    return rear
+def _tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T1) along the polyline ``cutter`` from body heading ``body0``: rear points and their cutter stations.
+
+    On each straight edge (unit ``u``) the angle ``phi`` from ``u`` to the body obeys
+    ``phi' = -sin(phi) / d``, so ``tan(phi / 2)`` decays as ``exp(-s / d)``: the edge is integrated in closed
+    form, sampled every ``step`` while the body still turns, and every edge end is kept.
+    """
+    rear = [cutter[0] - d * body0]
+    station = [0.0]
+    s0 = 0.0
+    for a, b in itertools.pairwise(cutter):
+        edge = b - a
+        length = float(np.hypot(edge[0], edge[1]))
+        ux, uy = edge / length
+        bx, by = a - rear[-1]
+        phi0 = math.atan2(ux * by - uy * bx, ux * bx + uy * by)
+        t0 = math.tan(phi0 / 2.0) if abs(phi0) < math.pi - 1e-9 else math.copysign(1e9, phi0)
+        settle = d * math.log(max(abs(t0), 1e-12) / 1e-9) if abs(t0) > 1e-9 else 0.0
+        n = math.ceil(min(length, settle) / step)
+        samples = [i * step for i in range(1, n + 1) if i * step < length] + [length]
+        for s in samples:
+            phi = 2.0 * math.atan(t0 * math.exp(-s / d))
+            c, sn = math.cos(phi), math.sin(phi)
+            rear.append(
+                np.array([a[0] + s * ux - d * (c * ux - sn * uy), a[1] + s * uy - d * (sn * ux + c * uy)])
+            )
+            station.append(s0 + s)
+        s0 += length
+    return np.asarray(rear), np.asarray(station)
 
 
 def _simplify(pts: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:

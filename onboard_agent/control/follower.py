@@ -5,7 +5,10 @@ profile (slower where the path's curvature changes faster than the steering can 
 slows down to a creep speed when the end of a leg (a cusp, or the end of the plan) approaches, stops there,
 switches to the next leg in the opposite direction and drives on. Before moving off (at the start and after
 every cusp) it pre-steers: standing still, it turns the wheels to the tracker's command for the new leg,
-typically the curvature of an S-shift that starts right at the cusp, and waits until the steering is there.
+typically the curvature of an S-shift that starts right at the cusp, and waits until the steering is there;
+then it keeps to ``settle_speed`` until the vehicle is on the new leg (within ``settled_e`` and
+``settled_heading``), so that a transient after a cusp runs at low speed, where the steering lag and rate
+limit cost least.
 
 The steering comes from a tracker (``Controller``); a tracker that does not support reverse (Stanley) has
 reverse legs driven by ``reverse_controller``.
@@ -16,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from onboard_agent.control.base import Controller, PathRef, VehicleState
+from onboard_agent.control.base import Controller, PathRef, VehicleState, travel_yaw
 from onboard_agent.control.path import LegPath, wrap_angle
 from onboard_agent.control.pure_pursuit import PurePursuitController
 from onboard_agent.control.speed import SpeedProfile
@@ -67,6 +70,9 @@ class PathFollower:
         steer_rate: float = math.radians(40.0),
         presteer_tolerance: float = math.radians(1.0),
         presteer_timeout_s: float = 2.5,
+        settle_speed: float = 0.5,
+        settled_e: float = 0.03,
+        settled_heading: float = math.radians(2.0),
     ) -> None:
         if speed <= 0:
             raise ValueError("speed must be positive")
@@ -88,6 +94,9 @@ class PathFollower:
         self.presteer_tolerance = presteer_tolerance
         self.presteer_timeout_s = presteer_timeout_s
         self._presteer_s: float | None = 0.0  # time spent pre-steering; None once moving
+        self.settle_speed = settle_speed
+        self.settled_e, self.settled_heading = settled_e, settled_heading
+        self._settled = False  # on the path (within settled_e, settled_heading) since the last cusp
         # progress is counted in the plan's own lengths (a rear-axle plan keeps those of the cutter's path)
         self._leg_length = [sum(plan.segments[k].length for k in p.leg.segment_indices) for p in self.paths]
         self._leg_start = [0.0]
@@ -124,7 +133,8 @@ class PathFollower:
         if self.state != "tracking" or self.paused or self._presteer_s is not None:
             return 0.0
         brake = math.sqrt(2.0 * self.decel * max(remaining, 0.0)) + self.creep_speed
-        return min(self.speed, brake, max(self.profiles[self.leg].at(s), self.creep_speed))
+        limit = self.speed if self._settled else min(self.speed, self.settle_speed)
+        return min(limit, brake, max(self.profiles[self.leg].at(s), self.creep_speed))
 
     def _leg_fraction(self, s: float) -> float:
         if self.state != "tracking" or self.path.total <= 0:
@@ -161,12 +171,16 @@ class PathFollower:
                 self.cusps += 1
                 self.state = "tracking"
                 self._presteer_s = 0.0
+                self._settled = False
                 path = self.path
                 p = path.project(state.x, state.y, 0)
                 self.hint = p.edge
                 remaining = path.total - p.s
             else:
                 self.state = "done"
+        heading_error = wrap_angle(travel_yaw(state.yaw, path.direction) - p.heading)
+        if abs(p.e) <= self.settled_e and abs(heading_error) <= self.settled_heading:
+            self._settled = True
         speed = self._ramp(path.direction * self._target_speed(p.s, remaining), dt)
         ref = PathRef(path, path.direction, speed, self.hint)
         steer, speed_out = self.active_controller().steer(state, ref, dt)
@@ -174,7 +188,6 @@ class PathFollower:
             self._presteer_done(state, steer, dt)
         seg_index = path.segment_of_edge(p.edge)
         seg: PlanSegment = self.plan.segments[seg_index]
-        yaw_travel = state.yaw if path.direction > 0 else state.yaw + math.pi
         self._status = FollowerStatus(
             state=self.state,
             leg=self.leg,
@@ -184,7 +197,7 @@ class PathFollower:
             cutting=seg.cutting,
             direction=path.direction,
             cross_track_m=p.e,
-            heading_error_rad=wrap_angle(yaw_travel - p.heading),
+            heading_error_rad=heading_error,
             segment_progress_m=max(p.s - path.segment_start[seg_index], 0.0),
             progress_m=self._leg_start[self.leg] + self._leg_length[self.leg] * self._leg_fraction(p.s),
             plan_length_m=self.plan_length,

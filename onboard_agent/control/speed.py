@@ -40,7 +40,8 @@ class SpeedProfile:
         n = max(2, math.ceil(path.total / ds) + 1)
         s = np.linspace(0.0, path.total, n)
         self.ds = float(s[1] - s[0]) if n > 1 else ds
-        kappa = np.array([path.curvature_at(float(x)) for x in s])
+        edges = np.clip(np.searchsorted(path.s0, s, side="right") - 1, 0, path.n_edges - 1)
+        kappa = path.edge_curvature[edges]
         delta = np.arctan(wheelbase * kappa)
         rate = np.abs(np.gradient(delta, self.ds)) if n > 2 else np.zeros(n)
         v = np.full(n, v_nom)
