@@ -9,7 +9,10 @@ Error model at the rear axle, in the frame of the direction of travel (``s`` = +
     d~'  = (d~_cmd - d~) / tau          first-order steering lag                                  (L1)
 
 Discretised with a zero-order hold over the control period, x = [e, psi, d~] and the gain K minimises
-sum(x' Q x + r d~_cmd^2) (discrete Riccati equation, solved by iteration and cached per speed). The command is
+sum(x' Q x + r d~_cmd^2) (discrete Riccati equation, solved by iteration and cached per speed and direction).
+In reverse the cutter (``c`` ahead of the rear axle on the body) trails and its cross-track error is
+``e - c psi``: heading towards the path leaves it further out than the rear axle, so the heading weighs more
+in reverse (``q_psi_reverse``). The command is
 
     delta_cmd = s * (d_ff(s_ahead) - K x),   e clipped to +-e_sat so that far from the path it
                                                approaches at a bounded angle                      (L2)
@@ -91,7 +94,8 @@ class LqrDelayController:
     steer_tau: float = 0.15
     control_dt: float = 0.05
     q_e: float = 1.0 / 0.05**2  # weight of 5 cm cross-track error
-    q_psi: float = 1.0 / math.radians(1.5) ** 2
+    q_psi: float = 1.0 / math.radians(3.0) ** 2
+    q_psi_reverse: float = 1.0 / math.radians(1.5) ** 2  # the trailing cutter moves by -c psi: damp psi more
     q_delta: float = 0.0
     r: float = 1.0 / math.radians(15.0) ** 2
     e_sat: float = 0.5  # m
@@ -99,21 +103,21 @@ class LqrDelayController:
     supports_reverse: bool = True
     models_delay: bool = True
     fix_gain: float = 0.3
-    _gains: dict[int, tuple[float, float, float]] = field(default_factory=dict, repr=False)
+    _gains: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict, repr=False)
 
     def reset(self) -> None:
         pass
 
-    def gain(self, u: float) -> tuple[float, float, float]:
-        key = max(2, round(u * 10))  # 0.1 m/s buckets, at least 0.2 m/s
+    def gain(self, u: float, direction: int = 1) -> tuple[float, float, float]:
+        key = (max(2, round(u * 10)), direction)  # 0.1 m/s buckets, at least 0.2 m/s
         if key not in self._gains:
             self._gains[key] = _gain(
-                key / 10.0,
+                key[0] / 10.0,
                 self.wheelbase,
                 self.steer_tau,
                 self.control_dt,
                 self.q_e,
-                self.q_psi,
+                self.q_psi if direction > 0 else self.q_psi_reverse,
                 self.q_delta,
                 self.r,
             )
@@ -127,7 +131,7 @@ class LqrDelayController:
         kappa = ref.path.curvature_at(p.s + u * self.steer_tau)
         d_ff = math.atan(self.wheelbase * kappa)
         d_tilde = s * state.steer - math.atan(self.wheelbase * p.curvature)
-        k_e, k_psi, k_d = self.gain(u)
+        k_e, k_psi, k_d = self.gain(u, s)
         e = clamp(p.e, self.e_sat)
         cmd = d_ff - (k_e * e + k_psi * psi + k_d * d_tilde)
         return clamp(s * cmd, self.max_steer), ref.speed
