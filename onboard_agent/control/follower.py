@@ -194,7 +194,7 @@ class PathFollower:
             segment=seg_index,
             seq=seg.seq,
             kind=seg.kind,
-            cutting=seg.cutting,
+            cutting=seg.cutting and self.state != "done",  # the blade stops with the plan
             direction=path.direction,
             cross_track_m=p.e,
             heading_error_rad=heading_error,
