@@ -12,6 +12,7 @@ between legs is a cusp, where the vehicle stops and reverses.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Mapping
@@ -46,9 +47,12 @@ class PlanSegment:
     direction: int
     cutting: bool
     points: np.ndarray  # (N, 2), driving order
+    nominal_length: float | None = None  # the length progress counts (a derived path keeps its source's)
 
     @property
     def length(self) -> float:
+        if self.nominal_length is not None:
+            return self.nominal_length
         return float(np.sum(np.hypot(*np.diff(self.points, axis=0).T)))
 
 
@@ -190,34 +194,93 @@ def load_plan(source: str | Path | Mapping[str, Any], local: bool = False) -> Pl
     return plan_from_geojson(doc, local)
 
 
-def rear_axle_plan(plan: Plan, cutter_offset: float) -> Plan:
+def rear_axle_plan(plan: Plan, cutter_offset: float, step: float = 0.05) -> Plan:
     """The path the rear axle must drive so that the cutter centre drives the plan.
 
     A plan is the cutter centre's path (its footprint, buffered by W/2, is what the planner keeps inside the
     field), while the trackers steer the rear axle (the leading axle in reverse, as the paper's law needs).
-    The cutter sits ``cutter_offset`` ahead of the rear axle along the body, so each point moves back along
-    the body heading: behind the cutter along travel when driving forward, ahead of it in reverse. At a cusp
-    travel and body heading flip together, so the shifted path stays continuous there.
+    The cutter sits ``d = cutter_offset`` ahead of the rear axle on the body axis, and the rear axle moves
+    along that axis, so the rear axle is the tractrix of the cutter path (the point dragged by it at distance
+    ``d``)::
+
+        r = c - d b,   b = (c - r) / |c - r|,   r' parallel to b                                    (T1)
+
+    Forward, the cutter leads: (T1) is integrated along the leg from the body heading the vehicle has at its
+    start (that of the previous leg's end, so the path stays continuous at a cusp). In reverse the cutter
+    trails and (T1) is stable only against the direction of travel: it is integrated from the leg's end
+    backwards, ending aligned with the plan. Where a reverse leg starts on a curve (a cusp followed directly
+    by an S-shift) its exact start pose differs from the pose the vehicle stops in; the tracker closes that
+    gap. On a straight line (T1) is the plan shifted by ``d`` along the body.
     """
     if cutter_offset == 0.0:
         return plan
-    out = []
-    for seg in plan.segments:
-        pts = seg.points
-        tangent = np.gradient(pts, axis=0)
-        norm = np.hypot(tangent[:, 0], tangent[:, 1])
-        norm[norm == 0] = 1.0
-        body = seg.direction * tangent / norm[:, None]
-        out.append(
-            PlanSegment(
-                seq=seg.seq,
-                kind=seg.kind,
-                direction=seg.direction,
-                cutting=seg.cutting,
-                points=pts - cutter_offset * body,
-            )
-        )
+    out: list[PlanSegment] = []
+    body = None  # body heading (unit vector) at the end of the previous leg
+    for leg in build_legs(plan.segments):
+        pieces = [plan.segments[k].points for k in leg.segment_indices]
+        cutter = np.vstack([pieces[0][:1]] + [p[1:] for p in pieces])
+        joints = np.concatenate(([0.0], np.cumsum([_polyline_length(p) for p in pieces])))
+        if leg.direction > 0:
+            if body is None:
+                body = _unit(cutter[1] - cutter[0])
+            rear, station = _tractrix(cutter, cutter_offset, body, step)
+        else:
+            rear, station = _tractrix(cutter[::-1], cutter_offset, _unit(cutter[-2] - cutter[-1]), step)
+            rear, station = rear[::-1], joints[-1] - station[::-1]
+        body = _unit(cutter[-1] - rear[-1])
+        for j, k in enumerate(leg.segment_indices):
+            seg = plan.segments[k]
+            eps = 1e-9 * max(1.0, joints[-1])
+            pts = rear[(station >= joints[j] - eps) & (station <= joints[j + 1] + eps)]
+            out.append(PlanSegment(seg.seq, seg.kind, seg.direction, seg.cutting, _simplify(pts), seg.length))
     return Plan(segments=out, frame=plan.frame, field=plan.field, stats=plan.stats)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / max(float(np.hypot(v[0], v[1])), 1e-12)
+
+
+def _polyline_length(p: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
+
+
+def _tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T1) along the polyline ``cutter`` from body heading ``body0``: rear points and their cutter stations.
+
+    On each straight edge (unit ``u``) the angle ``phi`` from ``u`` to the body obeys
+    ``phi' = -sin(phi) / d``, so ``tan(phi / 2)`` decays as ``exp(-s / d)``: the edge is integrated in closed
+    form, sampled every ``step`` while the body still turns, and every edge end is kept.
+    """
+    rear = [cutter[0] - d * body0]
+    station = [0.0]
+    s0 = 0.0
+    for a, b in itertools.pairwise(cutter):
+        edge = b - a
+        length = float(np.hypot(edge[0], edge[1]))
+        ux, uy = edge / length
+        bx, by = a - rear[-1]
+        phi0 = math.atan2(ux * by - uy * bx, ux * bx + uy * by)
+        t0 = math.tan(phi0 / 2.0) if abs(phi0) < math.pi - 1e-9 else math.copysign(1e9, phi0)
+        settle = d * math.log(max(abs(t0), 1e-12) / 1e-9) if abs(t0) > 1e-9 else 0.0
+        n = math.ceil(min(length, settle) / step)
+        samples = [i * step for i in range(1, n + 1) if i * step < length] + [length]
+        for s in samples:
+            phi = 2.0 * math.atan(t0 * math.exp(-s / d))
+            c, sn = math.cos(phi), math.sin(phi)
+            rear.append(
+                np.array([a[0] + s * ux - d * (c * ux - sn * uy), a[1] + s * uy - d * (sn * ux + c * uy)])
+            )
+            station.append(s0 + s)
+        s0 += length
+    return np.asarray(rear), np.asarray(station)
+
+
+def _simplify(pts: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:
+    """Drops the points of straight runs (within ``tolerance`` metres), keeping the ends."""
+    if len(pts) <= 2:
+        return pts
+    simple = np.asarray(shapely.LineString(pts).simplify(tolerance, preserve_topology=False).coords)
+    return simple if len(simple) >= 2 else pts[[0, -1]]
 
 
 def build_legs(segments: list[PlanSegment]) -> list[Leg]:
