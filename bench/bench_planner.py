@@ -20,7 +20,7 @@ from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.metrics import check_constraints
 
 W, R = 1.2, 2.77
-FIXTURE = Path("/work/shared/fixtures/paper_field.geojson")
+FIXTURE = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "paper_field.geojson"
 
 
 def paper() -> Polygon:

@@ -44,7 +44,7 @@ from onboard_agent.sim.runner import SimConfig, simulate
 
 CUT_WIDTH = 1.2
 TURN_RADIUS = 2.77
-PAPER_FIELD = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "paper_field.geojson"
+PAPER_FIELD = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "paper_field.geojson"
 PATTERNS = ("auto", "round_trip")
 
 
@@ -71,7 +71,7 @@ def controller_for(entry: Entry):
 
 
 def field_path() -> Path:
-    for candidate in (PAPER_FIELD, Path("/work/shared/fixtures/paper_field.geojson")):
+    for candidate in (PAPER_FIELD,):
         if candidate.exists():
             return candidate
     raise SystemExit(f"paper field not found at {PAPER_FIELD}")

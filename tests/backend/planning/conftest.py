@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 from shapely.geometry import Polygon, shape
 
-FIXTURE = Path("/work/shared/fixtures/paper_field.geojson")
+FIXTURE = Path(__file__).resolve().parents[2] / "fixtures" / "paper_field.geojson"
 PAPER_COORDS = [(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)]
 
 
