@@ -456,7 +456,8 @@ class MowerAgent:
         elif m is not None:
             m.stack.estimator.command(t, cmd.steer, 0.0)
         if self.manual is not None:
-            if t <= self.manual.until and not decision.emergency:
+            blocked = decision.emergency or Reason.OBSTACLE in decision.reasons
+            if t <= self.manual.until and not blocked:
                 cmd = DriveCommand(self.manual.steer, self.manual.speed)
             else:
                 self.manual = None

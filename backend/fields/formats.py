@@ -159,6 +159,15 @@ def rtk_fixes_from_nmea(raw: bytes) -> list[tuple[float, float]]:
     return fixes
 
 
+def _close_loop(xy: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The loop up to where it comes back nearest its start: a driver who overshoots the start point does not
+    make the boundary cross itself."""
+    d = [math.dist(xy[0], p) for p in xy]
+    far = max(range(len(d)), key=d.__getitem__)
+    back = min(range(far, len(d)), key=d.__getitem__)
+    return xy[: back + 1]
+
+
 def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, Any]:
     """A field boundary from a recorded loop of positions, simplified to a few centimetres.
 
@@ -170,6 +179,7 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
     lat0 = sum(p[1] for p in points_lonlat) / len(points_lonlat)
     frame = LocalFrame(lon0, lat0)
     xy = frame.coords_to_local(points_lonlat)
+    xy = _close_loop(xy)
     gap = math.dist(xy[0], xy[-1])
     path = LineString(xy)
     if gap > LOOP_CLOSE_TOLERANCE_M:

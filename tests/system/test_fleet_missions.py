@@ -102,3 +102,39 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
         "POST", "/mowers/m-offline/commands", json={"command": "deck_height", "deck_height_cm": 12}
     )
     assert r.status_code == 409 and "offline" in r.json()["detail"]
+
+
+def test_boundary_recorded_by_driving_becomes_a_field(system):
+    """As the paper collects its working area: record, drive the mower round by hand, stop, get a field."""
+    import math
+    import time
+
+    system.register("m1")
+    system.start_agent("m1")
+    system.wait_online("m1")
+    r = system.ok("POST", "/mowers/m1/commands", json={"command": "record_boundary_start"})
+    assert r["accepted"]
+    steer = 25.0
+    radius = 1.6 / math.tan(math.radians(steer))
+    start = system.ok("GET", "/mowers/m1")["telemetry"]
+    # hold the "drive" button: the command is repeated, each one good for 2 s of the mower's time
+    deadline = time.monotonic() + 60
+    travelled, last = 0.0, start
+    while travelled < 2 * math.pi * radius + 1.0 and time.monotonic() < deadline:
+        system.ok(
+            "POST",
+            "/mowers/m1/commands",
+            json={"command": "manual_drive", "speed_mps": 1.0, "steering_deg": steer, "duration_s": 2.0},
+        )
+        time.sleep(0.1)
+        now = system.ok("GET", "/mowers/m1")["telemetry"]
+        travelled += math.dist(
+            FRAME.to_local(last["lon"], last["lat"]), FRAME.to_local(now["lon"], now["lat"])
+        )
+        last = now
+    wait_for(lambda: system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"] == 0.0, 10, "dead-man stop")
+    field = system.ok("POST", "/mowers/m1/record-boundary/stop", json={"name": "driven loop"})
+    assert field["name"] == "driven loop"
+    assert abs(field["area_m2"] - math.pi * radius**2) / (math.pi * radius**2) < 0.15
+    r = system.api("POST", "/mowers/m1/record-boundary/stop", json={"name": "again"})
+    assert r.status_code == 409 and "no boundary recording" in r.json()["detail"]
