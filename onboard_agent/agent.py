@@ -172,6 +172,7 @@ class MowerAgent:
         self._last_save = -math.inf
         self._decision = None
         self._command = DriveCommand(0.0, 0.0)
+        self._resume_requested = False
         self._power_since: dict[Any, float] = {}
         self._power_reported: set[Any] = set()
         self.power.start_engine()
@@ -325,13 +326,10 @@ class MowerAgent:
                 self._set_state(m, MissionState.paused, f"paused by {cmd.issued_by}")
             elif name == CommandName.resume:
                 self.motors.reset_faults()
-                remaining = self.safety.resume()
+                # cleared at the next control cycle, once the supervisor has seen the present inputs (this
+                # command itself came over the link, so a lost link is back)
+                self._resume_requested = True
                 self._set_state(m, MissionState.running, f"resumed by {cmd.issued_by}")
-                if remaining:
-                    return Reply(
-                        accepted=True,
-                        reason="resumed; still halted by " + ", ".join(r.value for r in remaining),
-                    )
             else:
                 self._set_state(m, MissionState.aborted, f"aborted by {cmd.issued_by}")
                 self.finished, self.mission = m, None
@@ -437,6 +435,12 @@ class MowerAgent:
             drive_faults=tuple(motor_status.faults),
         )
         decision = self.safety.update(t, inputs)
+        if self._resume_requested:
+            self._resume_requested = False
+            remaining = self.safety.resume()
+            decision = self.safety.update(t, inputs)
+            if remaining:
+                log.info("resumed; still halted by %s", ", ".join(r.value for r in remaining))
         self._last_tick = t
         self._announce_safety(decision, m)
 

@@ -204,6 +204,8 @@ class AgentLink:
                 query = queryable.recv()
             except Exception:
                 return  # undeclared
+            if handler != self._answer_replay:
+                self.last_heartbeat = self.clock()  # a query from the backend: the link is up
             try:
                 for payload in handler(query):
                     query.reply(query.key_expr, payload)

@@ -1,17 +1,36 @@
-import pytest
+import uuid
 
+import pytest
+from sqlalchemy import create_engine, text
+
+from tests.conftest import BACKENDS, PG_ADMIN_URL
 from tests.system.harness import System
 
 
+@pytest.fixture(params=BACKENDS)
+def database(request):
+    """The backend's database for one system test: its own SQLite file, or its own PostgreSQL database."""
+    if request.param == "sqlite":
+        yield None
+        return
+    name = f"mowfleet_sys_{uuid.uuid4().hex[:10]}"
+    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        yield PG_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
+    finally:
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+
 @pytest.fixture
-def system(tmp_path):
-    s = System(tmp_path)
+def system(tmp_path, database):
+    s = System(tmp_path, database_url=database)
     s.start_backend()
     try:
         yield s
-    except Exception:
-        print(s.logs())
-        raise
     finally:
         s.stop()
 

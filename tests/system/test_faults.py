@@ -62,6 +62,15 @@ def assert_no_gaps(rows: list[tuple[str, int]]) -> int:
 
 
 @pytest.fixture
+def system(tmp_path):
+    """Faults once, on SQLite (the database outage test below uses PostgreSQL)."""
+    s = System(tmp_path)
+    s.start_backend()
+    yield s
+    s.stop()
+
+
+@pytest.fixture
 def every_sample_system(tmp_path):
     s = System(tmp_path)
     s.start_backend(EVERY_SAMPLE)
@@ -150,11 +159,14 @@ def test_link_cut_for_30_s_halts_after_the_timeout_and_resumes_only_on_command(e
                 "SELECT t, speed_mps FROM track_points WHERE mission_id = ? AND t > ? ORDER BY seq",
                 (m["id"], cut_at),
             ).fetchall()
-        stopped_at = next(t for t, v in rows if v == 0.0)
+        during = [(t, v) for t, v in rows if t <= restored_at]
+        # the halt is the stop that lasts to the end of the cut (a stop at a cusp is brief)
+        last_moving = max(i for i, (_, v) in enumerate(during) if v != 0.0)
+        stopped_at = during[last_moving + 1][0]
         halt_after = stopped_at - cut_at
         # the 3 s link timeout runs from the last heartbeat (every 0.5 s) before the cut; then within 1 s
         assert 3.0 - 0.5 <= halt_after <= 3.0 + 1.0, halt_after
-        assert all(v == 0.0 for t, v in rows if t > stopped_at)  # and it stayed halted
+        assert restored_at - stopped_at > 25.0  # and it stayed halted for the rest of the cut
         time.sleep(2.0)
         assert telemetry(system)["speed_mps"] == 0.0  # link back, still halted: only a command resumes
         system.ok("POST", f"/missions/{m['id']}/resume")
