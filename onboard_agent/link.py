@@ -81,6 +81,7 @@ class AgentLink:
         self._decls: list = []
         self._tel_pub = self._ev_pub = None
         self._lock = threading.Lock()
+        self._outbox_lock = threading.Lock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self.query_errors = 0
@@ -174,11 +175,10 @@ class AgentLink:
                 log.debug("telemetry not sent: %s", exc)
 
     def publish_event(self, e: Event) -> None:
-        if not self.up() or self._ev_pub is None:
-            self.outbox.append(e)
-            return
-        self._flush_outbox()
-        self._send_event(e)
+        """Events go out in order: behind whatever waits in the outbox."""
+        self.outbox.append(e)
+        if self.up() and self._ev_pub is not None:
+            self._flush_outbox()
 
     def _send_event(self, e: Event) -> bool:
         pub = self._ev_pub
@@ -191,11 +191,12 @@ class AgentLink:
             return False
 
     def _flush_outbox(self) -> None:
-        while self.outbox:
-            e = self.outbox[0]
-            if not self._send_event(e):
-                return
-            self.outbox.popleft()
+        """Sends what waited, in order; one flusher at a time (the heartbeat and the main loop both flush)."""
+        with self._outbox_lock:
+            while self.outbox:
+                if not self._send_event(self.outbox[0]):
+                    return
+                self.outbox.popleft()
 
     # -- down: queries on our own threads ----------------------------------------------------------------
     def _serve(self, queryable, handler) -> None:

@@ -98,7 +98,14 @@ def run_loop(agent: MowerAgent, stop: threading.Event, time_scale: float = 1.0) 
     period = dt / time_scale
     next_tick = time.monotonic()
     while not stop.is_set():
-        agent.tick(dt)
+        try:
+            agent.tick(dt)
+        except Exception:  # a fault in the loop itself: fail safe (stop), report, keep the link up
+            log.exception("control loop fault: drives stopped")
+            try:
+                agent.motors.quick_stop()
+            except Exception:
+                log.exception("could not stop the drives: their handshake watchdog will")
         next_tick += period
         delay = next_tick - time.monotonic()
         if delay > 0:
