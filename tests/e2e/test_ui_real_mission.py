@@ -13,6 +13,7 @@ from playwright.sync_api import expect
 
 from tests.e2e.browser_env import BackendFailed, running_backend
 from tests.e2e.conftest import ADMIN_PASSWORD, Server, _login
+from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3700  # where the simulated mower is parked
 FIELD = [(-160, -100), (160, -100), (160, 100), (-160, 100)]  # pixels around the map centre, zoom 18
@@ -35,16 +36,6 @@ def server(tmp_path_factory):
         srv = Server(base)
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         yield srv
-
-
-def wait_for(cond, timeout=30.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):

@@ -26,18 +26,9 @@ from protocol.messages import (
     Telemetry,
     plan_hash,
 )
+from tests.system.harness import wait_for
 
 FRAME = LocalFrame(5.0, 45.0)
-
-
-def wait_for(cond, timeout=10.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 class ScriptedCore:

@@ -1,9 +1,6 @@
-import uuid
-
 import pytest
-from sqlalchemy import create_engine, text
 
-from tests.conftest import BACKENDS, PG_ADMIN_URL
+from tests.conftest import BACKENDS, _pg_database
 from tests.system.harness import System
 
 
@@ -13,16 +10,9 @@ def database(request):
     if request.param == "sqlite":
         yield None
         return
-    name = f"mowfleet_sys_{uuid.uuid4().hex[:10]}"
-    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
-    with admin.connect() as conn:
-        conn.execute(text(f'CREATE DATABASE "{name}"'))
-    try:
-        yield PG_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
-    finally:
-        with admin.connect() as conn:
-            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-        admin.dispose()
+    gen = _pg_database()
+    yield next(gen)
+    gen.close()
 
 
 @pytest.fixture
