@@ -13,7 +13,7 @@ import pytest
 
 from tests.system.harness import System, wait_for
 from tests.system.proxy import CuttableProxy
-from tests.system.test_fleet_missions import rectangle
+from tests.system.test_fleet_missions import field_and_plan
 
 EVERY_SAMPLE = {"MOWFLEET_TRACK_RESOLUTION_M": "0", "MOWFLEET_TRACK_MAX_INTERVAL_S": "0"}
 PLAN = {
@@ -26,8 +26,7 @@ PLAN = {
 
 
 def start_mission(system: System, mower_id: str = "m1", size=(40, 24)) -> dict:
-    field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(*size)})
-    plan = system.ok("POST", f"/fields/{field['id']}/plans", json=PLAN)
+    plan = field_and_plan(system, *size, params=PLAN)
     system.wait_online(mower_id)
     m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mower_id})
     system.ok("POST", f"/missions/{m['id']}/dispatch")

@@ -13,24 +13,28 @@ def rectangle(w: float, h: float, x0: float = 20.0, y0: float = 20.0) -> dict:
     return {"type": "Polygon", "coordinates": [[list(p) for p in ring]]}
 
 
+AUTO_PLAN = {
+    "cut_width_m": 1.2,
+    "min_turn_radius_m": 2.77,
+    "pattern": "auto",
+    "headland_passes": "auto",
+    "angle_deg": "auto",
+}
+
+
+def field_and_plan(system, w: float, h: float, params: dict | None = None) -> dict:
+    """A w x h m field near the simulated mowers' home, and its plan."""
+    field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(w, h)})
+    return system.ok("POST", f"/fields/{field['id']}/plans", json=params or AUTO_PLAN)
+
+
 def test_plan_dispatch_watch_pause_resume_complete(system):
     for mid in ("m1", "m2"):
         system.register(mid)
         system.start_agent(mid)
     live = system.live()
     try:
-        field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(30, 18)})
-        plan = system.ok(
-            "POST",
-            f"/fields/{field['id']}/plans",
-            json={
-                "cut_width_m": 1.2,
-                "min_turn_radius_m": 2.77,
-                "pattern": "auto",
-                "headland_passes": "auto",
-                "angle_deg": "auto",
-            },
-        )
+        plan = field_and_plan(system, 30, 18)
         predicted = 1.0 - plan["stats"]["predicted_missed_fraction"]
         system.wait_online("m1")
         system.wait_online("m2")
@@ -76,18 +80,7 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     system.register("m1")
     system.register("m-offline")
     system.start_agent("m1", "--cut-width", "2.4")  # a wider deck than the plan is for
-    field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(20, 12)})
-    plan = system.ok(
-        "POST",
-        f"/fields/{field['id']}/plans",
-        json={
-            "cut_width_m": 1.2,
-            "min_turn_radius_m": 2.77,
-            "pattern": "auto",
-            "headland_passes": "auto",
-            "angle_deg": "auto",
-        },
-    )
+    plan = field_and_plan(system, 20, 12)
     system.wait_online("m1")
     m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
     r = system.api("POST", f"/missions/{m['id']}/dispatch")
