@@ -8,8 +8,10 @@ from typing import Any
 from xml.etree.ElementTree import Element, SubElement, tostring
 
 import defusedxml.ElementTree as SafeET
+import shapely
 from pynmeagps import NMEAReader
 from shapely.geometry import LineString, Polygon, mapping
+from shapely.validation import explain_validity
 
 from backend.fields.validation import GeometryError
 from protocol.geo import LocalFrame
@@ -168,6 +170,22 @@ def _close_loop(xy: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return xy[: back + 1]
 
 
+def _loop_crossing_near_start(ring: list[tuple[float, float]], frame: LocalFrame) -> Polygon:
+    """A loop whose end crosses its beginning (the driver came round a little inside or outside the start):
+    the boundary is the largest area it encloses. A crossing anywhere else is a track that crosses itself."""
+    noded = shapely.union_all([LineString(ring)])  # split where the track crosses itself
+    faces = list(shapely.get_parts(shapely.polygonize(shapely.get_parts(noded))))
+    reason = explain_validity(Polygon(ring))
+    where = reason.partition("[")[2].rstrip("]").split()
+    if not faces or len(where) < 2:
+        raise GeometryError(f"recorded track crosses itself ({reason.split('[')[0].strip().lower()})")
+    cross = (float(where[0]), float(where[1]))
+    if math.dist(cross, ring[0]) > LOOP_CLOSE_TOLERANCE_M:
+        lon, lat = frame.to_wgs84(*cross)
+        raise GeometryError(f"recorded track crosses itself at (lon {lon:.7f}, lat {lat:.7f})")
+    return max(faces, key=lambda f: f.area)
+
+
 def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, Any]:
     """A field boundary from a recorded loop of positions, simplified to a few centimetres.
 
@@ -193,10 +211,7 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
         ring.append(ring[0])
     poly = Polygon(ring)
     if not poly.is_valid:
-        from shapely.validation import explain_validity
-
-        reason = explain_validity(poly)
-        raise GeometryError(f"recorded track crosses itself ({reason.split('[')[0].strip().lower()})")
+        poly = _loop_crossing_near_start(ring, frame)
     poly = poly.normalize()
     return {"type": "Polygon", "coordinates": [frame.coords_to_wgs84(mapping(poly)["coordinates"][0])]}
 

@@ -4,6 +4,7 @@ import math
 
 import pytest
 from pynmeagps import GET, NMEAMessage
+from shapely.geometry import Polygon
 
 from protocol.geo import LocalFrame
 
@@ -145,3 +146,29 @@ def test_bad_files_are_named(client, admin_headers, content, fmt, message):
     r = upload(client, admin_headers, content, fmt)
     assert r.status_code == 422, r.text
     assert message in r.json()["detail"]
+
+
+def test_a_loop_that_ends_across_its_start_is_closed_and_a_figure_eight_is_refused():
+    from backend.fields.formats import boundary_from_track
+    from backend.fields.validation import GeometryError
+
+    # 1.1 turns of a slowly widening circle: the end crosses the beginning near the start point
+    spiral = [
+        FRAME.to_wgs84(
+            (3.4 + 0.15 * k / 400) * math.cos(2.2 * math.pi * k / 400),
+            (3.4 + 0.15 * k / 400) * math.sin(2.2 * math.pi * k / 400),
+        )
+        for k in range(400)
+    ]
+    ring = boundary_from_track(spiral)["coordinates"][0]
+    area = Polygon(FRAME.coords_to_local(ring)).area
+    assert abs(area - math.pi * 3.45**2) / (math.pi * 3.45**2) < 0.05
+    # a figure eight crosses itself far from where it started
+    eight = [
+        FRAME.to_wgs84(
+            20 * math.sin(2 * math.pi * (k + 100) / 400), 8 * math.sin(4 * math.pi * (k + 100) / 400)
+        )
+        for k in range(401)
+    ]
+    with pytest.raises(GeometryError, match="crosses itself at"):
+        boundary_from_track(eight)
