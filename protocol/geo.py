@@ -33,12 +33,14 @@ class LocalFrame:
             raise ValueError("frame origin must be finite")
         if not (-180.0 <= self.lon0 <= 180.0 and -90.0 <= self.lat0 <= 90.0):
             raise ValueError(f"frame origin out of range: lon={self.lon0}, lat={self.lat0}")
-        proj = (
-            f"+proj=tmerc +lat_0={self.lat0!r} +lon_0={self.lon0!r} +k=1 +x_0=0 +y_0=0 "
-            "+ellps=WGS84 +units=m +no_defs"
-        )
-        object.__setattr__(self, "_fwd", Transformer.from_crs("EPSG:4326", proj, always_xy=True))
-        object.__setattr__(self, "_inv", Transformer.from_crs(proj, "EPSG:4326", always_xy=True))
+        # The same pipeline pyproj builds from EPSG:4326 to this tmerc (degrees to radians, then the
+        # projection on the WGS84 ellipsoid), given directly: from_crs would spend ~100 ms searching the
+        # PROJ database for it on every new frame.
+        tmerc = f"+proj=tmerc +lat_0={self.lat0!r} +lon_0={self.lon0!r} +k=1 +x_0=0 +y_0=0 +ellps=WGS84"
+        fwd = f"+proj=pipeline +step +proj=unitconvert +xy_in=deg +xy_out=rad +step {tmerc}"
+        inv = f"+proj=pipeline +step +inv {tmerc} +step +proj=unitconvert +xy_in=rad +xy_out=deg"
+        object.__setattr__(self, "_fwd", Transformer.from_pipeline(fwd))
+        object.__setattr__(self, "_inv", Transformer.from_pipeline(inv))
 
     def to_local(self, lon: float | np.ndarray, lat: float | np.ndarray) -> tuple:
         """WGS84 degrees to local metres (x east, y north)."""

@@ -10,7 +10,7 @@ import hashlib
 import json
 import math
 from enum import StrEnum
-from typing import Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -19,6 +19,12 @@ MAX_TELEMETRY_BYTES = 16 * 1024
 MAX_EVENT_BYTES = 16 * 1024
 MAX_MISSION_BYTES = 32 * 1024 * 1024
 MAX_COMMAND_BYTES = 64 * 1024
+
+
+# Integers on the wire fit the 32-bit columns they are stored in (at 5 Hz a boot lasts 13 years of seq).
+INT32_MAX = 2**31 - 1
+Seq = Annotated[int, Field(ge=0, le=INT32_MAX)]
+Id = Annotated[int, Field(ge=0, le=INT32_MAX)]
 
 
 class ProtocolError(ValueError):
@@ -55,7 +61,7 @@ class Power(BaseModel):
 class Telemetry(_Msg):
     mower_id: str
     boot: str = Field(min_length=1, max_length=64)  # changes at every agent start; (boot, seq) is unique
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float  # agent clock, unix seconds
     lon: float = Field(ge=-180, le=180)
     lat: float = Field(ge=-90, le=90)
@@ -69,10 +75,10 @@ class Telemetry(_Msg):
     blade_on: bool = False
     cutting: bool = False  # blade on and on a cutting segment of the plan
     power: Power = Field(default_factory=Power)
-    mission_id: int | None = None
+    mission_id: Id | None = None
     mission_state: MissionState | None = None
     progress: float = Field(default=0.0, ge=0, le=1)
-    segment: int | None = None
+    segment: Id | None = None
     cross_track_m: float | None = None
     cut_width_m: float | None = None
     safety: str | None = None  # why the mower is halted, if it is
@@ -89,12 +95,12 @@ class EventKind(StrEnum):
 class Event(_Msg):
     mower_id: str
     boot: str
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     kind: EventKind
     code: str = Field(max_length=64)  # e.g. fix_lost, obstacle, link_lost, low_battery, estop, left_field
     message: str = Field(default="", max_length=1000)
-    mission_id: int | None = None
+    mission_id: Id | None = None
     mission_state: MissionState | None = None
     progress: float | None = None
 
@@ -102,15 +108,15 @@ class Event(_Msg):
 class MissionOrder(_Msg):
     """A whole mission: the plan in the field's local frame, and what the vehicle needs to drive it."""
 
-    mission_id: int
-    version: int = 1
+    mission_id: Id
+    version: Id = 1
     origin: tuple[float, float]  # lon, lat of the local frame
     field: dict[str, Any]  # GeoJSON Polygon/MultiPolygon in local metres (for the leave-the-field guard)
     plan: dict[str, Any]  # plan FeatureCollection in local metres
     cut_width_m: float = Field(gt=0)
     min_turn_radius_m: float = Field(ge=0)
     speed_mps: float = Field(default=1.5, gt=0, le=5)
-    start_segment: int = Field(default=0, ge=0)  # resume from here
+    start_segment: int = Field(default=0, ge=0, le=INT32_MAX)  # resume from here
     plan_hash: str  # sha256 of the canonical plan JSON
 
     @field_validator("origin")
@@ -145,7 +151,7 @@ class Command(_Msg):
     command: CommandName
     command_id: str = Field(min_length=1, max_length=64)
     issued_by: str = Field(default="", max_length=64)
-    mission_id: int | None = None
+    mission_id: Id | None = None
     deck_height_cm: float | None = Field(default=None, ge=8, le=30)
     speed_mps: float | None = Field(default=None, ge=-2, le=2)
     steering_deg: float | None = Field(default=None, ge=-45, le=45)
@@ -156,20 +162,20 @@ class Status(_Msg):
     mower_id: str
     boot: str
     t: float
-    mission_id: int | None = None
+    mission_id: Id | None = None
     mission_state: MissionState | None = None
     plan_hash: str | None = None
-    segment: int | None = None
+    segment: Id | None = None
     progress: float = 0.0
     safety: str | None = None
     recording: bool = False
-    last_telemetry_seq: int = -1
+    last_telemetry_seq: int = Field(default=-1, ge=-1, le=INT32_MAX)
 
 
 class ReplayRequest(_Msg):
     boot: str
-    first_seq: int = Field(ge=0)
-    last_seq: int = Field(ge=0)
+    first_seq: Seq
+    last_seq: Seq
 
 
 class Heartbeat(_Msg):
@@ -192,6 +198,8 @@ def decode(model: type[M], payload: bytes | bytearray | memoryview, max_bytes: i
         raw = json.loads(bytes(payload))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ProtocolError(f"{model.__name__}: payload is not JSON ({exc})") from exc
+    except RecursionError as exc:
+        raise ProtocolError(f"{model.__name__}: payload is nested too deeply") from exc
     if not isinstance(raw, dict):
         raise ProtocolError(f"{model.__name__}: payload must be a JSON object")
     if raw.get("v") != WIRE_VERSION:

@@ -61,7 +61,7 @@ class FieldOut(BaseModel):
 
 class PlanIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    cut_width_m: float = Field(gt=0, le=20, allow_inf_nan=False)
+    cut_width_m: float = Field(ge=0.05, le=20, allow_inf_nan=False)
     min_turn_radius_m: float = Field(ge=0, le=100, allow_inf_nan=False)
     pattern: Literal["auto", "round_trip", "boustrophedon"] = "auto"
     headland_passes: int | Literal["auto"] | None = Field(default="auto")

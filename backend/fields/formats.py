@@ -49,6 +49,8 @@ def parse_geojson_bytes(raw: bytes) -> dict[str, Any]:
         data = json.loads(raw.decode("utf-8-sig"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise GeometryError(f"file is not valid GeoJSON: {exc}") from exc
+    except RecursionError as exc:
+        raise GeometryError("file is not valid GeoJSON: it is nested too deeply") from exc
     return geometry_from_geojson(data)
 
 
@@ -198,6 +200,11 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
     frame = LocalFrame(lon0, lat0)
     xy = frame.coords_to_local(points_lonlat)
     xy = _close_loop(xy)
+    if len(set(xy)) < 3:
+        raise GeometryError(
+            f"recorded track has {len(set(xy))} distinct RTK positions in its loop; a boundary needs a loop "
+            "driven around the field"
+        )
     gap = math.dist(xy[0], xy[-1])
     path = LineString(xy)
     if gap > LOOP_CLOSE_TOLERANCE_M:
@@ -209,6 +216,10 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
     ring = list(simplified.coords)
     if ring[0] != ring[-1]:
         ring.append(ring[0])
+    if len(ring) < 4:
+        raise GeometryError(
+            f"recorded loop encloses no area (within {BOUNDARY_SIMPLIFY_M * 100:g} cm it is a line)"
+        )
     poly = Polygon(ring)
     if not poly.is_valid:
         poly = _loop_crossing_near_start(ring, frame)

@@ -16,12 +16,16 @@ from dataclasses import dataclass
 import zenoh
 
 from protocol import keys
-from protocol.messages import Heartbeat, encode
+from protocol.messages import MAX_EVENT_BYTES, MAX_TELEMETRY_BYTES, Heartbeat, encode
 from protocol.zenoh_config import session_config
 
 log = logging.getLogger("mowfleet.link")
 
 HEARTBEAT_PERIOD_S = 0.5
+# Samples waiting for the fleet service; past this many (20 s of a thousand mowers at 5 Hz) new samples
+# are dropped and counted, and telemetry comes back later through the mowers' replay.
+MAX_INBOX = 100_000
+MAX_PAYLOAD = {"telemetry": MAX_TELEMETRY_BYTES, "event": MAX_EVENT_BYTES}
 
 
 @dataclass(frozen=True)
@@ -35,7 +39,8 @@ class Incoming:
 class FleetLink:
     def __init__(self, mode: str, listen: str, connect: str, user: str = "", password: str = "") -> None:
         self.inbox: queue.SimpleQueue[Incoming] = queue.SimpleQueue()
-        self.rejected = 0  # samples on our keys that carried no valid mower id
+        self.rejected = 0  # samples on our keys with no valid mower id, or too large to be one of ours
+        self.dropped = 0  # samples dropped because the fleet service fell behind by MAX_INBOX
         self._closing = threading.Event()
         cfg = session_config(
             mode,
@@ -65,7 +70,15 @@ class FleetLink:
         if mower_id is None:
             self.rejected += 1
             return
-        payload = sample.payload.to_bytes() if kind in ("telemetry", "event") else b""
+        payload = b""
+        if kind in MAX_PAYLOAD:
+            if len(sample.payload) > MAX_PAYLOAD[kind]:
+                self.rejected += 1  # refused before it is copied
+                return
+            payload = sample.payload.to_bytes()
+        if self.inbox.qsize() >= MAX_INBOX:
+            self.dropped += 1
+            return
         self.inbox.put(Incoming(kind, mower_id, payload, time.time()))
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:

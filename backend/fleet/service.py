@@ -54,6 +54,8 @@ from protocol.messages import (
 log = logging.getLogger("mowfleet.fleet")
 
 MAX_MISSING = 50_000
+REFUSAL_LOG_EVERY_S = 10.0
+MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
 MAX_BUFFERED_ROWS = 2_000_000
 
@@ -133,8 +135,11 @@ class FleetService:
         self.mowers: dict[str, MowerLive] = {}
         self.active: dict[int, ActiveMission] = {}
         self.rows: deque[tuple] = deque()  # track points (TRACK_COLUMNS) not yet written
+        self.unapproved = 0  # mowers heard of that no admin approved
+        self._refusals: dict[tuple[str, str], tuple[float, int]] = {}  # last report, refusals since
         self.new_mowers: list[str] = []  # mower ids heard for the first time, not yet written
         self.stats = {"received": 0, "ingested": 0, "duplicates": 0, "invalid": 0, "replayed": 0, "stored": 0}
+        self.stats["refused_unknown"] = 0
         self.latency_ms: deque[float] = deque(maxlen=100_000)
         self._tasks: list[asyncio.Task] = []
         self._flush_lock = asyncio.Lock()
@@ -184,6 +189,7 @@ class FleetService:
                         )
                     )
                     last = max(last, stored if stored is not None else -1)
+                self.unapproved += 0 if m.approved else 1
                 self.mowers[m.id] = MowerLive(
                     id=m.id,
                     approved=m.approved,
@@ -244,6 +250,9 @@ class FleetService:
         return n
 
     def _handle(self, item: Incoming) -> None:
+        if item.mower_id not in self.mowers and self.unapproved >= MAX_UNAPPROVED_MOWERS:
+            self.stats["refused_unknown"] += 1  # a flood of made-up ids must not grow the fleet without bound
+            return
         if item.kind == "telemetry":
             self._on_telemetry(item)
         elif item.kind == "event":
@@ -262,6 +271,7 @@ class FleetService:
         m = self.mowers.get(mower_id)
         if m is None:
             m = self.mowers[mower_id] = MowerLive(id=mower_id)
+            self.unapproved += 1
             self.new_mowers.append(mower_id)
         return m
 
@@ -287,11 +297,11 @@ class FleetService:
             t = decode(Telemetry, item.payload, MAX_TELEMETRY_BYTES)
         except ProtocolError as exc:
             self.stats["invalid"] += 1
-            log.warning("telemetry from %s refused: %s", item.mower_id, exc)
+            self._refused(item, str(exc))
             return
         if t.mower_id != item.mower_id:
             self.stats["invalid"] += 1
-            log.warning("telemetry on %s's key claims to be from %s: refused", item.mower_id, t.mower_id)
+            self._refused(item, f"it claims to be from {t.mower_id[:64]!r}")
             return
         m = self._mower(item.mower_id)
         if not self._accept_seq(m, t.boot, t.seq):
@@ -324,6 +334,20 @@ class FleetService:
             msg["covered_fraction"] = am.coverage.fraction
         self.hub.publish(msg, m.id)
         self.latency_ms.append((time.time() - t.t) * 1000.0)
+
+    def _refused(self, item: Incoming, why: str) -> None:
+        """Log a refused sample: the first of each mower and kind, then one line per 10 s with a count."""
+        key = (item.mower_id, item.kind)
+        now = time.monotonic()
+        last, quiet = self._refusals.get(key, (0.0, 0))
+        if now - last < REFUSAL_LOG_EVERY_S:
+            self._refusals[key] = (last, quiet + 1)
+            return
+        if len(self._refusals) > 10_000:  # made-up ids must not grow this either
+            self._refusals.clear()
+        more = f" ({quiet} more refused since the last report)" if quiet else ""
+        log.warning("%s from %s refused: %s%s", item.kind, item.mower_id, why, more)
+        self._refusals[key] = (now, 0)
 
     def _keep_track_point(self, m: MowerLive, t: Telemetry) -> None:
         s = self.settings
@@ -364,10 +388,11 @@ class FleetService:
             ev = decode(Event, item.payload, MAX_EVENT_BYTES)
         except ProtocolError as exc:
             self.stats["invalid"] += 1
-            log.warning("event from %s refused: %s", item.mower_id, exc)
+            self._refused(item, str(exc))
             return
         if ev.mower_id != item.mower_id:
             self.stats["invalid"] += 1
+            self._refused(item, f"it claims to be from {ev.mower_id[:64]!r}")
             return
         self._events.put_nowait(ev)
 
@@ -585,7 +610,9 @@ class FleetService:
         return m is not None and m.online(time.time(), self.settings.mower_stale_s)
 
     def set_approved(self, mower_id: str, approved: bool) -> None:
-        self._mower(mower_id).approved = approved
+        m = self._mower(mower_id)
+        self.unapproved += int(m.approved) - int(approved)
+        m.approved = approved
 
     # -- reconciliation ----------------------------------------------------------------------------------
     async def reconcile(self, mower_id: str) -> None:

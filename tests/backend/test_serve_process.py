@@ -4,11 +4,12 @@ import os
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
 import pytest
+
+from tests.conftest import _empty_all_tables, served
 
 BIN = Path(sys.executable).parent
 
@@ -21,36 +22,8 @@ def free_port() -> int:
 
 @pytest.fixture
 def server(tmp_path, database_url):
-    port = free_port()
-    env = {
-        **os.environ,
-        "MOWFLEET_DATA_DIR": str(tmp_path),
-        "MOWFLEET_DATABASE_URL": database_url,
-        "MOWFLEET_ADMIN_PASSWORD": "",
-        "MOWFLEET_SIM_MOWERS": "0",
-        "MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}",
-    }
-    log = (tmp_path / "server.log").open("w+")
-    proc = subprocess.Popen(
-        [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    else:
-        proc.kill()
-        log.seek(0)
-        pytest.fail("server did not start:\n" + log.read())
-    yield base, tmp_path / "server.log"
-    proc.terminate()
-    proc.wait(10)
-    from tests.conftest import _empty_all_tables
-
+    with served(tmp_path, database_url, admin_password="", sim_mowers="0") as base:
+        yield base, tmp_path / "server.log"
     _empty_all_tables(database_url)
 
 

@@ -28,6 +28,8 @@ def stats(fleet: Annotated[FleetService, Depends(get_fleet)], _admin: Admin) -> 
     return {
         **fleet.stats,
         "buffered_rows": len(fleet.rows),
+        "link_rejected": fleet.link.rejected if fleet.link else 0,
+        "link_dropped": fleet.link.dropped if fleet.link else 0,
         "mowers": len(fleet.mowers),
         "online": sum(1 for m in fleet.mowers if fleet.is_online(m)),
         "live_clients": len(fleet.hub.clients),

@@ -30,9 +30,24 @@ def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
     )
 
 
+MAX_SWATHS_KM = 2000.0
+
+
 def _wgs84_converter(field):
     frame = frame_of(field.origin_lon, field.origin_lat)
     return lambda coords: [list(c) for c in frame.coords_to_wgs84(coords)]
+
+
+def _refuse_oversized(area_m2: float, cut_width_m: float) -> None:
+    """A plan is about area / W of swaths; one far beyond any day's mowing is refused before planning."""
+    swaths_km = area_m2 / cut_width_m / 1000.0
+    if swaths_km > MAX_SWATHS_KM:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            f"cannot plan this field: a {cut_width_m:g} m cut over {area_m2 / 1e4:.1f} ha makes about "
+            f"{swaths_km:,.0f} km of swaths; a plan holds at most {MAX_SWATHS_KM:,.0f} km "
+            "(split the field or use a wider cut)",
+        )
 
 
 @router.post("/fields/{field_id}/plans", response_model=PlanOut, status_code=201)
@@ -46,6 +61,7 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
         headland_passes=None if body.headland_passes in (None, "auto") else int(body.headland_passes),
         angle_deg=None if body.angle_deg in (None, "auto") else float(body.angle_deg),
     )
+    _refuse_oversized(local.area, body.cut_width_m)
     try:
         plan = await asyncio.to_thread(plan_field, local, params)
     except PlanningError as exc:
