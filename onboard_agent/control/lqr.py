@@ -9,10 +9,20 @@ Error model at the rear axle, in the frame of the direction of travel (``s`` = +
     d~'  = (d~_cmd - d~) / tau          first-order steering lag                                  (L1)
 
 Discretised with a zero-order hold over the control period, x = [e, psi, d~] and the gain K minimises
-sum(x' Q x + r d~_cmd^2) (discrete Riccati equation, solved by iteration and cached per speed and direction).
-In reverse the cutter (``c`` ahead of the rear axle on the body) trails and its cross-track error is
-``e - c psi``: heading towards the path leaves it further out than the rear axle, so the heading weighs more
-in reverse (``q_psi_reverse``). The command is
+sum(x' Q x + r d~_cmd^2) (discrete Riccati equation, solved by iteration and cached per speed, direction and
+heading weight). The rear-axle error model (L1) is the same forward and in reverse; what differs is the cutter
+(``c`` ahead of the rear axle on the body): in reverse it trails and its cross-track error is ``e - c psi``,
+so heading towards the path first moves it further out. Where the path curves, the feed-forward takes most of
+the steering range and a reverse S-shift (right after a cusp) drives the steering into its limit; coming out
+of it the trailing cutter overshoots into the swath unless the heading is damped more. So in reverse the
+heading weight is scheduled on the curvature near the rear axle (``curve_window`` behind and ahead):
+
+    q_psi(reverse) = q_psi + w (q_psi_reverse - q_psi),
+    w = min(1, max |d_ff| over the window / (curve_full * delta_max)), in steps of 0.2             (L3)
+
+On a straight reverse line (w = 0) the weights, and so the rear axle's response, are those of forward driving;
+the heavier heading weight everywhere would put a slow pole (about sqrt(q_e / q_psi_reverse) = 0.5 /m) into
+every reverse line acquisition. The command is
 
     delta_cmd = s * (d_ff(s_ahead) - K x),   e clipped to +-e_sat so that far from the path it
                                                approaches at a bounded angle                      (L2)
@@ -94,8 +104,10 @@ class LqrDelayController:
     steer_tau: float = 0.15
     control_dt: float = 0.05
     q_e: float = 1.0 / 0.05**2  # weight of 5 cm cross-track error
-    q_psi: float = 1.0 / math.radians(3.0) ** 2
-    q_psi_reverse: float = 1.0 / math.radians(1.5) ** 2  # the trailing cutter moves by -c psi: damp psi more
+    q_psi: float = 1.0 / math.radians(3.0) ** 2  # forward, and in reverse on straight lines
+    q_psi_reverse: float = 1.0 / math.radians(1.5) ** 2  # in reverse where the path curves (L3)
+    curve_window: tuple[float, float] = (0.5, 1.5)  # m of path behind and ahead of the rear axle (L3)
+    curve_full: float = 0.5  # share of the steering range the feed-forward takes for the full weight (L3)
     q_delta: float = 0.0
     r: float = 1.0 / math.radians(15.0) ** 2
     e_sat: float = 0.5  # m
@@ -103,25 +115,35 @@ class LqrDelayController:
     supports_reverse: bool = True
     models_delay: bool = True
     fix_gain: float = 0.3
-    _gains: dict[tuple[int, int], tuple[float, float, float]] = field(default_factory=dict, repr=False)
+    _gains: dict[tuple[int, int, int], tuple[float, float, float]] = field(default_factory=dict, repr=False)
 
     def reset(self) -> None:
         pass
 
-    def gain(self, u: float, direction: int = 1) -> tuple[float, float, float]:
-        key = (max(2, round(u * 10)), direction)  # 0.1 m/s buckets, at least 0.2 m/s
+    def gain(self, u: float, direction: int = 1, curve: float = 0.0) -> tuple[float, float, float]:
+        """Gain at speed ``u``; in reverse ``curve`` in [0, 1] is the curve weight ``w`` of (L3)."""
+        steps = round(min(max(curve, 0.0), 1.0) * 5) if direction < 0 else 0  # w in steps of 0.2
+        key = (max(2, round(u * 10)), direction, steps)  # 0.1 m/s buckets, at least 0.2 m/s
         if key not in self._gains:
+            q_psi = self.q_psi + steps / 5 * (self.q_psi_reverse - self.q_psi)
             self._gains[key] = _gain(
                 key[0] / 10.0,
                 self.wheelbase,
                 self.steer_tau,
                 self.control_dt,
                 self.q_e,
-                self.q_psi if direction > 0 else self.q_psi_reverse,
+                q_psi,
                 self.q_delta,
                 self.r,
             )
         return self._gains[key]
+
+    def curve_weight(self, ref: PathRef, s_foot: float) -> float:
+        """``w`` of (L3): the largest feed-forward steering near ``s_foot`` as a share of ``curve_full``."""
+        back, ahead = self.curve_window
+        n = 8
+        kappa = max(abs(ref.path.curvature_at(s_foot - back + i * (back + ahead) / n)) for i in range(n + 1))
+        return min(1.0, math.atan(self.wheelbase * kappa) / (self.curve_full * self.max_steer))
 
     def steer(self, state: VehicleState, ref: PathRef, dt: float) -> tuple[float, float]:
         s = ref.direction
@@ -131,7 +153,7 @@ class LqrDelayController:
         kappa = ref.path.curvature_at(p.s + u * self.steer_tau)
         d_ff = math.atan(self.wheelbase * kappa)
         d_tilde = s * state.steer - math.atan(self.wheelbase * p.curvature)
-        k_e, k_psi, k_d = self.gain(u, s)
+        k_e, k_psi, k_d = self.gain(u, s, self.curve_weight(ref, p.s) if s < 0 else 0.0)
         e = clamp(p.e, self.e_sat)
         cmd = d_ff - (k_e * e + k_psi * psi + k_d * d_tilde)
         return clamp(s * cmd, self.max_steer), ref.speed

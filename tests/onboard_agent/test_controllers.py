@@ -14,6 +14,7 @@ from onboard_agent.control.registry import CONTROLLERS, make_controller
 from onboard_agent.control.stanley import StanleyController
 from onboard_agent.control.zhou import ZhouController, reverse_angle, zhou_law
 from onboard_agent.plan import load_plan
+from onboard_agent.sim.metrics import settling_distance
 from onboard_agent.sim.runner import SimConfig, simulate
 
 LENGTH = 40.0
@@ -92,3 +93,38 @@ def test_lqr_gain_is_stabilising_for_the_lagged_model():
         a, b = discrete_model(u, c.wheelbase, c.steer_tau, c.control_dt)
         k = np.array(c.gain(u))
         assert np.max(np.abs(np.linalg.eigvals(a - b @ k[None, :]))) < 1.0
+
+
+@pytest.mark.parametrize("direction", ["forward", "reverse"])
+@pytest.mark.parametrize("offset", [-1.0, 1.0])
+def test_lqr_settles_a_1_m_step_within_6_m_forward_and_in_reverse(direction, offset):
+    # settling as the benchmark counts it: distance driven until the true cutter centre stays within 5 cm;
+    # in reverse the cutter trails the rear axle and first swings further out
+    run = run_straight(make_controller("lqr"), direction, offset=offset, seed=2)
+    assert run.completed and abs(run.e[0]) == pytest.approx(1.0, abs=0.01)
+    assert settling_distance(run.dist, run.e) <= 6.0
+
+
+def test_lqr_reverse_heading_weight_follows_the_curvature_near_the_rear_axle():
+    c = LqrDelayController()
+    straight = load_plan(straight_plan(10.0, "reverse"), local=True)
+    ref = PathRef(LegPath(straight.legs()[0]), -1, -1.5, 0)
+    assert c.curve_weight(ref, 5.0) == 0.0
+    assert c.gain(1.5, -1, 0.0) == c.gain(1.5, 1)  # a straight reverse line: the forward weights (L3)
+    th = np.linspace(0.0, 1.0, 41)  # an arc of radius 3 m, driven in reverse
+    arc = [[3.0 * math.sin(t), 3.0 * (1.0 - math.cos(t))] for t in th]
+    doc = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"kind": "turn", "direction": "reverse", "cutting": True},
+                "geometry": {"type": "LineString", "coordinates": arc},
+            }
+        ],
+    }
+    curved = PathRef(LegPath(load_plan(doc, local=True).legs()[0]), -1, -1.5, 0)
+    assert c.curve_weight(curved, 1.5) == 1.0
+    k_e, k_psi, _ = c.gain(1.5, -1, 1.0)
+    k_e_fwd, k_psi_fwd, _ = c.gain(1.5, 1)
+    assert k_psi / k_e > 1.2 * k_psi_fwd / k_e_fwd  # heading damped more where the path curves
