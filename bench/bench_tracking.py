@@ -9,8 +9,9 @@ steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre (0.8 
   ends with a cusp followed directly by a cutting S-shift, headland passes around the boundary. rms/p95/max
   over the cutting swaths and headland passes (1 s after each cusp left out), per direction (F, R); turn = the
   cutting S-shifts; missed = unmowed share of the field as actually driven (plan = the plan's own prediction).
-- step: a 40 m straight line started 1 m to the side, forward and in reverse; settling = distance travelled
-  until |e| < 5 cm for good.
+- step: a 40 m straight line started 1 m to the side, forward and in reverse; settling = distance travelled by
+  the rear axle until the true cutter centre's |e| < 5 cm for good (the same definition both ways; in reverse
+  the cutter trails and first swings further out).
 - paper exp.: the paper's section VI run, start (-1, 0), eight 30 m lines 1.2 m apart ending at (8.4, 0);
   its rms includes the initial 1 m step; missed over the 9.6 m x 30 m block.
 
@@ -211,7 +212,7 @@ def main() -> int:
         )
     print("-" * len(head))
     print(
-        "targets: rms <= 2 cm and p95 <= 4 cm on swaths both directions, step settling <= 6 m, "
+        "targets: rms <= 2 cm and p95 <= 4 cm on swaths, step settling <= 6 m, each both directions, "
         "missed <= 1.0 % (paper: 7.15 % simulated, 8.89 % prototype), RTF >= 50 x."
     )
     return 0
