@@ -152,14 +152,18 @@ class MowerRow {
     );
   }
 
+  /** Touches only what changed: the list is updated every second while 50 mowers stream telemetry. */
   update(m: Mower, focused: boolean, onApprove: () => void): void {
     this.onApprove = onApprove;
     this.element.classList.toggle("selected", focused);
-    this.dot.className = `dot ${m.online ? "on" : "off"}`;
-    this.dot.title = m.online ? "online" : "offline";
-    this.name.textContent = m.name;
-    this.online.textContent = m.online ? "online" : `offline · last seen ${formatTime(m.last_seen)}`;
-    this.approveButton.hidden = m.approved || !can(this.ctx, "admin");
+    this.dot.classList.toggle("on", m.online);
+    this.dot.classList.toggle("off", !m.online);
+    setText(this.name, m.name);
+    setText(this.online, m.online ? "online" : `offline · last seen ${formatTime(m.last_seen)}`);
+    const title = m.online ? "online" : "offline";
+    if (this.dot.title !== title) this.dot.title = title;
+    const hidden = m.approved || !can(this.ctx, "admin");
+    if (this.approveButton.hidden !== hidden) this.approveButton.hidden = hidden;
     const chips = chipsOf(m);
     const signature = JSON.stringify(chips);
     if (signature !== this.signature) {
@@ -167,6 +171,10 @@ class MowerRow {
       replaceChildren(this.chips, ...chips.map(([text, level, testid]) => h("span", { class: `chip ${level}`, testid }, text)));
     }
   }
+}
+
+function setText(el: HTMLElement, text: string): void {
+  if (el.textContent !== text) el.textContent = text;
 }
 
 /** The state of a mower as chips: [text, level, testid]. */
