@@ -8,6 +8,7 @@ import secrets
 import sys
 from contextlib import asynccontextmanager
 
+import anyio.to_thread
 from fastapi import APIRouter, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import HTMLResponse
@@ -23,7 +24,7 @@ from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_passwor
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
 from backend.db.models import User
-from backend.db.session import make_engine, make_session_factory
+from backend.db.session import is_memory_sqlite, make_engine, make_session_factory, pool_capacity
 from backend.fleet.hub import LiveHub
 from backend.fleet.service import FleetService
 from backend.sim_fleet import SimFleet, register, sim_ids
@@ -48,14 +49,24 @@ def ensure_first_admin(db: Session, settings: Settings) -> str | None:
     return None if settings.admin_password else password
 
 
+FLEET_POOL = {"pool_size": 3, "max_overflow": 3}
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
     configure_hashing(settings.argon2_time_cost, settings.argon2_memory_kib)
-    engine = make_engine(settings.resolved_database_url())
+    url = settings.resolved_database_url()
+    engine = make_engine(url)
     session_factory = make_session_factory(engine)
+    # The fleet service writes through its own few connections, so a crowd of API requests never makes
+    # ingest wait for the pool (an in-memory SQLite database has only the one engine).
+    fleet_engine = engine if is_memory_sqlite(url) else make_engine(url, FLEET_POOL)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # Sync endpoints run on this many worker threads. A few are enough for the work (a request costs a
+        # few ms of CPU); many runnable threads only queue for the GIL behind each other and the event loop.
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.api_threads
         upgrade(engine=engine)
         with session_factory() as db:
             generated = ensure_first_admin(db, settings)
@@ -63,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             print(f"mowfleet: created user 'admin' with password: {generated}", file=sys.stderr, flush=True)
         sims = None
         if settings.fleet_link:
-            fleet = FleetService(settings, session_factory, LiveHub())
+            fleet = FleetService(settings, make_session_factory(fleet_engine), LiveHub())
             await fleet.start()
             app.state.fleet = fleet
             if settings.sim_mowers:
@@ -82,6 +93,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 await app.state.fleet.stop()
                 app.state.fleet = None
             engine.dispose()
+            fleet_engine.dispose()
 
     app = FastAPI(
         title="mowfleet",
@@ -92,6 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = session_factory
+    app.state.db_slots = asyncio.Semaphore(min(pool_capacity(engine), settings.api_threads + 2))
     app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
     app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
     app.state.fleet = None

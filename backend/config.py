@@ -25,6 +25,7 @@ class Settings(BaseSettings):
     static_dir: Path = REPO_ROOT / "frontend" / "dist"
     tile_url: str = ""  # e.g. https://tile.openstreetmap.org/{z}/{x}/{y}.png; empty: metric grid only
     max_body_bytes: int = 5 * 1024 * 1024
+    api_threads: int = Field(default=8, ge=1, le=200)  # worker threads for the sync endpoints
 
     # security
     admin_password: str = ""  # first admin's password; generated and printed once when empty

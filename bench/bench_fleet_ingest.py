@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import multiprocessing
 import os
 import socket
 import subprocess
@@ -86,14 +87,13 @@ async def ws_client(url: str, stop: threading.Event, out: dict) -> None:
             except TimeoutError:
                 continue
             now = time.time()
-            msg = json.loads(text)
-            if msg.get("type") != "telemetry":
-                continue
-            tel = msg["telemetry"]
-            if not msg["mower_id"].startswith("load-"):
-                continue
-            counts.setdefault(msg["mower_id"], set()).add(tel["seq"])
-            lat.append((now - tel["t"]) * 1000.0)
+            frame = json.loads(text)
+            for msg in frame if isinstance(frame, list) else [frame]:
+                if msg.get("type") != "telemetry" or not msg["mower_id"].startswith("load-"):
+                    continue
+                tel = msg["telemetry"]
+                counts.setdefault(msg["mower_id"], set()).add(tel["seq"])
+                lat.append((now - tel["t"]) * 1000.0)
     out["counts"] = counts
     out["latency_ms"] = lat
 
@@ -107,15 +107,17 @@ API_PATHS = [
 ]
 
 
-async def api_clients(base: str, headers: dict, n: int, stop: threading.Event, out: dict) -> None:
+async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
     """n clients, each sending one request after another (the operators' browsers and scripts)."""
-    if n <= 0:
-        return
+    out: dict = {"latency_ms": [], "errors": 0, "requests": 0}
+    limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
+    async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10, limits=limits) as c:
+        end = time.monotonic() + seconds
 
-    async def one(k: int) -> None:
-        async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10) as c:
+        async def one(k: int) -> None:
+            await asyncio.sleep(k / n)  # independent clients: their polls are spread over the second
             i = k
-            while not stop.is_set():
+            while time.monotonic() < end:
                 path = API_PATHS[i % len(API_PATHS)]
                 i += 1
                 t0 = time.perf_counter()
@@ -129,7 +131,13 @@ async def api_clients(base: str, headers: dict, n: int, stop: threading.Event, o
                 out["errors"] += 0 if ok else 1
                 await asyncio.sleep(1.0)  # a client polls about once a second, like the map UI
 
-    await asyncio.gather(*(one(k) for k in range(n)))
+        await asyncio.gather(*(one(k) for k in range(n)))
+    return out
+
+
+def api_process(base: str, headers: dict, n: int, seconds: float, results) -> None:
+    """The REST clients in a process of their own, so the benchmark's other clients do not slow them."""
+    results.put(asyncio.run(api_clients(base, headers, n, seconds)) if n > 0 else {})
 
 
 def main() -> int:
@@ -185,7 +193,7 @@ def main() -> int:
         ws_out: dict = {}
         ws_thread = threading.Thread(
             target=lambda: asyncio.run(
-                ws_client(f"ws://127.0.0.1:{port}/api/v1/live?token={token}", stop, ws_out)
+                ws_client(f"ws://127.0.0.1:{port}/api/v1/live?batch=1&token={token}", stop, ws_out)
             ),
             daemon=True,
         )
@@ -194,13 +202,12 @@ def main() -> int:
             time.sleep(0.05)
 
         stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
-        api_stop = threading.Event()
-        api_out: dict = {"latency_ms": [], "errors": 0, "requests": 0}
-        api_thread = threading.Thread(
-            target=lambda: asyncio.run(api_clients(base, headers, args.api_clients, api_stop, api_out)),
-            daemon=True,
+        ctx = multiprocessing.get_context("spawn")
+        api_results = ctx.Queue()
+        api_proc = ctx.Process(
+            target=api_process, args=(base, headers, args.api_clients, args.seconds + 1.0, api_results)
         )
-        api_thread.start()
+        api_proc.start()
         cpu0 = cpu_seconds(server.pid)
         if os.environ.get("BENCH_PROFILE"):
             subprocess.Popen(
@@ -234,8 +241,8 @@ def main() -> int:
             check=True,
         )
         generated = json.loads(gen.stdout.strip().splitlines()[-1])
-        api_stop.set()
-        api_thread.join(30)
+        api_out = api_results.get(timeout=60)
+        api_proc.join(30)
         time.sleep(3.0)  # let the pipeline drain
         cpu1 = cpu_seconds(server.pid)
         stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()

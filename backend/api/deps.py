@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -17,12 +17,20 @@ from backend.db.models import RevokedToken, User
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
 
 
-def get_db(request: Request) -> Iterator[Session]:
-    db = request.app.state.session_factory()
-    try:
-        yield db
-    finally:
-        db.close()
+async def get_db(request: Request) -> AsyncIterator[Session]:
+    """A session per request, at most as many at once as the pool has connections.
+
+    A request holds its connection from its first query until this closes it, across several hops
+    between worker threads (auth, endpoint, response validation). Were more requests in flight than
+    connections, every worker thread could end up waiting for a connection that only a waiting request
+    would give back. So requests queue here, on the event loop, before they take a thread or a connection.
+    """
+    async with request.app.state.db_slots:
+        db = request.app.state.session_factory()
+        try:
+            yield db
+        finally:
+            db.close()
 
 
 DB = Annotated[Session, Depends(get_db)]
@@ -49,7 +57,11 @@ def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUs
     user = db.scalar(select(User).where(User.username == claims.username))
     if user is None:
         raise _unauthorized("the user of this token no longer exists")
-    if user.token_generation != claims.generation or db.get(RevokedToken, claims.jti) is not None:
+    revoked = user.token_generation != claims.generation or db.get(RevokedToken, claims.jti) is not None
+    # Hand the connection back to the pool: the endpoint may run only after the event loop gets to it,
+    # and a busy loop must not keep a connection per waiting request.
+    db.rollback()
+    if revoked:
         raise _unauthorized("token has been revoked; log in again")
     return CurrentUser(username=user.username, role=Role(user.role), jti=claims.jti)
 

@@ -4,16 +4,27 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, QueuePool, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
+# The web server runs sync endpoints on 40 worker threads; the pool can give each a connection.
+POOL = {"pool_size": 10, "max_overflow": 40}
 
-def make_engine(url: str) -> Engine:
+
+def is_memory_sqlite(url: str) -> bool:
+    return url.startswith("sqlite") and url.split("///", 1)[-1] in ("", ":memory:", url)
+
+
+def make_engine(url: str, pool: dict[str, int] | None = None) -> Engine:
+    pool = POOL if pool is None else pool
     if url.startswith("sqlite"):
         path = url.split("///", 1)[-1]
-        if path and path != ":memory:":
+        file_db = not is_memory_sqlite(url)
+        if file_db:
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30})
+        engine = create_engine(
+            url, connect_args={"check_same_thread": False, "timeout": 30}, **(pool if file_db else {})
+        )
 
         @event.listens_for(engine, "connect")
         def _sqlite_pragmas(dbapi_conn, _record) -> None:
@@ -24,7 +35,15 @@ def make_engine(url: str) -> Engine:
             cur.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(url, pool_pre_ping=True, **pool)
+
+
+def pool_capacity(engine: Engine) -> int:
+    """How many connections the engine's pool can hand out at once."""
+    pool = engine.pool
+    if isinstance(pool, QueuePool):
+        return pool.size() + max(0, pool._max_overflow)
+    return POOL["pool_size"]
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:

@@ -32,9 +32,11 @@ class LiveHub:
 
     def publish(self, message: dict[str, Any], mower_id: str | None = None) -> None:
         """Called on the event loop. A client too slow to keep up is marked and dropped by its sender."""
-        if not self.clients:
-            return
-        text = json.dumps(message, separators=(",", ":"))
+        if self.clients:
+            self.publish_text(json.dumps(message, separators=(",", ":")), mower_id)
+
+    def publish_text(self, text: str, mower_id: str | None = None) -> None:
+        """publish() of a message already serialised to JSON."""
         for c in self.clients:
             if c.overflowed or (mower_id is not None and c.mowers is not None and mower_id not in c.mowers):
                 continue

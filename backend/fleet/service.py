@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import math
 import time
@@ -54,6 +55,8 @@ from protocol.messages import (
 log = logging.getLogger("mowfleet.fleet")
 
 MAX_MISSING = 50_000
+# Samples handled per turn of the event loop (~5 ms of work): requests and WebSocket senders run between.
+DRAIN_CHUNK = 64
 REFUSAL_LOG_EVERY_S = 10.0
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
@@ -103,7 +106,8 @@ class MowerLive:
     approved: bool = False
     alive: bool = False
     last_seen: float = 0.0  # time.time() of the newest telemetry
-    telemetry: dict[str, Any] | None = None
+    telemetry_json: str | None = None  # the newest telemetry as JSON, as live clients get it
+    telemetry_t: float = 0.0  # its agent time
     boot: str | None = None
     seen_max: int = -1
     contiguous: int = -1  # every seq up to here was received
@@ -111,9 +115,20 @@ class MowerLive:
     last_kept: tuple[float, float, float] | None = None  # x-or-lon, y-or-lat, t of the last kept track point
     replaying: bool = False
     dirty: bool = False  # telemetry not yet written to the database
+    _telemetry: dict[str, Any] | None = field(default=None, repr=False)
+
+    @property
+    def telemetry(self) -> dict[str, Any] | None:
+        """The newest telemetry as a dict, parsed when first asked for (most samples never are)."""
+        if self._telemetry is None and self.telemetry_json is not None:
+            self._telemetry = json.loads(self.telemetry_json)
+        return self._telemetry
+
+    def set_telemetry(self, text: str, t: float) -> None:
+        self.telemetry_json, self.telemetry_t, self._telemetry = text, t, None
 
     def online(self, now: float, stale_s: float) -> bool:
-        return self.alive and (self.telemetry is None or now - self.last_seen <= stale_s)
+        return self.alive and (self.telemetry_json is None or now - self.last_seen <= stale_s)
 
 
 @dataclass
@@ -190,14 +205,15 @@ class FleetService:
                     )
                     last = max(last, stored if stored is not None else -1)
                 self.unapproved += 0 if m.approved else 1
-                self.mowers[m.id] = MowerLive(
+                self.mowers[m.id] = live = MowerLive(
                     id=m.id,
                     approved=m.approved,
-                    telemetry=m.last_telemetry,
                     boot=m.boot,
                     seen_max=last,
                     contiguous=last,
                 )
+                if m.last_telemetry is not None:
+                    live.set_telemetry(json.dumps(m.last_telemetry), float(m.last_telemetry.get("t", 0.0)))
             open_states = [s.value for s in MissionState if s not in TERMINAL and s != MissionState.pending]
             for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(open_states))):
                 self._activate(db, mission)
@@ -231,7 +247,7 @@ class FleetService:
             # small chunks, so WebSocket senders run between them
             await asyncio.sleep(0 if n else 0.01)
 
-    def _drain(self, limit: int = 250) -> int:
+    def _drain(self, limit: int = DRAIN_CHUNK) -> int:
         if self.link is None:
             return 0
         n = 0
@@ -310,10 +326,10 @@ class FleetService:
         self.stats["ingested"] += 1
         if t.replayed:
             self.stats["replayed"] += 1
-        data = t.model_dump(mode="json")
-        newest = m.telemetry is None or t.t >= float(m.telemetry.get("t", 0)) or not t.replayed
+        text = t.model_dump_json()
+        newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
         if newest:
-            m.telemetry = data
+            m.set_telemetry(text, t.t)
             m.last_seen = time.time()
         m.dirty = True
         if m.missing and not m.replaying and m.alive:
@@ -329,10 +345,11 @@ class FleetService:
                 am.progress = t.progress
                 am.segment = t.segment or 0
             am.dirty = True
-        msg = {"type": "telemetry", "mower_id": m.id, "telemetry": data}
-        if am is not None:
-            msg["covered_fraction"] = am.coverage.fraction
-        self.hub.publish(msg, m.id)
+        # the live message is assembled as text: the sample is serialised once, by pydantic
+        covered = f',"covered_fraction":{am.coverage.fraction!r}' if am is not None else ""
+        self.hub.publish_text(
+            f'{{"type":"telemetry","mower_id":{json.dumps(m.id)},"telemetry":{text}{covered}}}', m.id
+        )
         self.latency_ms.append((time.time() - t.t) * 1000.0)
 
     def _refused(self, item: Incoming, why: str) -> None:

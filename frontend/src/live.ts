@@ -1,4 +1,5 @@
-// The live feed: WebSocket /api/v1/live?token=..., JSON messages of type telemetry, mission or alert.
+// The live feed: WebSocket /api/v1/live?token=...&batch=1, JSON messages of type telemetry, mission or
+// alert; with batch=1 a frame may also hold an array of them (the server sends what queued up together).
 // Reconnects with exponential backoff (1 s doubling to 30 s) for as long as it is wanted; a close with
 // code 4401 (token refused) ends the session instead.
 
@@ -40,7 +41,7 @@ export class LiveFeed {
 
   private url(): string {
     const proto = location.protocol === "https:" ? "wss:" : "ws:";
-    return `${proto}//${location.host}${API_BASE}/live?token=${encodeURIComponent(this.token() ?? "")}`;
+    return `${proto}//${location.host}${API_BASE}/live?batch=1&token=${encodeURIComponent(this.token() ?? "")}`;
   }
 
   private connect(): void {
@@ -60,7 +61,9 @@ export class LiveFeed {
       } catch {
         return;
       }
-      if (msg && typeof msg === "object" && "type" in msg) this.onMessage(msg as LiveMessage);
+      for (const m of Array.isArray(msg) ? msg : [msg]) {
+        if (m && typeof m === "object" && "type" in m) this.onMessage(m as LiveMessage);
+      }
     };
     ws.onclose = (ev: CloseEvent) => {
       if (this.ws !== ws) return;

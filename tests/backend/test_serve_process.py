@@ -58,3 +58,24 @@ def test_db_upgrade_command_migrates_a_fresh_database(tmp_path):
         [BIN / "mowfleet", "db", "current"], env=env, capture_output=True, text=True, check=True
     )
     assert cur.stdout.strip() != "empty"
+
+
+def test_a_crowd_of_concurrent_requests_is_served(tmp_path, database_url):
+    """More requests at once than the database pool has connections: they queue, none is refused."""
+    import asyncio
+
+    with served(tmp_path, database_url, admin_password="crowd-pass-1", sim_mowers="0") as base:
+        token = httpx.post(
+            f"{base}/api/v1/auth/token", data={"username": "admin", "password": "crowd-pass-1"}
+        ).json()["access_token"]
+
+        async def crowd() -> list[int]:
+            limits = httpx.Limits(max_connections=200)
+            headers = {"Authorization": f"Bearer {token}"}
+            async with httpx.AsyncClient(base_url=base, headers=headers, timeout=25, limits=limits) as c:
+                paths = ["/api/v1/fields", "/api/v1/missions", "/api/v1/mowers", "/api/v1/alerts"] * 50
+                return [r.status_code for r in await asyncio.gather(*(c.get(p) for p in paths))]
+
+        codes = asyncio.run(crowd())
+    _empty_all_tables(database_url)
+    assert codes == [200] * 200

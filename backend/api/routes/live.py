@@ -1,4 +1,9 @@
-"""WebSocket /live: telemetry, mission changes and alerts as they happen (token as ?token=)."""
+"""WebSocket /live: telemetry, mission changes and alerts as they happen (token as ?token=).
+
+Each frame is one JSON message. With ``?batch=1`` a frame may instead hold a JSON array of the messages
+that queued up for the client while it was being served (up to MAX_BATCH): fewer, larger frames cost the
+server far less per message when a whole fleet is streaming.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from backend.api.deps import authenticate_token
 
 router = APIRouter(tags=["live"])
+MAX_BATCH = 500
 
 
 @router.websocket("/live")
@@ -34,8 +40,11 @@ async def live(ws: WebSocket) -> None:
         client.mowers = set(mowers.split(","))
     await ws.send_text(json.dumps({"type": "hello", "user": user.username, "role": user.role.value}))
     for m in list(fleet.mowers.values()):
-        if m.telemetry is not None and (client.mowers is None or m.id in client.mowers):
-            await ws.send_text(json.dumps({"type": "telemetry", "mower_id": m.id, "telemetry": m.telemetry}))
+        if m.telemetry_json is not None and (client.mowers is None or m.id in client.mowers):
+            mid = json.dumps(m.id)
+            await ws.send_text(f'{{"type":"telemetry","mower_id":{mid},"telemetry":{m.telemetry_json}}}')
+
+    batch = ws.query_params.get("batch") == "1"
 
     async def pump() -> None:
         while True:
@@ -43,6 +52,12 @@ async def live(ws: WebSocket) -> None:
             if client.overflowed:
                 await ws.close(code=1013, reason="client too slow; reconnect")
                 return
+            if batch and not client.queue.empty():
+                # what queued up while this client waited goes out in one frame, as a JSON array
+                texts = [text]
+                while len(texts) < MAX_BATCH and not client.queue.empty():
+                    texts.append(client.queue.get_nowait())
+                text = "[" + ",".join(texts) + "]"
             await ws.send_text(text)
 
     async def listen() -> None:
