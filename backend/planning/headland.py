@@ -51,6 +51,7 @@ def reflex_corners(field: Polygon) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     verts, bis, turn = [], [], []
     for ring in [field.exterior, *field.interiors]:
         pts = np.asarray(ring.coords)[:-1]
+        pts = pts[np.hypot(*(pts - np.roll(pts, 1, axis=0)).T) > 1e-12]  # repeated vertices
         if len(pts) < 3:
             continue
         e_in = pts - np.roll(pts, 1, axis=0)
@@ -108,7 +109,9 @@ def _remove_cusps(region: BaseGeometry, radius: float, q: int, rounds: int = 3) 
     for _ in range(rounds):
         bites = []
         for poly in polygons_of(region):
-            v, b, turn = reflex_corners(poly)
+            # GEOS leaves zigzags of a fraction of a millimetre where offset pieces meet: each turns by
+            # up to 90 degrees and back, which is no corner; a bite there would tear the loop apart
+            v, b, turn = reflex_corners(despiked(poly))
             sharp = turn > CUSP_ANGLE
             if sharp.any():
                 bites.append(v[sharp] + (grown - 0.02) * b[sharp])
@@ -137,6 +140,12 @@ def remove_spikes(ring: np.ndarray) -> np.ndarray:
             pts = pts[~bad]
             changed = True
     return np.vstack([pts, pts[:1]])
+
+
+def despiked(poly: Polygon) -> Polygon:
+    """The polygon with :func:`remove_spikes` applied to every ring."""
+    rings = [remove_spikes(np.asarray(r.coords)) for r in [poly.exterior, *poly.interiors]]
+    return Polygon(rings[0], rings[1:])
 
 
 def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
