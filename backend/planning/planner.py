@@ -240,33 +240,38 @@ class _PartPlanner:
         return True
 
     def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
-        mirrors = [mirror] + [m for m in MIRRORS if m != mirror]
-        best: CellPath | None = None
-        for m in mirrors:
-            path = self.cover(cell, m)
-            if path.done == len(cell.swaths):
-                best = path
-                break
-            if self.pattern == "round_trip" and (best is None or path.done > best.done):
-                best = path
+        """Cover ``cell`` from the first starting corner that both covers it and can be reached.
+
+        A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
+        in a narrow wedge leaves no room to line up on it. Then the other corners are tried, then (round
+        trip) the longest partial covers, and last the cell is split in two, each half planned anew.
+        """
         n = len(cell.swaths)
-        if best is None or best.done < n:
-            if self.pattern == "boustrophedon" or best is None:
-                if n > 1:
-                    jobs.append(("cell", Cell(cell.swaths[: n // 2])))
-                    jobs.append(("cell", Cell(cell.swaths[n // 2 :])))
-                    return pose
-            else:
-                used = mirrors[[self.cover(cell, m).done for m in mirrors].index(best.done)]
-                rest = cell.swaths[best.done :] if used.fx > 0 else cell.swaths[: n - best.done]
-                jobs.append(("cell", Cell(rest)))
-        first = best.builder.pieces[0]
-        if not self._enter(out, first, pose, router, res):
-            res.unreachable_swaths += len(cell.swaths)
+        partial: list[tuple[Mirror, CellPath]] = []
+        for m in [mirror] + [m for m in MIRRORS if m != mirror]:
+            path = self.cover(cell, m)
+            if path.done < n:
+                partial.append((m, path))
+            elif self._enter(out, path.builder.pieces[0], pose, router, res):
+                return self._append(out, path)
+        if self.pattern == "round_trip":
+            for m, path in sorted(partial, key=lambda mp: -mp[1].done):
+                if path.done and self._enter(out, path.builder.pieces[0], pose, router, res):
+                    rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
+                    jobs.append(("cell", Cell(rest)))
+                    return self._append(out, path)
+        if n > 1:
+            jobs.append(("cell", Cell(cell.swaths[: n // 2])))
+            jobs.append(("cell", Cell(cell.swaths[n // 2 :])))
             return pose
-        for pc in best.builder.pieces:
+        res.unreachable_swaths += n
+        return pose
+
+    @staticmethod
+    def _append(out: PathBuilder, path: CellPath) -> tuple:
+        for pc in path.builder.pieces:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
-        return _end_pose(best.builder.pieces[-1])
+        return _end_pose(path.builder.pieces[-1])
 
     def _find_join(self, ring: np.ndarray, pose, router: Router):
         """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
@@ -299,8 +304,7 @@ class _PartPlanner:
                 out.add_manoeuvre(m, "transit", cutting=False)
                 ring = ring_from(group[0], at)
             else:
-                line = shapely.LineString(group[0])
-                ring = ring_from(group[0], float(line.project(shapely.Point(pose[0], pose[1]))))
+                ring = ring_from(group[0], _straight_near(group[0], pose))
                 self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
         for k, _ in enumerate(group):
             out.add(ring, "headland", "forward")
@@ -315,10 +319,20 @@ class _PartPlanner:
                 out.add_manoeuvre(m, "turn")
                 ring = ring_from(nxt, d)
             else:
-                line = shapely.LineString(nxt)
-                ring = ring_from(nxt, float(line.project(shapely.Point(end[0], end[1]))))
+                ring = ring_from(nxt, _straight_near(nxt, end))
                 self._transit(out, end, ring_pose(ring, 0.0)[0], router, res)
         return ring_pose(ring, 0.0)[0]
+
+
+def _straight_near(ring: np.ndarray, pose) -> float:
+    """Arc length of the first point on a straight stretch of ``ring`` at or after the point nearest
+    ``pose``. A loop is started (and left) there: its curves are sampled polygon arcs built with a
+    margin on R, and a manoeuvre of radius exactly R attached to one would turn tighter than R where
+    the two meet."""
+    line = shapely.LineString(ring)
+    near = float(line.project(shapely.Point(pose[0], pose[1])))
+    stations = straight_stations(ring, near, line.length)
+    return stations[0] if stations else near
 
 
 def _signed_area(ring: np.ndarray) -> float:
