@@ -220,8 +220,8 @@ def boustrophedon(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirro
         for back in np.arange(0.0, 6.0 * radius + 1e-9, 0.5):
             e = end - sign * back
             g = (n.b if up else n.a) - sign * back
-            if (e - y) * sign < 0:
-                break
+            if (e - y) * sign < 0 or ((n.a if up else n.b) - g) * sign > 0:
+                break  # slid back past the start of this line or past the far end of the next one
             turn = u_turn((s.x, e, UP if up else DOWN), (n.x, g, DOWN if up else UP), radius, check)
             if turn is not None:
                 break
