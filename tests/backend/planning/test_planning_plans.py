@@ -2,12 +2,14 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
 
 import pytest
-from hypothesis import HealthCheck, given, note, settings
+from hypothesis import HealthCheck, assume, example, given, note, settings
 from hypothesis import strategies as st
+from shapely import wkt
 from shapely.geometry import Polygon
 from shapely.geometry import box as shp_box
 
@@ -116,27 +118,97 @@ def test_multipolygon_plans_every_part():
     assert_drivable(plan, field)
 
 
+def _mm(xy):
+    return (round(xy[0], 3), round(xy[1], 3))
+
+
 @st.composite
 def fields(draw):
-    """Star-shaped polygons (possibly non-convex) of 40-120 m with up to two rectangular ponds."""
+    """Star-shaped polygons (possibly non-convex) of 40-120 m with up to two rectangular ponds,
+    surveyed to the millimetre."""
     n = draw(st.integers(4, 9))
     angles = sorted(draw(st.lists(st.floats(0, 2 * math.pi), min_size=n, max_size=n, unique=True)))
     if max(b - a for a, b in zip(angles, [*angles[1:], angles[0] + 2 * math.pi], strict=True)) > 2.5:
         angles = [i * 2 * math.pi / n for i in range(n)]
     radii = draw(st.lists(st.floats(30, 60), min_size=n, max_size=n))
-    poly = Polygon([(r * math.cos(a), r * math.sin(a)) for a, r in zip(angles, radii, strict=True)])
+    poly = Polygon([_mm((r * math.cos(a), r * math.sin(a))) for a, r in zip(angles, radii, strict=True)])
+    assume(poly.is_valid)  # vertices a millimetre apart in angle can fold the ring onto itself
     holes = []
     for _ in range(draw(st.integers(0, 2))):
         cx, cy = draw(st.floats(-15, 15)), draw(st.floats(-15, 15))
         s = draw(st.floats(2, 6))
-        hole = shp_box(cx - s, cy - s, cx + s, cy + s)
+        hole = Polygon([_mm(c) for c in shp_box(cx - s, cy - s, cx + s, cy + s).exterior.coords])
         if poly.buffer(-12).contains(hole) and all(hole.distance(h) > 12 for h in holes):
             holes.append(hole)
     return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
 
 
-@settings(max_examples=10, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+#: Fields on which wider random runs once failed, each with the pattern and what went wrong.
+REGRESSIONS = [
+    # GEOS left 0.1 mm zigzags in an opened headland region; taken for corners, the bites there tore the
+    # loop apart and left kinks with radii down to 0.3 m
+    (
+        "POLYGON ((46.276 -19.946, -1.813 -43.538, -51.938 6.41, -36.224 38.477, 10.894 40.445, "
+        "31.038 32.975, 32.97 0, 35.332 0, 46.276 -19.946), (12.494 15.567, 0.56 15.567, 0.56 3.632, "
+        "12.494 3.632, 12.494 15.567))",
+        "round_trip",
+    ),
+    (
+        "POLYGON ((19.317 -33.458, -20.786 -36.003, -37.526 0, -24.683 42.752, 18.763 32.498, "
+        "57.572 0, 19.317 -33.458), (-8.716 5.39, -14.106 5.39, -14.106 0, -8.716 0, -8.716 5.39))",
+        "boustrophedon",
+    ),
+    (
+        "POLYGON ((23.143 -40.086, -15.745 -27.271, -53.335 0, -30 51.962, 15.745 27.271, 49.549 0, "
+        "23.143 -40.086), (17.73 5, 7.73 5, 7.73 -5, 17.73 -5, 17.73 5))",
+        "boustrophedon",
+    ),
+    (
+        "POLYGON ((-47.279 -36.525, -32.484 -14.46, -38.594 35.529, -12.263 31.817, -11.495 33.648, "
+        "46.306 18.21, 52.806 0, 53.038 0, -47.279 -36.525))",
+        "round_trip",
+    ),
+    # a loop left from a point on one of its sampled curves, where the transit's radius-R arc began:
+    # 2.59 m over half a metre
+    (
+        "POLYGON ((57.1 0, 22.981 19.284, 5.209 29.544, -25.528 44.216, -28.191 10.261, -41.131 -14.97, "
+        "-18.461 -31.975, 6.927 -39.283, 22.981 -19.284, 57.1 0), (2 9, 2 13, -2 13, -2 9, 2 9), "
+        "(4.25 -15.5, 4.25 -7, -4.25 -7, -4.25 -15.5, 4.25 -15.5))",
+        "boustrophedon",
+    ),
+    # a U-turn slid back along a short next line landed past its far end: the swath then ran back the
+    # way the turn came, a 180 degree kink
+    (
+        "POLYGON ((30.865 0.043, 58.194 7.111, 30.181 6.462, 29.629 13.955, 33.608 23.919, "
+        "-34.053 19.529, -6.297 -32.14, 30.672 0, 30.865 0.043))",
+        "boustrophedon",
+    ),
+]
+
+settings.register_profile(
+    "wide", max_examples=1000, deadline=None, derandomize=False, suppress_health_check=list(HealthCheck)
+)
+WIDE = os.environ.get("HYPOTHESIS_PROFILE") == "wide"
+#: CI runs ten derandomized examples; HYPOTHESIS_PROFILE=wide runs a thousand fresh ones (about an hour)
+RANDOM_FIELDS = (
+    settings.get_profile("wide")
+    if WIDE
+    else settings(
+        max_examples=10, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+    )
+)
+
+
+def _regression_examples(test):
+    for text, pattern in REGRESSIONS:
+        test = example(field=wkt.loads(text), pattern=pattern)(test)
+    return test
+
+
+@pytest.mark.timeout(0 if WIDE else 300)
+@RANDOM_FIELDS
 @given(field=fields(), pattern=st.sampled_from(["round_trip", "boustrophedon"]))
+@_regression_examples
 def test_random_fields_keep_constraints_and_coverage(field, pattern):
     note(field.wkt)
     params = PlanParams(W, R, pattern=pattern)
@@ -145,6 +217,36 @@ def test_random_fields_keep_constraints_and_coverage(field, pattern):
     assert plan.stats["predicted_missed_fraction"] < 0.05
     again = plan_field(field, params)
     assert [s.coords.tolist() for s in again.segments] == [s.coords.tolist() for s in plan.segments]
+
+
+def test_a_swath_ending_at_a_slit_tip_is_entered_from_its_other_end():
+    """A 1 mm wide slit 23 m into the field: the swath that ends at its rounded tip cannot be lined up
+    on from there, so the cell is started from another corner instead of being left unmowed."""
+    field = wkt.loads(
+        "POLYGON ((58.023 0, 36.28 0.001, 59.476 0.002, 0.894 52.879, -49.253 12.321, 10.034 -58.623, "
+        "58.023 0))"
+    )
+    plan = plan_field(field, PlanParams(W, R, pattern="round_trip", angle_deg=140.0))
+    assert_drivable(plan, field)
+    assert plan.stats["unreachable_swaths"] == 0
+    assert plan.stats["predicted_missed_fraction"] < 0.016
+
+
+def test_a_field_valid_only_by_a_spike_without_width_is_refused():
+    # the ring runs out to (58.02, 0), back to (36.28, 0) and out again: a spike a few atoms wide
+    field = Polygon(
+        [
+            (58.0228, 3e-298),
+            (36.2804, 1.5e-238),
+            (59.4755, 9e-181),
+            (0.894, 52.879),
+            (-49.253, 12.321),
+            (10.034, -58.623),
+        ]
+    )
+    assert field.is_valid
+    with pytest.raises(PlanningError, match=r"folds back onto itself.*\(58\.0228, 0\)"):
+        plan_field(field, PlanParams(W, R))
 
 
 def test_cli_local_prints_stats_and_writes_plan(tmp_path, capsys):
