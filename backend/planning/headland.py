@@ -26,7 +26,7 @@ from shapely.geometry import LinearRing, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from backend.planning.geometry import quad_segs_for
+from backend.planning.geometry import CURVE_STEP_M, quad_segs_for
 
 RADIUS_MARGIN = 1.1
 SPIKE_CHORD_M = 0.01
@@ -142,6 +142,26 @@ def remove_spikes(ring: np.ndarray) -> np.ndarray:
     return np.vstack([pts, pts[:1]])
 
 
+#: chords longer than this are straights; shorter ones may lie on a curve and are split to CURVE_STEP_M
+CURVE_CHORD_M = 2.0
+
+
+def densify_curves(ring: np.ndarray, step: float = CURVE_STEP_M) -> np.ndarray:
+    """Split every chord between ``step`` and :data:`CURVE_CHORD_M` long into pieces of ``step`` or
+    less. Polygon operations keep their arcs' chords short, but where two arcs are cut against each
+    other a chord of up to twice the arc step can remain; the plan's curves must be sampled finer."""
+    d = np.diff(ring, axis=0)
+    ln = np.hypot(d[:, 0], d[:, 1])
+    parts = np.where((ln > step) & (ln < CURVE_CHORD_M), np.ceil(ln / step).astype(int), 1)
+    if (parts == 1).all():
+        return ring
+    out = [ring[:1]]
+    for i in range(len(d)):
+        t = np.arange(1, parts[i] + 1)[:, None] / parts[i]
+        out.append(ring[i] + t * d[i])
+    return np.vstack(out)
+
+
 def despiked(poly: Polygon) -> Polygon:
     """The polygon with :func:`remove_spikes` applied to every ring."""
     rings = [remove_spikes(np.asarray(r.coords)) for r in [poly.exterior, *poly.interiors]]
@@ -156,9 +176,9 @@ def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
     out: list[tuple[np.ndarray, int]] = []
     for poly in polygons_of(region):
         poly = orient(poly, 1.0)
-        out.append((remove_spikes(np.asarray(poly.exterior.coords)), -1))
+        out.append((densify_curves(remove_spikes(np.asarray(poly.exterior.coords))), -1))
         for j, ring in enumerate(poly.interiors):
-            out.append((remove_spikes(np.asarray(ring.coords)), j))
+            out.append((densify_curves(remove_spikes(np.asarray(ring.coords))), j))
     return out
 
 
