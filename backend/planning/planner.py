@@ -40,6 +40,8 @@ from backend.planning.validate import check_field
 MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
 GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
+SPLIT_UNREACHABLE = 4  # swaths
+RETRACE_PIECES = 8  # how far back along its own path a transit may look for room to turn
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
@@ -80,6 +82,7 @@ class _PartPlanner:
         shapely.prepare(self.allowed)
         self.passes = passes
         self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
+        self._stuck_at: tuple | None = None  # a pose from which even escaping failed
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
@@ -127,11 +130,12 @@ class _PartPlanner:
         away and leave a ring of grass, while straight swaths can pass it at W/2."""
         return math.sqrt(hole.area / math.pi) < self.r
 
-    def cells(self) -> list[Cell]:
+    def cells(self, rings: list[np.ndarray] = ()) -> list[Cell]:
         if self.passes > 0:
             large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
             body = Polygon(self.field.exterior, large)
             inner = inner_region(body, self.w, self.passes, SWATH_OVERLAP * self.w)
+            inner = inner.union(self._missed_by_loops(body, inner, rings))
             if inner.is_empty:
                 return []
             xs = line_positions(inner, self.w)
@@ -145,6 +149,19 @@ class _PartPlanner:
         lines = [clip_to_safe(x, n, s) for x, n, s in zip(xs, need, safe, strict=True)]
         return build_cells(lines, s_curve_length(self.w, self.r))
 
+    def _missed_by_loops(self, body: Polygon, inner: BaseGeometry, rings: list[np.ndarray]) -> BaseGeometry:
+        """What neither the headland loops nor the swath region reach: a wedge or a spike narrower than
+        the loops' turning circle, which the loops cut off at its mouth. Slivers narrower than 2 W (the
+        grass left in the loops' rounded corners) are left out: swaths there would be a few metres long
+        and each would cost a line change."""
+        if not rings:
+            return Polygon()
+        strips = shapely.buffer(
+            np.array([shapely.linestrings(r) for r in rings], dtype=object), self.w / 2, quad_segs=4
+        )
+        left = body.difference(shapely.union_all(strips)).difference(inner)
+        return left.buffer(-self.w, quad_segs=4).buffer(self.w, quad_segs=4)
+
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
         fn = round_trip if self.pattern == "round_trip" else boustrophedon
         return fn(cell.swaths, self.r, self.ok, mirror)
@@ -152,7 +169,7 @@ class _PartPlanner:
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
         boundary, around = self.loops()
-        cells = self.cells()
+        cells = self.cells(boundary + [r for g in around.values() for r in g])
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
         router = Router(self.ok, self.r, roads)
         out = PathBuilder()
@@ -207,11 +224,24 @@ class _PartPlanner:
             and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
         ):
             return
-        m = router.connect(pose, goal)
+        m = router.connect(pose, goal) or router.escape(pose, goal) or self._retrace(out, goal, router)
         if m is None:
             res.unresolved_transits += 1
             m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
         out.add_manoeuvre(m, "transit", cutting=False)
+
+    def _retrace(self, out: PathBuilder, goal, router: Router) -> Manoeuvre | None:
+        """Back along the path driven so far to the first point from which ``goal`` can be reached.
+
+        Every piece of the path is drivable the other way round, so a mower that has mowed its way
+        into a corner too tight to turn in can always leave it the way it came."""
+        back: list[tuple[np.ndarray, str]] = []
+        for pc in out.pieces[::-1][:RETRACE_PIECES]:
+            back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
+            m = router.connect(_start_pose(pc), goal)
+            if m is not None:
+                return Manoeuvre(back + m.pieces)
+        return None
 
     def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> bool:
         """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
@@ -234,6 +264,10 @@ class _PartPlanner:
                 break
             back += 1.0
         m = router.connect(pose, start)
+        if m is None and pose != self._stuck_at:
+            # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
+            m = router.escape(pose, start) or self._retrace(out, start, router)
+            self._stuck_at = pose if m is None else None
         if m is None:
             return False
         out.add_manoeuvre(m, "transit", cutting=False)
@@ -243,8 +277,10 @@ class _PartPlanner:
         """Cover ``cell`` from the first starting corner that both covers it and can be reached.
 
         A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
-        in a narrow wedge leaves no room to line up on it. Then the other corners are tried, then (round
-        trip) the longest partial covers, and last the cell is split in two, each half planned anew.
+        in a narrow wedge leaves no room to line up on it. Then the other corners are tried. A cell
+        that no corner covers whole is covered as far as it goes (round trip) or split in two; so is a
+        cell of :data:`SPLIT_UNREACHABLE` swaths or more that no corner reaches (its halves start
+        elsewhere).
         """
         n = len(cell.swaths)
         partial: list[tuple[Mirror, CellPath]] = []
@@ -254,8 +290,11 @@ class _PartPlanner:
                 partial.append((m, path))
             elif self._enter(out, path.builder.pieces[0], pose, router, res):
                 return self._append(out, path)
+        if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
+            res.unreachable_swaths += n  # coverable, but from nowhere the mower can get to
+            return pose
         if self.pattern == "round_trip":
-            for m, path in sorted(partial, key=lambda mp: -mp[1].done):
+            for m, path in sorted(partial, key=lambda mp: -mp[1].done)[:2]:
                 if path.done and self._enter(out, path.builder.pieces[0], pose, router, res):
                     rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
                     jobs.append(("cell", Cell(rest)))

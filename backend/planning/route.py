@@ -13,9 +13,12 @@ from collections.abc import Callable
 import numpy as np
 import shapely
 
+from backend.planning.geometry import straight
 from backend.planning.turns import Manoeuvre, Pose, dubins_candidates, s_curve_length
 
 Checker = Callable[[np.ndarray], bool]
+#: lengths of the straight a transit may start with to get out of a corner (m)
+BACK_OUT_M = (2.0, 4.0, 8.0, 16.0)
 
 
 def ring_pose(coords: np.ndarray, dist: float) -> tuple[Pose, int]:
@@ -101,7 +104,23 @@ class Router:
                 return m
         return None
 
+    def escape(self, p: Pose, q: Pose, tries: int = 40) -> Manoeuvre | None:
+        """:meth:`connect` after a straight back (or on) along the heading: what gets the mower out of
+        a corner it has just mowed its way into, where the line it came along is clear and a few
+        metres along it there is room for a curve of radius R."""
+        x, y, h = p
+        for d in BACK_OUT_M:
+            for direction, sign in (("reverse", -1.0), ("forward", 1.0)):
+                line = straight(x, y, h, sign * d)
+                if not self.ok(line):
+                    continue
+                rest = self.connect((float(line[-1, 0]), float(line[-1, 1]), h), q, tries)
+                if rest is not None:
+                    return Manoeuvre([(line, direction), *rest.pieces])
+        return None
+
     def connect(self, p: Pose, q: Pose, tries: int = 40) -> Manoeuvre | None:
+        """Direct, else through one waypoint on a road."""
         m = self.direct(p, q)
         if m is not None or not len(self.waypoints):
             return m
