@@ -46,7 +46,9 @@ def candidate_angles(field: BaseGeometry, step_deg: float = 5.0) -> np.ndarray:
 def line_change_seconds(params: PlanParams, pattern: str) -> float:
     w, r = params.cut_width_m, params.turn_radius
     if pattern == "round_trip":
-        return 2 * s_curve_length(w, r) / params.turn_speed_mps + params.cusp_time_s
+        # every other line change is a reverse S-shift after the mower has run on and backed up the lead
+        lead = params.reverse_lead_m
+        return (2 * s_curve_length(w, r) + lead) / params.turn_speed_mps + params.cusp_time_s
     return (math.pi * r + max(0.0, 2 * r)) / params.turn_speed_mps
 
 

@@ -33,6 +33,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--pattern", default="auto", choices=PATTERNS)
     p.add_argument("--headland-passes", default="auto", help="number of headland passes, or auto")
     p.add_argument("--angle", default="auto", help="swath bearing in degrees clockwise from north, or auto")
+    p.add_argument(
+        "--reference-offset",
+        type=float,
+        default=PlanParams.reference_offset_m,
+        help="how far the planned point (the cutter) is ahead of the rear axle, m (default 0.8)",
+    )
+    p.add_argument(
+        "--reverse-lead",
+        type=float,
+        default=PlanParams.reverse_lead_m,
+        help="straight backed up before each reverse S-shift, m",
+    )
     p.add_argument("--out", help="write the plan (GeoJSON FeatureCollection) here")
     return p
 
@@ -112,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
             pattern=args.pattern,
             headland_passes=_auto_or(args.headland_passes, int, "headland-passes"),
             angle_deg=_auto_or(args.angle, float, "angle"),
+            reference_offset_m=args.reference_offset,
+            reverse_lead_m=args.reverse_lead,
         )
         field, back = load_field(args.field, args.local)
         plan = plan_field(field, params)

@@ -94,13 +94,16 @@ def _unmirror(builder: PathBuilder, mirror: Mirror) -> PathBuilder:
     return builder
 
 
-def round_trip(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror = Mirror()) -> CellPath:
+def round_trip(
+    swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror = Mirror(), lead: float = 0.0
+) -> CellPath:
     """The paper's round-trip pattern with planned S-shifts.
 
     The mower keeps facing +y': forward along line k, then, without a U-turn, backward along line k+1
     (Fig. 9). Each line change is an S-shift of two radius-R arcs, driven in the direction of the next
     line and placed :data:`REACH` of its length beyond the end of the next line's need interval; the
-    current line is extended (or backed up along) as needed.
+    current line is extended (or backed up along) as needed; before a reverse S-shift the mower backs
+    up at least ``lead`` metres along the line.
     If the field leaves no room there, the shift slides along the lines, and if it fits nowhere the cell
     is cut short (``done``) and the route continues it from a transit.
     """
@@ -119,8 +122,8 @@ def round_trip(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror =
         if up:
             # reverse S-shift from (s.x, t) down to (n.x, t - ls)
             want = n.b + REACH * ls
-            end = min(max(s.b, want, y), s.hi)
-            cand = [min(want, end) - i * 0.5 for i in range(SEARCH_STEPS)]
+            end = min(max(s.b, want + lead, y), s.hi)
+            cand = [min(want, end - lead) - i * 0.5 for i in range(SEARCH_STEPS)]
             cand = [t for t in cand if t - ls >= n.lo - 1e-9 and t >= s.lo - 1e-9]
             shift, t = None, None
             for t in cand:
@@ -131,7 +134,7 @@ def round_trip(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror =
             if shift is None:
                 out.line(s.x, y, max(s.b, y), "swath", "forward")
                 return CellPath(_unmirror(out, mirror), k + 1)
-            end = max(end, t)
+            end = max(end, t + lead)
             out.line(s.x, y, end, "swath", "forward")
             out.line(s.x, end, t, "turn", "reverse")
             out.add_manoeuvre(shift, "turn")

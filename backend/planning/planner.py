@@ -48,8 +48,9 @@ def auto_passes(params: PlanParams, pattern: str) -> int:
     """Headland passes the line changes need, between the swath ends and the field edge."""
     w, r = params.cut_width_m, params.turn_radius
     # round trip: the wedge an S-shift leaves beside the next line lies in the shift's second half,
-    # so that half must fall in the headland; boustrophedon: a U-turn reaches R beyond the line end
-    reach = s_curve_length(w, r) / 2 if pattern == "round_trip" else r
+    # so that half must fall in the headland, and beyond it the straight backed up before a reverse
+    # shift; boustrophedon: a U-turn reaches R beyond the line end
+    reach = s_curve_length(w, r) / 2 + params.reverse_lead_m if pattern == "round_trip" else r
     return max(1, math.ceil((reach + w / 2) / w - 1e-9))
 
 
@@ -163,8 +164,9 @@ class _PartPlanner:
         return left.buffer(-self.w, quad_segs=4).buffer(self.w, quad_segs=4)
 
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
-        fn = round_trip if self.pattern == "round_trip" else boustrophedon
-        return fn(cell.swaths, self.r, self.ok, mirror)
+        if self.pattern == "round_trip":
+            return round_trip(cell.swaths, self.r, self.ok, mirror, self.p.reverse_lead_m)
+        return boustrophedon(cell.swaths, self.r, self.ok, mirror)
 
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
@@ -511,6 +513,7 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         "missed_area_m2": missed * field_geom.area,
         "cut_width_m": w,
         "min_turn_radius_m": params.min_turn_radius_m,
+        "planned_turn_radius_m": params.turn_radius,
         "sweep_seconds": t_sweep,
     }
     stats["planning_seconds"] = time.perf_counter() - t0

@@ -28,6 +28,12 @@ class PlanParams:
     from +y (north), so 0 means swaths run north-south and 90 east-west. It is the angle gamma of the
     paper's eq. (4) (the y' axis is the swath direction). ``None`` lets the planner search for the best one.
     ``headland_passes=None`` picks the number of passes the chosen line-change manoeuvre needs.
+
+    For the tracker: ``reference_offset_m`` is how far the planned point (the cutter) lies ahead of the
+    rear axle. A body point d ahead of a rear axle turning on radius R turns on sqrt(R^2 + d^2), so every
+    curve is planned on that radius and the rear axle never has to turn tighter than R.
+    ``reverse_lead_m`` is the straight the mower backs up along the line before each reverse S-shift of
+    the round trip, to settle onto the line in reverse after the cusp.
     """
 
     cut_width_m: float
@@ -39,6 +45,8 @@ class PlanParams:
     reverse_speed_mps: float = 1.5
     turn_speed_mps: float = 1.0
     cusp_time_s: float = 2.0
+    reference_offset_m: float = 0.8
+    reverse_lead_m: float = 0.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -48,6 +56,8 @@ class PlanParams:
             "reverse speed": self.reverse_speed_mps,
             "turn speed": self.turn_speed_mps,
             "cusp time": self.cusp_time_s,
+            "reference offset": self.reference_offset_m,
+            "reverse lead": self.reverse_lead_m,
         }
         for name, value in checks.items():
             if not isinstance(value, int | float) or not math.isfinite(value):
@@ -61,8 +71,10 @@ class PlanParams:
         for name in ("speed", "reverse speed", "turn speed"):
             if checks[name] <= 0:
                 raise PlanningError(f"{name} must be positive, got {checks[name]} m/s")
-        if self.cusp_time_s < 0:
-            raise PlanningError(f"cusp time must not be negative, got {self.cusp_time_s} s")
+        for name in ("cusp time", "reference offset", "reverse lead"):
+            if checks[name] < 0:
+                unit = "s" if name == "cusp time" else "m"
+                raise PlanningError(f"{name} must not be negative, got {checks[name]} {unit}")
         if self.pattern not in PATTERNS:
             raise PlanningError(f"pattern must be one of {', '.join(PATTERNS)}, got {self.pattern!r}")
         if self.headland_passes is not None and (
@@ -80,8 +92,9 @@ class PlanParams:
 
     @property
     def turn_radius(self) -> float:
-        """Radius used for every planned curve: at least R, and never zero (a pivot is not a curve)."""
-        return max(self.min_turn_radius_m, 1e-3)
+        """Radius used for every planned curve: at least R at the rear axle, sqrt(R^2 + d^2) at the
+        planned point d ahead of it, and never zero (a pivot is not a curve)."""
+        return math.hypot(max(self.min_turn_radius_m, 1e-3), self.reference_offset_m)
 
 
 @dataclass

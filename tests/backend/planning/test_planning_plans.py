@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, example, given, note, settings
 from hypothesis import strategies as st
@@ -348,3 +349,43 @@ def test_cli_rejects_non_positive_width(tmp_path, capsys):
     src.write_text(json.dumps(shp_box(0, 0, 40, 30).__geo_interface__))
     assert main([str(src), "--cut-width", "0", "--min-turn-radius", "2.77", "--local"]) == 2
     assert "cut width" in capsys.readouterr().err
+
+
+def _reverse_shifts(plan):
+    """Reverse line changes of a round trip: a straight backed up along the line, then the S-shift."""
+    return [s for s in plan.segments if s.kind == "turn" and s.direction == "reverse"]
+
+
+def _straight_run_in(coords) -> float:
+    """Length from the start of a polyline until its heading first changes."""
+    d = np.diff(coords, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    turned = np.abs(np.angle(np.exp(1j * (h - h[0])))) > 1e-6
+    ln = np.hypot(d[:, 0], d[:, 1])
+    return float(ln[: int(np.argmax(turned)) if turned.any() else len(ln)].sum())
+
+
+def test_reverse_lead_backs_up_straight_before_every_reverse_s_shift(paper_field):
+    plain = plan_field(paper_field, PlanParams(W, R, pattern="round_trip", reverse_lead_m=0.0))
+    assert min(_straight_run_in(s.coords) for s in _reverse_shifts(plain)) < 0.5
+    plan = plan_field(paper_field, PlanParams(W, R, pattern="round_trip", reverse_lead_m=2.0))
+    shifts = _reverse_shifts(plan)
+    assert len(shifts) > 40
+    assert min(_straight_run_in(s.coords) for s in shifts) >= 2.0 - 1e-6
+    assert_drivable(plan, paper_field)
+    assert plan.stats["predicted_missed_fraction"] < 0.003
+
+
+def test_reference_offset_widens_every_curve_to_the_cutter_radius(paper_field):
+    at_cutter = math.hypot(R, 0.8)
+    axle = plan_field(paper_field, PlanParams(W, R, reference_offset_m=0.0))
+    assert not check_constraints(axle.segments, paper_field, W, at_cutter, axle.exempt)["ok"]
+    plan = plan_field(paper_field, PlanParams(W, R))  # the default offset is the tracker's 0.8 m
+    assert plan.stats["planned_turn_radius_m"] == pytest.approx(at_cutter)
+    assert_drivable(plan, paper_field, r=at_cutter)
+
+
+@pytest.mark.parametrize("name", ["reference_offset_m", "reverse_lead_m"])
+def test_negative_tracker_options_are_refused(name):
+    with pytest.raises(PlanningError, match="must not be negative"):
+        PlanParams(W, R, **{name: -0.1})
