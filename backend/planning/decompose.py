@@ -11,6 +11,7 @@ the paper's case; an L or U shape gives one cell per arm, a field with a pond on
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +29,11 @@ class Swath:
 
 @dataclass
 class Cell:
+    """Consecutive swaths covered by one sweep; ``frame`` is set when the cell has its own swath angle
+    (its swaths are then in that frame, not in the part's)."""
+
     swaths: list[Swath] = field(default_factory=list)
+    frame: Any = None
 
     @property
     def length(self) -> float:

@@ -19,8 +19,8 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
-from backend.planning.angle import estimate, rank_angles, shortlist
-from backend.planning.decompose import Cell, build_cells, clip_to_safe
+from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
+from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
@@ -41,7 +41,10 @@ MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
 GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
 SPLIT_UNREACHABLE = 4  # swaths
-RETRACE_PIECES = 8  # how far back along its own path a transit may look for room to turn
+REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
+REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
+TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
+RETRACE_PIECES = 3  # pieces back along its own path where a transit looks for room to turn
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
@@ -61,13 +64,23 @@ class PartResult:
     unresolved_transits: int = 0
     unreachable_swaths: int = 0
     headland_passes: int = 0
+    reangled: bool = False  # some cell has (or, planned again with reangle, would have) its own angle
 
 
 class _PartPlanner:
     """Plans one connected polygon in its swath frame."""
 
-    def __init__(self, poly: Polygon, params: PlanParams, angle: float, pattern: str, passes: int) -> None:
+    def __init__(
+        self,
+        poly: Polygon,
+        params: PlanParams,
+        angle: float,
+        pattern: str,
+        passes: int,
+        reangle: bool = False,
+    ) -> None:
         self.p = params
+        self.reangle_cells = reangle
         self.pattern = pattern
         self.frame = SwathFrame(poly.exterior.coords[0], angle)
         self.field = self.frame.geom_to_local(poly)
@@ -164,18 +177,124 @@ class _PartPlanner:
         return left.buffer(-self.w, quad_segs=4).buffer(self.w, quad_segs=4)
 
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
+        """The cell's pattern in mirror ``mirror``, in the part's frame."""
         if self.pattern == "round_trip":
-            return round_trip(cell.swaths, self.r, self.ok, mirror, self.p.reverse_lead_m)
-        return boustrophedon(cell.swaths, self.r, self.ok, mirror)
+            fn = lambda sw, ok: round_trip(sw, self.r, ok, mirror, self.p.reverse_lead_m)  # noqa: E731
+        else:
+            fn = lambda sw, ok: boustrophedon(sw, self.r, ok, mirror)  # noqa: E731
+        if cell.frame is None:
+            return fn(cell.swaths, self.ok)
+        to_main = self._to_main(cell.frame)
+        path = fn(cell.swaths, lambda pts: self.ok(to_main(pts)))
+        for pc in path.builder.pieces:
+            pc.coords = to_main(pc.coords)
+        return path
+
+    def _to_main(self, frame: SwathFrame):
+        return lambda pts: self.frame.to_local(frame.to_field(np.asarray(pts)))
+
+    # -- a swath angle per cell -----------------------------------------------------------------------
+    def reangle(self, cells: list[Cell]) -> list[Cell]:
+        """Give each large cell of a non-convex part its own best swath angle (an L's two arms, the
+        sides of a pond), when the estimate says it saves more than :data:`REANGLE_GAIN`."""
+        total = sum(c.length for c in cells)
+        if total <= 0:
+            return cells
+        out: list[Cell] = []
+        for cell in cells:
+            if cell.length < REANGLE_SHARE * total or len(cell.swaths) < 3:
+                out.append(cell)
+                continue
+            whole = len(cells) > 1 and self._reangled(cell)  # a single cell has the part's best angle
+            out.extend(self._split_reangled(cell) or whole or [cell])
+        return out
+
+    def _best_angle(self, poly: BaseGeometry) -> tuple[float, float]:
+        edges = boundary_edges(poly)
+        return min(
+            (angle_cost(edges, float(a), self.p, self.pattern), float(a)) for a in candidate_angles(poly)
+        )
+
+    def _split_reangled(self, cell: Cell) -> list[Cell] | None:
+        """The paper's split at angles over 180 degrees: cut the cell where its line ends jump (a reflex
+        corner) and give each piece its best angle, if the estimate says that pays for the extra transit."""
+        jump = max(8 * self.w, 2 * s_curve_length(self.w, self.r))
+        sw = cell.swaths
+        cuts = [
+            k
+            for k in range(1, len(sw))
+            if abs(sw[k].a - sw[k - 1].a) > jump or abs(sw[k].b - sw[k - 1].b) > jump
+        ]
+        if not cuts:
+            return None
+        pieces = [sw[i:j] for i, j in zip([0, *cuts], [*cuts, len(sw)], strict=True)]
+        whole = self._cell_polygon(sw)
+        here = angle_cost(boundary_edges(whole), self.frame.angle_deg, self.p, self.pattern)
+        plan, total = [], TRANSIT_ESTIMATE_S * (len(pieces) - 1)
+        for piece in pieces:
+            poly = self._cell_polygon(piece)
+            cost, angle = self._best_angle(poly)
+            total += cost
+            plan.append((poly, angle))
+        if total > (1 - REANGLE_GAIN) * here:
+            return None
+        out: list[Cell] = []
+        for poly, angle in plan:
+            out.extend(self._cells_at(poly, angle) or [])
+        return out or None
+
+    def _reangled(self, cell: Cell) -> list[Cell] | None:
+        poly = self._cell_polygon(cell.swaths)
+        edges = boundary_edges(poly)
+        if not len(edges):
+            return None
+        here = angle_cost(edges, self.frame.angle_deg, self.p, self.pattern)
+        cost, angle = self._best_angle(poly)
+        if cost > (1 - REANGLE_GAIN) * here:
+            return None
+        return self._cells_at(poly, angle)
+
+    def _cell_polygon(self, swaths: list[Swath]) -> BaseGeometry:
+        """The ground a run of swaths covers, in the field frame."""
+        half = self.w / 2
+        boxes = [shapely.box(s.x - half, s.a, s.x + half, s.b) for s in swaths]
+        return self.frame.geom_to_field(shapely.union_all(boxes).buffer(0))
+
+    def _cells_at(self, poly: BaseGeometry, angle: float) -> list[Cell] | None:
+        """Cells covering ``poly`` (field frame) with swaths at ``angle``."""
+        frame = SwathFrame(self.frame.to_field(np.asarray(self.field.exterior.coords[0])), angle)
+        local = frame.geom_to_local(poly)
+        safe = frame.geom_to_local(self.frame.geom_to_field(self.safe))
+        xs = line_positions(local, self.w)
+        sxmin, _, sxmax, _ = safe.bounds
+        xs = np.clip(xs, sxmin + 1e-3, sxmax - 1e-3)
+        need = need_intervals(boundary_edges(local), xs, self.w)
+        safe_iv = line_intervals(boundary_edges(safe), xs)
+        lines = [clip_to_safe(x, n, sv) for x, n, sv in zip(xs, need, safe_iv, strict=True)]
+        cells = build_cells(lines, s_curve_length(self.w, self.r))
+        for c in cells:
+            c.frame = frame
+        return cells or None
+
+    def _cell_start(self, cell: Cell, m: Mirror) -> tuple[float, float, float]:
+        x, y, h = _cell_start(cell, m)
+        if cell.frame is None:
+            return x, y, h
+        a, b = self._to_main(cell.frame)(np.array([[x, y], [x + math.cos(h), y + math.sin(h)]]))
+        return float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0])
 
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
         boundary, around = self.loops()
         cells = self.cells(boundary + [r for g in around.values() for r in g])
+        regrouped = self.reangle(cells) if self.p.per_cell_angles else cells
+        reangled = any(c.frame is not None for c in regrouped)
+        if self.reangle_cells:
+            cells = regrouped
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
         router = Router(self.ok, self.r, roads)
         out = PathBuilder()
-        res = PartResult(headland_passes=self.passes)
+        res = PartResult(headland_passes=self.passes, reangled=reangled)
         pose = None
         jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
         jobs += [("loops", g) for g in around.values()]
@@ -197,6 +316,11 @@ class _PartPlanner:
         return res
 
     def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
+        """The job to drive next from ``pose``, and the mirror to start a cell in. The first job is the
+        largest cell: one in a corner could leave the mower nowhere to go but back."""
+        if pose is None:
+            cells = [(job.length, -i) for i, (kind, job) in enumerate(jobs) if kind == "cell"]
+            return (-max(cells)[1], MIRRORS[0]) if cells else (0, None)
         best = (math.inf, 0, None)
         for i, (kind, job) in enumerate(jobs):
             if kind == "loops":
@@ -204,7 +328,7 @@ class _PartPlanner:
                 d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
-                cand = [(self._approach(pose, _cell_start(job, m)), m) for m in MIRRORS]
+                cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
             for d, m in cand:
                 if d < best[0] - 1e-9:
                     best = (d, i, m)
@@ -233,17 +357,30 @@ class _PartPlanner:
         out.add_manoeuvre(m, "transit", cutting=False)
 
     def _retrace(self, out: PathBuilder, goal, router: Router) -> Manoeuvre | None:
-        """Back along the path driven so far to the first point from which ``goal`` can be reached.
+        """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which
+        ``goal`` can be reached."""
+        for back, pose in self._retrace_poses(out):
+            m = router.connect(pose, goal)
+            if m is not None:
+                return Manoeuvre(back + m.pieces)
+        return None
+
+    @staticmethod
+    def _retrace_poses(out: PathBuilder):
+        """(pieces driven back, pose reached) at the ends of the last few pieces of the path, then at
+        the start of the last two transits (where the mower came into the corner it is stuck in).
 
         Every piece of the path is drivable the other way round, so a mower that has mowed its way
         into a corner too tight to turn in can always leave it the way it came."""
         back: list[tuple[np.ndarray, str]] = []
-        for pc in out.pieces[::-1][:RETRACE_PIECES]:
+        transits = 0
+        for k, pc in enumerate(out.pieces[::-1]):
             back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
-            m = router.connect(_start_pose(pc), goal)
-            if m is not None:
-                return Manoeuvre(back + m.pieces)
-        return None
+            transits += pc.kind == "transit"
+            if k < RETRACE_PIECES or pc.kind == "transit":
+                yield list(back), _start_pose(pc)
+            if transits >= 2:
+                return
 
     def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> bool:
         """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
@@ -290,6 +427,8 @@ class _PartPlanner:
             path = self.cover(cell, m)
             if path.done < n:
                 partial.append((m, path))
+            elif n < SPLIT_UNREACHABLE and not router.can_leave(_end_pose(path.builder.pieces[-1])):
+                continue  # a small cell in a corner, ending where the mower could only go back
             elif self._enter(out, path.builder.pieces[0], pose, router, res):
                 return self._append(out, path)
         if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
@@ -299,11 +438,11 @@ class _PartPlanner:
             for m, path in sorted(partial, key=lambda mp: -mp[1].done)[:2]:
                 if path.done and self._enter(out, path.builder.pieces[0], pose, router, res):
                     rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
-                    jobs.append(("cell", Cell(rest)))
+                    jobs.append(("cell", Cell(rest, cell.frame)))
                     return self._append(out, path)
         if n > 1:
-            jobs.append(("cell", Cell(cell.swaths[: n // 2])))
-            jobs.append(("cell", Cell(cell.swaths[n // 2 :])))
+            jobs.append(("cell", Cell(cell.swaths[: n // 2], cell.frame)))
+            jobs.append(("cell", Cell(cell.swaths[n // 2 :], cell.frame)))
             return pose
         res.unreachable_swaths += n
         return pose
@@ -326,6 +465,20 @@ class _PartPlanner:
                 return m, at
         return None
 
+    def _join_loops(self, out: PathBuilder, group: list[np.ndarray], pose, router: Router, lateral: float):
+        """A way onto the first loop of ``group``: from ``pose``, else after backing out along the path
+        driven so far; the loops are reversed (and the lateral shift with them) if joined the other
+        way round. Returns (join or None, group, lateral)."""
+        flipped = [g[::-1].copy() for g in group]
+        starts = itertools.chain([([], pose)], self._retrace_poses(out))
+        for back, start in starts:
+            for loops, lat in ((group, lateral), (flipped, -lateral)):
+                join = self._find_join(loops[0], start, router)
+                if join is not None:
+                    m, at = join
+                    return (Manoeuvre(back + m.pieces), at), loops, lat
+        return None, group, lateral
+
     def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
         """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
         (default W to the left: away from the hole the loops surround). If the loops cannot be joined
@@ -334,12 +487,7 @@ class _PartPlanner:
         if pose is None:
             ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
         else:
-            join = self._find_join(group[0], pose, router)
-            if join is None:
-                flipped = [g[::-1].copy() for g in group]
-                join = self._find_join(flipped[0], pose, router)
-                if join is not None:
-                    group, lateral = flipped, -lateral
+            join, group, lateral = self._join_loops(out, group, pose, router, lateral)
             if join is not None:
                 m, at = join
                 out.add_manoeuvre(m, "transit", cutting=False)
@@ -423,14 +571,19 @@ def _turns(segments: list[Segment]) -> int:
     return sum(starts)
 
 
-def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int) -> tuple:
-    """Plan every part of the field with one pattern, angle and number of passes (no search)."""
+def plan_once(
+    field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int, reangle: bool = False
+) -> tuple:
+    """Plan every part of the field with one pattern, angle and number of passes (no search);
+    ``reangle`` gives large cells of a non-convex part their own best angle."""
     segments: list[Segment] = []
     exempt: list[int] = []
     swaths = unresolved = unreachable = 0
     used_passes = passes
+    reangled = False
     for poly in sorted(polygons_of(field), key=lambda g: -g.area):
-        part = _PartPlanner(poly, params, angle, pattern, passes).run()
+        part = _PartPlanner(poly, params, angle, pattern, passes, reangle).run()
+        reangled |= part.reangled
         if not part.segments:
             continue
         if segments:
@@ -442,7 +595,7 @@ def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: floa
         unresolved += part.unresolved_transits
         unreachable += part.unreachable_swaths
         used_passes = min(used_passes, part.headland_passes)
-    return segments, exempt, swaths, unresolved, used_passes, unreachable
+    return segments, exempt, swaths, unresolved, used_passes, unreachable, reangled
 
 
 def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
@@ -474,22 +627,26 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         if not planned:
             continue
         angle, result = min(planned, key=lambda ar: _duration(ar[1][0], params) + 1e6 * ar[1][3])
-        segments, exempt, swaths, unresolved, used, unreachable = result
-        t_sweep = time.perf_counter()
-        missed = metrics.missed_fraction(segments, field_geom, w)
-        t_sweep = time.perf_counter() - t_sweep
-        cand = (pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable)
+        cand = _candidate(pattern, angle, result, field_geom, w)
         if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
             best = cand
         # the cheap estimate picked this pattern first; plan the other only if this one disappoints
-        if not unresolved and missed < GOOD_ENOUGH_MISSED:
+        if not cand[5] and cand[7] < GOOD_ENOUGH_MISSED:
             break
+    if best is not None and best[10]:
+        # the winner again with a swath angle per large cell (L and U arms), kept if it does better
+        pattern, angle = best[0], best[1]
+        result = plan_once(field_geom, params, pattern, angle, passes_for[pattern], reangle=True)
+        if result[0]:
+            cand = _candidate(pattern, angle, result, field_geom, w)
+            if _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+                best = cand
     if best is None:
         raise PlanningError(
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable = best
+    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable, _ = best
     if unresolved or (unreachable and missed > 0.5):
         raise PlanningError(
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
@@ -518,6 +675,27 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
     }
     stats["planning_seconds"] = time.perf_counter() - t0
     return Plan(segments, stats, exempt=exempt)
+
+
+def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeometry, w: float) -> tuple:
+    """A planned option with its coverage sweep, as :func:`plan_field` compares them."""
+    segments, exempt, swaths, unresolved, used, unreachable, reangled = result
+    t_sweep = time.perf_counter()
+    missed = metrics.missed_fraction(segments, field_geom, w)
+    t_sweep = time.perf_counter() - t_sweep
+    return (
+        pattern,
+        angle,
+        segments,
+        exempt,
+        swaths,
+        unresolved,
+        used,
+        missed,
+        t_sweep,
+        unreachable,
+        reangled,
+    )
 
 
 def _objective(cand: tuple, params: PlanParams, field_geom: BaseGeometry) -> float:

@@ -104,6 +104,14 @@ class Router:
                 return m
         return None
 
+    def can_leave(self, p: Pose, tries: int = 8) -> bool:
+        """Whether one of the nearest road waypoints can be reached from ``p`` directly."""
+        w = self.waypoints
+        if not len(w):
+            return True
+        near = np.argsort(np.hypot(w[:, 0] - p[0], w[:, 1] - p[1]), kind="stable")[:tries]
+        return any(self.direct(p, tuple(map(float, w[i]))) is not None for i in near)
+
     def escape(self, p: Pose, q: Pose, tries: int = 40) -> Manoeuvre | None:
         """:meth:`connect` after a straight back (or on) along the heading: what gets the mower out of
         a corner it has just mowed its way into, where the line it came along is clear and a few

@@ -34,6 +34,8 @@ class PlanParams:
     curve is planned on that radius and the rear axle never has to turn tighter than R.
     ``reverse_lead_m`` is the straight the mower backs up along the line before each reverse S-shift of
     the round trip, to settle onto the line in reverse after the cusp.
+    ``per_cell_angles`` lets large cells of a non-convex field (an L's arms) have their own swath angle
+    when that plans better.
     """
 
     cut_width_m: float
@@ -47,6 +49,7 @@ class PlanParams:
     cusp_time_s: float = 2.0
     reference_offset_m: float = 0.8
     reverse_lead_m: float = 0.0
+    per_cell_angles: bool = True
 
     def __post_init__(self) -> None:
         checks = {

@@ -197,6 +197,13 @@ REGRESSIONS = [
         "-34.053 19.529, -10.331 -52.732, 30.672 0, 43.005 0.059))",
         "boustrophedon",
     ),
+    # the first cell mowed was a single swath in an acute corner; from its end nothing else could be
+    # reached and the field was reported too narrow to reach
+    (
+        "POLYGON ((41.026 0, 43.327 20.668, 47.93 26.184, -41.629 40.218, 6.346 -42.367, 30.314 -32.937, "
+        "41.026 0))",
+        "boustrophedon",
+    ),
 ]
 
 settings.register_profile(
@@ -389,3 +396,20 @@ def test_reference_offset_widens_every_curve_to_the_cutter_radius(paper_field):
 def test_negative_tracker_options_are_refused(name):
     with pytest.raises(PlanningError, match="must not be negative"):
         PlanParams(W, R, **{name: -0.1})
+
+
+def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
+    one = plan_field(l_field, PlanParams(W, R, per_cell_angles=False))
+    own = plan_field(l_field, PlanParams(W, R))
+
+    def bearings(plan):
+        out = set()
+        for s in plan.segments:
+            if s.kind == "swath" and s.length > 10:
+                d = s.coords[-1] - s.coords[0]
+                out.add(round(math.degrees(math.atan2(d[0], d[1])) % 180.0))
+        return out
+
+    assert len(bearings(one)) == 1 and len(bearings(own)) == 2
+    assert_drivable(own, l_field)
+    assert own.stats["predicted_missed_fraction"] < one.stats["predicted_missed_fraction"]
