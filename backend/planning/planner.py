@@ -304,7 +304,10 @@ class _PartPlanner:
             if kind == "loops":
                 pose = self._drive_loops(out, job, pose, router, res)
                 continue
+            before = pose
             pose = self._drive_cell(out, job, variant, pose, router, res, jobs)
+            if pose != before and not router.can_leave(pose):
+                pose = self._back_out(out, pose, router)
         if boundary:
             # the headland last, innermost pass first, each S-shift stepping outwards
             pose = self._drive_loops(out, boundary[::-1], pose, router, res, lateral=-self.w)
@@ -355,6 +358,15 @@ class _PartPlanner:
             res.unresolved_transits += 1
             m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
         out.add_manoeuvre(m, "transit", cutting=False)
+
+    def _back_out(self, out: PathBuilder, pose, router: Router) -> tuple:
+        """Out of a corner the mower has mowed its way into: back along its path to the first point
+        from which a road can be reached (``pose`` if there is none)."""
+        for back, start in self._retrace_poses(out):
+            if router.can_leave(start):
+                out.add_manoeuvre(Manoeuvre(back), "transit", cutting=False)
+                return start
+        return pose
 
     def _retrace(self, out: PathBuilder, goal, router: Router) -> Manoeuvre | None:
         """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which

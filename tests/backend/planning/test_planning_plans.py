@@ -204,6 +204,13 @@ REGRESSIONS = [
         "41.026 0))",
         "boustrophedon",
     ),
+    # mowed its way into a spike with no road in reach and stayed there: every later cell unreachable,
+    # 17 % of the field left uncut
+    (
+        "POLYGON ((59.207 0, 1.78 29.947, -5.835 56.527, -4.21 32.564, -35.071 1.107, -27.256 -53.452, "
+        "-0.395 -51.312, 44.77 -7.684, 35.035 -0.641, 59.207 0))",
+        "round_trip",
+    ),
 ]
 
 settings.register_profile(
