@@ -113,7 +113,7 @@ def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
 
 
 def main() -> None:
-    print(f"W = {W} m (100 ha field: 2.4 m), R = {R} m")
+    print(f"W = {W} m (100 ha field: 2.4 m), R = {R} m, curves at the cutter 0.8 m ahead of the rear axle")
     print(
         f"{'field':34s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
         f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s}  constraints"
@@ -127,6 +127,12 @@ def main() -> None:
         row(f"  {pattern}", f, pattern=pattern)
     row("  round_trip, 2 passes", f, pattern="round_trip", headland_passes=2)
     row("  paper's pure round trip, no headland", f, pattern="round_trip", headland_passes=0, angle_deg=0.0)
+    print("\ntracker options and per-cell angles:")
+    row("  paper, curves at R (no offset)", f, reference_offset_m=0.0)
+    row("  paper, 2 m before reverse shifts", f, reverse_lead_m=2.0)
+    row("  paper, 2 m lead, 2 passes", f, pattern="round_trip", reverse_lead_m=2.0, headland_passes=2)
+    for name in ("L shape", "U shape"):
+        row(f"  {name}, one angle", FIELDS[name][0](), per_cell_angles=False)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\npeak RSS of this process (all fields) {rss:.0f} MB")
     print("targets, paper field: missed <= 0.3 %, length <= 1.05 x, time <= 0.15 s")
