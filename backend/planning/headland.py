@@ -26,7 +26,7 @@ from shapely.geometry import LinearRing, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from backend.planning.geometry import quad_segs_for
+from backend.planning.geometry import CURVE_STEP_M, quad_segs_for
 
 RADIUS_MARGIN = 1.1
 SPIKE_CHORD_M = 0.01
@@ -51,6 +51,7 @@ def reflex_corners(field: Polygon) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     verts, bis, turn = [], [], []
     for ring in [field.exterior, *field.interiors]:
         pts = np.asarray(ring.coords)[:-1]
+        pts = pts[np.hypot(*(pts - np.roll(pts, 1, axis=0)).T) > 1e-12]  # repeated vertices
         if len(pts) < 3:
             continue
         e_in = pts - np.roll(pts, 1, axis=0)
@@ -108,7 +109,9 @@ def _remove_cusps(region: BaseGeometry, radius: float, q: int, rounds: int = 3) 
     for _ in range(rounds):
         bites = []
         for poly in polygons_of(region):
-            v, b, turn = reflex_corners(poly)
+            # GEOS leaves zigzags of a fraction of a millimetre where offset pieces meet: each turns by
+            # up to 90 degrees and back, which is no corner; a bite there would tear the loop apart
+            v, b, turn = reflex_corners(despiked(poly))
             sharp = turn > CUSP_ANGLE
             if sharp.any():
                 bites.append(v[sharp] + (grown - 0.02) * b[sharp])
@@ -139,6 +142,32 @@ def remove_spikes(ring: np.ndarray) -> np.ndarray:
     return np.vstack([pts, pts[:1]])
 
 
+#: chords longer than this are straights; shorter ones may lie on a curve and are split to CURVE_STEP_M
+CURVE_CHORD_M = 2.0
+
+
+def densify_curves(ring: np.ndarray, step: float = CURVE_STEP_M) -> np.ndarray:
+    """Split every chord between ``step`` and :data:`CURVE_CHORD_M` long into pieces of ``step`` or
+    less. Polygon operations keep their arcs' chords short, but where two arcs are cut against each
+    other a chord of up to twice the arc step can remain; the plan's curves must be sampled finer."""
+    d = np.diff(ring, axis=0)
+    ln = np.hypot(d[:, 0], d[:, 1])
+    parts = np.where((ln > step) & (ln < CURVE_CHORD_M), np.ceil(ln / step).astype(int), 1)
+    if (parts == 1).all():
+        return ring
+    out = [ring[:1]]
+    for i in range(len(d)):
+        t = np.arange(1, parts[i] + 1)[:, None] / parts[i]
+        out.append(ring[i] + t * d[i])
+    return np.vstack(out)
+
+
+def despiked(poly: Polygon) -> Polygon:
+    """The polygon with :func:`remove_spikes` applied to every ring."""
+    rings = [remove_spikes(np.asarray(r.coords)) for r in [poly.exterior, *poly.interiors]]
+    return Polygon(rings[0], rings[1:])
+
+
 def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
     """Closed loops of a pass region: (coords, hole_index) with hole_index -1 for outer boundaries.
 
@@ -147,9 +176,9 @@ def loops(region: BaseGeometry) -> list[tuple[np.ndarray, int]]:
     out: list[tuple[np.ndarray, int]] = []
     for poly in polygons_of(region):
         poly = orient(poly, 1.0)
-        out.append((remove_spikes(np.asarray(poly.exterior.coords)), -1))
+        out.append((densify_curves(remove_spikes(np.asarray(poly.exterior.coords))), -1))
         for j, ring in enumerate(poly.interiors):
-            out.append((remove_spikes(np.asarray(ring.coords)), j))
+            out.append((densify_curves(remove_spikes(np.asarray(ring.coords))), j))
     return out
 
 

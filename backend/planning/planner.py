@@ -19,8 +19,8 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
-from backend.planning.angle import estimate, rank_angles, shortlist
-from backend.planning.decompose import Cell, build_cells, clip_to_safe
+from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
+from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
@@ -40,14 +40,20 @@ from backend.planning.validate import check_field
 MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
 GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
+SPLIT_UNREACHABLE = 4  # swaths
+REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
+REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
+TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
+RETRACE_PIECES = 3  # pieces back along its own path where a transit looks for room to turn
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
     """Headland passes the line changes need, between the swath ends and the field edge."""
     w, r = params.cut_width_m, params.turn_radius
     # round trip: the wedge an S-shift leaves beside the next line lies in the shift's second half,
-    # so that half must fall in the headland; boustrophedon: a U-turn reaches R beyond the line end
-    reach = s_curve_length(w, r) / 2 if pattern == "round_trip" else r
+    # so that half must fall in the headland, and beyond it the straight backed up before a reverse
+    # shift; boustrophedon: a U-turn reaches R beyond the line end
+    reach = s_curve_length(w, r) / 2 + params.reverse_lead_m if pattern == "round_trip" else r
     return max(1, math.ceil((reach + w / 2) / w - 1e-9))
 
 
@@ -58,13 +64,23 @@ class PartResult:
     unresolved_transits: int = 0
     unreachable_swaths: int = 0
     headland_passes: int = 0
+    reangled: bool = False  # some cell has (or, planned again with reangle, would have) its own angle
 
 
 class _PartPlanner:
     """Plans one connected polygon in its swath frame."""
 
-    def __init__(self, poly: Polygon, params: PlanParams, angle: float, pattern: str, passes: int) -> None:
+    def __init__(
+        self,
+        poly: Polygon,
+        params: PlanParams,
+        angle: float,
+        pattern: str,
+        passes: int,
+        reangle: bool = False,
+    ) -> None:
         self.p = params
+        self.reangle_cells = reangle
         self.pattern = pattern
         self.frame = SwathFrame(poly.exterior.coords[0], angle)
         self.field = self.frame.geom_to_local(poly)
@@ -80,6 +96,7 @@ class _PartPlanner:
         shapely.prepare(self.allowed)
         self.passes = passes
         self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
+        self._stuck_at: tuple | None = None  # a pose from which even escaping failed
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
@@ -127,11 +144,12 @@ class _PartPlanner:
         away and leave a ring of grass, while straight swaths can pass it at W/2."""
         return math.sqrt(hole.area / math.pi) < self.r
 
-    def cells(self) -> list[Cell]:
+    def cells(self, rings: list[np.ndarray] = ()) -> list[Cell]:
         if self.passes > 0:
             large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
             body = Polygon(self.field.exterior, large)
             inner = inner_region(body, self.w, self.passes, SWATH_OVERLAP * self.w)
+            inner = inner.union(self._missed_by_loops(body, inner, rings))
             if inner.is_empty:
                 return []
             xs = line_positions(inner, self.w)
@@ -145,18 +163,138 @@ class _PartPlanner:
         lines = [clip_to_safe(x, n, s) for x, n, s in zip(xs, need, safe, strict=True)]
         return build_cells(lines, s_curve_length(self.w, self.r))
 
+    def _missed_by_loops(self, body: Polygon, inner: BaseGeometry, rings: list[np.ndarray]) -> BaseGeometry:
+        """What neither the headland loops nor the swath region reach: a wedge or a spike narrower than
+        the loops' turning circle, which the loops cut off at its mouth. Slivers narrower than 2 W (the
+        grass left in the loops' rounded corners) are left out: swaths there would be a few metres long
+        and each would cost a line change."""
+        if not rings:
+            return Polygon()
+        strips = shapely.buffer(
+            np.array([shapely.linestrings(r) for r in rings], dtype=object), self.w / 2, quad_segs=4
+        )
+        left = body.difference(shapely.union_all(strips)).difference(inner)
+        return left.buffer(-self.w, quad_segs=4).buffer(self.w, quad_segs=4)
+
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
-        fn = round_trip if self.pattern == "round_trip" else boustrophedon
-        return fn(cell.swaths, self.r, self.ok, mirror)
+        """The cell's pattern in mirror ``mirror``, in the part's frame."""
+        if self.pattern == "round_trip":
+            fn = lambda sw, ok: round_trip(sw, self.r, ok, mirror, self.p.reverse_lead_m)  # noqa: E731
+        else:
+            fn = lambda sw, ok: boustrophedon(sw, self.r, ok, mirror)  # noqa: E731
+        if cell.frame is None:
+            return fn(cell.swaths, self.ok)
+        to_main = self._to_main(cell.frame)
+        path = fn(cell.swaths, lambda pts: self.ok(to_main(pts)))
+        for pc in path.builder.pieces:
+            pc.coords = to_main(pc.coords)
+        return path
+
+    def _to_main(self, frame: SwathFrame):
+        return lambda pts: self.frame.to_local(frame.to_field(np.asarray(pts)))
+
+    # -- a swath angle per cell -----------------------------------------------------------------------
+    def reangle(self, cells: list[Cell]) -> list[Cell]:
+        """Give each large cell of a non-convex part its own best swath angle (an L's two arms, the
+        sides of a pond), when the estimate says it saves more than :data:`REANGLE_GAIN`."""
+        total = sum(c.length for c in cells)
+        if total <= 0:
+            return cells
+        out: list[Cell] = []
+        for cell in cells:
+            if cell.length < REANGLE_SHARE * total or len(cell.swaths) < 3:
+                out.append(cell)
+                continue
+            whole = len(cells) > 1 and self._reangled(cell)  # a single cell has the part's best angle
+            out.extend(self._split_reangled(cell) or whole or [cell])
+        return out
+
+    def _best_angle(self, poly: BaseGeometry) -> tuple[float, float]:
+        edges = boundary_edges(poly)
+        return min(
+            (angle_cost(edges, float(a), self.p, self.pattern), float(a)) for a in candidate_angles(poly)
+        )
+
+    def _split_reangled(self, cell: Cell) -> list[Cell] | None:
+        """The paper's split at angles over 180 degrees: cut the cell where its line ends jump (a reflex
+        corner) and give each piece its best angle, if the estimate says that pays for the extra transit."""
+        jump = max(8 * self.w, 2 * s_curve_length(self.w, self.r))
+        sw = cell.swaths
+        cuts = [
+            k
+            for k in range(1, len(sw))
+            if abs(sw[k].a - sw[k - 1].a) > jump or abs(sw[k].b - sw[k - 1].b) > jump
+        ]
+        if not cuts:
+            return None
+        pieces = [sw[i:j] for i, j in zip([0, *cuts], [*cuts, len(sw)], strict=True)]
+        whole = self._cell_polygon(sw)
+        here = angle_cost(boundary_edges(whole), self.frame.angle_deg, self.p, self.pattern)
+        plan, total = [], TRANSIT_ESTIMATE_S * (len(pieces) - 1)
+        for piece in pieces:
+            poly = self._cell_polygon(piece)
+            cost, angle = self._best_angle(poly)
+            total += cost
+            plan.append((poly, angle))
+        if total > (1 - REANGLE_GAIN) * here:
+            return None
+        out: list[Cell] = []
+        for poly, angle in plan:
+            out.extend(self._cells_at(poly, angle) or [])
+        return out or None
+
+    def _reangled(self, cell: Cell) -> list[Cell] | None:
+        poly = self._cell_polygon(cell.swaths)
+        edges = boundary_edges(poly)
+        if not len(edges):
+            return None
+        here = angle_cost(edges, self.frame.angle_deg, self.p, self.pattern)
+        cost, angle = self._best_angle(poly)
+        if cost > (1 - REANGLE_GAIN) * here:
+            return None
+        return self._cells_at(poly, angle)
+
+    def _cell_polygon(self, swaths: list[Swath]) -> BaseGeometry:
+        """The ground a run of swaths covers, in the field frame."""
+        half = self.w / 2
+        boxes = [shapely.box(s.x - half, s.a, s.x + half, s.b) for s in swaths]
+        return self.frame.geom_to_field(shapely.union_all(boxes).buffer(0))
+
+    def _cells_at(self, poly: BaseGeometry, angle: float) -> list[Cell] | None:
+        """Cells covering ``poly`` (field frame) with swaths at ``angle``."""
+        frame = SwathFrame(self.frame.to_field(np.asarray(self.field.exterior.coords[0])), angle)
+        local = frame.geom_to_local(poly)
+        safe = frame.geom_to_local(self.frame.geom_to_field(self.safe))
+        xs = line_positions(local, self.w)
+        sxmin, _, sxmax, _ = safe.bounds
+        xs = np.clip(xs, sxmin + 1e-3, sxmax - 1e-3)
+        need = need_intervals(boundary_edges(local), xs, self.w)
+        safe_iv = line_intervals(boundary_edges(safe), xs)
+        lines = [clip_to_safe(x, n, sv) for x, n, sv in zip(xs, need, safe_iv, strict=True)]
+        cells = build_cells(lines, s_curve_length(self.w, self.r))
+        for c in cells:
+            c.frame = frame
+        return cells or None
+
+    def _cell_start(self, cell: Cell, m: Mirror) -> tuple[float, float, float]:
+        x, y, h = _cell_start(cell, m)
+        if cell.frame is None:
+            return x, y, h
+        a, b = self._to_main(cell.frame)(np.array([[x, y], [x + math.cos(h), y + math.sin(h)]]))
+        return float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0])
 
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
         boundary, around = self.loops()
-        cells = self.cells()
+        cells = self.cells(boundary + [r for g in around.values() for r in g])
+        regrouped = self.reangle(cells) if self.p.per_cell_angles else cells
+        reangled = any(c.frame is not None for c in regrouped)
+        if self.reangle_cells:
+            cells = regrouped
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
         router = Router(self.ok, self.r, roads)
         out = PathBuilder()
-        res = PartResult(headland_passes=self.passes)
+        res = PartResult(headland_passes=self.passes, reangled=reangled)
         pose = None
         jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
         jobs += [("loops", g) for g in around.values()]
@@ -166,7 +304,10 @@ class _PartPlanner:
             if kind == "loops":
                 pose = self._drive_loops(out, job, pose, router, res)
                 continue
+            before = pose
             pose = self._drive_cell(out, job, variant, pose, router, res, jobs)
+            if pose != before and not router.can_leave(pose):
+                pose = self._back_out(out, pose, router)
         if boundary:
             # the headland last, innermost pass first, each S-shift stepping outwards
             pose = self._drive_loops(out, boundary[::-1], pose, router, res, lateral=-self.w)
@@ -178,6 +319,11 @@ class _PartPlanner:
         return res
 
     def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
+        """The job to drive next from ``pose``, and the mirror to start a cell in. The first job is the
+        largest cell: one in a corner could leave the mower nowhere to go but back."""
+        if pose is None:
+            cells = [(job.length, -i) for i, (kind, job) in enumerate(jobs) if kind == "cell"]
+            return (-max(cells)[1], MIRRORS[0]) if cells else (0, None)
         best = (math.inf, 0, None)
         for i, (kind, job) in enumerate(jobs):
             if kind == "loops":
@@ -185,7 +331,7 @@ class _PartPlanner:
                 d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
-                cand = [(self._approach(pose, _cell_start(job, m)), m) for m in MIRRORS]
+                cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
             for d, m in cand:
                 if d < best[0] - 1e-9:
                     best = (d, i, m)
@@ -207,11 +353,46 @@ class _PartPlanner:
             and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
         ):
             return
-        m = router.connect(pose, goal)
+        m = router.connect(pose, goal) or router.escape(pose, goal) or self._retrace(out, goal, router)
         if m is None:
             res.unresolved_transits += 1
             m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
         out.add_manoeuvre(m, "transit", cutting=False)
+
+    def _back_out(self, out: PathBuilder, pose, router: Router) -> tuple:
+        """Out of a corner the mower has mowed its way into: back along its path to the first point
+        from which a road can be reached (``pose`` if there is none)."""
+        for back, start in self._retrace_poses(out):
+            if router.can_leave(start):
+                out.add_manoeuvre(Manoeuvre(back), "transit", cutting=False)
+                return start
+        return pose
+
+    def _retrace(self, out: PathBuilder, goal, router: Router) -> Manoeuvre | None:
+        """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which
+        ``goal`` can be reached."""
+        for back, pose in self._retrace_poses(out):
+            m = router.connect(pose, goal)
+            if m is not None:
+                return Manoeuvre(back + m.pieces)
+        return None
+
+    @staticmethod
+    def _retrace_poses(out: PathBuilder):
+        """(pieces driven back, pose reached) at the ends of the last few pieces of the path, then at
+        the start of the last two transits (where the mower came into the corner it is stuck in).
+
+        Every piece of the path is drivable the other way round, so a mower that has mowed its way
+        into a corner too tight to turn in can always leave it the way it came."""
+        back: list[tuple[np.ndarray, str]] = []
+        transits = 0
+        for k, pc in enumerate(out.pieces[::-1]):
+            back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
+            transits += pc.kind == "transit"
+            if k < RETRACE_PIECES or pc.kind == "transit":
+                yield list(back), _start_pose(pc)
+            if transits >= 2:
+                return
 
     def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> bool:
         """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
@@ -234,39 +415,55 @@ class _PartPlanner:
                 break
             back += 1.0
         m = router.connect(pose, start)
+        if m is None and pose != self._stuck_at:
+            # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
+            m = router.escape(pose, start) or self._retrace(out, start, router)
+            self._stuck_at = pose if m is None else None
         if m is None:
             return False
         out.add_manoeuvre(m, "transit", cutting=False)
         return True
 
     def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
-        mirrors = [mirror] + [m for m in MIRRORS if m != mirror]
-        best: CellPath | None = None
-        for m in mirrors:
-            path = self.cover(cell, m)
-            if path.done == len(cell.swaths):
-                best = path
-                break
-            if self.pattern == "round_trip" and (best is None or path.done > best.done):
-                best = path
+        """Cover ``cell`` from the first starting corner that both covers it and can be reached.
+
+        A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
+        in a narrow wedge leaves no room to line up on it. Then the other corners are tried. A cell
+        that no corner covers whole is covered as far as it goes (round trip) or split in two; so is a
+        cell of :data:`SPLIT_UNREACHABLE` swaths or more that no corner reaches (its halves start
+        elsewhere).
+        """
         n = len(cell.swaths)
-        if best is None or best.done < n:
-            if self.pattern == "boustrophedon" or best is None:
-                if n > 1:
-                    jobs.append(("cell", Cell(cell.swaths[: n // 2])))
-                    jobs.append(("cell", Cell(cell.swaths[n // 2 :])))
-                    return pose
-            else:
-                used = mirrors[[self.cover(cell, m).done for m in mirrors].index(best.done)]
-                rest = cell.swaths[best.done :] if used.fx > 0 else cell.swaths[: n - best.done]
-                jobs.append(("cell", Cell(rest)))
-        first = best.builder.pieces[0]
-        if not self._enter(out, first, pose, router, res):
-            res.unreachable_swaths += len(cell.swaths)
+        partial: list[tuple[Mirror, CellPath]] = []
+        for m in [mirror] + [m for m in MIRRORS if m != mirror]:
+            path = self.cover(cell, m)
+            if path.done < n:
+                partial.append((m, path))
+            elif n < SPLIT_UNREACHABLE and not router.can_leave(_end_pose(path.builder.pieces[-1])):
+                continue  # a small cell in a corner, ending where the mower could only go back
+            elif self._enter(out, path.builder.pieces[0], pose, router, res):
+                return self._append(out, path)
+        if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
+            res.unreachable_swaths += n  # coverable, but from nowhere the mower can get to
             return pose
-        for pc in best.builder.pieces:
+        if self.pattern == "round_trip":
+            for m, path in sorted(partial, key=lambda mp: -mp[1].done)[:2]:
+                if path.done and self._enter(out, path.builder.pieces[0], pose, router, res):
+                    rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
+                    jobs.append(("cell", Cell(rest, cell.frame)))
+                    return self._append(out, path)
+        if n > 1:
+            jobs.append(("cell", Cell(cell.swaths[: n // 2], cell.frame)))
+            jobs.append(("cell", Cell(cell.swaths[n // 2 :], cell.frame)))
+            return pose
+        res.unreachable_swaths += n
+        return pose
+
+    @staticmethod
+    def _append(out: PathBuilder, path: CellPath) -> tuple:
+        for pc in path.builder.pieces:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
-        return _end_pose(best.builder.pieces[-1])
+        return _end_pose(path.builder.pieces[-1])
 
     def _find_join(self, ring: np.ndarray, pose, router: Router):
         """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
@@ -280,6 +477,20 @@ class _PartPlanner:
                 return m, at
         return None
 
+    def _join_loops(self, out: PathBuilder, group: list[np.ndarray], pose, router: Router, lateral: float):
+        """A way onto the first loop of ``group``: from ``pose``, else after backing out along the path
+        driven so far; the loops are reversed (and the lateral shift with them) if joined the other
+        way round. Returns (join or None, group, lateral)."""
+        flipped = [g[::-1].copy() for g in group]
+        starts = itertools.chain([([], pose)], self._retrace_poses(out))
+        for back, start in starts:
+            for loops, lat in ((group, lateral), (flipped, -lateral)):
+                join = self._find_join(loops[0], start, router)
+                if join is not None:
+                    m, at = join
+                    return (Manoeuvre(back + m.pieces), at), loops, lat
+        return None, group, lateral
+
     def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
         """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
         (default W to the left: away from the hole the loops surround). If the loops cannot be joined
@@ -288,19 +499,13 @@ class _PartPlanner:
         if pose is None:
             ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
         else:
-            join = self._find_join(group[0], pose, router)
-            if join is None:
-                flipped = [g[::-1].copy() for g in group]
-                join = self._find_join(flipped[0], pose, router)
-                if join is not None:
-                    group, lateral = flipped, -lateral
+            join, group, lateral = self._join_loops(out, group, pose, router, lateral)
             if join is not None:
                 m, at = join
                 out.add_manoeuvre(m, "transit", cutting=False)
                 ring = ring_from(group[0], at)
             else:
-                line = shapely.LineString(group[0])
-                ring = ring_from(group[0], float(line.project(shapely.Point(pose[0], pose[1]))))
+                ring = ring_from(group[0], _straight_near(group[0], pose))
                 self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
         for k, _ in enumerate(group):
             out.add(ring, "headland", "forward")
@@ -315,10 +520,20 @@ class _PartPlanner:
                 out.add_manoeuvre(m, "turn")
                 ring = ring_from(nxt, d)
             else:
-                line = shapely.LineString(nxt)
-                ring = ring_from(nxt, float(line.project(shapely.Point(end[0], end[1]))))
+                ring = ring_from(nxt, _straight_near(nxt, end))
                 self._transit(out, end, ring_pose(ring, 0.0)[0], router, res)
         return ring_pose(ring, 0.0)[0]
+
+
+def _straight_near(ring: np.ndarray, pose) -> float:
+    """Arc length of the first point on a straight stretch of ``ring`` at or after the point nearest
+    ``pose``. A loop is started (and left) there: its curves are sampled polygon arcs built with a
+    margin on R, and a manoeuvre of radius exactly R attached to one would turn tighter than R where
+    the two meet."""
+    line = shapely.LineString(ring)
+    near = float(line.project(shapely.Point(pose[0], pose[1])))
+    stations = straight_stations(ring, near, line.length)
+    return stations[0] if stations else near
 
 
 def _signed_area(ring: np.ndarray) -> float:
@@ -368,14 +583,19 @@ def _turns(segments: list[Segment]) -> int:
     return sum(starts)
 
 
-def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int) -> tuple:
-    """Plan every part of the field with one pattern, angle and number of passes (no search)."""
+def plan_once(
+    field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int, reangle: bool = False
+) -> tuple:
+    """Plan every part of the field with one pattern, angle and number of passes (no search);
+    ``reangle`` gives large cells of a non-convex part their own best angle."""
     segments: list[Segment] = []
     exempt: list[int] = []
     swaths = unresolved = unreachable = 0
     used_passes = passes
+    reangled = False
     for poly in sorted(polygons_of(field), key=lambda g: -g.area):
-        part = _PartPlanner(poly, params, angle, pattern, passes).run()
+        part = _PartPlanner(poly, params, angle, pattern, passes, reangle).run()
+        reangled |= part.reangled
         if not part.segments:
             continue
         if segments:
@@ -387,7 +607,7 @@ def plan_once(field: BaseGeometry, params: PlanParams, pattern: str, angle: floa
         unresolved += part.unresolved_transits
         unreachable += part.unreachable_swaths
         used_passes = min(used_passes, part.headland_passes)
-    return segments, exempt, swaths, unresolved, used_passes, unreachable
+    return segments, exempt, swaths, unresolved, used_passes, unreachable, reangled
 
 
 def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
@@ -419,22 +639,26 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         if not planned:
             continue
         angle, result = min(planned, key=lambda ar: _duration(ar[1][0], params) + 1e6 * ar[1][3])
-        segments, exempt, swaths, unresolved, used, unreachable = result
-        t_sweep = time.perf_counter()
-        missed = metrics.missed_fraction(segments, field_geom, w)
-        t_sweep = time.perf_counter() - t_sweep
-        cand = (pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable)
+        cand = _candidate(pattern, angle, result, field_geom, w)
         if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
             best = cand
         # the cheap estimate picked this pattern first; plan the other only if this one disappoints
-        if not unresolved and missed < GOOD_ENOUGH_MISSED:
+        if not cand[5] and cand[7] < GOOD_ENOUGH_MISSED:
             break
+    if best is not None and best[10]:
+        # the winner again with a swath angle per large cell (L and U arms), kept if it does better
+        pattern, angle = best[0], best[1]
+        result = plan_once(field_geom, params, pattern, angle, passes_for[pattern], reangle=True)
+        if result[0]:
+            cand = _candidate(pattern, angle, result, field_geom, w)
+            if _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+                best = cand
     if best is None:
         raise PlanningError(
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable = best
+    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable, _ = best
     if unresolved or (unreachable and missed > 0.5):
         raise PlanningError(
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
@@ -458,10 +682,32 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         "missed_area_m2": missed * field_geom.area,
         "cut_width_m": w,
         "min_turn_radius_m": params.min_turn_radius_m,
+        "planned_turn_radius_m": params.turn_radius,
         "sweep_seconds": t_sweep,
     }
     stats["planning_seconds"] = time.perf_counter() - t0
     return Plan(segments, stats, exempt=exempt)
+
+
+def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeometry, w: float) -> tuple:
+    """A planned option with its coverage sweep, as :func:`plan_field` compares them."""
+    segments, exempt, swaths, unresolved, used, unreachable, reangled = result
+    t_sweep = time.perf_counter()
+    missed = metrics.missed_fraction(segments, field_geom, w)
+    t_sweep = time.perf_counter() - t_sweep
+    return (
+        pattern,
+        angle,
+        segments,
+        exempt,
+        swaths,
+        unresolved,
+        used,
+        missed,
+        t_sweep,
+        unreachable,
+        reangled,
+    )
 
 
 def _objective(cand: tuple, params: PlanParams, field_geom: BaseGeometry) -> float:
