@@ -147,6 +147,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--database", default="", help="database URL (default: SQLite in a temp dir)")
     ap.add_argument("--api-clients", type=int, default=0, help="concurrent REST clients (1 request/s each)")
+    ap.add_argument("--json", default="", help="also write the counts and latencies to this file")
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
@@ -304,6 +305,18 @@ def main() -> int:
             ("REST requests / errors", f"{api_out['requests']} / {api_out['errors']}"),
             ("REST latency p50 / p99 / max (ms)", f"{apct(0.5):.1f} / {apct(0.99):.1f} / {apct(1.0):.1f}"),
         ]
+    if args.json:
+        result = {
+            "published": sent,
+            "ingested": ingested,
+            "stored": stats1["stored"] - stats0["stored"],
+            "websocket_received": ws_received,
+            "invalid": stats1["invalid"] - stats0["invalid"],
+            "api_requests": api_out.get("requests", 0),
+            "api_errors": api_out.get("errors", 0),
+            "api_latency_ms_p99": apct(0.99) if args.api_clients else None,
+        }
+        Path(args.json).write_text(json.dumps(result))
     width = max(len(r[0]) for r in rows)
     print("telemetry ingest benchmark")
     for name, value in rows:

@@ -57,11 +57,7 @@ def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUs
     user = db.scalar(select(User).where(User.username == claims.username))
     if user is None:
         raise _unauthorized("the user of this token no longer exists")
-    revoked = user.token_generation != claims.generation or db.get(RevokedToken, claims.jti) is not None
-    # Hand the connection back to the pool: the endpoint may run only after the event loop gets to it,
-    # and a busy loop must not keep a connection per waiting request.
-    db.rollback()
-    if revoked:
+    if user.token_generation != claims.generation or db.get(RevokedToken, claims.jti) is not None:
         raise _unauthorized("token has been revoked; log in again")
     return CurrentUser(username=user.username, role=Role(user.role), jti=claims.jti)
 
