@@ -61,7 +61,11 @@ def served(root: Path, database_url: str, **settings: str) -> Iterator[str]:
             yield base
         finally:
             proc.terminate()
-            proc.wait(15)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()  # a server that does not stop must not go on loading the machine
+                proc.wait(5)
 
 
 def _pg_database() -> Iterator[str]:

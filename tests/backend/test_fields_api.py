@@ -203,3 +203,19 @@ def test_database_unavailable_answers_503_with_a_clear_message(client, admin_hea
         app.state.session_factory = good
         dead.dispose()
     assert client.get("/api/v1/fields", headers=admin_headers).status_code == 200
+
+
+def test_a_plan_whose_turns_cannot_fit_in_the_field_is_refused_at_once(client, admin_headers):
+    ring = [[8.54, 47.37], [8.5404, 47.37], [8.5404, 47.3703], [8.54, 47.3703], [8.54, 47.37]]  # 30 x 33 m
+    field = client.post(
+        "/api/v1/fields",
+        json={"name": "small", "geometry": {"type": "Polygon", "coordinates": [ring]}},
+        headers=admin_headers,
+    ).json()
+    r = client.post(
+        f"/api/v1/fields/{field['id']}/plans",
+        json={"cut_width_m": 0.5, "min_turn_radius_m": 100},
+        headers=admin_headers,
+    )
+    assert r.status_code == 422
+    assert "needs 200 m to turn" in r.json()["detail"] and "33." in r.json()["detail"]

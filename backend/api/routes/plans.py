@@ -50,6 +50,20 @@ def _refuse_oversized(area_m2: float, cut_width_m: float) -> None:
         )
 
 
+def _refuse_turns_that_cannot_fit(local, radius_m: float) -> None:
+    """A mower whose turning circle is wider than the field is long cannot turn anywhere in it."""
+    rect = local.minimum_rotated_rectangle
+    xs, ys = rect.exterior.xy
+    sides = [((xs[i + 1] - xs[i]) ** 2 + (ys[i + 1] - ys[i]) ** 2) ** 0.5 for i in range(len(xs) - 1)]
+    length = max(sides, default=0.0)
+    if 2 * radius_m > length:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            f"cannot plan this field: a mower turning on {radius_m:g} m needs {2 * radius_m:g} m to turn, "
+            f"and the field is {length:.1f} m long",
+        )
+
+
 @router.post("/fields/{field_id}/plans", response_model=PlanOut, status_code=201)
 async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> PlanOut:
     field = get_field(db, field_id)
@@ -62,6 +76,7 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
         angle_deg=None if body.angle_deg in (None, "auto") else float(body.angle_deg),
     )
     _refuse_oversized(local.area, body.cut_width_m)
+    _refuse_turns_that_cannot_fit(local, body.min_turn_radius_m)
     try:
         plan = await asyncio.to_thread(plan_field, local, params)
     except PlanningError as exc:
