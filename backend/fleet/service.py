@@ -21,7 +21,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import func, select, update
-from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.exc import DBAPIError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend import audit
@@ -81,8 +81,19 @@ TRACK_COLUMNS = (
 
 
 def _insert_track_points(db: Session, rows: list[tuple]) -> None:
-    """One executemany through the driver: the hot path of ingest, kept short so it holds the GIL briefly."""
+    """The hot path of ingest, kept short so it holds the GIL briefly: PostgreSQL's COPY (rows written by
+    psycopg's C code), elsewhere one executemany through the driver; both in the session's transaction."""
     conn = db.connection()
+    if conn.dialect.name == "postgresql":
+        raw = conn.connection.driver_connection
+        copy = f"COPY track_points ({', '.join(TRACK_COLUMNS)}) FROM STDIN"
+        try:
+            with raw.cursor() as cur, cur.copy(copy) as cp:
+                for row in rows:
+                    cp.write_row(row)
+        except conn.dialect.loaded_dbapi.Error as exc:  # the driver's own: as SQLAlchemy would raise it
+            raise DBAPIError.instance(copy, None, exc, conn.dialect.loaded_dbapi.Error) from exc
+        return
     mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"
     sql = (
         f"INSERT INTO track_points ({', '.join(TRACK_COLUMNS)}) "
