@@ -24,7 +24,7 @@ from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_passwor
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
 from backend.db.models import User
-from backend.db.session import is_memory_sqlite, make_engine, make_session_factory, pool_capacity
+from backend.db.session import POOL_CONNECTIONS, is_memory_sqlite, make_engine, make_session_factory
 from backend.fleet.hub import LiveHub
 from backend.fleet.service import FleetService
 from backend.sim_fleet import SimFleet, register, sim_ids
@@ -104,7 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = session_factory
-    app.state.db_slots = asyncio.Semaphore(min(pool_capacity(engine), settings.api_threads + 2))
+    app.state.db_slots = asyncio.Semaphore(min(POOL_CONNECTIONS, settings.api_threads + 2))
     app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
     app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
     app.state.fleet = None

@@ -194,14 +194,15 @@ def decode(model: type[M], payload: bytes | bytearray | memoryview, max_bytes: i
     size = len(payload)
     if size > max_bytes:
         raise ProtocolError(f"{model.__name__}: payload of {size} bytes exceeds the limit of {max_bytes}")
+    payload = bytes(payload)
     try:  # the common case, parsed and checked in one pass by pydantic's own JSON parser
-        msg = model.model_validate_json(bytes(payload))
+        msg = model.model_validate_json(payload)
         if "v" in msg.model_fields_set:
             return msg
     except ValidationError:
         pass  # explained below, one check at a time
     try:
-        raw = json.loads(bytes(payload))
+        raw = json.loads(payload)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ProtocolError(f"{model.__name__}: payload is not JSON ({exc})") from exc
     except RecursionError as exc:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sqlalchemy import Engine, QueuePool, create_engine, event
+from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
-# The web server runs sync endpoints on 40 worker threads; the pool can give each a connection.
 POOL = {"pool_size": 10, "max_overflow": 40}
+POOL_CONNECTIONS = POOL["pool_size"] + POOL["max_overflow"]  # at most this many connections at once
 
 
 def is_memory_sqlite(url: str) -> bool:
@@ -36,14 +36,6 @@ def make_engine(url: str, pool: dict[str, int] | None = None) -> Engine:
 
         return engine
     return create_engine(url, pool_pre_ping=True, **pool)
-
-
-def pool_capacity(engine: Engine) -> int:
-    """How many connections the engine's pool can hand out at once."""
-    pool = engine.pool
-    if isinstance(pool, QueuePool):
-        return pool.size() + max(0, pool._max_overflow)
-    return POOL["pool_size"]
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:

@@ -17,6 +17,12 @@ class Client:
     overflowed: bool = False
 
 
+def telemetry_message(mower_id: str, telemetry_json: str, covered_fraction: float | None = None) -> str:
+    """The live message of one telemetry sample, around its JSON as pydantic wrote it (not parsed again)."""
+    covered = f',"covered_fraction":{covered_fraction!r}' if covered_fraction is not None else ""
+    return f'{{"type":"telemetry","mower_id":{json.dumps(mower_id)},"telemetry":{telemetry_json}{covered}}}'
+
+
 class LiveHub:
     def __init__(self) -> None:
         self.clients: set[Client] = set()

@@ -29,7 +29,7 @@ from backend.config import Settings
 from backend.db.models import Alert, FieldRecord, MissionRecord, MowerRecord, PlanRecord, TrackPoint
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet.coverage import CoverageGrid
-from backend.fleet.hub import LiveHub
+from backend.fleet.hub import LiveHub, telemetry_message
 from backend.fleet.link import FleetLink, Incoming
 from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
 from protocol import keys
@@ -356,11 +356,8 @@ class FleetService:
                 am.progress = t.progress
                 am.segment = t.segment or 0
             am.dirty = True
-        # the live message is assembled as text: the sample is serialised once, by pydantic
-        covered = f',"covered_fraction":{am.coverage.fraction!r}' if am is not None else ""
-        self.hub.publish_text(
-            f'{{"type":"telemetry","mower_id":{json.dumps(m.id)},"telemetry":{text}{covered}}}', m.id
-        )
+        covered = am.coverage.fraction if am is not None else None
+        self.hub.publish_text(telemetry_message(m.id, text, covered), m.id)
         self.latency_ms.append((time.time() - t.t) * 1000.0)
 
     def _refused(self, item: Incoming, why: str) -> None:

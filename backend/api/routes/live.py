@@ -14,6 +14,7 @@ import json
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 
 from backend.api.deps import authenticate_token
+from backend.fleet.hub import telemetry_message
 
 router = APIRouter(tags=["live"])
 MAX_BATCH = 500
@@ -41,8 +42,7 @@ async def live(ws: WebSocket) -> None:
     await ws.send_text(json.dumps({"type": "hello", "user": user.username, "role": user.role.value}))
     for m in list(fleet.mowers.values()):
         if m.telemetry_json is not None and (client.mowers is None or m.id in client.mowers):
-            mid = json.dumps(m.id)
-            await ws.send_text(f'{{"type":"telemetry","mower_id":{mid},"telemetry":{m.telemetry_json}}}')
+            await ws.send_text(telemetry_message(m.id, m.telemetry_json))
 
     batch = ws.query_params.get("batch") == "1"
 

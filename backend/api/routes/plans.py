@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
+import numpy as np
 from fastapi import APIRouter, HTTPException, status
 from sqlalchemy import select
 
@@ -52,10 +53,8 @@ def _refuse_oversized(area_m2: float, cut_width_m: float) -> None:
 
 def _refuse_turns_that_cannot_fit(local, radius_m: float) -> None:
     """A mower whose turning circle is wider than the field is long cannot turn anywhere in it."""
-    rect = local.minimum_rotated_rectangle
-    xs, ys = rect.exterior.xy
-    sides = [((xs[i + 1] - xs[i]) ** 2 + (ys[i + 1] - ys[i]) ** 2) ** 0.5 for i in range(len(xs) - 1)]
-    length = max(sides, default=0.0)
+    corners = np.asarray(local.minimum_rotated_rectangle.exterior.coords)
+    length = float(np.hypot(*np.diff(corners, axis=0).T).max())
     if 2 * radius_m > length:
         raise HTTPException(
             status.HTTP_422_UNPROCESSABLE_CONTENT,
