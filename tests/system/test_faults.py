@@ -92,11 +92,14 @@ def test_agent_killed_mid_mission_resumes_where_it_stopped(system):
         lambda: (x := telemetry(system))["mission_id"] == m["id"] and x, 20, "telemetry of the mission"
     )
     assert t["segment"] >= seg - 1  # it took up the mission where it had got to
-    after = wait_for(
-        lambda: (x := system.mission(m["id"]))["progress"] > before["progress"] + 0.05 and x,
-        120,
-        "progress after the restart",
-    )
+    try:
+        after = wait_for(
+            lambda: (x := system.mission(m["id"]))["progress"] > before["progress"] + 0.05 and x,
+            120,
+            "progress after the restart",
+        )
+    except AssertionError as exc:  # say what the mower reports, to tell a halt from slowness
+        raise AssertionError(f"{exc}; the mower's latest telemetry: {telemetry(system)}") from None
     assert after["state"] == "running"
     assert after["covered_fraction"] > before["covered_fraction"]  # coverage goes on
 
