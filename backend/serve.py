@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import faulthandler
+import signal
+
 import uvicorn
 
 from backend.config import get_settings
@@ -28,5 +31,7 @@ def serve(
     from backend.app import create_app
 
     app = create_app(settings)
+    faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
     return 0

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import math
+import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -192,6 +194,8 @@ def run_main(args: argparse.Namespace) -> int:
     except ValueError:
         return _fail(f"--home {args.home!r}: expected LON,LAT")
     state_dir = args.state_dir or Path("data") / "agent"
+    faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
     return run(
         RunOptions(
             mower_id=args.id,

@@ -54,12 +54,17 @@ def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUs
         claims = decode_token(secret, token)
     except TokenError as exc:
         raise _unauthorized(str(exc)) from exc
-    user = db.scalar(select(User).where(User.username == claims.username))
-    if user is None:
+    # one round trip: every request pays for it
+    revoked = select(RevokedToken.jti).where(RevokedToken.jti == claims.jti).exists()
+    row = db.execute(
+        select(User.role, User.token_generation, revoked).where(User.username == claims.username)
+    ).first()
+    if row is None:
         raise _unauthorized("the user of this token no longer exists")
-    if user.token_generation != claims.generation or db.get(RevokedToken, claims.jti) is not None:
+    role, generation, is_revoked = row
+    if generation != claims.generation or is_revoked:
         raise _unauthorized("token has been revoked; log in again")
-    return CurrentUser(username=user.username, role=Role(user.role), jti=claims.jti)
+    return CurrentUser(username=claims.username, role=Role(role), jti=claims.jti)
 
 
 def get_current_user(

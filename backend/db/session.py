@@ -4,11 +4,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 POOL = {"pool_size": 10, "max_overflow": 40}
 POOL_CONNECTIONS = POOL["pool_size"] + POOL["max_overflow"]  # at most this many connections at once
+POOL_TIMEOUT_S = 10  # a request waits at most this long for a free connection, then gets a 503
+
+# A database server that vanishes without closing its connections (a pulled cable, a crashed host) must
+# not leave requests and ingest waiting on a socket for ever: libpq gives up on a connection attempt after
+# connect_timeout, and on an established connection when sent data stays unacknowledged (tcp_user_timeout)
+# or an idle link stops answering keepalives. A URL's own values for these win.
+POSTGRES_CONNECT_ARGS = {
+    "connect_timeout": 5,
+    "tcp_user_timeout": 10_000,  # ms
+    "keepalives": 1,
+    "keepalives_idle": 10,
+    "keepalives_interval": 5,
+    "keepalives_count": 3,
+}
 
 
 def is_memory_sqlite(url: str) -> bool:
@@ -35,7 +49,12 @@ def make_engine(url: str, pool: dict[str, int] | None = None) -> Engine:
             cur.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True, **pool)
+    query = make_url(url).query
+    postgres = make_url(url).get_backend_name() == "postgresql"
+    connect_args = {k: v for k, v in POSTGRES_CONNECT_ARGS.items() if postgres and k not in query}
+    return create_engine(
+        url, pool_pre_ping=True, pool_timeout=POOL_TIMEOUT_S, connect_args=connect_args, **pool
+    )
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:

@@ -31,7 +31,7 @@ def _print_logs_on_failure(request, tmp_path):
     rep = getattr(request.node, "rep_call", None)
     if rep is not None and rep.failed:
         for f in sorted(tmp_path.glob("*.log")):
-            print(f"==== {f.name}\n" + f.read_text(errors="replace")[-3000:])
+            print(f"==== {f.name}\n" + f.read_text(errors="replace")[-12000:])
 
 
 @pytest.hookimpl(tryfirst=True, hookwrapper=True)

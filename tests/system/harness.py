@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+import weakref
 from pathlib import Path
 
 import httpx
@@ -38,7 +39,12 @@ def wait_for(cond, timeout=30.0, what="condition", every=0.1):
         if last:
             return last
         time.sleep(every)
+    for system in list(RUNNING):
+        system.dump_stacks()
     raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
+
+
+RUNNING: weakref.WeakSet[System] = weakref.WeakSet()
 
 
 class LiveClient:
@@ -84,6 +90,7 @@ class System:
         self.backend: subprocess.Popen | None = None
         self.agents: dict[str, subprocess.Popen] = {}
         self.token = ""
+        RUNNING.add(self)
 
     # -- processes ---------------------------------------------------------------------------------------
     def start_backend(self, extra_env: dict[str, str] | None = None) -> None:
@@ -159,6 +166,18 @@ class System:
                 self.backend.wait(15)
             except subprocess.TimeoutExpired:
                 self.backend.kill()
+
+    def dump_stacks(self) -> None:
+        """Has every live process write its threads' stacks to its log (SIGUSR1): what a hang waits on."""
+        named = [("backend", self.backend), *self.agents.items()]
+        for name, p in named:
+            if p is not None and p.poll() is not None:
+                print(f"{name} is not running: it exited with code {p.returncode}")
+        procs = [p for _, p in named if p is not None and p.poll() is None]
+        for p in procs:
+            p.send_signal(signal.SIGUSR1)
+        if procs:
+            time.sleep(1.0)
 
     def logs(self) -> str:
         out = []

@@ -12,8 +12,9 @@ import contextlib
 import json
 
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
+from sqlalchemy.exc import SQLAlchemyError
 
-from backend.api.deps import authenticate_token
+from backend.api.deps import CurrentUser, authenticate_token
 from backend.fleet.hub import telemetry_message
 
 router = APIRouter(tags=["live"])
@@ -24,11 +25,18 @@ MAX_BATCH = 500
 async def live(ws: WebSocket) -> None:
     app = ws.app
     token = ws.query_params.get("token")
-    try:
+
+    def check() -> CurrentUser:
         with app.state.session_factory() as db:
-            user = authenticate_token(db, app.state.secret_key, token)
+            return authenticate_token(db, app.state.secret_key, token)
+
+    try:
+        user = await asyncio.to_thread(check)  # off the event loop: the database may be slow or gone
     except HTTPException as exc:
         await ws.close(code=4401, reason=str(exc.detail)[:120])
+        return
+    except SQLAlchemyError:
+        await ws.close(code=1013, reason="database unavailable; try again shortly")
         return
     fleet = getattr(app.state, "fleet", None)
     if fleet is None:
