@@ -27,6 +27,13 @@ def _validation_message(exc: RequestValidationError) -> str:
     return "; ".join(msgs) or "invalid request"
 
 
+DB_DOWN = "database unavailable; try again shortly"
+
+
+def _unavailable(detail: str) -> JSONResponse:
+    return JSONResponse(status_code=503, content={"detail": detail}, headers={"Retry-After": "5"})
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(_req: Request, exc: RequestValidationError) -> JSONResponse:
@@ -38,26 +45,16 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(OperationalError)
     async def _db_down(_req: Request, exc: OperationalError) -> JSONResponse:
-        return JSONResponse(
-            status_code=503,
-            content={"detail": "database unavailable; try again shortly"},
-            headers={"Retry-After": "5"},
-        )
+        return _unavailable(DB_DOWN)
 
     @app.exception_handler(PoolTimeout)
     async def _db_busy(_req: Request, exc: PoolTimeout) -> JSONResponse:
-        return JSONResponse(
-            status_code=503,
-            content={"detail": "database busy: no connection came free in time; try again shortly"},
-            headers={"Retry-After": "5"},
-        )
+        return _unavailable("database busy: no connection came free in time; try again shortly")
 
     @app.exception_handler(DBAPIError)
     async def _db_error(_req: Request, exc: DBAPIError) -> JSONResponse:
         if exc.connection_invalidated:
-            return JSONResponse(
-                status_code=503, content={"detail": "database unavailable; try again shortly"}
-            )
+            return _unavailable(DB_DOWN)
         return JSONResponse(status_code=400, content={"detail": "the database refused this request's values"})
 
     @app.exception_handler(StarletteHTTPException)

@@ -1,11 +1,11 @@
-"""The PostgreSQL engine gives up on a database that stops answering instead of waiting on a socket for ever."""
+"""PostgreSQL connections give up on a database that stops answering instead of waiting for ever."""
 
 import pytest
 
 from backend.db.session import POSTGRES_CONNECT_ARGS, make_engine
 from tests.conftest import BACKENDS, PG_ADMIN_URL
 
-pytestmark = pytest.mark.skipif("postgresql" not in BACKENDS, reason="PostgreSQL not among the test databases")
+pytestmark = pytest.mark.skipif("postgresql" not in BACKENDS, reason="PostgreSQL is not a test database")
 
 
 def _connection_parameters(url: str) -> dict[str, str]:
