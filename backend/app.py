@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import secrets
 import sys
@@ -20,6 +21,7 @@ from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
 from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, plans, users
+from backend.api.token_cache import TokenCache
 from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
 from backend.db.migrate import upgrade
@@ -84,6 +86,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                     fleet.set_approved(mid, True)
                 sims = SimFleet(settings)
                 sims.start()
+        if app.state.freeze_gc:
+            # What start-up made lives as long as the process: out of the collector's sight, a full
+            # collection no longer walks it (one took ~50 ms every few seconds under a fleet's telemetry).
+            gc.collect()
+            gc.freeze()
         try:
             yield
         finally:
@@ -104,8 +111,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = session_factory
+    reads = engine.execution_options(isolation_level="AUTOCOMMIT")
+    app.state.read_session_factory = make_session_factory(reads)
     app.state.db_slots = asyncio.Semaphore(min(POOL_CONNECTIONS, settings.api_threads + 2))
     app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
+    app.state.token_cache = TokenCache()
+    app.state.freeze_gc = False  # the server process sets it; a test process must not freeze its heap
     app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
     app.state.fleet = None
 

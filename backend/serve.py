@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import faulthandler
 import signal
+import sys
 
 import uvicorn
 
@@ -31,6 +32,12 @@ def serve(
     from backend.app import create_app
 
     app = create_app(settings)
+    app.state.freeze_gc = True
+    # The event loop (ingest, WebSocket) and the request threads share one GIL. A thread back from the
+    # database waits for it until the holder's switch interval ends; at the default 5 ms a request that
+    # makes a few round trips queues behind ingest each time. With 1 ms the API's p99 under a thousand
+    # mowers of telemetry on PostgreSQL went from 77 to 55 ms (bench/bench_fleet_ingest.py).
+    sys.setswitchinterval(0.001)
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")

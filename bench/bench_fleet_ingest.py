@@ -6,6 +6,9 @@ Runs the real backend (`mowfleet serve`) as its own process, a load generator pu
 mower ids over Zenoh TCP on 127.0.0.1, a raw Zenoh subscriber (the receive rate Zenoh itself delivers) and a
 WebSocket client of /api/v1/live; prints samples lost, publish-to-WebSocket latency, the backend's CPU per
 sample and the ratio of its ingest rate to the raw Zenoh receive rate measured in the same run.
+
+With a PostgreSQL --database URL the run gets a database of its own on that server, made for it and
+dropped after it, so every run starts from the same empty schema.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathlib import Path
 import httpx
 import websockets
 import zenoh
+from sqlalchemy import create_engine, make_url, text
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -42,13 +46,28 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def fresh_database(url: str) -> tuple[str, object]:
+    """A new, empty database on the server of `url`, and the function that drops it."""
+    name = f"mowfleet_bench_{os.getpid()}_{int(time.time())}"
+    admin = create_engine(url, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+
+    def drop() -> None:
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+    return make_url(url).set(database=name).render_as_string(hide_password=False), drop
+
+
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 GENERATOR = r"""
-import json, sys, time, zenoh
+import json, sys, time, uuid, zenoh
 sys.path.insert(0, sys.argv[5])
 from protocol.zenoh_config import session_config
 endpoint, n, hz, seconds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
@@ -56,7 +75,8 @@ s = zenoh.open(session_config("client", connect=[endpoint]))
 pubs = [s.declare_publisher(f"mowfleet/v1/mower/load-{i:04d}/telemetry",
                             congestion_control=zenoh.CongestionControl.BLOCK) for i in range(n)]
 time.sleep(1.0)
-tmpl = ('{"v":1,"mower_id":"load-%04d","boot":"b","seq":%d,"t":%.6f,"lon":%.8f,"lat":%.8f,'
+boot = uuid.uuid4().hex[:12]  # a new boot each run: a reused database holds the last run's samples
+tmpl = ('{"v":1,"mower_id":"load-%04d","boot":"' + boot + '","seq":%d,"t":%.6f,"lon":%.8f,"lat":%.8f,'
         '"heading_deg":90.0,"speed_mps":1.5,"fix_quality":4,"cutting":false}')
 period = 1.0 / hz
 start = time.time()
@@ -160,8 +180,9 @@ def main() -> int:
         "MOWFLEET_ZENOH_LISTEN": endpoint,
         "MOWFLEET_SIM_MOWERS": "0",
     }
+    fresh = fresh_database(args.database) if args.database.startswith("postgresql") else None
     if args.database:
-        env["MOWFLEET_DATABASE_URL"] = args.database
+        env["MOWFLEET_DATABASE_URL"] = fresh[0] if fresh else args.database
     log = (tmp / "server.log").open("w")
     server = subprocess.Popen(
         [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
@@ -254,6 +275,8 @@ def main() -> int:
     finally:
         server.terminate()
         server.wait(20)
+        if fresh:
+            fresh[1]()
 
     sent = generated["sent"]
     ingested = stats1["ingested"] - stats0["ingested"]

@@ -6,15 +6,20 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import Annotated
 
+import anyio.to_thread
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.api.token_cache import TokenCache
 from backend.auth import Role, TokenError, decode_token
 from backend.db.models import RevokedToken, User
 
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
+
+
+READS = frozenset({"GET", "HEAD"})
 
 
 async def get_db(request: Request) -> AsyncIterator[Session]:
@@ -26,7 +31,10 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
     would give back. So requests queue here, on the event loop, before they take a thread or a connection.
     """
     async with request.app.state.db_slots:
-        db = request.app.state.session_factory()
+        # A read needs no transaction: in autocommit, PostgreSQL is spared the BEGIN and ROLLBACK round
+        # trips that would otherwise be most of a small GET's time with the database.
+        factory = request.app.state.read_session_factory if request.method in READS else None
+        db = (factory or request.app.state.session_factory)()
         try:
             yield db
         finally:
@@ -67,14 +75,31 @@ def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUs
     return CurrentUser(username=claims.username, role=Role(role), jti=claims.jti)
 
 
-def get_current_user(
+async def get_current_user(
     request: Request, db: DB, token: Annotated[str | None, Depends(oauth2_scheme)]
 ) -> CurrentUser:
-    return authenticate_token(db, request.app.state.secret_key, token)
+    """The token's user: from the token cache when it was checked moments ago, else from the database."""
+    cache: TokenCache = request.app.state.token_cache
+    if token and (user := cache.get(token)) is not None:
+        return user
+    secret = request.app.state.secret_key
+    try:
+        claims = decode_token(secret, token) if token else None
+    except TokenError as exc:
+        raise _unauthorized(str(exc)) from exc
+    epoch = cache.epoch(claims.username) if claims else 0
+    user = await anyio.to_thread.run_sync(authenticate_token, db, secret, token)
+    cache.put(token, user, claims.expires_at.timestamp(), epoch)
+    return user
+
+
+def forget_tokens(request: Request, username: str) -> None:
+    """After a commit that revokes tokens of `username`: no cached answer about them is used again."""
+    request.app.state.token_cache.forget_user(username)
 
 
 def require(role: Role) -> Callable[..., CurrentUser]:
-    def checker(user: Annotated[CurrentUser, Depends(get_current_user)]) -> CurrentUser:
+    async def checker(user: Annotated[CurrentUser, Depends(get_current_user)]) -> CurrentUser:
         if not user.role.allows(role):
             raise HTTPException(
                 status.HTTP_403_FORBIDDEN, f"this needs the {role.value} role; you are {user.role}"

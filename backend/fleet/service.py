@@ -15,6 +15,7 @@ import logging
 import math
 import time
 import uuid
+import zlib
 from collections import deque
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -126,6 +127,7 @@ class MowerLive:
     last_kept: tuple[float, float, float] | None = None  # x-or-lon, y-or-lat, t of the last kept track point
     replaying: bool = False
     dirty: bool = False  # telemetry not yet written to the database
+    snapshot_due: float = 0.0  # time.monotonic() when its telemetry is next written (0: not yet scheduled)
     _telemetry: dict[str, Any] | None = field(default=None, repr=False)
 
     @property
@@ -170,7 +172,6 @@ class FleetService:
         self._tasks: list[asyncio.Task] = []
         self._flush_lock = asyncio.Lock()
         self.db_ok = True
-        self._last_snapshot = 0.0
 
     # -- life cycle --------------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -550,10 +551,7 @@ class FleetService:
             batch = list(self.rows)
             new_ids, self.new_mowers = self.new_mowers, []
             now = time.monotonic()
-            snapshot = all_mowers or now - self._last_snapshot >= self.settings.mower_snapshot_s
-            if snapshot:
-                self._last_snapshot = now
-            dirty_mowers = [m for m in self.mowers.values() if m.dirty] if snapshot else []
+            dirty_mowers = self._snapshots_due(now, all_mowers)
             dirty_missions = [a for a in self.active.values() if a.dirty]
             if not (batch or new_ids or dirty_mowers or dirty_missions):
                 return
@@ -586,12 +584,28 @@ class FleetService:
                 self.db_ok = False
                 for x in (*dirty_mowers, *dirty_missions):
                     x.dirty = True
+                for m in dirty_mowers:
+                    m.snapshot_due = now  # written at the first flush that finds the database back
                 self.new_mowers.extend(new_ids)
                 return
             self.db_ok = True
             for _ in range(len(batch)):
                 self.rows.popleft()
             self.stats["stored"] += len(batch)
+
+    def _snapshots_due(self, now: float, all_mowers: bool) -> list[MowerLive]:
+        """The mowers whose telemetry snapshot is to be written now: each every mower_snapshot_s, but at its
+        own phase in that period, so a large fleet's snapshots are spread over the flushes rather than all
+        written in one burst (a 1000-row update holds the GIL and the connection for tens of ms)."""
+        period = self.settings.mower_snapshot_s
+        due = []
+        for m in self.mowers.values():
+            if m.snapshot_due == 0.0:
+                m.snapshot_due = now + period * (zlib.crc32(m.id.encode()) / 2**32)
+            if m.dirty and (all_mowers or m.snapshot_due <= now):
+                m.snapshot_due = now + period
+                due.append(m)
+        return due
 
     def _write(self, new_ids, points, mower_rows, mission_rows) -> None:
         with self.sf() as db:

@@ -9,7 +9,7 @@ from fastapi.security import OAuth2PasswordRequestForm
 from sqlalchemy import select
 
 from backend import audit
-from backend.api.deps import DB, CurrentUser, get_current_user
+from backend.api.deps import DB, CurrentUser, forget_tokens, get_current_user
 from backend.api.schemas import Token, UserOut
 from backend.auth import Role, create_token, decode_token, verify_password
 from backend.db.models import RevokedToken, User
@@ -61,3 +61,4 @@ def logout(request: Request, db: DB, user: Annotated[CurrentUser, Depends(get_cu
         db.add(RevokedToken(jti=claims.jti, expires_at=claims.expires_at))
     audit.record(db, user.username, "logout", "auth")
     db.commit()
+    forget_tokens(request, user.username)

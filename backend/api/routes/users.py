@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Request, status
 from sqlalchemy import func, select
 
 from backend import audit
-from backend.api.deps import DB, Admin
+from backend.api.deps import DB, Admin, forget_tokens
 from backend.api.schemas import UserCreate, UserOut
 from backend.auth import Role, hash_password
 from backend.db.models import User
@@ -42,7 +42,7 @@ def _get(db, username: str) -> User:
 
 
 @router.delete("/{username}", status_code=204)
-def delete_user(username: str, db: DB, admin: Admin) -> None:
+def delete_user(username: str, request: Request, db: DB, admin: Admin) -> None:
     user = _get(db, username)
     if user.role == Role.admin.value:
         admins = db.scalar(select(func.count()).select_from(User).where(User.role == Role.admin.value))
@@ -51,12 +51,14 @@ def delete_user(username: str, db: DB, admin: Admin) -> None:
     db.delete(user)
     audit.record(db, admin.username, "user.delete", username)
     db.commit()
+    forget_tokens(request, username)
 
 
 @router.post("/{username}/revoke-tokens", status_code=204)
-def revoke_tokens(username: str, db: DB, admin: Admin) -> None:
+def revoke_tokens(username: str, request: Request, db: DB, admin: Admin) -> None:
     """Every token issued to this user so far stops working."""
     user = _get(db, username)
     user.token_generation += 1
     audit.record(db, admin.username, "user.revoke_tokens", username)
     db.commit()
+    forget_tokens(request, username)
