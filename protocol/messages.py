@@ -12,7 +12,7 @@ import math
 from enum import StrEnum
 from typing import Annotated, Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 WIRE_VERSION = 1
 MAX_TELEMETRY_BYTES = 16 * 1024
@@ -25,6 +25,25 @@ MAX_COMMAND_BYTES = 64 * 1024
 INT32_MAX = 2**31 - 1
 Seq = Annotated[int, Field(ge=0, le=INT32_MAX)]
 Id = Annotated[int, Field(ge=0, le=INT32_MAX)]
+
+
+def _only_finite_numbers(value: dict[str, Any]) -> dict[str, Any]:
+    """Free-form JSON (GeoJSON, a reply's data) holds no NaN or infinity at any depth."""
+    stack: list[Any] = [value]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ValueError(f"{x} is not a finite number")
+        if isinstance(x, dict):
+            stack.extend(x.values())
+        elif isinstance(x, list | tuple):
+            stack.extend(x)
+    return value
+
+
+# pydantic's JSON parser accepts NaN and Infinity; typed float fields refuse them (allow_inf_nan=False),
+# free-form objects are checked by this
+FiniteJSON = Annotated[dict[str, Any], AfterValidator(_only_finite_numbers)]
 
 
 class ProtocolError(ValueError):
@@ -111,8 +130,8 @@ class MissionOrder(_Msg):
     mission_id: Id
     version: Id = 1
     origin: tuple[float, float]  # lon, lat of the local frame
-    field: dict[str, Any]  # GeoJSON Polygon/MultiPolygon in local metres (for the leave-the-field guard)
-    plan: dict[str, Any]  # plan FeatureCollection in local metres
+    field: FiniteJSON  # GeoJSON Polygon/MultiPolygon in local metres (for the leave-the-field guard)
+    plan: FiniteJSON  # plan FeatureCollection in local metres
     cut_width_m: float = Field(gt=0)
     min_turn_radius_m: float = Field(ge=0)
     speed_mps: float = Field(default=1.5, gt=0, le=5)
@@ -131,7 +150,7 @@ class MissionOrder(_Msg):
 class Reply(_Msg):
     accepted: bool
     reason: str = ""
-    data: dict[str, Any] = Field(default_factory=dict)
+    data: FiniteJSON = Field(default_factory=dict)
 
 
 class CommandName(StrEnum):

@@ -13,9 +13,16 @@ from pathlib import Path
 
 import httpx
 import pytest
+from hypothesis import settings
 from sqlalchemy import create_engine, text
 
 from backend.db.models import Base
+
+# The suite's fuzzers draw the same examples every run, so a red run is one anyone can repeat;
+# HYPOTHESIS_PROFILE=explore draws fresh ones (and the planner's own HYPOTHESIS_PROFILE=wide a thousand).
+settings.register_profile("suite", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("explore" if os.environ.get("HYPOTHESIS_PROFILE") in ("explore", "wide") else "suite")
 
 PG_ADMIN_URL = os.environ.get("MOWFLEET_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgresql").split(",") if b]

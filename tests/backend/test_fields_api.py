@@ -191,16 +191,16 @@ def test_unknown_field_is_404(client, admin_headers):
 def test_database_unavailable_answers_503_with_a_clear_message(client, admin_headers, app):
     from backend.db.session import make_engine, make_session_factory
 
-    good = app.state.session_factory
+    good = app.state.session_factory, app.state.read_session_factory
     dead = make_engine("postgresql+psycopg://nobody@127.0.0.1:1/nothing?connect_timeout=2")
-    app.state.session_factory = make_session_factory(dead)
+    app.state.session_factory = app.state.read_session_factory = make_session_factory(dead)
     try:
         r = client.get("/api/v1/fields", headers=admin_headers)
         assert r.status_code == 503
         assert "database unavailable" in r.json()["detail"]
         assert r.headers.get("retry-after") == "5"
     finally:
-        app.state.session_factory = good
+        app.state.session_factory, app.state.read_session_factory = good
         dead.dispose()
     assert client.get("/api/v1/fields", headers=admin_headers).status_code == 200
 

@@ -104,3 +104,14 @@ def test_deeply_nested_json_is_refused(model, payload):
 def test_oversized_payload_is_refused_before_parsing(model):
     with pytest.raises(m.ProtocolError, match="exceeds the limit"):
         m.decode(model, b"[" * (LIMIT + 1), LIMIT)
+
+
+@pytest.mark.parametrize("bad", ["Infinity", "-Infinity", "NaN"])
+def test_non_finite_numbers_deep_in_free_form_json_are_refused(bad):
+    raw = json.loads(m.encode(VALID[m.MissionOrder]))
+    raw["field"] = {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, float(bad)], [0, 0]]]}
+    with pytest.raises(m.ProtocolError, match="not a finite number"):
+        m.decode(m.MissionOrder, json.dumps(raw).encode(), m.MAX_MISSION_BYTES)
+    reply = {"v": 1, "accepted": True, "data": {"": float(bad)}}
+    with pytest.raises(m.ProtocolError, match="not a finite number"):
+        m.decode(m.Reply, json.dumps(reply).encode(), LIMIT)
