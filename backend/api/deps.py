@@ -13,7 +13,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.token_cache import TokenCache
-from backend.auth import Role, TokenError, decode_token
+from backend.auth import Role, TokenClaims, TokenError, decode_token
 from backend.db.models import RevokedToken, User
 
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
@@ -55,14 +55,19 @@ def _unauthorized(message: str) -> HTTPException:
     return HTTPException(status.HTTP_401_UNAUTHORIZED, message, headers={"WWW-Authenticate": "Bearer"})
 
 
-def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUser:
+def token_claims(secret: str, token: str | None) -> TokenClaims:
+    """The token's signed claims, or a 401 that says what is wrong with it."""
     if not token:
         raise _unauthorized("not authenticated: send a bearer token from POST /api/v1/auth/token")
     try:
-        claims = decode_token(secret, token)
+        return decode_token(secret, token)
     except TokenError as exc:
         raise _unauthorized(str(exc)) from exc
-    # one round trip: every request pays for it
+
+
+def user_of(db: Session, claims: TokenClaims) -> CurrentUser:
+    """The claims' user, if it still exists and the token is not revoked (one round trip: every request
+    that misses the token cache pays for it)."""
     revoked = select(RevokedToken.jti).where(RevokedToken.jti == claims.jti).exists()
     row = db.execute(
         select(User.role, User.token_generation, revoked).where(User.username == claims.username)
@@ -75,6 +80,10 @@ def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUs
     return CurrentUser(username=claims.username, role=Role(role), jti=claims.jti)
 
 
+def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUser:
+    return user_of(db, token_claims(secret, token))
+
+
 async def get_current_user(
     request: Request, db: DB, token: Annotated[str | None, Depends(oauth2_scheme)]
 ) -> CurrentUser:
@@ -82,13 +91,9 @@ async def get_current_user(
     cache: TokenCache = request.app.state.token_cache
     if token and (user := cache.get(token)) is not None:
         return user
-    secret = request.app.state.secret_key
-    try:
-        claims = decode_token(secret, token) if token else None
-    except TokenError as exc:
-        raise _unauthorized(str(exc)) from exc
-    epoch = cache.epoch(claims.username) if claims else 0
-    user = await anyio.to_thread.run_sync(authenticate_token, db, secret, token)
+    claims = token_claims(request.app.state.secret_key, token)
+    epoch = cache.epoch(claims.username)
+    user = await anyio.to_thread.run_sync(user_of, db, claims)
     cache.put(token, user, claims.expires_at.timestamp(), epoch)
     return user
 
