@@ -66,7 +66,8 @@ PAGE_PROBE = """
         try { return fn.call(this, ev); } finally {
           probe.handlerMs += performance.now() - t0;
           probe.messages += 1;
-          if (typeof ev.data === "string" && ev.data.startsWith('{"type":"telemetry"')) probe.telemetry += 1;
+          // a frame is one message or, batched, a JSON array of them
+          if (typeof ev.data === "string") probe.telemetry += ev.data.split('{"type":"telemetry"').length - 1;
         }
       });
     },
