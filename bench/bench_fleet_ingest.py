@@ -24,6 +24,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import httpx
@@ -46,7 +47,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def fresh_database(url: str) -> tuple[str, object]:
+def fresh_database(url: str) -> tuple[str, Callable[[], None]]:
     """A new, empty database on the server of `url`, and the function that drops it."""
     name = f"mowfleet_bench_{os.getpid()}_{int(time.time())}"
     admin = create_engine(url, isolation_level="AUTOCOMMIT")

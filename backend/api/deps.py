@@ -33,8 +33,8 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
     async with request.app.state.db_slots:
         # A read needs no transaction: in autocommit, PostgreSQL is spared the BEGIN and ROLLBACK round
         # trips that would otherwise be most of a small GET's time with the database.
-        factory = request.app.state.read_session_factory if request.method in READS else None
-        db = (factory or request.app.state.session_factory)()
+        state = request.app.state
+        db = (state.read_session_factory if request.method in READS else state.session_factory)()
         try:
             yield db
         finally:

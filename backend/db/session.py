@@ -49,9 +49,12 @@ def make_engine(url: str, pool: dict[str, int] | None = None) -> Engine:
             cur.close()
 
         return engine
-    query = make_url(url).query
-    postgres = make_url(url).get_backend_name() == "postgresql"
-    connect_args = {k: v for k, v in POSTGRES_CONNECT_ARGS.items() if postgres and k not in query}
+    parsed = make_url(url)
+    connect_args = (
+        {k: v for k, v in POSTGRES_CONNECT_ARGS.items() if k not in parsed.query}
+        if parsed.get_backend_name() == "postgresql"
+        else {}
+    )
     return create_engine(
         url, pool_pre_ping=True, pool_timeout=POOL_TIMEOUT_S, connect_args=connect_args, **pool
     )
