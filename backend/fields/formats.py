@@ -164,11 +164,21 @@ def rtk_fixes_from_nmea(raw: bytes) -> list[tuple[float, float]]:
 
 
 def _close_loop(xy: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """The loop up to where it comes back nearest its start: a driver who overshoots the start point does not
-    make the boundary cross itself."""
+    """The first loop: the track up to where it first comes back nearest its start after having gone round.
+
+    A driver who overshoots the start point, or goes round a second time, does not make the boundary cross
+    itself. "Gone round" is having come within 10 % of the track's greatest distance from the start; "back" is
+    the nearest point of the first stretch that is then close to the start again (within
+    LOOP_CLOSE_TOLERANCE_M, or half that greatest distance on a loop too small for it)."""
     d = [math.dist(xy[0], p) for p in xy]
-    far = max(range(len(d)), key=d.__getitem__)
-    back = min(range(far, len(d)), key=d.__getitem__)
+    close = min(LOOP_CLOSE_TOLERANCE_M, 0.5 * max(d))
+    away = next(i for i, di in enumerate(d) if di >= 0.9 * max(d))
+    near = next((i for i in range(away, len(d)) if d[i] <= close), None)
+    if near is None:  # it never came back: keep the nearest return, which boundary_from_track refuses
+        back = min(range(away, len(d)), key=d.__getitem__)
+        return xy[: back + 1]
+    end = next((i for i in range(near, len(d)) if d[i] > close), len(d))
+    back = min(range(near, end), key=d.__getitem__)
     return xy[: back + 1]
 
 

@@ -172,3 +172,21 @@ def test_a_loop_that_ends_across_its_start_is_closed_and_a_figure_eight_is_refus
     ]
     with pytest.raises(GeometryError, match="crosses itself at"):
         boundary_from_track(eight)
+
+
+def test_a_boundary_driven_round_more_than_once_is_its_first_loop():
+    """An operator who drives on past the start, even round a second time, gets the loop once."""
+    from backend.fields.formats import boundary_from_track
+
+    r = 3.43  # the recording test's circle: 25 degrees of steering on a 1.6 m wheelbase
+    for turns in (1.05, 1.5, 1.95, 2.6):
+        n = int(400 * turns)
+        wobble = [0.01 * math.sin(37.0 * k) for k in range(n)]  # a centimetre of GNSS noise
+        angle = [2 * math.pi * k / 400 for k in range(n)]
+        loop = [
+            FRAME.to_wgs84((r + w) * math.cos(a), (r + w) * math.sin(a))
+            for w, a in zip(wobble, angle, strict=True)
+        ]
+        ring = boundary_from_track(loop)["coordinates"][0]
+        area = Polygon(FRAME.coords_to_local(ring)).area
+        assert abs(area - math.pi * r**2) / (math.pi * r**2) < 0.05, turns

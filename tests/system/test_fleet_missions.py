@@ -110,8 +110,9 @@ def test_boundary_recorded_by_driving_becomes_a_field(system):
     steer = 25.0
     radius = 1.6 / math.tan(math.radians(steer))
     start = system.ok("GET", "/mowers/m1")["telemetry"]
-    # hold the "drive" button: the command is repeated, each one good for 2 s of the mower's time
-    deadline = time.monotonic() + 60
+    # hold the "drive" button: the command is repeated, each one good for 2 s of the mower's time; on a slow
+    # machine the polled distance falls behind and the mower drives past its start (the recorder allows it)
+    deadline = time.monotonic() + 240
     travelled, last = 0.0, start
     while travelled < 2 * math.pi * radius + 1.0 and time.monotonic() < deadline:
         system.ok(
