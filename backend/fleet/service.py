@@ -163,11 +163,13 @@ class FleetService:
         self.mowers: dict[str, MowerLive] = {}
         self.active: dict[int, ActiveMission] = {}
         self.rows: deque[tuple] = deque()  # track points (TRACK_COLUMNS) not yet written
+        self._writing: list[tuple] = []  # the batch a flush is writing now (out of self.rows)
         self.unapproved = 0  # mowers heard of that no admin approved
         self._refusals: dict[tuple[str, str], tuple[float, int]] = {}  # last report, refusals since
         self.new_mowers: list[str] = []  # mower ids heard for the first time, not yet written
         self.stats = {"received": 0, "ingested": 0, "duplicates": 0, "invalid": 0, "replayed": 0, "stored": 0}
         self.stats["refused_unknown"] = 0
+        self.stats["dropped"] = 0  # track points dropped because the buffer was full
         self.latency_ms: deque[float] = deque(maxlen=100_000)
         self._tasks: list[asyncio.Task] = []
         self._flush_lock = asyncio.Lock()
@@ -388,9 +390,7 @@ class FleetService:
         ):
             return
         m.last_kept = (x, y, t.t)
-        if len(self.rows) >= MAX_BUFFERED_ROWS:
-            self.rows.popleft()
-            log.error("track buffer full: the oldest buffered point was dropped")
+        self._make_room(1)
         self.rows.append(
             (
                 m.id,
@@ -548,12 +548,11 @@ class FleetService:
     async def flush(self, all_mowers: bool = False) -> None:
         """Writes buffered track points, mission progress and (every mower_snapshot_s) mower snapshots."""
         async with self._flush_lock:
-            batch = list(self.rows)
             new_ids, self.new_mowers = self.new_mowers, []
             now = time.monotonic()
             dirty_mowers = self._snapshots_due(now, all_mowers)
             dirty_missions = [a for a in self.active.values() if a.dirty]
-            if not (batch or new_ids or dirty_mowers or dirty_missions):
+            if not (self.rows or new_ids or dirty_mowers or dirty_missions):
                 return
             for x in (*dirty_mowers, *dirty_missions):
                 x.dirty = False
@@ -576,22 +575,56 @@ class FleetService:
                 }
                 for a in dirty_missions
             ]
+            # the batch leaves the buffer while it is written: what the buffer drops meanwhile (when
+            # full) is never a row of this batch, and what arrives meanwhile is never counted as stored
+            batch, self.rows = list(self.rows), deque()
+            self._writing = batch
+            write = asyncio.ensure_future(
+                asyncio.to_thread(self._write, new_ids, batch, mower_rows, mission_rows)
+            )
             try:
-                await asyncio.to_thread(self._write, new_ids, batch, mower_rows, mission_rows)
-            except (SQLAlchemyError, OSError) as exc:
-                if self.db_ok:
-                    log.error("database unavailable, %d track points buffered: %s", len(batch), exc)
-                self.db_ok = False
-                for x in (*dirty_mowers, *dirty_missions):
-                    x.dirty = True
-                for m in dirty_mowers:
-                    m.snapshot_due = now  # written at the first flush that finds the database back
-                self.new_mowers.extend(new_ids)
-                return
+                await asyncio.shield(write)
+            except asyncio.CancelledError:
+                # cancelled mid-write (at stop): the write's thread goes on regardless, so wait for it,
+                # and its rows are counted once, as written or put back
+                await asyncio.wait([write])
+                raise
+            except (SQLAlchemyError, OSError):
+                pass  # the database is away: the batch stays buffered (below)
+            finally:
+                error = write.exception()
+                self._written(batch, error)
+                if error is not None:
+                    for x in (*dirty_mowers, *dirty_missions):
+                        x.dirty = True
+                    for m in dirty_mowers:
+                        m.snapshot_due = now  # written at the first flush that finds the database back
+                    self.new_mowers.extend(new_ids)
+
+    def _written(self, batch: list[tuple], exc: BaseException | None) -> None:
+        """The outcome of writing `batch`: counted as stored, or back in front of the buffer."""
+        self._writing = []
+        if exc is None:
             self.db_ok = True
-            for _ in range(len(batch)):
-                self.rows.popleft()
             self.stats["stored"] += len(batch)
+            return
+        if self.db_ok:
+            log.error("database unavailable, %d track points buffered: %s", len(batch), exc)
+        self.db_ok = False
+        self.rows.extendleft(reversed(batch))  # in front of what arrived meanwhile
+        self._make_room(0)
+
+    def _make_room(self, n: int) -> None:
+        """Drops the oldest buffered track points so that n more fit in MAX_BUFFERED_ROWS (counting the
+        batch being written, which stays whole)."""
+        over = len(self.rows) + len(self._writing) + n - MAX_BUFFERED_ROWS
+        if over <= 0:
+            return
+        over = min(over, len(self.rows))
+        for _ in range(over):
+            self.rows.popleft()
+        self.stats["dropped"] += over
+        log.error("track buffer full: the oldest %d buffered points were dropped", over)
 
     def _snapshots_due(self, now: float, all_mowers: bool) -> list[MowerLive]:
         """The mowers whose telemetry snapshot is to be written now: each every mower_snapshot_s, but at its
