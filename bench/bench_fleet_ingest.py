@@ -1,11 +1,17 @@
 """Telemetry ingest benchmark: N mowers at F Hz into one backend process, watched over the WebSocket.
 
     .venv/bin/python bench/bench_fleet_ingest.py [--mowers 1000] [--hz 5] [--seconds 30] [--database URL]
+        [--api-clients 100] [--baseline-seconds 5] [--json OUT]
 
 Runs the real backend (`mowfleet serve`) as its own process, a load generator publishing telemetry for many
 mower ids over Zenoh TCP on 127.0.0.1, a raw Zenoh subscriber (the receive rate Zenoh itself delivers) and a
 WebSocket client of /api/v1/live; prints samples lost, publish-to-WebSocket latency, the backend's CPU per
 sample and the ratio of its ingest rate to the raw Zenoh receive rate measured in the same run.
+
+Loss is counted against what the publisher sent: every (mower, seq) of the run's boot is looked for in the
+rows read back from the database and among the messages the WebSocket client received. With --api-clients
+the REST clients first run alone for --baseline-seconds (the unloaded row of the table), then during the
+telemetry.
 
 With a PostgreSQL --database URL the run gets a database of its own on that server, made for it and
 dropped after it, so every run starts from the same empty schema.
@@ -67,6 +73,19 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def thread_cpu_seconds(pid: int) -> dict[str, float]:
+    """CPU seconds of a process's threads, summed by thread name (Zenoh's Rust threads included)."""
+    out: dict[str, float] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # the thread ended
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return out
+
+
 GENERATOR = r"""
 import json, sys, time, uuid, zenoh
 sys.path.insert(0, sys.argv[5])
@@ -90,7 +109,8 @@ for k in range(int(seconds * hz)):
     for i, p in enumerate(pubs):
         p.put(tmpl % (i, k, time.time(), 8.0 + i * 1e-5, 47.0 + k * 1e-6))
         sent += 1
-print(json.dumps({"sent": sent, "seconds": time.time() - start}))
+out = {"sent": sent, "seconds": time.time() - start, "boot": boot, "per_mower": int(seconds * hz)}
+print(json.dumps(out))
 for p in pubs:
     p.undeclare()
 s.close()
@@ -130,7 +150,7 @@ API_PATHS = [
 
 async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
     """n clients, each sending one request after another (the operators' browsers and scripts)."""
-    out: dict = {"latency_ms": [], "errors": 0, "requests": 0}
+    out: dict = {"latency_ms": [], "errors": 0, "requests": 0, "answered": 0}
     limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
     async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10, limits=limits) as c:
         end = time.monotonic() + seconds
@@ -138,6 +158,7 @@ async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
         async def one(k: int) -> None:
             await asyncio.sleep(k / n)  # independent clients: their polls are spread over the second
             i = k
+            answered = False
             while time.monotonic() < end:
                 path = API_PATHS[i % len(API_PATHS)]
                 i += 1
@@ -150,7 +171,9 @@ async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
                 out["latency_ms"].append((time.perf_counter() - t0) * 1000)
                 out["requests"] += 1
                 out["errors"] += 0 if ok else 1
+                answered = answered or ok
                 await asyncio.sleep(1.0)  # a client polls about once a second, like the map UI
+            out["answered"] += answered
 
         await asyncio.gather(*(one(k) for k in range(n)))
     return out
@@ -161,6 +184,50 @@ def api_process(base: str, headers: dict, n: int, seconds: float, results) -> No
     results.put(asyncio.run(api_clients(base, headers, n, seconds)) if n > 0 else {})
 
 
+def pct(values: list[float], q: float) -> float:
+    v = sorted(values)
+    return v[min(len(v) - 1, int(q * len(v)))] if v else float("nan")
+
+
+def run_api_clients(ctx, base: str, headers: dict, n: int, seconds: float):
+    """Starts n REST clients in their own process; returns a function that waits for their results."""
+    results = ctx.Queue()
+    proc = ctx.Process(target=api_process, args=(base, headers, n, seconds, results))
+    proc.start()
+
+    def result() -> dict:
+        out = results.get(timeout=seconds + 300)
+        proc.join(60)
+        return out
+
+    return result
+
+
+def stored_samples(url: str, boot: str) -> list[tuple[str, int]]:
+    """(mower id, seq) of every track point of this run's boot, read back from the database."""
+    engine = create_engine(url)
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(
+                text("SELECT mower_id, seq FROM track_points WHERE boot = :b"), {"b": boot}
+            ).all()
+    finally:
+        engine.dispose()
+    return [(m, s) for m, s in rows]
+
+
+def wait_stored(base: str, headers: dict, before: int, expected: int, quiet_s: float = 30.0) -> None:
+    """Until the backend has stored `expected` more points, or stored nothing new for quiet_s."""
+    last, since = -1, time.monotonic()
+    while time.monotonic() - since < quiet_s:
+        stored = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()["stored"]
+        if stored - before >= expected:
+            return
+        if stored != last:
+            last, since = stored, time.monotonic()
+        time.sleep(0.5)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--mowers", type=int, default=1000)
@@ -168,6 +235,9 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--database", default="", help="database URL (default: SQLite in a temp dir)")
     ap.add_argument("--api-clients", type=int, default=0, help="concurrent REST clients (1 request/s each)")
+    ap.add_argument(
+        "--baseline-seconds", type=float, default=5.0, help="REST clients alone first, for this long"
+    )
     ap.add_argument("--json", default="", help="also write the counts and latencies to this file")
     args = ap.parse_args()
 
@@ -180,26 +250,39 @@ def main() -> int:
         "MOWFLEET_ADMIN_PASSWORD": "bench-admin-pw",
         "MOWFLEET_ZENOH_LISTEN": endpoint,
         "MOWFLEET_SIM_MOWERS": "0",
+        # every sample a track point, so what was published can be compared with the database row by row
+        "MOWFLEET_TRACK_RESOLUTION_M": "0",
     }
     fresh = fresh_database(args.database) if args.database.startswith("postgresql") else None
-    if args.database:
-        env["MOWFLEET_DATABASE_URL"] = fresh[0] if fresh else args.database
+    db_url = fresh[0] if fresh else (args.database or f"sqlite:///{tmp / 'mowfleet.db'}")
+    env["MOWFLEET_DATABASE_URL"] = db_url
     log = (tmp / "server.log").open("w")
     server = subprocess.Popen(
         [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
     )
     base = f"http://127.0.0.1:{port}"
+    baseline: dict = {}
+    api_out: dict = {}
     try:
-        for _ in range(150):
+        for _ in range(300):
             try:
                 if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
                     break
             except httpx.HTTPError:
                 time.sleep(0.2)
         token = httpx.post(
-            f"{base}/api/v1/auth/token", data={"username": "admin", "password": "bench-admin-pw"}
+            f"{base}/api/v1/auth/token",
+            data={"username": "admin", "password": "bench-admin-pw"},
+            timeout=60,
         ).json()["access_token"]
         headers = {"Authorization": f"Bearer {token}"}
+        ctx = multiprocessing.get_context("spawn")
+
+        baseline_cpu = 0.0
+        if args.api_clients and args.baseline_seconds > 0:  # the REST clients alone: what load costs
+            c0 = cpu_seconds(server.pid)
+            baseline = run_api_clients(ctx, base, headers, args.api_clients, args.baseline_seconds)()
+            baseline_cpu = cpu_seconds(server.pid) - c0
 
         raw = {"n": 0, "first": None, "last": None}
 
@@ -224,70 +307,53 @@ def main() -> int:
         while not ws_out.get("connected"):
             time.sleep(0.05)
 
-        stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
-        ctx = multiprocessing.get_context("spawn")
-        api_results = ctx.Queue()
-        api_proc = ctx.Process(
-            target=api_process, args=(base, headers, args.api_clients, args.seconds + 1.0, api_results)
+        stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
+        api_result = (
+            run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0)
+            if args.api_clients
+            else dict
         )
-        api_proc.start()
-        cpu0 = cpu_seconds(server.pid)
-        if os.environ.get("BENCH_PROFILE"):
-            subprocess.Popen(
-                [
-                    "py-spy",
-                    "record",
-                    "-d",
-                    str(int(args.seconds)),
-                    "-o",
-                    os.environ["BENCH_PROFILE"],
-                    "-f",
-                    "raw",
-                    "-p",
-                    str(server.pid),
-                    "-t",
-                ]
-            )
+        cpu0, threads0 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
+        if os.environ.get("BENCH_PROFILE"):  # py-spy's raw stacks of the backend during the run
+            spy = [BIN / "py-spy", "record", "-d", str(int(args.seconds)), "-o", os.environ["BENCH_PROFILE"]]
+            subprocess.Popen([*spy, "-f", "raw", "-p", str(server.pid), "-t"])
         gen = subprocess.run(
             [
                 sys.executable,
                 "-c",
                 GENERATOR,
                 endpoint,
-                str(args.mowers),
-                str(args.hz),
-                str(args.seconds),
-                str(ROOT),
+                *map(str, (args.mowers, args.hz, args.seconds, ROOT)),
             ],
             capture_output=True,
             text=True,
             check=True,
         )
         generated = json.loads(gen.stdout.strip().splitlines()[-1])
-        api_out = api_results.get(timeout=60)
-        api_proc.join(30)
-        time.sleep(3.0)  # let the pipeline drain
-        cpu1 = cpu_seconds(server.pid)
-        stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers).json()
+        api_out = api_result()
+        wait_stored(base, headers, stats0["stored"], generated["sent"])
+        cpu1, threads1 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
+        stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
         stop.set()
-        ws_thread.join(10)
+        ws_thread.join(30)
         raw_sub.undeclare()
         sub_session.close()
+        rows_back = stored_samples(db_url, generated["boot"])
     finally:
         server.terminate()
-        server.wait(20)
+        server.wait(30)
         if fresh:
             fresh[1]()
 
     sent = generated["sent"]
+    published = {(f"load-{i:04d}", k) for i in range(args.mowers) for k in range(generated["per_mower"])}
+    stored_set = set(rows_back)
+    lost_db = len(published - stored_set)
     ingested = stats1["ingested"] - stats0["ingested"]
     counts = ws_out.get("counts", {})
-    ws_received = sum(len(v) for v in counts.values())
-    lat = sorted(ws_out.get("latency_ms", []))
-
-    def pct(q):
-        return lat[min(len(lat) - 1, int(q * len(lat)))] if lat else float("nan")
-
+    ws_set = {(m, k) for m, seqs in counts.items() for k in seqs}
+    lost_ws = len(published - ws_set)
+    lat = ws_out.get("latency_ms", [])
     raw_rate = raw["n"] / (raw["last"] - raw["first"]) if raw["n"] > 1 else float("nan")
     ingest_rate = ingested / generated["seconds"]
     cpu = cpu1 - cpu0
@@ -296,12 +362,15 @@ def main() -> int:
         ("samples published", sent),
         ("raw Zenoh subscriber received", raw["n"]),
         ("backend ingested", ingested),
-        ("samples lost (published - ingested)", sent - ingested),
-        ("WebSocket client received", ws_received),
-        ("samples lost on the WebSocket", sent - ws_received),
+        ("samples lost in the database (published, not read back)", lost_db),
+        (
+            "rows read back: not published / stored twice",
+            f"{len(stored_set - published)} / {len(rows_back) - len(stored_set)}",
+        ),
+        ("samples lost on the WebSocket (published, not received)", lost_ws),
         (
             "publish -> WebSocket latency p50 / p99 / max (ms)",
-            f"{pct(0.5):.1f} / {pct(0.99):.1f} / {pct(1.0):.1f}",
+            f"{pct(lat, 0.5):.1f} / {pct(lat, 0.99):.1f} / {pct(lat, 1.0):.1f}",
         ),
         (
             "publish -> backend ingest latency p50 / p99 (ms, backend's own)",
@@ -312,33 +381,64 @@ def main() -> int:
         ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}"),
         ("backend CPU per sample (us)", f"{cpu / max(ingested, 1) * 1e6:.1f}"),
         ("backend CPU (core share during the run)", f"{cpu / generated['seconds']:.2f}"),
-        ("track points stored", stats1["stored"] - stats0["stored"]),
+        (
+            "backend CPU by thread (us per sample)",
+            ", ".join(
+                f"{name} {used / max(ingested, 1) * 1e6:.1f}"
+                for name, used in sorted(
+                    ((n, threads1[n] - threads0.get(n, 0.0)) for n in threads1), key=lambda x: -x[1]
+                )[:6]
+            ),
+        ),
         (
             "invalid / duplicates",
             f"{stats1['invalid'] - stats0['invalid']} / {stats1['duplicates'] - stats0['duplicates']}",
         ),
     ]
-    if args.api_clients:
-        alat = sorted(api_out["latency_ms"])
 
-        def apct(q):
-            return alat[min(len(alat) - 1, int(q * len(alat)))] if alat else float("nan")
-
-        rows += [
-            ("REST clients (concurrent)", args.api_clients),
-            ("REST requests / errors", f"{api_out['requests']} / {api_out['errors']}"),
-            ("REST latency p50 / p99 / max (ms)", f"{apct(0.5):.1f} / {apct(0.99):.1f} / {apct(1.0):.1f}"),
+    def rest_rows(name: str, out: dict, cpu_s: float | None) -> list[tuple[str, object]]:
+        a = out.get("latency_ms", [])
+        got = [
+            (
+                f"REST {name}: requests / errors / clients answered",
+                f"{out.get('requests', 0)} / {out.get('errors', 0)} / {out.get('answered', 0)} of "
+                f"{args.api_clients}",
+            ),
+            (
+                f"REST {name}: latency p50 / p99 / max (ms)",
+                f"{pct(a, 0.5):.1f} / {pct(a, 0.99):.1f} / {pct(a, 1.0):.1f}",
+            ),
         ]
+        if cpu_s is not None:
+            got.append(
+                (
+                    f"REST {name}: backend CPU per request (ms)",
+                    f"{cpu_s / max(out.get('requests', 0), 1) * 1e3:.2f}",
+                )
+            )
+        return got
+
+    if baseline:
+        rows += rest_rows(f"alone ({args.baseline_seconds:g} s, no telemetry)", baseline, baseline_cpu)
+    if args.api_clients:
+        rows += rest_rows("under the fleet's telemetry", api_out, None)
     if args.json:
         result = {
             "published": sent,
             "ingested": ingested,
             "stored": stats1["stored"] - stats0["stored"],
-            "websocket_received": ws_received,
+            "lost_in_database": lost_db,
+            "not_published_but_stored": len(stored_set - published),
+            "stored_twice": len(rows_back) - len(stored_set),
+            "websocket_received": len(ws_set),
+            "lost_on_websocket": lost_ws,
             "invalid": stats1["invalid"] - stats0["invalid"],
+            "api_clients": args.api_clients,
+            "api_clients_answered": api_out.get("answered", 0),
             "api_requests": api_out.get("requests", 0),
             "api_errors": api_out.get("errors", 0),
-            "api_latency_ms_p99": apct(0.99) if args.api_clients else None,
+            "api_latency_ms_p99": pct(api_out.get("latency_ms", []), 0.99),
+            "cpu_us_per_sample": cpu / max(ingested, 1) * 1e6,
         }
         Path(args.json).write_text(json.dumps(result))
     width = max(len(r[0]) for r in rows)
