@@ -1,7 +1,9 @@
 """The backend's one Zenoh session: presence, telemetry and events in; missions and commands out.
 
-Zenoh callbacks run on Zenoh's threads: they only put the raw sample on a queue and return (never block,
-never call Zenoh from a callback). The fleet service drains the queue on the event loop.
+Telemetry, the bulk of the traffic, waits in a Zenoh ring channel (in Rust, no Python per sample until it
+is taken) and the fleet service takes it in batches on the event loop. Events and presence go through
+callbacks on Zenoh's threads, which only put the raw sample on a queue and return (never block, never call
+Zenoh from a callback); the fleet service drains that queue on the event loop too.
 """
 
 from __future__ import annotations
@@ -22,10 +24,11 @@ from protocol.zenoh_config import session_config
 log = logging.getLogger("mowfleet.link")
 
 HEARTBEAT_PERIOD_S = 0.5
-# Samples waiting for the fleet service; past this many (20 s of a thousand mowers at 5 Hz) new samples
-# are dropped and counted, and telemetry comes back later through the mowers' replay.
+# Samples waiting for the fleet service; past this many (20 s of a thousand mowers at 5 Hz) events are
+# dropped and counted, and telemetry drops its oldest, which comes back later through the mowers' replay.
 MAX_INBOX = 100_000
-MAX_PAYLOAD = {"telemetry": MAX_TELEMETRY_BYTES, "event": MAX_EVENT_BYTES}
+MAX_KEY_CACHE = 20_000  # telemetry keys whose mower id is known (made-up ids must not grow it for ever)
+MAX_PAYLOAD = {"event": MAX_EVENT_BYTES}
 
 
 @dataclass(frozen=True)
@@ -50,9 +53,13 @@ class FleetLink:
             password=password,
         )
         self.session = zenoh.open(cfg)
+        self._ids: dict[str, str | None] = {}  # telemetry key -> mower id (None: not a valid one)
         self._decls: list = []
         self._decls.append(self.session.liveliness().declare_token(keys.SERVER_ALIVE))
-        self._decls.append(self.session.declare_subscriber(keys.ALL_TELEMETRY, self._on_telemetry))
+        self._telemetry = self.session.declare_subscriber(
+            keys.ALL_TELEMETRY, zenoh.handlers.RingChannel(MAX_INBOX)
+        )
+        self._decls.append(self._telemetry)
         self._decls.append(self.session.declare_subscriber(keys.ALL_EVENTS, self._on_event))
         self._decls.append(
             self.session.liveliness().declare_subscriber(keys.ALL_ALIVE, self._on_alive, history=True)
@@ -81,8 +88,28 @@ class FleetLink:
             return
         self.inbox.put(Incoming(kind, mower_id, payload, time.time()))
 
-    def _on_telemetry(self, sample: zenoh.Sample) -> None:
-        self._put("telemetry", sample)
+    # -- telemetry (the event loop): taken in batches ----------------------------------------------------
+    def take_telemetry(self, limit: int) -> list[tuple[str, bytes]]:
+        """Up to `limit` waiting telemetry samples as (mower id, payload), oldest first; samples on a key
+        with no valid mower id, or too large to be one of ours, are counted in `rejected` instead."""
+        out: list[tuple[str, bytes]] = []
+        recv, ids = self._telemetry.try_recv, self._ids
+        for _ in range(limit):
+            sample = recv()
+            if sample is None:
+                break
+            key = str(sample.key_expr)
+            mower_id = ids.get(key, "")
+            if mower_id == "":
+                if len(ids) >= MAX_KEY_CACHE:
+                    ids.clear()
+                mower_id = ids[key] = keys.mower_id_of(key)
+            payload = sample.payload
+            if mower_id is None or len(payload) > MAX_TELEMETRY_BYTES:
+                self.rejected += 1
+                continue
+            out.append((mower_id, payload.to_bytes()))
+        return out
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         self._put("event", sample)

@@ -13,6 +13,7 @@ import contextlib
 import json
 import logging
 import math
+import operator
 import time
 import uuid
 import zlib
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import bindparam, func, select, update
 from sqlalchemy.exc import DBAPIError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -30,13 +31,13 @@ from backend.config import Settings
 from backend.db.models import Alert, FieldRecord, MissionRecord, MowerRecord, PlanRecord, TrackPoint
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet.coverage import CoverageGrid
-from backend.fleet.hub import LiveHub, telemetry_message
+from backend.fleet.hub import LiveHub, telemetry_prefix, telemetry_suffix
+from backend.fleet.ingest import WireTelemetry, decode_telemetry, encode_telemetry
 from backend.fleet.link import FleetLink, Incoming
 from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
 from protocol import keys
 from protocol.messages import (
     MAX_EVENT_BYTES,
-    MAX_TELEMETRY_BYTES,
     Command,
     CommandName,
     Event,
@@ -47,7 +48,6 @@ from protocol.messages import (
     ReplayRequest,
     Reply,
     Status,
-    Telemetry,
     decode,
     encode,
     plan_hash,
@@ -56,8 +56,10 @@ from protocol.messages import (
 log = logging.getLogger("mowfleet.fleet")
 
 MAX_MISSING = 50_000
-# Samples handled per turn of the event loop (~5 ms of work): requests and WebSocket senders run between.
+# Events and telemetry samples handled per turn of the event loop (a few ms of work at most): requests and
+# WebSocket senders run between turns.
 DRAIN_CHUNK = 64
+TELEMETRY_CHUNK = 256
 REFUSAL_LOG_EVERY_S = 10.0
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
@@ -81,6 +83,21 @@ TRACK_COLUMNS = (
 )
 
 
+_BY_MOWER = operator.itemgetter(0, 2, 3)  # mower_id, boot, seq
+_MOWERS = MowerRecord.__table__
+# a mower's snapshot: one statement executed for many mowers (Core, none of the ORM's work per row)
+_SNAPSHOT = (
+    update(_MOWERS)
+    .where(_MOWERS.c.id == bindparam("b_id"))
+    .values(
+        last_telemetry=bindparam("b_telemetry"),
+        boot=bindparam("b_boot"),
+        last_seq=bindparam("b_seq"),
+        last_seen=bindparam("b_seen"),
+    )
+)
+
+
 def _insert_track_points(db: Session, rows: list[tuple]) -> None:
     """The hot path of ingest, kept short so it holds the GIL briefly: PostgreSQL's COPY (rows written by
     psycopg's C code), elsewhere one executemany through the driver; both in the session's transaction."""
@@ -95,6 +112,7 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
         except conn.dialect.loaded_dbapi.Error as exc:  # the driver's own: as SQLAlchemy would raise it
             raise DBAPIError.instance(copy, None, exc, conn.dialect.loaded_dbapi.Error) from exc
         return
+    rows = sorted(rows, key=_BY_MOWER)  # SQLite's index of (mower, boot, seq) grows in order: ~25 % less CPU
     mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"
     sql = (
         f"INSERT INTO track_points ({', '.join(TRACK_COLUMNS)}) "
@@ -128,7 +146,11 @@ class MowerLive:
     replaying: bool = False
     dirty: bool = False  # telemetry not yet written to the database
     snapshot_due: float = 0.0  # time.monotonic() when its telemetry is next written (0: not yet scheduled)
+    prefix: str = ""  # its live telemetry messages up to the telemetry's JSON
     _telemetry: dict[str, Any] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self.prefix = telemetry_prefix(self.id)
 
     @property
     def telemetry(self) -> dict[str, Any] | None:
@@ -262,6 +284,7 @@ class FleetService:
             await asyncio.sleep(0 if n else 0.01)
 
     def _drain(self, limit: int = DRAIN_CHUNK) -> int:
+        """One turn of ingest: waiting events and presence changes, then a batch of telemetry."""
         if self.link is None:
             return 0
         n = 0
@@ -277,15 +300,15 @@ class FleetService:
             except Exception:  # one bad sample must never stop ingest
                 self.stats["invalid"] += 1
                 log.exception("could not handle a %s sample from %s", item.kind, item.mower_id)
-        return n
+        samples = self.link.take_telemetry(TELEMETRY_CHUNK)
+        self._ingest_batch(samples)
+        return n + len(samples)
 
     def _handle(self, item: Incoming) -> None:
         if item.mower_id not in self.mowers and self.unapproved >= MAX_UNAPPROVED_MOWERS:
             self.stats["refused_unknown"] += 1  # a flood of made-up ids must not grow the fleet without bound
             return
-        if item.kind == "telemetry":
-            self._on_telemetry(item)
-        elif item.kind == "event":
+        if item.kind == "event":
             self._on_event(item)
         elif item.kind == "alive":
             m = self._mower(item.mower_id)
@@ -314,54 +337,83 @@ class FleetService:
                 gap = range(m.seen_max + 1, min(seq, m.seen_max + 1 + MAX_MISSING - len(m.missing)))
                 m.missing.update(gap)
             m.seen_max = seq
+            if not m.missing:
+                m.contiguous = seq
         elif seq in m.missing:
-            m.missing.discard(seq)
+            missing = m.missing
+            missing.discard(seq)
+            if seq == m.contiguous + 1:  # the oldest gap shrank: walk up to the next one (amortised O(1))
+                c, top = seq, m.seen_max
+                while c < top and c + 1 not in missing:
+                    c += 1
+                m.contiguous = c
         else:
             return False
-        m.contiguous = (min(m.missing) - 1) if m.missing else m.seen_max
         return True
 
-    def _on_telemetry(self, item: Incoming) -> None:
-        self.stats["received"] += 1
-        try:
-            t = decode(Telemetry, item.payload, MAX_TELEMETRY_BYTES)
-        except ProtocolError as exc:
-            self.stats["invalid"] += 1
-            self._refused(item, str(exc))
+    def _ingest_batch(self, samples: list[tuple[str, bytes]]) -> None:
+        """Telemetry samples (mower id from the key, payload) in the order they came: decoded, checked,
+        applied to each mower's live state, kept as track points and fanned out to live clients in one
+        pass, with one hand-over to the hub for the whole batch."""
+        if not samples:
             return
-        if t.mower_id != item.mower_id:
-            self.stats["invalid"] += 1
-            self._refused(item, f"it claims to be from {t.mower_id[:64]!r}")
-            return
-        m = self._mower(item.mower_id)
-        if not self._accept_seq(m, t.boot, t.seq):
-            self.stats["duplicates"] += 1
-            return
-        self.stats["ingested"] += 1
-        if t.replayed:
-            self.stats["replayed"] += 1
-        text = t.model_dump_json()
-        newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
-        if newest:
-            m.set_telemetry(text, t.t)
-            m.last_seen = time.time()
-        m.dirty = True
-        if m.missing and not m.replaying and m.alive:
-            asyncio.get_running_loop().create_task(self._fill_gaps(m.id))
-        self._keep_track_point(m, t)
-        am = self.active.get(t.mission_id) if t.mission_id is not None else None
-        if am is not None and am.mower_id == m.id and t.x is not None and t.y is not None:
-            if t.cutting:
-                am.coverage.add(t.x, t.y)
-            else:
-                am.coverage.lift()
-            if newest:
-                am.progress = t.progress
-                am.segment = t.segment or 0
-            am.dirty = True
-        covered = am.coverage.fraction if am is not None else None
-        self.hub.publish_text(telemetry_message(m.id, text, covered), m.id)
-        self.latency_ms.append((time.time() - t.t) * 1000.0)
+        stats, mowers, active = self.stats, self.mowers, self.active
+        stats["received"] += len(samples)
+        messages: list[tuple[str, str | None]] = []
+        latency = self.latency_ms
+        now = time.time()
+        for mower_id, payload in samples:
+            try:
+                t = decode_telemetry(payload)
+            except ProtocolError as exc:
+                stats["invalid"] += 1
+                self._refused(Incoming("telemetry", mower_id, b"", now), str(exc))
+                continue
+            try:
+                if t.mower_id != mower_id:
+                    stats["invalid"] += 1
+                    why = f"it claims to be from {t.mower_id[:64]!r}"
+                    self._refused(Incoming("telemetry", mower_id, b"", now), why)
+                    continue
+                m = mowers.get(mower_id)
+                if m is None:
+                    if self.unapproved >= MAX_UNAPPROVED_MOWERS:
+                        stats["refused_unknown"] += 1  # made-up ids must not grow the fleet without bound
+                        continue
+                    m = self._mower(mower_id)
+                if not self._accept_seq(m, t.boot, t.seq):
+                    stats["duplicates"] += 1
+                    continue
+                stats["ingested"] += 1
+                if t.replayed:
+                    stats["replayed"] += 1
+                text = encode_telemetry(t).decode()
+                newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
+                if newest:
+                    m.set_telemetry(text, t.t)
+                    m.last_seen = now
+                m.dirty = True
+                if m.missing and not m.replaying and m.alive:
+                    asyncio.get_running_loop().create_task(self._fill_gaps(m.id))
+                self._keep_track_point(m, t)
+                am = active.get(t.mission_id) if t.mission_id is not None else None
+                if am is not None and am.mower_id == m.id and t.x is not None and t.y is not None:
+                    if t.cutting:
+                        am.coverage.add(t.x, t.y)
+                    else:
+                        am.coverage.lift()
+                    if newest:
+                        am.progress = t.progress
+                        am.segment = t.segment or 0
+                    am.dirty = True
+                    messages.append((m.prefix + text + telemetry_suffix(am.coverage.fraction), m.id))
+                else:
+                    messages.append((m.prefix + text + "}", m.id))
+                latency.append((now - t.t) * 1000.0)
+            except Exception:  # one bad sample must never stop ingest
+                stats["invalid"] += 1
+                log.exception("could not handle a telemetry sample from %s", mower_id)
+        self.hub.publish_batch(messages)
 
     def _refused(self, item: Incoming, why: str) -> None:
         """Log a refused sample: the first of each mower and kind, then one line per 10 s with a count."""
@@ -377,7 +429,7 @@ class FleetService:
         log.warning("%s from %s refused: %s%s", item.kind, item.mower_id, why, more)
         self._refusals[key] = (now, 0)
 
-    def _keep_track_point(self, m: MowerLive, t: Telemetry) -> None:
+    def _keep_track_point(self, m: MowerLive, t: WireTelemetry) -> None:
         s = self.settings
         x = t.x if t.x is not None else t.lon * 111_320.0 * math.cos(math.radians(t.lat))
         y = t.y if t.y is not None else t.lat * 110_540.0
@@ -521,9 +573,7 @@ class FleetService:
                 if not replies:
                     return
                 for payload in replies:
-                    for line in payload.splitlines():
-                        if line:
-                            self._on_telemetry(Incoming("telemetry", mower_id, line, time.time()))
+                    self._ingest_batch([(mower_id, line) for line in payload.splitlines() if line])
                 gone = [s for s in range(first, last + 1) if s in m.missing]
                 if gone:
                     log.warning(
@@ -558,11 +608,11 @@ class FleetService:
                 x.dirty = False
             mower_rows = [
                 {
-                    "id": m.id,
-                    "last_telemetry": m.telemetry,
-                    "boot": m.boot,
-                    "last_seq": m.contiguous,
-                    "last_seen": datetime.fromtimestamp(m.last_seen, UTC) if m.last_seen else None,
+                    "b_id": m.id,
+                    "b_telemetry": m.telemetry,
+                    "b_boot": m.boot,
+                    "b_seq": m.contiguous,
+                    "b_seen": datetime.fromtimestamp(m.last_seen, UTC) if m.last_seen else None,
                 }
                 for m in dirty_mowers
             ]
@@ -652,11 +702,12 @@ class FleetService:
                     known.add(mid)
                     db.add(MowerRecord(id=mid, name=mid, approved=False))
                     audit.record(db, "system", "mower.seen", mid, detail="unregistered mower appeared")
-            db.flush()
+            if new_ids:
+                db.flush()
             if points:
                 _insert_track_points(db, points)
             if mower_rows:
-                db.execute(update(MowerRecord), mower_rows)
+                db.connection().execute(_SNAPSHOT, mower_rows)
             for r in mission_rows:
                 mission = db.get(MissionRecord, r["id"])
                 if mission is not None and MissionState(mission.state) not in TERMINAL:
