@@ -223,6 +223,37 @@ class System:
             every=0.25,
         )
 
+    def published(self, mower_id: str, mission_id: int) -> set[tuple[str, int]]:
+        """(boot, seq) of every telemetry sample of the mission that the agent published so far: its own
+        record (the ring it keeps for replay), asked for through its status and replay queryables."""
+        import zenoh
+
+        from protocol import keys
+        from protocol.messages import ReplayRequest, Status, Telemetry, decode, encode
+        from protocol.zenoh_config import session_config
+
+        s = zenoh.open(session_config("client", connect=[self.endpoint]))
+        try:
+            answers = [r.ok.payload.to_bytes() for r in s.get(keys.status(mower_id), timeout=10) if r.ok]
+            assert answers, f"{mower_id} did not answer its status query"
+            st = decode(Status, answers[0], 1 << 20)
+            ask = ReplayRequest(boot=st.boot, first_seq=0, last_seq=max(st.last_telemetry_seq, 0))
+            replies = s.get(
+                keys.replay(mower_id),
+                payload=encode(ask),
+                timeout=30,
+                consolidation=zenoh.ConsolidationMode.NONE,  # one reply per chunk, every one counts
+            )
+            sent = set()
+            for r in replies:
+                for line in r.ok.payload.to_bytes().splitlines() if r.ok else []:
+                    t = decode(Telemetry, line, 1 << 20)
+                    if t.mission_id == mission_id:
+                        sent.add((t.boot, t.seq))
+            return sent
+        finally:
+            s.close()
+
     def sim(self, mower_id: str, **faults) -> None:
         """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""
         import zenoh

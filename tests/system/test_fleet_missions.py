@@ -42,7 +42,7 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
         m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
         assert m["state"] == "pending"
         assert system.ok("POST", f"/missions/{m['id']}/dispatch")["state"] in ("dispatched", "running")
-        system.wait_state(m["id"], "running", 20)
+        system.wait_state(m["id"], "running", 60)
         wait_for(lambda: system.mission(m["id"])["progress"] > 0.1, 120, "progress")
 
         paused = system.ok("POST", f"/missions/{m['id']}/pause")
@@ -125,7 +125,7 @@ def test_boundary_recorded_by_driving_becomes_a_field(system):
             FRAME.to_local(last["lon"], last["lat"]), FRAME.to_local(now["lon"], now["lat"])
         )
         last = now
-    wait_for(lambda: system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"] == 0.0, 10, "dead-man stop")
+    wait_for(lambda: system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"] == 0.0, 60, "dead-man stop")
     field = system.ok("POST", "/mowers/m1/record-boundary/stop", json={"name": "driven loop"})
     assert field["name"] == "driven loop"
     assert abs(field["area_m2"] - math.pi * radius**2) / (math.pi * radius**2) < 0.15

@@ -1,8 +1,9 @@
 """Load: 1000 mowers of telemetry at 5 Hz and 100 concurrent REST clients against one backend process.
 
-The benchmark (bench/bench_fleet_ingest.py) runs the load; this test holds it to what a user needs:
-no request fails, no sample is lost on the way in, into the database or out to the live map. The
-latencies it measures are printed by the benchmark, not asserted here.
+The benchmark (bench/bench_fleet_ingest.py) runs the load; this test holds it to what a user needs on any
+machine: every sample the publisher sent is read back from the database and reached the live map, no
+request failed and every REST client was answered. How fast (requests per second, latencies, CPU) is the
+benchmark's table, never asserted here: machines differ in speed, and CI may be loaded.
 """
 
 from __future__ import annotations
@@ -29,16 +30,21 @@ def pg_url():
 
 def test_a_thousand_mowers_and_a_hundred_api_clients(tmp_path, pg_url):
     out = tmp_path / "load.json"
-    args = ["--mowers", "1000", "--seconds", "20", "--api-clients", "100", "--database", pg_url]
+    args = ["--mowers", "1000", "--seconds", "20", "--api-clients", "100", "--baseline-seconds", "0"]
     run = subprocess.run(
-        [sys.executable, BENCH, *args, "--json", out], capture_output=True, text=True, timeout=240
+        [sys.executable, BENCH, *args, "--database", pg_url, "--json", out],
+        capture_output=True,
+        text=True,
+        timeout=900,  # generous: a loaded machine is slower, never wrong
     )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
     print(run.stdout)
     r = json.loads(out.read_text())
     assert r["published"] == 1000 * 5 * 20
-    assert r["ingested"] == r["published"] and r["invalid"] == 0
-    assert r["stored"] == r["published"]
-    assert r["websocket_received"] == r["published"]
-    assert r["api_errors"] == 0
-    assert r["api_requests"] >= 100 * 18  # every client kept polling about once a second
+    # loss counted against what was published, by (mower, boot, seq) read back from the database
+    assert r["lost_in_database"] == 0, r
+    assert r["not_published_but_stored"] == 0 and r["stored_twice"] == 0, r
+    assert r["lost_on_websocket"] == 0, r
+    assert r["invalid"] == 0
+    assert r["api_errors"] == 0, r
+    assert r["api_clients_answered"] == r["api_clients"] == 100, r

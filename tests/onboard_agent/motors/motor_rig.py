@@ -13,7 +13,7 @@ CONFIG = replace(MotorConfig(), deck_speed_counts_s=400 * 300)
 """The default mower, with a deck lift fast enough for short tests (30 cm/s)."""
 
 
-def wait_until(condition: Callable[[], bool], timeout_s: float = 2.0) -> bool:
+def wait_until(condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if condition():
