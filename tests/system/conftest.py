@@ -1,7 +1,12 @@
-import pytest
+import uuid
+from dataclasses import dataclass
 
-from tests.conftest import BACKENDS, _pg_database
+import pytest
+from sqlalchemy import create_engine, make_url, text
+
+from tests.conftest import BACKENDS, PG_ADMIN_URL, _pg_database
 from tests.system.harness import System
+from tests.system.proxy import CuttableProxy
 
 
 @pytest.fixture(params=BACKENDS)
@@ -13,6 +18,42 @@ def database(request):
     gen = _pg_database()
     yield next(gen)
     gen.close()
+
+
+@dataclass
+class ProxiedDatabase:
+    proxy: CuttableProxy  # between the backend and PostgreSQL: cut or stall it
+    url: str  # the database through the proxy, without connection options
+    direct_url: str  # the database itself, for the test's own reads
+
+    def stored_track(self, mission_id: int) -> list[tuple[str, int]]:
+        """(boot, seq) of every track point of a mission, read straight from the database."""
+        engine = create_engine(self.direct_url)
+        try:
+            with engine.connect() as conn:
+                q = text("SELECT boot, seq FROM track_points WHERE mission_id = :m")
+                return [tuple(r) for r in conn.execute(q, {"m": mission_id})]
+        finally:
+            engine.dispose()
+
+
+@pytest.fixture
+def proxied_pg():
+    """A PostgreSQL database of its own, reached through a proxy that can cut or stall it."""
+    name = f"mowfleet_proxied_{uuid.uuid4().hex[:8]}"
+    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    proxy = CuttableProxy(5432)
+    direct = make_url(PG_ADMIN_URL).set(database=name)
+    proxied = direct.set(host="127.0.0.1", port=proxy.port)
+    try:
+        yield ProxiedDatabase(proxy, *(u.render_as_string(hide_password=False) for u in (proxied, direct)))
+    finally:
+        proxy.close()
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
 
 
 @pytest.fixture

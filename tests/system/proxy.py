@@ -1,4 +1,5 @@
-"""A TCP proxy on 127.0.0.1 whose link can be cut and restored: a dropped radio link or a lost database."""
+"""A TCP proxy on 127.0.0.1 whose link can be cut and restored (a dropped radio link, a lost database) or
+stalled and resumed (a database that stops answering: connections stay open, nothing goes through)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ class CuttableProxy:
         self._conns: list[socket.socket] = []
         self._up = threading.Event()
         self._up.set()
+        self._flowing = threading.Event()
+        self._flowing.set()
         self._closed = False
         threading.Thread(target=self._accept, daemon=True).start()
 
@@ -33,6 +36,7 @@ class CuttableProxy:
             except OSError:
                 client.close()
                 continue
+            upstream.settimeout(None)  # an idle connection (a pooled one, a stalled one) stays open
             with self._lock:
                 self._conns += [client, upstream]
             for a, b in ((client, upstream), (upstream, client)):
@@ -44,6 +48,9 @@ class CuttableProxy:
                 data = src.recv(65536)
                 if not data or not self._up.is_set():
                     break
+                while not self._flowing.wait(0.1):  # stalled: hold the data, keep the connection
+                    if not self._up.is_set():
+                        return
                 dst.sendall(data)
         except OSError:
             pass
@@ -64,6 +71,13 @@ class CuttableProxy:
 
     def restore(self) -> None:
         self._up.set()
+
+    def stall(self) -> None:
+        """Connections stay open and new ones are accepted, but no byte goes through until resume()."""
+        self._flowing.clear()
+
+    def resume(self) -> None:
+        self._flowing.set()
 
     def close(self) -> None:
         self._closed = True

@@ -217,20 +217,9 @@ def test_lost_rtk_fix_and_obstacle_stop_the_mower_and_alert_the_operator(system)
         live.close()
 
 
-def test_database_unavailable_answers_503_buffers_ingest_and_loses_nothing(tmp_path):
-    import uuid
-
-    from sqlalchemy import create_engine, text
-
-    from tests.conftest import PG_ADMIN_URL
-
-    name = f"mowfleet_fault_{uuid.uuid4().hex[:8]}"
-    admin = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
-    with admin.connect() as conn:
-        conn.execute(text(f'CREATE DATABASE "{name}"'))
-    proxy = CuttableProxy(5432)
-    url = f"postgresql+psycopg://postgres@127.0.0.1:{proxy.port}/{name}?connect_timeout=3"
-    system = System(tmp_path, database_url=url)
+def test_database_unavailable_answers_503_buffers_ingest_and_loses_nothing(tmp_path, proxied_pg):
+    proxy = proxied_pg.proxy
+    system = System(tmp_path, database_url=proxied_pg.url + "?connect_timeout=3")
     try:
         system.start_backend(EVERY_SAMPLE)
         system.register("m1")
@@ -243,22 +232,8 @@ def test_database_unavailable_answers_503_buffers_ingest_and_loses_nothing(tmp_p
         time.sleep(8.0)  # the mower goes on; the backend buffers its telemetry
         proxy.restore()
         wait_for(lambda: system.api("GET", "/fields").status_code == 200, 60, "database back")
-        direct = create_engine(PG_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}")
-
-        def stored():
-            with direct.connect() as conn:
-                return conn.execute(
-                    text("SELECT boot, seq FROM track_points WHERE mission_id = :m ORDER BY boot, seq"),
-                    {"m": m["id"]},
-                ).fetchall()
-
-        n = assert_every_published_sample_stored(system, m["id"], lambda: [tuple(r) for r in stored()])
+        n = assert_every_published_sample_stored(system, m["id"], lambda: proxied_pg.stored_track(m["id"]))
         assert n > 100
-        direct.dispose()
         print(f"database outage: {n} samples stored, none lost")
     finally:
         system.stop()
-        proxy.close()
-        with admin.connect() as conn:
-            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-        admin.dispose()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
+from anyio.to_thread import run_sync
 from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile, status
 from fastapi.responses import JSONResponse, Response
 from pydantic import ValidationError
@@ -116,11 +117,15 @@ async def import_field(
         body = FieldIn(name=name, geometry={})
     except ValidationError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"name: {exc.errors()[0]['msg']}") from exc
-    try:
-        geometry = parse_upload(raw, format)
-    except GeometryError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"{format} file: {exc}") from exc
-    return field_out(_store(db, user.username, body.name, _validated(geometry)))
+
+    def parse_and_store() -> FieldOut:  # parsing is CPU work and storing database work: off the event loop
+        try:
+            geometry = parse_upload(raw, format)
+        except GeometryError as exc:
+            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"{format} file: {exc}") from exc
+        return field_out(_store(db, user.username, body.name, _validated(geometry)))
+
+    return await run_sync(parse_and_store)
 
 
 @router.get("/{field_id}/export")

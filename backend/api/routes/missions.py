@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated
 
+from anyio.to_thread import run_sync
 from fastapi import APIRouter, Depends, HTTPException, Query, status
 from shapely.geometry import mapping
 from sqlalchemy import select
@@ -128,7 +129,8 @@ def read_mission(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> Missio
 
 
 async def _act(mission_id: int, action: str, db, fleet: FleetService, user) -> MissionOut:
-    _get(db, mission_id)
+    """A mission action; the database is used off the event loop (which ingest and the live map share)."""
+    await run_sync(_get, db, mission_id)
     try:
         if action == "dispatch":
             await fleet.dispatch(mission_id, user.username)
@@ -136,8 +138,12 @@ async def _act(mission_id: int, action: str, db, fleet: FleetService, user) -> M
             await fleet.mission_command(mission_id, CommandName(action), user.username)
     except FleetError as exc:
         raise fleet_error(exc) from exc
-    db.expire_all()
-    return mission_out(db, _get(db, mission_id), fleet)
+
+    def reread() -> MissionOut:
+        db.expire_all()
+        return mission_out(db, _get(db, mission_id), fleet)
+
+    return await run_sync(reread)
 
 
 @router.post("/{mission_id}/dispatch", response_model=MissionOut)
@@ -179,8 +185,12 @@ def _track_rows(db, mission_id: int):
 @router.get("/{mission_id}/track")
 async def track(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
     """The track as driven, in the plan format: runs split where cutting or direction changes."""
-    _get(db, mission_id)
+    await run_sync(_get, db, mission_id)
     await fleet.flush()  # what has been received is in the answer
+    return await run_sync(_track_geojson, db, mission_id)
+
+
+def _track_geojson(db, mission_id: int) -> dict:
     rows = _track_rows(db, mission_id)
     features, run, key = [], [], None
     for lon, lat, _x, _y, cutting, speed, _t in rows:
@@ -215,15 +225,20 @@ async def track(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
 @router.get("/{mission_id}/coverage")
 async def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
     """The mowed area (the swept cutter footprint) as a GeoJSON Feature in WGS84."""
-    m = _get(db, mission_id)
+    m = await run_sync(_get, db, mission_id)
     await fleet.flush()
-    plan = db.get(PlanRecord, m.plan_id)
-    field = db.get(FieldRecord, plan.field_id)
+
+    def load():  # database work: off the event loop, so ingest and the live map go on meanwhile
+        plan = db.get(PlanRecord, m.plan_id)
+        field = db.get(FieldRecord, plan.field_id)
+        rows = [r for r in _track_rows(db, mission_id) if r.x is not None]
+        return plan, field, rows
+
+    plan, field, rows = await run_sync(load)
     frame = frame_of(field.origin_lon, field.origin_lat)
     local_field = to_local_geometry(field.geometry, frame)
-    rows = [r for r in _track_rows(db, mission_id) if r.x is not None]
     width = float(plan.params["cut_width_m"])
-    # the union of the footprint is CPU work: off the event loop, so ingest goes on meanwhile
+    # the union of the footprint is CPU work: off the event loop too
     mowed, geometry = await asyncio.to_thread(_coverage_geometry, rows, width, local_field, frame)
     live = fleet.live_coverage(m.id)
     return {

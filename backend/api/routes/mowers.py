@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
+from anyio.to_thread import run_sync
 from fastapi import APIRouter, Depends, HTTPException, status
 from sqlalchemy import select
 
@@ -89,7 +90,7 @@ def approve_mower(mower_id: str, db: DB, fleet: Fleet, admin: Admin) -> MowerOut
 async def command_mower(
     mower_id: str, body: MowerCommandIn, db: DB, fleet: Fleet, user: Operator
 ) -> CommandOut:
-    _get(db, mower_id)
+    await run_sync(_get, db, mower_id)  # the database off the event loop (ingest and the live map run there)
     params = body.model_dump(exclude={"command"}, exclude_none=True)
     try:
         reply = await fleet.command(mower_id, CommandName(body.command), user.username, **params)
@@ -107,7 +108,7 @@ async def stop_recording(
     mower_id: str, body: BoundaryStopIn, db: DB, fleet: Fleet, user: Operator
 ) -> FieldOut:
     """Stops boundary recording on the mower and makes a field of the loop it drove."""
-    _get(db, mower_id)
+    await run_sync(_get, db, mower_id)  # the database off the event loop (ingest and the live map run there)
     try:
         reply = await fleet.command(mower_id, CommandName.record_boundary_stop, user.username)
     except FleetError as exc:
@@ -115,8 +116,12 @@ async def stop_recording(
     if not reply.accepted:
         raise HTTPException(status.HTTP_409_CONFLICT, f"mower {mower_id} refused: {reply.reason}")
     points = [tuple(p) for p in reply.data.get("points", [])]
-    try:
-        geometry = boundary_from_track(points)
-    except GeometryError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"recorded boundary: {exc}") from exc
-    return field_out(_store(db, user.username, body.name, _validated(geometry)))
+
+    def make_field() -> FieldOut:
+        try:
+            geometry = boundary_from_track(points)
+        except GeometryError as exc:
+            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"recorded boundary: {exc}") from exc
+        return field_out(_store(db, user.username, body.name, _validated(geometry)))
+
+    return await run_sync(make_field)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 
 import numpy as np
+from anyio.to_thread import run_sync
 from fastapi import APIRouter, HTTPException, status
 from sqlalchemy import select
 
@@ -65,8 +66,13 @@ def _refuse_turns_that_cannot_fit(local, radius_m: float) -> None:
 
 @router.post("/fields/{field_id}/plans", response_model=PlanOut, status_code=201)
 async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> PlanOut:
-    field = get_field(db, field_id)
-    local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
+    # the database off the event loop (a slow one must not stall ingest and the live map), the planner
+    # on a thread of its own (it may take long, and is no API thread's work)
+    def load():
+        field = get_field(db, field_id)
+        return field, to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
+
+    field, local = await run_sync(load)
     params = PlanParams(
         cut_width_m=body.cut_width_m,
         min_turn_radius_m=body.min_turn_radius_m,
@@ -87,11 +93,15 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
         geojson_local=plan.to_feature_collection(),
         created_by=user.username,
     )
-    db.add(record)
-    db.flush()
-    audit.record(db, user.username, "plan.create", f"plan {record.id}", detail=f"field {field.id}")
-    db.commit()
-    return plan_out(record, _wgs84_converter(field))
+
+    def store() -> PlanOut:
+        db.add(record)
+        db.flush()
+        audit.record(db, user.username, "plan.create", f"plan {record.id}", detail=f"field {field.id}")
+        db.commit()
+        return plan_out(record, _wgs84_converter(field))
+
+    return await run_sync(store)
 
 
 @router.get("/fields/{field_id}/plans", response_model=list[PlanOut])
