@@ -1,4 +1,5 @@
-"""The Alembic migrations build exactly the schema the models describe, and can be undone."""
+"""The Alembic migrations build exactly the schema the models describe, and can be undone: on SQLite and
+on PostgreSQL, from an empty database."""
 
 from alembic import command
 from alembic.autogenerate import compare_metadata
@@ -9,8 +10,8 @@ from backend.db.migrate import alembic_config, upgrade
 from backend.db.models import Base
 
 
-def test_migrated_schema_matches_the_models(tmp_path):
-    url = f"sqlite:///{tmp_path / 'm.db'}"
+def test_migrated_schema_matches_the_models(empty_database_url):
+    url = empty_database_url
     upgrade(url)
     engine = create_engine(url)
     with engine.connect() as conn:
@@ -19,8 +20,8 @@ def test_migrated_schema_matches_the_models(tmp_path):
     assert diff == []
 
 
-def test_downgrade_to_base_and_up_again(tmp_path):
-    url = f"sqlite:///{tmp_path / 'm.db'}"
+def test_downgrade_to_base_and_up_again(empty_database_url):
+    url = empty_database_url
     upgrade(url)
     cfg = alembic_config(url)
     command.downgrade(cfg, "base")

@@ -48,8 +48,8 @@ def test_served_system_with_a_generated_admin_password(server):
     assert got["geometry"]["coordinates"][0] == ring
 
 
-def test_db_upgrade_command_migrates_a_fresh_database(tmp_path):
-    env = {**os.environ, "MOWFLEET_DATABASE_URL": f"sqlite:///{tmp_path / 'fresh.db'}"}
+def test_db_upgrade_command_migrates_a_fresh_database(empty_database_url):
+    env = {**os.environ, "MOWFLEET_DATABASE_URL": empty_database_url}
     out = subprocess.run(
         [BIN / "mowfleet", "db", "upgrade"], env=env, capture_output=True, text=True, check=True
     )
