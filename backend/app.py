@@ -10,7 +10,7 @@ import sys
 from contextlib import asynccontextmanager
 
 import anyio.to_thread
-from fastapi import APIRouter, FastAPI
+from fastapi import APIRouter, FastAPI, HTTPException
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
@@ -20,7 +20,9 @@ from sqlalchemy.orm import Session
 from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
+from backend.api.live_auth import LiveGuard
 from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, plans, users
+from backend.api.routes import audit as audit_routes
 from backend.api.token_cache import TokenCache
 from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
@@ -52,6 +54,7 @@ def ensure_first_admin(db: Session, settings: Settings) -> str | None:
 
 
 FLEET_POOL = {"pool_size": 3, "max_overflow": 3}
+HEALTH_WAIT_S = 2.0
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -94,6 +97,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            await app.state.live_guard.stop()
             if sims is not None:
                 await asyncio.to_thread(sims.stop)
             if app.state.fleet is not None:
@@ -116,6 +120,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.db_slots = asyncio.Semaphore(min(POOL_CONNECTIONS, settings.api_threads + 2))
     app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
     app.state.token_cache = TokenCache()
+    app.state.live_guard = LiveGuard(session_factory, app.state.db_slots)
     app.state.freeze_gc = False  # the server process sets it; a test process must not freeze its heap
     app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
     app.state.fleet = None
@@ -131,13 +136,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, fields, plans, mowers, missions, alerts, fleet, live):
+    for module in (auth, users, audit_routes, fields, plans, mowers, missions, alerts, fleet, live):
         api.include_router(module.router)
 
-    @api.get("/health", tags=["health"])
-    def health() -> dict:
+    def ping() -> None:
         with engine.connect() as conn:
             conn.execute(text("SELECT 1"))
+
+    @api.get("/health", tags=["health"])
+    async def health() -> dict:
+        """200 when the database answers. Waits for a free connection like any request, but at most
+        HEALTH_WAIT_S: a busy server says so (503) rather than queueing its health checks."""
+        try:
+            await asyncio.wait_for(app.state.db_slots.acquire(), HEALTH_WAIT_S)
+        except TimeoutError:
+            raise HTTPException(
+                503, "database busy: no connection came free in time", headers={"Retry-After": "5"}
+            ) from None
+        try:
+            await anyio.to_thread.run_sync(ping)
+        finally:
+            app.state.db_slots.release()
         return {"status": "ok", "database": "ok"}
 
     @api.get("/ui-config", tags=["health"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import secrets
 import threading
 import time
@@ -50,9 +51,23 @@ def verify_password(password: str, password_hash: str) -> bool:
         return False
 
 
+_dummy_hash: tuple[object, str] | None = None
+
+
+def verify_unknown_user(password: str) -> bool:
+    """As long as checking a real user's password (a hash of the current cost is verified), and always
+    False: the time a refused login takes does not tell whether the username exists."""
+    global _dummy_hash
+    if _dummy_hash is None or _dummy_hash[0] is not _hasher:
+        _dummy_hash = (_hasher, _hasher.hash(secrets.token_urlsafe(16)))
+    verify_password(password, _dummy_hash[1])
+    return False
+
+
 @dataclass(frozen=True)
 class TokenClaims:
-    username: str
+    subject: str  # the user's uid, never reused (a user made again under the same name has another)
+    username: str  # for display; the subject is what counts
     role: Role
     jti: str
     generation: int
@@ -64,11 +79,12 @@ class TokenError(Exception):
 
 
 def create_token(
-    secret: str, username: str, role: Role, generation: int, minutes: int
+    secret: str, uid: str, username: str, role: Role, generation: int, minutes: int
 ) -> tuple[str, datetime]:
     expires = datetime.now(UTC) + timedelta(minutes=minutes)
     payload = {
-        "sub": username,
+        "sub": uid,
+        "name": username,
         "role": role.value,
         "gen": generation,
         "jti": uuid.uuid4().hex,
@@ -80,9 +96,12 @@ def create_token(
 
 def decode_token(secret: str, token: str) -> TokenClaims:
     try:
-        data = jwt.decode(token, secret, algorithms=[ALGORITHM], options={"require": ["exp", "sub", "jti"]})
+        data = jwt.decode(
+            token, secret, algorithms=[ALGORITHM], options={"require": ["exp", "sub", "jti", "name"]}
+        )
         return TokenClaims(
-            username=str(data["sub"]),
+            subject=str(data["sub"]),
+            username=str(data["name"]),
             role=Role(data["role"]),
             jti=str(data["jti"]),
             generation=int(data.get("gen", 0)),
@@ -104,35 +123,50 @@ def load_or_create_secret(configured: str, data_dir: Path) -> str:
     data_dir.mkdir(parents=True, exist_ok=True)
     key = secrets.token_urlsafe(48)
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(key)
-    tmp.chmod(0o600)
+    tmp.unlink(missing_ok=True)
+    # created owner-only: the key is never readable by others, not even between write and rename
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(key)
     tmp.replace(path)
     return key
 
 
 class LoginRateLimiter:
-    """At most ``per_minute`` failed-or-not login attempts per client and per username in a sliding minute."""
+    """Refused logins in a sliding minute: at most ``per_minute`` per (username, client) and
+    ``per_client`` per client, whatever the name.
 
-    def __init__(self, per_minute: int, clock=time.monotonic) -> None:
+    Only failures count, so a user who logs in often is never held back, and a name is limited per
+    client: someone guessing `admin`'s password from one address does not lock `admin` out elsewhere.
+    """
+
+    def __init__(self, per_minute: int, per_client: int | None = None, clock=time.monotonic) -> None:
         self.per_minute = per_minute
+        self.per_client = per_client if per_client is not None else 5 * per_minute
         self.clock = clock
-        self._hits: dict[str, deque[float]] = {}
+        self._fails: dict[tuple[str, str], deque[float]] = {}
         self._lock = threading.Lock()
 
-    def allow(self, *keys: str) -> bool:
+    def _keys(self, username: str, client: str) -> tuple[tuple[tuple[str, str], int], ...]:
+        return (((username, client), self.per_minute), (("", client), self.per_client))
+
+    def allow(self, username: str, client: str) -> bool:
+        """Whether a login attempt of `username` from `client` may be checked now."""
         now = self.clock()
         with self._lock:
-            ok = True
-            for key in keys:
-                q = self._hits.setdefault(key, deque())
+            for key, limit in self._keys(username, client):
+                q = self._fails.get(key)
                 while q and now - q[0] > 60.0:
                     q.popleft()
-                if len(q) >= self.per_minute:
-                    ok = False
-            if ok:
-                for key in keys:
-                    self._hits[key].append(now)
-            if len(self._hits) > 10_000:  # forget idle keys
-                for key in [k for k, q in self._hits.items() if not q or now - q[-1] > 60.0]:
-                    del self._hits[key]
-            return ok
+                if q is not None and len(q) >= limit:
+                    return False
+            return True
+
+    def failed(self, username: str, client: str) -> None:
+        now = self.clock()
+        with self._lock:
+            for key, _ in self._keys(username, client):
+                self._fails.setdefault(key, deque()).append(now)
+            if len(self._fails) > 10_000:  # forget idle keys
+                for key in [k for k, q in self._fails.items() if not q or now - q[-1] > 60.0]:
+                    del self._fails[key]

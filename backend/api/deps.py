@@ -70,14 +70,14 @@ def user_of(db: Session, claims: TokenClaims) -> CurrentUser:
     that misses the token cache pays for it)."""
     revoked = select(RevokedToken.jti).where(RevokedToken.jti == claims.jti).exists()
     row = db.execute(
-        select(User.role, User.token_generation, revoked).where(User.username == claims.username)
+        select(User.username, User.role, User.token_generation, revoked).where(User.uid == claims.subject)
     ).first()
     if row is None:
         raise _unauthorized("the user of this token no longer exists")
-    role, generation, is_revoked = row
+    username, role, generation, is_revoked = row
     if generation != claims.generation or is_revoked:
         raise _unauthorized("token has been revoked; log in again")
-    return CurrentUser(username=claims.username, role=Role(role), jti=claims.jti)
+    return CurrentUser(username=username, role=Role(role), jti=claims.jti)
 
 
 def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUser:
@@ -101,6 +101,7 @@ async def get_current_user(
 def forget_tokens(request: Request, username: str) -> None:
     """After a commit that revokes tokens of `username`: no cached answer about them is used again."""
     request.app.state.token_cache.forget_user(username)
+    request.app.state.live_guard.wake()  # open live sockets of the user are checked now
 
 
 def require(role: Role) -> Callable[..., CurrentUser]:

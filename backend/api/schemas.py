@@ -25,6 +25,26 @@ class UserCreate(BaseModel):
     role: Role
 
 
+class RoleChange(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    role: Role
+
+
+class AuditOut(BaseModel):
+    id: int
+    at: datetime
+    username: str
+    action: str
+    target: str
+    result: str
+    detail: str
+
+
+class AuditPage(BaseModel):
+    entries: list[AuditOut]
+    next_before: int | None  # pass as ?before= for the next (older) page; null on the last page
+
+
 class UserOut(BaseModel):
     username: str
     role: Role

@@ -28,6 +28,7 @@ def test_requests_without_or_with_bad_tokens_are_refused(client, settings):
     expired = jwt.encode(
         {
             "sub": "admin",
+            "name": "admin",
             "role": "admin",
             "gen": 0,
             "jti": "x",
@@ -41,6 +42,7 @@ def test_requests_without_or_with_bad_tokens_are_refused(client, settings):
     forged = jwt.encode(
         {
             "sub": "admin",
+            "name": "admin",
             "role": "admin",
             "gen": 0,
             "jti": "y",

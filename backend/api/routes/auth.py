@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, status
 from fastapi.security import OAuth2PasswordRequestForm
-from sqlalchemy import select
+from sqlalchemy import delete, select
 
 from backend import audit
 from backend.api.deps import DB, CurrentUser, forget_tokens, get_current_user
 from backend.api.schemas import Token, UserOut
-from backend.auth import Role, create_token, decode_token, verify_password
+from backend.auth import Role, create_token, decode_token, verify_password, verify_unknown_user
 from backend.db.models import RevokedToken, User
 
 router = APIRouter(prefix="/auth", tags=["auth"])
@@ -20,14 +21,18 @@ router = APIRouter(prefix="/auth", tags=["auth"])
 @router.post("/token", response_model=Token)
 def login(request: Request, db: DB, form: Annotated[OAuth2PasswordRequestForm, Depends()]) -> Token:
     client = request.client.host if request.client else "unknown"
-    if not request.app.state.login_limiter.allow(f"ip:{client}", f"user:{form.username}"):
+    limiter = request.app.state.login_limiter
+    if not limiter.allow(form.username, client):
         raise HTTPException(
             status.HTTP_429_TOO_MANY_REQUESTS,
             "too many login attempts; wait a minute and try again",
             headers={"Retry-After": "60"},
         )
     user = db.scalar(select(User).where(User.username == form.username))
+    if user is None:
+        verify_unknown_user(form.password)
     if user is None or not verify_password(form.password, user.password_hash):
+        limiter.failed(form.username, client)
         audit.record(db, form.username[:64], "login", "auth", "refused", f"from {client}")
         db.commit()
         raise HTTPException(
@@ -36,6 +41,7 @@ def login(request: Request, db: DB, form: Annotated[OAuth2PasswordRequestForm, D
     settings = request.app.state.settings
     token, expires = create_token(
         request.app.state.secret_key,
+        user.uid,
         user.username,
         Role(user.role),
         user.token_generation,
@@ -59,6 +65,8 @@ def logout(request: Request, db: DB, user: Annotated[CurrentUser, Depends(get_cu
     claims = decode_token(request.app.state.secret_key, token)
     if db.get(RevokedToken, claims.jti) is None:
         db.add(RevokedToken(jti=claims.jti, expires_at=claims.expires_at))
+    # a revoked token past its expiry is refused for its expiry alone: its row is no longer needed
+    db.execute(delete(RevokedToken).where(RevokedToken.expires_at < datetime.now(UTC)))
     audit.record(db, user.username, "logout", "auth")
     db.commit()
     forget_tokens(request, user.username)

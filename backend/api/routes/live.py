@@ -1,4 +1,7 @@
-"""WebSocket /live: telemetry, mission changes and alerts as they happen (token as ?token=).
+"""WebSocket /live: telemetry, mission changes and alerts as they happen.
+
+The token comes in the Sec-WebSocket-Protocol header (``bearer.<token>``) or as ?token= (see
+backend/api/live_auth.py); a socket whose token stops being good is closed with code 4401.
 
 Each frame is one JSON message. With ``?batch=1`` a frame may instead hold a JSON array of the messages
 that queued up for the client while it was being served (up to MAX_BATCH): fewer, larger frames cost the
@@ -14,7 +17,9 @@ import json
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from sqlalchemy.exc import SQLAlchemyError
 
-from backend.api.deps import CurrentUser, authenticate_token
+from backend.api.deps import CurrentUser, token_claims, user_of
+from backend.api.live_auth import CLOSE_UNAUTHORIZED, accepted_protocol, close_when_ended, token_of
+from backend.auth import TokenClaims
 from backend.fleet.hub import telemetry_message
 
 router = APIRouter(tags=["live"])
@@ -24,16 +29,19 @@ MAX_BATCH = 500
 @router.websocket("/live")
 async def live(ws: WebSocket) -> None:
     app = ws.app
-    token = ws.query_params.get("token")
+    token = token_of(ws)
 
-    def check() -> CurrentUser:
+    def check() -> tuple[TokenClaims, CurrentUser]:
+        claims = token_claims(app.state.secret_key, token)
         with app.state.session_factory() as db:
-            return authenticate_token(db, app.state.secret_key, token)
+            return claims, user_of(db, claims)
 
     try:
-        user = await asyncio.to_thread(check)  # off the event loop: the database may be slow or gone
+        claims, user = await asyncio.to_thread(check)  # off the event loop: the database may be slow or gone
     except HTTPException as exc:
-        await ws.close(code=4401, reason=str(exc.detail)[:120])
+        # accepted first, so that a browser sees the code (a refused handshake is only "1006")
+        await ws.accept(subprotocol=accepted_protocol(ws))
+        await ws.close(code=CLOSE_UNAUTHORIZED, reason=str(exc.detail)[:120])
         return
     except SQLAlchemyError:
         await ws.close(code=1013, reason="database unavailable; try again shortly")
@@ -42,7 +50,9 @@ async def live(ws: WebSocket) -> None:
     if fleet is None:
         await ws.close(code=1013, reason="the fleet link is not running")
         return
-    await ws.accept()
+    await ws.accept(subprotocol=accepted_protocol(ws))
+    guard = app.state.live_guard
+    watched = guard.watch(claims, user.role)
     client = fleet.hub.connect()
     mowers = ws.query_params.get("mowers")
     if mowers:
@@ -77,6 +87,7 @@ async def live(ws: WebSocket) -> None:
                     client.mowers = {str(x) for x in data["mowers"]} or None
 
     tasks = [asyncio.create_task(pump()), asyncio.create_task(listen())]
+    tasks.append(asyncio.create_task(close_when_ended(ws, watched)))
     try:
         await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
     except WebSocketDisconnect:
@@ -84,4 +95,5 @@ async def live(ws: WebSocket) -> None:
     finally:
         for t in tasks:
             t.cancel()
+        guard.unwatch(watched)
         fleet.hub.disconnect(client)

@@ -1,4 +1,4 @@
-"""Users (admin only): create, list, delete, revoke tokens."""
+"""Users (admin only): create, list, change role, delete, revoke tokens."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from sqlalchemy import func, select
 
 from backend import audit
 from backend.api.deps import DB, Admin, forget_tokens
-from backend.api.schemas import UserCreate, UserOut
+from backend.api.schemas import RoleChange, UserCreate, UserOut
 from backend.auth import Role, hash_password
 from backend.db.models import User
 
@@ -52,6 +52,23 @@ def delete_user(username: str, request: Request, db: DB, admin: Admin) -> None:
     audit.record(db, admin.username, "user.delete", username)
     db.commit()
     forget_tokens(request, username)
+
+
+@router.patch("/{username}", response_model=UserOut)
+def change_role(username: str, body: RoleChange, request: Request, db: DB, admin: Admin) -> UserOut:
+    """A new role; the user's tokens (and open live feeds) end with the old one: they log in again."""
+    user = _get(db, username)
+    if user.role == Role.admin.value and body.role != Role.admin:
+        admins = db.scalar(select(func.count()).select_from(User).where(User.role == Role.admin.value))
+        if admins <= 1:
+            raise HTTPException(status.HTTP_409_CONFLICT, "cannot take the role of the last admin")
+    old = user.role
+    user.role = body.role.value
+    user.token_generation += 1
+    audit.record(db, admin.username, "user.role", username, detail=f"{old} -> {body.role.value}")
+    db.commit()
+    forget_tokens(request, username)
+    return _out(user)
 
 
 @router.post("/{username}/revoke-tokens", status_code=204)
