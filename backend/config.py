@@ -8,6 +8,8 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from protocol.zenoh_config import TlsFiles, tls_files
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -43,6 +45,11 @@ class Settings(BaseSettings):
     zenoh_connect: str = ""  # router endpoint in client mode, e.g. tcp/zenoh:7447
     zenoh_user: str = ""
     zenoh_password: str = ""
+    # TLS on the fleet link (tls/ endpoints): the CA that signed the router's certificate, and for mutual
+    # TLS (or to listen on tls/ in peer mode) this backend's own certificate and key; PEM files
+    zenoh_tls_root_ca: str = ""
+    zenoh_tls_cert: str = ""
+    zenoh_tls_key: str = ""
 
     # missions and telemetry
     dispatch_attempts: int = 3
@@ -58,6 +65,9 @@ class Settings(BaseSettings):
     sim_mowers: int = Field(default=3, ge=0, le=50)
     sim_time_scale: float = Field(default=1.0, gt=0, le=100)
     sim_home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where simulated mowers are parked
+
+    def zenoh_tls(self) -> TlsFiles | None:
+        return tls_files(self.zenoh_tls_root_ca, self.zenoh_tls_cert, self.zenoh_tls_key)
 
     def resolved_database_url(self) -> str:
         if self.database_url:

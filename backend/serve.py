@@ -9,6 +9,7 @@ import sys
 import uvicorn
 
 from backend.config import get_settings
+from backend.secret_policy import problems
 
 
 def serve(
@@ -29,6 +30,9 @@ def serve(
         if v is not None
     }
     settings = settings.model_copy(update=updates)
+    if wrong := problems(settings):
+        print(f"mowfleet serve: {wrong[0]}", file=sys.stderr)
+        return 2
     from backend.app import create_app
 
     app = create_app(settings)

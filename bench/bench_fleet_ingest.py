@@ -18,6 +18,7 @@ import asyncio
 import json
 import multiprocessing
 import os
+import secrets
 import socket
 import subprocess
 import sys
@@ -39,6 +40,7 @@ from protocol import keys  # noqa: E402
 from protocol.zenoh_config import session_config  # noqa: E402
 
 BIN = Path(sys.executable).parent
+ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 
 
 def free_port() -> int:
@@ -177,7 +179,7 @@ def main() -> int:
     env = {
         **os.environ,
         "MOWFLEET_DATA_DIR": str(tmp),
-        "MOWFLEET_ADMIN_PASSWORD": "bench-admin-pw",
+        "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
         "MOWFLEET_ZENOH_LISTEN": endpoint,
         "MOWFLEET_SIM_MOWERS": "0",
     }
@@ -197,7 +199,7 @@ def main() -> int:
             except httpx.HTTPError:
                 time.sleep(0.2)
         token = httpx.post(
-            f"{base}/api/v1/auth/token", data={"username": "admin", "password": "bench-admin-pw"}
+            f"{base}/api/v1/auth/token", data={"username": "admin", "password": ADMIN_PASSWORD}
         ).json()["access_token"]
         headers = {"Authorization": f"Bearer {token}"}
 

@@ -28,6 +28,7 @@ import itertools
 import json
 import math
 import os
+import secrets
 import statistics
 import subprocess
 import sys
@@ -44,7 +45,7 @@ sys.path.insert(0, str(ROOT))
 
 from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, free_port, running_backend  # noqa: E402
 
-PASSWORD = "bench-admin-pass-1"
+PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 HOME_LON, HOME_LAT = 8.5400, 47.3700  # the simulated mower's parking place, south-west of the field
 CELL_M = 30.0  # each published mower circles in its own cell of a grid north-east of the field
 RADIUS_M = 10.0

@@ -19,6 +19,7 @@ import itertools
 import json
 import math
 import re
+import secrets
 import statistics
 import sys
 import tempfile
@@ -32,7 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, running_backend  # noqa: E402
 
-PASSWORD = "bench-admin-pass-1"
+PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 LAT0, LON0 = 46.0, 7.0
 CLICK = "(sel) => { const t = performance.now(); document.querySelector(sel).click(); return t; }"
 NEXT_PAINT = (

@@ -6,6 +6,7 @@ import argparse
 import faulthandler
 import json
 import math
+import os
 import signal
 import sys
 from dataclasses import replace
@@ -187,8 +188,12 @@ def run_main(args: argparse.Namespace) -> int:
 
     if not valid_mower_id(args.id):
         return _fail(f"--id {args.id!r}: use letters, digits, '-', '_' or '.' (at most 64)")
-    if not args.zenoh.startswith("tcp/"):
-        return _fail(f"--zenoh {args.zenoh!r}: expected tcp/HOST:PORT")
+    if not args.zenoh.startswith(("tcp/", "tls/")):
+        return _fail(f"--zenoh {args.zenoh!r}: expected tcp/HOST:PORT or tls/HOST:PORT")
+    if args.zenoh.startswith("tls/") and not os.environ.get("MOWER_ZENOH_TLS_ROOT_CA"):
+        return _fail(
+            f"--zenoh {args.zenoh!r}: TLS needs MOWER_ZENOH_TLS_ROOT_CA (the router's CA certificate)"
+        )
     try:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:

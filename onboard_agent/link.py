@@ -38,7 +38,7 @@ from protocol.messages import (
     decode,
     encode,
 )
-from protocol.zenoh_config import session_config
+from protocol.zenoh_config import TlsFiles, session_config
 
 log = logging.getLogger("mower.link")
 
@@ -66,7 +66,9 @@ class AgentLink:
         ring_size: int = 9000,  # 30 min at 5 Hz
         clock: Callable[[], float] = time.time,
         extra: dict[str, Callable[[bytes], Reply]] | None = None,
+        tls: TlsFiles | None = None,
     ) -> None:
+        self.tls = tls
         if not keys.valid_mower_id(mower_id):
             raise ValueError(f"invalid mower id {mower_id!r}")
         self.mower_id = mower_id
@@ -105,7 +107,9 @@ class AgentLink:
                 delay = min(delay * 2, 2.0)
 
     def _open(self) -> None:
-        cfg = session_config("client", connect=[self.endpoint], user=self.user, password=self.password)
+        cfg = session_config(
+            "client", connect=[self.endpoint], user=self.user, password=self.password, tls=self.tls
+        )
         session = zenoh.open(cfg)
         mid = self.mower_id
         decls = [

@@ -19,6 +19,7 @@ from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.link import AgentLink
 from protocol.geo import LocalFrame
 from protocol.messages import Reply
+from protocol.zenoh_config import tls_files
 
 log = logging.getLogger("mower.runtime")
 
@@ -67,6 +68,11 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         agent,
         user=os.environ.get("MOWER_ZENOH_USER", ""),
         password=os.environ.get("MOWER_ZENOH_PASSWORD", ""),
+        tls=tls_files(
+            os.environ.get("MOWER_ZENOH_TLS_ROOT_CA", ""),
+            os.environ.get("MOWER_ZENOH_TLS_CERT", ""),
+            os.environ.get("MOWER_ZENOH_TLS_KEY", ""),
+        ),
         extra={"sim": lambda payload: sim_control(agent, payload)} if opts.sim else None,
     )
     agent.publish_telemetry = link.publish_telemetry

@@ -17,7 +17,7 @@ import zenoh
 
 from protocol import keys
 from protocol.messages import MAX_EVENT_BYTES, MAX_TELEMETRY_BYTES, Heartbeat, encode
-from protocol.zenoh_config import session_config
+from protocol.zenoh_config import TlsFiles, session_config
 
 log = logging.getLogger("mowfleet.link")
 
@@ -37,7 +37,15 @@ class Incoming:
 
 
 class FleetLink:
-    def __init__(self, mode: str, listen: str, connect: str, user: str = "", password: str = "") -> None:
+    def __init__(
+        self,
+        mode: str,
+        listen: str,
+        connect: str,
+        user: str = "",
+        password: str = "",
+        tls: TlsFiles | None = None,
+    ) -> None:
         self.inbox: queue.SimpleQueue[Incoming] = queue.SimpleQueue()
         self.rejected = 0  # samples on our keys with no valid mower id, or too large to be one of ours
         self.dropped = 0  # samples dropped because the fleet service fell behind by MAX_INBOX
@@ -48,6 +56,7 @@ class FleetLink:
             connect=[connect] if connect else [],
             user=user,
             password=password,
+            tls=tls,
         )
         self.session = zenoh.open(cfg)
         self._decls: list = []

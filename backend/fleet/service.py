@@ -181,7 +181,13 @@ class FleetService:
         self._events: asyncio.Queue[Event] = asyncio.Queue()
         await asyncio.to_thread(self._load_state)
         self.link = await asyncio.to_thread(
-            FleetLink, s.zenoh_mode, s.zenoh_listen, s.zenoh_connect, s.zenoh_user, s.zenoh_password
+            FleetLink,
+            s.zenoh_mode,
+            s.zenoh_listen,
+            s.zenoh_connect,
+            s.zenoh_user,
+            s.zenoh_password,
+            s.zenoh_tls(),
         )
         self._tasks = [
             asyncio.create_task(self._ingest_loop(), name="ingest"),

@@ -9,6 +9,7 @@ Set MOWFLEET_FUZZ_EXAMPLES to run more examples per operation than the suite's d
 from __future__ import annotations
 
 import os
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from schemathesis.checks import not_a_server_error
 from tests.conftest import _pg_database, served
 
 EXAMPLES = int(os.environ.get("MOWFLEET_FUZZ_EXAMPLES", "15"))
-PASSWORD = "fuzz-admin-pass"
+PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 # operations that end the session they are called with; the token is renewed after them
 SESSION_ENDING = ("/api/v1/auth/logout", "/revoke-tokens")
 

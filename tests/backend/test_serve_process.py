@@ -1,6 +1,7 @@
 """The real server process as `make run` starts it: UI at /, OpenAPI at /docs, a field read back."""
 
 import os
+import secrets
 import socket
 import subprocess
 import sys
@@ -64,9 +65,10 @@ def test_a_crowd_of_concurrent_requests_is_served(tmp_path, database_url):
     """More requests at once than the database pool has connections: they queue, none is refused."""
     import asyncio
 
-    with served(tmp_path, database_url, admin_password="crowd-pass-1", sim_mowers="0") as base:
+    password = secrets.token_urlsafe(18)
+    with served(tmp_path, database_url, admin_password=password, sim_mowers="0") as base:
         token = httpx.post(
-            f"{base}/api/v1/auth/token", data={"username": "admin", "password": "crowd-pass-1"}
+            f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}
         ).json()["access_token"]
 
         async def crowd() -> list[int]:

@@ -1,12 +1,17 @@
-"""docker-compose.yml cannot run here (no Docker engine), so its wiring is checked against the code."""
+"""docker-compose.yml cannot run here (no Docker engine), so its wiring is checked against the code,
+and against the secrets deploy/first-run.sh makes."""
 
 import json
 import re
+import subprocess
 from pathlib import Path
 
+import pytest
 import yaml
 
 from backend.config import Settings
+from backend.secret_policy import problems
+from tests.deploy.zenoh_router import MOUNTED_SECRETS, credentials, env_file, first_run
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPOSE = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
@@ -37,10 +42,11 @@ def test_backend_environment_names_are_real_settings():
     assert "@db:5432/" in env["MOWFLEET_DATABASE_URL"]
     assert env["MOWFLEET_ZENOH_MODE"] == "client"
     # the backend connects to the router service on the port the router listens on
-    host_port = env["MOWFLEET_ZENOH_CONNECT"].removeprefix("tcp/")
+    assert env["MOWFLEET_ZENOH_CONNECT"].startswith("tls/")  # the fleet link is encrypted
+    host_port = env["MOWFLEET_ZENOH_CONNECT"].removeprefix("tls/")
     host, port = host_port.split(":")
     assert host == "zenoh"
-    assert any(e.endswith(f":{port}") for e in ROUTER["listen"]["endpoints"])
+    assert [e for e in ROUTER["listen"]["endpoints"] if e.endswith(f":{port}")] == [f"tls/0.0.0.0:{port}"]
 
 
 def test_database_credentials_match():
@@ -60,18 +66,105 @@ def test_backend_port_is_published_and_served():
     assert cmd[cmd.index("--host") + 1] == "0.0.0.0"
 
 
-def test_router_authenticates_every_user_and_denies_by_default():
-    creds = dict(
-        line.split(":", 1) for line in (ROOT / "deploy/zenoh/credentials.txt").read_text().split() if line
-    )
+VAR = re.compile(r"\$\{(\w+)(:[?-])([^}]*)\}")
+
+
+def interpolate(value: str, env: dict[str, str]) -> str:
+    """Compose's ${VAR:?message} and ${VAR:-default}."""
+
+    def one(m: re.Match) -> str:
+        name, op, arg = m.groups()
+        if env.get(name):
+            return env[name]
+        if op == ":?":
+            raise KeyError(f"{name}: {arg}")
+        return arg
+
+    return VAR.sub(one, value)
+
+
+@pytest.fixture(scope="module")
+def checkout(tmp_path_factory) -> Path:
+    """A deployment's checkout after deploy/first-run.sh."""
+    root = tmp_path_factory.mktemp("checkout")
+    first_run(root)
+    return root
+
+
+def environment(service: str, env: dict[str, str]) -> dict[str, str]:
+    return {k: interpolate(str(v), env) for k, v in SERVICES[service]["environment"].items()}
+
+
+def test_nothing_secret_has_a_default():
+    """Without the generated .env compose refuses to start; no password or key is in the file."""
+    text = (ROOT / "docker-compose.yml").read_text()
+    assert "change-me" not in text
+    for name, svc in SERVICES.items():
+        for key, value in svc.get("environment", {}).items():
+            if any(w in key for w in ("PASSWORD", "SECRET")) or "PASSWORD" in str(value):
+                with pytest.raises(KeyError, match="first-run"):
+                    interpolate(str(value), {})
+                assert VAR.search(str(value)), f"{name}: {key} is written in the file"
+    assert not (ROOT / "deploy/zenoh/credentials.txt").exists()
+
+
+def test_the_generated_secrets_fit_together_and_would_start_the_server(checkout, monkeypatch):
+    env = env_file(checkout)
+    creds = credentials(checkout / "deploy/secrets")
+    backend = environment("backend", env)
+    db = environment("db", env)
+    url = backend["MOWFLEET_DATABASE_URL"]
+    assert url.split("://", 1)[1].split("@")[0] == f"{db['POSTGRES_USER']}:{db['POSTGRES_PASSWORD']}"
+    assert backend["MOWFLEET_ZENOH_PASSWORD"] == creds[backend["MOWFLEET_ZENOH_USER"]]
+    for key, value in backend.items():
+        monkeypatch.setenv(key, value)
+    assert problems(Settings()) == []
+    for name, svc in SERVICES.items():
+        if (svc.get("command") or [None])[0] == "mower-agent":
+            mower = environment(name, env)
+            assert mower["MOWER_ZENOH_PASSWORD"] == creds[mower["MOWER_ZENOH_USER"]]
+    # a second run does not overwrite the first one's secrets
+    with pytest.raises(subprocess.CalledProcessError):
+        first_run(checkout)
+
+
+def _host_path(service: str, path: str, checkout: Path) -> Path:
+    """Where a container path of a service's bind mounts is on the host (in `checkout`)."""
+    mounts = [(v.split(":")[1], v.split(":")[0]) for v in SERVICES[service].get("volumes", [])]
+    for inside, host in sorted(mounts, key=lambda m: -len(m[0])):  # the deepest mount wins
+        if host.startswith("./") and path.startswith(inside + "/"):
+            return checkout / host.removeprefix("./") / path.removeprefix(inside + "/")
+    raise AssertionError(f"{service}: {path} is not in a bind mount")
+
+
+def test_every_tls_file_named_in_the_deployment_is_made_by_first_run(checkout):
+    tls = ROUTER["transport"]["link"]["tls"]
+    assert tls["enable_mtls"] is True
+    for path in tls.values():
+        if isinstance(path, str):
+            assert path.startswith(MOUNTED_SECRETS)
+            assert _host_path("zenoh", path, checkout).is_file(), path
+    for name, svc in SERVICES.items():
+        for key, value in svc.get("environment", {}).items():
+            if "_TLS_" in key:
+                assert _host_path(name, str(value), checkout).is_file(), (name, key)
+        cmd = svc.get("command") or []
+        if cmd and cmd[0] == "mower-agent":
+            mower_id = cmd[cmd.index("--id") + 1]
+            assert svc["environment"]["MOWER_ZENOH_TLS_CERT"].endswith(f"/{mower_id}.pem")
+
+
+def test_router_authenticates_every_user_and_denies_by_default(checkout):
+    creds = credentials(checkout / "deploy/secrets")
     acl = ROUTER["access_control"]
     assert acl["enabled"] is True and acl["default_permission"] == "deny"
     assert ROUTER["scouting"]["multicast"]["enabled"] is False
     usernames = {u for s in acl["subjects"] for u in s["usernames"]}
     assert usernames <= creds.keys()
     assert SERVICES["backend"]["environment"]["MOWFLEET_ZENOH_USER"] in usernames
-    backend_pw = SERVICES["backend"]["environment"]["MOWFLEET_ZENOH_PASSWORD"]
-    assert backend_pw.endswith(creds["backend"] + "}")
+    # each subject is one user known by both its password and its certificate
+    for subject in acl["subjects"]:
+        assert subject["usernames"] == subject["cert_common_names"] == [subject["id"]]
 
 
 def test_each_simulated_mower_may_only_use_its_own_prefix():
@@ -84,7 +177,7 @@ def test_each_simulated_mower_may_only_use_its_own_prefix():
             continue
         mower_id = cmd[cmd.index("--id") + 1]
         assert svc["environment"]["MOWER_ZENOH_USER"] == mower_id, name
-        assert cmd[cmd.index("--zenoh") + 1] == "tcp/zenoh:7447"
+        assert cmd[cmd.index("--zenoh") + 1] == "tls/zenoh:7447"
         policy = policies[mower_id]
         publish_rules = [
             rules[r]

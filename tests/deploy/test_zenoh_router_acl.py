@@ -9,24 +9,30 @@ import zenoh
 
 from protocol import keys
 from protocol.zenoh_config import session_config
-from tests.deploy.zenoh_router import credentials, free_port, open_router
+from tests.deploy.zenoh_router import client_tls, credentials, first_run, free_port, open_router
 
-CREDS = credentials()
+
+@pytest.fixture(scope="module")
+def secrets(tmp_path_factory):
+    return first_run(tmp_path_factory.mktemp("deployment"))
 
 
 @pytest.fixture
-def router():
+def router(secrets):
     port = free_port()
-    r = open_router(port)
+    r = open_router(port, secrets)
+    creds = credentials(secrets)
     sessions: list[zenoh.Session] = []
 
-    def client(user: str, password: str | None = None) -> zenoh.Session:
+    def client(user: str, password: str | None = None, cert: str | None = "") -> zenoh.Session:
+        """A TLS client with `user`'s password and certificate (cert: another one's; None: none)."""
         s = zenoh.open(
             session_config(
                 "client",
-                connect=[f"tcp/127.0.0.1:{port}"],
+                connect=[f"tls/127.0.0.1:{port}"],
                 user=user,
-                password=CREDS[user] if password is None else password,
+                password=creds.get(user, "") if password is None else password,
+                tls=client_tls(secrets, user if cert == "" else cert),
             )
         )
         sessions.append(s)
@@ -42,7 +48,21 @@ def test_bad_credentials_are_refused(router):
     with pytest.raises(zenoh.ZError):
         router("sim-1", "not-the-password")
     with pytest.raises(zenoh.ZError):
-        router("intruder", "whatever")
+        router("intruder", "whatever", cert="sim-1")
+
+
+def test_a_mower_is_known_by_its_certificate_as_well_as_its_password(router):
+    """sim-2's password with sim-1's certificate matches no policy: nothing it sends is heard."""
+    backend = router("backend")
+    heard: list[str] = []
+    backend.declare_subscriber(keys.ALL_TELEMETRY, lambda s: heard.append(str(s.key_expr)))
+    impostor = router("sim-2", cert="sim-1")
+    time.sleep(0.5)
+    impostor.put(keys.telemetry("sim-2"), b"impostor")
+    impostor.put(keys.telemetry("sim-1"), b"impostor")
+    router("sim-1").put(keys.telemetry("sim-1"), b"real")
+    time.sleep(0.5)
+    assert heard == [keys.telemetry("sim-1")]
 
 
 def test_a_mower_publishing_as_another_is_not_heard(router):

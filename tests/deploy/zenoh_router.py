@@ -1,15 +1,21 @@
-"""The deployment's Zenoh router (deploy/zenoh/router.json5) in zenoh-python router mode on 127.0.0.1."""
+"""The deployment's Zenoh router (deploy/zenoh/router.json5) in zenoh-python router mode on 127.0.0.1,
+with secrets made by deploy/first-run.sh for the test (nothing secret is committed)."""
 
 from __future__ import annotations
 
 import socket
+import subprocess
 from pathlib import Path
 
 import zenoh
 
+from protocol.zenoh_config import TlsFiles
+
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "deploy/zenoh/router.json5"
-CREDENTIALS = ROOT / "deploy/zenoh/credentials.txt"
+FIRST_RUN = ROOT / "deploy/first-run.sh"
+MAKE_CERTS = ROOT / "deploy/make-certs.sh"
+MOUNTED_SECRETS = "/etc/zenoh/secrets"
 
 
 def free_port() -> int:
@@ -18,14 +24,33 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def credentials() -> dict[str, str]:
-    return dict(line.split(":", 1) for line in CREDENTIALS.read_text().split() if line)
+def first_run(checkout: Path) -> Path:
+    """Runs deploy/first-run.sh for a checkout at `checkout`; returns its deploy/secrets directory."""
+    subprocess.run([str(FIRST_RUN), str(checkout)], check=True, capture_output=True, text=True)
+    return checkout / "deploy" / "secrets"
 
 
-def open_router(port: int) -> zenoh.Session:
-    """The committed configuration, with only its listen address and credentials path moved for the test."""
+def env_file(checkout: Path) -> dict[str, str]:
+    lines = (checkout / ".env").read_text().splitlines()
+    return dict(line.split("=", 1) for line in lines if "=" in line)
+
+
+def credentials(secrets: Path) -> dict[str, str]:
+    return dict(line.split(":", 1) for line in (secrets / "credentials.txt").read_text().split() if line)
+
+
+def client_tls(secrets: Path, name: str | None) -> TlsFiles:
+    """The CA of the deployment, and `name`'s certificate (None: no certificate of its own)."""
+    tls = secrets / "tls"
+    if name is None:
+        return TlsFiles(str(tls / "ca.pem"))
+    return TlsFiles(str(tls / "ca.pem"), str(tls / f"{name}.pem"), str(tls / f"{name}-key.pem"))
+
+
+def open_router(port: int, secrets: Path) -> zenoh.Session:
+    """The committed configuration, with only its listen address and secrets path moved for the test."""
     text = CONFIG.read_text()
-    assert "tcp/0.0.0.0:7447" in text and "/etc/zenoh/credentials.txt" in text
-    text = text.replace("tcp/0.0.0.0:7447", f"tcp/127.0.0.1:{port}")
-    text = text.replace("/etc/zenoh/credentials.txt", str(CREDENTIALS))
+    assert "tls/0.0.0.0:7447" in text and MOUNTED_SECRETS in text
+    text = text.replace("tls/0.0.0.0:7447", f"tls/127.0.0.1:{port}")
+    text = text.replace(MOUNTED_SECRETS, str(secrets))
     return zenoh.open(zenoh.Config.from_json5(text))

@@ -7,6 +7,7 @@ Screenshots go to test-artifacts/e2e/.
 from __future__ import annotations
 
 import re
+import secrets
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ import pytest
 from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, BackendFailed, running_backend
 
 ARTIFACTS = REPO / "test-artifacts" / "e2e"
-ADMIN_PASSWORD = "admin-pass-e2e-1"
+ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 PASSWORD = "password-e2e-1"
 VIEWPORT = {"width": 1400, "height": 900}
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -19,7 +20,7 @@ import httpx
 import websockets
 
 BIN = Path(sys.executable).parent
-ADMIN_PASSWORD = "system-test-admin"
+ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 
 
 def free_port() -> int:
