@@ -9,6 +9,7 @@ import sys
 import uvicorn
 
 from backend.config import get_settings
+from backend.log_redaction import uvicorn_log_config
 from backend.secret_policy import problems
 
 
@@ -44,5 +45,7 @@ def serve(
     sys.setswitchinterval(0.001)
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+    uvicorn.run(
+        app, host=settings.host, port=settings.port, log_level="info", log_config=uvicorn_log_config()
+    )
     return 0

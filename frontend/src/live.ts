@@ -1,5 +1,7 @@
-// The live feed: WebSocket /api/v1/live?token=...&batch=1, JSON messages of type telemetry, mission or
-// alert; with batch=1 a frame may also hold an array of them (the server sends what queued up together).
+// The live feed: WebSocket /api/v1/live?batch=1, JSON messages of type telemetry, mission or alert; with
+// batch=1 a frame may also hold an array of them (the server sends what queued up together). The token
+// goes in the Sec-WebSocket-Protocol header (`bearer.<token>` beside `mowfleet.v1`), never in the URL:
+// URLs end up in logs.
 // Reconnects with exponential backoff (1 s doubling to 30 s) for as long as it is wanted; a close with
 // code 4401 (token refused) ends the session instead.
 
@@ -12,6 +14,8 @@ const MIN_DELAY_MS = 1000;
 /** Close code of the server when the token is not (or no longer) valid. */
 const CLOSE_UNAUTHORIZED = 4401;
 const MAX_DELAY_MS = 30_000;
+/** The subprotocol the server answers with; the token rides along as a second one. */
+const PROTOCOL = "mowfleet.v1";
 
 export class LiveFeed {
   private ws: WebSocket | null = null;
@@ -41,13 +45,13 @@ export class LiveFeed {
 
   private url(): string {
     const proto = location.protocol === "https:" ? "wss:" : "ws:";
-    return `${proto}//${location.host}${API_BASE}/live?batch=1&token=${encodeURIComponent(this.token() ?? "")}`;
+    return `${proto}//${location.host}${API_BASE}/live?batch=1`;
   }
 
   private connect(): void {
     if (this.stopped || !this.token()) return;
     this.onStatus("connecting");
-    const ws = new WebSocket(this.url());
+    const ws = new WebSocket(this.url(), [PROTOCOL, `bearer.${this.token()}`]);
     this.ws = ws;
     ws.onopen = () => {
       this.delay = MIN_DELAY_MS;

@@ -11,6 +11,7 @@ import secrets
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
@@ -28,6 +29,7 @@ VIEWPORT = {"width": 1400, "height": 900}
 class Server:
     base: str
     tokens: dict[str, str] = field(default_factory=dict)
+    log: Path | None = None  # everything the server process wrote
 
     def headers(self, username: str = "admin") -> dict[str, str]:
         return {"Authorization": f"Bearer {self.tokens[username]}"}
@@ -55,7 +57,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
             base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
         except BackendFailed as exc:
             pytest.fail(str(exc))
-        srv = Server(base)
+        srv = Server(base, log=data / "server.log")
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         for role in ("operator", "viewer"):
             user = {"username": role, "password": PASSWORD, "role": role}
