@@ -9,6 +9,8 @@ import sys
 import uvicorn
 
 from backend.config import get_settings
+from backend.log_redaction import uvicorn_log_config
+from backend.secret_policy import problems
 
 
 def serve(
@@ -29,6 +31,9 @@ def serve(
         if v is not None
     }
     settings = settings.model_copy(update=updates)
+    if wrong := problems(settings):
+        print(f"mowfleet serve: {wrong[0]}", file=sys.stderr)
+        return 2
     from backend.app import create_app
 
     app = create_app(settings)
@@ -40,5 +45,7 @@ def serve(
     sys.setswitchinterval(0.001)
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+    uvicorn.run(
+        app, host=settings.host, port=settings.port, log_level="info", log_config=uvicorn_log_config()
+    )
     return 0

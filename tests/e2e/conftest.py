@@ -7,9 +7,11 @@ Screenshots go to test-artifacts/e2e/.
 from __future__ import annotations
 
 import re
+import secrets
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
@@ -18,7 +20,7 @@ import pytest
 from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, BackendFailed, running_backend
 
 ARTIFACTS = REPO / "test-artifacts" / "e2e"
-ADMIN_PASSWORD = "admin-pass-e2e-1"
+ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 PASSWORD = "password-e2e-1"
 VIEWPORT = {"width": 1400, "height": 900}
 
@@ -27,6 +29,7 @@ VIEWPORT = {"width": 1400, "height": 900}
 class Server:
     base: str
     tokens: dict[str, str] = field(default_factory=dict)
+    log: Path | None = None  # everything the server process wrote
 
     def headers(self, username: str = "admin") -> dict[str, str]:
         return {"Authorization": f"Bearer {self.tokens[username]}"}
@@ -54,7 +57,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
             base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
         except BackendFailed as exc:
             pytest.fail(str(exc))
-        srv = Server(base)
+        srv = Server(base, log=data / "server.log")
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         for role in ("operator", "viewer"):
             user = {"username": role, "password": PASSWORD, "role": role}
