@@ -1,6 +1,6 @@
 """Coverage planner benchmark: missed area, path length ratio, time and constraint status per field.
 
-Run: .venv/bin/python bench/bench_planner.py
+Run: .venv/bin/python bench/bench_planner.py [WORD ...]   (only the rows whose name holds one of the words)
 """
 
 from __future__ import annotations
@@ -15,6 +15,9 @@ from pathlib import Path
 from shapely.geometry import Point, Polygon, box
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from field_shapes import FAIRWAYS, LAWNS, REAL
 
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.metrics import check_constraints
@@ -87,8 +90,13 @@ FIELDS = {
 }
 
 
+ONLY = sys.argv[1:]
+
+
 def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     """One table row; planning time is the median of ``repeat`` runs (the plan itself is deterministic)."""
+    if ONLY and not any(word in name for word in ONLY):
+        return
     params = PlanParams(cut_width_m=kw.pop("cut_width_m", W), min_turn_radius_m=R, **kw)
     runs = []
     try:
@@ -121,6 +129,14 @@ def main() -> None:
     plan_field(paper(), PlanParams(W, R))  # warm-up: imports and first-call set-up are not planning
     for name, (make, kw) in FIELDS.items():
         row(name, make(), repeat=1 if "100 ha" in name else 3, **kw)
+    for title, group in (
+        ("fairway-like fields", FAIRWAYS),
+        ("small lawns", LAWNS),
+        ("Fields2Cover's test parcels", REAL),
+    ):
+        print(f"\n{title}:")
+        for name, make in group.items():
+            row(f"  {name}", make(), repeat=1)
     f = paper()
     print("\npaper field, each pattern:")
     for pattern in ("round_trip", "boustrophedon"):
@@ -136,6 +152,8 @@ def main() -> None:
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\npeak RSS of this process (all fields) {rss:.0f} MB")
     print("targets, paper field: missed <= 0.3 %, length <= 1.05 x, time <= 0.15 s")
+    print("targets: lawn <= 0.5 %, with the obstacle <= 0.8 %, every fairway <= 1.0 %;")
+    print("         planning <= 1.5 s up to 5 ha and 300 vertices, <= 3 s at 100 ha")
     print("reference: the paper 7.15 % missed; Fields2Cover 2.1: 0.67 %, 1.063 x, 0.14 s")
 
 
