@@ -21,6 +21,7 @@ Pipeline, one small module per stage:
 - :mod:`.patterns`  the paper's round trip with S-shifts; boustrophedon with row skipping
 - :mod:`.turns`     S-shift, Dubins, three-point turn
 - :mod:`.route`     loops, cell order and transits that stay inside the field
+- :mod:`.cleanup`   the last stage: passes over what the plan left uncut, and what stays uncut and why
 - :mod:`.metrics`   coverage sweep and the hard-constraint checks
 - :mod:`.planner`   the pipeline (:func:`plan_field`); :mod:`.cli` the ``mowfleet plan`` command
 """

@@ -3,7 +3,8 @@
 Stages (each a module of its own): validate -> swath angle (:mod:`angle`) -> swath frame, eq. (4)
 (:mod:`geometry`) -> headland loops (:mod:`headland`) -> swath lines, eqs. (5)-(6) (:mod:`swaths`) ->
 cells (:mod:`decompose`) -> pattern per cell (:mod:`patterns`, :mod:`turns`) -> route and transits
-(:mod:`route`) -> figures and constraint checks (:mod:`metrics`).
+(:mod:`route`) -> cleanup passes over what is left uncut (:mod:`cleanup`) -> figures and constraint
+checks (:mod:`metrics`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
 from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
+from backend.planning.cleanup import clean_up
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
@@ -664,6 +666,13 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
             f"{unresolved} part(s) of it cannot be reached without leaving the field"
         )
+    t_clean = time.perf_counter()
+    cleaned = clean_up(segments, field_geom, w, params.turn_radius)
+    cleanup_from = len(segments) if cleaned.passes else None
+    if cleaned.passes:
+        segments = cleaned.segments
+        missed = cleaned.missed_area_m2 / field_geom.area
+    t_clean = time.perf_counter() - t_clean
     stats = {
         "pattern": pattern,
         "angle_deg": round(float(angle) % 180.0, 6),
@@ -684,6 +693,10 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         "min_turn_radius_m": params.min_turn_radius_m,
         "planned_turn_radius_m": params.turn_radius,
         "sweep_seconds": t_sweep,
+        "cleanup_passes": cleaned.passes,
+        "cleanup_from_seq": cleanup_from,
+        "cleanup_seconds": t_clean,
+        "unmowed_regions": cleaned.unmowed_regions,
     }
     stats["planning_seconds"] = time.perf_counter() - t0
     return Plan(segments, stats, exempt=exempt)

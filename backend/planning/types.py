@@ -154,4 +154,16 @@ class Plan:
                     },
                 }
             )
-        return {"type": "FeatureCollection", "features": features, "stats": dict(self.stats)}
+        return {"type": "FeatureCollection", "features": features, "stats": stats_in(self.stats, transform)}
+
+
+def stats_in(stats: dict[str, Any], transform: Transform | None) -> dict[str, Any]:
+    """``stats`` with the points they name (``unmowed_regions[].at``) in the frame ``transform`` maps to."""
+    out = dict(stats)
+    regions = out.get("unmowed_regions")
+    if transform is not None and regions:
+        moved = transform([r["at"] for r in regions])
+        out["unmowed_regions"] = [
+            {**r, "at": [float(c) for c in at]} for r, at in zip(regions, moved, strict=True)
+        ]
+    return out

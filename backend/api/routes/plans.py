@@ -15,6 +15,7 @@ from backend.api.schemas import PlanIn, PlanOut
 from backend.db.models import PlanRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning.types import stats_in
 
 router = APIRouter(tags=["plans"])
 
@@ -26,8 +27,9 @@ def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
         g = f["geometry"]
         features.append({**f, "geometry": {"type": g["type"], "coordinates": to_wgs84(g["coordinates"])}})
     geojson = {**fc, "features": features}
+    stats = stats_in(p.stats or {}, to_wgs84)
     return PlanOut(
-        id=p.id, field_id=p.field_id, params=p.params, stats=p.stats, geojson=geojson, created_at=p.created_at
+        id=p.id, field_id=p.field_id, params=p.params, stats=stats, geojson=geojson, created_at=p.created_at
     )
 
 

@@ -1,8 +1,11 @@
 import json
+import sys
 from pathlib import Path
 
 import pytest
 from shapely.geometry import Polygon, shape
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "bench"))
 
 FIXTURE = Path(__file__).resolve().parents[2] / "fixtures" / "paper_field.geojson"
 PAPER_COORDS = [(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)]

@@ -37,7 +37,8 @@ def test_paper_field_is_drivable_and_nearly_all_mowed(paper_field, pattern):
 
 def test_round_trip_alternates_forward_and_reverse_without_u_turns(paper_field):
     plan = plan_field(paper_field, PlanParams(W, R, pattern="round_trip", headland_passes=0, angle_deg=0))
-    swaths = [s for s in plan.segments if s.kind == "swath"]
+    pattern = plan.segments[: plan.stats["cleanup_from_seq"]]  # the cleanup passes come last, any way round
+    swaths = [s for s in pattern if s.kind == "swath"]
     assert {s.direction for s in swaths} == {"forward", "reverse"}
     # the mower always faces the same way: forward swaths go one way, reverse swaths the same heading
     for s in swaths:
@@ -411,7 +412,7 @@ def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
 
     def bearings(plan):
         out = set()
-        for s in plan.segments:
+        for s in plan.segments[: plan.stats["cleanup_from_seq"]]:  # the pattern's swaths, not the cleanup's
             if s.kind == "swath" and s.length > 10:
                 d = s.coords[-1] - s.coords[0]
                 out.add(round(math.degrees(math.atan2(d[0], d[1])) % 180.0))

@@ -1,0 +1,386 @@
+"""The last stage: mow what the plan leaves behind, and name what cannot be mowed.
+
+The cutter is swept along the finished path (a bar of width W, as :mod:`metrics` judges coverage) and
+subtracted from the field. Every piece of grass left over larger than :data:`MIN_PIECE_M2` gets cleanup
+passes: straight cutting passes laid along the piece (along the nearby field edge, or along the piece's
+own long axis), each driven into the piece until the cutter reaches the edge and left by backing out or
+driving on (Dubins paths of radius R, forward or in reverse, that stay inside the field). That is how the
+corners the turning circle rounds off are squared, and how the lobes, the seams between cells, the gaps
+between close obstacles and the wedges at swath ends are mowed.
+
+What no pass can reach is returned as ``unmowed_regions``: area, a reason, and a point inside it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.ops import substring
+
+from backend.planning.headland import polygons_of
+from backend.planning.route import Router, ring_from, ring_pose, straight_stations
+from backend.planning.turns import Manoeuvre, Pose
+from backend.planning.types import Segment
+
+#: pieces of grass smaller than this are not worth a pass (and are not listed)
+MIN_PIECE_M2 = 0.5
+#: at most this many passes are added (a field that needs more has a planning problem of its own)
+MAX_PASSES = 400
+#: how far back along a pass's line the approach may join it (in turning radii)
+LEAD_IN_R = 8.0
+#: a pass must mow at least this much of what is left to be worth driving
+MIN_GAIN_M2 = 0.25
+
+#: pieces of the path remembered for backing out of a corner, and how many poses back along it are tried
+RETREAT_PIECES = 6
+RETREAT_STARTS = 3
+#: manoeuvres checked at most in looking for a way to one piece (bounds the time a piece out of reach costs)
+CHECKS_PER_PIECE = 400
+#: road stations tried for getting onto and off a road
+ROAD_TRIES = 8
+
+REASON_NARROW = "narrower than the cutter"
+REASON_NO_WAY = "no way in with the turning radius"
+REASON_THIN = "slivers too thin to be worth a pass"
+REASON_LIMIT = "too many pieces"
+
+
+@dataclass
+class Cleanup:
+    segments: list[Segment]
+    passes: int
+    unmowed_regions: list[dict]
+    #: the field's area the path with its cleanup passes leaves uncut
+    missed_area_m2: float = 0.0
+
+
+def swept(segments: list[Segment], cut_width: float) -> BaseGeometry:
+    """Ground the cutter covers along the cutting segments (flat-ended bar, round joins)."""
+    lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
+    if not lines:
+        return Polygon()
+    bar = cut_width / 2
+    strips = shapely.buffer(np.array(lines, dtype=object), bar, cap_style="flat", join_style="round")
+    return shapely.union_all(strips)
+
+
+def unmowed(segments: list[Segment], field: BaseGeometry, cut_width: float) -> list[Polygon]:
+    """Pieces of ``field`` the path leaves uncut, larger than :data:`MIN_PIECE_M2`, largest first."""
+    return _pieces(field.difference(swept(segments, cut_width)))
+
+
+def _pieces(left: BaseGeometry) -> list[Polygon]:
+    return sorted((p for p in polygons_of(left) if p.area > MIN_PIECE_M2), key=lambda p: -p.area)
+
+
+class _Cleaner:
+    def __init__(self, field: BaseGeometry, cut_width: float, radius: float, roads: list[np.ndarray]) -> None:
+        self.w, self.r = cut_width, radius
+        self.field = field
+        # the cutter centre's region, as the planner checks manoeuvres against it
+        self.centre = field.buffer(-(cut_width / 2 - 5e-4), quad_segs=64)
+        shapely.prepare(self.centre)
+        # what a cutter centred in that region can reach at all (its lateral half width around it)
+        self.reach = self.centre.buffer(cut_width / 2 - 2e-3, quad_segs=16)
+        self.checks = 0
+        self.router = Router(self.ok, radius, roads)
+        self.roads = roads
+        self.field_p = field
+        shapely.prepare(self.field_p)
+        self.edges = self._edges(field)
+
+    def ok(self, pts: np.ndarray) -> bool:
+        """Whether a manoeuvre stays inside; once a piece has used up its :data:`CHECKS_PER_PIECE`,
+        nothing is (the piece is then reported as out of reach)."""
+        self.checks += 1
+        if self.checks > CHECKS_PER_PIECE:
+            return False
+        return bool(self.centre.contains(shapely.linestrings(pts)))
+
+    @staticmethod
+    def _edges(field: BaseGeometry) -> np.ndarray:
+        rows = []
+        for poly in polygons_of(field):
+            for ring in [poly.exterior, *poly.interiors]:
+                c = np.asarray(ring.coords)
+                rows.append(np.hstack([c[:-1], c[1:]]))
+        return np.vstack(rows) if rows else np.empty((0, 4))
+
+    # -- candidate passes -------------------------------------------------------------------------
+    def _bearings(self, piece: BaseGeometry) -> list[tuple[float, list[np.ndarray]]]:
+        """Directions worth a pass over ``piece``, each with points of the field edges along it: the
+        edges it touches (longest first), then its own long axis."""
+        out: list[tuple[float, np.ndarray | None]] = []
+        near = piece.buffer(self.w / 2)
+        e = self.edges
+        if len(e):
+            segs = shapely.linestrings(np.stack([e[:, :2], e[:, 2:]], axis=1))
+            lens = shapely.length(shapely.intersection(segs, near))
+            for i in np.argsort(-lens)[:8]:
+                if lens[i] < 0.2:
+                    break
+                out.append((math.atan2(e[i, 3] - e[i, 1], e[i, 2] - e[i, 0]), e[i, :2]))
+        rect = piece.minimum_rotated_rectangle
+        if isinstance(rect, Polygon):
+            c = np.asarray(rect.exterior.coords)
+            a, b = c[1] - c[0], c[2] - c[1]
+            long_side = a if np.hypot(*a) >= np.hypot(*b) else b
+            out.append((math.atan2(long_side[1], long_side[0]), None))
+        unique: list[tuple[float, list[np.ndarray]]] = []
+        for h, at in out:
+            for u, hugs in unique:
+                if abs(math.remainder(h - u, math.pi)) <= math.radians(3):
+                    if at is not None:
+                        hugs.append(at)
+                    break
+            else:
+                unique.append((h % math.pi, [] if at is None else [at]))
+        return unique
+
+    def _passes(
+        self, target: BaseGeometry, window: BaseGeometry, heading: float, hugs: list[np.ndarray]
+    ) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
+        """Straight passes at ``heading`` over ``target``: (start, end, area mowed, room behind the start,
+        room beyond the end), the cutter centre inside the field, each from the first to the last point
+        of ``target`` it can cut. Lines are laid across the target every quarter of W, and at W/2 from
+        the field edges along ``heading`` (``hugs``: a point on each), which is as close as they get."""
+        d = np.array([math.cos(heading), math.sin(heading)])
+        n = np.array([-d[1], d[0]])
+        pts = shapely.get_coordinates(target)
+        u = pts @ n
+        s = pts @ d
+        lo, hi = float(u.min()), float(u.max())
+        half = self.w / 2
+        step = self.w / 4 if target.area < 5.0 else self.w / 2  # finer over small pieces: few lines
+        offsets = set(np.arange(lo + 0.05 - half, hi + half - 0.05, step).tolist())
+        offsets |= {lo + half, hi - half}
+        for p in hugs:
+            for side in (-1.0, 1.0):
+                off = float(p @ n) + side * (half + 1e-3)
+                if lo - half < off < hi + half:
+                    offsets.add(off)
+        span = (float(s.min()) - 4 * self.r - self.w, float(s.max()) + 4 * self.r + self.w)
+        offs = np.array(sorted(offsets))
+        ends = np.stack([offs[:, None] * n + span[0] * d, offs[:, None] * n + span[1] * d], axis=1)
+        runs = shapely.get_parts(shapely.intersection(shapely.linestrings(ends), window))
+        runs = runs[(shapely.get_type_id(runs) == 1) & (shapely.length(runs) > 3e-3)]
+        if not len(runs):
+            return []
+        cuts = shapely.intersection(shapely.buffer(runs, half, cap_style="flat"), target)
+        areas = shapely.area(cuts)
+        out = []
+        for run, cut, area in zip(runs, cuts, areas, strict=True):
+            if area < MIN_GAIN_M2:
+                continue
+            # from the first to the last point of the target the bar touches, within the run (kept 1 mm
+            # inside its ends, which lie on the boundary of the centre region)
+            c = shapely.get_coordinates(run)
+            a0, a1 = float(c[0] @ d), float(c[-1] @ d)
+            lo, hi = min(a0, a1) + 1e-3, max(a0, a1) - 1e-3
+            cs = shapely.get_coordinates(cut) @ d
+            s0 = min(max(lo, float(cs.min())), hi)
+            s1 = max(min(hi, float(cs.max())), s0)
+            origin = c[0] - a0 * d
+            out.append((origin + s0 * d, origin + s1 * d, float(area), s0 - lo, hi - s1))
+        return out
+
+    # -- driving ----------------------------------------------------------------------------------
+    def _direct(self, starts: list[tuple[list, Pose]], p0: np.ndarray, p1: np.ndarray, room: float):
+        """A Dubins path from one of ``starts`` ((pieces backed out, pose)) onto the pass p0 -> p1, driven
+        forward or in reverse facing back, joining its line up to ``room`` metres before p0:
+        (pieces, lead-in start, direction) or None."""
+        d = p1 - p0
+        length = float(np.hypot(*d))
+        h = math.atan2(d[1], d[0]) if length > 1e-9 else starts[0][1][2]
+        u = np.array([math.cos(h), math.sin(h)])
+        leads = [b for b in (0.0, 2.0, 8.0, LEAD_IN_R * self.r) if b <= room + 1e-9]
+        for back_pieces, pose in starts:
+            for direction, body in (("forward", h), ("reverse", h + math.pi)):
+                for back in leads:
+                    g = p0 - back * u
+                    m = self._dubins(pose, (float(g[0]), float(g[1]), body))
+                    if m is not None:
+                        return back_pieces + m.pieces, g, direction
+        return None
+
+    def _dubins(self, p: Pose, q: Pose) -> Manoeuvre | None:
+        """:meth:`Router.direct`, skipped when the chord from p to q leaves the field (a direct path
+        of radius R then all but never fits)."""
+        if not self.field_p.contains(shapely.linestrings([p[:2], q[:2]])):
+            return None
+        return self.router.direct(p, q)
+
+    def _via_road(self, pose: Pose, goal: Pose) -> list | None:
+        """Along a road (a headland loop, driven either way round) from near ``pose`` to near ``goal``:
+        onto it and off it by Dubins paths, joined at straight stretches of the loop."""
+        for ring in self.roads:
+            for loop in (ring, ring[::-1].copy()):
+                line = LineString(loop)
+                total = line.length
+                stations = np.array(straight_stations(loop, 0.0, total, step=2.0))
+                if not len(stations):
+                    continue
+                pts = shapely.get_coordinates(shapely.line_interpolate_point(line, stations))
+                near_p = np.argsort(np.hypot(*(pts - np.array(pose[:2])).T), kind="stable")[:ROAD_TRIES]
+                near_q = np.argsort(np.hypot(*(pts - np.array(goal[:2])).T), kind="stable")[:ROAD_TRIES]
+                on = next(
+                    ((i, m) for i in near_p if (m := self._dubins(pose, ring_pose(loop, stations[i])[0]))),
+                    None,
+                )
+                if on is None:
+                    continue
+                off = next(
+                    ((j, m) for j in near_q if (m := self._dubins(ring_pose(loop, stations[j])[0], goal))),
+                    None,
+                )
+                if off is None:
+                    continue
+                a, b = float(stations[on[0]]), float(stations[off[0]])
+                along = substring(LineString(ring_from(loop, a)), 0.0, (b - a) % total)
+                road = np.asarray(along.coords)
+                pieces = list(on[1].pieces)
+                if len(road) >= 2 and along.length > 1e-6:
+                    pieces.append((road, "forward"))
+                return pieces + list(off[1].pieces)
+        return None
+
+    def _routed(self, starts: list[tuple[list, Pose]], p0: np.ndarray, p1: np.ndarray, room: float):
+        """Through a road waypoint, or after a straight out of a corner, onto the pass p0 -> p1 (joining
+        its line as far back as ``room`` allows, or at p0)."""
+        d = p1 - p0
+        h = math.atan2(d[1], d[0]) if float(np.hypot(*d)) > 1e-9 else starts[0][1][2]
+        u = np.array([math.cos(h), math.sin(h)])
+        backs = sorted({min(room, LEAD_IN_R * self.r), 0.0}, reverse=True)
+        for back_pieces, pose in starts[:2]:
+            for direction, body in (("forward", h), ("reverse", h + math.pi)):
+                for back in backs:
+                    g = p0 - back * u
+                    goal = (float(g[0]), float(g[1]), body)
+                    m = self.router.connect(pose, goal, tries=6)
+                    if m is not None:
+                        return back_pieces + m.pieces, g, direction
+                    road = self._via_road(pose, goal)
+                    if road is not None:
+                        return back_pieces + road, g, direction
+        return None
+
+    def _way_in(self, starts, cands):
+        """The first of the best passes that can be reached: (pieces, lead start, direction, a, b)."""
+        top = cands[:4]
+        for p0, p1, _, room0, room1 in top:
+            for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
+                way = self._direct(starts, a, b, room)
+                if way is not None:
+                    return (*way, a, b)
+        for p0, p1, _, room0, room1 in top[:1]:
+            for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
+                way = self._routed(starts, a, b, room)
+                if way is not None:
+                    return (*way, a, b)
+        return None
+
+    def run(self, segments: list[Segment], pieces: list[Polygon]) -> Cleanup:
+        out = list(segments)
+        last = next((s for s in reversed(out) if len(s.coords) > 1), None)
+        if last is None:
+            return Cleanup(out, 0, [])
+        pose = _end_pose(last)
+        # the path driven so far, which the mower can always drive back along out of a corner
+        trail: list[tuple[np.ndarray, str]] = [(sg.coords, sg.direction) for sg in out[-RETREAT_PIECES:]]
+        todo = list(pieces)
+        regions: list[dict] = []
+        passes = 0
+        while todo:
+            here = shapely.Point(pose[0], pose[1])
+            piece = todo.pop(min(range(len(todo)), key=lambda k: todo[k].distance(here)))
+            target = piece.intersection(self.reach)
+            if target.area < MIN_PIECE_M2:
+                regions.append(_region(piece, REASON_NARROW))
+                continue
+            if passes >= MAX_PASSES:
+                regions.append(_region(piece, REASON_LIMIT))
+                continue
+            x0, y0, x1, y1 = target.bounds
+            grow = 4 * self.r + 3 * self.w  # the centre region near the piece: what passes may use
+            window = shapely.clip_by_rect(self.centre, x0 - grow, y0 - grow, x1 + grow, y1 + grow)
+            cands = [
+                p for hd, hugs in self._bearings(target) for p in self._passes(target, window, hd, hugs)
+            ]
+            if not cands:
+                regions.append(_region(piece, REASON_THIN))
+                continue
+            cands.sort(key=lambda p: -p[2])
+            starts = [([], pose), *_retreats(trail)]
+            self.checks = 0
+            way = self._way_in(starts, cands)
+            if way is None:
+                regions.append(_region(piece, REASON_NO_WAY))
+                continue
+            pieces_in, lead, direction, a, b = way
+            for pts, dirn in pieces_in:
+                out.append(Segment(pts, "transit", dirn, cutting=False))
+                trail.append((pts, dirn))
+            line = np.vstack([lead, b]) if np.hypot(*(lead - a)) > 1e-9 else np.vstack([a, b])
+            if np.hypot(*(line[-1] - line[0])) < 1e-6:
+                # a pass of no length: the cutter reaches the piece where the approach ends
+                line = None
+            else:
+                out.append(Segment(line, "swath", direction, cutting=True))
+                passes += 1
+            pose = _end_pose(out[-1])
+            if line is not None:
+                trail.append((line, direction))
+                mowed = LineString(line).buffer(self.w / 2, cap_style="flat")
+            else:
+                mowed = shapely.Point(lead).buffer(self.w / 2)
+            del trail[:-RETREAT_PIECES]
+            rest = piece.difference(mowed)
+            todo.extend(p for p in polygons_of(rest) if p.area > MIN_PIECE_M2)
+        return Cleanup(out, passes, regions)
+
+
+def _retreats(trail: list[tuple[np.ndarray, str]]):
+    """(pieces driven back, pose reached) at the starts of the last pieces of ``trail``, newest first:
+    every piece is drivable the other way round, so the way back is always clear."""
+    back: list[tuple[np.ndarray, str]] = []
+    out = []
+    for pts, direction in trail[::-1]:
+        if len(pts) < 2:
+            continue
+        back.append((pts[::-1].copy(), "forward" if direction == "reverse" else "reverse"))
+        h = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
+        h += math.pi if direction == "reverse" else 0.0
+        out.append((list(back), (float(pts[0, 0]), float(pts[0, 1]), h)))
+    return out[:RETREAT_STARTS]
+
+
+def _end_pose(seg: Segment) -> Pose:
+    c = seg.coords
+    h = math.atan2(c[-1, 1] - c[-2, 1], c[-1, 0] - c[-2, 0])
+    return (float(c[-1, 0]), float(c[-1, 1]), h + (math.pi if seg.direction == "reverse" else 0.0))
+
+
+def _region(piece: BaseGeometry, reason: str) -> dict:
+    p = piece.representative_point()
+    return {"area_m2": round(float(piece.area), 3), "reason": reason, "at": [float(p.x), float(p.y)]}
+
+
+def clean_up(
+    segments: list[Segment], field: BaseGeometry, cut_width: float, radius: float
+) -> Cleanup:
+    """``segments`` with cleanup passes appended for every reachable piece of grass they leave uncut."""
+    left = field.difference(swept(segments, cut_width))
+    pieces = _pieces(left)
+    if not pieces:
+        return Cleanup(list(segments), 0, [], float(left.area))
+    roads = [s.coords for s in segments if s.kind == "headland" and len(s.coords) > 3]
+    roads = [r for r in roads if np.hypot(*(r[-1] - r[0])) < 1e-6]
+    done = _Cleaner(field, cut_width, radius, roads).run(segments, pieces)
+    done.missed_area_m2 = float(left.difference(swept(done.segments[len(segments) :], cut_width)).area)
+    return done
+
