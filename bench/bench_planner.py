@@ -101,30 +101,33 @@ def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     runs = []
     try:
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             plan = plan_field(field, params)
-            runs.append((time.perf_counter() - t0, plan))
+            runs.append((time.perf_counter() - t0, time.process_time() - c0, plan))
     except PlanningError as exc:
-        print(f"{name:34s} error: {exc}")
+        print(f"{name:40s} error: {exc}")
         return
     runs.sort(key=lambda r: r[0])
-    wall, plan = runs[len(runs) // 2]
+    wall, cpu, plan = runs[len(runs) // 2]
     s = plan.stats
     c = check_constraints(plan.segments, field, params.cut_width_m, R, plan.exempt)
     ratio = s["path_length_m"] * params.cut_width_m / s["field_area_m2"]
     status = "ok" if c["ok"] else f"BROKEN {c}"
+    biggest = max((r["area_m2"] for r in s.get("unmowed_regions", [])), default=0.0)
     print(
-        f"{name:34s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
+        f"{name:40s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
         f"{100 * s['predicted_missed_fraction']:8.3f} {ratio:7.3f} {s['planning_seconds']:7.3f} "
-        f"{s['sweep_seconds']:6.3f} {wall:7.3f}  {status}"
+        f"{s['sweep_seconds']:6.3f} {wall:7.3f} {cpu:6.3f} {biggest:6.1f}  {status}"
     )
 
 
 def main() -> None:
     print(f"W = {W} m (100 ha field: 2.4 m), R = {R} m, curves at the cutter 0.8 m ahead of the rear axle")
+    print("cpu s: this process's CPU time, which a loaded machine stretches less than the wall time;")
+    print("left: the largest piece left uncut (m2) that stats.unmowed_regions names")
     print(
-        f"{'field':34s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
-        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s}  constraints"
+        f"{'field':40s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
+        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s} {'cpu s':>6s} {'left':>6s}  constraints"
     )
     plan_field(paper(), PlanParams(W, R))  # warm-up: imports and first-call set-up are not planning
     for name, (make, kw) in FIELDS.items():

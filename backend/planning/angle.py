@@ -15,7 +15,7 @@ import numpy as np
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning.headland import inner_region, polygons_of
-from backend.planning.swaths import boundary_edges, line_intervals
+from backend.planning.swaths import boundary_edges, interval_arrays
 from backend.planning.turns import s_curve_length
 from backend.planning.types import PlanParams
 
@@ -67,10 +67,15 @@ def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) ->
     n_lines = max(1, math.ceil((xmax - xmin) / w))
     step = max(1, math.ceil(n_lines / MAX_LINES))
     xs = xmin + w / 2 + w * np.arange(0, n_lines, step)
-    iv = line_intervals(rot, xs)
-    straight = sum(float((i[:, 1] - i[:, 0]).sum()) for i in iv) * step
-    changes = sum(len(i) for i in iv) * step
-    ends = np.array([(i[0, 0], i[-1, 1]) for i in iv if len(i)])
+    lines, ya, yb = interval_arrays(rot, xs)
+    straight = float((yb - ya).sum()) * step
+    changes = len(lines) * step
+    if not len(lines):
+        return straight, changes, np.empty((0, 2)), step
+    # the first interval's start and the last one's end on every line that has any
+    new = np.concatenate([[True], lines[1:] != lines[:-1]])
+    last = np.concatenate([new[1:], [True]])
+    ends = np.column_stack([ya[new], yb[last]])
     return straight, changes, ends, step
 
 

@@ -22,6 +22,7 @@ from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import substring
 
+from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
 from backend.planning.route import Router, ring_from, ring_pose, straight_stations
 from backend.planning.turns import Manoeuvre, Pose
@@ -88,7 +89,7 @@ class _Cleaner:
         # what a cutter centred in that region can reach at all (its lateral half width around it)
         self.reach = self.centre.buffer(cut_width / 2 - 2e-3, quad_segs=16)
         self.checks = 0
-        self.router = Router(self.ok, radius, roads)
+        self.router = Router(self.ok, radius, roads, inside=self.inside)
         self.roads = roads
         self.field_p = field
         shapely.prepare(self.field_p)
@@ -101,6 +102,9 @@ class _Cleaner:
         if self.checks > CHECKS_PER_PIECE:
             return False
         return bool(self.centre.contains(shapely.linestrings(pts)))
+
+    def inside(self, pts: np.ndarray) -> bool:
+        return bool(shapely.intersects_xy(self.centre, pts[:, 0], pts[:, 1]).all())
 
     @staticmethod
     def _edges(field: BaseGeometry) -> np.ndarray:
@@ -208,6 +212,15 @@ class _Cleaner:
                         return back_pieces + m.pieces, g, direction
         return None
 
+    def _backed_out(self, pose: Pose) -> list[tuple[list, Pose]]:
+        """Starts one and two turning radii straight back from ``pose``, where they are inside."""
+        out = []
+        for k in (1.0, 2.0):
+            line = straight(pose[0], pose[1], pose[2], -k * self.r)
+            if self.ok(line):
+                out.append(([(line, "reverse")], (float(line[-1, 0]), float(line[-1, 1]), pose[2])))
+        return out
+
     def _dubins(self, p: Pose, q: Pose) -> Manoeuvre | None:
         """:meth:`Router.direct`, skipped when the chord from p to q leaves the field (a direct path
         of radius R then all but never fits)."""
@@ -272,7 +285,18 @@ class _Cleaner:
     def _way_in(self, starts, cands):
         """The first of the best passes that can be reached: (pieces, lead start, direction, a, b)."""
         top = cands[:4]
-        for p0, p1, _, room0, room1 in top:
+        # the best pass: the shortest way in from any start (a corner is left by backing out straight
+        # and turning onto the next edge, not by a loop round)
+        found = []
+        p0, p1, _, room0, room1 = top[0]
+        for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
+            for start in starts:
+                way = self._direct([start], a, b, room)
+                if way is not None:
+                    found.append((sum(polyline_length(pts) for pts, _ in way[0]), (*way, a, b)))
+        if found:
+            return min(found, key=lambda f: f[0])[1]
+        for p0, p1, _, room0, room1 in top[1:]:
             for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
                 way = self._direct(starts, a, b, room)
                 if way is not None:
@@ -315,7 +339,7 @@ class _Cleaner:
                 regions.append(_region(piece, REASON_THIN))
                 continue
             cands.sort(key=lambda p: -p[2])
-            starts = [([], pose), *_retreats(trail)]
+            starts = [([], pose), *self._backed_out(pose), *_retreats(trail)]
             self.checks = 0
             way = self._way_in(starts, cands)
             if way is None:

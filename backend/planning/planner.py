@@ -103,6 +103,9 @@ class _PartPlanner:
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
 
+    def inside(self, pts: np.ndarray) -> bool:
+        return bool(shapely.intersects_xy(self.allowed, pts[:, 0], pts[:, 1]).all())
+
     # -- stages -----------------------------------------------------------------------------------
     def _pass_loops(self) -> list[list[np.ndarray]]:
         """Headland loops around the boundary and the large obstacles only; a small obstacle that a loop
@@ -294,7 +297,7 @@ class _PartPlanner:
         if self.reangle_cells:
             cells = regrouped
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
-        router = Router(self.ok, self.r, roads)
+        router = Router(self.ok, self.r, roads, inside=self.inside)
         out = PathBuilder()
         res = PartResult(headland_passes=self.passes, reangled=reangled)
         pose = None

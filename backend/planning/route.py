@@ -85,8 +85,18 @@ def longest_edge_start(coords: np.ndarray) -> float:
 class Router:
     """Plans transits between poses inside the centre region."""
 
-    def __init__(self, ok: Checker, radius: float, roads: list[np.ndarray], spacing: float = 6.0) -> None:
+    def __init__(
+        self,
+        ok: Checker,
+        radius: float,
+        roads: list[np.ndarray],
+        spacing: float = 6.0,
+        inside: Checker | None = None,
+    ) -> None:
+        """``ok``: whether a sampled path stays inside; ``inside``, if given: whether some points all lie
+        inside (a quick test that rules out paths before they are sampled)."""
         self.ok = ok
+        self.inside = inside
         self.radius = radius
         poses = []
         for ring in roads:
@@ -99,7 +109,7 @@ class Router:
 
     def direct(self, p: Pose, q: Pose) -> Manoeuvre | None:
         """Shortest forward or reverse Dubins path from p to q that stays inside."""
-        for m in dubins_candidates(p, q, self.radius):
+        for m in dubins_candidates(p, q, self.radius, inside=self.inside):
             if self.ok(m.points()):
                 return m
         return None

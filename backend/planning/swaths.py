@@ -32,11 +32,12 @@ def boundary_edges(region: BaseGeometry) -> np.ndarray:
     return np.vstack(rows) if rows else np.empty((0, 4))
 
 
-def line_intervals(edges: np.ndarray, xs: np.ndarray) -> list[np.ndarray]:
-    """For each line x' = xs[k], the (n_k, 2) array of y' intervals inside the region (eq. (5) solved)."""
+def interval_arrays(edges: np.ndarray, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every y' interval inside the region on the lines x' = xs[k] (eq. (5) solved), as three flat
+    arrays: the line's index k, and the interval's ends a < b, ordered by line and then by y'."""
     xs = np.asarray(xs, dtype=float)
     if len(edges) == 0 or len(xs) == 0:
-        return [np.empty((0, 2)) for _ in xs]
+        return np.empty(0, dtype=int), np.empty(0), np.empty(0)
     xi, yi, xj, yj = edges.T
     # half-open test so a line through a vertex crosses exactly one of its two edges
     lo, hi = np.minimum(xi, xj), np.maximum(xi, xj)
@@ -48,15 +49,22 @@ def line_intervals(edges: np.ndarray, xs: np.ndarray) -> list[np.ndarray]:
     y = -(a * xs[k] + c) / b  # eq. (5) with x' = kW; b != 0 because the edge spans the line
     order = np.lexsort((y, k))
     k, y = k[order], y[order]
-    out: list[np.ndarray] = []
+    # pair the sorted crossings of each line (an odd last one, from a numerical near-miss, is dropped)
     starts = np.searchsorted(k, np.arange(len(xs) + 1))
-    for i in range(len(xs)):
-        ys = y[starts[i] : starts[i + 1]]
-        if len(ys) % 2:
-            ys = ys[:-1]
-        pairs = ys.reshape(-1, 2)
-        out.append(pairs[pairs[:, 1] - pairs[:, 0] > 1e-9])
-    return out
+    count = np.diff(starts)
+    rank = np.arange(len(k)) - starts[k]
+    i = np.nonzero((rank % 2 == 0) & (rank < count[k] - count[k] % 2))[0]
+    lines, ya, yb = k[i], y[i], y[i + 1]
+    keep = yb - ya > 1e-9
+    return lines[keep], ya[keep], yb[keep]
+
+
+def line_intervals(edges: np.ndarray, xs: np.ndarray) -> list[np.ndarray]:
+    """For each line x' = xs[k], the (n_k, 2) array of y' intervals inside the region (eq. (5) solved)."""
+    lines, ya, yb = interval_arrays(edges, xs)
+    starts = np.searchsorted(lines, np.arange(len(xs) + 1))
+    pairs = np.column_stack([ya, yb])
+    return [pairs[starts[i] : starts[i + 1]] for i in range(len(xs))]
 
 
 def line_positions(region: BaseGeometry, cut_width: float) -> np.ndarray:

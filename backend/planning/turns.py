@@ -14,6 +14,7 @@ Every function returns a :class:`Manoeuvre`: pieces of constant driving directio
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,31 @@ def _trace(start: Pose, word: str, params: tuple[float, float, float], radius: f
     return join(parts) if parts else np.array([[x, y], [x, y]])
 
 
+def key_points(start: Pose, word: str, params: tuple[float, float, float], radius: float) -> np.ndarray:
+    """A few points on a Dubins word, computed without sampling it: the ends and middle of every piece,
+    and the quarter points of its arcs. Each lies on the path, so a path with one of them outside a
+    region does not fit in it."""
+    x, y, h = start
+    out = []
+    for letter, value in zip(word, params, strict=True):
+        length = value * radius
+        if length < 1e-6:
+            continue
+        if letter == "S":
+            for f in (0.5, 1.0):
+                out.append((x + f * length * math.cos(h), y + f * length * math.sin(h)))
+            x, y = out[-1]
+            continue
+        sigma = 1.0 if letter == "L" else -1.0
+        cx, cy = x - sigma * radius * math.sin(h), y + sigma * radius * math.cos(h)
+        for f in (0.25, 0.5, 0.75, 1.0):
+            phi = h - sigma * math.pi / 2 + sigma * f * value
+            out.append((cx + radius * math.cos(phi), cy + radius * math.sin(phi)))
+        x, y = out[-1]
+        h += sigma * value
+    return np.array(out) if out else np.array([[x, y]])
+
+
 def dubins_words(start: Pose, goal: Pose, radius: float) -> list[tuple[float, str, tuple]]:
     """(length, word, parameters) of every Dubins word from ``start`` to ``goal``, shortest first."""
     dx, dy = goal[0] - start[0], goal[1] - start[1]
@@ -148,17 +174,26 @@ def trace_word(start: Pose, goal: Pose, word: str, params: tuple, radius: float)
     return pts
 
 
-def dubins_candidates(start: Pose, goal: Pose, radius: float, reverse: bool = True):
+def dubins_candidates(
+    start: Pose,
+    goal: Pose,
+    radius: float,
+    reverse: bool = True,
+    inside: Callable[[np.ndarray], bool] | None = None,
+):
     """Forward (and all-reverse) Dubins paths from ``start`` to ``goal``, shortest first, sampled lazily.
 
     A reverse path is a forward path from goal to start driven backwards, so the body keeps the
-    headings of both poses.
+    headings of both poses. With ``inside`` (whether all of some points lie in the allowed region), a
+    word whose :func:`key_points` do not is skipped without being sampled.
     """
     cands = [(length, 0, w, p) for length, w, p in dubins_words(start, goal, radius)]
     if reverse:
         cands += [(length, 1, w, p) for length, w, p in dubins_words(goal, start, radius)]
     cands.sort(key=lambda c: (c[0], c[1], c[2]))
     for _, backwards, word, params in cands:
+        if inside is not None and not inside(key_points(goal if backwards else start, word, params, radius)):
+            continue
         if backwards:
             pts = trace_word(goal, start, word, params, radius)
             if pts is not None:
