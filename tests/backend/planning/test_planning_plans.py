@@ -421,3 +421,44 @@ def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
     assert len(bearings(one)) == 1 and len(bearings(own)) == 2
     assert_drivable(own, l_field)
     assert own.stats["predicted_missed_fraction"] < one.stats["predicted_missed_fraction"]
+
+
+@st.composite
+def lobed_fields(draw):
+    """Fairway-like fields: a rounded outline of 60-120 vertices, 50-90 m across, swelling into two or
+    three lobes, with a pair of elliptic bunkers 2.5-4 m apart inside."""
+    n = draw(st.integers(60, 120))
+    r0 = draw(st.floats(25, 45))
+    lobe = st.tuples(st.floats(0, 2 * math.pi), st.floats(0.15, 0.45))
+    lobes = draw(st.lists(lobe, min_size=2, max_size=3))
+    t = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    r = r0 * (1 + sum(h * np.exp(-((np.angle(np.exp(1j * (t - c)))) / 0.45) ** 2) for c, h in lobes))
+    poly = Polygon([_mm(xy) for xy in zip(r * np.cos(t), r * np.sin(t), strict=True)])
+    assume(poly.is_valid)
+    a, b = draw(st.floats(2.0, 4.0)), draw(st.floats(1.5, 2.5))
+    gap = draw(st.floats(2.5, 4.0))
+    rot = draw(st.floats(0, math.pi))
+    u = np.array([math.cos(rot), math.sin(rot)])
+    e = np.linspace(0, 2 * math.pi, 20, endpoint=False)
+    ring = np.column_stack([a * np.cos(e), b * np.sin(e)]) @ np.array([[u[0], u[1]], [-u[1], u[0]]])
+    half = a + gap / 2  # along u, the ellipses' tips are ``gap`` apart
+    holes = [Polygon([_mm(p + side * half * u) for p in ring]) for side in (-1.0, 1.0)]
+    assume(all(poly.buffer(-8).contains(h) for h in holes))
+    return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
+
+
+LOBED_FIELDS = (
+    settings.get_profile("wide")
+    if WIDE
+    else settings(max_examples=3, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+)
+
+
+@pytest.mark.timeout(0 if WIDE else 300)
+@LOBED_FIELDS
+@given(field=lobed_fields())
+def test_fields_with_lobes_and_close_bunkers_are_mowed_but_for_one_percent(field):
+    note(field.wkt)
+    plan = plan_field(field, PlanParams(W, R))
+    assert_drivable(plan, field)
+    assert plan.stats["predicted_missed_fraction"] <= 0.01
