@@ -1,6 +1,6 @@
 """Coverage planner benchmark: missed area, path length ratio, time and constraint status per field.
 
-Run: .venv/bin/python bench/bench_planner.py
+Run: .venv/bin/python bench/bench_planner.py [WORD ...]   (only the rows whose name holds one of the words)
 """
 
 from __future__ import annotations
@@ -15,6 +15,9 @@ from pathlib import Path
 from shapely.geometry import Point, Polygon, box
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from field_shapes import FAIRWAYS, LAWNS, REAL
 
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.metrics import check_constraints
@@ -87,40 +90,56 @@ FIELDS = {
 }
 
 
+ONLY = sys.argv[1:]
+
+
 def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     """One table row; planning time is the median of ``repeat`` runs (the plan itself is deterministic)."""
+    if ONLY and not any(word in name for word in ONLY):
+        return
     params = PlanParams(cut_width_m=kw.pop("cut_width_m", W), min_turn_radius_m=R, **kw)
     runs = []
     try:
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             plan = plan_field(field, params)
-            runs.append((time.perf_counter() - t0, plan))
+            runs.append((time.perf_counter() - t0, time.process_time() - c0, plan))
     except PlanningError as exc:
-        print(f"{name:34s} error: {exc}")
+        print(f"{name:40s} error: {exc}")
         return
     runs.sort(key=lambda r: r[0])
-    wall, plan = runs[len(runs) // 2]
+    wall, cpu, plan = runs[len(runs) // 2]
     s = plan.stats
     c = check_constraints(plan.segments, field, params.cut_width_m, R, plan.exempt)
     ratio = s["path_length_m"] * params.cut_width_m / s["field_area_m2"]
     status = "ok" if c["ok"] else f"BROKEN {c}"
+    biggest = max((r["area_m2"] for r in s.get("unmowed_regions", [])), default=0.0)
     print(
-        f"{name:34s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
+        f"{name:40s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
         f"{100 * s['predicted_missed_fraction']:8.3f} {ratio:7.3f} {s['planning_seconds']:7.3f} "
-        f"{s['sweep_seconds']:6.3f} {wall:7.3f}  {status}"
+        f"{s['sweep_seconds']:6.3f} {wall:7.3f} {cpu:6.3f} {biggest:6.1f}  {status}"
     )
 
 
 def main() -> None:
     print(f"W = {W} m (100 ha field: 2.4 m), R = {R} m, curves at the cutter 0.8 m ahead of the rear axle")
+    print("cpu s: this process's CPU time, which a loaded machine stretches less than the wall time;")
+    print("left: the largest piece left uncut (m2) that stats.unmowed_regions names")
     print(
-        f"{'field':34s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
-        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s}  constraints"
+        f"{'field':40s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
+        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s} {'cpu s':>6s} {'left':>6s}  constraints"
     )
     plan_field(paper(), PlanParams(W, R))  # warm-up: imports and first-call set-up are not planning
     for name, (make, kw) in FIELDS.items():
         row(name, make(), repeat=1 if "100 ha" in name else 3, **kw)
+    for title, group in (
+        ("fairway-like fields", FAIRWAYS),
+        ("small lawns", LAWNS),
+        ("Fields2Cover's test parcels", REAL),
+    ):
+        print(f"\n{title}:")
+        for name, make in group.items():
+            row(f"  {name}", make(), repeat=1)
     f = paper()
     print("\npaper field, each pattern:")
     for pattern in ("round_trip", "boustrophedon"):
@@ -136,6 +155,8 @@ def main() -> None:
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\npeak RSS of this process (all fields) {rss:.0f} MB")
     print("targets, paper field: missed <= 0.3 %, length <= 1.05 x, time <= 0.15 s")
+    print("targets: lawn <= 0.5 %, with the obstacle <= 0.8 %, every fairway <= 1.0 %;")
+    print("         planning <= 1.5 s up to 5 ha and 300 vertices, <= 3 s at 100 ha")
     print("reference: the paper 7.15 % missed; Fields2Cover 2.1: 0.67 %, 1.063 x, 0.14 s")
 
 

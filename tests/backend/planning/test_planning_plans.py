@@ -37,7 +37,8 @@ def test_paper_field_is_drivable_and_nearly_all_mowed(paper_field, pattern):
 
 def test_round_trip_alternates_forward_and_reverse_without_u_turns(paper_field):
     plan = plan_field(paper_field, PlanParams(W, R, pattern="round_trip", headland_passes=0, angle_deg=0))
-    swaths = [s for s in plan.segments if s.kind == "swath"]
+    pattern = plan.segments[: plan.stats["cleanup_from_seq"]]  # the cleanup passes come last, any way round
+    swaths = [s for s in pattern if s.kind == "swath"]
     assert {s.direction for s in swaths} == {"forward", "reverse"}
     # the mower always faces the same way: forward swaths go one way, reverse swaths the same heading
     for s in swaths:
@@ -411,7 +412,7 @@ def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
 
     def bearings(plan):
         out = set()
-        for s in plan.segments:
+        for s in plan.segments[: plan.stats["cleanup_from_seq"]]:  # the pattern's swaths, not the cleanup's
             if s.kind == "swath" and s.length > 10:
                 d = s.coords[-1] - s.coords[0]
                 out.add(round(math.degrees(math.atan2(d[0], d[1])) % 180.0))
@@ -420,3 +421,44 @@ def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
     assert len(bearings(one)) == 1 and len(bearings(own)) == 2
     assert_drivable(own, l_field)
     assert own.stats["predicted_missed_fraction"] < one.stats["predicted_missed_fraction"]
+
+
+@st.composite
+def lobed_fields(draw):
+    """Fairway-like fields: a rounded outline of 60-120 vertices, 50-90 m across, swelling into two or
+    three lobes, with a pair of elliptic bunkers 2.5-4 m apart inside."""
+    n = draw(st.integers(60, 120))
+    r0 = draw(st.floats(25, 45))
+    lobe = st.tuples(st.floats(0, 2 * math.pi), st.floats(0.15, 0.45))
+    lobes = draw(st.lists(lobe, min_size=2, max_size=3))
+    t = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    r = r0 * (1 + sum(h * np.exp(-((np.angle(np.exp(1j * (t - c)))) / 0.45) ** 2) for c, h in lobes))
+    poly = Polygon([_mm(xy) for xy in zip(r * np.cos(t), r * np.sin(t), strict=True)])
+    assume(poly.is_valid)
+    a, b = draw(st.floats(2.0, 4.0)), draw(st.floats(1.5, 2.5))
+    gap = draw(st.floats(2.5, 4.0))
+    rot = draw(st.floats(0, math.pi))
+    u = np.array([math.cos(rot), math.sin(rot)])
+    e = np.linspace(0, 2 * math.pi, 20, endpoint=False)
+    ring = np.column_stack([a * np.cos(e), b * np.sin(e)]) @ np.array([[u[0], u[1]], [-u[1], u[0]]])
+    half = a + gap / 2  # along u, the ellipses' tips are ``gap`` apart
+    holes = [Polygon([_mm(p + side * half * u) for p in ring]) for side in (-1.0, 1.0)]
+    assume(all(poly.buffer(-8).contains(h) for h in holes))
+    return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
+
+
+LOBED_FIELDS = (
+    settings.get_profile("wide")
+    if WIDE
+    else settings(max_examples=3, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+)
+
+
+@pytest.mark.timeout(0 if WIDE else 300)
+@LOBED_FIELDS
+@given(field=lobed_fields())
+def test_fields_with_lobes_and_close_bunkers_are_mowed_but_for_one_percent(field):
+    note(field.wkt)
+    plan = plan_field(field, PlanParams(W, R))
+    assert_drivable(plan, field)
+    assert plan.stats["predicted_missed_fraction"] <= 0.01
