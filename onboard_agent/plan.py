@@ -12,7 +12,6 @@ between legs is a cusp, where the vehicle stops and reverses.
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 from collections.abc import Mapping
@@ -27,6 +26,7 @@ from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
 from protocol.geo import LocalFrame
+from protocol.vehicle import tractrix
 
 KINDS = ("swath", "headland", "turn", "transit")
 FORWARD = 1
@@ -223,9 +223,9 @@ def rear_axle_plan(plan: Plan, cutter_offset: float, step: float = 0.05) -> Plan
         if leg.direction > 0:
             if body is None:
                 body = _unit(cutter[1] - cutter[0])
-            rear, station = _tractrix(cutter, cutter_offset, body, step)
+            rear, station = tractrix(cutter, cutter_offset, body, step)
         else:
-            rear, station = _tractrix(cutter[::-1], cutter_offset, _unit(cutter[-2] - cutter[-1]), step)
+            rear, station = tractrix(cutter[::-1], cutter_offset, _unit(cutter[-2] - cutter[-1]), step)
             rear, station = rear[::-1], joints[-1] - station[::-1]
         body = _unit(cutter[-1] - rear[-1])
         for j, k in enumerate(leg.segment_indices):
@@ -242,37 +242,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _polyline_length(p: np.ndarray) -> float:
     return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
-
-
-def _tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """(T1) along the polyline ``cutter`` from body heading ``body0``: rear points and their cutter stations.
-
-    On each straight edge (unit ``u``) the angle ``phi`` from ``u`` to the body obeys
-    ``phi' = -sin(phi) / d``, so ``tan(phi / 2)`` decays as ``exp(-s / d)``: the edge is integrated in closed
-    form, sampled every ``step`` while the body still turns, and every edge end is kept.
-    """
-    rear = [cutter[0] - d * body0]
-    station = [0.0]
-    s0 = 0.0
-    for a, b in itertools.pairwise(cutter):
-        edge = b - a
-        length = float(np.hypot(edge[0], edge[1]))
-        ux, uy = edge / length
-        bx, by = a - rear[-1]
-        phi0 = math.atan2(ux * by - uy * bx, ux * bx + uy * by)
-        t0 = math.tan(phi0 / 2.0) if abs(phi0) < math.pi - 1e-9 else math.copysign(1e9, phi0)
-        settle = d * math.log(max(abs(t0), 1e-12) / 1e-9) if abs(t0) > 1e-9 else 0.0
-        n = math.ceil(min(length, settle) / step)
-        samples = [i * step for i in range(1, n + 1) if i * step < length] + [length]
-        for s in samples:
-            phi = 2.0 * math.atan(t0 * math.exp(-s / d))
-            c, sn = math.cos(phi), math.sin(phi)
-            rear.append(
-                np.array([a[0] + s * ux - d * (c * ux - sn * uy), a[1] + s * uy - d * (sn * ux + c * uy)])
-            )
-            station.append(s0 + s)
-        s0 += length
-    return np.asarray(rear), np.asarray(station)
 
 
 def _simplify(pts: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:
