@@ -183,26 +183,26 @@ def tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tu
     decays as ``exp(-s / d)``: the edge is integrated in closed form, sampled every ``step`` while the
     body still turns, and every edge end is kept.
     """
-    rear = [cutter[0] - d * body0]
+    rx, ry = float(cutter[0][0] - d * body0[0]), float(cutter[0][1] - d * body0[1])
+    rear = [(rx, ry)]
     station = [0.0]
     s0 = 0.0
-    for a, b in itertools.pairwise(cutter):
-        edge = b - a
-        length = float(np.hypot(edge[0], edge[1]))
+    for (ax, ay), (bx, by) in itertools.pairwise(cutter.tolist()):
+        length = math.hypot(bx - ax, by - ay)
         if length <= 0:
             continue
-        ux, uy = edge / length
-        bx, by = a - rear[-1]
-        phi0 = math.atan2(ux * by - uy * bx, ux * bx + uy * by)
+        ux, uy = (bx - ax) / length, (by - ay) / length
+        vx, vy = ax - rx, ay - ry
+        phi0 = math.atan2(ux * vy - uy * vx, ux * vx + uy * vy)
         t0 = math.tan(phi0 / 2.0) if abs(phi0) < math.pi - 1e-9 else math.copysign(1e9, phi0)
         settle = d * math.log(max(abs(t0), 1e-12) / 1e-9) if abs(t0) > 1e-9 else 0.0
         n = math.ceil(min(length, settle) / step)
-        s = np.array([i * step for i in range(1, n + 1) if i * step < length] + [length])
-        phi = 2.0 * np.arctan(t0 * np.exp(-s / d))
-        c, sn = np.cos(phi), np.sin(phi)
-        rear.extend(
-            np.column_stack([a[0] + s * ux - d * (c * ux - sn * uy), a[1] + s * uy - d * (sn * ux + c * uy)])
-        )
-        station.extend(s0 + s)
+        samples = [i * step for i in range(1, n + 1) if i * step < length] + [length]
+        for s in samples:
+            phi = 2.0 * math.atan(t0 * math.exp(-s / d))
+            c, sn = math.cos(phi), math.sin(phi)
+            rx, ry = ax + s * ux - d * (c * ux - sn * uy), ay + s * uy - d * (sn * ux + c * uy)
+            rear.append((rx, ry))
+            station.append(s0 + s)
         s0 += length
     return np.asarray(rear), np.asarray(station)

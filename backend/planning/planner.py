@@ -18,7 +18,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning import metrics
+from backend.planning import footprint, metrics
 from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
@@ -611,9 +611,14 @@ def plan_once(
 
 
 def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
-    """Plan a coverage path for ``polygon`` (local metres; holes are exclusion zones)."""
+    """Plan a coverage path for ``polygon`` (local metres; holes are exclusion zones) whose whole
+    vehicle, body and wheels, not only its deck, stays in the field (:mod:`.footprint`)."""
+    return footprint.fitted(check_field(polygon), params, plan_deck)
+
+
+def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
+    """Plan the deck's path in ``field_geom`` (the field less the body's margin)."""
     t0 = time.perf_counter()
-    field_geom = check_field(polygon)
     w = params.cut_width_m
     if field_geom.buffer(-w / 2).is_empty:
         raise PlanningError(

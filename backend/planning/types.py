@@ -34,6 +34,8 @@ class PlanParams:
     curve is planned on that radius and the rear axle never has to turn tighter than R.
     ``reverse_lead_m`` is the straight the mower backs up along the line before each reverse S-shift of
     the round trip, to settle onto the line in reverse after the cusp.
+    ``footprint`` is the vehicle's body outline (corners in the vehicle frame: x forward from the rear
+    axle, y left, metres): the plan keeps all of it in the field (:mod:`.footprint`); without it, the deck.
     ``per_cell_angles`` lets large cells of a non-convex field (an L's arms) have their own swath angle
     when that plans better.
     """
@@ -50,6 +52,7 @@ class PlanParams:
     reference_offset_m: float = 0.8
     reverse_lead_m: float = 0.0
     per_cell_angles: bool = True
+    footprint: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         checks = {
@@ -78,6 +81,10 @@ class PlanParams:
             if checks[name] < 0:
                 unit = "s" if name == "cusp time" else "m"
                 raise PlanningError(f"{name} must not be negative, got {checks[name]} {unit}")
+        if self.footprint is not None:
+            pts = np.asarray(self.footprint, dtype=float)
+            if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3 or not np.isfinite(pts).all():
+                raise PlanningError("footprint must be at least 3 finite (x, y) corners in metres")
         if self.pattern not in PATTERNS:
             raise PlanningError(f"pattern must be one of {', '.join(PATTERNS)}, got {self.pattern!r}")
         if self.headland_passes is not None and (

@@ -1,0 +1,291 @@
+"""The whole vehicle is the footprint: its body swept along the plan stays in the field.
+
+:func:`fitted` (what :func:`~backend.planning.planner.plan_field` calls) does three things:
+
+- :func:`planning_region` takes the body's margin off the field before planning. The planner keeps the
+  deck (a disc of radius W/2 around the cutter) inside the region it plans; the body reaches further by
+  ``m = max(b - W/2, r_out - (R_c + W/2), (R_c - W/2) - r_in)``: ``b`` the body's half width, ``r_out`` and
+  ``r_in`` the farthest and nearest body points from the centre of the tightest turn (rear axle on R,
+  cutter on R_c = sqrt(R^2 + d^2)). Pieces of the field that the body cannot reach (behind a gap narrower
+  than the mower) are left out and reported.
+- :func:`sweep` sweeps the body along the plan, forward and in reverse, turns and transits included.
+  The rear axle is the tractrix of the cutter path (the body pose a real drive has), the outline is placed
+  at every pose and the convex hull of each two consecutive outlines is the area swept between them
+  (exact on straights, where the body translates). Every hull must lie in the field and out of every
+  exclusion zone (1 mm tolerance); the smallest distance from a hull to the boundary is the body
+  clearance.
+- Where the body still reaches out (a reverse S-shift in the narrow wedge of a sharp corner swings the
+  body's end out further than on an arc), the margin grows by how far it reached and the deck's path is
+  planned again, at most :data:`MAX_ATTEMPTS` times; a plan that still fails is refused with the place
+  named. The stats then gain the sweep's figures, the hard constraints (:func:`metrics.check_constraints`),
+  the missed area of the whole field and its unmowed regions with the reason each is unmowed.
+
+Without a body outline (a plan made from numbers alone) the body is the deck itself, a bar of the cutting
+width, and the check is the planner's own footprint constraint.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from backend.planning import metrics
+from backend.planning.headland import polygons_of
+from backend.planning.types import Plan, PlanningError, PlanParams, Segment
+from protocol.vehicle import tractrix
+
+TOLERANCE_M = metrics.TOLERANCE_M
+POSE_STEP_M = 0.25  # body poses are sampled this often while the body turns
+DECK_DEPTH_M = 0.01  # the deck as a body when there is no outline
+MIN_REGION_M2 = 0.5  # unmowed pieces smaller than this are not listed
+MAX_REGIONS = 50
+CLEAR_M = 1.0  # the body clearance is measured exactly up to this far from the boundary
+MAX_ATTEMPTS = 3
+MARGIN_STEP_M = 0.02  # added to how far the body reached out, when the margin grows
+
+
+def outline(params: PlanParams) -> np.ndarray:
+    """The body outline (K, 2) in the vehicle frame; the deck bar without one."""
+    if params.footprint is not None:
+        return np.asarray(params.footprint, dtype=float)
+    d, h, e = params.reference_offset_m, params.cut_width_m / 2, DECK_DEPTH_M / 2
+    return np.array([(d - e, -h), (d + e, -h), (d + e, h), (d - e, h)])
+
+
+def body_margin(params: PlanParams) -> float:
+    """How much farther than the deck's W/2 the body reaches from the cutter's path, straight or turning."""
+    pts = outline(params)
+    w2, d, r = params.cut_width_m / 2, params.reference_offset_m, params.min_turn_radius_m
+    rc = math.hypot(r, d)
+    half = float(np.abs(pts[:, 1]).max())
+    r_out = float(np.hypot(pts[:, 0], r + np.abs(pts[:, 1])).max())
+    body = Polygon(pts)
+    r_in = min(body.distance(Point(0.0, r)), body.distance(Point(0.0, -r)))
+    return max(0.0, half - w2, r_out - (rc + w2), (rc - w2) - r_in)
+
+
+@dataclass
+class Region:
+    """The part of the field the planner plans in, and what was left out and why."""
+
+    geom: BaseGeometry
+    margin: float
+    cut_off: list[Polygon] = field(default_factory=list)  # pieces behind a gap narrower than the body
+
+
+def planning_region(whole: BaseGeometry, margin: float) -> Region:
+    if margin <= TOLERANCE_M:
+        return Region(whole, 0.0)
+    kept, cut_off = [], []
+    for part in polygons_of(whole):
+        pieces = sorted(polygons_of(part.buffer(-margin, quad_segs=16)), key=lambda g: -g.area)
+        if pieces:
+            kept.append(pieces[0])
+            cut_off.extend(pieces[1:])
+    if not kept:
+        raise PlanningError(
+            f"field is too narrow for this mower's body: it reaches {margin:.2f} m beyond its deck, and "
+            "nowhere is it that far from every edge"
+        )
+    geom = kept[0] if len(kept) == 1 else MultiPolygon(kept)
+    return Region(geom, margin, cut_off)
+
+
+def _legs(segments: list[Segment], exempt: set[int]) -> list[tuple[list[int], str]]:
+    """Consecutive segments driven in one direction, split where a transit between parts is exempt."""
+    legs: list[tuple[list[int], str]] = []
+    for i, s in enumerate(segments):
+        if i in exempt or len(s.coords) < 2:
+            legs.append(([], ""))
+            continue
+        if legs and legs[-1][1] == s.direction:
+            legs[-1][0].append(i)
+        else:
+            legs.append(([i], s.direction))
+    return [leg for leg in legs if leg[0]]
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / max(float(np.hypot(v[0], v[1])), 1e-12)
+
+
+def _along(pts: np.ndarray) -> np.ndarray:
+    return np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
+
+
+def body_poses(segments: list[Segment], d: float, exempt: set[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Rear-axle poses (x, y, yaw of the body) along the plan and the segment of each; a row of NaN
+    separates legs (at a cusp the mower stops, and an exempt transit is not swept)."""
+    poses, owner = [], []
+    body = None
+    for idx, direction in _legs(segments, exempt):
+        cutter = np.vstack([segments[idx[0]].coords[:1]] + [segments[k].coords[1:] for k in idx])
+        keep = np.concatenate(([True], np.hypot(*np.diff(cutter, axis=0).T) > 1e-9))
+        cutter = cutter[keep]
+        if len(cutter) < 2:
+            continue
+        ends = np.cumsum([0.0] + [segments[k].length for k in idx])
+        if d <= 0:
+            rear, station = cutter, _along(cutter)
+            heading = np.diff(cutter, axis=0)
+            heading = np.vstack([heading, heading[-1:]]) * (1.0 if direction == "forward" else -1.0)
+        else:
+            if direction == "forward":
+                b0 = body if body is not None else _unit(cutter[1] - cutter[0])
+                rear, station = tractrix(cutter, d, b0, POSE_STEP_M)
+            else:
+                rear, station = tractrix(cutter[::-1], d, _unit(cutter[-2] - cutter[-1]), POSE_STEP_M)
+                rear, station = rear[::-1], _along(cutter)[-1] - station[::-1]
+            s = _along(cutter)
+            tip = np.column_stack([np.interp(station, s, cutter[:, 0]), np.interp(station, s, cutter[:, 1])])
+            heading = tip - rear
+        yaw = np.arctan2(heading[:, 1], heading[:, 0])
+        body = _unit(heading[-1])
+        seg = np.asarray(idx)[np.clip(np.searchsorted(ends, station, side="right") - 1, 0, len(idx) - 1)]
+        poses += [np.column_stack([rear, yaw]), np.full((1, 3), np.nan)]
+        owner += [seg, np.array([-1])]
+    if not poses:
+        return np.empty((0, 3)), np.empty(0, dtype=int)
+    return np.vstack(poses), np.concatenate(owner)
+
+
+def swept_hulls(poses: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hulls of the outline at each two consecutive poses, and the index of the first pose."""
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    xs = poses[:, 0:1] + c * pts[:, 0] - s * pts[:, 1]
+    ys = poses[:, 1:2] + s * pts[:, 0] + c * pts[:, 1]
+    corners = np.stack([xs, ys], axis=-1)  # (N, K, 2)
+    first = np.nonzero(np.isfinite(poses[:-1, 0]) & np.isfinite(poses[1:, 0]))[0]
+    pairs = np.concatenate([corners[first], corners[first + 1]], axis=1)
+    return shapely.convex_hull(shapely.multipoints(pairs)), first
+
+
+@dataclass
+class Sweep:
+    violations: int  # segments along which the body leaves the field or enters an exclusion zone
+    clearance_m: float  # smallest distance from the body to the boundary
+    worst: tuple[int, tuple[float, float], float] | None  # the worst violation: segment, where, how far out
+
+
+def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
+    poses, owner = body_poses(segments, params.reference_offset_m, exempt)
+    if len(poses) < 2:
+        return Sweep(0, math.inf, None)
+    hulls, first = swept_hulls(poses, outline(params))
+    seg_of = owner[first]
+    allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
+    shapely.prepare(allowed)
+    inside = shapely.contains(allowed, hulls)
+    clearance = np.full(len(hulls), CLEAR_M)
+    inner = whole.buffer(-CLEAR_M, quad_segs=8)
+    shapely.prepare(inner)
+    near = np.nonzero(inside & ~shapely.contains(inner, hulls))[0]
+    if len(near):
+        tree = shapely.STRtree(_boundary_edges(whole))
+        which, dist = tree.query_nearest(hulls[near], return_distance=True)
+        np.minimum.at(clearance, near[which[0]], dist)
+    clearance[~inside] = 0.0
+    bad = np.nonzero(~inside)[0]
+    worst = None
+    if len(bad):
+        outs = shapely.difference(hulls[bad], allowed)
+        depths = np.array(
+            [float(shapely.distance(allowed, shapely.points(shapely.get_coordinates(o))).max()) for o in outs]
+        )
+        k = int(np.argmax(depths))
+        c = outs[k].centroid if not outs[k].is_empty else hulls[bad[k]].centroid
+        worst = (int(seg_of[bad[k]]), (c.x, c.y), float(depths[k]))
+    return Sweep(len(set(seg_of[bad].tolist())), float(clearance.min()), worst)
+
+
+def _boundary_edges(geom: BaseGeometry) -> np.ndarray:
+    rings = []
+    for poly in polygons_of(geom):
+        rings.append(np.asarray(poly.exterior.coords))
+        rings.extend(np.asarray(h.coords) for h in poly.interiors)
+    starts = np.vstack([r[:-1] for r in rings])
+    ends = np.vstack([r[1:] for r in rings])
+    return shapely.linestrings(np.stack([starts, ends], axis=1))
+
+
+def unmowed_regions(
+    segments: list[Segment], whole: BaseGeometry, params: PlanParams, room: Region
+) -> tuple[float, list[dict]]:
+    """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason."""
+    w = params.cut_width_m
+    lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
+    strips = shapely.buffer(np.array(lines, dtype=object), w / 2, cap_style="flat", join_style="round")
+    covered = shapely.intersection(shapely.union_all(strips), whole) if lines else Polygon()
+    missed = whole.difference(covered)
+    fraction = max(0.0, 1.0 - covered.area / whole.area) if whole.area > 0 else 0.0
+    pieces = sorted((g for g in polygons_of(missed) if g.area >= MIN_REGION_M2), key=lambda g: -g.area)
+    cut_off = shapely.union_all(room.cut_off).buffer(room.margin + w) if room.cut_off else None
+    band = whole.difference(whole.buffer(-(room.margin + TOLERANCE_M))) if room.margin > 0 else None
+    out = []
+    for g in pieces[:MAX_REGIONS]:
+        if cut_off is not None and g.intersection(cut_off).area > 0.5 * g.area:
+            reason = (
+                f"behind a gap narrower than the mower: its body needs {2 * room.margin + w:.2f} m to pass"
+            )
+        elif band is not None and g.intersection(band).area > 0.5 * g.area:
+            reason = f"along the edge: the body reaches {room.margin:.2f} m beyond the deck"
+        else:
+            reason = "not reached by the pattern (corners, line changes, narrow ends)"
+        c = g.representative_point()
+        out.append({"area_m2": round(g.area, 3), "reason": reason, "at": [round(c.x, 2), round(c.y, 2)]})
+    return fraction, out
+
+
+def fitted(
+    whole: BaseGeometry, params: PlanParams, plan_deck: Callable[[BaseGeometry, PlanParams], Plan]
+) -> Plan:
+    """Plans with ``plan_deck`` in the field less the body's margin until the body sweep passes; the
+    plan's stats gain the sweep's figures. Raises :class:`PlanningError` naming the place where the body
+    would still leave the field."""
+    t0 = time.perf_counter()
+    margin = body_margin(params)
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        room = planning_region(whole, margin)
+        plan = plan_deck(room.geom, params)
+        t_sweep = time.perf_counter()
+        result = sweep(plan.segments, whole, params, set(plan.exempt))
+        t_sweep = time.perf_counter() - t_sweep
+        if result.worst is None:
+            break
+        k, (x, y), depth = result.worst
+        if attempt == MAX_ATTEMPTS:
+            raise PlanningError(
+                f"the mower's body would leave the field or enter an exclusion zone by {depth:.2f} m near "
+                f"({x:.1f}, {y:.1f}) m of the field's frame, on segment {k} ({plan.segments[k].kind})"
+            )
+        margin += depth + MARGIN_STEP_M
+    plan.stats.update(finish(plan, whole, params, room, result))
+    plan.stats["body_sweep_seconds"] = t_sweep
+    plan.stats["footprint_attempts"] = attempt
+    plan.stats["planning_seconds"] = time.perf_counter() - t0
+    return plan
+
+
+def finish(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, result: Sweep) -> dict:
+    """The sweep's figures, the hard constraints and the missed area of the whole field, as stats."""
+    constraints = metrics.check_constraints(
+        plan.segments, room.geom, params.cut_width_m, params.turn_radius, plan.exempt
+    )
+    fraction, regions = unmowed_regions(plan.segments, whole, params, room)
+    return {
+        "violations": result.violations,
+        "body_clearance_m": round(result.clearance_m, 4) if math.isfinite(result.clearance_m) else None,
+        "body_margin_m": round(room.margin, 4),
+        "constraints": constraints,
+        "field_area_m2": float(whole.area),
+        "predicted_missed_fraction": fraction,
+        "missed_area_m2": fraction * whole.area,
+        "unmowed_regions": regions,
+    }
