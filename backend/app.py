@@ -20,7 +20,18 @@ from sqlalchemy.orm import Session
 from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
-from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, plans, users
+from backend.api.routes import (
+    alerts,
+    auth,
+    fields,
+    fleet,
+    live,
+    missions,
+    mowers,
+    plans,
+    users,
+    vehicle_profiles,
+)
 from backend.api.token_cache import TokenCache
 from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
@@ -131,7 +142,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, fields, plans, mowers, missions, alerts, fleet, live):
+    for module in (auth, users, fields, plans, vehicle_profiles, mowers, missions, alerts, fleet, live):
         api.include_router(module.router)
 
     @api.get("/health", tags=["health"])

@@ -50,11 +50,11 @@ from protocol.messages import (
     Telemetry,
     plan_hash,
 )
+from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
 
 log = logging.getLogger("mower.agent")
 
 ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
-MAX_STEER = VehicleParams().max_steer
 DECK_HALF_DEPTH_M = 0.3
 POWER_ALERT_HOLD_S = 5.0
 
@@ -62,18 +62,43 @@ POWER_ALERT_HOLD_S = 5.0
 @dataclass
 class AgentConfig:
     mower_id: str
-    cut_width_m: float = 1.2  # the deck's cutting width
-    min_turn_radius_m: float = 1.6 / math.tan(math.radians(30.0))
+    vehicle: VehicleProfile = DEFAULT_PROFILE  # deck, steering, body outline, speeds (protocol.vehicle)
     controller: str = "lqr"
     speed_mps: float = 1.5
     control_hz: float = 20.0
     telemetry_hz: float = 5.0
-    cutter_offset_m: float = 0.8  # cutter centre ahead of the rear axle
     link_loss_policy: str = "halt"  # halt: stop when the backend is not heard; continue: mow on
     link_timeout_s: float = 3.0
     state_dir: Path | None = None
     home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where the mower waits without a mission
-    width_tolerance_m: float = 0.05
+
+    @property
+    def cut_width_m(self) -> float:
+        return self.vehicle.cut_width_m
+
+    @property
+    def min_turn_radius_m(self) -> float:
+        return self.vehicle.min_turn_radius_m
+
+    @property
+    def cutter_offset_m(self) -> float:
+        return self.vehicle.cutter_offset_m
+
+
+def plan_refusals(vehicle: VehicleProfile, order: MissionOrder) -> list[str]:
+    """The mower's own check of a plan (whatever the backend checked): its deck, its turns, and the body
+    the plan was checked for, which must hold this mower's body."""
+    stats = order.plan.get("stats") or {}
+    planned = stats.get("planned_turn_radius_m")
+    if not isinstance(planned, int | float):
+        planned = math.hypot(order.min_turn_radius_m, vehicle.cutter_offset_m)
+    out = vehicle.refusals(order.cut_width_m, float(planned))
+    if order.vehicle is not None and not (
+        order.vehicle.body().buffer(1e-6).contains(vehicle.body())
+        and abs(order.vehicle.cutter_offset_m - vehicle.cutter_offset_m) < 1e-6
+    ):
+        out.append("the plan was checked for another body outline or cutter offset than this mower's")
+    return out
 
 
 class MissionRun:
@@ -94,12 +119,12 @@ class MissionRun:
         self.offset_m = sum(s.length for s in full.segments[:start_segment])
         self.total_m = full.length
         self.field = shape(order.field)
-        params = VehicleParams()
+        params = VehicleParams.of(config.vehicle)
         self.stack = TrackingStack(
             plan,
             make_controller(config.controller, params, 1.0 / config.control_hz),
             frame=self.frame,
-            speed=min(order.speed_mps, config.speed_mps),
+            speed=min(order.speed_mps, config.speed_mps, config.vehicle.max_speed_mps),
             params=params,
         )
         self.state = MissionState.dispatched
@@ -145,7 +170,8 @@ class MowerAgent:
     def __post_init__(self) -> None:
         c = self.config
         self.lock = threading.RLock()
-        self.kin = AckermannGeometry()
+        self.vehicle = c.vehicle  # the one profile: its body() is the outline in the vehicle frame
+        self.kin = AckermannGeometry.of(c.vehicle)
         # the leave-the-field guard watches the cutting deck around the cutter centre: the planner keeps the
         # deck's footprint in the field (the body may overhang the boundary on the outer headland pass)
         self.safety = SafetySupervisor(
@@ -256,18 +282,9 @@ class MowerAgent:
                     reason=f"busy with mission {current.order.mission_id} ({current.state.value}); "
                     "abort it first",
                 )
-            if abs(order.cut_width_m - c.cut_width_m) > c.width_tolerance_m:
-                return Reply(
-                    accepted=False,
-                    reason=f"plan is for a {order.cut_width_m:g} m cut; "
-                    f"this mower's deck cuts {c.cut_width_m:g} m",
-                )
-            if order.min_turn_radius_m + 0.01 < c.min_turn_radius_m:  # 1 cm: 2.77 m is the nominal 2.771 m
-                return Reply(
-                    accepted=False,
-                    reason=f"plan turns at {order.min_turn_radius_m:.2f} m radius; this mower needs at least "
-                    f"{c.min_turn_radius_m:.2f} m",
-                )
+            refusals = plan_refusals(c.vehicle, order)
+            if refusals:
+                return Reply(accepted=False, reason="; ".join(refusals))
             try:
                 run = MissionRun(order, c, order.start_segment)
             except (PlanError, ValueError, TypeError) as exc:
@@ -387,6 +404,7 @@ class MowerAgent:
                 progress=m.progress if m else 0.0,
                 safety=self._safety_text(),
                 recording=self.recording is not None,
+                vehicle=self.vehicle,
             )
 
     # -- the loop ----------------------------------------------------------------------------------------
@@ -473,7 +491,8 @@ class MowerAgent:
         elif decision.halted and self.manual is None:
             self.motors.stop()
         else:
-            steer = max(-MAX_STEER, min(MAX_STEER, cmd.steer))
+            limit = self.vehicle.max_steer_rad
+            steer = max(-limit, min(limit, cmd.steer))
             w = self.kin.wheels(cmd.speed, steer)
             speeds = decision.limit_wheel_speeds(
                 (w.speed_front_left, w.speed_front_right, w.speed_rear_left, w.speed_rear_right)

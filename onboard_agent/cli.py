@@ -81,7 +81,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the accepted mission is kept across restarts (default ./data/agent)",
     )
     run.add_argument("--home", default="8.5400,47.3700", help="simulation: lon,lat where the mower waits")
-    run.add_argument("--cut-width", type=_positive, default=1.2, help="the deck's cutting width (m)")
+    run.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="TOML or JSON file whose [vehicle] table is the mower's profile (default: the default profile)",
+    )
+    run.add_argument("--cut-width", type=_positive, default=None, help="the deck's cutting width (m)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument(
         "--link-loss",
@@ -193,6 +199,13 @@ def run_main(args: argparse.Namespace) -> int:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:
         return _fail(f"--home {args.home!r}: expected LON,LAT")
+    from onboard_agent.profile import ProfileError, load_vehicle
+
+    try:
+        overrides = {} if args.cut_width is None else {"cut_width_m": args.cut_width}
+        vehicle = load_vehicle(args.config, overrides)
+    except ProfileError as exc:
+        return _fail(str(exc))
     state_dir = args.state_dir or Path("data") / "agent"
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
@@ -206,7 +219,7 @@ def run_main(args: argparse.Namespace) -> int:
             time_scale=args.time_scale,
             state_dir=state_dir,
             home=(lon, lat),
-            cut_width_m=args.cut_width,
+            vehicle=vehicle,
             seed=args.seed,
             link_loss_policy=args.link_loss,
         )

@@ -31,6 +31,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from protocol.vehicle import VehicleProfile
+
 # Below this steering angle (rad) the vehicle is treated as driving straight (turning radius > ~16 km).
 _STRAIGHT_EPS = 1e-4
 
@@ -58,6 +60,11 @@ class AckermannGeometry:
     def __post_init__(self) -> None:
         if self.wheelbase <= 0 or self.track <= 0:
             raise ValueError("wheelbase and track must be positive")
+
+    @classmethod
+    def of(cls, profile: VehicleProfile) -> AckermannGeometry:
+        """The profile's geometry, wheel speeds given at the rear-axle centre (the trackers' point)."""
+        return cls(wheelbase=profile.wheelbase_m, track=profile.track_m)
 
     def turning_radius(self, delta: float) -> float:
         """Signed radius (m, left positive) of the rear-axle centre for a bicycle steering angle ``delta``."""

@@ -19,6 +19,7 @@ from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.link import AgentLink
 from protocol.geo import LocalFrame
 from protocol.messages import Reply
+from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
 
 log = logging.getLogger("mower.runtime")
 
@@ -33,7 +34,7 @@ class RunOptions:
     time_scale: float = 1.0
     state_dir: Path | None = None
     home: tuple[float, float] = (8.5400, 47.3700)
-    cut_width_m: float = 1.2
+    vehicle: VehicleProfile = DEFAULT_PROFILE
     seed: int = 0
     link_loss_policy: str = "halt"
 
@@ -43,14 +44,14 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         mower_id=opts.mower_id,
         state_dir=opts.state_dir,
         home=opts.home,
-        cut_width_m=opts.cut_width_m,
+        vehicle=opts.vehicle,
         link_loss_policy=opts.link_loss_policy,
     )
     if opts.sim:
         from onboard_agent.motors import SimulatedDrives
         from onboard_agent.sim.world import SimWorld
 
-        world = SimWorld(frame=LocalFrame(*opts.home), seed=opts.seed)
+        world = SimWorld(frame=LocalFrame(*opts.home), seed=opts.seed, profile=opts.vehicle)
         agent = MowerAgent(config, motors=SimulatedDrives(), world=world)
     else:
         if not opts.gps or not opts.can:

@@ -5,7 +5,8 @@
 - ``mowfleet/v1/mower/{id}/event``      reliable: state changes, alerts
 - ``mowfleet/v1/mower/{id}/mission``    queryable on the agent: take a mission, reply accepted/rejected
 - ``mowfleet/v1/mower/{id}/cmd``        queryable on the agent: commands, each acknowledged
-- ``mowfleet/v1/mower/{id}/status``     queryable on the agent: its state, for reconciliation
+- ``mowfleet/v1/mower/{id}/status``     queryable on the agent: its state, for reconciliation, and its
+                                        vehicle profile (asked for whenever the mower comes online)
 - ``mowfleet/v1/mower/{id}/replay``     queryable on the agent: telemetry it kept, by sequence range
 - ``mowfleet/v1/server/alive``          liveliness token held by the backend
 - ``mowfleet/v1/server/heartbeat``      the backend's heartbeat (2 Hz): the agents' link-loss timer

@@ -14,6 +14,8 @@ from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from protocol.vehicle import VehicleProfile
+
 WIRE_VERSION = 1
 MAX_TELEMETRY_BYTES = 16 * 1024
 MAX_EVENT_BYTES = 16 * 1024
@@ -136,6 +138,7 @@ class MissionOrder(_Msg):
     speed_mps: float = Field(default=1.5, gt=0, le=5)
     start_segment: int = Field(default=0, ge=0, le=INT32_MAX)  # resume from here
     plan_hash: str  # sha256 of the canonical plan JSON
+    vehicle: VehicleProfile | None = None  # the body and cutter offset the plan was checked for
 
     @field_validator("origin")
     @classmethod
@@ -188,6 +191,7 @@ class Status(_Msg):
     safety: str | None = None
     recording: bool = False
     last_telemetry_seq: int = Field(default=-1, ge=-1, le=INT32_MAX)
+    vehicle: VehicleProfile | None = None  # the mower's profile: the backend stores what it announces
 
 
 class ReplayRequest(_Msg):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from backend.auth import Role
 
@@ -60,9 +60,13 @@ class FieldOut(BaseModel):
 
 
 class PlanIn(BaseModel):
+    """A plan is made for a mower's announced profile, a named profile, or explicit numbers."""
+
     model_config = ConfigDict(extra="forbid")
-    cut_width_m: float = Field(ge=0.05, le=20, allow_inf_nan=False)
-    min_turn_radius_m: float = Field(ge=0, le=100, allow_inf_nan=False)
+    cut_width_m: float | None = Field(default=None, ge=0.05, le=20, allow_inf_nan=False)
+    min_turn_radius_m: float | None = Field(default=None, ge=0, le=100, allow_inf_nan=False)
+    mower_id: str | None = Field(default=None, min_length=1, max_length=64)
+    vehicle_profile_id: int | None = Field(default=None, ge=1, le=2**31 - 1)
     pattern: Literal["auto", "round_trip", "boustrophedon"] = "auto"
     headland_passes: int | Literal["auto"] | None = Field(default="auto")
     angle_deg: Annotated[float, Field(allow_inf_nan=False, ge=-360, le=360)] | Literal["auto"] | None = "auto"
@@ -73,6 +77,17 @@ class PlanIn(BaseModel):
         if isinstance(v, int) and not 0 <= v <= 20:
             raise ValueError("headland_passes must be between 0 and 20, or 'auto'")
         return v
+
+    @model_validator(mode="after")
+    def _one_vehicle(self) -> PlanIn:
+        numbers = (self.cut_width_m is not None) + (self.min_turn_radius_m is not None)
+        sources = (numbers > 0) + (self.mower_id is not None) + (self.vehicle_profile_id is not None)
+        if sources != 1 or numbers == 1:
+            raise ValueError(
+                "give the vehicle one way: mower_id, or vehicle_profile_id, or both cut_width_m and "
+                "min_turn_radius_m"
+            )
+        return self
 
 
 class PlanOut(BaseModel):
@@ -99,6 +114,16 @@ class MowerOut(BaseModel):
     last_seen: datetime | None
     telemetry: dict[str, Any] | None
     mission_id: int | None
+    vehicle: dict[str, Any] | None = None  # the profile the mower announced (protocol.vehicle)
+
+
+class VehicleProfileOut(BaseModel):
+    id: int
+    name: str
+    vehicle: dict[str, Any]
+    created_by: str
+    created_at: datetime
+    updated_at: datetime
 
 
 class MowerCommandIn(BaseModel):

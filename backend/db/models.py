@@ -96,6 +96,21 @@ class MowerRecord(Base):
     # the newest telemetry sequence stored, per agent boot: where gap filling starts after a restart
     boot: Mapped[str | None] = mapped_column(String(64), nullable=True)
     last_seq: Mapped[int] = mapped_column(Integer, default=-1)
+    # the vehicle profile the agent announced in its status (protocol.vehicle.VehicleProfile as JSON)
+    vehicle: Mapped[dict[str, Any] | None] = mapped_column(nullable=True)
+
+
+class VehicleProfileRecord(Base):
+    """A named vehicle profile kept by an admin: for mowers not yet online, and for planning ahead."""
+
+    __tablename__ = "vehicle_profiles"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), unique=True)
+    profile: Mapped[dict[str, Any]] = mapped_column()
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
 
 
 class MissionRecord(Base):

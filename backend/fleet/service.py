@@ -52,6 +52,7 @@ from protocol.messages import (
     encode,
     plan_hash,
 )
+from protocol.vehicle import VehicleProfile
 
 log = logging.getLogger("mowfleet.fleet")
 
@@ -684,6 +685,12 @@ class FleetService:
 
     def _apply_status(self, mower_id: str, st: Status) -> None:
         with self.sf() as db:
+            if st.vehicle is not None:
+                record = db.get(MowerRecord, mower_id)
+                announced = st.vehicle.api()
+                if record is not None and record.vehicle != announced:
+                    record.vehicle = announced
+                    db.commit()
             open_missions = db.scalars(
                 select(MissionRecord).where(
                     MissionRecord.mower_id == mower_id,
@@ -729,7 +736,16 @@ class FleetService:
             speed_mps=float(plan.params.get("speed_mps", 1.5)),
             start_segment=start_segment,
             plan_hash=plan_hash(plan.geojson_local),
+            vehicle=self._checked_vehicle(db, mission, plan),
         )
+
+    @staticmethod
+    def _checked_vehicle(db: Session, mission: MissionRecord, plan: PlanRecord) -> VehicleProfile | None:
+        """The vehicle the plan was checked for: the mower's announced one (a mission is created only
+        when its body fits the plan), else the one the plan was made for."""
+        mower = db.get(MowerRecord, mission.mower_id)
+        made = mower.vehicle if mower is not None and mower.vehicle else plan.params.get("vehicle")
+        return VehicleProfile.model_validate(made) if made else None
 
     def _require_ready(self, mower_id: str) -> None:
         m = self.mowers.get(mower_id)

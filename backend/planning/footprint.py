@@ -269,6 +269,7 @@ def fitted(
     plan.stats.update(finish(plan, whole, params, room, result))
     plan.stats["body_sweep_seconds"] = t_sweep
     plan.stats["footprint_attempts"] = attempt
+    plan.stats["exempt_segments"] = list(plan.exempt)  # transits between parts, outside the field by design
     plan.stats["planning_seconds"] = time.perf_counter() - t0
     return plan
 

@@ -13,16 +13,27 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from onboard_agent.control.path import LegPath, Projection
+from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
 
 
 @dataclass(frozen=True)
 class VehicleParams:
-    """Vehicle and actuator constants the trackers and the estimator rely on (DESIGN.md defaults)."""
+    """Vehicle and actuator constants the trackers and the estimator rely on, from a
+    :class:`~protocol.vehicle.VehicleProfile` (the defaults are those of the default profile)."""
 
-    wheelbase: float = 1.6
-    max_steer: float = math.radians(30.0)
-    steer_tau: float = 0.15  # first-order steering lag (s)
-    steer_rate: float = math.radians(40.0)  # steering rate limit (rad/s)
+    wheelbase: float = DEFAULT_PROFILE.wheelbase_m
+    max_steer: float = DEFAULT_PROFILE.max_steer_rad
+    steer_tau: float = DEFAULT_PROFILE.steer_tau_s  # first-order steering lag (s)
+    steer_rate: float = math.radians(DEFAULT_PROFILE.steer_rate_deg_s)  # steering rate limit (rad/s)
+
+    @classmethod
+    def of(cls, profile: VehicleProfile) -> VehicleParams:
+        return cls(
+            wheelbase=profile.wheelbase_m,
+            max_steer=profile.max_steer_rad,
+            steer_tau=profile.steer_tau_s,
+            steer_rate=math.radians(profile.steer_rate_deg_s),
+        )
 
     @property
     def min_turn_radius(self) -> float:

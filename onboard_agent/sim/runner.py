@@ -25,6 +25,7 @@ from onboard_agent.plan import Plan, rear_axle_plan
 from onboard_agent.sim.gnss import GnssConfig, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
 from protocol.geo import LocalFrame
+from protocol.vehicle import DEFAULT_PROFILE
 
 # frame used to emit NMEA for plans given in local metres (any place works; the agent converts back)
 DEFAULT_ORIGIN = (8.5400, 47.3700)
@@ -40,7 +41,7 @@ class SimConfig:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     gnss: GnssConfig = field(default_factory=GnssConfig)
     start_pose: tuple[float, float, float] | None = None  # rear axle x, y, yaw; default: on the plan start
-    cutter_offset: float = 0.8
+    cutter_offset: float = DEFAULT_PROFILE.cutter_offset_m
     fix_gain: float | None = None  # estimator's blend of each fix; default: the tracker's own setting
     max_time_s: float | None = None  # default: generous bound from the plan length
 

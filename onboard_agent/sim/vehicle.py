@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, field
 
 from onboard_agent.control.base import VehicleParams
+from protocol.vehicle import DEFAULT_PROFILE
 
 
 @dataclass
@@ -26,7 +27,7 @@ class VehicleSim:
     steer: float = 0.0
     params: VehicleParams = field(default_factory=VehicleParams)
     accel_max: float = 1.0  # m/s^2
-    cutter_offset: float = 0.8  # cutter centre ahead of the rear axle (m)
+    cutter_offset: float = DEFAULT_PROFILE.cutter_offset_m  # cutter centre ahead of the rear axle (m)
 
     def step(self, steer_cmd: float, speed_cmd: float, dt: float) -> None:
         p = self.params

@@ -17,6 +17,7 @@ from onboard_agent.control.base import VehicleParams
 from onboard_agent.sim.gnss import GnssConfig, GnssEvent, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
 from protocol.geo import LocalFrame
+from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
 
 PHYSICS_DT = 0.025
 
@@ -31,12 +32,13 @@ class SimFaults:
 class SimWorld:
     frame: LocalFrame
     seed: int = 0
-    params: VehicleParams = field(default_factory=VehicleParams)
+    profile: VehicleProfile = DEFAULT_PROFILE
     gnss_config: GnssConfig = field(default_factory=GnssConfig)
-    cutter_offset: float = 0.8
     faults: SimFaults = field(default_factory=SimFaults)
 
     def __post_init__(self) -> None:
+        self.params = VehicleParams.of(self.profile)
+        self.cutter_offset = self.profile.cutter_offset_m
         self.vehicle = VehicleSim(params=self.params, cutter_offset=self.cutter_offset)
         self._rng = np.random.default_rng(self.seed)
         self._gnss = GnssSim(self.gnss_config, self.frame, self._rng)

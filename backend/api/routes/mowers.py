@@ -43,6 +43,7 @@ def mower_out(db, m: MowerRecord, fleet: FleetService | None) -> MowerOut:
         last_seen=m.last_seen,
         telemetry=live if live is not None else m.last_telemetry,
         mission_id=mission_id,
+        vehicle=m.vehicle,
     )
 
 

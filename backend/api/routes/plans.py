@@ -12,9 +12,11 @@ from backend import audit
 from backend.api.deps import DB, Operator, Viewer
 from backend.api.routes.fields import get_field
 from backend.api.schemas import PlanIn, PlanOut
-from backend.db.models import PlanRecord
+from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
 from backend.fields.frames import frame_of, to_local_geometry
+from backend.fleet import fit
 from backend.planning import PlanningError, PlanParams, plan_field
+from protocol.vehicle import VehicleProfile
 
 router = APIRouter(tags=["plans"])
 
@@ -63,26 +65,62 @@ def _refuse_turns_that_cannot_fit(local, radius_m: float) -> None:
         )
 
 
+def plan_vehicle(db, body: PlanIn) -> VehicleProfile | None:
+    """The profile a plan is asked for: a mower's announced one or a named one; None for numbers."""
+    if body.mower_id is not None:
+        mower = db.get(MowerRecord, body.mower_id)
+        if mower is None:
+            raise HTTPException(
+                status.HTTP_422_UNPROCESSABLE_CONTENT, f"mower_id: no mower {body.mower_id!r}"
+            )
+        if mower.vehicle is None:
+            raise HTTPException(
+                status.HTTP_409_CONFLICT,
+                f"mower {body.mower_id} has not announced its vehicle profile yet (it does when it comes "
+                "online); plan for a vehicle_profile_id or with explicit numbers",
+            )
+        return VehicleProfile.model_validate(mower.vehicle)
+    if body.vehicle_profile_id is not None:
+        record = db.get(VehicleProfileRecord, body.vehicle_profile_id)
+        if record is None:
+            raise HTTPException(
+                status.HTTP_422_UNPROCESSABLE_CONTENT,
+                f"vehicle_profile_id: no vehicle profile with id {body.vehicle_profile_id}",
+            )
+        return VehicleProfile.model_validate(record.profile)
+    return None
+
+
 @router.post("/fields/{field_id}/plans", response_model=PlanOut, status_code=201)
 async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> PlanOut:
     field = get_field(db, field_id)
     local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
-    params = PlanParams(
-        cut_width_m=body.cut_width_m,
-        min_turn_radius_m=body.min_turn_radius_m,
-        pattern=body.pattern,
-        headland_passes=None if body.headland_passes in (None, "auto") else int(body.headland_passes),
-        angle_deg=None if body.angle_deg in (None, "auto") else float(body.angle_deg),
-    )
-    _refuse_oversized(local.area, body.cut_width_m)
-    _refuse_turns_that_cannot_fit(local, body.min_turn_radius_m)
+    options = {
+        "pattern": body.pattern,
+        "headland_passes": None if body.headland_passes in (None, "auto") else int(body.headland_passes),
+        "angle_deg": None if body.angle_deg in (None, "auto") else float(body.angle_deg),
+    }
+    vehicle = plan_vehicle(db, body)
+    if vehicle is not None:
+        params = fit.plan_params(vehicle, **options)
+    else:
+        params = PlanParams(cut_width_m=body.cut_width_m, min_turn_radius_m=body.min_turn_radius_m, **options)
+    _refuse_oversized(local.area, params.cut_width_m)
+    _refuse_turns_that_cannot_fit(local, params.min_turn_radius_m)
     try:
         plan = await asyncio.to_thread(plan_field, local, params)
     except PlanningError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"cannot plan this field: {exc}") from exc
+    recorded = body.model_dump(mode="json") | {
+        "cut_width_m": params.cut_width_m,
+        "min_turn_radius_m": params.min_turn_radius_m,
+        "reference_offset_m": params.reference_offset_m,
+        "speed_mps": params.speed_mps,
+        "vehicle": vehicle.api() if vehicle is not None else None,
+    }
     record = PlanRecord(
         field_id=field.id,
-        params=body.model_dump(mode="json"),
+        params=recorded,
         stats=plan.stats,
         geojson_local=plan.to_feature_collection(),
         created_by=user.username,

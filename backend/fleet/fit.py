@@ -1,0 +1,74 @@
+"""Which vehicle a plan is made for, and whether a mower can drive a plan: deck, turns and body.
+
+A plan made for a profile records it (``params.vehicle``); a mower whose deck, turning radius or body
+differ is checked against the plan itself: the same width within 5 cm, curves (at the cutter) no tighter
+than its own cutter turns, and its body outline swept along the plan inside the field
+(:mod:`backend.planning.footprint`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from shapely.geometry.base import BaseGeometry
+
+from backend.planning import PlanParams, Segment
+from backend.planning.footprint import sweep
+from protocol.vehicle import VehicleProfile
+
+
+def plan_params(vehicle: VehicleProfile, **options: Any) -> PlanParams:
+    """The planner's parameters for this vehicle: its deck, its radius at the rear axle, its cutter
+    offset, its body outline and its speeds."""
+    return PlanParams(
+        cut_width_m=vehicle.cut_width_m,
+        min_turn_radius_m=vehicle.min_turn_radius_m,
+        reference_offset_m=vehicle.cutter_offset_m,
+        footprint=tuple(map(tuple, vehicle.outline().tolist())),
+        speed_mps=vehicle.max_speed_mps,
+        reverse_speed_mps=vehicle.max_reverse_speed_mps,
+        turn_speed_mps=min(1.0, vehicle.max_speed_mps),
+        **options,
+    )
+
+
+def segments_of(plan_geojson: dict[str, Any]) -> list[Segment]:
+    return [
+        Segment(
+            np.asarray(f["geometry"]["coordinates"], dtype=float),
+            f["properties"]["kind"],
+            f["properties"]["direction"],
+            bool(f["properties"]["cutting"]),
+        )
+        for f in plan_geojson.get("features", [])
+    ]
+
+
+def refusals(
+    vehicle: VehicleProfile,
+    params: dict[str, Any],
+    stats: dict[str, Any],
+    plan_geojson: dict,
+    field: BaseGeometry,
+) -> list[str]:
+    """Why ``vehicle`` cannot drive this stored plan (local metres, in ``field``); empty when it can."""
+    radius = stats.get("planned_turn_radius_m")
+    out = vehicle.refusals(float(params["cut_width_m"]), None if radius is None else float(radius))
+    if out:
+        return out
+    made_for = params.get("vehicle")
+    if made_for is not None:
+        same = VehicleProfile.model_validate(made_for)
+        if vehicle.same_body(same.footprint) and abs(same.cutter_offset_m - vehicle.cutter_offset_m) < 1e-6:
+            return []  # the plan was swept for this very body when it was made
+    result = sweep(
+        segments_of(plan_geojson), field, plan_params(vehicle), set(stats.get("exempt_segments", []))
+    )
+    if result.worst is not None:
+        k, (x, y), depth = result.worst
+        out.append(
+            f"this mower's body does not fit the plan: it would leave the field or enter an exclusion zone "
+            f"by {depth:.2f} m near ({x:.1f}, {y:.1f}) m of the field's frame, on segment {k}"
+        )
+    return out
