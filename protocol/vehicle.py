@@ -61,7 +61,8 @@ class VehicleProfile(BaseModel):
     max_steer_deg: float = Field(default=30.0, gt=0, lt=80)
     #: None: the steering geometry's own, L / tan(max_steer)
     min_turn_radius_m: float = Field(default=None, ge=0, le=100, validate_default=False)  # type: ignore[assignment]
-    footprint: Footprint = Field(default_factory=lambda: box(-0.35, 2.0, 0.8))
+    #: None: a box round the wheels and the deck, 0.35 m behind the rear axle to 0.4 m ahead of the front
+    footprint: Footprint = Field(default=None, validate_default=False)  # type: ignore[assignment]
     max_speed_mps: float = Field(default=1.5, gt=0, le=5)
     max_reverse_speed_mps: float = Field(default=1.0, gt=0, le=5)
     deck_height_cm: tuple[float, float] = (8.0, 30.0)
@@ -70,13 +71,24 @@ class VehicleProfile(BaseModel):
 
     @model_validator(mode="before")
     @classmethod
-    def _radius_from_geometry(cls, data: Any) -> Any:
-        if isinstance(data, dict) and data.get("min_turn_radius_m") is None:
-            try:
+    def _derived_defaults(cls, data: Any) -> Any:
+        """The radius from the steering geometry, the outline from the wheels and the deck."""
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        try:
+            wheelbase = float(data.get("wheelbase_m", 1.6))
+            if data.get("min_turn_radius_m") is None:
                 steer = math.radians(float(data.get("max_steer_deg", 30.0)))
-                data = {**data, "min_turn_radius_m": float(data.get("wheelbase_m", 1.6)) / math.tan(steer)}
-            except (TypeError, ValueError):
-                pass  # the field validators say what is wrong
+                data["min_turn_radius_m"] = wheelbase / math.tan(steer)
+            if data.get("footprint") is None:
+                half = max(
+                    float(data.get("track_m", 1.3)) / 2 + 0.15, float(data.get("cut_width_m", 1.2)) / 2
+                )
+                front = max(wheelbase + 0.4, float(data.get("cutter_offset_m", 0.8)) + 0.4)
+                data["footprint"] = box(-0.35, front, half)
+        except (TypeError, ValueError):
+            pass  # the field validators say what is wrong
         return data
 
     @model_validator(mode="after")
@@ -158,9 +170,9 @@ class VehicleProfile(BaseModel):
         need = self.cutter_turn_radius_m
         if planned_turn_radius_m is not None and planned_turn_radius_m + RADIUS_SLACK_M < need:
             out.append(
-                f"plan curves on {planned_turn_radius_m:.2f} m at the cutter; this mower turns on at "
-                f"least {self.min_turn_radius_m:.2f} m with its cutter {self.cutter_offset_m:g} m ahead of "
-                f"the rear axle, so it needs {need:.2f} m"
+                f"plan curves on a {planned_turn_radius_m:.2f} m radius at the cutter; this mower turns on "
+                f"at least {self.min_turn_radius_m:.2f} m with its cutter {self.cutter_offset_m:g} m ahead "
+                f"of the rear axle, so its cutter needs {need:.2f} m"
             )
         return out
 

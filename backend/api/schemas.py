@@ -99,6 +99,13 @@ class PlanOut(BaseModel):
     created_at: datetime
 
 
+class PlanFitOut(BaseModel):
+    mower_id: str
+    can_drive: bool
+    reasons: list[str]
+    vehicle_known: bool  # False: the mower has not announced its profile; it checks the plan itself
+
+
 class MowerCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     id: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")

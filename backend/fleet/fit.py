@@ -12,7 +12,10 @@ from typing import Any
 
 import numpy as np
 from shapely.geometry.base import BaseGeometry
+from sqlalchemy.orm import Session
 
+from backend.db.models import FieldRecord, MowerRecord, PlanRecord
+from backend.fields.frames import frame_of, to_local_geometry
 from backend.planning import PlanParams, Segment
 from backend.planning.footprint import sweep
 from protocol.vehicle import VehicleProfile
@@ -43,6 +46,17 @@ def segments_of(plan_geojson: dict[str, Any]) -> list[Segment]:
         )
         for f in plan_geojson.get("features", [])
     ]
+
+
+def mower_refusals(db: Session, plan: PlanRecord, mower: MowerRecord) -> list[str]:
+    """Why ``mower`` cannot drive ``plan`` (its announced profile against the plan); a mower that has
+    not announced a profile is left to refuse the plan itself when it is dispatched."""
+    if mower.vehicle is None:
+        return []
+    field = db.get(FieldRecord, plan.field_id)
+    local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
+    vehicle = VehicleProfile.model_validate(mower.vehicle)
+    return refusals(vehicle, plan.params, plan.stats, plan.geojson_local, local)
 
 
 def refusals(

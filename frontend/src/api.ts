@@ -11,11 +11,13 @@ import type {
   Mission,
   Mower,
   Plan,
+  PlanFit,
   PlanParams,
   Role,
   Token,
   UiConfig,
   User,
+  VehicleProfileRecord,
 } from "./types";
 
 export const API_BASE = "/api/v1";
@@ -171,6 +173,14 @@ export class Api {
   }
   getPlan(id: number): Promise<Plan> {
     return this.call<Plan>("GET", `/plans/${id}`);
+  }
+  /** Which approved mowers can drive a plan, and why the others cannot. */
+  planMowers(planId: number): Promise<PlanFit[] | null> {
+    return orNullWhenMissing(this.call<PlanFit[]>("GET", `/plans/${planId}/mowers`));
+  }
+  /** Named vehicle profiles; null when the server keeps none. */
+  listVehicleProfiles(): Promise<VehicleProfileRecord[] | null> {
+    return orNullWhenMissing(this.call<VehicleProfileRecord[]>("GET", "/vehicle-profiles"));
   }
   /** The plans of a field, newest first; null when the server has no such listing. */
   listPlans(fieldId: number): Promise<Plan[] | null> {

@@ -71,9 +71,41 @@ export type ExportFormat = "geojson" | "kml";
 
 export type Pattern = "auto" | "round_trip" | "boustrophedon";
 
-export interface PlanParams {
+/** A mower's vehicle profile (GET /mowers/{id} `vehicle`, GET /vehicle-profiles). */
+export interface Vehicle {
+  name: string;
   cut_width_m: number;
   min_turn_radius_m: number;
+  cutter_offset_m: number;
+  wheelbase_m: number;
+  track_m: number;
+  max_steer_deg: number;
+  footprint: { type: "Polygon"; coordinates: number[][][] };
+  max_speed_mps: number;
+  max_reverse_speed_mps: number;
+  deck_height_cm: [number, number];
+}
+
+export interface VehicleProfileRecord {
+  id: number;
+  name: string;
+  vehicle: Vehicle;
+}
+
+/** Whether a mower can drive a plan (GET /plans/{id}/mowers). */
+export interface PlanFit {
+  mower_id: string;
+  can_drive: boolean;
+  reasons: string[];
+  vehicle_known: boolean;
+}
+
+/** A plan is made for a mower, a named profile, or explicit numbers. */
+export interface PlanParams {
+  cut_width_m?: number;
+  min_turn_radius_m?: number;
+  mower_id?: string;
+  vehicle_profile_id?: number;
   pattern: Pattern;
   headland_passes: number | "auto";
   /** Left out for "auto": the server's default is "auto". */
@@ -148,6 +180,7 @@ export interface Mower {
   last_seen: string | null;
   telemetry: Telemetry | null;
   mission_id: number | null;
+  vehicle?: Vehicle | null;
 }
 
 export type MissionState = "pending" | "dispatched" | "running" | "paused" | "completed" | "aborted" | "failed";

@@ -11,6 +11,7 @@ from onboard_agent.motors import SimulatedDrives
 from onboard_agent.sim.world import SimWorld
 from protocol.geo import LocalFrame
 from protocol.messages import Command, CommandName, EventKind, MissionOrder, MissionState, plan_hash
+from protocol.vehicle import VehicleProfile, box
 
 ORIGIN = (8.54, 47.37)
 DT = 0.05
@@ -109,6 +110,14 @@ def test_missions_that_do_not_fit_are_rejected_and_the_old_one_is_kept():
     assert "radius" in agent.on_mission(make_order(6, radius=1.0)).reason
     assert agent.on_mission(make_order(7)).accepted
     assert agent.mission.order.mission_id == 7
+
+
+def test_a_plan_checked_for_a_smaller_body_is_refused_by_the_mower_itself():
+    agent, _ = make_agent()
+    small = VehicleProfile(footprint=box(-0.2, 1.8, 0.7))  # narrower than this mower's 1.6 m body
+    r = agent.on_mission(make_order(1).model_copy(update={"vehicle": small}))
+    assert not r.accepted and "body outline" in r.reason
+    assert agent.on_mission(make_order(2).model_copy(update={"vehicle": agent.vehicle})).accepted
 
 
 def _speed(agent):

@@ -207,7 +207,12 @@ class System:
 
     def wait_online(self, mower_id: str, timeout: float = 30.0) -> dict:
         return wait_for(
-            lambda: (m := self.ok("GET", f"/mowers/{mower_id}"))["online"] and m["telemetry"] and m,
+            lambda: (
+                (m := self.ok("GET", f"/mowers/{mower_id}"))["online"]
+                and m["telemetry"]
+                and m["vehicle"]
+                and m
+            ),
             timeout,
             f"{mower_id} online",
         )

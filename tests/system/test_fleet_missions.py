@@ -82,11 +82,11 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     system.start_agent("m1", "--cut-width", "2.4")  # a wider deck than the plan is for
     plan = field_and_plan(system, 20, 12)
     system.wait_online("m1")
-    m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
-    r = system.api("POST", f"/missions/{m['id']}/dispatch")
+    # the mower announced its 2.4 m deck when it came online: the mission is refused before it is stored
+    r = system.api("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
     assert r.status_code == 409
-    assert "rejected by mower m1" in r.json()["detail"] and "2.4 m" in r.json()["detail"]
-    assert system.mission(m["id"])["state"] == "failed"
+    assert "m1 cannot drive plan" in r.json()["detail"] and "2.4 m" in r.json()["detail"]
+    assert system.ok("GET", "/missions", params={"mower_id": "m1"}) == []
 
     m2 = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m-offline"})
     r = system.api("POST", f"/missions/{m2['id']}/dispatch")

@@ -26,7 +26,6 @@ from backend.fleet import fit
 from backend.fleet.coverage import footprint
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName
-from protocol.vehicle import VehicleProfile
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
@@ -81,17 +80,6 @@ def mission_out(
     )
 
 
-def plan_refusals(db, plan: PlanRecord, mower: MowerRecord) -> list[str]:
-    """Why ``mower`` cannot drive ``plan`` (its announced profile against the plan); a mower that has
-    not announced a profile is left to refuse the plan itself."""
-    if mower.vehicle is None:
-        return []
-    field = db.get(FieldRecord, plan.field_id)
-    local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
-    vehicle = VehicleProfile.model_validate(mower.vehicle)
-    return fit.refusals(vehicle, plan.params, plan.stats, plan.geojson_local, local)
-
-
 @router.post("", response_model=MissionOut, status_code=201)
 def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
     plan = db.get(PlanRecord, body.plan_id)
@@ -104,7 +92,7 @@ def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> Mis
         raise HTTPException(
             status.HTTP_409_CONFLICT, f"mower {body.mower_id} is unregistered; an admin must approve it first"
         )
-    reasons = plan_refusals(db, plan, mower)
+    reasons = fit.mower_refusals(db, plan, mower)
     if reasons:
         raise HTTPException(
             status.HTTP_409_CONFLICT, f"mower {mower.id} cannot drive plan {plan.id}: {'; '.join(reasons)}"

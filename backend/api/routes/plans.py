@@ -11,7 +11,7 @@ from sqlalchemy import select
 from backend import audit
 from backend.api.deps import DB, Operator, Viewer
 from backend.api.routes.fields import get_field
-from backend.api.schemas import PlanIn, PlanOut
+from backend.api.schemas import PlanFitOut, PlanIn, PlanOut
 from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit
@@ -138,6 +138,24 @@ def list_plans(field_id: int, db: DB, _user: Viewer) -> list[PlanOut]:
     conv = _wgs84_converter(field)
     rows = db.scalars(select(PlanRecord).where(PlanRecord.field_id == field_id).order_by(PlanRecord.id))
     return [plan_out(p, conv) for p in rows]
+
+
+@router.get("/plans/{plan_id}/mowers", response_model=list[PlanFitOut])
+def plan_mowers(plan_id: int, db: DB, _user: Viewer) -> list[PlanFitOut]:
+    """Which approved mowers can drive this plan, and why the others cannot."""
+    p = db.get(PlanRecord, plan_id)
+    if p is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no plan with id {plan_id}")
+    mowers = db.scalars(select(MowerRecord).where(MowerRecord.approved).order_by(MowerRecord.id))
+    out = []
+    for m in mowers:
+        reasons = fit.mower_refusals(db, p, m)
+        out.append(
+            PlanFitOut(
+                mower_id=m.id, can_drive=not reasons, reasons=reasons, vehicle_known=m.vehicle is not None
+            )
+        )
+    return out
 
 
 @router.get("/plans/{plan_id}", response_model=PlanOut)

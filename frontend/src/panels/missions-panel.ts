@@ -5,7 +5,7 @@ import { messageOf, saveDownload } from "../api";
 import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
 import { formatArea, formatDuration, formatPercent, formatTime } from "../format";
-import { ACTIVE_STATES, type Mission } from "../types";
+import { ACTIVE_STATES, type Mission, type PlanFit } from "../types";
 import { fractionOf, MissionCard, type MissionCommand } from "./mission-card";
 
 const POLL_MS = 2000;
@@ -25,6 +25,7 @@ export class MissionsPanel {
   readonly element: HTMLElement;
   private readonly planSelect = h("select", { testid: "dispatch-plan" });
   private readonly mowerSelect = h("select", { testid: "dispatch-mower" });
+  private fit = new Map<string, PlanFit>();
   private readonly dispatchButton = h("button", { type: "submit", class: "primary", testid: "dispatch-submit" }, "Dispatch");
   private readonly error = h("div", { class: "error", testid: "mission-error", role: "alert", hidden: true });
   private readonly card = h("div", { class: "mission-card", testid: "mission-card", hidden: true });
@@ -63,7 +64,8 @@ export class MissionsPanel {
       this.history,
       this.report,
     );
-    for (const sel of [this.planSelect, this.mowerSelect]) sel.addEventListener("change", () => this.updateDispatchEnabled());
+    this.mowerSelect.addEventListener("change", () => this.updateDispatchEnabled());
+    this.planSelect.addEventListener("change", () => void this.loadFit());
     ctx.bus.on("plan-ready", (plan) => {
       this.renderPlanOptions();
       this.planSelect.value = String(plan.id);
@@ -94,7 +96,21 @@ export class MissionsPanel {
       ...plans.map((p) => h("option", { value: String(p.id) }, `Plan ${p.id} · ${this.ctx.state.fieldName(p.field_id)}`)),
     );
     if (plans.some((p) => String(p.id) === keep)) this.planSelect.value = keep;
-    this.updateDispatchEnabled();
+    void this.loadFit();
+  }
+
+  /** Asks which mowers can drive the chosen plan; the mower list then says why the others cannot. */
+  private async loadFit(): Promise<void> {
+    const planId = Number(this.planSelect.value);
+    this.fit = new Map();
+    if (planId) {
+      try {
+        for (const f of (await this.ctx.api.planMowers(planId)) ?? []) this.fit.set(f.mower_id, f);
+      } catch {
+        // without the answer the mower still checks the plan when it is dispatched
+      }
+    }
+    if (Number(this.planSelect.value) === planId) this.renderMowerOptions();
   }
 
   private renderMowerOptions(): void {
@@ -103,20 +119,34 @@ export class MissionsPanel {
     replaceChildren(
       this.mowerSelect,
       mowers.length === 0 ? h("option", { value: "" }, "No approved mower") : null,
-      ...mowers.map((m) =>
-        h(
+      ...mowers.map((m) => {
+        const fit = this.fit.get(m.id);
+        const cannot = fit !== undefined && !fit.can_drive;
+        return h(
           "option",
-          { value: m.id, disabled: !m.online || (m.mission_id !== null && m.mission_id !== undefined) },
-          `${m.name}${m.online ? "" : " (offline)"}${m.mission_id ? ` (on mission ${m.mission_id})` : ""}`,
-        ),
-      ),
+          {
+            value: m.id,
+            disabled: !m.online || (m.mission_id !== null && m.mission_id !== undefined) || cannot,
+            "data-can-drive": fit ? String(fit.can_drive) : "",
+            title: cannot ? fit.reasons.join("; ") : "",
+          },
+          `${m.name}${m.online ? "" : " (offline)"}${m.mission_id ? ` (on mission ${m.mission_id})` : ""}` +
+            (cannot ? ` — cannot drive this plan: ${fit.reasons.join("; ")}` : fit?.can_drive ? " — fits this plan" : ""),
+        );
+      }),
     );
-    if (mowers.some((m) => m.id === keep)) this.mowerSelect.value = keep;
+    const usable = (id: string) => !(this.mowerSelect.querySelector(`option[value="${CSS.escape(id)}"]`) as HTMLOptionElement | null)?.disabled;
+    if (mowers.some((m) => m.id === keep) && usable(keep)) this.mowerSelect.value = keep;
+    else {
+      const first = mowers.find((m) => usable(m.id));
+      if (first) this.mowerSelect.value = first.id;
+    }
     this.updateDispatchEnabled();
   }
 
   private updateDispatchEnabled(): void {
-    this.dispatchButton.disabled = !this.planSelect.value || !this.mowerSelect.value;
+    const chosen = this.mowerSelect.selectedOptions[0];
+    this.dispatchButton.disabled = !this.planSelect.value || !this.mowerSelect.value || !chosen || chosen.disabled;
   }
 
   private async dispatch(): Promise<void> {

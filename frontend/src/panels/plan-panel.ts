@@ -5,7 +5,19 @@ import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
 import { formatDuration, formatLength, formatPercent } from "../format";
 import { SEGMENT_STYLES } from "../map/plan-layer";
-import type { Field, Pattern, Plan, PlanParams, PlanStats } from "../types";
+import type { Field, Mower, Pattern, Plan, PlanParams, PlanStats, Vehicle, VehicleProfileRecord } from "../types";
+
+const CUSTOM = "custom";
+
+/** One line about a vehicle: deck, turning radius, body. */
+function vehicleSummary(v: Vehicle): string {
+  const ring = v.footprint.coordinates[0] ?? [];
+  const xs = ring.map((p) => p[0]);
+  const ys = ring.map((p) => p[1]);
+  const length = Math.max(...xs) - Math.min(...xs);
+  const width = Math.max(...ys) - Math.min(...ys);
+  return `${v.cut_width_m} m deck · turns on ${v.min_turn_radius_m.toFixed(2)} m · body ${length.toFixed(2)} × ${width.toFixed(2)} m`;
+}
 
 /** The planner's figures, in the order operators read them. */
 const FIGURES: Array<[keyof PlanStats & string, string, (v: number) => string]> = [
@@ -17,6 +29,8 @@ const FIGURES: Array<[keyof PlanStats & string, string, (v: number) => string]> 
   ["turns", "Turns", String],
   ["reversals", "Reversals", String],
   ["angle_deg", "Swath angle", (v) => `${v.toFixed(1)}°`],
+  ["body_clearance_m", "Body clearance", (v) => `${v.toFixed(2)} m`],
+  ["violations", "Body outside the field", String],
   ["planning_seconds", "Planning time", (v) => `${v.toFixed(2)} s`],
 ];
 
@@ -28,9 +42,13 @@ export class PlanPanel {
   private readonly stats = h("div", { class: "stats", testid: "plan-stats" });
   private readonly history = h("ul", { class: "item-list", testid: "plan-list" });
   private readonly submit = h("button", { type: "submit", class: "primary", testid: "plan-submit" }, "Plan coverage");
+  private readonly vehicleInfo = h("p", { class: "muted", testid: "plan-vehicle-info" });
+  private profiles: VehicleProfileRecord[] = [];
+  private vehicleChosen = false;
   private readonly inputs = {
-    cutWidth: h("input", { type: "number", testid: "plan-cut-width", min: 0.1, max: 20, step: 0.01, value: "2.4", required: true }),
-    turnRadius: h("input", { type: "number", testid: "plan-turn-radius", min: 0, max: 100, step: 0.01, value: "2.8", required: true }),
+    vehicle: h("select", { testid: "plan-vehicle" }, h("option", { value: CUSTOM }, "Other (enter the numbers)")),
+    cutWidth: h("input", { type: "number", testid: "plan-cut-width", min: 0.1, max: 20, step: 0.01, required: true }),
+    turnRadius: h("input", { type: "number", testid: "plan-turn-radius", min: 0, max: 100, step: 0.01, required: true }),
     pattern: h(
       "select",
       { testid: "plan-pattern" },
@@ -53,6 +71,8 @@ export class PlanPanel {
     this.form = h(
       "form",
       { class: "plan-form", testid: "plan-form" },
+      h("label", {}, "Plan for", i.vehicle),
+      this.vehicleInfo,
       h("label", {}, "Cutting width (m)", i.cutWidth),
       h("label", {}, "Min. turning radius (m)", i.turnRadius),
       h("label", {}, "Pattern", i.pattern),
@@ -61,6 +81,18 @@ export class PlanPanel {
       operator ? h("div", { class: "toolbar" }, this.submit) : null,
     );
     if (!operator) for (const el of Object.values(i)) el.disabled = true;
+    i.vehicle.addEventListener("change", () => {
+      this.vehicleChosen = true;
+      this.applyVehicle();
+    });
+    ctx.bus.on("mowers-changed", () => this.renderVehicles());
+    ctx.bus.on("mower-focus", (id) => {
+      if (this.vehicleOf(`mower:${id}`)) {
+        this.inputs.vehicle.value = `mower:${id}`;
+        this.applyVehicle();
+      }
+    });
+    void this.loadProfiles();
     this.form.addEventListener("submit", (e) => {
       e.preventDefault();
       void this.plan();
@@ -107,15 +139,71 @@ export class PlanPanel {
     if (removed) this.ctx.bus.emit("plans-changed", null);
   }
 
+  private async loadProfiles(): Promise<void> {
+    try {
+      this.profiles = (await this.ctx.api.listVehicleProfiles()) ?? [];
+    } catch {
+      this.profiles = []; // planning for a mower or with numbers still works
+    }
+    this.renderVehicles();
+  }
+
+  private mowersWithProfile(): Mower[] {
+    return this.ctx.state.mowers.filter((m) => m.approved && m.vehicle);
+  }
+
+  private vehicleOf(choice: string): Vehicle | null {
+    const [kind, id] = [choice.slice(0, choice.indexOf(":")), choice.slice(choice.indexOf(":") + 1)];
+    if (kind === "mower") return this.ctx.state.mowers.find((m) => m.id === id)?.vehicle ?? null;
+    if (kind === "profile") return this.profiles.find((p) => String(p.id) === id)?.vehicle ?? null;
+    return null;
+  }
+
+  /** The choices: every approved mower that announced its profile, the named profiles, or numbers. The
+   * first online mower is the default until the operator picks something else. */
+  private renderVehicles(): void {
+    const sel = this.inputs.vehicle;
+    const keep = sel.value;
+    const mowers = this.mowersWithProfile();
+    replaceChildren(
+      sel,
+      ...mowers.map((m) => h("option", { value: `mower:${m.id}` }, `${m.name}${m.online ? "" : " (offline)"}`)),
+      ...this.profiles.map((p) => h("option", { value: `profile:${p.id}` }, `Profile “${p.name}”`)),
+      h("option", { value: CUSTOM }, "Other (enter the numbers)"),
+    );
+    const first = mowers.find((m) => m.online) ?? mowers[0];
+    const keepable = keep !== CUSTOM && this.vehicleOf(keep) !== null;
+    if (keepable || (keep === CUSTOM && this.vehicleChosen)) sel.value = keep;
+    else sel.value = first ? `mower:${first.id}` : this.profiles[0] ? `profile:${this.profiles[0].id}` : CUSTOM;
+    this.applyVehicle();
+  }
+
+  /** The numbers follow the chosen vehicle (read-only then); "Other" lets the operator type them. */
+  private applyVehicle(): void {
+    const i = this.inputs;
+    const v = this.vehicleOf(i.vehicle.value);
+    i.cutWidth.readOnly = i.turnRadius.readOnly = v !== null;
+    if (v) {
+      i.cutWidth.value = String(v.cut_width_m);
+      i.turnRadius.value = v.min_turn_radius_m.toFixed(2);
+    }
+    this.vehicleInfo.textContent = v ? vehicleSummary(v) : "The plan is made for a deck of this width; the body is not checked.";
+  }
+
   private params(): PlanParams {
     const i = this.inputs;
     const angle = i.angle.value.trim();
+    const choice = i.vehicle.value;
     const params: PlanParams = {
-      cut_width_m: Number(i.cutWidth.value),
-      min_turn_radius_m: Number(i.turnRadius.value),
       pattern: i.pattern.value as Pattern,
       headland_passes: i.headland.value === "auto" ? "auto" : Number(i.headland.value),
     };
+    if (choice.startsWith("mower:")) params.mower_id = choice.slice("mower:".length);
+    else if (choice.startsWith("profile:")) params.vehicle_profile_id = Number(choice.slice("profile:".length));
+    else {
+      params.cut_width_m = Number(i.cutWidth.value);
+      params.min_turn_radius_m = Number(i.turnRadius.value);
+    }
     if (angle !== "") params.angle_deg = Number(angle); // empty: the planner picks the angle
     return params;
   }
