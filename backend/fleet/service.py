@@ -59,6 +59,7 @@ log = logging.getLogger("mowfleet.fleet")
 MAX_MISSING = 50_000
 # Samples handled per turn of the event loop (~5 ms of work): requests and WebSocket senders run between.
 DRAIN_CHUNK = 64
+PROFILE_RETRY_S = 5.0  # how often a mower whose profile is not stored yet is asked for its status
 REFUSAL_LOG_EVERY_S = 10.0
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
@@ -129,6 +130,8 @@ class MowerLive:
     replaying: bool = False
     dirty: bool = False  # telemetry not yet written to the database
     snapshot_due: float = 0.0  # time.monotonic() when its telemetry is next written (0: not yet scheduled)
+    profile_boot: str | None = None  # the agent boot whose vehicle profile is stored
+    profile_asked: float = -math.inf  # time.monotonic() of the last status query for it
     _telemetry: dict[str, Any] | None = field(default=None, repr=False)
 
     @property
@@ -339,6 +342,9 @@ class FleetService:
         self.stats["ingested"] += 1
         if t.replayed:
             self.stats["replayed"] += 1
+        if m.profile_boot != t.boot and time.monotonic() - m.profile_asked > PROFILE_RETRY_S:
+            m.profile_asked = time.monotonic()  # a new boot may bring a new profile: ask for its status
+            asyncio.get_running_loop().create_task(self._ask_profile(m.id, t.boot))
         text = t.model_dump_json()
         newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
         if newest:
@@ -683,14 +689,39 @@ class FleetService:
             m.seen_max = st.last_telemetry_seq
             await self._fill_gaps(mower_id)
 
-    def _apply_status(self, mower_id: str, st: Status) -> None:
+    async def _ask_profile(self, mower_id: str, boot: str) -> None:
+        """The mower's vehicle profile, from its status (retried with later telemetry if unanswered)."""
+        if self.link is None:
+            return
+        try:
+            replies = await asyncio.to_thread(
+                self.link.query, keys.status(mower_id), b"{}", self.settings.command_timeout_s
+            )
+            st = decode(Status, replies[0], MAX_EVENT_BYTES) if replies else None
+        except ProtocolError as exc:
+            log.warning("status from %s refused: %s", mower_id, exc)
+            return
+        except Exception:
+            log.exception("status query to %s failed", mower_id)
+            return
+        if st is not None and st.vehicle is not None:
+            await asyncio.to_thread(self._store_vehicle, mower_id, st)
+
+    def _store_vehicle(self, mower_id: str, st: Status) -> None:
+        if st.vehicle is None:
+            return
         with self.sf() as db:
-            if st.vehicle is not None:
-                record = db.get(MowerRecord, mower_id)
-                announced = st.vehicle.api()
-                if record is not None and record.vehicle != announced:
-                    record.vehicle = announced
-                    db.commit()
+            record = db.get(MowerRecord, mower_id)
+            announced = st.vehicle.api()
+            if record is not None and record.vehicle != announced:
+                record.vehicle = announced
+                db.commit()
+            if record is not None and mower_id in self.mowers:
+                self.mowers[mower_id].profile_boot = st.boot
+
+    def _apply_status(self, mower_id: str, st: Status) -> None:
+        self._store_vehicle(mower_id, st)
+        with self.sf() as db:
             open_missions = db.scalars(
                 select(MissionRecord).where(
                     MissionRecord.mower_id == mower_id,

@@ -80,14 +80,17 @@ class Region:
     cut_off: list[Polygon] = field(default_factory=list)  # pieces behind a gap narrower than the body
 
 
-def planning_region(whole: BaseGeometry, margin: float) -> Region:
+def planning_region(whole: BaseGeometry, margin: float, cut_width: float) -> Region:
+    """Where the deck may go: within each part of the field, the places the cutter centre can reach,
+    ``margin + W/2`` from every edge, joined to the largest such place, grown back by W/2."""
     if margin <= TOLERANCE_M:
         return Region(whole, 0.0)
     kept, cut_off = [], []
     for part in polygons_of(whole):
-        pieces = sorted(polygons_of(part.buffer(-margin, quad_segs=16)), key=lambda g: -g.area)
+        reach = part.buffer(-(margin + cut_width / 2), quad_segs=16)
+        pieces = sorted(polygons_of(reach), key=lambda g: -g.area)
         if pieces:
-            kept.append(pieces[0])
+            kept.extend(polygons_of(pieces[0].buffer(cut_width / 2, quad_segs=16)))
             cut_off.extend(pieces[1:])
     if not kept:
         raise PlanningError(
@@ -252,7 +255,7 @@ def fitted(
     t0 = time.perf_counter()
     margin = body_margin(params)
     for attempt in range(1, MAX_ATTEMPTS + 1):
-        room = planning_region(whole, margin)
+        room = planning_region(whole, margin, params.cut_width_m)
         plan = plan_deck(room.geom, params)
         t_sweep = time.perf_counter()
         result = sweep(plan.segments, whole, params, set(plan.exempt))

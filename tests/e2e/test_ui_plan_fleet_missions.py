@@ -65,7 +65,13 @@ def test_plan_form_preview_and_figures(ui, page, stub):
     ui.field_item("Airfield strip").click()
     page.get_by_test_id("plan-field").click()
     ui.fill(
-        {"plan-turn-radius": "60", "plan-pattern": "boustrophedon", "plan-headland": "1", "plan-angle": "90"}
+        {
+            "plan-cut-width": "2.4",
+            "plan-turn-radius": "60",
+            "plan-pattern": "boustrophedon",
+            "plan-headland": "1",
+            "plan-angle": "90",
+        }
     )
     page.get_by_test_id("plan-submit").click()
     expect(page.get_by_test_id("plan-error")).to_contain_text("turning radius does not fit")

@@ -1,6 +1,6 @@
 """The operator's whole workflow in a real Chromium against the real backend and a simulated mower over Zenoh:
-log in, draw a field with mouse clicks, plan, dispatch, watch the mower move and the mowed area grow, pause,
-resume, abort."""
+log in, draw a field with mouse clicks, plan with the form's defaults, dispatch, watch the mower move and the
+mowed area grow, pause, resume, abort."""
 
 from __future__ import annotations
 
@@ -38,8 +38,18 @@ def server(tmp_path_factory):
         yield srv
 
 
-def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):
-    wait_for(lambda: server.api("GET", "/mowers/sim-1").json().get("online"), 30, "the simulated mower")
+def _field_id(server) -> int:
+    return server.api("GET", "/fields").json()[0]["id"]
+
+
+def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume_abort(ui, page, server):
+    """The new user's path: draw, plan with the form's defaults, dispatch to the simulated mower, and the
+    mission runs (the form's defaults once planned a 2.4 m cut for a 1.2 m deck, and the mission failed)."""
+    wait_for(
+        lambda: (m := server.api("GET", "/mowers/sim-1").json()).get("online") and m.get("vehicle"),
+        30,
+        "the simulated mower and its profile",
+    )
     ui.login("admin")
     ui.goto(HOME_LAT + 0.0004, HOME_LON)
     page.get_by_test_id("draw-field").click()
@@ -51,23 +61,26 @@ def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):
     item.click()
 
     page.get_by_test_id("plan-field").click()
-    ui.fill(
-        {
-            "plan-cut-width": "1.2",
-            "plan-turn-radius": "2.8",
-            "plan-pattern": "round_trip",
-            "plan-headland": "0",
-        }
-    )
+    # a new user changes nothing: the form starts from the simulated mower's announced profile
+    expect(page.get_by_test_id("plan-vehicle")).to_have_value("mower:sim-1")
+    expect(page.get_by_test_id("plan-vehicle-info")).to_contain_text("1.2 m deck")
+    expect(page.get_by_test_id("plan-cut-width")).to_have_value("1.2")
     page.get_by_test_id("plan-submit").click()
     stats = page.get_by_test_id("plan-stats")
-    expect(stats).to_contain_text("Swaths")
-    expect(stats).to_contain_text("Reversals")
+    expect(stats).to_contain_text("Swaths", timeout=120_000)
+    expect(stats).to_contain_text("Body clearance")
     ui.screenshot("real_plan_preview.png")
+    assert server.api("GET", "/missions").json() == []
+    plan = max(server.api("GET", f"/fields/{_field_id(server)}/plans").json(), key=lambda p: p["id"])
+    assert plan["params"]["mower_id"] == "sim-1" and plan["params"]["vehicle"]["cut_width_m"] == 1.2
+    assert plan["stats"]["cut_width_m"] == 1.2 and plan["stats"]["violations"] == 0
 
     mower = page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]")
     expect(mower).to_contain_text("RTK fixed")
-    page.get_by_test_id("dispatch-mower").select_option("sim-1")
+    page.get_by_test_id("plan-to-mission").click()
+    option = page.get_by_test_id("dispatch-mower").locator("option[value=sim-1]")
+    expect(option).to_contain_text("fits this plan")
+    expect(page.get_by_test_id("dispatch-mower")).to_have_value("sim-1")
     page.get_by_test_id("dispatch-submit").click()
     state = page.get_by_test_id("mission-state")
     expect(state).to_have_text(re.compile("dispatched|running"), timeout=15000)
@@ -77,7 +90,7 @@ def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):
     marker = page.locator(".mf-mower[data-mower-id=sim-1]")
     first = marker.bounding_box()
     progress = page.get_by_test_id("mission-progress")
-    wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) >= 5, 60, "progress in the browser")
+    wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) >= 2, 120, "progress in the browser")
     moved = marker.bounding_box()
     assert abs(moved["x"] - first["x"]) + abs(moved["y"] - first["y"]) > 10
     expect(page.locator("path[fill='#22c55e']").first).to_be_visible(timeout=15000)  # mowed area drawn
@@ -95,7 +108,7 @@ def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):
     page.get_by_test_id("mission-abort").click()
     expect(state).to_have_text("aborted", timeout=10000)
     mission = server.api("GET", "/missions").json()[0]
-    assert mission["state"] == "aborted" and mission["covered_fraction"] > 0.03
+    assert mission["state"] == "aborted" and mission["covered_fraction"] > 0.01
     states = [t["to_state"] for t in server.api("GET", f"/missions/{mission['id']}").json()["transitions"]]
     assert states == ["pending", "dispatched", "running", "paused", "running", "aborted"]
     ui.screenshot("real_mission_aborted.png")

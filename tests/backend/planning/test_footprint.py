@@ -1,0 +1,118 @@
+"""The whole vehicle is the footprint: the body outline swept along every plan stays in the field."""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, note
+from hypothesis import strategies as st
+from shapely.geometry import LineString, Polygon, box
+
+from backend.fleet.fit import plan_params
+from backend.planning import PlanningError, PlanParams, Segment, plan_field
+from backend.planning.footprint import sweep
+from protocol.vehicle import VehicleProfile, tractrix
+from protocol.vehicle import box as outline_box
+from tests.backend.planning.test_planning_plans import RANDOM_FIELDS, WIDE, fields
+
+
+@st.composite
+def vehicles(draw) -> VehicleProfile:
+    """Decks of 1.2 to 2.4 m, bodies wider or narrower than the deck, overhangs front and rear."""
+    w = draw(st.sampled_from([1.2, 1.8, 2.4]))
+    half = draw(st.floats(0.75, 1.3))
+    return VehicleProfile(
+        cut_width_m=w,
+        cutter_offset_m=draw(st.floats(0.0, 1.2)),
+        footprint=outline_box(-draw(st.floats(0.1, 0.6)), draw(st.floats(2.0, 2.8)), max(half, w / 2)),
+    )
+
+
+def body_outlines(plan, vehicle: VehicleProfile, step: float = 0.1) -> list[Polygon]:
+    """The body placed every ``step`` metres along the plan, its pose worked out independently of the
+    planner's check: the cutter path densified, the rear axle dragged behind it (forward) or pushed
+    ahead of it (reverse, integrated backwards), the outline placed on the body axis."""
+    d = vehicle.cutter_offset_m
+    pts = vehicle.outline()
+    out = []
+    for i, seg in enumerate(plan.segments):
+        if i in plan.exempt or len(seg.coords) < 2:
+            continue
+        line = LineString(seg.coords)
+        n = max(2, math.ceil(line.length / step) + 1)
+        cutter = np.array([line.interpolate(t, normalized=True).coords[0] for t in np.linspace(0, 1, n)])
+        if d > 0:
+            fwd = seg.direction == "forward"
+            c = cutter if fwd else cutter[::-1]
+            rear, station = tractrix(c, d, (c[1] - c[0]) / np.hypot(*(c[1] - c[0])), step)
+            s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(c, axis=0).T))))
+            tip = np.column_stack([np.interp(station, s, c[:, 0]), np.interp(station, s, c[:, 1])])
+            heading = tip - rear
+        else:
+            rear = cutter
+            heading = np.vstack([np.diff(cutter, axis=0), cutter[-1:] - cutter[-2:-1]])
+            heading *= 1 if seg.direction == "forward" else -1
+        yaw = np.arctan2(heading[:, 1], heading[:, 0])
+        for (x, y), a in zip(rear, yaw, strict=True):
+            ca, sa = math.cos(a), math.sin(a)
+            out.append(Polygon([(x + ca * px - sa * py, y + sa * px + ca * py) for px, py in pts]))
+    return out
+
+
+@pytest.mark.timeout(0 if WIDE else 600)
+@RANDOM_FIELDS
+@given(field=fields(), vehicle=vehicles())
+def test_random_fields_keep_the_whole_body_inside(field, vehicle):
+    note(field.wkt)
+    note(vehicle.model_dump_json())
+    try:
+        plan = plan_field(field, plan_params(vehicle))
+    except PlanningError as exc:  # a field too small for this body is refused, with the reason
+        assert "body" in str(exc) or "narrow" in str(exc) or "small" in str(exc), exc
+        return
+    assert plan.stats["violations"] == 0
+    # the first segment of a leg starts where the previous one left the body (within a settling of the
+    # tractrix), so the independent placement is checked with a tolerance of a few centimetres
+    allowed = field.buffer(0.05)
+    shapely.prepare(allowed)
+    bodies = body_outlines(plan, vehicle)
+    outside = [b for b in bodies if not allowed.contains(b)]
+    assert not outside, f"{len(outside)} body poses leave the field, e.g. at {outside[0].centroid}"
+    clearance = min(field.boundary.distance(b) for b in bodies)
+    assert plan.stats["body_clearance_m"] >= 0 and abs(plan.stats["body_clearance_m"] - clearance) < 0.1
+    regions = plan.stats["unmowed_regions"]
+    assert all(r["area_m2"] > 0 and r["reason"] for r in regions)
+    assert sum(r["area_m2"] for r in regions) <= plan.stats["missed_area_m2"] + 1e-6
+
+
+def test_a_pocket_behind_a_gap_narrower_than_the_body_is_left_unmowed_and_named():
+    """A 20 x 15 m pocket joined to the lawn by a 1.5 m neck: the 1.2 m deck would fit through it, the
+    1.6 m body does not, so the pocket is left unmowed, and the stats say so."""
+    lawn = box(0, 0, 60, 40).union(box(60, 19.25, 66, 20.75)).union(box(66, 12, 86, 27))
+    vehicle = VehicleProfile()
+    plan = plan_field(lawn, plan_params(vehicle))
+    pocket = box(66, 12, 86, 27)
+    bodies = body_outlines(plan, vehicle)
+    assert all(b.intersection(pocket).area < 1e-6 for b in bodies)
+    gap = [r for r in plan.stats["unmowed_regions"] if "gap narrower than the mower" in r["reason"]]
+    assert gap and gap[0]["area_m2"] > 0.9 * pocket.area
+
+
+def test_a_deck_only_plan_is_checked_for_the_deck_alone():
+    plan = plan_field(box(0, 0, 50, 30), PlanParams(1.2, 2.77))
+    assert plan.stats["body_margin_m"] == 0 and plan.stats["violations"] == 0
+    assert plan.stats["constraints"]["ok"]
+
+
+def test_the_sweep_names_where_the_body_leaves_the_field():
+    field = box(0, 0, 30, 20)
+    params = plan_params(VehicleProfile())
+    inside = Segment(np.array([(3.0, 10.0), (20.0, 10.0)]), "swath")
+    assert sweep([inside], field, params, set()).violations == 0
+    # the cutter stops 1 m from the edge; the body's nose, 1.2 m ahead of it, is 0.2 m past the edge
+    out = Segment(np.array([(3.0, 10.0), (29.0, 10.0)]), "transit", cutting=False)
+    result = sweep([out], field, params, set())
+    assert result.violations == 1
+    segment, (x, _y), depth = result.worst
+    assert segment == 0 and x > 30 and depth == pytest.approx(0.2, abs=0.01)
