@@ -199,7 +199,7 @@ def run_main(args: argparse.Namespace) -> int:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:
         return _fail(f"--home {args.home!r}: expected LON,LAT")
-    from onboard_agent.profile import ProfileError, load_vehicle
+    from protocol.vehicle import ProfileError, load_vehicle
 
     try:
         overrides = {} if args.cut_width is None else {"cut_width_m": args.cut_width}

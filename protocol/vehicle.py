@@ -16,12 +16,15 @@ virtual front wheel on the centreline), so a profile may state a wider radius th
 from __future__ import annotations
 
 import itertools
+import json
 import math
-from typing import Any, Literal
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import shapely
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from shapely.geometry import LineString, Polygon
 
 #: how much tighter than the steering geometry a stated radius may be (rounding of 2.771 m to 2.77 m)
@@ -30,12 +33,18 @@ RADIUS_SLACK_M = 0.01
 WIDTH_TOLERANCE_M = 0.05
 
 
+#: a coordinate of a body outline: a mower is no more than 50 m from its rear axle
+Metres = Annotated[float, Field(ge=-50, le=50)]
+
+
 class Footprint(BaseModel):
     """A GeoJSON Polygon in the vehicle frame (one ring; metres)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     type: Literal["Polygon"] = "Polygon"
-    coordinates: list[list[tuple[float, float]]] = Field(min_length=1, max_length=1)
+    coordinates: list[Annotated[list[tuple[Metres, Metres]], Field(max_length=256)]] = Field(
+        min_length=1, max_length=1
+    )
 
     def polygon(self) -> Polygon:
         return Polygon(self.coordinates[0])
@@ -58,7 +67,7 @@ class VehicleProfile(BaseModel):
     cutter_offset_m: float = Field(default=0.8, ge=0, le=10)  # deck centre ahead of the rear axle
     wheelbase_m: float = Field(default=1.6, gt=0, le=10)
     track_m: float = Field(default=1.3, gt=0, le=10)
-    max_steer_deg: float = Field(default=30.0, gt=0, lt=80)
+    max_steer_deg: float = Field(default=30.0, ge=1, le=80)
     #: None: the steering geometry's own, L / tan(max_steer)
     min_turn_radius_m: float = Field(default=None, ge=0, le=100, validate_default=False)  # type: ignore[assignment]
     #: None: a box round the wheels and the deck, 0.35 m behind the rear axle to 0.4 m ahead of the front
@@ -87,7 +96,7 @@ class VehicleProfile(BaseModel):
                 )
                 front = max(wheelbase + 0.4, float(data.get("cutter_offset_m", 0.8)) + 0.4)
                 data["footprint"] = box(-0.35, front, half)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, ArithmeticError):
             pass  # the field validators say what is wrong
         return data
 
@@ -184,6 +193,64 @@ class VehicleProfile(BaseModel):
 
 
 DEFAULT_PROFILE = VehicleProfile()
+
+
+# -- the profile file (``mower-agent run --config``, ``mowfleet plan --vehicle``) ----------------------------
+# The profile file: the mower's vehicle profile as the ``vehicle`` table of a TOML or JSON file.
+#
+#     # mower.toml
+#     [vehicle]
+#     name = "north-1"
+#     cut_width_m = 1.2
+#     cutter_offset_m = 0.8
+#     wheelbase_m = 1.6
+#     track_m = 1.3
+#     max_steer_deg = 30
+#     max_speed_mps = 1.5
+#     max_reverse_speed_mps = 1.0
+#     deck_height_cm = [8, 30]
+#
+#     [vehicle.footprint]     # body outline, wheels and deck included: x forward from the rear axle, y left
+#     type = "Polygon"
+#     coordinates = [[[-0.35, -0.8], [2.0, -0.8], [2.0, 0.8], [-0.35, 0.8], [-0.35, -0.8]]]
+#
+# A file whose profile is inconsistent (a turning radius tighter than the steering allows, an outline that
+# leaves out a wheel or the deck) is refused with one line that says what is wrong.
+
+
+class ProfileError(ValueError):
+    """The profile file cannot be read or its profile is inconsistent."""
+
+
+def vehicle_from(data: dict[str, Any], where: str) -> VehicleProfile:
+    try:
+        return VehicleProfile.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        loc = ".".join(str(p) for p in first.get("loc", ()))
+        msg = str(first.get("msg", "")).removeprefix("Value error, ")
+        raise ProfileError(f"{where}: vehicle{'.' + loc if loc else ''}: {msg}") from None
+
+
+def load_vehicle(path: Path | None, overrides: dict[str, Any] | None = None) -> VehicleProfile:
+    """The ``vehicle`` table of a TOML or JSON file (the default profile without a file), with
+    ``overrides`` (command-line options) applied before it is checked."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        try:
+            text = Path(path).read_text()
+            doc = json.loads(text) if str(path).endswith(".json") else tomllib.loads(text)
+        except OSError as exc:
+            raise ProfileError(f"{path}: cannot read: {exc.strerror}") from None
+        except (ValueError, tomllib.TOMLDecodeError) as exc:
+            raise ProfileError(
+                f"{path}: not valid {'JSON' if str(path).endswith('.json') else 'TOML'}: {exc}"
+            ) from None
+        if not isinstance(doc, dict) or not isinstance(doc.get("vehicle"), dict):
+            raise ProfileError(f"{path}: expected a 'vehicle' table with the mower's profile")
+        data = dict(doc["vehicle"])
+    data.update(overrides or {})
+    return vehicle_from(data, str(path) if path is not None else "profile")
 
 
 def tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:

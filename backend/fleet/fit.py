@@ -16,24 +16,10 @@ from sqlalchemy.orm import Session
 
 from backend.db.models import FieldRecord, MowerRecord, PlanRecord
 from backend.fields.frames import frame_of, to_local_geometry
-from backend.planning import PlanParams, Segment
+from backend.planning import Segment
 from backend.planning.footprint import sweep
+from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
-
-
-def plan_params(vehicle: VehicleProfile, **options: Any) -> PlanParams:
-    """The planner's parameters for this vehicle: its deck, its radius at the rear axle, its cutter
-    offset, its body outline and its speeds."""
-    return PlanParams(
-        cut_width_m=vehicle.cut_width_m,
-        min_turn_radius_m=vehicle.min_turn_radius_m,
-        reference_offset_m=vehicle.cutter_offset_m,
-        footprint=tuple(map(tuple, vehicle.outline().tolist())),
-        speed_mps=vehicle.max_speed_mps,
-        reverse_speed_mps=vehicle.max_reverse_speed_mps,
-        turn_speed_mps=min(1.0, vehicle.max_speed_mps),
-        **options,
-    )
 
 
 def segments_of(plan_geojson: dict[str, Any]) -> list[Segment]:

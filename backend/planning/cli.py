@@ -13,6 +13,8 @@ from shapely.geometry.base import BaseGeometry
 
 from backend.planning.planner import plan_field
 from backend.planning.types import PATTERNS, PlanningError, PlanParams
+from backend.planning.vehicle import plan_params
+from protocol.vehicle import ProfileError, load_vehicle
 
 
 class BadInput(Exception):
@@ -27,8 +29,14 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mowfleet plan", description="Plan a coverage path for a field.")
     p.add_argument("field", help="GeoJSON Feature, FeatureCollection (first feature) or geometry")
-    p.add_argument("--cut-width", type=float, required=True, help="cutting width W in metres")
-    p.add_argument("--min-turn-radius", type=float, required=True, help="minimum turning radius R in metres")
+    p.add_argument("--cut-width", type=float, help="cutting width W in metres")
+    p.add_argument("--min-turn-radius", type=float, help="minimum turning radius R in metres")
+    p.add_argument(
+        "--vehicle",
+        type=Path,
+        help="a vehicle profile file (the mower's TOML or JSON, see `mower-agent run --config`) in place of "
+        "--cut-width and --min-turn-radius: the plan keeps its whole body in the field",
+    )
     p.add_argument("--local", action="store_true", help="coordinates are local metres, not WGS84 lon/lat")
     p.add_argument("--pattern", default="auto", choices=PATTERNS)
     p.add_argument("--headland-passes", default="auto", help="number of headland passes, or auto")
@@ -118,18 +126,28 @@ def _auto_or(value: str, cast, name: str):
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        params = PlanParams(
-            cut_width_m=args.cut_width,
-            min_turn_radius_m=args.min_turn_radius,
-            pattern=args.pattern,
-            headland_passes=_auto_or(args.headland_passes, int, "headland-passes"),
-            angle_deg=_auto_or(args.angle, float, "angle"),
-            reference_offset_m=args.reference_offset,
-            reverse_lead_m=args.reverse_lead,
-        )
+        options = {
+            "pattern": args.pattern,
+            "headland_passes": _auto_or(args.headland_passes, int, "headland-passes"),
+            "angle_deg": _auto_or(args.angle, float, "angle"),
+            "reverse_lead_m": args.reverse_lead,
+        }
+        if args.vehicle is not None:
+            if args.cut_width is not None or args.min_turn_radius is not None:
+                raise BadInput("give --vehicle or --cut-width and --min-turn-radius, not both")
+            params = plan_params(load_vehicle(args.vehicle), **options)
+        elif args.cut_width is None or args.min_turn_radius is None:
+            raise BadInput("--cut-width and --min-turn-radius are required (or a --vehicle profile file)")
+        else:
+            params = PlanParams(
+                cut_width_m=args.cut_width,
+                min_turn_radius_m=args.min_turn_radius,
+                reference_offset_m=args.reference_offset,
+                **options,
+            )
         field, back = load_field(args.field, args.local)
         plan = plan_field(field, params)
-    except (BadInput, PlanningError) as exc:
+    except (BadInput, PlanningError, ProfileError) as exc:
         print(f"mowfleet plan: {exc}", file=sys.stderr)
         return 2
     if args.out:

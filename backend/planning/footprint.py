@@ -46,7 +46,6 @@ POSE_STEP_M = 0.25  # body poses are sampled this often while the body turns
 DECK_DEPTH_M = 0.01  # the deck as a body when there is no outline
 MIN_REGION_M2 = 0.5  # unmowed pieces smaller than this are not listed
 MAX_REGIONS = 50
-CLEAR_M = 1.0  # the body clearance is measured exactly up to this far from the boundary
 MAX_ATTEMPTS = 3
 MARGIN_STEP_M = 0.02  # added to how far the body reached out, when the margin grows
 
@@ -178,24 +177,29 @@ class Sweep:
 
 
 def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
+    """Every swept hull checked against the field's boundary through a tree of the hulls: a hull is
+    outside where it crosses the boundary (grown by the tolerance) or, crossing nothing, where one of its
+    corners is outside; the clearance is the nearest hull to any boundary edge. Hulls are chords of the
+    body's turning: on the tightest curve (5 degrees between poses) they fall short of the arc by under
+    5 mm. Without an outline the deck's disc is swept exactly, as the planner's constraint does."""
+    if params.footprint is None:
+        return _deck_sweep(segments, whole, params, exempt)
     poses, owner = body_poses(segments, params.reference_offset_m, exempt)
     if len(poses) < 2:
         return Sweep(0, math.inf, None)
     hulls, first = swept_hulls(poses, outline(params))
     seg_of = owner[first]
     allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
+    tree = shapely.STRtree(hulls)
+    crossing = tree.query(_boundary_edges(allowed), predicate="intersects")[1]
+    corner = shapely.get_coordinates(shapely.get_exterior_ring(hulls))[
+        np.cumsum(np.concatenate(([0], shapely.get_num_coordinates(shapely.get_exterior_ring(hulls))[:-1])))
+    ]
     shapely.prepare(allowed)
-    inside = shapely.contains(allowed, hulls)
-    clearance = np.full(len(hulls), CLEAR_M)
-    inner = whole.buffer(-CLEAR_M, quad_segs=8)
-    shapely.prepare(inner)
-    near = np.nonzero(inside & ~shapely.contains(inner, hulls))[0]
-    if len(near):
-        tree = shapely.STRtree(_boundary_edges(whole))
-        which, dist = tree.query_nearest(hulls[near], return_distance=True)
-        np.minimum.at(clearance, near[which[0]], dist)
-    clearance[~inside] = 0.0
-    bad = np.nonzero(~inside)[0]
+    away = ~shapely.contains_xy(allowed, corner[:, 0], corner[:, 1])
+    bad = np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
+    _, dist = tree.query_nearest(_boundary_edges(whole), return_distance=True)
+    clearance = 0.0 if len(bad) else float(dist.min()) if len(dist) else math.inf
     worst = None
     if len(bad):
         outs = shapely.difference(hulls[bad], allowed)
@@ -205,7 +209,32 @@ def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exem
         k = int(np.argmax(depths))
         c = outs[k].centroid if not outs[k].is_empty else hulls[bad[k]].centroid
         worst = (int(seg_of[bad[k]]), (c.x, c.y), float(depths[k]))
-    return Sweep(len(set(seg_of[bad].tolist())), float(clearance.min()), worst)
+    return Sweep(len(set(seg_of[bad].tolist())), clearance, worst)
+
+
+def _deck_sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
+    keep = [i for i, s in enumerate(segments) if i not in exempt and len(s.coords) > 1]
+    if not keep:
+        return Sweep(0, math.inf, None)
+    lines = np.array([shapely.linestrings(segments[i].coords) for i in keep], dtype=object)
+    w2 = params.cut_width_m / 2
+    allowed = whole.buffer(-(w2 - TOLERANCE_M), quad_segs=64)
+    shapely.prepare(allowed)
+    bad = np.nonzero(~shapely.contains(allowed, lines))[0]
+    _, dist = shapely.STRtree(lines).query_nearest(_boundary_edges(whole), return_distance=True)
+    clearance = 0.0 if len(bad) else max(0.0, float(dist.min()) - w2)
+    worst = None
+    if len(bad):
+        k = int(bad[0])
+        out = shapely.buffer(lines[k], w2).difference(whole)
+        c = out.centroid if not out.is_empty else lines[k].centroid
+        depth = (
+            float(shapely.distance(whole, shapely.points(shapely.get_coordinates(out))).max())
+            if not out.is_empty
+            else 0.0
+        )
+        worst = (keep[k], (c.x, c.y), depth)
+    return Sweep(len(bad), clearance, worst)
 
 
 def _boundary_edges(geom: BaseGeometry) -> np.ndarray:

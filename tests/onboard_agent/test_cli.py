@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 from plan_fixtures import paper_experiment_plan, to_wgs84
 
 from onboard_agent.cli import main
@@ -68,3 +69,27 @@ def test_run_refuses_bad_arguments_clearly(capsys):
     assert "--id" in capsys.readouterr().err
     assert main(["run", "--id", "m1", "--sim", "--zenoh", "udp/1.2.3.4:7447"]) == 2
     assert "tcp/HOST:PORT" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("profile", "words"),
+    [
+        (
+            "[vehicle]\nwheelbase_m = 1.6\nmax_steer_deg = 30\nmin_turn_radius_m = 2.0\n",
+            "tighter than the steering",
+        ),
+        (
+            "[vehicle]\nfootprint = {coordinates = [[[0.5, -1], [2, -1], [2, 1], [0.5, -1]]]}\n",
+            "wheel",
+        ),
+        ("[vehicle]\ndeck_height_cm = [30, 8]\n", "deck_height_cm"),
+        ("[vehicle\n", "not valid TOML"),
+        ("name = 'no table'\n", "'vehicle' table"),
+    ],
+)
+def test_run_refuses_an_inconsistent_profile_with_one_line(tmp_path, capsys, profile, words):
+    config = tmp_path / "mower.toml"
+    config.write_text(profile)
+    assert main(["run", "--id", "m1", "--sim", "--config", str(config)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(config) in err and words in err, err

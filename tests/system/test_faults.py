@@ -16,18 +16,11 @@ from tests.system.proxy import CuttableProxy
 from tests.system.test_fleet_missions import field_and_plan
 
 EVERY_SAMPLE = {"MOWFLEET_TRACK_RESOLUTION_M": "0", "MOWFLEET_TRACK_MAX_INTERVAL_S": "0"}
-PLAN = {
-    "cut_width_m": 1.2,
-    "min_turn_radius_m": 2.77,
-    "pattern": "round_trip",
-    "headland_passes": 0,
-    "angle_deg": "auto",
-}
+PLAN = {"pattern": "round_trip", "headland_passes": 0, "angle_deg": "auto"}
 
 
 def start_mission(system: System, mower_id: str = "m1", size=(40, 24)) -> dict:
-    plan = field_and_plan(system, *size, params=PLAN)
-    system.wait_online(mower_id)
+    plan = field_and_plan(system, *size, params=PLAN, mower_id=mower_id)
     m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mower_id})
     system.ok("POST", f"/missions/{m['id']}/dispatch")
     system.wait_state(m["id"], "running", 20)

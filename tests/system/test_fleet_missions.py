@@ -13,19 +13,19 @@ def rectangle(w: float, h: float, x0: float = 20.0, y0: float = 20.0) -> dict:
     return {"type": "Polygon", "coordinates": [[list(p) for p in ring]]}
 
 
-AUTO_PLAN = {
-    "cut_width_m": 1.2,
-    "min_turn_radius_m": 2.77,
-    "pattern": "auto",
-    "headland_passes": "auto",
-    "angle_deg": "auto",
-}
+AUTO = {"pattern": "auto", "headland_passes": "auto", "angle_deg": "auto"}
+NUMBERS = {"cut_width_m": 1.2, "min_turn_radius_m": 2.77}  # a deck alone: the body is not planned for
 
 
-def field_and_plan(system, w: float, h: float, params: dict | None = None) -> dict:
-    """A w x h m field near the simulated mowers' home, and its plan."""
+def field_and_plan(system, w: float, h: float, params: dict | None = None, mower_id: str = "m1") -> dict:
+    """A w x h m field near the simulated mowers' home, and its plan: made for the mower's announced
+    profile (once it is online), unless ``params`` give the vehicle."""
     field = system.ok("POST", "/fields", json={"name": "lawn", "geometry": rectangle(w, h)})
-    return system.ok("POST", f"/fields/{field['id']}/plans", json=params or AUTO_PLAN)
+    params = {**AUTO, **(params or {})}
+    if not {"mower_id", "vehicle_profile_id", "cut_width_m"} & set(params):
+        system.wait_online(mower_id)
+        params["mower_id"] = mower_id
+    return system.ok("POST", f"/fields/{field['id']}/plans", json=params)
 
 
 def test_plan_dispatch_watch_pause_resume_complete(system):
@@ -80,7 +80,7 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     system.register("m1")
     system.register("m-offline")
     system.start_agent("m1", "--cut-width", "2.4")  # a wider deck than the plan is for
-    plan = field_and_plan(system, 20, 12)
+    plan = field_and_plan(system, 20, 12, NUMBERS)
     system.wait_online("m1")
     # the mower announced its 2.4 m deck when it came online: the mission is refused before it is stored
     r = system.api("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})

@@ -16,6 +16,7 @@ from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit
 from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
 
 router = APIRouter(tags=["plans"])
@@ -102,7 +103,7 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
     }
     vehicle = plan_vehicle(db, body)
     if vehicle is not None:
-        params = fit.plan_params(vehicle, **options)
+        params = plan_params(vehicle, **options)
     else:
         params = PlanParams(cut_width_m=body.cut_width_m, min_turn_radius_m=body.min_turn_radius_m, **options)
     _refuse_oversized(local.area, params.cut_width_m)

@@ -1,5 +1,6 @@
 """The whole vehicle is the footprint: the body outline swept along every plan stays in the field."""
 
+import json
 import math
 
 import numpy as np
@@ -7,11 +8,12 @@ import pytest
 import shapely
 from hypothesis import given, note
 from hypothesis import strategies as st
-from shapely.geometry import LineString, Polygon, box
+from shapely.geometry import LineString, Polygon, box, mapping
 
-from backend.fleet.fit import plan_params
 from backend.planning import PlanningError, PlanParams, Segment, plan_field
+from backend.planning.cli import main as plan_main
 from backend.planning.footprint import sweep
+from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile, tractrix
 from protocol.vehicle import box as outline_box
 from tests.backend.planning.test_planning_plans import RANDOM_FIELDS, WIDE, fields
@@ -116,3 +118,16 @@ def test_the_sweep_names_where_the_body_leaves_the_field():
     assert result.violations == 1
     segment, (x, _y), depth = result.worst
     assert segment == 0 and x > 30 and depth == pytest.approx(0.2, abs=0.01)
+
+
+def test_the_plan_command_plans_for_a_profile_file(tmp_path, capsys):
+    field = tmp_path / "field.geojson"
+    field.write_text(json.dumps(mapping(box(0, 0, 50, 30))))
+    profile = tmp_path / "mower.toml"
+    profile.write_text("[vehicle]\ncut_width_m = 1.2\ncutter_offset_m = 0.8\n")
+    assert plan_main([str(field), "--local", "--vehicle", str(profile)]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["cut_width_m"] == 1.2 and stats["violations"] == 0 and stats["body_margin_m"] > 0
+    profile.write_text("[vehicle]\nmax_steer_deg = 30\nmin_turn_radius_m = 1\n")
+    assert plan_main([str(field), "--local", "--vehicle", str(profile)]) == 2
+    assert "tighter than the steering allows" in capsys.readouterr().err
