@@ -328,6 +328,9 @@ class MowerAgent:
         if name == CommandName.deck_height:
             if cmd.deck_height_cm is None:
                 return Reply(accepted=False, reason="deck_height needs deck_height_cm (8 to 30)")
+            low, high = self.vehicle.deck_height_cm
+            if not low <= cmd.deck_height_cm <= high:
+                return Reply(accepted=False, reason=f"this deck sets {low:g} to {high:g} cm")
             try:
                 self.motors.set_deck_height(cmd.deck_height_cm)
             except ValueError as exc:
