@@ -42,7 +42,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--gps-drift-m", type=_non_negative, default=0.01, help="slow drift RMS per axis (m)")
     sim.add_argument("--latency-s", type=_non_negative, default=0.1, help="GNSS latency (s)")
     sim.add_argument("--seed", type=int, default=0)
-    sim.add_argument("--cut-width", type=_positive, default=1.2, help="cutting width for coverage (m)")
+    sim.add_argument(
+        "--config", type=Path, default=None, help="the mower's profile file ([vehicle] table, as for run)"
+    )
+    sim.add_argument(
+        "--cut-width",
+        type=_positive,
+        default=None,
+        help="cutting width for coverage (m; default the profile's)",
+    )
     sim.add_argument(
         "--settle-s",
         type=_non_negative,
@@ -125,7 +133,19 @@ def simulate_main(args: argparse.Namespace) -> int:
         events = tuple(_event(text) for text in args.gnss_event)
     except ValueError as exc:
         return _fail(str(exc))
-    cfg = SimConfig(speed=args.speed, seed=args.seed)
+    from onboard_agent.control.base import VehicleParams
+    from protocol.vehicle import ProfileError, load_vehicle
+
+    try:
+        vehicle = load_vehicle(args.config)
+    except ProfileError as exc:
+        return _fail(str(exc))
+    cfg = SimConfig(
+        speed=args.speed,
+        seed=args.seed,
+        vehicle=VehicleParams.of(vehicle),
+        cutter_offset=vehicle.cutter_offset_m,
+    )
     cfg.gnss = replace(
         cfg.gnss,
         rate_hz=args.gps_hz,
@@ -141,7 +161,8 @@ def simulate_main(args: argparse.Namespace) -> int:
     controller = make_controller(args.controller, cfg.vehicle, cfg.control_dt)
     run = simulate(plan, controller, cfg)
     stats = {"controller": args.controller, "seed": args.seed}
-    stats.update(summarize(run, plan, cut_width=args.cut_width, settle_s=args.settle_s, field=field))
+    cut_width = args.cut_width if args.cut_width is not None else vehicle.cut_width_m
+    stats.update(summarize(run, plan, cut_width=cut_width, settle_s=args.settle_s, field=field))
     if start is None:
         stats["start_pose"] = [round(v, 4) for v in initial_pose(plan)]
     if args.out:
