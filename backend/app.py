@@ -21,7 +21,18 @@ from backend import audit
 from backend.api.body_limit import BodySizeLimit
 from backend.api.errors import install_error_handlers
 from backend.api.live_auth import LiveGuard
-from backend.api.routes import alerts, auth, fields, fleet, live, missions, mowers, plans, users
+from backend.api.routes import (
+    alerts,
+    auth,
+    fields,
+    fleet,
+    live,
+    missions,
+    mowers,
+    plans,
+    users,
+    vehicle_profiles,
+)
 from backend.api.routes import audit as audit_routes
 from backend.api.token_cache import TokenCache
 from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
@@ -136,7 +147,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     api = APIRouter(prefix=API_PREFIX)
-    for module in (auth, users, audit_routes, fields, plans, mowers, missions, alerts, fleet, live):
+    for module in (
+        auth, users, audit_routes, fields, plans, vehicle_profiles, mowers, missions, alerts, fleet, live
+    ):
         api.include_router(module.router)
 
     def ping() -> None:

@@ -43,7 +43,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--gps-drift-m", type=_non_negative, default=0.01, help="slow drift RMS per axis (m)")
     sim.add_argument("--latency-s", type=_non_negative, default=0.1, help="GNSS latency (s)")
     sim.add_argument("--seed", type=int, default=0)
-    sim.add_argument("--cut-width", type=_positive, default=1.2, help="cutting width for coverage (m)")
+    sim.add_argument(
+        "--config", type=Path, default=None, help="the mower's profile file ([vehicle] table, as for run)"
+    )
+    sim.add_argument(
+        "--cut-width",
+        type=_positive,
+        default=None,
+        help="cutting width for coverage (m; default the profile's)",
+    )
     sim.add_argument(
         "--settle-s",
         type=_non_negative,
@@ -82,7 +90,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the accepted mission is kept across restarts (default ./data/agent)",
     )
     run.add_argument("--home", default="8.5400,47.3700", help="simulation: lon,lat where the mower waits")
-    run.add_argument("--cut-width", type=_positive, default=1.2, help="the deck's cutting width (m)")
+    run.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="TOML or JSON file whose [vehicle] table is the mower's profile (default: the default profile)",
+    )
+    run.add_argument("--cut-width", type=_positive, default=None, help="the deck's cutting width (m)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument(
         "--link-loss",
@@ -120,7 +134,19 @@ def simulate_main(args: argparse.Namespace) -> int:
         events = tuple(_event(text) for text in args.gnss_event)
     except ValueError as exc:
         return _fail(str(exc))
-    cfg = SimConfig(speed=args.speed, seed=args.seed)
+    from onboard_agent.control.base import VehicleParams
+    from protocol.vehicle import ProfileError, load_vehicle
+
+    try:
+        vehicle = load_vehicle(args.config)
+    except ProfileError as exc:
+        return _fail(str(exc))
+    cfg = SimConfig(
+        speed=args.speed,
+        seed=args.seed,
+        vehicle=VehicleParams.of(vehicle),
+        cutter_offset=vehicle.cutter_offset_m,
+    )
     cfg.gnss = replace(
         cfg.gnss,
         rate_hz=args.gps_hz,
@@ -136,7 +162,8 @@ def simulate_main(args: argparse.Namespace) -> int:
     controller = make_controller(args.controller, cfg.vehicle, cfg.control_dt)
     run = simulate(plan, controller, cfg)
     stats = {"controller": args.controller, "seed": args.seed}
-    stats.update(summarize(run, plan, cut_width=args.cut_width, settle_s=args.settle_s, field=field))
+    cut_width = args.cut_width if args.cut_width is not None else vehicle.cut_width_m
+    stats.update(summarize(run, plan, cut_width=cut_width, settle_s=args.settle_s, field=field))
     if start is None:
         stats["start_pose"] = [round(v, 4) for v in initial_pose(plan)]
     if args.out:
@@ -198,6 +225,13 @@ def run_main(args: argparse.Namespace) -> int:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:
         return _fail(f"--home {args.home!r}: expected LON,LAT")
+    from protocol.vehicle import ProfileError, load_vehicle
+
+    try:
+        overrides = {} if args.cut_width is None else {"cut_width_m": args.cut_width}
+        vehicle = load_vehicle(args.config, overrides)
+    except ProfileError as exc:
+        return _fail(str(exc))
     state_dir = args.state_dir or Path("data") / "agent"
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
@@ -211,7 +245,7 @@ def run_main(args: argparse.Namespace) -> int:
             time_scale=args.time_scale,
             state_dir=state_dir,
             home=(lon, lat),
-            cut_width_m=args.cut_width,
+            vehicle=vehicle,
             seed=args.seed,
             link_loss_policy=args.link_loss,
         )

@@ -52,6 +52,7 @@ from protocol.messages import (
     encode,
     plan_hash,
 )
+from protocol.vehicle import VehicleProfile
 
 log = logging.getLogger("mowfleet.fleet")
 
@@ -60,6 +61,7 @@ MAX_MISSING = 50_000
 # WebSocket senders run between turns.
 DRAIN_CHUNK = 64
 TELEMETRY_CHUNK = 256
+PROFILE_RETRY_S = 5.0  # how often a mower whose profile is not stored yet is asked for its status
 REFUSAL_LOG_EVERY_S = 10.0
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
@@ -147,6 +149,8 @@ class MowerLive:
     dirty: bool = False  # telemetry not yet written to the database
     snapshot_due: float = 0.0  # time.monotonic() when its telemetry is next written (0: not yet scheduled)
     prefix: str = ""  # its live telemetry messages up to the telemetry's JSON
+    profile_boot: str | None = None  # the agent boot whose vehicle profile is stored
+    profile_asked: float = -math.inf  # time.monotonic() of the last status query for it
     _telemetry: dict[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -393,6 +397,9 @@ class FleetService:
                 stats["ingested"] += 1
                 if t.replayed:
                     stats["replayed"] += 1
+                if m.profile_boot != t.boot and time.monotonic() - m.profile_asked > PROFILE_RETRY_S:
+                    m.profile_asked = time.monotonic()  # a new boot may bring a new profile: ask its status
+                    asyncio.get_running_loop().create_task(self._ask_profile(m.id, t.boot))
                 text = encode_telemetry(t).decode()
                 newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
                 if newest:
@@ -772,7 +779,38 @@ class FleetService:
             m.seen_max = st.last_telemetry_seq
             await self._fill_gaps(mower_id)
 
+    async def _ask_profile(self, mower_id: str, boot: str) -> None:
+        """The mower's vehicle profile, from its status (retried with later telemetry if unanswered)."""
+        if self.link is None:
+            return
+        try:
+            replies = await asyncio.to_thread(
+                self.link.query, keys.status(mower_id), b"{}", self.settings.command_timeout_s
+            )
+            st = decode(Status, replies[0], MAX_EVENT_BYTES) if replies else None
+        except ProtocolError as exc:
+            log.warning("status from %s refused: %s", mower_id, exc)
+            return
+        except Exception:
+            log.exception("status query to %s failed", mower_id)
+            return
+        if st is not None and st.vehicle is not None:
+            await asyncio.to_thread(self._store_vehicle, mower_id, st)
+
+    def _store_vehicle(self, mower_id: str, st: Status) -> None:
+        if st.vehicle is None:
+            return
+        with self.sf() as db:
+            record = db.get(MowerRecord, mower_id)
+            announced = st.vehicle.api()
+            if record is not None and record.vehicle != announced:
+                record.vehicle = announced
+                db.commit()
+            if record is not None and mower_id in self.mowers:
+                self.mowers[mower_id].profile_boot = st.boot
+
     def _apply_status(self, mower_id: str, st: Status) -> None:
+        self._store_vehicle(mower_id, st)
         with self.sf() as db:
             open_missions = db.scalars(
                 select(MissionRecord).where(
@@ -819,7 +857,16 @@ class FleetService:
             speed_mps=float(plan.params.get("speed_mps", 1.5)),
             start_segment=start_segment,
             plan_hash=plan_hash(plan.geojson_local),
+            vehicle=self._checked_vehicle(db, mission, plan),
         )
+
+    @staticmethod
+    def _checked_vehicle(db: Session, mission: MissionRecord, plan: PlanRecord) -> VehicleProfile | None:
+        """The vehicle the plan was checked for: the mower's announced one (a mission is created only
+        when its body fits the plan), else the one the plan was made for."""
+        mower = db.get(MowerRecord, mission.mower_id)
+        made = mower.vehicle if mower is not None and mower.vehicle else plan.params.get("vehicle")
+        return VehicleProfile.model_validate(made) if made else None
 
     def _require_ready(self, mower_id: str) -> None:
         m = self.mowers.get(mower_id)

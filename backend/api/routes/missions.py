@@ -23,6 +23,7 @@ from backend.db.models import (
     TrackPoint,
 )
 from backend.fields.frames import frame_of, to_local_geometry
+from backend.fleet import fit
 from backend.fleet.coverage import footprint
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName
@@ -82,7 +83,8 @@ def mission_out(
 
 @router.post("", response_model=MissionOut, status_code=201)
 def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> MissionOut:
-    if db.get(PlanRecord, body.plan_id) is None:
+    plan = db.get(PlanRecord, body.plan_id)
+    if plan is None:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"plan_id: no plan with id {body.plan_id}")
     mower = db.get(MowerRecord, body.mower_id)
     if mower is None:
@@ -90,6 +92,11 @@ def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> Mis
     if not mower.approved:
         raise HTTPException(
             status.HTTP_409_CONFLICT, f"mower {body.mower_id} is unregistered; an admin must approve it first"
+        )
+    reasons = fit.mower_refusals(db, plan, mower)
+    if reasons:
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"mower {mower.id} cannot drive plan {plan.id}: {'; '.join(reasons)}"
         )
     m = MissionRecord(plan_id=body.plan_id, mower_id=body.mower_id, state="pending", created_by=user.username)
     db.add(m)
