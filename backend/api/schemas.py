@@ -59,6 +59,23 @@ class FieldOut(BaseModel):
     created_by: str
 
 
+class ImportFeatureOut(BaseModel):
+    """One polygon of an uploaded boundary file, as it would be imported."""
+
+    index: int
+    name: str
+    area_m2: float | None  # None when it cannot be a field (see problem)
+    geometry_type: str
+    source: Literal["polygon", "track"]  # a track: a boundary recorded by driving it
+    geometry: dict[str, Any] | None  # WGS84 GeoJSON, for drawing the preview
+    problem: str | None  # why this polygon cannot become a field
+
+
+class ImportPreviewOut(BaseModel):
+    format: str
+    features: list[ImportFeatureOut]
+
+
 class PlanIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     cut_width_m: float = Field(ge=0.05, le=20, allow_inf_nan=False)

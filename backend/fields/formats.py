@@ -1,18 +1,20 @@
-"""Field boundaries to and from files: GeoJSON, KML and recorded NMEA logs."""
+"""Field boundaries to and from files by hand: GeoJSON in, KML out, and recorded tracks (NMEA logs) made into
+boundaries. The GIS formats (KML, Shapefile, GeoPackage, GPX) are read through GDAL in ``gis``."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-import defusedxml.ElementTree as SafeET
 import shapely
 from pynmeagps import NMEAReader
 from shapely.geometry import LineString, Polygon, mapping
 from shapely.validation import explain_validity
 
+from backend.fields.features import MAX_FEATURES, FileFeature, name_from_properties
 from backend.fields.validation import GeometryError
 from protocol.geo import LocalFrame
 
@@ -20,38 +22,48 @@ KML_NS = "http://www.opengis.net/kml/2.2"
 # a recorded loop is closed when it ends this close to its start
 LOOP_CLOSE_TOLERANCE_M = 5.0
 BOUNDARY_SIMPLIFY_M = 0.03
+Point2 = tuple[float, float]
 
 
 # ---- GeoJSON ---------------------------------------------------------------------------------------------
 
 
-def geometry_from_geojson(data: Any) -> dict[str, Any]:
-    """The geometry of a GeoJSON Feature, FeatureCollection (first feature) or bare geometry."""
+def _geojson_feature(data: Any, where: str) -> FileFeature | None:
+    """A GeoJSON Feature or bare geometry as a file feature; None for points and lines."""
     if not isinstance(data, dict):
-        raise GeometryError("GeoJSON must be an object")
-    kind = data.get("type")
-    if kind == "FeatureCollection":
+        raise GeometryError(f"{where} must be an object")
+    props = data.get("properties") if data.get("type") == "Feature" else None
+    geom = data.get("geometry") if data.get("type") == "Feature" else data
+    if not isinstance(geom, dict):
+        raise GeometryError(f"{where} has no geometry")
+    if geom.get("type") in ("Point", "MultiPoint", "LineString", "MultiLineString"):
+        return None
+    name = name_from_properties(props) if isinstance(props, dict) else None
+    return FileFeature(name=name, geometry=geom)
+
+
+def geojson_features(data: Any) -> list[FileFeature]:
+    """The polygons of a GeoJSON FeatureCollection, Feature or bare geometry (points and lines left out)."""
+    if isinstance(data, dict) and data.get("type") == "FeatureCollection":
         feats = data.get("features")
         if not isinstance(feats, list) or not feats:
             raise GeometryError("FeatureCollection has no features")
-        data = feats[0]
-        kind = data.get("type") if isinstance(data, dict) else None
-    if kind == "Feature":
-        geom = data.get("geometry")
-        if not isinstance(geom, dict):
-            raise GeometryError("Feature has no geometry")
-        return geom
-    return data
+        if len(feats) > MAX_FEATURES:
+            raise GeometryError(f"it has {len(feats)} features; at most {MAX_FEATURES} are")
+        found = [_geojson_feature(f, f"feature {k}") for k, f in enumerate(feats)]
+    else:
+        found = [_geojson_feature(data, "GeoJSON")]
+    return [f for f in found if f is not None]
 
 
-def parse_geojson_bytes(raw: bytes) -> dict[str, Any]:
+def parse_geojson_bytes(raw: bytes) -> list[FileFeature]:
     try:
         data = json.loads(raw.decode("utf-8-sig"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise GeometryError(f"file is not valid GeoJSON: {exc}") from exc
     except RecursionError as exc:
         raise GeometryError("file is not valid GeoJSON: it is nested too deeply") from exc
-    return geometry_from_geojson(data)
+    return geojson_features(data)
 
 
 # ---- KML -------------------------------------------------------------------------------------------------
@@ -82,48 +94,6 @@ def to_kml(name: str, geometry: dict[str, Any]) -> str:
         for rings in geometry["coordinates"]:
             _kml_polygon(multi, rings)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(kml, encoding="unicode")
-
-
-def _kml_coords(text: str | None, where: str) -> list[list[float]]:
-    pts = []
-    for tok in (text or "").split():
-        parts = tok.split(",")
-        try:
-            lon, lat = float(parts[0]), float(parts[1])
-        except (ValueError, IndexError) as exc:
-            raise GeometryError(f"KML {where}: bad coordinate {tok[:40]!r}") from exc
-        pts.append([lon, lat])
-    return pts
-
-
-def parse_kml_bytes(raw: bytes) -> dict[str, Any]:
-    """The first Polygon (or all Polygons of the first Placemark) of a KML file, as GeoJSON."""
-    try:
-        root = SafeET.fromstring(raw)
-    except Exception as exc:  # defusedxml raises its own errors for entity tricks
-        raise GeometryError(f"file is not valid KML: {exc}") from exc
-
-    def local(tag: str) -> str:
-        return tag.rsplit("}", 1)[-1]
-
-    placemark = next((e for e in root.iter() if local(e.tag) == "Placemark"), root)
-    polygons = []
-    for poly in (e for e in placemark.iter() if local(e.tag) == "Polygon"):
-        outer, inner = None, []
-        for child in poly:
-            ring = next((e for e in child.iter() if local(e.tag) == "coordinates"), None)
-            if local(child.tag) == "outerBoundaryIs":
-                outer = _kml_coords(ring.text if ring is not None else "", "outer boundary")
-            elif local(child.tag) == "innerBoundaryIs":
-                inner.append(_kml_coords(ring.text if ring is not None else "", "inner boundary"))
-        if outer is None:
-            raise GeometryError("KML Polygon has no outerBoundaryIs")
-        polygons.append([outer, *inner])
-    if not polygons:
-        raise GeometryError("KML file holds no Polygon")
-    if len(polygons) == 1:
-        return {"type": "Polygon", "coordinates": polygons[0]}
-    return {"type": "MultiPolygon", "coordinates": polygons}
 
 
 # ---- NMEA: a boundary recorded by driving it --------------------------------------------------------------
@@ -172,7 +142,14 @@ def _close_loop(xy: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return xy[: back + 1]
 
 
-def _loop_crossing_near_start(ring: list[tuple[float, float]], frame: LocalFrame) -> Polygon:
+def _closing_tolerance(xy: list[tuple[float, float]]) -> float:
+    """How near its start a loop must end: LOOP_CLOSE_TOLERANCE_M, or two sample steps of a track logged
+    sparsely (a hand-held receiver logging every 10 m cannot come back closer than that)."""
+    steps = sorted(math.dist(a, b) for a, b in itertools.pairwise(xy))
+    return max(LOOP_CLOSE_TOLERANCE_M, 2.0 * steps[len(steps) // 2]) if steps else LOOP_CLOSE_TOLERANCE_M
+
+
+def _loop_crossing_near_start(ring: list[Point2], frame: LocalFrame, tolerance: float) -> Polygon:
     """A loop whose end crosses its beginning (the driver came round a little inside or outside the start):
     the boundary is the largest area it encloses. A crossing anywhere else is a track that crosses itself."""
     noded = shapely.union_all([LineString(ring)])  # split where the track crosses itself
@@ -182,7 +159,7 @@ def _loop_crossing_near_start(ring: list[tuple[float, float]], frame: LocalFrame
     if not faces or len(where) < 2:
         raise GeometryError(f"recorded track crosses itself ({reason.split('[')[0].strip().lower()})")
     cross = (float(where[0]), float(where[1]))
-    if math.dist(cross, ring[0]) > LOOP_CLOSE_TOLERANCE_M:
+    if math.dist(cross, ring[0]) > tolerance:
         lon, lat = frame.to_wgs84(*cross)
         raise GeometryError(f"recorded track crosses itself at (lon {lon:.7f}, lat {lat:.7f})")
     return max(faces, key=lambda f: f.area)
@@ -191,26 +168,28 @@ def _loop_crossing_near_start(ring: list[tuple[float, float]], frame: LocalFrame
 def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, Any]:
     """A field boundary from a recorded loop of positions, simplified to a few centimetres.
 
-    The loop must end near where it started (within LOOP_CLOSE_TOLERANCE_M) and must not cross itself.
+    The loop must end near where it started (within LOOP_CLOSE_TOLERANCE_M, or two sample steps of a sparse
+    track) and must not cross itself.
     """
     if len(points_lonlat) < 3:
-        raise GeometryError(f"recorded track has {len(points_lonlat)} RTK positions; a boundary needs more")
+        raise GeometryError(f"recorded track has {len(points_lonlat)} positions; a boundary needs more")
     lon0 = sum(p[0] for p in points_lonlat) / len(points_lonlat)
     lat0 = sum(p[1] for p in points_lonlat) / len(points_lonlat)
     frame = LocalFrame(lon0, lat0)
     xy = frame.coords_to_local(points_lonlat)
+    tolerance = _closing_tolerance(xy)
     xy = _close_loop(xy)
     if len(set(xy)) < 3:
         raise GeometryError(
-            f"recorded track has {len(set(xy))} distinct RTK positions in its loop; a boundary needs a loop "
+            f"recorded track has {len(set(xy))} distinct positions in its loop; a boundary needs a loop "
             "driven around the field"
         )
     gap = math.dist(xy[0], xy[-1])
     path = LineString(xy)
-    if gap > LOOP_CLOSE_TOLERANCE_M:
+    if gap > tolerance:
         raise GeometryError(
             f"recorded track does not close: it ends {gap:.1f} m from where it started "
-            f"(at most {LOOP_CLOSE_TOLERANCE_M:g} m); drive back to the start point"
+            f"(at most {tolerance:.3g} m); drive back to the start point"
         )
     simplified = path.simplify(BOUNDARY_SIMPLIFY_M, preserve_topology=False)
     ring = list(simplified.coords)
@@ -222,21 +201,10 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
         )
     poly = Polygon(ring)
     if not poly.is_valid:
-        poly = _loop_crossing_near_start(ring, frame)
+        poly = _loop_crossing_near_start(ring, frame, tolerance)
     poly = poly.normalize()
     return {"type": "Polygon", "coordinates": [frame.coords_to_wgs84(mapping(poly)["coordinates"][0])]}
 
 
-def parse_nmea_bytes(raw: bytes) -> dict[str, Any]:
-    return boundary_from_track(rtk_fixes_from_nmea(raw))
-
-
-def parse_upload(raw: bytes, fmt: str) -> dict[str, Any]:
-    fmt = fmt.lower()
-    if fmt == "geojson":
-        return parse_geojson_bytes(raw)
-    if fmt == "kml":
-        return parse_kml_bytes(raw)
-    if fmt == "nmea":
-        return parse_nmea_bytes(raw)
-    raise GeometryError(f"format must be geojson, kml or nmea, got {fmt[:20]!r}")
+def parse_nmea_bytes(raw: bytes) -> list[FileFeature]:
+    return [FileFeature(name=None, geometry=boundary_from_track(rtk_fixes_from_nmea(raw)), source="track")]

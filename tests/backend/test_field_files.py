@@ -59,7 +59,7 @@ def nmea_log(points_xy, bad_lines=True):
 def upload(client, headers, content, fmt, name="recorded"):
     return client.post(
         "/api/v1/fields/import",
-        files={"file": (f"f.{fmt}", content, "application/octet-stream")},
+        files={"file": (f"f.{fmt or 'bin'}", content, "application/octet-stream")},
         data={"name": name, "format": fmt},
         headers=headers,
     )
@@ -124,28 +124,34 @@ def test_geojson_and_kml_round_trip(client, admin_headers):
 @pytest.mark.parametrize(
     ("content", "fmt", "message"),
     [
-        (b"{not json", "geojson", "not valid GeoJSON"),
+        (b"{not json", "geojson", "GeoJSON file: file is not valid GeoJSON"),
         (b'{"type": "FeatureCollection", "features": []}', "geojson", "no features"),
-        (b"<kml><Document></Document></kml>", "kml", "no Polygon"),
-        (b"<kml><Placemark><Polygon>", "kml", "not valid KML"),
+        (b"<kml><Document></Document></kml>", "kml", "KML file holds no polygon"),
+        (b"<kml><Placemark><Polygon>", "kml", "KML file: file is not valid XML"),
         (
             b'<?xml version="1.0"?><!DOCTYPE x [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]><kml>&b;</kml>',
             "kml",
-            "not valid KML",
+            "KML file: file is not valid XML",
         ),
         (
             b"<kml><Placemark><Polygon><outerBoundaryIs><LinearRing><coordinates>1,x 2,3"
             b"</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>",
             "kml",
-            "bad coordinate",
+            "1 feature(s) have a geometry that cannot be read",
         ),
-        (b"whatever", "shapefile", "format must be geojson, kml or nmea"),
+        (b"whatever", "shapefile", "zipped Shapefile: file is not a valid zip archive"),
+        (b"SQLite format 3\x00" + bytes(200), "gpkg", "GeoPackage: file cannot be read"),
+        (b'<gpx xmlns="http://www.topografix.com/GPX/1/1" version="1.1"/>', "gpx", "GPX file holds no"),
+        (b"whatever", "dwg", "format must be one of geojson, kml, kmz, shapefile, gpkg, gpx, nmea"),
+        (b"\x89PNG\r\n\x1a\n", "", "file format not recognised"),
+        (b"<html><body/></html>", "", "XML file is neither KML nor GPX"),
     ],
 )
 def test_bad_files_are_named(client, admin_headers, content, fmt, message):
     r = upload(client, admin_headers, content, fmt)
     assert r.status_code == 422, r.text
     assert message in r.json()["detail"]
+    assert client.get("/api/v1/fields", headers=admin_headers).json() == []
 
 
 def test_a_loop_that_ends_across_its_start_is_closed_and_a_figure_eight_is_refused():

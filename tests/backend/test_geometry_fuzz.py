@@ -12,8 +12,17 @@ import math
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from backend.fields.formats import parse_upload
+from backend.fields.imports import candidates
 from backend.fields.validation import MAX_AREA_M2, MIN_AREA_M2, GeometryError, validate_field_geometry
+
+
+def parse_upload(raw: bytes, fmt: str | None):
+    """The one polygon of an uploaded file, as the import makes a field of it."""
+    fmt, found = candidates(raw, fmt, "upload")
+    if len(found) != 1 or found[0].valid is None:
+        raise GeometryError(found[0].problem or "several polygons")
+    return found[0].valid.geometry
+
 
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -109,7 +118,10 @@ def test_jittered_polygons_anywhere_are_a_field_or_a_clear_refusal(geometry):
 
 
 @FUZZ
-@given(st.binary(max_size=600), st.sampled_from(["geojson", "kml", "nmea"]))
+@given(
+    st.binary(max_size=600),
+    st.sampled_from(["geojson", "kml", "kmz", "shapefile", "gpkg", "gpx", "nmea", None])
+)
 def test_random_upload_bytes_are_refused_clearly(raw, fmt):
     try:
         parse_upload(raw, fmt)

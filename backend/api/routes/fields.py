@@ -1,19 +1,22 @@
-"""Fields: CRUD as GeoJSON (WGS84), import from GeoJSON / KML / NMEA files, export as GeoJSON / KML."""
+"""Fields: CRUD as GeoJSON (WGS84), import from boundary files (GeoJSON, KML, KMZ, Shapefile, GeoPackage, GPX,
+NMEA) with a preview of their polygons, export as GeoJSON / KML."""
 
 from __future__ import annotations
 
 from typing import Annotated
 
 from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile, status
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 from pydantic import ValidationError
 from sqlalchemy import select
 
 from backend import audit
 from backend.api.deps import DB, Operator, Viewer
-from backend.api.schemas import FieldIn, FieldOut
+from backend.api.schemas import FieldIn, FieldOut, ImportFeatureOut, ImportPreviewOut
 from backend.db.models import FieldRecord
-from backend.fields.formats import parse_upload, to_kml
+from backend.fields.formats import to_kml
+from backend.fields.imports import Candidate, candidates, choose
 from backend.fields.validation import GeometryError, ValidField, validate_field_geometry
 
 router = APIRouter(prefix="/fields", tags=["fields"])
@@ -48,7 +51,8 @@ def get_field(db, field_id: int) -> FieldRecord:
     return f
 
 
-def _store(db, user: str, name: str, valid: ValidField) -> FieldRecord:
+def _add(db, user: str, name: str, valid: ValidField) -> FieldRecord:
+    """A new field in the session (flushed and audited, not committed)."""
     f = FieldRecord(
         name=name,
         geometry=valid.geometry,
@@ -60,6 +64,11 @@ def _store(db, user: str, name: str, valid: ValidField) -> FieldRecord:
     db.add(f)
     db.flush()
     audit.record(db, user, "field.create", f"field {f.id}", detail=f"{name} ({valid.area_m2:.0f} m2)")
+    return f
+
+
+def _store(db, user: str, name: str, valid: ValidField) -> FieldRecord:
+    f = _add(db, user, name, valid)
     db.commit()
     return f
 
@@ -101,26 +110,90 @@ def delete_field(field_id: int, db: DB, user: Operator) -> None:
     db.commit()
 
 
-@router.post("/import", response_model=FieldOut, status_code=201)
-async def import_field(
-    db: DB,
-    user: Operator,
-    file: Annotated[UploadFile, File(description="GeoJSON, KML or NMEA log")],
-    name: Annotated[str, Form(min_length=1, max_length=200)],
-    format: Annotated[str, Form(description="geojson | kml | nmea")] = "geojson",
-) -> FieldOut:
+async def _read_upload(file: UploadFile) -> bytes:
     raw = await file.read(MAX_UPLOAD_BYTES + 1)
     if len(raw) > MAX_UPLOAD_BYTES:
         raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE, "file is larger than 5 MB")
+    return raw
+
+
+def _candidates(raw: bytes, fmt: str | None, filename: str | None) -> tuple[str, list[Candidate]]:
     try:
-        body = FieldIn(name=name, geometry={})
-    except ValidationError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"name: {exc.errors()[0]['msg']}") from exc
-    try:
-        geometry = parse_upload(raw, format)
+        return candidates(raw, fmt, filename)
     except GeometryError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"{format} file: {exc}") from exc
-    return field_out(_store(db, user.username, body.name, _validated(geometry)))
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from exc
+
+
+def _clean_file_name(name: str) -> str:
+    return " ".join("".join(c if ord(c) >= 32 else " " for c in name).split())[:200] or "imported field"
+
+
+FILE_DOC = "GeoJSON, KML, KMZ, zipped Shapefile, GeoPackage, GPX track or NMEA log"
+NAME_DOC = "the field's name (one field), or a prefix to the names in the file (several)"
+FORMAT_DOC = "geojson | kml | kmz | shapefile | gpkg | gpx | nmea; detected from the content when omitted"
+
+
+@router.post("/import/preview", response_model=ImportPreviewOut)
+async def preview_import(
+    _user: Operator,
+    file: Annotated[UploadFile, File(description=FILE_DOC)],
+    format: Annotated[str | None, Form(description=FORMAT_DOC)] = None,
+) -> ImportPreviewOut:
+    """Every polygon of the file (not points or lines): name, area, and whether it can be a field."""
+    fmt, cands = await run_in_threadpool(_candidates, await _read_upload(file), format, file.filename)
+    return ImportPreviewOut(
+        format=fmt,
+        features=[
+            ImportFeatureOut(
+                index=c.index,
+                name=_clean_file_name(c.name),
+                area_m2=c.valid.area_m2 if c.valid else None,
+                geometry_type=c.geometry_type,
+                source=c.source,  # type: ignore[arg-type]
+                geometry=c.valid.geometry if c.valid else None,
+                problem=c.problem,
+            )
+            for c in cands
+        ],
+    )
+
+
+@router.post("/import", response_model=FieldOut | list[FieldOut], status_code=201)
+async def import_field(
+    db: DB,
+    user: Operator,
+    file: Annotated[UploadFile, File(description=FILE_DOC)],
+    name: Annotated[str | None, Form(max_length=200, description=NAME_DOC)] = None,
+    format: Annotated[str | None, Form(description=FORMAT_DOC)] = None,
+    feature: Annotated[list[int] | None, Form(description="a polygon's index (repeatable)")] = None,
+    take_all: Annotated[bool, Form(alias="all", description="import every polygon of the file")] = False,
+) -> FieldOut | list[FieldOut]:
+    """One field per chosen polygon, all in one transaction. A file with one polygon needs no choice; with
+    several, `feature` or `all=true` says which (the answer is a list with `all` or several `feature`)."""
+    raw = await _read_upload(file)
+    prefix = None
+    if name is not None:
+        try:
+            prefix = FieldIn(name=name, geometry={}).name
+        except ValidationError as exc:
+            detail = f"name: {exc.errors()[0]['msg']}"
+            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, detail) from exc
+    fmt, cands = await run_in_threadpool(_candidates, raw, format, file.filename)
+    try:
+        picked = choose(cands, fmt, feature or [], take_all)
+    except GeometryError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from exc
+
+    def named(c: Candidate) -> str:
+        own = _clean_file_name(c.name)
+        if prefix is None:
+            return own
+        return prefix if len(picked) == 1 else f"{prefix} — {own}"[:200]
+
+    made = [_add(db, user.username, named(c), c.valid) for c in picked if c.valid is not None]
+    db.commit()
+    out = [field_out(f) for f in made]
+    return out if take_all or len(feature or []) > 1 else out[0]
 
 
 @router.get("/{field_id}/export")
