@@ -8,6 +8,7 @@ import type {
   FieldInput,
   GeoJsonObject,
   ImportFormat,
+  ImportPreview,
   Mission,
   Mower,
   Plan,
@@ -154,12 +155,22 @@ export class Api {
   deleteField(id: number): Promise<void> {
     return this.call<void>("DELETE", `/fields/${id}`);
   }
-  importField(file: File, name: string, format: ImportFormat): Promise<Field> {
+  /** Every polygon of a boundary file; the format is detected from the content when not given. */
+  previewImport(file: File, format?: ImportFormat): Promise<ImportPreview> {
     const form = new FormData();
     form.append("file", file);
-    form.append("name", name);
+    if (format) form.append("format", format);
+    return this.call<ImportPreview>("POST", "/fields/import/preview", { form });
+  }
+  /** One field per chosen polygon of the file (all in one transaction); `name` names a single one. */
+  async importFields(file: File, format: ImportFormat, features: number[], name?: string): Promise<Field[]> {
+    const form = new FormData();
+    form.append("file", file);
     form.append("format", format);
-    return this.call<Field>("POST", "/fields/import", { form });
+    if (name) form.append("name", name);
+    for (const index of features) form.append("feature", String(index));
+    const made = await this.call<Field | Field[]>("POST", "/fields/import", { form });
+    return Array.isArray(made) ? made : [made];
   }
   exportField(id: number, format: ExportFormat): Promise<Download> {
     return this.download(`/fields/${id}/export`, { format }, `field-${id}.${format}`);

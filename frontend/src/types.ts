@@ -66,7 +66,25 @@ export interface FieldInput {
   geometry: FieldGeometry;
 }
 
-export type ImportFormat = "geojson" | "kml" | "nmea";
+export type ImportFormat = "geojson" | "kml" | "kmz" | "shapefile" | "gpkg" | "gpx" | "nmea";
+
+/** One polygon of an uploaded boundary file, as the import would make it a field. */
+export interface ImportFeature {
+  index: number;
+  name: string;
+  /** null when it cannot be a field: then `problem` says why. */
+  area_m2: number | null;
+  geometry_type: string;
+  /** "track": a boundary recorded by driving it (GPX, NMEA). */
+  source: "polygon" | "track";
+  geometry: FieldGeometry | null;
+  problem: string | null;
+}
+
+export interface ImportPreview {
+  format: ImportFormat;
+  features: ImportFeature[];
+}
 export type ExportFormat = "geojson" | "kml";
 
 export type Pattern = "auto" | "round_trip" | "boustrophedon";

@@ -165,7 +165,9 @@ def test_import_geojson_kml_and_nmea_files(ui, page, server, tmp_path):
     page.get_by_test_id("import-toggle").click()
     page.get_by_test_id("import-file").set_input_files(str(geojson))
     expect(page.get_by_test_id("import-name")).to_have_value("North paddock")
-    expect(page.get_by_test_id("import-format")).to_have_value("geojson")
+    expect(page.get_by_test_id("import-format")).to_have_value("geojson")  # told by the content
+    expect(page.get_by_test_id("import-feature")).to_have_count(1)
+    expect(page.get_by_test_id("import-feature")).to_be_checked()
     page.get_by_test_id("import-submit").click()
     expect(ui.field_item("North paddock")).to_contain_text("ha")
     expect(page.get_by_test_id("hole-count")).to_have_text("1")
@@ -175,7 +177,7 @@ def test_import_geojson_kml_and_nmea_files(ui, page, server, tmp_path):
 
     kml = tmp_path / "orchard.kml"
     kml.write_text(
-        '<?xml version="1.0"?><kml xmlns="http://www.opengis.net/kml/2.2"><Placemark><name>o</name><Polygon>'
+        '<?xml version="1.0"?><kml xmlns="http://www.opengis.net/kml/2.2"><Placemark><name>orchard</name><Polygon>'
         "<outerBoundaryIs><LinearRing><coordinates>7.02,46.02 7.021,46.02 7.021,46.021 7.02,46.02"
         "</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>"
     )
@@ -198,6 +200,57 @@ def test_import_geojson_kml_and_nmea_files(ui, page, server, tmp_path):
     broken.write_text(json.dumps({"type": "LineString", "coordinates": [[7.0, 46.0], [7.1, 46.1]]}))
     page.get_by_test_id("import-toggle").click()
     page.get_by_test_id("import-file").set_input_files(str(broken))
-    page.get_by_test_id("import-submit").click()
-    expect(page.get_by_test_id("field-error")).to_contain_text("Polygon or MultiPolygon")
+    expect(page.get_by_test_id("field-error")).to_contain_text("GeoJSON file holds no polygon")
+    expect(page.get_by_test_id("import-submit")).to_be_disabled()
     assert len(server.api("GET", "/fields").json()) == 3
+
+
+KML_SAMPLES = Path(__file__).resolve().parents[1] / "data" / "fields" / "KML_Samples.kml"
+
+
+def test_a_file_of_many_polygons_is_previewed_and_the_checked_ones_imported(ui, page, server):
+    """Google's KML samples: nine polygons behind points and paths in nested folders, each a checkbox and a
+    dashed outline on the map; the operator unchecks some and imports the rest, one field each."""
+    ui.login("operator")
+    page.get_by_test_id("import-toggle").click()
+    page.get_by_test_id("import-file").set_input_files(str(KML_SAMPLES))
+    boxes = page.get_by_test_id("import-feature")
+    expect(boxes).to_have_count(9)
+    expect(page.get_by_test_id("import-format")).to_have_value("kml")
+    expect(page.get_by_test_id("import-summary")).to_contain_text("9 polygons in the file; 9 checked")
+    expect(page.get_by_test_id("import-name")).to_be_disabled()  # each field takes its name from the file
+    # every polygon is drawn: the map now shows the file, not where it was
+    expect(page.locator("path.leaflet-interactive[stroke='#7c3aed']")).to_have_count(9)
+    ui.screenshot("import_preview_kml_samples.png")
+
+    page.get_by_test_id("import-none").click()
+    expect(page.get_by_test_id("import-submit")).to_be_disabled()
+    for name in ("Building 41", "The Pentagon", "Relative Extruded"):
+        page.get_by_role("checkbox", name=name).check()
+    expect(page.get_by_test_id("import-submit")).to_have_text("Import 3 fields")
+    page.get_by_test_id("import-submit").click()
+    expect(page.get_by_test_id("field-notice")).to_contain_text("Imported 3 fields")
+    for name in ("Building 41", "The Pentagon", "Relative Extruded"):
+        expect(ui.field_item(name)).to_be_visible()
+    expect(page.get_by_test_id("import-preview")).to_be_hidden()
+    stored = sorted(server.api("GET", "/fields").json(), key=lambda f: f["name"])
+    assert [f["name"] for f in stored] == ["Building 41", "Relative Extruded", "The Pentagon"]
+    assert len(stored[2]["geometry"]["coordinates"]) == 2  # the Pentagon's courtyard: an exclusion zone
+
+
+def test_polygons_that_cannot_be_fields_are_shown_but_not_offered(ui, page, server):
+    """Virginia's counties (a Shapefile in UTM 17N): most are larger than a field may be."""
+    ui.login("operator")
+    page.get_by_test_id("import-toggle").click()
+    page.get_by_test_id("import-file").set_input_files(str(KML_SAMPLES.with_name("vautm17n.zip")))
+    expect(page.get_by_test_id("import-feature")).to_have_count(136)
+    expect(page.get_by_test_id("import-format")).to_have_value("shapefile")
+    frederick = page.get_by_test_id("import-preview").locator("li[data-index='0']")
+    expect(frederick).to_contain_text("Frederick")
+    expect(frederick.get_by_test_id("import-feature")).to_be_disabled()
+    expect(frederick.get_by_test_id("import-problem")).to_contain_text("at most 100 km2")
+    page.get_by_test_id("import-none").click()
+    page.get_by_role("checkbox", name="Winchester").check()
+    page.get_by_test_id("import-submit").click()
+    expect(ui.field_item("Winchester")).to_contain_text("ha")
+    assert [f["name"] for f in server.api("GET", "/fields").json()] == ["Winchester"]

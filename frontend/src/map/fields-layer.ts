@@ -179,7 +179,8 @@ export class FieldsLayer {
   }
 }
 
-function escapeText(s: string): string {
+/** Text made safe for a Leaflet tooltip, which takes HTML. */
+export function escapeText(s: string): string {
   const el = document.createElement("span");
   el.textContent = s;
   return el.innerHTML;

@@ -6,19 +6,10 @@ import { h, replaceChildren, showError } from "../dom";
 import { formatArea } from "../format";
 import { approxArea } from "../geo-area";
 import { holeCount, vertexCount, withHole } from "../map/geometry";
-import type { ExportFormat, Field, ImportFormat } from "../types";
+import type { ExportFormat, Field } from "../types";
+import { ImportForm } from "./import-form";
 
 type Mode = "idle" | "drawing" | "draft" | "selected" | "hole";
-
-const FORMAT_BY_EXTENSION: Record<string, ImportFormat> = {
-  geojson: "geojson",
-  json: "geojson",
-  kml: "kml",
-  nmea: "nmea",
-  nma: "nmea",
-  log: "nmea",
-  txt: "nmea",
-};
 
 export class FieldsPanel {
   readonly element: HTMLElement;
@@ -31,7 +22,7 @@ export class FieldsPanel {
   private readonly notice = h("div", { class: "notice", testid: "field-notice", hidden: true });
   private readonly hint = h("div", { class: "hint", testid: "draw-hint", hidden: true });
   private readonly editor = h("div", { class: "editor", testid: "field-editor", hidden: true });
-  private readonly importForm: HTMLFormElement;
+  private readonly importForm: ImportForm;
   private readonly nameInput = h("input", {
     type: "text",
     testid: "field-name",
@@ -42,7 +33,11 @@ export class FieldsPanel {
 
   constructor(private readonly ctx: AppContext) {
     const operator = can(ctx, "operator");
-    this.importForm = this.buildImportForm();
+    this.importForm = new ImportForm(
+      ctx,
+      (fields) => this.imported(fields),
+      (err) => this.fail(err),
+    );
     const toolbar = operator
       ? h(
           "div",
@@ -53,7 +48,8 @@ export class FieldsPanel {
             {
               testid: "import-toggle",
               onclick: () => {
-                this.importForm.hidden = !this.importForm.hidden;
+                this.clearMessages();
+                this.importForm.toggle();
               },
             },
             "Import file…",
@@ -65,7 +61,7 @@ export class FieldsPanel {
       { class: "panel", testid: "fields-panel" },
       toolbar,
       this.hint,
-      operator ? this.importForm : null,
+      operator ? this.importForm.element : null,
       this.editor,
       this.error,
       this.notice,
@@ -279,54 +275,13 @@ export class FieldsPanel {
     }
   }
 
-  private buildImportForm(): HTMLFormElement {
-    const file = h("input", {
-      type: "file",
-      testid: "import-file",
-      accept: ".geojson,.json,.kml,.nmea,.nma,.log,.txt",
-      required: true,
-    });
-    const name = h("input", { type: "text", testid: "import-name", placeholder: "Field name", required: true });
-    const format = h(
-      "select",
-      { testid: "import-format" },
-      h("option", { value: "geojson" }, "GeoJSON"),
-      h("option", { value: "kml" }, "KML"),
-      h("option", { value: "nmea" }, "NMEA log (recorded boundary)"),
-    );
-    file.addEventListener("change", () => {
-      const f = file.files?.[0];
-      if (!f) return;
-      const dot = f.name.lastIndexOf(".");
-      const ext = dot >= 0 ? f.name.slice(dot + 1).toLowerCase() : "";
-      format.value = FORMAT_BY_EXTENSION[ext] ?? format.value;
-      if (!name.value.trim()) name.value = dot > 0 ? f.name.slice(0, dot) : f.name;
-    });
-    const form = h(
-      "form",
-      { class: "import-form", testid: "import-form", hidden: true },
-      h("label", {}, "File", file),
-      h("label", {}, "Name", name),
-      h("label", {}, "Format", format),
-      h("div", { class: "toolbar" }, h("button", { type: "submit", class: "primary", testid: "import-submit" }, "Import")),
-    );
-    form.addEventListener("submit", async (e) => {
-      e.preventDefault();
-      const f = file.files?.[0];
-      if (!f) return;
-      this.clearMessages();
-      try {
-        const field = await this.ctx.api.importField(f, name.value.trim(), format.value as ImportFormat);
-        form.reset();
-        form.hidden = true;
-        this.upsert(field);
-        this.select(field.id, true);
-        this.info(`Imported “${field.name}”.`);
-      } catch (err) {
-        this.fail(err);
-      }
-    });
-    return form;
+  private imported(fields: Field[]): void {
+    for (const f of fields) this.upsert(f);
+    if (fields.length === 0) return;
+    this.select(fields[0].id, fields.length === 1);
+    if (fields.length > 1) this.ctx.layers.fields.fit();
+    const names = fields.map((f) => `“${f.name}”`).join(", ");
+    this.info(fields.length === 1 ? `Imported ${names}.` : `Imported ${fields.length} fields: ${names}.`);
   }
 
   private renderEditor(): void {
