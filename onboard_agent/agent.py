@@ -34,7 +34,7 @@ from onboard_agent.gps.receiver import GnssReceiver
 from onboard_agent.kinematics import AckermannGeometry
 from onboard_agent.motors import MotorInterface
 from onboard_agent.plan import Plan, PlanError, plan_from_geojson, rear_axle_plan
-from onboard_agent.power import PowerSystem
+from onboard_agent.power import PowerAlert, PowerSystem
 from onboard_agent.safety import Reason, SafetyConfig, SafetyInputs, SafetySupervisor
 from protocol.geo import LocalFrame
 from protocol.messages import (
@@ -57,6 +57,19 @@ ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
 MAX_STEER = VehicleParams().max_steer
 DECK_HALF_DEPTH_M = 0.3
 POWER_ALERT_HOLD_S = 5.0
+
+
+# the alert a safety reason is announced as: both ways of losing the position are "fix_lost"
+SAFETY_ALERT_CODES: dict[Reason, str] = {Reason.NO_RTK_FIX: "fix_lost", Reason.STALE_POSITION: "fix_lost"}
+
+
+def alert_code(reason: Reason) -> str:
+    return SAFETY_ALERT_CODES.get(reason, reason.value)
+
+
+def alert_codes() -> frozenset[str]:
+    """Every alert code the agent can raise: the safety supervisor's and the power system's."""
+    return frozenset(alert_code(r) for r in Reason) | frozenset(a.value for a in PowerAlert)
 
 
 @dataclass
@@ -601,19 +614,14 @@ class MowerAgent:
             return
         for reason in decision.raised:
             f = next((f for f in decision.findings if f.reason == reason), None)
-            code = {Reason.NO_RTK_FIX: "fix_lost", Reason.STALE_POSITION: "fix_lost"}.get(
-                reason, reason.value
-            )
-            self._event(EventKind.alert, code, f.message if f else reason.value, m)
+            self._event(EventKind.alert, alert_code(reason), f.message if f else reason.value, m)
         for reason in decision.cleared:
             self._event(EventKind.alert_cleared, reason.value, f"{reason.value} cleared", m)
 
     def _power_alerts(self, reading) -> None:
         seen = getattr(self, "_power_seen", frozenset())
         now = frozenset(reading.alerts)
+        text = dict(zip(reading.alerts, reading.messages, strict=False))  # one message per alert, in order
         for alert in now - seen:
-            msg = next(
-                (x for x in reading.messages if alert.value.replace("_", " ") in x.lower()), alert.value
-            )
-            self._event(EventKind.alert, alert.value, msg, self.mission)
+            self._event(EventKind.alert, alert.value, text.get(alert, alert.value), self.mission)
         self._power_seen = now

@@ -18,6 +18,7 @@ import { MissionsPanel } from "./panels/missions-panel";
 import { PlanPanel } from "./panels/plan-panel";
 import { type Section, Sidebar } from "./panels/sidebar";
 import { UsersPanel } from "./panels/users-panel";
+import { fitWork, fitWorkAfterLogin, followButton } from "./map/work-view";
 import type { LiveMessage, Mission, Telemetry, UiConfig } from "./types";
 
 const LIVE_LABELS: Record<LiveStatus, string> = { connecting: "connecting…", open: "live", closed: "offline" };
@@ -158,7 +159,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     else done();
   }
 
-  void fieldsPanel.load();
+  fitWorkAfterLogin(ctx, fieldsPanel.load());
   fleetPanel.start();
   missionsPanel.start();
   alerts.start();
@@ -173,6 +174,8 @@ function gotoForm(ctx: AppContext): HTMLElement {
     input,
     h("button", { type: "submit", testid: "goto-submit", title: "Go to this position" }, "Go"),
     h("button", { type: "button", testid: "fit-fields", title: "Show all fields", onclick: () => ctx.layers.fields.fit() }, "All fields"),
+    h("button", { type: "button", testid: "fit-work", title: "Show all fields and mowers", onclick: () => fitWork(ctx) }, "All"),
+    followButton(ctx),
   );
   form.addEventListener("submit", (e) => {
     e.preventDefault();

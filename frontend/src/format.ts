@@ -63,3 +63,12 @@ export function fixLabel(q: number | undefined): { text: string; level: "good" |
       return { text: q === 0 ? "no fix" : `quality ${q}`, level: "bad" };
   }
 }
+
+const LINE_DIRECTIONS = ["N–S", "NNE–SSW", "NE–SW", "ENE–WSW", "E–W", "ESE–WNW", "SE–NW", "SSE–NNW"];
+
+/** A swath bearing: degrees clockwise from north (0: lines run north–south, 90: east–west), and the compass
+ * directions the lines run in. The planner, the plan form and the map all use this one convention. */
+export function formatBearing(deg: number): string {
+  const b = ((deg % 180) + 180) % 180;
+  return `${b.toFixed(1)}° from north (${LINE_DIRECTIONS[Math.round(b / 22.5) % 8]})`;
+}

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
@@ -41,6 +42,24 @@ def _login(base: str, username: str, password: str) -> str:
     r = httpx.post(f"{base}/api/v1/auth/token", data={"username": username, "password": password}, timeout=10)
     r.raise_for_status()
     return r.json()["access_token"]
+
+
+@contextmanager
+def one_sim_mower_server(data: Path, home: tuple[float, float], time_scale: int = 10) -> Iterator[Server]:
+    """A backend of its own with one simulated mower parked at `home` (lon, lat), faster than real time."""
+    extra = {
+        "MOWFLEET_SIM_MOWERS": "1",
+        "MOWFLEET_SIM_TIME_SCALE": str(time_scale),
+        "MOWFLEET_SIM_HOME": f"[{home[0]}, {home[1]}]",
+    }
+    with ExitStack() as stack:
+        try:
+            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
+        except BackendFailed as exc:
+            pytest.fail(str(exc))
+        srv = Server(base)
+        srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
+        yield srv
 
 
 @pytest.fixture(scope="session")

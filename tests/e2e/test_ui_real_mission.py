@@ -6,13 +6,11 @@ from __future__ import annotations
 
 import re
 import time
-from contextlib import ExitStack
 
 import pytest
 from playwright.sync_api import expect
 
-from tests.e2e.browser_env import BackendFailed, running_backend
-from tests.e2e.conftest import ADMIN_PASSWORD, Server, _login
+from tests.e2e.conftest import one_sim_mower_server
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3700  # where the simulated mower is parked
@@ -22,19 +20,7 @@ FIELD = [(-160, -100), (160, -100), (160, 100), (-160, 100)]  # pixels around th
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     """This module's own backend, with one simulated mower running ten times faster than real time."""
-    data = tmp_path_factory.mktemp("e2e-real-fleet")
-    extra = {
-        "MOWFLEET_SIM_MOWERS": "1",
-        "MOWFLEET_SIM_TIME_SCALE": "10",
-        "MOWFLEET_SIM_HOME": f"[{HOME_LON}, {HOME_LAT}]",
-    }
-    with ExitStack() as stack:
-        try:
-            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
-        except BackendFailed as exc:
-            pytest.fail(str(exc))
-        srv = Server(base)
-        srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
+    with one_sim_mower_server(tmp_path_factory.mktemp("e2e-real-fleet"), (HOME_LON, HOME_LAT)) as srv:
         yield srv
 
 
@@ -63,6 +49,12 @@ def test_draw_plan_dispatch_watch_pause_resume_abort(ui, page, server):
     stats = page.get_by_test_id("plan-stats")
     expect(stats).to_contain_text("Swaths")
     expect(stats).to_contain_text("Reversals")
+    # the field is wider east-west than north-south: the planner runs its swaths east-west, and the figures
+    # and the compass on the map say so in the same words (a bearing clockwise from north)
+    compass = page.get_by_test_id("swath-compass")
+    expect(compass).to_contain_text(re.compile(r"Swaths \d+\.\d° from north \(E–W\)"))
+    bearing = compass.locator(".mf-compass-text").inner_text().removeprefix("Swaths ")
+    expect(stats).to_contain_text(bearing)
     ui.screenshot("real_plan_preview.png")
 
     mower = page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]")

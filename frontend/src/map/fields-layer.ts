@@ -81,6 +81,11 @@ export class FieldsLayer {
     if (bounds?.isValid()) this.map.fitBounds(bounds, { padding: [40, 40], maxZoom: 19, animate: false });
   }
 
+  /** Where the fields are (invalid when there are none). */
+  bounds(): L.LatLngBounds {
+    return this.group.getBounds();
+  }
+
   hasFields(): boolean {
     return this.layers.size > 0;
   }

@@ -41,6 +41,8 @@ export class FleetLayer {
   private readonly trails = L.layerGroup();
   private readonly trailRenderer: L.Canvas;
   private focused: string | null = null;
+  private following: string | null = null;
+  private readonly followListeners: ((id: string | null) => void)[] = [];
   private frame: number | null = null;
   private trailsDrawnAt = 0; // performance.now()
   private trailTimer: number | undefined;
@@ -55,6 +57,30 @@ export class FleetLayer {
     this.trailRenderer = L.canvas({ pane: "mf-trails", padding: 0.2 });
     this.trails.addTo(map);
     this.group.addTo(map);
+    // the operator moving the map takes it back from the mower being followed
+    map.on("dragstart", () => this.follow(null));
+  }
+
+  /** Keeps a mower in the middle of the map as it drives (null: stop following). */
+  follow(id: string | null): void {
+    if (id === this.following) return;
+    this.following = id;
+    const mm = id === null ? undefined : this.markers.get(id);
+    if (mm) this.map.setView(mm.marker.getLatLng(), Math.max(this.map.getZoom(), 18), { animate: false });
+    for (const listener of this.followListeners) listener(id);
+  }
+
+  followed(): string | null {
+    return this.following;
+  }
+
+  onFollow(listener: (id: string | null) => void): void {
+    this.followListeners.push(listener);
+  }
+
+  /** Where the mowers are that report a position (invalid when none does). */
+  bounds(): L.LatLngBounds {
+    return L.latLngBounds([...this.markers.values()].map((mm) => mm.marker.getLatLng()));
   }
 
   /** Brings markers in line with the fleet list (adds, moves, removes). */
@@ -159,7 +185,10 @@ export class FleetLayer {
 
   private show(id: string, mm: MowerMarker, t: Telemetry | null | undefined, mower?: MowerInfo): void {
     const pos = position(t);
-    if (pos && !mm.marker.getLatLng().equals(pos, 1e-9)) mm.marker.setLatLng(pos);
+    if (pos && !mm.marker.getLatLng().equals(pos, 1e-9)) {
+      mm.marker.setLatLng(pos);
+      if (this.following === id) this.map.panTo(pos, { animate: false });
+    }
     const el = mm.marker.getElement();
     if (!el) return;
     el.dataset.mowerId = id;

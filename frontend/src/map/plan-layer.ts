@@ -4,6 +4,7 @@
 
 import L from "./leaflet";
 import type { LineStringFeature, Plan, PlanSegmentProps } from "../types";
+import { SwathCompass } from "./swath-compass";
 
 export interface SegmentStyle {
   key: string;
@@ -32,9 +33,11 @@ export class PlanLayer {
   private readonly renderer = L.canvas({ padding: 0.3, tolerance: 4 });
   private readonly group = L.layerGroup();
   private planId: number | null = null;
+  private readonly compass: SwathCompass;
 
   constructor(private readonly map: L.Map) {
     this.group.addTo(map);
+    this.compass = new SwathCompass(map);
   }
 
   get shownPlanId(): number | null {
@@ -80,11 +83,14 @@ export class PlanLayer {
         .bindTooltip("Start")
         .addTo(this.group);
     }
+    const bearing = plan.stats?.angle_deg;
+    if (typeof bearing === "number" && Number.isFinite(bearing)) this.compass.show(bearing);
     return points;
   }
 
   clear(): void {
     this.group.clearLayers();
+    this.compass.hide();
     this.planId = null;
   }
 

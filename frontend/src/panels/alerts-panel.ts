@@ -6,22 +6,13 @@ import { can, type AppContext } from "../context";
 import { h, replaceChildren } from "../dom";
 import { formatClock, formatTime } from "../format";
 import type { Alert, AlertRecord } from "../types";
+import { alertText } from "../alert-texts";
 
 const REFRESH_MS = 20_000;
 const SHOWN = 3;
 
-const KIND_LABELS: Record<string, string> = {
-  fix_lost: "RTK fix lost",
-  obstacle: "Obstacle",
-  link_lost: "Link lost",
-  low_battery: "Low battery",
-  low_fuel: "Low fuel",
-  estop: "Emergency stop",
-  left_field: "Left the field",
-};
-
 export function kindLabel(kind: string): string {
-  return KIND_LABELS[kind] ?? kind.replace(/_/g, " ");
+  return alertText(kind).title;
 }
 
 export function alertKey(id: number | undefined, mowerId: string | undefined, kind: string, at: string): string {
@@ -119,10 +110,14 @@ export class AlertsBanner {
             "span",
             {
               class: "alert-text",
-              title: `${a.message} (${formatTime(a.at)})`,
+              title: `${a.message || a.kind} (${formatTime(a.at)})`,
               onclick: () => a.mower_id && this.ctx.bus.emit("mower-show", a.mower_id),
             },
-            `${this.ctx.state.mowerName(a.mower_id)}${a.message ? ` — ${a.message}` : ""}`,
+            `${this.ctx.state.mowerName(a.mower_id)} — ${alertText(a.kind).text}`,
+            // the mower's own words, with its figures, unless it only repeated the code
+            a.message && a.message !== a.kind
+              ? h("span", { class: "alert-detail", testid: "alert-detail" }, ` (${a.message})`)
+              : null,
           ),
           h("span", { class: "alert-time" }, formatClock(a.at)),
           operator ? ack : null,

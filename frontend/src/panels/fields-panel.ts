@@ -77,10 +77,6 @@ export class FieldsPanel {
   async load(): Promise<void> {
     try {
       this.setFields(await this.ctx.api.listFields());
-      if (this.ctx.layers.fields.hasFields() && !sessionStorage.getItem("mowfleet.fitted")) {
-        this.ctx.layers.fields.fit();
-        sessionStorage.setItem("mowfleet.fitted", "1");
-      }
     } catch (err) {
       this.fail(err);
     }

@@ -3,7 +3,7 @@
 import { messageOf } from "../api";
 import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
-import { formatDuration, formatLength, formatPercent } from "../format";
+import { formatBearing, formatDuration, formatLength, formatPercent } from "../format";
 import { SEGMENT_STYLES } from "../map/plan-layer";
 import type { Field, Pattern, Plan, PlanParams, PlanStats } from "../types";
 
@@ -16,7 +16,7 @@ const FIGURES: Array<[keyof PlanStats & string, string, (v: number) => string]> 
   ["swaths", "Swaths", String],
   ["turns", "Turns", String],
   ["reversals", "Reversals", String],
-  ["angle_deg", "Swath angle", (v) => `${v.toFixed(1)}°`],
+  ["angle_deg", "Swath bearing", formatBearing],
   ["planning_seconds", "Planning time", (v) => `${v.toFixed(2)} s`],
 ];
 
@@ -57,7 +57,7 @@ export class PlanPanel {
       h("label", {}, "Min. turning radius (m)", i.turnRadius),
       h("label", {}, "Pattern", i.pattern),
       h("label", {}, "Headland passes", i.headland),
-      h("label", {}, "Swath angle (° from east, empty = auto)", i.angle),
+      h("label", {}, "Swath bearing (° clockwise from north: 0 = N–S lines, 90 = E–W; empty = auto)", i.angle),
       operator ? h("div", { class: "toolbar" }, this.submit) : null,
     );
     if (!operator) for (const el of Object.values(i)) el.disabled = true;
