@@ -81,6 +81,11 @@ export class FieldsLayer {
     if (bounds?.isValid()) this.map.fitBounds(bounds, { padding: [40, 40], maxZoom: 19, animate: false });
   }
 
+  /** Where the fields are (invalid when there are none). */
+  bounds(): L.LatLngBounds {
+    return this.group.getBounds();
+  }
+
   hasFields(): boolean {
     return this.layers.size > 0;
   }
@@ -179,7 +184,8 @@ export class FieldsLayer {
   }
 }
 
-function escapeText(s: string): string {
+/** Text made safe for a Leaflet tooltip, which takes HTML. */
+export function escapeText(s: string): string {
   const el = document.createElement("span");
   el.textContent = s;
   return el.innerHTML;
