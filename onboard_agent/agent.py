@@ -24,10 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from shapely.geometry import LineString, shape
+from shapely.geometry import LineString, Point, Polygon, shape
 
 from onboard_agent.control.base import VehicleParams
 from onboard_agent.control.follower import Command as DriveCommand
+from onboard_agent.control.offpath import PathWatch, braking_path
 from onboard_agent.control.registry import make_controller
 from onboard_agent.control.stack import TrackingStack
 from onboard_agent.gps.receiver import GnssReceiver
@@ -35,7 +36,14 @@ from onboard_agent.kinematics import AckermannGeometry
 from onboard_agent.motors import MotorInterface
 from onboard_agent.plan import Plan, PlanError, plan_from_geojson, rear_axle_plan
 from onboard_agent.power import PowerSystem
-from onboard_agent.safety import Reason, SafetyConfig, SafetyInputs, SafetySupervisor
+from onboard_agent.safety import (
+    BodyOutline,
+    Reason,
+    SafetyConfig,
+    SafetyInputs,
+    SafetySupervisor,
+    braking_distance,
+)
 from protocol.geo import LocalFrame
 from protocol.messages import (
     Command,
@@ -74,6 +82,20 @@ class AgentConfig:
     state_dir: Path | None = None
     home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where the mower waits without a mission
     width_tolerance_m: float = 0.05
+    body_outline: BodyOutline | None = None
+    """The body in the vehicle frame (x forward from the rear axle, y left, metres), what the geofence keeps
+    in the field and out of every exclusion zone; default :func:`default_body_outline`."""
+
+
+def default_body_outline(config: AgentConfig) -> Polygon:
+    """The cutting deck as the planner keeps it in the field and out of every zone: a disc of half the
+    cutting width around the cutter centre (``cutter_offset_m`` ahead of the rear axle).
+
+    Not the whole machine: today's plans put the rear axle up to 0.2 m beyond the boundary at the end of a
+    reverse swath (the cutter stops W/2 inside it), and a rectangular deck's corners reach 7 cm past the disc
+    where a swath passes a tree. A mower profile whose body outline the planner respects replaces it.
+    """
+    return Point(config.cutter_offset_m, 0.0).buffer(config.cut_width_m / 2.0, quad_segs=16)
 
 
 class MissionRun:
@@ -91,6 +113,8 @@ class MissionRun:
             Plan(segments=full.segments[start_segment:], frame=None, field=None, stats=full.stats),
             config.cutter_offset_m,
         )
+        cutter_plan = Plan(segments=full.segments[start_segment:], frame=None, field=None, stats=full.stats)
+        self.watch = PathWatch(cutter_plan, config.cutter_offset_m, wheelbase=VehicleParams().wheelbase)
         self.offset_m = sum(s.length for s in full.segments[:start_segment])
         self.total_m = full.length
         self.field = shape(order.field)
@@ -146,16 +170,10 @@ class MowerAgent:
         c = self.config
         self.lock = threading.RLock()
         self.kin = AckermannGeometry()
-        # the leave-the-field guard watches the cutting deck around the cutter centre: the planner keeps the
-        # deck's footprint in the field (the body may overhang the boundary on the outer headland pass)
+        # the geofence watches the whole body outline at the rear axle's pose (and along its braking arc)
         self.safety = SafetySupervisor(
-            SafetyConfig(
-                link_timeout_s=c.link_timeout_s,
-                loop_period_s=1.0 / c.control_hz,
-                footprint_front_m=DECK_HALF_DEPTH_M,
-                footprint_rear_m=DECK_HALF_DEPTH_M,
-                footprint_half_width_m=c.cut_width_m / 2.0,
-            )
+            SafetyConfig(link_timeout_s=c.link_timeout_s, loop_period_s=1.0 / c.control_hz),
+            body_outline=c.body_outline if c.body_outline is not None else default_body_outline(c),
         )
         self.power = PowerSystem()
         self.mission: MissionRun | None = None
@@ -421,8 +439,14 @@ class MowerAgent:
             last_link = t  # an idle mower is not endangered by a silent backend
         else:
             last_link = t - link_age if math.isfinite(link_age) else None
-        pose = self._pose_local(m) if m is not None else None
+        rear_pose = self._rear_pose(m)
         motor_status = self.motors.status()
+        speed = (motor_status.wheel_speeds_mps[2] + motor_status.wheel_speeds_mps[3]) / 2.0
+        running = m is not None and m.state == MissionState.running
+        ahead = None
+        if running and rear_pose:
+            state = m.stack.pose(t)
+            ahead = braking_path(m.stack.follower, state, braking_distance(speed, self.safety.config))
         inputs = SafetyInputs(
             fix_quality=fix.quality if fix else 0,
             last_fix_time=fix.t if fix and fix.quality in (4, 5) else None,
@@ -430,8 +454,12 @@ class MowerAgent:
             last_radar_time=t if self.world is not None else None,  # the simulated radar always answers
             last_link_time=last_link,
             last_loop_tick=self._last_tick if self._last_tick is not None else t,
-            position=pose[:2] if pose and m is not None and m.state == MissionState.running else None,
-            heading_rad=pose[2] if pose else None,
+            position=rear_pose[:2] if rear_pose and running else None,
+            heading_rad=rear_pose[2] if rear_pose else None,
+            speed_mps=speed,
+            curvature=math.tan(motor_status.steering_rad) / self.kin.wheelbase,
+            path_error=m.watch.error(m.stack.follower, m.stack.pose(t), t) if running and rear_pose else None,
+            braking_path=ahead,
             drive_faults=tuple(motor_status.faults),
         )
         decision = self.safety.update(t, inputs)
@@ -495,6 +523,13 @@ class MowerAgent:
         if t - self._last_save >= 2.0 and self.mission is not None:
             self._last_save = t
             self._save()
+
+    def _rear_pose(self, m: MissionRun | None) -> tuple[float, float, float] | None:
+        """Rear axle centre and yaw in the mission frame, from the estimator."""
+        if m is None or not m.stack.estimator.valid:
+            return None
+        s = m.stack.pose(self.t)
+        return s.x, s.y, s.yaw
 
     def _pose_local(self, m: MissionRun | None) -> tuple[float, float, float] | None:
         """Cutter centre and yaw in the mission frame, from the estimator."""

@@ -24,7 +24,10 @@ remote monitoring link, and the handshake interface that detects a crashed contr
 reason          condition (defaults in :class:`SafetyConfig`)                 action   cleared by
 ==============  ============================================================  =======  ===============
 EMERGENCY_STOP  the e-stop input is set, or ``emergency_stop()`` was called    halt     ``reset_estop``
-OUTSIDE_FIELD   the vehicle footprint leaves the field grown by a margin      halt     ``resume``
+OUTSIDE_FIELD   the body outline leaves the geofence, or would before it can  halt     ``resume``
+                stop (see :func:`geofence`)
+OFF_PATH        the cutter is off the plan by more than a cross-track or      halt     ``resume``
+                heading limit (wider in turns)
 LINK_LOST       no message from the remote link for more than 3 s             halt     ``resume``
 DRIVE_FAULT     a motor drive reports a fault, a quick stop, or went silent   halt     ``resume``
 LOOP_OVERRUN    the control loop has not ticked for more than 3 periods       halt     automatic, 1 s
@@ -45,6 +48,14 @@ drive fault: after ``MotorInterface.reset_faults()`` has brought the drives back
 emergency stop is latched until :meth:`SafetySupervisor.reset_estop` with the e-stop input released, and a
 ``resume`` never clears it.
 
+The geofence is the field with each outer boundary grown by ``field_margin_m`` (a headland pass cuts right up
+to the edge, so the body may overhang it) and *every exclusion zone kept whole*, whatever its size: growing
+the field outward would delete each hole narrower than twice the margin (a 0.3 m tree would stop being an
+obstacle), so the holes are cut out of the grown outline at their full size. What is checked is the whole
+body outline of the mower (:data:`BodyOutline`, vehicle frame: x forward from the rear axle, y left), at the
+pose and along the arc it would drive while braking to a stop at ``stop_decel_mps2``: a mower whose body
+would touch a zone stops before it does.
+
 The supervisor only halts: it never drops the mission. The executor keeps its place in the plan and carries
 on when ``Decision.autonomy_allowed`` is true again.
 """
@@ -56,8 +67,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-from shapely import prepared
-from shapely.geometry import Point, Polygon
+import shapely
+from shapely import affinity, prepared
+from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from onboard_agent.watchdog import Watchdog
@@ -77,6 +89,7 @@ class Reason(StrEnum):
     OBSTACLE = "obstacle"
     RADAR_STALE = "radar_stale"
     OBSTACLE_NEAR = "obstacle_near"
+    OFF_PATH = "off_path"
 
 
 class Action(StrEnum):
@@ -102,6 +115,7 @@ POLICY: dict[Reason, ClearPolicy] = {
     Reason.OBSTACLE: ClearPolicy.AUTO,
     Reason.RADAR_STALE: ClearPolicy.AUTO,
     Reason.OBSTACLE_NEAR: ClearPolicy.AUTO,
+    Reason.OFF_PATH: ClearPolicy.RESUME,
 }
 """How each reason is cleared (see the module docstring)."""
 
@@ -135,8 +149,29 @@ class SafetyConfig:
     footprint_front_m: float = 2.2
     footprint_rear_m: float = 0.4
     footprint_half_width_m: float = 1.2
-    """The vehicle and its deck as a rectangle around the pose point (the rear axle centre), along the
-    heading: ``front`` ahead of it, ``rear`` behind it, ``half_width`` to each side."""
+    """The default body outline: the vehicle and its deck as a rectangle around the pose point (the rear
+    axle centre), along the heading: ``front`` ahead of it, ``rear`` behind it, ``half_width`` to each side.
+    A supervisor given its own ``body_outline`` ignores these."""
+    zone_tolerance_m: float = 0.1
+    """How deep the body may reach into an exclusion zone before it counts as touching it. The planner runs
+    the deck tangent to a zone, and the follower stops up to 7 cm past a planned cusp (measured beside a
+    0.3 m tree), so a zero tolerance halts every swath that ends at a tree. The zone itself is kept whole;
+    a planner that leaves a clearance lets this come down to 0."""
+    stop_decel_mps2: float | None = 0.8
+    """The braking the geofence counts on: the body is checked along the arc it drives while stopping from
+    its present speed (``None``: at the present pose only)."""
+    off_path_m: float = 0.3
+    """Cutter cross-track limit on swaths, headland passes and transits (the planned cutting width's
+    overlap is about a tenth of it, so a larger error leaves a strip unmowed or strays towards a zone)."""
+    off_path_turn_m: float = 1.0
+    """Cutter cross-track limit in turns and S-shifts, and while settling onto a leg after a cusp: there the
+    tracker follows curvature steps that the steering rate cannot (measured with matched models: 0.43 m in
+    the paper field's turns, 0.71 m in a reverse transit around a tree that starts at a cusp). Smooth
+    manoeuvres would let it come down to about 0.5 m."""
+    off_path_heading_deg: float = 25.0
+    """Heading limit on swaths, headland passes and transits."""
+    off_path_turn_heading_deg: float = 50.0
+    """Heading limit in turns (and while settling onto a leg after a start or a cusp)."""
 
     def __post_init__(self) -> None:
         positive = (
@@ -145,12 +180,26 @@ class SafetyConfig:
             "loop_period_s",
             "loop_overrun_periods",
             "obstacle_stop_m",
+            "off_path_m",
+            "off_path_turn_m",
+            "off_path_heading_deg",
+            "off_path_turn_heading_deg",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"SafetyConfig.{name} must be positive, got {getattr(self, name)!r}")
         if self.obstacle_slow_m < self.obstacle_stop_m:
             raise ValueError("SafetyConfig.obstacle_slow_m must not be less than obstacle_stop_m")
+
+
+@dataclass(frozen=True)
+class PathError:
+    """The cutter against the plan: signed cross-track (left of travel positive) and heading error."""
+
+    cross_track_m: float
+    heading_rad: float
+    in_turn: bool = False
+    """A turn or S-shift, or settling onto a leg after a start or a cusp: the wider limits apply."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +219,16 @@ class SafetyInputs:
     last_loop_tick: float | None = None
     position: tuple[float, float] | None = None
     heading_rad: float | None = None
+    speed_mps: float = 0.0
+    """Signed speed of the rear axle (negative in reverse), for the braking look-ahead of the geofence."""
+    curvature: float = 0.0
+    """Signed curvature the rear axle drives on (1/m, left positive): ``tan(steering) / wheelbase``."""
+    path_error: PathError | None = None
+    """How far the cutter is off the plan, while a mission is driven (``None``: nothing to follow)."""
+    braking_path: tuple[tuple[float, float, float], ...] | None = None
+    """Rear-axle poses ``(x, y, yaw)`` the mower passes through while braking, when the caller knows them
+    better than the present arc (along the plan ahead: :func:`~onboard_agent.control.offpath.braking_path`
+    over :func:`braking_distance`)."""
     estop: bool = False
     drive_faults: tuple[str, ...] = ()
     """``MotorStatus.faults``: what is wrong with the motor drives, if anything."""
@@ -268,6 +327,10 @@ class SafetySupervisor:
 
     config: SafetyConfig = field(default_factory=SafetyConfig)
     field_polygon: BaseGeometry | None = None
+    body_outline: BodyOutline | None = None
+    """The mower's body in the vehicle frame (x forward from the rear axle, y left, metres): a shapely
+    Polygon or its corners; default the rectangle of ``config.footprint_*``."""
+    _body: Polygon = field(init=False, repr=False)
     _active: dict[Reason, _Active] = field(default_factory=dict, init=False, repr=False)
     _fix_watch: Watchdog | None = field(default=None, init=False, repr=False)
     _link_watch: Watchdog | None = field(default=None, init=False, repr=False)
@@ -276,8 +339,10 @@ class SafetySupervisor:
     _estop_requested: str | None = field(default=None, init=False, repr=False)
     _reported: frozenset[Reason] = field(default=frozenset(), init=False, repr=False)
     _allowed_area: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
+    _outer: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
+        self._body = body_polygon(self.body_outline, self.config)
         self.set_field(self.field_polygon)
 
     # -- commands -----------------------------------------------------------------------------------------
@@ -287,11 +352,9 @@ class SafetySupervisor:
         if polygon is not None and (polygon.is_empty or not polygon.is_valid):
             raise ValueError("the field polygon must be a valid, non-empty polygon in local metres")
         self.field_polygon = polygon
-        self._allowed_area = (
-            None
-            if polygon is None
-            else prepared.prep(polygon.buffer(self.config.field_margin_m, join_style="mitre"))
-        )
+        margin = self.config.field_margin_m
+        self._allowed_area = None if polygon is None else prepared.prep(geofence(polygon, margin))
+        self._outer = None if polygon is None else prepared.prep(_grown_outline(polygon, margin))
 
     def emergency_stop(self, source: str = "remote command") -> None:
         """Latch an emergency stop from software (a remote e-stop command); it acts on the next update."""
@@ -427,22 +490,151 @@ class SafetySupervisor:
                 )
 
         if self._allowed_area is not None and inputs.position is not None:
-            outside = self._outside_field(inputs.position, inputs.heading_rad)
+            outside = self._outside_field(inputs)
             if outside is not None:
                 found[Reason.OUTSIDE_FIELD] = outside
+
+        if inputs.path_error is not None:
+            off = self._off_path(inputs.path_error)
+            if off is not None:
+                found[Reason.OFF_PATH] = off
         return found
 
-    def _outside_field(self, position: tuple[float, float], heading_rad: float | None) -> str | None:
+    def _off_path(self, err: PathError) -> str | None:
+        c = self.config
+        limit_m = c.off_path_turn_m if err.in_turn else c.off_path_m
+        limit_deg = c.off_path_turn_heading_deg if err.in_turn else c.off_path_heading_deg
+        where = "in a turn" if err.in_turn else "on a work pass"
+        if not abs(err.cross_track_m) <= limit_m:
+            return f"cutter {abs(err.cross_track_m):.2f} m off the plan {where} (limit {limit_m:.2f} m)"
+        heading_deg = math.degrees(abs(err.heading_rad))
+        if not heading_deg <= limit_deg:
+            return f"heading {heading_deg:.0f} deg off the plan {where} (limit {limit_deg:.0f} deg)"
+        return None
+
+    def _outside_field(self, inputs: SafetyInputs) -> str | None:
         assert self._allowed_area is not None and self.field_polygon is not None
-        shape = Point(position) if heading_rad is None else footprint(position, heading_rad, self.config)
-        if self._allowed_area.contains(shape):
-            return None
-        distance = self.field_polygon.boundary.distance(Point(position))
-        where = "outside" if not self.field_polygon.contains(Point(position)) else "reaching out of"
-        return (
-            f"vehicle {where} the field (margin {self.config.field_margin_m:.2f} m); "
-            f"pose {distance:.2f} m from the boundary"
-        )
+        assert inputs.position is not None
+        point = Point(inputs.position)
+        if inputs.heading_rad is None:
+            shapes = [point]
+        else:
+            poses = inputs.braking_path or braking_poses(
+                inputs.position, inputs.heading_rad, inputs.speed_mps, inputs.curvature, self.config
+            )
+            shapes = [place_body(self._body, pose) for pose in poses]
+        for k, shape in enumerate(shapes):
+            if self._allowed_area.contains(shape):
+                continue
+            assert self._outer is not None
+            if not self._outer.contains(shape):
+                where = "outside" if not self.field_polygon.contains(point) else "reaching out of"
+                return (
+                    f"vehicle {where} the field{' while braking' if k else ''} "
+                    f"(margin {self.config.field_margin_m:.2f} m); "
+                    f"pose {self.field_polygon.boundary.distance(point):.2f} m from the boundary"
+                )
+            zone = self._zone_touched(shape)
+            if zone is not None:
+                return f"body {'would touch' if k else 'touches'} an exclusion zone ({zone})"
+        return None
+
+    def _zone_touched(self, shape: BaseGeometry) -> str | None:
+        """The zone the body reaches into deeper than ``zone_tolerance_m``, if any."""
+        assert self.field_polygon is not None
+        tol = self.config.zone_tolerance_m
+        core = shape.buffer(-tol) if tol > 0 else shape
+        if core.is_empty:
+            core = shape.centroid
+        for zone in exclusion_zones(self.field_polygon):
+            if zone.intersects(core):
+                c = zone.centroid
+                return f"{zone.area:.2f} m2 at {c.x:.1f}, {c.y:.1f}"
+        return None
+
+
+BodyOutline = Polygon | Sequence[tuple[float, float]]
+"""A body outline in the vehicle frame: x forward from the rear axle, y left, metres."""
+
+
+def body_polygon(outline: BodyOutline | None, config: SafetyConfig) -> Polygon:
+    """The outline as a valid polygon; ``None``: the rectangle of the config's ``footprint_*``."""
+    if outline is None:
+        return footprint((0.0, 0.0), 0.0, config)
+    try:
+        corners = None if isinstance(outline, Polygon) else [(float(x), float(y)) for x, y in outline]
+        body = outline if corners is None else Polygon(corners)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"the body outline must be a polygon's corners (x, y) in metres: {exc}") from exc
+    if body.is_empty or not body.is_valid or body.area <= 0:
+        raise ValueError("the body outline must be a valid polygon of positive area (vehicle frame, metres)")
+    return body
+
+
+def place_body(body: Polygon, pose: tuple[float, float, float]) -> Polygon:
+    """The body outline at a pose ``(x, y, yaw)`` of the rear axle, in the field's local metres."""
+    x, y, yaw = pose
+    return affinity.translate(affinity.rotate(body, yaw, origin=(0.0, 0.0), use_radians=True), x, y)
+
+
+def braking_distance(speed_mps: float, config: SafetyConfig) -> float:
+    """How far the mower runs on while braking from ``speed_mps`` at ``config.stop_decel_mps2``."""
+    decel = config.stop_decel_mps2
+    return 0.0 if decel is None or decel <= 0 else speed_mps * speed_mps / (2.0 * decel)
+
+
+def braking_poses(
+    position: tuple[float, float],
+    heading_rad: float,
+    speed_mps: float,
+    curvature: float,
+    config: SafetyConfig,
+) -> list[tuple[float, float, float]]:
+    """The present pose, then poses every 0.25 m along the arc driven while braking to a stop."""
+    x, y = position
+    poses = [(x, y, heading_rad)]
+    distance = braking_distance(speed_mps, config)
+    if distance <= 0.0:
+        return poses
+    sign = 1.0 if speed_mps > 0 else -1.0
+    steps = max(1, math.ceil(distance / 0.25))
+    for i in range(1, steps + 1):
+        s = sign * distance * i / steps
+        yaw = heading_rad + curvature * s
+        if abs(curvature * s) < 1e-9:
+            px, py = x + s * math.cos(heading_rad), y + s * math.sin(heading_rad)
+        else:
+            r = 1.0 / curvature
+            px = x + r * (math.sin(yaw) - math.sin(heading_rad))
+            py = y - r * (math.cos(yaw) - math.cos(heading_rad))
+        poses.append((px, py, yaw))
+    return poses
+
+
+def exclusion_zones(field_polygon: BaseGeometry) -> list[Polygon]:
+    """Every hole of the field (each part's inner rings), as polygons at their full size."""
+    return [Polygon(ring) for part in _parts(field_polygon) for ring in part.interiors]
+
+
+def geofence(field_polygon: BaseGeometry, margin_m: float) -> BaseGeometry:
+    """Where the body may be: each part's outer boundary grown by ``margin_m``, every exclusion zone cut out
+    whole (a buffer of the whole field would close each hole narrower than ``2 * margin_m``)."""
+    outer = _grown_outline(field_polygon, margin_m)
+    zones = exclusion_zones(field_polygon)
+    return outer.difference(shapely.union_all(zones)) if zones else outer
+
+
+def _grown_outline(field_polygon: BaseGeometry, margin_m: float) -> BaseGeometry:
+    parts = _parts(field_polygon)
+    return shapely.union_all([Polygon(p.exterior).buffer(margin_m, join_style="mitre") for p in parts])
+
+
+def _parts(geom: BaseGeometry) -> list[Polygon]:
+    if isinstance(geom, Polygon):
+        return [geom]
+    if isinstance(geom, MultiPolygon):
+        return list(geom.geoms)
+    return [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon)]
 
 
 def footprint(position: tuple[float, float], heading_rad: float, config: SafetyConfig) -> Polygon:

@@ -120,6 +120,11 @@ class PathFollower:
         return self.state == "done"
 
     @property
+    def settled(self) -> bool:
+        """On the leg (within ``settled_e`` and ``settled_heading``) since the last start or cusp."""
+        return self._settled
+
+    @property
     def status(self) -> FollowerStatus | None:
         return self._status
 

@@ -7,7 +7,18 @@ axis with RMS ``drift_m`` and correlation time ``drift_tau_s``:
 
 Fix quality is 4 (RTK fixed) except inside scheduled events: ``"float"`` (quality 5, larger noise) or
 ``"outage"`` (a GGA without position, quality 0, and no heading). Deterministic for a given numpy Generator.
-The sentences of one epoch are delivered together, ``latency_s`` after the measurement.
+The sentences of one epoch are delivered together, ``latency_s`` after the measurement (plus or minus up to
+``latency_jitter_s``, drawn uniformly per epoch by whoever delivers them: the runner, the world).
+
+Two ways the receiver disagrees with what the controller assumes, 0 by default:
+
+- ``lever_arm_m`` and ``slope_deg``: the antenna sits ``lever_arm_m`` above the ground point the agent takes
+  it for, and the field slopes by ``slope_deg`` downhill towards the yaw ``downhill_deg`` (east = 0,
+  counter-clockwise; default south). The mower rolls and pitches with the ground, so the antenna is
+  displaced horizontally by ``lever_arm_m * sin(slope)`` downhill: a sideways error on a swath across the
+  slope (the roll), whose sign flips with the direction of travel.
+- ``wrong_fix_m``: an RTK solution that reports quality 4 ("fixed") and is this far off, to the north (a
+  wrong integer ambiguity fix).
 """
 
 from __future__ import annotations
@@ -44,6 +55,11 @@ class GnssConfig:
     aux_every: int = 5  # RMC, VTG and GST once every N epochs (every epoch without a dual antenna)
     events: tuple[GnssEvent, ...] = ()
     utc_start_s: float = 10 * 3600.0
+    latency_jitter_s: float = 0.0
+    lever_arm_m: float = 0.0
+    slope_deg: float = 0.0
+    downhill_deg: float = -90.0
+    wrong_fix_m: float = 0.0
 
 
 class GnssSim:
@@ -73,8 +89,12 @@ class GnssSim:
         if state == "outage":
             return nmea_emit.gga(utc, math.nan, math.nan, 0)
         noise = c.float_noise_m if state == "float" else c.noise_m
+        tilt = c.lever_arm_m * math.sin(math.radians(c.slope_deg))
+        downhill = math.radians(c.downhill_deg)
         ax = vehicle.x + c.antenna_offset * math.cos(vehicle.yaw) + self._bias[0] + noise * w[2]
         ay = vehicle.y + c.antenna_offset * math.sin(vehicle.yaw) + self._bias[1] + noise * w[3]
+        ax += tilt * math.cos(downhill)
+        ay += tilt * math.sin(downhill) + (c.wrong_fix_m if state == "fixed" else 0.0)
         lon, lat = self.frame.to_wgs84(ax, ay)
         out = [nmea_emit.gga(utc, lat, lon, 5 if state == "float" else 4)]
         if c.dual_antenna:

@@ -6,6 +6,11 @@ and queues an epoch of NMEA that is delivered ``latency_s`` later to the agent's
 over the latency too for a delay-aware tracker), gates autonomy on RTK fixed, and the path follower commands
 steering and speed. Ground truth (the cutter centre and its cross-track error against the plan, that is the
 cutter's own path, not the rear-axle path the tracker follows) is sampled at ``track_hz``.
+
+The vehicle and the receiver may disagree with the controller's model (``faults``, see
+:mod:`onboard_agent.sim.faults`). The safety supervisor watches the run as it watches a mission: the cutter
+off the plan (``off_path``) and, given a ``field``, the body outline against the geofence. A halt ends the
+run (nobody is there to resume it): ``halted_reason`` says why.
 """
 
 from __future__ import annotations
@@ -16,12 +21,22 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from shapely.geometry.base import BaseGeometry
 
 from onboard_agent.control.base import Controller, VehicleParams
 from onboard_agent.control.follower import Command
+from onboard_agent.control.offpath import PathWatch, braking_path
 from onboard_agent.control.path import LegPath
 from onboard_agent.control.stack import TrackingStack
 from onboard_agent.plan import Plan, rear_axle_plan
+from onboard_agent.safety import (
+    BodyOutline,
+    SafetyConfig,
+    SafetyInputs,
+    SafetySupervisor,
+    braking_distance,
+)
+from onboard_agent.sim.faults import FaultSchedule, SimFault
 from onboard_agent.sim.gnss import GnssConfig, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
 from protocol.geo import LocalFrame
@@ -43,6 +58,11 @@ class SimConfig:
     cutter_offset: float = 0.8
     fix_gain: float | None = None  # estimator's blend of each fix; default: the tracker's own setting
     max_time_s: float | None = None  # default: generous bound from the plan length
+    faults: tuple[SimFault, ...] = ()
+    safety: SafetyConfig | None = field(default_factory=lambda: SafetyConfig(radar_timeout_s=None))
+    """What the supervisor watches the run with; ``None``: no supervision."""
+    geofence_field: BaseGeometry | None = None  # the field the geofence keeps the body in (local metres)
+    body_outline: BodyOutline | None = None  # vehicle frame; default: the safety config's rectangle
 
 
 @dataclass
@@ -63,6 +83,8 @@ class SimRun:
     completed: bool
     cusps: int
     rejected_nmea: int
+    halted_reason: str | None = None  # why the supervisor stopped the run; None if it was not stopped
+    halted_message: str | None = None
 
 
 def initial_pose(plan: Plan) -> tuple[float, float, float]:
@@ -92,6 +114,15 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         gnss_rate_hz=cfg.gnss.rate_hz,
     )
     follower = stack.follower
+    schedule = FaultSchedule(sorted(cfg.faults, key=lambda f: f.at_s))
+    jitter_rng = np.random.default_rng([cfg.seed, 1])  # its own stream: the noise stays that of the seed
+    watch = PathWatch(plan, cfg.cutter_offset, wheelbase=cfg.vehicle.wheelbase)
+    supervisor = (
+        None
+        if cfg.safety is None
+        else SafetySupervisor(cfg.safety, field_polygon=cfg.geofence_field, body_outline=cfg.body_outline)
+    )
+    halted: tuple[str, str] | None = None
     truth_paths = [LegPath(leg) for leg in plan.legs()]  # same legs as the driven plan, cutter coordinates
     truth_hint: int | None = None
     truth_leg = -1
@@ -114,15 +145,23 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     step = 0
     for step in range(n_max):
         t = step * cfg.physics_dt
+        schedule.due(t, veh, gnss)
         if step % n_gnss == 0:
-            pending.append((t + cfg.gnss.latency_s, gnss.measure(t, veh)))
+            jitter = gnss.config.latency_jitter_s
+            delay = cfg.gnss.latency_s + (jitter_rng.uniform(-jitter, jitter) if jitter > 0 else 0.0)
+            pending.append((t + max(delay, 0.0), gnss.measure(t, veh)))
         while pending and pending[0][0] <= t + 1e-9:
             stack.feed_nmea(pending.popleft()[1], t)
         if step % n_ctrl == 0:
-            cmd = stack.step(t, cfg.control_dt)
+            if halted is None:
+                cmd = stack.step(t, cfg.control_dt)
+                if supervisor is not None:
+                    halted = _supervise(supervisor, stack, watch, t)
+            else:
+                cmd = Command(cmd.steer, 0.0)
             if follower.cusps != cusps:
                 cusps, cusp_t = follower.cusps, t
-            if follower.done and abs(veh.v) < 1e-3:
+            if (follower.done or halted is not None) and abs(veh.v) < 1e-3:
                 break
         if step % n_track == 0:
             if follower.leg != truth_leg:
@@ -161,4 +200,34 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         completed=follower.done,
         cusps=follower.cusps,
         rejected_nmea=stack.receiver.rejected,
+        halted_reason=halted[0] if halted else None,
+        halted_message=halted[1] if halted else None,
     )
+
+
+def _supervise(
+    supervisor: SafetySupervisor, stack: TrackingStack, watch: PathWatch, t: float
+) -> tuple[str, str] | None:
+    """One supervised control period: the path error and (with a field) the geofence; the halt, if any."""
+    if not stack.estimator.valid:
+        return None
+    state = stack.pose(t)
+    inputs = SafetyInputs(
+        fix_quality=supervisor.config.required_fix_quality,  # the stack's own gate handles the fix
+        last_fix_time=t,
+        last_link_time=t,
+        last_loop_tick=t,
+        position=(state.x, state.y),
+        heading_rad=state.yaw,
+        speed_mps=stack.command.speed,
+        curvature=math.tan(state.steer) / stack.params.wheelbase,
+        path_error=watch.error(stack.follower, state, t) if stack.autonomous(t) else None,
+        braking_path=braking_path(
+            stack.follower, state, braking_distance(stack.command.speed, supervisor.config)
+        ),
+    )
+    decision = supervisor.update(t, inputs)
+    if not decision.halted:
+        return None
+    first = decision.findings[0]
+    return first.reason.value, first.message

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from onboard_agent.control.base import VehicleParams
+from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.gnss import GnssConfig, GnssEvent, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
 from protocol.geo import LocalFrame
@@ -80,6 +81,10 @@ class SimWorld:
         self.faults.gnss = state
         events = () if state == "fixed" else (GnssEvent(self.t, math.inf, state),)
         self._gnss.config = replace(self._gnss.config, events=events)
+
+    def inject(self, fault: SimFault) -> None:
+        """From now on the vehicle or its receiver disagrees with the controller's model (see ``faults``)."""
+        fault.apply(self.vehicle, self._gnss)
 
     def obstacle_distance(self) -> float | None:
         return self.faults.obstacle_m

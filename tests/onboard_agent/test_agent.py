@@ -8,6 +8,8 @@ from shapely.geometry import LineString, Point, mapping
 
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.motors import SimulatedDrives
+from onboard_agent.safety import Reason
+from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.world import SimWorld
 from protocol.geo import LocalFrame
 from protocol.messages import Command, CommandName, EventKind, MissionOrder, MissionState, plan_hash
@@ -219,3 +221,21 @@ def test_boundary_recording_and_manual_drive_with_dead_man_timeout():
     r = agent.on_command(cmd(CommandName.record_boundary_stop))
     assert r.accepted and len(r.data["points"]) > 50
     assert not agent.on_command(cmd(CommandName.record_boundary_stop)).accepted
+
+
+def test_a_steering_bias_stops_the_mower_off_the_path_with_an_alert_until_resumed():
+    agent, rec = make_agent()
+    agent.on_mission(make_order(length=30.0))
+    run(agent, 6)
+    agent.world.inject(SimFault("steering_bias", 20.0))
+    assert run(agent, 20, until=lambda: Reason.OFF_PATH in agent._decision.reasons)
+    alert = next(e for e in rec.events if e.kind == EventKind.alert and e.code == "off_path")
+    assert "off the plan" in alert.message
+    run(agent, 3)
+    assert agent.world.vehicle.v == pytest.approx(0.0, abs=0.01) and not agent.motors.status().blade_on
+    assert agent.mission.state == MissionState.running  # halted, the mission kept
+    # still off the plan: a resume does not move it
+    assert agent.on_command(cmd(CommandName.resume)).accepted
+    run(agent, 2)
+    assert agent.world.vehicle.v == pytest.approx(0.0, abs=0.01)
+    assert Reason.OFF_PATH in agent._decision.reasons

@@ -23,7 +23,7 @@ def test_simulate_end_to_end_writes_stats_and_a_track(tmp_path, capsys):
     plan = tmp_path / "plan.geojson"
     plan.write_text(json.dumps(paper_experiment_plan(length=10.0, n_lines=2)))
     out = tmp_path / "track.geojson"
-    code = main(["simulate", str(plan), "--local", "--controller", "zhou", "--seed", "3", "--out", str(out)])
+    code = main(["simulate", str(plan), "--local", "--controller", "lqr", "--seed", "3", "--out", str(out)])
     assert code == 0
     stats = json.loads(capsys.readouterr().out)
     assert stats.keys() >= KEYS and stats["completed"]

@@ -8,10 +8,10 @@ from dataclasses import replace
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from shapely.geometry import Polygon
+from shapely.geometry import MultiPolygon, Point, Polygon
 
 from onboard_agent.motors import SimulatedDrives
-from onboard_agent.safety import Action, Reason, SafetyConfig, SafetyInputs, SafetySupervisor
+from onboard_agent.safety import Action, PathError, Reason, SafetyConfig, SafetyInputs, SafetySupervisor
 
 PERIOD = 0.02
 FIELD = Polygon([(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)])  # the paper's field
@@ -338,3 +338,100 @@ def test_slowing_down_keeps_the_ratio_between_the_wheels():
     fl, fr, rl, rr = drives.status().wheel_speeds_mps
     assert max(fl, fr, rl, rr) == pytest.approx(0.5)
     assert fr / fl == pytest.approx(1.6 / 1.5) and rr / rl == pytest.approx(1.55 / 1.45)
+
+
+# -- the geofence: every exclusion zone at any size, the whole body outline, braking look-ahead -----------
+
+SQUARE = [(0, 0), (100, 0), (100, 100), (0, 100)]
+
+
+def tree(x: float, y: float, diameter: float) -> list[tuple[float, float]]:
+    return list(Point(x, y).buffer(diameter / 2.0, quad_segs=8).exterior.coords)
+
+
+@pytest.mark.parametrize("diameter", [0.3, 0.8, 3.0])
+def test_an_exclusion_zone_of_any_size_stops_a_body_that_touches_it(diameter):
+    field = Polygon(SQUARE, [tree(50.0, 50.0, diameter)])
+    sup = SafetySupervisor(SafetyConfig(field_margin_m=0.5), field_polygon=field)
+    sup.update(0.0, healthy(0.0, position=(30.0, 50.0)))
+    # rear axle 1.5 m short of the tree, facing it: the default body reaches 2.2 m ahead, over the tree
+    decision = sup.update(0.1, healthy(0.1, position=(50.0 - diameter / 2 - 1.5, 50.0), heading_rad=0.0))
+    assert decision.reasons == (Reason.OUTSIDE_FIELD,)
+    assert "exclusion zone" in decision.message
+    # beside the tree with 10 cm to spare on the left: free
+    beside = healthy(0.2, position=(49.0, 50.0 - diameter / 2 - 1.3), heading_rad=0.0)
+    other = SafetySupervisor(SafetyConfig(field_margin_m=0.5), field_polygon=field)
+    assert not other.update(0.2, beside).halted
+
+
+def test_the_body_outline_is_a_parameter_in_the_vehicle_frame():
+    field = Polygon(SQUARE, [tree(50.0, 50.0, 0.3)])
+    pose = healthy(0.0, position=(48.0, 50.0), heading_rad=0.0)  # rear axle 1.85 m short of the tree
+    short = [(-0.3, -0.6), (1.5, -0.6), (1.5, 0.6), (-0.3, 0.6)]  # corners
+    assert not SafetySupervisor(field_polygon=field, body_outline=short).update(0.0, pose).halted
+    long = Polygon([(-0.3, -0.6), (2.0, -0.6), (2.0, 0.6), (-0.3, 0.6)])  # or a shapely Polygon
+    assert SafetySupervisor(field_polygon=field, body_outline=long).update(0.0, pose).halted
+    # a reverse-facing mower: the body trails, so the same pose facing west is clear of the tree
+    facing_away = replace(pose, heading_rad=math.pi)
+    assert not SafetySupervisor(field_polygon=field, body_outline=long).update(0.0, facing_away).halted
+    with pytest.raises(ValueError, match="body outline"):
+        SafetySupervisor(body_outline=[(0, 0), (1, 0)])
+
+
+def test_a_mower_stops_before_its_body_would_touch_a_zone_not_when_it_does():
+    field = Polygon(SQUARE, [tree(50.0, 50.0, 0.3)])
+    body = [(-0.3, -0.6), (1.1, -0.6), (1.1, 0.6), (-0.3, 0.6)]
+    # body front 0.5 m short of the tree: standing, nothing to fear; at 1.5 m/s it needs 1.4 m to stop
+    pose = healthy(0.0, position=(50.0 - 0.15 - 0.5 - 1.1, 50.0), heading_rad=0.0)
+    assert not SafetySupervisor(field_polygon=field, body_outline=body).update(0.0, pose).halted
+    fast = SafetySupervisor(field_polygon=field, body_outline=body).update(0.0, replace(pose, speed_mps=1.5))
+    assert fast.halted and "would touch an exclusion zone" in fast.message
+    # the tree 1 m ahead of the body and 0.5 m right of its axis: braking on a 3 m arc to the left misses it
+    ahead = replace(pose, position=(50.0 - 2.25, 50.5), speed_mps=1.5)
+    assert SafetySupervisor(field_polygon=field, body_outline=body).update(0.0, ahead).halted
+    away = replace(ahead, curvature=1 / 3.0)
+    assert not SafetySupervisor(field_polygon=field, body_outline=body).update(0.0, away).halted
+    # in reverse towards it (heading away from it, speed negative)
+    back = replace(pose, position=(50.0 + 0.15 + 0.5 + 0.3, 50.0), heading_rad=0.0, speed_mps=-1.0)
+    assert SafetySupervisor(field_polygon=field, body_outline=body).update(0.0, back).halted
+
+
+def test_each_part_of_a_multi_part_field_keeps_its_margin_and_its_zones():
+    west = Polygon([(0, 0), (40, 0), (40, 40), (0, 40)], [tree(20.0, 20.0, 0.3)])
+    east = Polygon([(60, 0), (100, 0), (100, 40), (60, 40)], [tree(80.0, 20.0, 0.3)])
+    arrow = [(0, -0.5), (1, 0), (0, 0.5)]
+    for x in (19.5, 79.5):
+        sup = SafetySupervisor(field_polygon=MultiPolygon([west, east]), body_outline=arrow)
+        assert sup.update(0.0, healthy(0.0, position=(x, 20.0), heading_rad=0.0)).halted
+    sup = SafetySupervisor(field_polygon=MultiPolygon([west, east]), body_outline=arrow)
+    assert sup.update(0.0, healthy(0.0, position=(39.9, 20.0), heading_rad=math.pi / 2)).reasons == ()
+    assert sup.update(0.1, healthy(0.1, position=(50.0, 20.0), heading_rad=math.pi / 2)).halted
+
+
+# -- off the path --------------------------------------------------------------------------------------
+
+
+def test_off_path_halts_past_the_cross_track_or_heading_limit_and_resumes_once_back():
+    sup = supervisor()
+    on = PathError(cross_track_m=0.1, heading_rad=math.radians(5))
+    assert not sup.update(0.0, healthy(0.0, path_error=on)).halted
+    off = sup.update(0.02, healthy(0.02, path_error=PathError(cross_track_m=-0.35, heading_rad=0.0)))
+    assert off.halted and off.reasons == (Reason.OFF_PATH,) and off.raised == (Reason.OFF_PATH,)
+    assert "0.35 m off the plan on a work pass (limit 0.30 m)" in off.message
+    # still off: a resume is refused; back within the limits: still halted until the operator resumes
+    assert sup.resume() == (Reason.OFF_PATH,)
+    assert sup.update(0.04, healthy(0.04, path_error=on)).halted
+    assert sup.resume() == ()
+    assert not sup.update(0.06, healthy(0.06, path_error=on)).halted
+    # the heading alone
+    askew = sup.update(0.08, healthy(0.08, path_error=PathError(0.0, math.radians(30))))
+    assert askew.halted and "heading 30 deg off" in askew.message
+
+
+def test_turns_have_the_wider_stated_limits():
+    config = SafetyConfig()
+    assert (config.off_path_m, config.off_path_turn_m) == (0.3, 1.0)
+    sup = supervisor()
+    assert not sup.update(0.0, healthy(0.0, path_error=PathError(0.5, math.radians(40), in_turn=True))).halted
+    sup = supervisor(off_path_turn_m=0.4)  # a tighter stated limit
+    assert sup.update(0.0, healthy(0.0, path_error=PathError(0.5, 0.0, in_turn=True))).halted

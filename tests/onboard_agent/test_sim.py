@@ -1,11 +1,13 @@
 import math
 
 import numpy as np
+import pytest
 from plan_fixtures import paper_experiment_plan, s_shift
 
 from onboard_agent.control.follower import PathFollower
 from onboard_agent.control.registry import make_controller
 from onboard_agent.plan import load_plan
+from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.metrics import settling_distance
 from onboard_agent.sim.runner import SimConfig, simulate
 from onboard_agent.sim.vehicle import VehicleSim
@@ -77,3 +79,37 @@ def test_settling_distance():
     dist = np.linspace(0, 10, 11)
     e = np.array([1.0, 0.5, 0.2, 0.06, 0.04, 0.03, 0.06, 0.02, 0.01, 0.0, 0.0])
     assert settling_distance(dist, e) == 7.0
+
+
+def test_a_steering_bias_that_drives_the_cutter_off_the_plan_halts_the_run():
+    plan = load_plan(paper_experiment_plan(length=20.0, n_lines=3), local=True)
+    clean = simulate(plan, make_controller("lqr"), SimConfig(seed=1))
+    assert clean.completed and clean.halted_reason is None
+    bias = SimFault("steering_bias", 20.0, at_s=5.0)
+    run = simulate(plan, make_controller("lqr"), SimConfig(seed=1, faults=(bias,)))
+    assert not run.completed and run.halted_reason == "off_path"
+    assert "off the plan" in run.halted_message
+    # it stopped on the first swath, as soon as the cutter was 0.3 m off (the real error was too)
+    assert run.duration_s < clean.duration_s / 2
+    crossed = run.t[np.abs(run.e) > 0.3]
+    assert len(crossed) and run.duration_s - crossed[0] < 5.0
+
+
+def test_the_vehicle_can_disagree_with_the_controllers_model():
+    def drive(**mismatch) -> VehicleSim:
+        v = VehicleSim(**mismatch)
+        for _ in range(400):  # 10 s at 1 m/s, steering straight ahead
+            v.step(0.0, 1.0, 0.025)
+        return v
+
+    exact = drive()
+    assert exact.y == 0.0 and exact.x == pytest.approx(9.5, abs=0.1)
+    assert drive(slip_long=0.05).x == pytest.approx(0.95 * exact.x, rel=1e-6)
+    assert drive(slip_lat=0.02).y == pytest.approx(-0.02 * exact.x, rel=0.02)  # slides to its right
+    assert drive(steer_bias=math.radians(1)).yaw > 0.05  # a left bias turns it left
+    # 1 deg of backlash: a command reversed by 0.8 deg does not reach the wheels at all
+    v = VehicleSim(backlash=math.radians(1.0))
+    for cmd in (math.radians(5), math.radians(4.2)):
+        for _ in range(200):
+            v.step(cmd, 0.0, 0.025)
+    assert math.degrees(v.steer) == pytest.approx(4.5, abs=0.01)
