@@ -82,6 +82,9 @@ class AgentConfig:
     state_dir: Path | None = None
     home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where the mower waits without a mission
     width_tolerance_m: float = 0.05
+    radar: str = "required"
+    """``required``: the mower halts while its radar is stale or missing; ``none``: it has no radar and
+    drives without one (an explicit choice, reported in every telemetry message)."""
     body_outline: BodyOutline | None = None
     """The body in the vehicle frame (x forward from the rear axle, y left, metres), what the geofence keeps
     in the field and out of every exclusion zone; default :func:`default_body_outline`."""
@@ -160,6 +163,7 @@ class MowerAgent:
     motors: MotorInterface
     world: Any = None  # SimWorld in simulation
     nmea_source: Any = None  # a reader with .read() -> bytes on the real machine
+    radar: Any = None  # a RadarDriver on the real machine (the simulated world has its own)
     clock: Callable[[], float] = time.time
     publish_telemetry: Callable[[Telemetry], None] = lambda t: None
     publish_event: Callable[[Event], None] = lambda e: None
@@ -172,7 +176,11 @@ class MowerAgent:
         self.kin = AckermannGeometry()
         # the geofence watches the whole body outline at the rear axle's pose (and along its braking arc)
         self.safety = SafetySupervisor(
-            SafetyConfig(link_timeout_s=c.link_timeout_s, loop_period_s=1.0 / c.control_hz),
+            SafetyConfig(
+                link_timeout_s=c.link_timeout_s,
+                loop_period_s=1.0 / c.control_hz,
+                radar_timeout_s=None if c.radar == "none" else SafetyConfig.radar_timeout_s,
+            ),
             body_outline=c.body_outline if c.body_outline is not None else default_body_outline(c),
         )
         self.power = PowerSystem()
@@ -447,11 +455,12 @@ class MowerAgent:
         if running and rear_pose:
             state = m.stack.pose(t)
             ahead = braking_path(m.stack.follower, state, braking_distance(speed, self.safety.config))
+        obstacle, last_radar = self._radar_reading(t, m)
         inputs = SafetyInputs(
             fix_quality=fix.quality if fix else 0,
             last_fix_time=fix.t if fix and fix.quality in (4, 5) else None,
-            obstacle_distance_m=self.world.obstacle_distance() if self.world is not None else None,
-            last_radar_time=t if self.world is not None else None,  # the simulated radar always answers
+            obstacle_distance_m=obstacle,
+            last_radar_time=last_radar,
             last_link_time=last_link,
             last_loop_tick=self._last_tick if self._last_tick is not None else t,
             position=rear_pose[:2] if rear_pose and running else None,
@@ -523,6 +532,28 @@ class MowerAgent:
         if t - self._last_save >= 2.0 and self.mission is not None:
             self._last_save = t
             self._save()
+
+    @property
+    def radar_source(self) -> str:
+        """What watches for obstacles: ``ars408``, ``sim``, ``none`` (left out by setting) or ``missing``."""
+        if self.config.radar == "none":
+            return "none"
+        if self.radar is not None:
+            return "ars408"
+        return "sim" if self.world is not None else "missing"
+
+    def _radar_reading(self, t: float, m: MissionRun | None) -> tuple[float | None, float | None]:
+        """Nearest obstacle in the corridor of travel and the time of the radar's last scan (agent clock)."""
+        if self.radar is not None:
+            if m is not None and m.state == MissionState.running:
+                direction = m.stack.follower.path.direction
+            else:
+                direction = -1 if self.manual is not None and self.manual.speed < 0 else 1
+            age = self.radar.last_scan_age()
+            return self.radar.nearest(direction), (t - age if math.isfinite(age) else None)
+        if self.world is not None:
+            return self.world.obstacle_distance(), t  # the simulated radar always answers
+        return None, None
 
     def _rear_pose(self, m: MissionRun | None) -> tuple[float, float, float] | None:
         """Rear axle centre and yaw in the mission frame, from the estimator."""
@@ -596,6 +627,7 @@ class MowerAgent:
             cross_track_m=st.cross_track_m if st else None,
             cut_width_m=self.config.cut_width_m,
             safety=self._safety_text(),
+            radar=self.radar_source,
         )
         self._seq += 1
         self.publish_telemetry(tel)

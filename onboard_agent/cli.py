@@ -69,6 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gps", help="NMEA source: tcp://HOST:PORT or a serial device[@baud]")
     run.add_argument("--can", help="CAN channel of the drives, e.g. socketcan:can0")
     run.add_argument(
+        "--radar",
+        help="CAN channel of the ARS408 radars (e.g. socketcan:can1), or 'none' for a mower without radar "
+        "(reported in telemetry); without it the real agent halts on radar_stale",
+    )
+    run.add_argument(
         "--time-scale",
         type=_positive,
         default=1.0,
@@ -189,6 +194,13 @@ def run_main(args: argparse.Namespace) -> int:
         return _fail(f"--id {args.id!r}: use letters, digits, '-', '_' or '.' (at most 64)")
     if not args.zenoh.startswith("tcp/"):
         return _fail(f"--zenoh {args.zenoh!r}: expected tcp/HOST:PORT")
+    if args.radar not in (None, "none"):
+        from onboard_agent.motors.can_drives import parse_channel
+
+        try:
+            parse_channel(args.radar)
+        except ValueError as exc:
+            return _fail(f"--radar: {exc}")
     try:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:
@@ -209,6 +221,7 @@ def run_main(args: argparse.Namespace) -> int:
             cut_width_m=args.cut_width,
             seed=args.seed,
             link_loss_policy=args.link_loss,
+            radar=args.radar,
         )
     )
 

@@ -36,6 +36,7 @@ class RunOptions:
     cut_width_m: float = 1.2
     seed: int = 0
     link_loss_policy: str = "halt"
+    radar: str | None = None  # CAN channel of the ARS408 radars, or "none" for a mower without radar
 
 
 def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
@@ -45,13 +46,22 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         home=opts.home,
         cut_width_m=opts.cut_width_m,
         link_loss_policy=opts.link_loss_policy,
+        radar="none" if opts.radar == "none" else "required",
     )
+    radar = None
+    if opts.radar not in (None, "none"):
+        from onboard_agent.radar.driver import RadarDriver
+
+        radar = RadarDriver(opts.radar)
+        radar.start()
+    elif opts.radar is None and not opts.sim:
+        log.warning("no --radar: the mower halts on radar_stale (--radar none drives without one)")
     if opts.sim:
         from onboard_agent.motors import SimulatedDrives
         from onboard_agent.sim.world import SimWorld
 
         world = SimWorld(frame=LocalFrame(*opts.home), seed=opts.seed)
-        agent = MowerAgent(config, motors=SimulatedDrives(), world=world)
+        agent = MowerAgent(config, motors=SimulatedDrives(), world=world, radar=radar)
     else:
         if not opts.gps or not opts.can:
             raise SystemExit("mower-agent run: the real agent needs --gps and --can (or use --sim)")
@@ -60,7 +70,7 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
 
         motors = CanDrives(opts.can)
         motors.start()
-        agent = MowerAgent(config, motors=motors, nmea_source=open_source(opts.gps))
+        agent = MowerAgent(config, motors=motors, nmea_source=open_source(opts.gps), radar=radar)
     link = AgentLink(
         opts.mower_id,
         opts.zenoh,
@@ -140,4 +150,6 @@ def run(opts: RunOptions) -> int:
             agent._save()
         link.close()
         agent.motors.close()
+        if agent.radar is not None:
+            agent.radar.close()
     return 0

@@ -101,6 +101,7 @@ class Telemetry(_Msg):
     cut_width_m: float | None = None
     safety: str | None = None  # why the mower is halted, if it is
     replayed: bool = False  # sent after a link outage
+    radar: str | None = None  # ars408 | sim | none (left out by an explicit setting) | missing (halts)
 
 
 class EventKind(StrEnum):

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from plan_fixtures import paper_experiment_plan
 from shapely.geometry import LineString, Point, mapping
 
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.motors import SimulatedDrives
+from onboard_agent.radar.driver import RadarDriver
+from onboard_agent.radar.emulator import RadarEmulator
 from onboard_agent.safety import Reason
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.world import SimWorld
@@ -239,3 +243,56 @@ def test_a_steering_bias_stops_the_mower_off_the_path_with_an_alert_until_resume
     run(agent, 2)
     assert agent.world.vehicle.v == pytest.approx(0.0, abs=0.01)
     assert Reason.OFF_PATH in agent._decision.reasons
+
+
+def test_the_radar_on_can_stops_the_mower_for_an_obstacle_and_when_it_goes_silent():
+    channel = "agent-radar-test"
+    with RadarEmulator(channel) as emu, RadarDriver(f"virtual:{channel}") as radar:
+        rec = Recorder()
+        agent = MowerAgent(
+            AgentConfig(mower_id="m1", home=ORIGIN),
+            motors=SimulatedDrives(),
+            world=SimWorld(frame=LocalFrame(*ORIGIN), seed=1),
+            radar=radar,
+            publish_telemetry=rec.telemetry.append,
+            publish_event=rec.events.append,
+            link_age=rec.link_age,
+        )
+        rec.agent = agent
+        agent.on_mission(make_order(length=30.0))
+        assert run_wall(agent, 8.0, until=lambda: _speed(agent) > 1.0)
+        assert rec.telemetry[-1].radar == "ars408"
+        emu.set_objects(0, [(1.5, 0.3)])  # 1.5 m ahead of the front radar, in the corridor
+        assert run_wall(agent, 3.0, until=lambda: Reason.OBSTACLE in agent._decision.reasons)
+        assert any(e.kind == EventKind.alert and e.code == "obstacle" for e in rec.events)
+        emu.set_objects(0, [])
+        assert run_wall(agent, 5.0, until=lambda: _speed(agent) > 0.3)  # gone: drives on by itself
+        emu.silence(1)  # the rear radar goes quiet: blind behind, so the mower stops
+        assert run_wall(agent, 3.0, until=lambda: Reason.RADAR_STALE in agent._decision.reasons)
+        run(agent, 0.1)
+        assert _speed(agent) == 0.0
+
+
+def test_a_real_mower_without_radar_halts_unless_it_is_left_out_explicitly():
+    for setting, source, blind in (("required", "missing", True), ("none", "none", False)):
+        rec = Recorder()
+        agent = MowerAgent(
+            AgentConfig(mower_id="m1", home=ORIGIN, radar=setting),
+            motors=SimulatedDrives(),
+            publish_telemetry=rec.telemetry.append,
+        )
+        rec.agent = agent
+        run(agent, 1.0)
+        assert agent.radar_source == source
+        assert (Reason.RADAR_STALE in agent._decision.reasons) is blind
+
+
+def run_wall(agent, seconds, until):
+    """Tick in real time (the radar's frames come from a thread on the wall clock)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        agent.tick(DT)
+        if until():
+            return True
+        time.sleep(DT)
+    return False
