@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from shapely.geometry import LineString, Point, Polygon, shape
+from shapely.geometry import LineString, Polygon, shape
 
 from onboard_agent.control.base import VehicleParams
 from onboard_agent.control.follower import Command as DriveCommand
@@ -43,6 +43,7 @@ from onboard_agent.safety import (
     SafetyInputs,
     SafetySupervisor,
     braking_distance,
+    deck_outline,
 )
 from protocol.geo import LocalFrame
 from protocol.messages import (
@@ -98,7 +99,7 @@ def default_body_outline(config: AgentConfig) -> Polygon:
     reverse swath (the cutter stops W/2 inside it), and a rectangular deck's corners reach 7 cm past the disc
     where a swath passes a tree. A mower profile whose body outline the planner respects replaces it.
     """
-    return Point(config.cutter_offset_m, 0.0).buffer(config.cut_width_m / 2.0, quad_segs=16)
+    return deck_outline(config.cutter_offset_m, config.cut_width_m)
 
 
 class MissionRun:

@@ -59,7 +59,20 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="START:END:float|outage",
         help="RTK float or an outage between START and END seconds (repeatable)",
     )
-    sim.add_argument("--field", help="field GeoJSON for the missed fraction (default: the plan's 'field')")
+    sim.add_argument(
+        "--field",
+        help="field GeoJSON: the missed fraction is of it (default: the plan's 'field'), a plan whose "
+        "footprint leaves it or enters an exclusion zone is refused, and the geofence keeps the deck in it",
+    )
+    sim.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND:ARG@T",
+        help="the vehicle or receiver disagrees with the controller from T seconds on (repeatable): "
+        "steering_bias:DEG, steering_backlash:DEG, slip:FRACTION, lateral_slip:FRACTION, "
+        "latency_jitter:S, lever_arm:M, slope:DEG, wrong_fix:M",
+    )
     sim.add_argument("--out", help="write the driven track (GeoJSON, plan format) here")
 
     run = sub.add_parser("run", help="the real agent (needs the fleet link)")
@@ -104,7 +117,10 @@ def _fail(message: str) -> int:
 
 def simulate_main(args: argparse.Namespace) -> int:
     from onboard_agent.control.registry import make_controller
+    from onboard_agent.footprint import footprint_problem
     from onboard_agent.plan import PlanError, load_field, load_plan
+    from onboard_agent.safety import deck_outline
+    from onboard_agent.sim.faults import parse_fault
     from onboard_agent.sim.report import summarize, track_geojson
     from onboard_agent.sim.runner import SimConfig, initial_pose, simulate
 
@@ -120,11 +136,17 @@ def simulate_main(args: argparse.Namespace) -> int:
     except PlanError as exc:
         return _fail(str(exc))
 
+    if field is not None:
+        problem = footprint_problem(plan, field, args.cut_width)
+        if problem is not None:
+            return _fail(f"{args.plan}: the plan does not fit {args.field}: {problem}")
     try:
         events = tuple(_event(text) for text in args.gnss_event)
+        faults = tuple(parse_fault(text) for text in args.fault)
     except ValueError as exc:
         return _fail(str(exc))
-    cfg = SimConfig(speed=args.speed, seed=args.seed)
+    cfg = SimConfig(speed=args.speed, seed=args.seed, faults=faults, geofence_field=field)
+    cfg.body_outline = deck_outline(cfg.cutter_offset, args.cut_width)
     cfg.gnss = replace(
         cfg.gnss,
         rate_hz=args.gps_hz,

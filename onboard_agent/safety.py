@@ -557,6 +557,12 @@ BodyOutline = Polygon | Sequence[tuple[float, float]]
 """A body outline in the vehicle frame: x forward from the rear axle, y left, metres."""
 
 
+def deck_outline(cutter_offset_m: float, cut_width_m: float) -> Polygon:
+    """The cutting deck as the planner keeps it in the field and out of every zone: a disc of half the
+    cutting width around the cutter centre, ``cutter_offset_m`` ahead of the rear axle."""
+    return Point(cutter_offset_m, 0.0).buffer(cut_width_m / 2.0, quad_segs=16)
+
+
 def body_polygon(outline: BodyOutline | None, config: SafetyConfig) -> Polygon:
     """The outline as a valid polygon; ``None``: the rectangle of the config's ``footprint_*``."""
     if outline is None:

@@ -79,6 +79,8 @@ def summarize(
         "wall_time_s": round(run.wall_s, 3),
         "real_time_factor": round(run.duration_s / run.wall_s, 1) if run.wall_s > 0 else None,
         "completed": run.completed,
+        "halted_reason": None if run.completed else run.halted_reason or "timeout",
+        "halted_message": run.halted_message,
         "cusps": run.cusps,
         "distance_m": round(float(run.dist[-1]) if len(run.dist) else 0.0, 2),
         "settle_window_s": settle_s,

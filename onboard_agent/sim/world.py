@@ -40,6 +40,7 @@ class SimWorld:
     def __post_init__(self) -> None:
         self.vehicle = VehicleSim(params=self.params, cutter_offset=self.cutter_offset)
         self._rng = np.random.default_rng(self.seed)
+        self._jitter_rng = np.random.default_rng([self.seed, 1])
         self._gnss = GnssSim(self.gnss_config, self.frame, self._rng)
         self._pending: deque[tuple[float, bytes]] = deque()
         self.t = 0.0
@@ -67,7 +68,11 @@ class SimWorld:
             if self.t >= self._next_epoch - 1e-9:
                 self._next_epoch += period
                 data = self._gnss.measure(self.t, self.vehicle)
-                self._pending.append((self.t + self.gnss_config.latency_s, data))
+                jitter = self._gnss.config.latency_jitter_s
+                delay = self.gnss_config.latency_s + (
+                    self._jitter_rng.uniform(-jitter, jitter) if jitter else 0.0
+                )
+                self._pending.append((self.t + max(delay, 0.0), data))
             while self._pending and self._pending[0][0] <= self.t + 1e-9:
                 out += self._pending.popleft()[1]
             self.vehicle.step(steer, speed, step)

@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 from plan_fixtures import paper_experiment_plan, to_wgs84
+from shapely.geometry import LineString, Point, Polygon, mapping
 
 from onboard_agent.cli import main
 
@@ -68,3 +69,43 @@ def test_run_refuses_bad_arguments_clearly(capsys):
     assert "--id" in capsys.readouterr().err
     assert main(["run", "--id", "m1", "--sim", "--zenoh", "udp/1.2.3.4:7447"]) == 2
     assert "tcp/HOST:PORT" in capsys.readouterr().err
+
+
+def _plan_and_field(tmp_path, hole=None):
+    doc = paper_experiment_plan(length=20.0, n_lines=3)
+    doc.pop("start", None)
+    path = LineString([p for f in doc["features"] for p in f["geometry"]["coordinates"]])
+    field = path.buffer(4.0)
+    if hole is not None:
+        field = Polygon(field.exterior, [hole])
+    doc.pop("field", None)
+    plan, field_file = tmp_path / "plan.geojson", tmp_path / "field.geojson"
+    plan.write_text(json.dumps(doc))
+    field_file.write_text(json.dumps(mapping(field)))
+    return str(plan), str(field_file)
+
+
+def test_simulate_reports_why_a_fault_halted_it(tmp_path, capsys):
+    plan, field = _plan_and_field(tmp_path)
+    assert main(["simulate", plan, "--local", "--field", field]) == 0
+    clean = json.loads(capsys.readouterr().out)
+    assert clean["completed"] and clean["halted_reason"] is None
+    assert main(["simulate", plan, "--local", "--field", field, "--fault", "steering_bias:20@5"]) == 0
+    biased = json.loads(capsys.readouterr().out)
+    assert not biased["completed"] and biased["halted_reason"] == "off_path"
+    for bad in ("steering_bias", "wobble:3@1", "slip:2", "steering_bias:3@-1", "slip:0.1@soon"):
+        assert main(["simulate", plan, "--local", "--fault", bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "--fault" in err and len(err.splitlines()) == 1
+
+
+def test_simulate_refuses_a_plan_that_crosses_a_zone_or_leaves_the_field(tmp_path, capsys):
+    tree = list(Point(0.0, 10.0).buffer(0.15).exterior.coords)  # on the first line
+    plan, field = _plan_and_field(tmp_path, hole=tree)
+    assert main(["simulate", plan, "--local", "--field", field]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "enters the exclusion zone at 0.0, 10.0" in err and len(err.splitlines()) == 1
+    small = tmp_path / "small.geojson"
+    small.write_text(json.dumps(mapping(Polygon([(-2, -2), (10, -2), (10, 15), (-2, 15)]))))
+    assert main(["simulate", plan, "--local", "--field", str(small)]) == 2
+    assert "leaves the field by" in capsys.readouterr().err
