@@ -68,7 +68,20 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="START:END:float|outage",
         help="RTK float or an outage between START and END seconds (repeatable)",
     )
-    sim.add_argument("--field", help="field GeoJSON for the missed fraction (default: the plan's 'field')")
+    sim.add_argument(
+        "--field",
+        help="field GeoJSON: the missed fraction is of it (default: the plan's 'field'), a plan whose "
+        "footprint leaves it or enters an exclusion zone is refused, and the geofence keeps the deck in it",
+    )
+    sim.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND:ARG@T",
+        help="the vehicle or receiver disagrees with the controller from T seconds on (repeatable): "
+        "steering_bias:DEG, steering_backlash:DEG, slip:FRACTION, lateral_slip:FRACTION, "
+        "latency_jitter:S, lever_arm:M, slope:DEG, wrong_fix:M",
+    )
     sim.add_argument("--out", help="write the driven track (GeoJSON, plan format) here")
 
     run = sub.add_parser("run", help="the real agent (needs the fleet link)")
@@ -77,6 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--zenoh", default="tcp/127.0.0.1:7447")
     run.add_argument("--gps", help="NMEA source: tcp://HOST:PORT or a serial device[@baud]")
     run.add_argument("--can", help="CAN channel of the drives, e.g. socketcan:can0")
+    run.add_argument(
+        "--radar",
+        help="CAN channel of the ARS408 radars (e.g. socketcan:can1), or 'none' for a mower without radar "
+        "(reported in telemetry); without it the real agent halts on radar_stale",
+    )
     run.add_argument(
         "--time-scale",
         type=_positive,
@@ -114,7 +132,10 @@ def _fail(message: str) -> int:
 
 def simulate_main(args: argparse.Namespace) -> int:
     from onboard_agent.control.registry import make_controller
+    from onboard_agent.footprint import footprint_problem
     from onboard_agent.plan import PlanError, load_field, load_plan
+    from onboard_agent.safety import deck_outline
+    from onboard_agent.sim.faults import parse_fault
     from onboard_agent.sim.report import summarize, track_geojson
     from onboard_agent.sim.runner import SimConfig, initial_pose, simulate
 
@@ -130,10 +151,6 @@ def simulate_main(args: argparse.Namespace) -> int:
     except PlanError as exc:
         return _fail(str(exc))
 
-    try:
-        events = tuple(_event(text) for text in args.gnss_event)
-    except ValueError as exc:
-        return _fail(str(exc))
     from onboard_agent.control.base import VehicleParams
     from protocol.vehicle import ProfileError, load_vehicle
 
@@ -141,12 +158,25 @@ def simulate_main(args: argparse.Namespace) -> int:
         vehicle = load_vehicle(args.config)
     except ProfileError as exc:
         return _fail(str(exc))
+    cut_width = args.cut_width if args.cut_width is not None else vehicle.cut_width_m
+    if field is not None:
+        problem = footprint_problem(plan, field, cut_width)
+        if problem is not None:
+            return _fail(f"{args.plan}: the plan does not fit {args.field}: {problem}")
+    try:
+        events = tuple(_event(text) for text in args.gnss_event)
+        faults = tuple(parse_fault(text) for text in args.fault)
+    except ValueError as exc:
+        return _fail(str(exc))
     cfg = SimConfig(
         speed=args.speed,
         seed=args.seed,
         vehicle=VehicleParams.of(vehicle),
         cutter_offset=vehicle.cutter_offset_m,
+        faults=faults,
+        geofence_field=field,
     )
+    cfg.body_outline = deck_outline(cfg.cutter_offset, cut_width)
     cfg.gnss = replace(
         cfg.gnss,
         rate_hz=args.gps_hz,
@@ -162,7 +192,6 @@ def simulate_main(args: argparse.Namespace) -> int:
     controller = make_controller(args.controller, cfg.vehicle, cfg.control_dt)
     run = simulate(plan, controller, cfg)
     stats = {"controller": args.controller, "seed": args.seed}
-    cut_width = args.cut_width if args.cut_width is not None else vehicle.cut_width_m
     stats.update(summarize(run, plan, cut_width=cut_width, settle_s=args.settle_s, field=field))
     if start is None:
         stats["start_pose"] = [round(v, 4) for v in initial_pose(plan)]
@@ -221,6 +250,13 @@ def run_main(args: argparse.Namespace) -> int:
         return _fail(
             f"--zenoh {args.zenoh!r}: TLS needs MOWER_ZENOH_TLS_ROOT_CA (the router's CA certificate)"
         )
+    if args.radar not in (None, "none"):
+        from onboard_agent.motors.can_drives import parse_channel
+
+        try:
+            parse_channel(args.radar)
+        except ValueError as exc:
+            return _fail(f"--radar: {exc}")
     try:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:
@@ -248,6 +284,7 @@ def run_main(args: argparse.Namespace) -> int:
             vehicle=vehicle,
             seed=args.seed,
             link_loss_policy=args.link_loss,
+            radar=args.radar,
         )
     )
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from onboard_agent.control.base import VehicleParams
+from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.gnss import GnssConfig, GnssEvent, GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
 from protocol.geo import LocalFrame
@@ -41,6 +42,7 @@ class SimWorld:
         self.cutter_offset = self.profile.cutter_offset_m
         self.vehicle = VehicleSim(params=self.params, cutter_offset=self.cutter_offset)
         self._rng = np.random.default_rng(self.seed)
+        self._jitter_rng = np.random.default_rng([self.seed, 1])
         self._gnss = GnssSim(self.gnss_config, self.frame, self._rng)
         self._pending: deque[tuple[float, bytes]] = deque()
         self.t = 0.0
@@ -68,7 +70,11 @@ class SimWorld:
             if self.t >= self._next_epoch - 1e-9:
                 self._next_epoch += period
                 data = self._gnss.measure(self.t, self.vehicle)
-                self._pending.append((self.t + self.gnss_config.latency_s, data))
+                jitter = self._gnss.config.latency_jitter_s
+                delay = self.gnss_config.latency_s + (
+                    self._jitter_rng.uniform(-jitter, jitter) if jitter else 0.0
+                )
+                self._pending.append((self.t + max(delay, 0.0), data))
             while self._pending and self._pending[0][0] <= self.t + 1e-9:
                 out += self._pending.popleft()[1]
             self.vehicle.step(steer, speed, step)
@@ -82,6 +88,10 @@ class SimWorld:
         self.faults.gnss = state
         events = () if state == "fixed" else (GnssEvent(self.t, math.inf, state),)
         self._gnss.config = replace(self._gnss.config, events=events)
+
+    def inject(self, fault: SimFault) -> None:
+        """From now on the vehicle or its receiver disagrees with the controller's model (see ``faults``)."""
+        fault.apply(self.vehicle, self._gnss)
 
     def obstacle_distance(self) -> float | None:
         return self.faults.obstacle_m
