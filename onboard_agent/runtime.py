@@ -19,8 +19,8 @@ from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.link import AgentLink
 from protocol.geo import LocalFrame
 from protocol.messages import Reply
-from protocol.zenoh_config import tls_files
 from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
+from protocol.zenoh_config import tls_files
 
 log = logging.getLogger("mower.runtime")
 
