@@ -37,6 +37,10 @@ export const ALERT_TEXTS: Record<string, AlertText> = {
     title: "Obstacle",
     text: "Something is in the mower's way and it has stopped; it goes on by itself when the way is clear.",
   },
+  off_path: {
+    title: "Off its path",
+    text: "The mower drifted too far from its planned path and has stopped; check what pushed it off, then resume the mission once it is back on its line.",
+  },
   radar_stale: {
     title: "Obstacle sensor silent",
     text: "The obstacle sensor stopped reporting, so the mower cannot see ahead and has stopped; it goes on when the sensor reports again.",
