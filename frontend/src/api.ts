@@ -2,6 +2,7 @@
 
 import type {
   AlertRecord,
+  CommandReply,
   ExportFormat,
   FeatureCollection,
   Field,
@@ -11,6 +12,7 @@ import type {
   ImportPreview,
   Mission,
   Mower,
+  MowerCommand,
   Plan,
   PlanParams,
   Role,
@@ -192,6 +194,14 @@ export class Api {
   /** null when the server has no fleet service. */
   listMowers(): Promise<Mower[] | null> {
     return orNullWhenMissing(this.call<Mower[]>("GET", "/mowers"));
+  }
+  /** A remote command; the server audits it and answers 409 with the mower's reason if it refuses. */
+  commandMower(id: string, body: MowerCommand): Promise<CommandReply> {
+    return this.call<CommandReply>("POST", `/mowers/${encodeURIComponent(id)}/commands`, { json: body });
+  }
+  /** Ends boundary recording on the mower and makes a field of the loop it drove. */
+  stopRecording(id: string, name: string): Promise<Field> {
+    return this.call<Field>("POST", `/mowers/${encodeURIComponent(id)}/record-boundary/stop`, { json: { name } });
   }
   approveMower(id: string): Promise<Mower> {
     return this.call<Mower>("POST", `/mowers/${encodeURIComponent(id)}/approve`);

@@ -2,7 +2,7 @@
 
 import { Api } from "./api";
 import { allows, clearSession, type Session } from "./auth";
-import { AppState, type AppContext } from "./context";
+import { AppState, can, type AppContext } from "./context";
 import { h } from "./dom";
 import { EventBus } from "./events";
 import { LiveFeed, type LiveStatus } from "./live";
@@ -12,6 +12,7 @@ import { createMap, parseLatLon } from "./map/map-view";
 import { MissionLayer } from "./map/mission-layer";
 import { PlanLayer } from "./map/plan-layer";
 import { AlertsBanner, alertKey } from "./panels/alerts-panel";
+import { ControlPanel, stopAllButton, stopChosenButton } from "./panels/control-panel";
 import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
@@ -82,6 +83,11 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     { id: "fleet", label: "Fleet", element: fleetPanel.element },
     { id: "missions", label: "Missions", element: missionsPanel.element },
   ];
+  if (allows(session.role, "operator")) {
+    const control = new ControlPanel(ctx, () => void fieldsPanel.load());
+    sections.splice(3, 0, { id: "control", label: "Control", element: control.element });
+    header.insertBefore(stopAllButton(ctx), header.querySelector(".spacer"));
+  }
   if (allows(session.role, "admin")) {
     const usersPanel = new UsersPanel(ctx);
     sections.push({ id: "users", label: "Users", element: usersPanel.element });
@@ -176,6 +182,7 @@ function gotoForm(ctx: AppContext): HTMLElement {
     h("button", { type: "button", testid: "fit-fields", title: "Show all fields", onclick: () => ctx.layers.fields.fit() }, "All fields"),
     h("button", { type: "button", testid: "fit-work", title: "Show all fields and mowers", onclick: () => fitWork(ctx) }, "All"),
     followButton(ctx),
+    can(ctx, "operator") ? stopChosenButton(ctx) : null,
   );
   form.addEventListener("submit", (e) => {
     e.preventDefault();

@@ -66,6 +66,21 @@ export interface FieldInput {
   geometry: FieldGeometry;
 }
 
+/** A remote command to one mower (POST /mowers/{id}/commands). */
+export interface MowerCommand {
+  command: "estop" | "estop_reset" | "deck_height" | "return_to_start" | "record_boundary_start" | "manual_drive";
+  deck_height_cm?: number;
+  speed_mps?: number;
+  steering_deg?: number;
+  duration_s?: number;
+}
+
+export interface CommandReply {
+  accepted: boolean;
+  reason: string;
+  data: Record<string, unknown>;
+}
+
 export type ImportFormat = "geojson" | "kml" | "kmz" | "shapefile" | "gpkg" | "gpx" | "nmea";
 
 /** One polygon of an uploaded boundary file, as the import would make it a field. */
