@@ -17,9 +17,12 @@ from pathlib import Path
 from typing import Any
 
 # GDAL's LIBKML driver would take KML files before the KML driver, and it reads ground overlays as polygons
-# and follows links; the plain KML driver reads Placemarks only. This must be set before GDAL registers them.
-os.environ["GDAL_SKIP"] = " ".join(filter(None, [os.environ.get("GDAL_SKIP", ""), "LIBKML"]))
+# and follows links; the plain KML driver reads Placemarks only. A VRT file names other files to read. This
+# must be set before GDAL registers its drivers; every file is also checked to be what its format says
+# before GDAL opens it (_check_content), so a file in disguise is refused even if the drivers are there.
+os.environ["GDAL_SKIP"] = " ".join(filter(None, [os.environ.get("GDAL_SKIP", ""), "LIBKML", "OGR_VRT"]))
 
+import defusedxml.ElementTree as SafeET
 import numpy as np
 import pyogrio
 import shapely
@@ -78,12 +81,41 @@ def _write(path: Path, raw: bytes) -> Path:
     return path
 
 
+SHAPEFILE_CODE = b"\x00\x00\x27\x0a"  # a .shp starts with the file code 9994, big-endian
+SQLITE_HEADER = b"SQLite format 3\x00"
+
+
+def _xml_root(raw: bytes) -> str:
+    try:
+        root = SafeET.fromstring(raw)  # entity tricks and malformed XML are refused here
+    except Exception as exc:  # defusedxml raises its own errors for entity tricks
+        raise GeometryError(f"file is not valid XML: {exc}") from exc
+    return str(root.tag).rsplit("}", 1)[-1]
+
+
+def _check_content(path: Path, fmt: str) -> Path:
+    """The file is what its format says, before GDAL (which would take any format it knows) opens it."""
+    head = path.read_bytes()
+    if fmt in ("kml", "kmz", "gpx"):
+        want = "gpx" if fmt == "gpx" else "kml"
+        root = _xml_root(head)
+        if root.lower() != want:
+            raise GeometryError(f"{path.name} is not {want.upper()}: its root element is <{root[:40]}>")
+    elif fmt == "shapefile" and not head.startswith(SHAPEFILE_CODE):
+        raise GeometryError(f"{path.name} is not a Shapefile .shp (it lacks the file code 9994)")
+    elif fmt == "gpkg" and not head.startswith(SQLITE_HEADER):
+        raise GeometryError("file is not a GeoPackage: it is not an SQLite database")
+    return path
+
+
 def _sources(raw: bytes, fmt: str, folder: Path) -> list[Path]:
     if fmt == "shapefile":
-        return _unzip(raw, folder, ".shp", "Shapefile (.shp)")
-    if fmt == "kmz":
-        return _unzip(raw, folder, ".kml", "KML document")
-    return [_write(folder / f"upload.{fmt}", raw)]
+        found = _unzip(raw, folder, ".shp", "Shapefile (.shp)")
+    elif fmt == "kmz":
+        found = _unzip(raw, folder, ".kml", "KML document")
+    else:
+        found = [_write(folder / f"upload.{fmt}", raw)]
+    return [_check_content(p, fmt) for p in found]
 
 
 def _transformer(crs: str | None, geoms: np.ndarray, where: str) -> Transformer | None:

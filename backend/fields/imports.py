@@ -12,6 +12,7 @@ import defusedxml.ElementTree as SafeET
 
 from backend.fields.features import FORMAT_LABELS, FileFeature
 from backend.fields.formats import parse_geojson_bytes, parse_nmea_bytes
+from backend.fields.gis import read_vector_file
 from backend.fields.validation import GeometryError, ValidField, validate_field_geometry
 
 FORMAT_ALIASES = {"shp": "shapefile", "zip": "shapefile", "geopackage": "gpkg", "json": "geojson"}
@@ -91,14 +92,7 @@ def read_features(raw: bytes, fmt: str) -> list[FileFeature]:
         return parse_geojson_bytes(raw)
     if fmt == "nmea":
         return parse_nmea_bytes(raw)
-    if fmt in XML_FORMATS:
-        try:
-            SafeET.fromstring(raw)  # entity tricks and malformed XML are refused before GDAL sees the file
-        except Exception as exc:
-            raise GeometryError(f"file is not valid XML: {exc}") from exc
-    from backend.fields import gis  # GDAL is loaded when a GIS file first comes in
-
-    return gis.read_vector_file(raw, fmt)
+    return read_vector_file(raw, fmt)
 
 
 def _candidate(index: int, feature: FileFeature, default_name: str) -> Candidate:

@@ -1,6 +1,8 @@
+import io
 import itertools
 import json
 import math
+import zipfile
 
 import pytest
 from pynmeagps import GET, NMEAMessage
@@ -121,6 +123,20 @@ def test_geojson_and_kml_round_trip(client, admin_headers):
     assert client.get(f"/api/v1/fields/{fid}/export?format=shp", headers=admin_headers).status_code == 422
 
 
+VRT = (
+    b"<OGRVRTDataSource><OGRVRTLayer name='x'><SrcDataSource>/etc/passwd</SrcDataSource>"
+    b"</OGRVRTLayer></OGRVRTDataSource>"
+)
+
+
+def zipped(members: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return buf.getvalue()
+
+
 @pytest.mark.parametrize(
     ("content", "fmt", "message"),
     [
@@ -145,6 +161,12 @@ def test_geojson_and_kml_round_trip(client, admin_headers):
         (b"whatever", "dwg", "format must be one of geojson, kml, kmz, shapefile, gpkg, gpx, nmea"),
         (b"\x89PNG\r\n\x1a\n", "", "file format not recognised"),
         (b"<html><body/></html>", "", "XML file is neither KML nor GPX"),
+        # a GDAL VRT names other files for GDAL to read: in disguise it is refused before GDAL opens it
+        (VRT, "kml", "KML file: upload.kml is not KML: its root element is <OGRVRTDataSource>"),
+        (VRT, "gpx", "GPX file: upload.gpx is not GPX"),
+        (zipped({"doc.kml": VRT}), "", "KMZ file: doc.kml is not KML"),
+        (zipped({"farm.shp": VRT, "farm.dbf": b""}), "", "farm.shp is not a Shapefile .shp"),
+        (zipped({"notes.txt": b"x"}), "shapefile", "zip archive holds no Shapefile (.shp) (it holds notes"),
     ],
 )
 def test_bad_files_are_named(client, admin_headers, content, fmt, message):

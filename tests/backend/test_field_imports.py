@@ -236,3 +236,13 @@ def _mercator_area(geometry: dict) -> float:
         return (r * math.radians(p[0]), r * math.log(math.tan(math.pi / 4 + math.radians(p[1]) / 2)))
 
     return Polygon([merc(p) for p in geometry["coordinates"][0]]).area
+
+
+def test_gdal_reads_kml_with_its_kml_driver_and_has_no_vrt():
+    import pyogrio
+
+    import backend.app  # noqa: F401  (what the server imports)
+
+    drivers = pyogrio.list_drivers()
+    assert "KML" in drivers and "GPKG" in drivers and "ESRI Shapefile" in drivers and "GPX" in drivers
+    assert "LIBKML" not in drivers and "OGR_VRT" not in drivers
