@@ -129,3 +129,45 @@ def test_manual_drive_moves_the_mower_only_while_the_dead_man_button_is_held(ui,
     page.wait_for_timeout(2000)
     assert math.dist(where(), stopped) < 0.3  # let go: it stays where it stopped
     assert ("admin", "sim-1", "accepted") in audited(backend[1], "command.manual_drive")
+
+
+def test_a_boundary_recorded_by_driving_a_loop_by_hand_becomes_a_field(ui, page, server, backend):
+    from protocol.geo import LocalFrame
+
+    frame = LocalFrame(HOME_LON, HOME_LAT)
+
+    def where() -> tuple[float, float]:
+        t = server.api("GET", "/mowers/sim-1").json()["telemetry"]
+        return frame.to_local(t["lon"], t["lat"])
+
+    ui.login("admin")
+    page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]").click()
+    page.get_by_test_id("record-start").click()
+    expect(page.get_by_test_id("control-notice")).to_contain_text("Recording")
+    page.get_by_test_id("manual-speed").fill("1")
+    page.get_by_test_id("manual-steer").fill("30")  # full lock: a circle of about the turning radius
+    start, far = where(), 0.0
+
+    def came_round() -> bool:
+        nonlocal far
+        d = math.dist(where(), start)
+        far = max(far, d)
+        return far > 4.0 and d < 1.0
+
+    deadman = page.get_by_test_id("deadman")
+    deadman.scroll_into_view_if_needed()
+    box = deadman.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    try:
+        wait_for(came_round, 90, "the mower to drive a full circle while the button is held")
+    finally:
+        page.mouse.up()
+    page.get_by_test_id("record-name").fill("Driven loop")
+    page.get_by_test_id("record-stop").click()
+    expect(page.get_by_test_id("control-notice")).to_contain_text("Field “Driven loop” made")
+    expect(ui.field_item("Driven loop")).to_be_visible()
+    [field] = [f for f in server.api("GET", "/fields").json() if f["name"] == "Driven loop"]
+    # a circle of diameter about the farthest the mower got from where it started
+    assert 0.5 * math.pi * (far / 2) ** 2 < field["area_m2"] < 1.5 * math.pi * (far / 2) ** 2
+    assert ("admin", "sim-1", "accepted") in audited(backend[1], "command.record_boundary_start")
