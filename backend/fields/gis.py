@@ -42,6 +42,8 @@ DRIVERS = {"kml": "KML", "kmz": "KML", "shapefile": "ESRI Shapefile", "gpkg": "G
 MAX_UNZIPPED_BYTES = 200 * 1024 * 1024
 WGS84 = CRS.from_epsg(4326)
 
+# GDAL's warnings about a file (an unclosed ring, a bad GeoPackage header): what matters is in the answer
+warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"pyogrio\.")
 pyogrio.set_gdal_config_options({"OGR_GEOMETRY_ACCEPT_UNCLOSED_RING": "NO", "GDAL_HTTP_TIMEOUT": "1"})
 
 
@@ -233,8 +235,7 @@ def _layers(path: Path, fmt: str) -> list[str]:
 
 def read_vector_file(raw: bytes, fmt: str) -> list[FileFeature]:
     """Every polygon of a KML, KMZ, zipped Shapefile, GeoPackage or GPX file (tracks made into boundaries)."""
-    with tempfile.TemporaryDirectory(prefix="mowfleet-import-") as tmp, warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # GDAL's warnings: what matters is in the answer
+    with tempfile.TemporaryDirectory(prefix="mowfleet-import-") as tmp:
         features: list[FileFeature] = []
         unreadable = 0
         for path in _sources(raw, fmt, Path(tmp)):
