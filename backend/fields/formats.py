@@ -133,15 +133,15 @@ def rtk_fixes_from_nmea(raw: bytes) -> list[tuple[float, float]]:
     return fixes
 
 
-def _close_loop(xy: list[tuple[float, float]]) -> list[tuple[float, float]]:
+def _close_loop(xy: list[tuple[float, float]], tolerance: float) -> list[tuple[float, float]]:
     """The first loop: the track up to where it first comes back nearest its start after having gone round.
 
     A driver who overshoots the start point, or goes round a second time, does not make the boundary cross
     itself. "Gone round" is having come within 10 % of the track's greatest distance from the start; "back" is
-    the nearest point of the first stretch that is then close to the start again (within
-    LOOP_CLOSE_TOLERANCE_M, or half that greatest distance on a loop too small for it)."""
+    the nearest point of the first stretch that is then close to the start again (within the closing
+    tolerance, or half that greatest distance on a loop too small for it)."""
     d = [math.dist(xy[0], p) for p in xy]
-    close = min(LOOP_CLOSE_TOLERANCE_M, 0.5 * max(d))
+    close = min(tolerance, 0.5 * max(d))
     away = next(i for i, di in enumerate(d) if di >= 0.9 * max(d))
     near = next((i for i in range(away, len(d)) if d[i] <= close), None)
     if near is None:  # it never came back: keep the nearest return, which boundary_from_track refuses
@@ -188,7 +188,7 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
     frame = LocalFrame(lon0, lat0)
     xy = frame.coords_to_local(points_lonlat)
     tolerance = _closing_tolerance(xy)
-    xy = _close_loop(xy)
+    xy = _close_loop(xy, tolerance)
     if len(set(xy)) < 3:
         raise GeometryError(
             f"recorded track has {len(set(xy))} distinct positions in its loop; a boundary needs a loop "
