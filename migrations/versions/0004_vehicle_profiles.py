@@ -1,7 +1,7 @@
 """vehicle profiles: announced by each mower, and named ones kept by admins
 
-Revision ID: 0003
-Revises: 0002
+Revision ID: 0004
+Revises: 0003
 """
 
 from collections.abc import Sequence
