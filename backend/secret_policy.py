@@ -1,4 +1,4 @@
-"""What `mowfleet serve` refuses to start with: secrets anyone could know.
+"""What `mowfleet serve` refuses to start with: secrets anyone could know (and TLS set up by halves).
 
 A signing key shorter than 32 bytes can be searched for; a key, admin password or Zenoh password that is
 written anywhere in the repository (an example, a test, an old default) is public. Both would let a
@@ -80,10 +80,26 @@ def committed(values: Iterable[str], root: Path = REPO_ROOT) -> set[str]:
     return found
 
 
+def tls_problems(settings: Settings) -> list[str]:
+    """A TLS fleet link configured by halves."""
+    try:
+        tls = settings.zenoh_tls()
+        if tls is not None:
+            tls.check()
+    except ValueError as exc:
+        return [f"{exc} (MOWFLEET_ZENOH_TLS_ROOT_CA, _CERT, _KEY)"]
+    endpoint = settings.zenoh_connect if settings.zenoh_mode == "client" else settings.zenoh_listen
+    if endpoint.startswith("tls/") and tls is None:
+        return [f"zenoh endpoint {endpoint} needs MOWFLEET_ZENOH_TLS_ROOT_CA (the router's CA certificate)"]
+    if settings.zenoh_mode == "peer" and endpoint.startswith("tls/") and tls is not None and not tls.cert:
+        return [f"listening on {endpoint} needs MOWFLEET_ZENOH_TLS_CERT and MOWFLEET_ZENOH_TLS_KEY"]
+    return []
+
+
 def problems(settings: Settings, root: Path = REPO_ROOT) -> list[str]:
     """What is wrong with the configured secrets, one line each (empty: fine). Unset secrets are fine:
     the server generates its own."""
-    out = []
+    out = tls_problems(settings)
     key, admin, zenoh = settings.secret_key, settings.admin_password, settings.zenoh_password
     if key and len(key.encode()) < MIN_SECRET_KEY_BYTES:
         out.append(

@@ -85,3 +85,11 @@ def test_a_copy_without_git_is_checked_by_reading_its_files(tmp_path):
         ["an-example-key-of-more-than-32-bytes", "the-deployment-s-own-generated-key-0123"], tmp_path
     )
     assert found == {"an-example-key-of-more-than-32-bytes"}  # the generated .env is not part of the code
+
+
+def test_serve_names_a_tls_fleet_link_set_up_by_halves(tmp_path):
+    done = serve(tmp_path, MOWFLEET_ZENOH_MODE="client", MOWFLEET_ZENOH_CONNECT="tls/127.0.0.1:7447")
+    assert done.returncode == 2 and "MOWFLEET_ZENOH_TLS_ROOT_CA" in done.stderr
+    done = serve(tmp_path, MOWFLEET_ZENOH_TLS_ROOT_CA=str(tmp_path / "missing-ca.pem"))
+    assert done.returncode == 2 and "is not a readable file" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1

@@ -117,6 +117,8 @@ def test_the_generated_secrets_fit_together_and_would_start_the_server(checkout,
     assert url.split("://", 1)[1].split("@")[0] == f"{db['POSTGRES_USER']}:{db['POSTGRES_PASSWORD']}"
     assert backend["MOWFLEET_ZENOH_PASSWORD"] == creds[backend["MOWFLEET_ZENOH_USER"]]
     for key, value in backend.items():
+        if "_TLS_" in key:  # the container's path of a mounted file, on this machine
+            value = str(_host_path("backend", value, checkout))
         monkeypatch.setenv(key, value)
     assert problems(Settings()) == []
     for name, svc in SERVICES.items():
