@@ -6,6 +6,7 @@ Screenshots go to test-artifacts/e2e/.
 
 from __future__ import annotations
 
+import os
 import re
 import secrets
 from collections.abc import Iterator
@@ -20,7 +21,9 @@ import pytest
 from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, BackendFailed, running_backend
 
 ARTIFACTS = REPO / "test-artifacts" / "e2e"
-ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
+# per run (`mowfleet serve` refuses committed passwords); kept in the environment because this module is
+# imported twice, as conftest and as tests.e2e.conftest, and both copies must agree
+ADMIN_PASSWORD = os.environ.setdefault("E2E_ADMIN_PASSWORD", secrets.token_urlsafe(18))
 PASSWORD = "password-e2e-1"
 VIEWPORT = {"width": 1400, "height": 900}
 

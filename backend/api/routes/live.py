@@ -51,8 +51,6 @@ async def live(ws: WebSocket) -> None:
         await ws.close(code=1013, reason="the fleet link is not running")
         return
     await ws.accept(subprotocol=accepted_protocol(ws))
-    guard = app.state.live_guard
-    watched = guard.watch(claims, user.role)
     client = fleet.hub.connect()
     mowers = ws.query_params.get("mowers")
     if mowers:
@@ -86,6 +84,9 @@ async def live(ws: WebSocket) -> None:
                 if isinstance(data, dict) and isinstance(data.get("mowers"), list):
                     client.mowers = {str(x) for x in data["mowers"]} or None
 
+    # from here on the token is checked again every second (a change since the check above included)
+    guard = app.state.live_guard
+    watched = guard.watch(claims, user.role)
     tasks = [asyncio.create_task(pump()), asyncio.create_task(listen())]
     tasks.append(asyncio.create_task(close_when_ended(ws, watched)))
     try:
