@@ -34,6 +34,7 @@ from onboard_agent.gps.receiver import GnssReceiver
 from onboard_agent.kinematics import AckermannGeometry
 from onboard_agent.motors import MotorInterface
 from onboard_agent.plan import Plan, PlanError, plan_from_geojson, rear_axle_plan
+from onboard_agent.plan_check import plan_refusals
 from onboard_agent.power import PowerSystem
 from onboard_agent.safety import Reason, SafetyConfig, SafetyInputs, SafetySupervisor
 from protocol.geo import LocalFrame
@@ -83,22 +84,6 @@ class AgentConfig:
     @property
     def cutter_offset_m(self) -> float:
         return self.vehicle.cutter_offset_m
-
-
-def plan_refusals(vehicle: VehicleProfile, order: MissionOrder) -> list[str]:
-    """The mower's own check of a plan (whatever the backend checked): its deck, its turns, and the body
-    the plan was checked for, which must hold this mower's body."""
-    stats = order.plan.get("stats") or {}
-    planned = stats.get("planned_turn_radius_m")
-    if not isinstance(planned, int | float):
-        planned = math.hypot(order.min_turn_radius_m, vehicle.cutter_offset_m)
-    out = vehicle.refusals(order.cut_width_m, float(planned))
-    if order.vehicle is not None and not (
-        order.vehicle.body().buffer(1e-6).contains(vehicle.body())
-        and abs(order.vehicle.cutter_offset_m - vehicle.cutter_offset_m) < 1e-6
-    ):
-        out.append("the plan was checked for another body outline or cutter offset than this mower's")
-    return out
 
 
 class MissionRun:
@@ -172,8 +157,8 @@ class MowerAgent:
         self.lock = threading.RLock()
         self.vehicle = c.vehicle  # the one profile: its body() is the outline in the vehicle frame
         self.kin = AckermannGeometry.of(c.vehicle)
-        # the leave-the-field guard watches the cutting deck around the cutter centre: the planner keeps the
-        # deck's footprint in the field (the body may overhang the boundary on the outer headland pass)
+        # the leave-the-field guard watches the cutting deck around the cutter centre; a plan made for this
+        # mower's profile keeps its whole body in the field (self.vehicle.body() is the outline)
         self.safety = SafetySupervisor(
             SafetyConfig(
                 link_timeout_s=c.link_timeout_s,
