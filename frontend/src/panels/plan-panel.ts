@@ -45,6 +45,7 @@ export class PlanPanel {
   private readonly vehicleInfo = h("p", { class: "muted", testid: "plan-vehicle-info" });
   private profiles: VehicleProfileRecord[] = [];
   private vehicleChosen = false;
+  private vehiclesKey = "";
   private readonly inputs = {
     vehicle: h("select", { testid: "plan-vehicle" }, h("option", { value: CUSTOM }, "Other (enter the numbers)")),
     cutWidth: h("input", { type: "number", testid: "plan-cut-width", min: 0.1, max: 20, step: 0.01, required: true }),
@@ -165,6 +166,10 @@ export class PlanPanel {
     const sel = this.inputs.vehicle;
     const keep = sel.value;
     const mowers = this.mowersWithProfile();
+    // the list is redrawn only when it changes: an open drop-down stays open while the fleet refreshes
+    const key = JSON.stringify([mowers.map((m) => [m.id, m.name, m.online, m.vehicle]), this.profiles]);
+    if (key === this.vehiclesKey) return;
+    this.vehiclesKey = key;
     replaceChildren(
       sel,
       ...mowers.map((m) => h("option", { value: `mower:${m.id}` }, `${m.name}${m.online ? "" : " (offline)"}`)),
