@@ -3,25 +3,26 @@
 :func:`fitted` (what :func:`~backend.planning.planner.plan_field` calls) does three things:
 
 - :func:`planning_region` takes the body's margin off the field before planning. The planner keeps the
-  deck (a disc of radius W/2 around the cutter) inside the region it plans; the body reaches further by
-  ``m = max(b - W/2, r_out - (R_c + W/2), (R_c - W/2) - r_in)``: ``b`` the body's half width, ``r_out`` and
-  ``r_in`` the farthest and nearest body points from the centre of the tightest turn (rear axle on R,
-  cutter on R_c = sqrt(R^2 + d^2)). Pieces of the field that the body cannot reach (behind a gap narrower
-  than the mower) are left out and reported.
+  deck (a disc of radius W/2 around the cutter) inside the region it plans; every point of the body lies
+  within ``rho`` of the cutter, whatever the pose, so a margin ``m = rho - W/2`` keeps the body in the
+  field on every path the planner may make. (Bounds from the steady turn alone, the body's half width and
+  its farthest point from the turn's centre, fall short by 0.1 to 0.2 m where a reverse S-shift or a
+  transit swings the body before it settles, and then the field must be planned twice.) Pieces of the
+  field that the body cannot reach (behind a gap narrower than the mower) are left out and reported.
 - :func:`sweep` sweeps the body along the plan, forward and in reverse, turns and transits included.
   The rear axle is the tractrix of the cutter path (the body pose a real drive has), the outline is placed
   at every pose and the convex hull of each two consecutive outlines is the area swept between them
   (exact on straights, where the body translates). Every hull must lie in the field and out of every
   exclusion zone (1 mm tolerance); the smallest distance from a hull to the boundary is the body
   clearance.
-- Where the body still reaches out (a reverse S-shift in the narrow wedge of a sharp corner swings the
-  body's end out further than on an arc), the margin grows by how far it reached and the deck's path is
-  planned again, at most :data:`MAX_ATTEMPTS` times; a plan that still fails is refused with the place
-  named. The stats then gain the sweep's figures, the hard constraints (:func:`metrics.check_constraints`),
-  the missed area of the whole field and its unmowed regions with the reason each is unmowed.
+- Should the body still reach out (by more than the tolerance: a plan made by hand, numerical dust), the
+  margin grows by how far it reached and the deck's path is planned again, at most :data:`MAX_ATTEMPTS`
+  times; a plan that still fails is refused with the place named. The stats then gain the sweep's
+  figures, the hard constraints (:func:`metrics.check_constraints`), the missed area of the whole field
+  and its unmowed regions with the reason each is unmowed.
 
-Without a body outline (a plan made from numbers alone) the body is the deck itself, a bar of the cutting
-width, and the check is the planner's own footprint constraint.
+Without a body outline (a plan made from numbers alone) the body is the deck itself, its disc swept
+exactly, as the planner's own footprint constraint does.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPolygon, Point, Polygon
+from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
@@ -59,15 +60,10 @@ def outline(params: PlanParams) -> np.ndarray:
 
 
 def body_margin(params: PlanParams) -> float:
-    """How much farther than the deck's W/2 the body reaches from the cutter's path, straight or turning."""
+    """How much farther than the deck's W/2 the body reaches from the cutter, in any pose."""
     pts = outline(params)
-    w2, d, r = params.cut_width_m / 2, params.reference_offset_m, params.min_turn_radius_m
-    rc = math.hypot(r, d)
-    half = float(np.abs(pts[:, 1]).max())
-    r_out = float(np.hypot(pts[:, 0], r + np.abs(pts[:, 1])).max())
-    body = Polygon(pts)
-    r_in = min(body.distance(Point(0.0, r)), body.distance(Point(0.0, -r)))
-    return max(0.0, half - w2, r_out - (rc + w2), (rc - w2) - r_in)
+    rho = float(np.hypot(pts[:, 0] - params.reference_offset_m, pts[:, 1]).max())
+    return max(0.0, rho - params.cut_width_m / 2)
 
 
 @dataclass
