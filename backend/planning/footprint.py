@@ -256,14 +256,16 @@ def unmowed_regions(
     pieces = sorted((g for g in polygons_of(missed) if g.area >= MIN_REGION_M2), key=lambda g: -g.area)
     cut_off = shapely.union_all(room.cut_off).buffer(room.margin + w) if room.cut_off else None
     band = whole.difference(whole.buffer(-(room.margin + TOLERANCE_M))) if room.margin > 0 else None
+    keep = room.margin + w / 2
     out = []
     for g in pieces[:MAX_REGIONS]:
         if cut_off is not None and g.intersection(cut_off).area > 0.5 * g.area:
             reason = (
-                f"behind a gap narrower than the mower: its body needs {2 * room.margin + w:.2f} m to pass"
+                f"behind a gap narrower than the mower: the cutter keeps {keep:.2f} m from every edge so "
+                "that the body stays inside, and cannot pass"
             )
         elif band is not None and g.intersection(band).area > 0.5 * g.area:
-            reason = f"along the edge: the body reaches {room.margin:.2f} m beyond the deck"
+            reason = f"along the edge: the cutter keeps {keep:.2f} m from it so that the body stays inside"
         else:
             reason = "not reached by the pattern (corners, line changes, narrow ends)"
         c = g.representative_point()
