@@ -49,6 +49,7 @@ MIN_REGION_M2 = 0.5  # unmowed pieces smaller than this are not listed
 MAX_REGIONS = 50
 MAX_ATTEMPTS = 3
 MARGIN_STEP_M = 0.02  # added to how far the body reached out, when the margin grows
+CHORD_SLACK_M = 0.005
 
 
 def outline(params: PlanParams) -> np.ndarray:
@@ -63,7 +64,9 @@ def body_margin(params: PlanParams) -> float:
     """How much farther than the deck's W/2 the body reaches from the cutter, in any pose."""
     pts = outline(params)
     rho = float(np.hypot(pts[:, 0] - params.reference_offset_m, pts[:, 1]).max())
-    return max(0.0, rho - params.cut_width_m / 2)
+    reach = rho - params.cut_width_m / 2
+    # the polygons of the offset field fall short of their arcs by up to a few millimetres
+    return reach + CHORD_SLACK_M if reach > TOLERANCE_M else 0.0
 
 
 @dataclass
