@@ -35,6 +35,7 @@ from onboard_agent.gps.receiver import GnssReceiver
 from onboard_agent.kinematics import AckermannGeometry
 from onboard_agent.motors import MotorInterface
 from onboard_agent.plan import Plan, PlanError, plan_from_geojson, rear_axle_plan
+from onboard_agent.plan_check import plan_refusals
 from onboard_agent.power import PowerAlert, PowerSystem
 from onboard_agent.safety import (
     BodyOutline,
@@ -113,29 +114,12 @@ class AgentConfig:
         return self.vehicle.cutter_offset_m
 
 
-def plan_refusals(vehicle: VehicleProfile, order: MissionOrder) -> list[str]:
-    """The mower's own check of a plan (whatever the backend checked): its deck, its turns, and the body
-    the plan was checked for, which must hold this mower's body."""
-    stats = order.plan.get("stats") or {}
-    planned = stats.get("planned_turn_radius_m")
-    if not isinstance(planned, int | float):
-        planned = math.hypot(order.min_turn_radius_m, vehicle.cutter_offset_m)
-    out = vehicle.refusals(order.cut_width_m, float(planned))
-    if order.vehicle is not None and not (
-        order.vehicle.body().buffer(1e-6).contains(vehicle.body())
-        and abs(order.vehicle.cutter_offset_m - vehicle.cutter_offset_m) < 1e-6
-    ):
-        out.append("the plan was checked for another body outline or cutter offset than this mower's")
-    return out
-
-
 def default_body_outline(config: AgentConfig) -> Polygon:
     """The cutting deck as the planner keeps it in the field and out of every zone: a disc of half the
     cutting width around the cutter centre (``cutter_offset_m`` ahead of the rear axle).
 
-    Not the whole machine: today's plans put the rear axle up to 0.2 m beyond the boundary at the end of a
-    reverse swath (the cutter stops W/2 inside it), and a rectangular deck's corners reach 7 cm past the disc
-    where a swath passes a tree. A mower profile whose body outline the planner respects replaces it.
+    Not the whole machine: a plan made from numbers alone keeps only the deck in the field; a plan made for
+    this mower's profile keeps its whole body (``config.vehicle.body()``) in the field and out of every zone.
     """
     return deck_outline(config.cutter_offset_m, config.cut_width_m)
 
