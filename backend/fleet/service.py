@@ -60,6 +60,7 @@ MAX_MISSING = 50_000
 # WebSocket senders run between turns.
 DRAIN_CHUNK = 64
 TELEMETRY_CHUNK = 256
+INGEST_PAUSE_S = 0.01
 REFUSAL_LOG_EVERY_S = 10.0
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
@@ -279,9 +280,11 @@ class FleetService:
     # -- ingest ------------------------------------------------------------------------------------------
     async def _ingest_loop(self) -> None:
         while True:
-            n = self._drain()
-            # small chunks, so WebSocket senders run between them
-            await asyncio.sleep(0 if n else 0.01)
+            full = self._drain() >= TELEMETRY_CHUNK
+            # a full chunk: more is waiting, go on as soon as requests and WebSocket senders had their turn;
+            # else let a batch gather (INGEST_PAUSE_S): a turn's cost, and each client's frames, are paid
+            # per batch rather than per sample
+            await asyncio.sleep(0 if full else INGEST_PAUSE_S)
 
     def _drain(self, limit: int = DRAIN_CHUNK) -> int:
         """One turn of ingest: waiting events and presence changes, then a batch of telemetry."""
