@@ -40,5 +40,7 @@ def serve(
     sys.setswitchinterval(0.001)
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+    # An idle keep-alive connection is closed after 30 s, not uvicorn's 5 s: a client that keeps its idle
+    # connections 5 s (httpx's default) would otherwise race the close and see the connection reset
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", timeout_keep_alive=30)
     return 0

@@ -150,7 +150,7 @@ API_PATHS = [
 
 async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
     """n clients, each sending one request after another (the operators' browsers and scripts)."""
-    out: dict = {"latency_ms": [], "errors": 0, "requests": 0, "answered": 0}
+    out: dict = {"latency_ms": [], "errors": 0, "requests": 0, "answered": 0, "error_kinds": {}}
     limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
     async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10, limits=limits) as c:
         end = time.monotonic() + seconds
@@ -166,8 +166,11 @@ async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
                 try:
                     r = await c.get(path)
                     ok = r.status_code < 400 or (r.status_code == 404 and "mowers" in path)
-                except httpx.HTTPError:
-                    ok = False
+                    kind = f"{r.status_code} {r.text[:80]}"
+                except httpx.HTTPError as exc:
+                    ok, kind = False, type(exc).__name__
+                if not ok:
+                    out["error_kinds"][kind] = out["error_kinds"].get(kind, 0) + 1
                 out["latency_ms"].append((time.perf_counter() - t0) * 1000)
                 out["requests"] += 1
                 out["errors"] += 0 if ok else 1
@@ -409,6 +412,8 @@ def main() -> int:
                 f"{pct(a, 0.5):.1f} / {pct(a, 0.99):.1f} / {pct(a, 1.0):.1f}",
             ),
         ]
+        if out.get("error_kinds"):
+            got.append((f"REST {name}: errors by kind", out["error_kinds"]))
         if cpu_s is not None:
             got.append(
                 (
@@ -422,6 +427,15 @@ def main() -> int:
         rows += rest_rows(f"alone ({args.baseline_seconds:g} s, no telemetry)", baseline, baseline_cpu)
     if args.api_clients:
         rows += rest_rows("under the fleet's telemetry", api_out, None)
+    if baseline and baseline.get("requests"):
+        # an estimate: the REST clients' CPU at its unloaded cost per request, taken out of the total
+        rest_cpu = baseline_cpu / baseline["requests"] * api_out.get("requests", 0)
+        rows.append(
+            (
+                "backend CPU per sample, the REST requests' share taken out (us, estimate)",
+                f"{(cpu - rest_cpu) / max(ingested, 1) * 1e6:.1f}",
+            )
+        )
     if args.json:
         result = {
             "published": sent,
