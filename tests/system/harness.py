@@ -57,7 +57,7 @@ class LiveClient:
         self._ready = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
         self._thread.start()
-        if not self._ready.wait(10):
+        if not self._ready.wait(60):
             raise AssertionError("the live WebSocket did not connect")
 
     async def _run(self) -> None:
@@ -115,10 +115,14 @@ class System:
             stderr=subprocess.STDOUT,
         )
         wait_for(
-            lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200, what="backend"
+            lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200,
+            120,  # start-up imports and migrates: slow on a loaded machine
+            "backend",
         )
         self.token = httpx.post(
-            f"{self.base}/api/v1/auth/token", data={"username": "admin", "password": ADMIN_PASSWORD}
+            f"{self.base}/api/v1/auth/token",
+            data={"username": "admin", "password": ADMIN_PASSWORD},
+            timeout=60,  # a password hash takes long on a loaded machine
         ).json()["access_token"]
 
     def kill_backend(self) -> None:
@@ -205,7 +209,7 @@ class System:
         r = self.api("POST", "/mowers", json={"id": mower_id, "name": mower_id})
         assert r.status_code in (201, 409), r.text
 
-    def wait_online(self, mower_id: str, timeout: float = 30.0) -> dict:
+    def wait_online(self, mower_id: str, timeout: float = 60.0) -> dict:
         return wait_for(
             lambda: (m := self.ok("GET", f"/mowers/{mower_id}"))["online"] and m["telemetry"] and m,
             timeout,

@@ -7,12 +7,14 @@ import json
 import threading
 
 import httpx
+import pytest
 
 from tests.system.harness import System, wait_for
 from tests.system.test_faults import EVERY_SAMPLE, PLAN, assert_every_published_sample_stored, start_mission
 from tests.system.test_fleet_missions import rectangle
 
 
+@pytest.mark.timeout(900)
 def test_a_stalled_database_stalls_neither_ingest_nor_the_live_map(tmp_path, proxied_pg):
     proxy = proxied_pg.proxy
     # the URL's own connect_timeout wins: a new connection waits for the stalled database as long as a

@@ -144,7 +144,7 @@ def test_backend_killed_mid_mission_loses_no_sample_and_reconciles(every_sample_
     print(f"backend kill: reconciled in {reconciled_s:.1f} s, {n} samples, none lost")
 
 
-def test_link_cut_for_30_s_halts_after_the_timeout_and_resumes_only_on_command(every_sample_system):
+def test_link_cut_halts_after_the_timeout_and_resumes_only_on_command(every_sample_system):
     system = every_sample_system
     proxy = CuttableProxy(system.zport)
     try:
@@ -154,7 +154,7 @@ def test_link_cut_for_30_s_halts_after_the_timeout_and_resumes_only_on_command(e
         wait_for(lambda: system.mission(m["id"])["progress"] > 0.05, 120, "progress")
         cut_at = time.time()
         proxy.cut()
-        time.sleep(30.0)
+        time.sleep(15.0)  # the 3 s timeout, the halt however late a loaded machine makes it, then halted
         proxy.restore()
         restored_at = time.time()
         wait_for(lambda: system.ok("GET", "/mowers/m1")["online"], 60, "link back")

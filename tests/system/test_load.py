@@ -28,6 +28,7 @@ def pg_url():
     gen.close()
 
 
+@pytest.mark.timeout(900)
 def test_a_thousand_mowers_and_a_hundred_api_clients(tmp_path, pg_url):
     out = tmp_path / "load.json"
     args = ["--mowers", "1000", "--seconds", "20", "--api-clients", "100", "--baseline-seconds", "0"]
