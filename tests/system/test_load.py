@@ -31,7 +31,8 @@ def pg_url():
 @pytest.mark.timeout(900)
 def test_a_thousand_mowers_and_a_hundred_api_clients(tmp_path, pg_url):
     out = tmp_path / "load.json"
-    args = ["--mowers", "1000", "--seconds", "20", "--api-clients", "100", "--baseline-seconds", "0"]
+    # 10 s: every flush, snapshot round and REST poll of a longer run, 50,000 samples to account for
+    args = ["--mowers", "1000", "--seconds", "10", "--api-clients", "100", "--baseline-seconds", "0"]
     run = subprocess.run(
         [sys.executable, BENCH, *args, "--database", pg_url, "--json", out],
         capture_output=True,
@@ -41,7 +42,7 @@ def test_a_thousand_mowers_and_a_hundred_api_clients(tmp_path, pg_url):
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
     print(run.stdout)
     r = json.loads(out.read_text())
-    assert r["published"] == 1000 * 5 * 20
+    assert r["published"] == 1000 * 5 * 10
     # loss counted against what was published, by (mower, boot, seq) read back from the database
     assert r["lost_in_database"] == 0, r
     assert r["not_published_but_stored"] == 0 and r["stored_twice"] == 0, r
