@@ -103,6 +103,10 @@ class System:
             "MOWFLEET_ZENOH_LISTEN": self.endpoint,
             "MOWFLEET_SIM_MOWERS": "0",
             "MOWFLEET_STATIC_DIR": str(self.root / "no-ui"),
+            # cheap password hashes, as in the unit tests: a system test is about the fleet, and the strong
+            # default costs seconds of CPU at every start-up and login on a loaded machine
+            "MOWFLEET_ARGON2_TIME_COST": "1",
+            "MOWFLEET_ARGON2_MEMORY_KIB": "1024",
             **(extra_env or {}),
         }
         if self.database_url:

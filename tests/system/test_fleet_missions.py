@@ -49,7 +49,7 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
         assert paused["state"] == "paused"
         p0 = system.mission(m["id"])["progress"]
         wait_for(
-            lambda: abs(system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"]) < 0.01, 10, "standstill"
+            lambda: abs(system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"]) < 0.01, 60, "standstill"
         )
         assert system.mission(m["id"])["progress"] - p0 < 0.02
 
