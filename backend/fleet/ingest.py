@@ -66,6 +66,7 @@ class WireTelemetry(msgspec.Struct):
     cut_width_m: Finite | None = None
     safety: str | None = None
     replayed: bool = False
+    radar: str | None = None
 
 
 _decoder = msgspec.json.Decoder(WireTelemetry)
