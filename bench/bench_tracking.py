@@ -14,8 +14,16 @@ steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre (0.8 
   the cutter trails and first swings further out).
 - paper exp.: the paper's section VI run, start (-1, 0), eight 30 m lines 1.2 m apart ending at (8.4, 0);
   its rms includes the initial 1 m step; missed over the 9.6 m x 30 m block.
+- matched / mismatched: the delay-aware LQR on the paper field (pattern auto) with the simulator agreeing
+  with the controller's model exactly, then disagreeing (``onboard_agent.sim.faults``): 5 % longitudinal
+  slip, 1 deg steering backlash, +-30 ms GNSS latency jitter, a 0.3 m antenna lever arm on a 10 deg slope
+  (downhill to the south), each alone and all together; supervised as a mission is (``off_path``, the deck
+  kept in the field), so a run the supervisor stops says why.
 
-Usage: python bench/bench_tracking.py [--quick] [--jobs N] (--quick: the first 20 swaths of each plan only).
+The first tables run unsupervised: they measure the trackers, not the safety envelope.
+
+Usage: python bench/bench_tracking.py [--quick] [--jobs N] [--mismatch-only] (--quick: the first 20 swaths
+of each plan only).
 """
 
 from __future__ import annotations
@@ -38,7 +46,9 @@ from shapely.geometry import mapping, shape
 from backend.planning import PlanParams, plan_field
 from onboard_agent.control.registry import make_controller
 from onboard_agent.control.zhou import ZhouController
-from onboard_agent.plan import load_plan
+from onboard_agent.plan import load_field, load_plan
+from onboard_agent.safety import deck_outline
+from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.metrics import settling_distance
 from onboard_agent.sim.report import summarize
 from onboard_agent.sim.runner import SimConfig, simulate
@@ -47,6 +57,14 @@ CUT_WIDTH = 1.2
 TURN_RADIUS = 2.77
 PAPER_FIELD = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "paper_field.geojson"
 PATTERNS = ("auto", "round_trip")
+MISMATCHES: list[tuple[str, tuple[SimFault, ...]]] = [
+    ("matched (the controller's model)", ()),
+    ("5 % slip", (SimFault("slip", 0.05),)),
+    ("1 deg backlash", (SimFault("steering_backlash", 1.0),)),
+    ("+-30 ms latency jitter", (SimFault("latency_jitter", 0.03),)),
+    ("0.3 m lever arm, 10 deg slope", (SimFault("lever_arm", 0.3), SimFault("slope", 10.0))),
+]
+MISMATCHES.append(("all four together", tuple(f for _, faults in MISMATCHES for f in faults)))
 
 
 @dataclass(frozen=True)
@@ -98,7 +116,16 @@ def field_plan(pattern: str, quick: bool) -> dict[str, Any]:
 
 def field_run(entry: Entry, doc: dict[str, Any]) -> dict:
     plan = load_plan(doc, local=True)
-    run = simulate(plan, controller_for(entry), SimConfig(seed=1))
+    run = simulate(plan, controller_for(entry), SimConfig(seed=1, safety=None))
+    return summarize(run, plan, cut_width=CUT_WIDTH)
+
+
+def mismatch_run(faults: tuple[SimFault, ...], doc: dict[str, Any]) -> dict:
+    plan = load_plan(doc, local=True)
+    field = load_field(json.loads(field_path().read_text()), None)  # the geofence: the whole field
+    cfg = SimConfig(seed=1, faults=faults, geofence_field=field)
+    cfg.body_outline = deck_outline(cfg.cutter_offset, CUT_WIDTH)
+    run = simulate(plan, make_controller("lqr"), cfg)
     return summarize(run, plan, cut_width=CUT_WIDTH)
 
 
@@ -106,14 +133,14 @@ def step_run(entry: Entry, direction: str) -> float:
     length = 40.0
     plan = load_plan(straight_plan(length, direction), local=True)
     y0 = 0.0 if direction == "forward" else length
-    cfg = SimConfig(seed=2, start_pose=(-1.0, y0, math.pi / 2), max_time_s=90.0)
+    cfg = SimConfig(seed=2, start_pose=(-1.0, y0, math.pi / 2), max_time_s=90.0, safety=None)
     run = simulate(plan, controller_for(entry), cfg)
     return settling_distance(run.dist, run.e)
 
 
 def experiment_run(entry: Entry) -> dict:
     plan = load_plan(paper_experiment_plan(CUT_WIDTH, length=30.0), local=True)
-    cfg = SimConfig(seed=3, start_pose=(-1.0, 0.0, math.pi / 2))
+    cfg = SimConfig(seed=3, start_pose=(-1.0, 0.0, math.pi / 2), safety=None)
     run = simulate(plan, controller_for(entry), cfg)
     out = summarize(run, plan, cut_width=CUT_WIDTH)
     first = run.segment == 0
@@ -127,6 +154,8 @@ def evaluate(job: tuple[str, Entry, Any]) -> Any:
         return field_run(entry, arg)
     if kind == "step":
         return step_run(entry, arg)
+    if kind == "mismatch":
+        return mismatch_run(*arg)
     return experiment_run(entry)
 
 
@@ -166,11 +195,43 @@ def print_field_table(title: str, stats: dict[str, Any], rows: list[tuple[Entry,
     )
 
 
+def print_mismatch_table(rows: list[tuple[str, dict]], quick: bool) -> None:
+    print(
+        "\nlqr on the paper field (pattern auto"
+        + (", first 20 swaths" if quick else "")
+        + "), matched and mismatched; supervised"
+    )
+    head = (
+        f"{'simulator':<33}| {'rms':>5} {'p95':>5} {'max':>5} | {'turn':>5} {'tmax':>5} | {'miss%':>6} | "
+        "stopped"
+    )
+    print(head)
+    print(f"{'':<33}| {'swaths + headland, cm':<17} | {'rms, max cm':<11} | {'%':>6} |")
+    print("-" * len(head))
+    for label, f in rows:
+        stop = "no" if f["halted_reason"] is None else f"{f['halted_reason']} at {f['duration_s']:.0f} s"
+        print(
+            f"{label:<33}| {cm(f['cross_track_rms_m'])} {cm(f['cross_track_p95_m'])} "
+            f"{cm(f['cross_track_max_m'])} | {cm(f['cross_track_turn_rms_m'])} "
+            f"{cm(f['cross_track_turn_max_m'])} | {100 * f['missed_fraction']:6.2f} | {stop}"
+        )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--jobs", type=int, default=1, help="parallel runs (more than 1 lowers the RTF shown)")
+    ap.add_argument("--mismatch-only", action="store_true", help="only the matched / mismatched table")
     args = ap.parse_args()
+    if args.mismatch_only:
+        doc = field_plan("auto", args.quick)
+        jobs_m = [("mismatch", ENTRIES[-1], (faults, doc)) for _, faults in MISMATCHES]
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            found = list(pool.map(evaluate, jobs_m))
+        print_mismatch_table(
+            [(label, f) for (label, _), f in zip(MISMATCHES, found, strict=True)], args.quick
+        )
+        return 0
 
     plans: list[tuple[str, dict[str, Any]]] = []
     for pattern in PATTERNS:
@@ -183,6 +244,8 @@ def main() -> int:
     jobs: list[tuple[str, Entry, Any]] = [("field", e, doc) for _, doc in plans for e in ENTRIES]
     jobs += [("step", e, d) for e in ENTRIES for d in ("forward", "reverse")]
     jobs += [("exp", e, None) for e in ENTRIES]
+    auto = dict(plans)[PATTERNS[0]]
+    jobs += [("mismatch", ENTRIES[-1], (faults, auto)) for _, faults in MISMATCHES]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         results = list(pool.map(evaluate, jobs))
     by_job = dict(zip(range(len(jobs)), results, strict=True))
@@ -215,6 +278,8 @@ def main() -> int:
         "targets: rms <= 2 cm and p95 <= 4 cm on swaths, step settling <= 6 m, each both directions, "
         "missed <= 1.0 % (paper: 7.15 % simulated, 8.89 % prototype), RTF >= 50 x."
     )
+    first = base + 3 * n
+    print_mismatch_table([(label, by_job[first + i]) for i, (label, _) in enumerate(MISMATCHES)], args.quick)
     return 0
 
 

@@ -122,6 +122,12 @@ class MissionRun:
         self.offset_m = sum(s.length for s in full.segments[:start_segment])
         self.total_m = full.length
         self.field = shape(order.field)
+        # the hops between the parts of a multi-part field: the deck's footprint along each, with the margin
+        # the boundary has (exactly that corridor, nothing more, is allowed out of the field)
+        reach = config.cut_width_m / 2.0 + SafetyConfig.field_margin_m
+        self.corridors = [
+            LineString(s.points).buffer(reach) for s in full.segments[start_segment:] if s.leaves_field
+        ]
         params = VehicleParams()
         self.stack = TrackingStack(
             plan,
@@ -259,7 +265,7 @@ class MowerAgent:
             return
         run.state = MissionState(saved["state"])
         self.mission = run
-        self.safety.set_field(run.field)
+        self.safety.set_field(run.field, run.corridors)
         if self.world is not None and pose:
             lon, lat = pose["lon"], pose["lat"]
             x, y = run.frame.to_local(lon, lat)
@@ -302,7 +308,7 @@ class MowerAgent:
             # the old mission is kept until here: only an accepted mission replaces it
             self.mission = run
             self.manual = None
-            self.safety.set_field(run.field)
+            self.safety.set_field(run.field, run.corridors)
             if self.world is not None:
                 self._bring_to_start(run)
             self._save()

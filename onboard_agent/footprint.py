@@ -3,7 +3,8 @@
 A plan is the cutter centre's path, and its footprint is that path grown by half the cutting width with
 round ends: what the planner keeps inside the field and out of every exclusion zone. A plan whose footprint
 leaves the field, or enters a zone, by more than ``tolerance_m`` (the planner's own 1 mm) is refused before
-anything drives it; the first offending segment is named.
+anything drives it; the first offending segment is named. A transit marked ``leaves_field`` (the hop between
+the parts of a multi-part field) is allowed out.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ def footprint_problem(
     zones = exclusion_zones(field)
     outline = field.buffer(tolerance_m)
     for i, seg in enumerate(plan.segments):
+        if seg.leaves_field:
+            continue  # a hop between the parts of the field, allowed out of it
         path = LineString(seg.points) if len(seg.points) > 1 else Point(seg.points[0])
         footprint = path.buffer(cut_width_m / 2.0)
         out = footprint.difference(outline)

@@ -5,6 +5,9 @@ A plan is a FeatureCollection of LineStrings in driving order, each with ``seq``
 (``local=True``) or WGS84 lon/lat; WGS84 plans are projected into the field's local frame, whose origin is the
 top-level ``"origin": [lon, lat]`` if present, else the plan's first coordinate.
 
+A transit with ``"leaves_field": true`` (the hop between the parts of a multi-part field) may leave the
+field: the geofence allows exactly its corridor. No other segment may carry it.
+
 A *leg* is a maximal run of consecutive segments with the same driving direction: the trackers follow a leg
 as one continuous polyline (so they look ahead across a swath-to-turn joint) and a change of direction
 between legs is a cusp, where the vehicle stops and reverses.
@@ -48,6 +51,7 @@ class PlanSegment:
     cutting: bool
     points: np.ndarray  # (N, 2), driving order
     nominal_length: float | None = None  # the length progress counts (a derived path keeps its source's)
+    leaves_field: bool = False  # a transit allowed out of the field (between the parts of a field)
 
     @property
     def length(self) -> float:
@@ -141,6 +145,9 @@ def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
         if kind not in KINDS:
             raise PlanError(f"{where}: kind must be one of {', '.join(KINDS)}, got {kind!r}")
         pts = _clean_points(geom.get("coordinates"), where)
+        leaves = props.get("leaves_field", False) is True
+        if leaves and (kind != "transit" or props.get("cutting", False)):
+            raise PlanError(f"{where}: only a transit that does not cut may leave the field")
         if frame is not None:
             pts = np.asarray(frame.coords_to_local(pts), dtype=float)
         segments.append(
@@ -150,6 +157,7 @@ def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
                 direction=_parse_direction(props.get("direction", "forward"), where),
                 cutting=bool(props.get("cutting", kind in ("swath", "headland"))),
                 points=pts,
+                leaves_field=leaves,
             )
         )
 
@@ -232,7 +240,17 @@ def rear_axle_plan(plan: Plan, cutter_offset: float, step: float = 0.05) -> Plan
             seg = plan.segments[k]
             eps = 1e-9 * max(1.0, joints[-1])
             pts = rear[(station >= joints[j] - eps) & (station <= joints[j + 1] + eps)]
-            out.append(PlanSegment(seg.seq, seg.kind, seg.direction, seg.cutting, _simplify(pts), seg.length))
+            out.append(
+                PlanSegment(
+                    seg.seq,
+                    seg.kind,
+                    seg.direction,
+                    seg.cutting,
+                    _simplify(pts),
+                    seg.length,
+                    seg.leaves_field,
+                )
+            )
     return Plan(segments=out, frame=plan.frame, field=plan.field, stats=plan.stats)
 
 

@@ -347,14 +347,18 @@ class SafetySupervisor:
 
     # -- commands -----------------------------------------------------------------------------------------
 
-    def set_field(self, polygon: BaseGeometry | None) -> None:
-        """The field the mower must stay in (local metres), or ``None`` to not check (transit, manual)."""
+    def set_field(self, polygon: BaseGeometry | None, corridors: Sequence[BaseGeometry] = ()) -> None:
+        """The field the mower must stay in (local metres), or ``None`` to not check (transit, manual).
+
+        ``corridors``: where else the mower may be, exactly (the planned hops between the parts of a
+        multi-part field); exclusion zones stay out of bounds in them too."""
         if polygon is not None and (polygon.is_empty or not polygon.is_valid):
             raise ValueError("the field polygon must be a valid, non-empty polygon in local metres")
         self.field_polygon = polygon
         margin = self.config.field_margin_m
-        self._allowed_area = None if polygon is None else prepared.prep(geofence(polygon, margin))
-        self._outer = None if polygon is None else prepared.prep(_grown_outline(polygon, margin))
+        outer = None if polygon is None else shapely.union_all([_grown_outline(polygon, margin), *corridors])
+        self._allowed_area = None if polygon is None else prepared.prep(geofence(polygon, margin, corridors))
+        self._outer = None if outer is None else prepared.prep(outer)
 
     def emergency_stop(self, source: str = "remote command") -> None:
         """Latch an emergency stop from software (a remote e-stop command); it acts on the next update."""
@@ -622,10 +626,13 @@ def exclusion_zones(field_polygon: BaseGeometry) -> list[Polygon]:
     return [Polygon(ring) for part in _parts(field_polygon) for ring in part.interiors]
 
 
-def geofence(field_polygon: BaseGeometry, margin_m: float) -> BaseGeometry:
-    """Where the body may be: each part's outer boundary grown by ``margin_m``, every exclusion zone cut out
-    whole (a buffer of the whole field would close each hole narrower than ``2 * margin_m``)."""
-    outer = _grown_outline(field_polygon, margin_m)
+def geofence(
+    field_polygon: BaseGeometry, margin_m: float, corridors: Sequence[BaseGeometry] = ()
+) -> BaseGeometry:
+    """Where the body may be: each part's outer boundary grown by ``margin_m`` (and the ``corridors``),
+    every exclusion zone cut out whole (a buffer of the whole field would close each hole narrower than
+    ``2 * margin_m``)."""
+    outer = shapely.union_all([_grown_outline(field_polygon, margin_m), *corridors])
     zones = exclusion_zones(field_polygon)
     return outer.difference(shapely.union_all(zones)) if zones else outer
 

@@ -33,7 +33,7 @@ from backend.planning.route import (
     straight_stations,
 )
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
-from backend.planning.turns import Manoeuvre, s_curve_length
+from backend.planning.turns import Manoeuvre, dubins, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
 
@@ -599,8 +599,12 @@ def plan_once(
         if not part.segments:
             continue
         if segments:
+            # the hop to the next part leaves the field: the plan marks it (exempt), the mower is told it
+            # may, and it is a forward path of the turning radius, not a straight line kinked at both ends
             exempt.append(len(segments))
-            hop = np.array([segments[-1].coords[-1], part.segments[0].coords[0]])
+            start, goal = _end_pose(segments[-1]), _start_pose(part.segments[0])
+            paths = dubins(start, goal, params.turn_radius)
+            hop = paths[0].points() if paths else np.array([start[:2], goal[:2]])
             segments.append(Segment(hop, "transit", cutting=False))
         segments.extend(part.segments)
         swaths += part.swaths

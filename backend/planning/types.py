@@ -138,6 +138,7 @@ class Plan:
         ``LocalFrame.coords_to_wgs84``; without it the coordinates stay in local metres.
         """
         features = []
+        leaving = set(self.exempt)
         for seq, seg in enumerate(self.segments):
             coords = seg.coords.tolist()
             if transform is not None:
@@ -151,7 +152,9 @@ class Plan:
                         "kind": seg.kind,
                         "direction": seg.direction,
                         "cutting": bool(seg.cutting),
-                    },
+                    }
+                    # a hop between parts of a multi-part field: the mower is allowed out of the field here
+                    | ({"leaves_field": True} if seq in leaving else {}),
                 }
             )
         return {"type": "FeatureCollection", "features": features, "stats": dict(self.stats)}

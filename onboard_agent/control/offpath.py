@@ -36,10 +36,17 @@ class PathWatch:
         self, plan: Plan, cutter_offset: float, *, wheelbase: float = 1.6, settle_s: float = 3.0
     ) -> None:
         self.paths = [LegPath(leg) for leg in plan.legs()]
-        self.kinds = [s.kind for s in plan.segments]
+        # turns, and the straight hops between the parts of a field (kinked at both ends): the wider limits
+        self.wide = [s.kind == "turn" or s.leaves_field for s in plan.segments]
+        n = len(plan.segments)
+        self.after_hop = [i > 0 and plan.segments[i - 1].leaves_field for i in range(n)]
+        self.before_hop = [i + 1 < n and plan.segments[i + 1].leaves_field for i in range(n)]
+        self._segment = -1
+        self._segment_since = 0.0
         self.cutter_offset = cutter_offset
         self.settle_s = settle_s
         self.wheelbase = wheelbase
+        self.hop_turn_m = 3.0  # before a hop's kink the mower starts turning onto it
         self._leg = -1
         self._leg_since = 0.0
         self._acquired = False
@@ -64,7 +71,14 @@ class PathWatch:
         slip = math.atan(math.tan(state.steer) / self.wheelbase * self.cutter_offset)
         heading = wrap_angle(travel_yaw(state.yaw + slip, path.direction) - p.heading)
         settling = t - self._leg_since < self.settle_s or not follower.settled
-        in_turn = settling or self.kinds[path.segment_of_edge(p.edge)] == "turn"
+        seg = path.segment_of_edge(p.edge)
+        if seg != self._segment:
+            self._segment, self._segment_since = seg, t
+        joining = self.after_hop[seg] and t - self._segment_since < self.settle_s
+        if self.before_hop[seg]:
+            end = path.segment_start.get(seg + 1, path.total)
+            joining = joining or end - p.s < self.hop_turn_m
+        in_turn = settling or self.wide[seg] or joining
         return PathError(cross_track_m=p.e, heading_rad=heading, in_turn=in_turn)
 
 

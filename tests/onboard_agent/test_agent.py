@@ -6,13 +6,14 @@ import time
 
 import pytest
 from plan_fixtures import paper_experiment_plan
-from shapely.geometry import LineString, Point, mapping
+from shapely.geometry import LineString, MultiPolygon, Point, Polygon, mapping
 
-from onboard_agent.agent import AgentConfig, MowerAgent
+from backend.planning import PlanParams, plan_field
+from onboard_agent.agent import AgentConfig, MissionRun, MowerAgent
 from onboard_agent.motors import SimulatedDrives
 from onboard_agent.radar.driver import RadarDriver
 from onboard_agent.radar.emulator import RadarEmulator
-from onboard_agent.safety import Reason
+from onboard_agent.safety import Reason, SafetyInputs, SafetySupervisor
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.world import SimWorld
 from protocol.geo import LocalFrame
@@ -296,3 +297,50 @@ def run_wall(agent, seconds, until):
             return True
         time.sleep(DT)
     return False
+
+
+def test_a_two_part_field_is_driven_to_the_end_through_the_marked_hop_between_its_parts():
+    field = MultiPolygon(
+        [Polygon([(0, 0), (14, 0), (14, 10), (0, 10)]), Polygon([(20, 0), (32, 0), (32, 10), (20, 10)])]
+    )
+    doc = plan_field(field, PlanParams(cut_width_m=1.2, min_turn_radius_m=2.77)).to_feature_collection()
+    hops = [f for f in doc["features"] if f["properties"].get("leaves_field")]
+    assert len(hops) == 1 and hops[0]["properties"]["kind"] == "transit"
+    order = MissionOrder(
+        mission_id=1,
+        origin=ORIGIN,
+        field=mapping(field),
+        plan=doc,
+        cut_width_m=1.2,
+        min_turn_radius_m=2.77,
+        plan_hash=plan_hash(doc),
+    )
+    agent, rec = make_agent()
+    assert agent.on_mission(order).accepted
+    assert run(agent, 900, until=lambda: agent.mission is None)
+    assert agent.finished.state == MissionState.completed
+    assert not [e.code for e in rec.events if e.kind == EventKind.alert and e.code != "battery_only"]
+    # the corridor is exactly the hop's: beside it, outside both parts, the mower would be stopped
+    hop = LineString(hops[0]["geometry"]["coordinates"])
+    beside = Point(17.0, -3.0)
+    assert hop.distance(beside) > 2.0 and not field.buffer(0.5).contains(beside)
+    (corridor,) = MissionRun(order, agent.config).corridors
+    assert corridor.contains(hop.buffer(1.0)) and not corridor.contains(beside)
+    sup = SafetySupervisor(
+        field_polygon=field, body_outline=[(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)]
+    )
+    sup.set_field(field, [corridor])
+    assert not sup.update(0.0, healthy_at(0.0, hop.interpolate(0.5, normalized=True))).halted
+    assert sup.update(0.1, healthy_at(0.1, beside)).halted
+
+
+def healthy_at(now: float, p: Point) -> SafetyInputs:
+    return SafetyInputs(
+        fix_quality=4,
+        last_fix_time=now,
+        last_radar_time=now,
+        last_link_time=now,
+        last_loop_tick=now,
+        position=(p.x, p.y),
+        heading_rad=0.0,
+    )
