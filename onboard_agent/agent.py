@@ -5,10 +5,11 @@ may drive and cut, steps the tracking stack along the mission's plan, turns the 
 and steering through the Ackermann kinematics (eqs. 1-3) and hands them to the drives, feeding the drives'
 handshake watchdog. At the GPS rate it publishes telemetry; state changes and alerts go out as events.
 
-The same loop drives the real machine (NMEA from a serial port or TCP, CAN drives) and a simulated one
-(:class:`~onboard_agent.sim.world.SimWorld`), and it is the :class:`~onboard_agent.link.AgentCore` that
-answers missions and commands. The accepted mission and how far it got are kept on disk, so a restarted
-agent resumes where it stopped.
+Each tick reads: sense, supervise, choose, actuate, report. The same loop drives the real machine (NMEA
+from a serial port or TCP, CAN drives, ARS408 radars) and a simulated one
+(:class:`~onboard_agent.sim.world.SimWorld`) through one port (:mod:`onboard_agent.vehicle`), and it is
+the :class:`~onboard_agent.link.AgentCore` that answers missions and commands. The accepted mission and how
+far it got are kept on disk, so a restarted agent resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from onboard_agent.plan import Plan, PlanError, plan_from_geojson, rear_axle_pla
 from onboard_agent.power import PowerSystem
 from onboard_agent.safety import (
     BodyOutline,
+    Decision,
     Reason,
     SafetyConfig,
     SafetyInputs,
@@ -45,6 +47,7 @@ from onboard_agent.safety import (
     braking_distance,
     deck_outline,
 )
+from onboard_agent.vehicle import RealVehicle, SimVehicle, Vehicle
 from protocol.geo import LocalFrame
 from protocol.messages import (
     Command,
@@ -171,6 +174,7 @@ class MowerAgent:
     world: Any = None  # SimWorld in simulation
     nmea_source: Any = None  # a reader with .read() -> bytes on the real machine
     radar: Any = None  # a RadarDriver on the real machine (the simulated world has its own)
+    vehicle: Vehicle | None = None  # default: SimVehicle(world, radar) or RealVehicle(nmea_source, radar)
     clock: Callable[[], float] = time.time
     publish_telemetry: Callable[[Telemetry], None] = lambda t: None
     publish_event: Callable[[Event], None] = lambda e: None
@@ -209,8 +213,13 @@ class MowerAgent:
         self._power_since: dict[Any, float] = {}
         self._power_reported: set[Any] = set()
         self.power.start_engine()
-        if self.world is not None:
-            self.motors.start()
+        if self.vehicle is None:
+            self.vehicle = (
+                SimVehicle(self.world, self.radar)
+                if self.world is not None
+                else RealVehicle(self.nmea_source, self.radar)
+            )
+        self.vehicle.start(self.motors)
         self._restore()
 
     # -- persistence -------------------------------------------------------------------------------------
@@ -231,10 +240,9 @@ class MowerAgent:
                 "segment": m.segment,
                 "state": m.state.value,
             }
-        if self.world is not None:
-            v = self.world.vehicle
-            lon, lat = self.world.position_wgs84()
-            data["sim_pose"] = {"lon": lon, "lat": lat, "yaw": v.yaw}
+        pose = self.vehicle.saved_pose()
+        if pose is not None:
+            data["sim_pose"] = pose
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(data))
@@ -250,10 +258,8 @@ class MowerAgent:
             log.error("agent state %s unreadable (%s): starting without a mission", path, exc)
             return
         pose = data.get("sim_pose")
-        if pose and self.world is not None:
-            frame = self.world.frame
-            x, y = frame.to_local(pose["lon"], pose["lat"])
-            self.world.place(frame, x, y, pose["yaw"])
+        if pose:
+            self.vehicle.restore_pose(pose, None)
         saved = data.get("mission")
         if not saved:
             return
@@ -266,20 +272,24 @@ class MowerAgent:
         run.state = MissionState(saved["state"])
         self.mission = run
         self.safety.set_field(run.field, run.corridors)
-        if self.world is not None and pose:
-            lon, lat = pose["lon"], pose["lat"]
-            x, y = run.frame.to_local(lon, lat)
-            self.world.place(run.frame, x, y, pose["yaw"])
+        if pose:
+            self.vehicle.restore_pose(pose, run.frame)
         log.info("resuming mission %s from segment %s (%s)", order.mission_id, run.segment, run.state)
 
     # -- AgentCore: missions, commands, status (called on the link's threads) ---------------------------
     def on_mission(self, order: MissionOrder) -> Reply:
         c = self.config
+        if plan_hash(order.plan) != order.plan_hash:
+            return Reply(accepted=False, reason="plan hash does not match its content (corrupted in transit)")
+        # the plan is prepared before the loop's lock is taken: on a long plan that takes longer than the
+        # drives' handshake timeout (0.2 s), and a loop kept waiting for it would have them quick-stop
+        run: MissionRun | None = None
+        problem: Exception | None = None
+        try:
+            run = MissionRun(order, c, order.start_segment)
+        except (PlanError, ValueError, TypeError) as exc:
+            problem = exc
         with self.lock:
-            if plan_hash(order.plan) != order.plan_hash:
-                return Reply(
-                    accepted=False, reason="plan hash does not match its content (corrupted in transit)"
-                )
             current = self.mission
             if current is not None and current.order.mission_id == order.mission_id:
                 return Reply(accepted=True, reason="already accepted")
@@ -301,28 +311,26 @@ class MowerAgent:
                     reason=f"plan turns at {order.min_turn_radius_m:.2f} m radius; this mower needs at least "
                     f"{c.min_turn_radius_m:.2f} m",
                 )
-            try:
-                run = MissionRun(order, c, order.start_segment)
-            except (PlanError, ValueError, TypeError) as exc:
-                return Reply(accepted=False, reason=f"plan cannot be driven: {exc}")
+            if run is None:
+                return Reply(accepted=False, reason=f"plan cannot be driven: {problem}")
             # the old mission is kept until here: only an accepted mission replaces it
             self.mission = run
             self.manual = None
             self.safety.set_field(run.field, run.corridors)
-            if self.world is not None:
-                self._bring_to_start(run)
+            self._bring_to_start(run)
             self._save()
         self._event(EventKind.state, "accepted", f"mission {order.mission_id} accepted", run)
         return Reply(accepted=True)
 
     def _bring_to_start(self, run: MissionRun) -> None:
-        """Simulation: the mower is brought to the plan's start (its cutter on the first point)."""
+        """The mower is brought to the plan's start, its cutter on the first point (in simulation; a real
+        mower is driven there by its operator)."""
         seg = run.full.segments[run.start_segment]
         (x0, y0), (x1, y1) = seg.points[0], seg.points[1]
         yaw = math.atan2(y1 - y0, x1 - x0) + (0.0 if seg.direction > 0 else math.pi)
         off = self.config.cutter_offset_m
         h = math.cos(yaw), math.sin(yaw)
-        self.world.place(run.frame, float(x0) - off * h[0], float(y0) - off * h[1], yaw)
+        self.vehicle.bring_to(run.frame, float(x0) - off * h[0], float(y0) - off * h[1], yaw)
 
     def on_command(self, cmd: Command) -> Reply:
         with self.lock:
@@ -429,39 +437,42 @@ class MowerAgent:
             self._tick(dt)
 
     def _tick(self, dt: float) -> None:
-        c = self.config
-        t = self.t
         m = self.mission
-        # 1. sensors: apply last period's setpoints to the world, read what the receiver sent meanwhile
-        if self.world is not None:
-            status = self.motors.status()
-            rear = (status.wheel_speeds_mps[2] + status.wheel_speeds_mps[3]) / 2.0
-            data = self.world.advance(dt, status.steering_rad, rear)
-        else:
-            data = self.nmea_source.read() if self.nmea_source is not None else b""
-        self.t = t = t + dt
+        t = self._sense(dt, m)
+        decision = self._supervise(t, m)
+        cmd, cutting = self._choose(t, dt, m, decision)
+        reading = self._actuate(t, cmd, cutting, decision)
+        self._report(t, m, cutting, reading)
+
+    def _sense(self, dt: float, m: MissionRun | None) -> float:
+        """Time moves on by ``dt`` with last period's setpoints; what the receiver sent meanwhile is read."""
+        data = self.vehicle.sense(dt, self.motors)
+        self.t = t = self.t + dt
         if data:
             self.receiver.feed(data, t)
             if m is not None:
                 m.stack.feed_nmea(data, t)
             self._record_boundary()
+        return t
 
-        # 2. safety
+    def _supervise(self, t: float, m: MissionRun | None) -> Decision:
+        """The safety supervisor's verdict on this period's inputs (and an operator's resume, if asked)."""
+        c = self.config
         fix = self.receiver.fix
         link_age = self.link_age()
-        driving = m is not None and m.state == MissionState.running
-        if c.link_loss_policy != "halt" or not driving:
+        running = m is not None and m.state == MissionState.running
+        if c.link_loss_policy != "halt" or not running:
             last_link = t  # an idle mower is not endangered by a silent backend
         else:
             last_link = t - link_age if math.isfinite(link_age) else None
         rear_pose = self._rear_pose(m)
         motor_status = self.motors.status()
         speed = (motor_status.wheel_speeds_mps[2] + motor_status.wheel_speeds_mps[3]) / 2.0
-        running = m is not None and m.state == MissionState.running
-        ahead = None
-        if running and rear_pose:
+        ahead = path_error = None
+        if m is not None and running and rear_pose:
             state = m.stack.pose(t)
             ahead = braking_path(m.stack.follower, state, braking_distance(speed, self.safety.config))
+            path_error = m.watch.error(m.stack.follower, state, t)
         obstacle, last_radar = self._radar_reading(t, m)
         inputs = SafetyInputs(
             fix_quality=fix.quality if fix else 0,
@@ -474,7 +485,7 @@ class MowerAgent:
             heading_rad=rear_pose[2] if rear_pose else None,
             speed_mps=speed,
             curvature=math.tan(motor_status.steering_rad) / self.kin.wheelbase,
-            path_error=m.watch.error(m.stack.follower, m.stack.pose(t), t) if running and rear_pose else None,
+            path_error=path_error,
             braking_path=ahead,
             drive_faults=tuple(motor_status.faults),
         )
@@ -487,8 +498,12 @@ class MowerAgent:
                 log.info("resumed; still halted by %s", ", ".join(r.value for r in remaining))
         self._last_tick = t
         self._announce_safety(decision, m)
+        return decision
 
-        # 3. what to drive
+    def _choose(
+        self, t: float, dt: float, m: MissionRun | None, decision: Decision
+    ) -> tuple[DriveCommand, bool]:
+        """What to drive: the mission's tracking stack, or a manual drive; and whether to cut."""
         cmd = DriveCommand(self._command.steer, 0.0)
         cutting = False
         if m is not None and m.state == MissionState.dispatched:
@@ -510,8 +525,10 @@ class MowerAgent:
             else:
                 self.manual = None
         self._command = cmd
+        return cmd, cutting
 
-        # 4. drives: Ackermann geometry of eqs. (1)-(3), limited by the supervisor
+    def _actuate(self, t: float, cmd: DriveCommand, cutting: bool, decision: Decision):
+        """The drives: Ackermann geometry of eqs. (1)-(3), limited by the supervisor; the handshake; power."""
         if decision.emergency:
             self.motors.quick_stop()
         elif decision.halted and self.manual is None:
@@ -531,10 +548,12 @@ class MowerAgent:
         self.power.set_load(traction_w=abs(cmd.speed) * 1500.0, blade_on=cutting)
         reading = self.power.update(t)
         self._power_alerts(reading)
+        return reading
 
-        # 5. telemetry at the GPS rate, state on disk every 2 s
+    def _report(self, t: float, m: MissionRun | None, cutting: bool, reading) -> None:
+        """Telemetry at the GPS rate, the state on disk every 2 s."""
         if t + 1e-9 >= self._next_telemetry:
-            self._next_telemetry = t + 1.0 / c.telemetry_hz
+            self._next_telemetry = t + 1.0 / self.config.telemetry_hz
             self._send_telemetry(t, m if self.mission is not None else self.finished, cutting, reading)
         if t - self._last_save >= 2.0 and self.mission is not None:
             self._last_save = t
@@ -543,24 +562,15 @@ class MowerAgent:
     @property
     def radar_source(self) -> str:
         """What watches for obstacles: ``ars408``, ``sim``, ``none`` (left out by setting) or ``missing``."""
-        if self.config.radar == "none":
-            return "none"
-        if self.radar is not None:
-            return "ars408"
-        return "sim" if self.world is not None else "missing"
+        return "none" if self.config.radar == "none" else self.vehicle.radar_source
 
     def _radar_reading(self, t: float, m: MissionRun | None) -> tuple[float | None, float | None]:
         """Nearest obstacle in the corridor of travel and the time of the radar's last scan (agent clock)."""
-        if self.radar is not None:
-            if m is not None and m.state == MissionState.running:
-                direction = m.stack.follower.path.direction
-            else:
-                direction = -1 if self.manual is not None and self.manual.speed < 0 else 1
-            age = self.radar.last_scan_age()
-            return self.radar.nearest(direction), (t - age if math.isfinite(age) else None)
-        if self.world is not None:
-            return self.world.obstacle_distance(), t  # the simulated radar always answers
-        return None, None
+        if m is not None and m.state == MissionState.running:
+            direction = m.stack.follower.path.direction
+        else:
+            direction = -1 if self.manual is not None and self.manual.speed < 0 else 1
+        return self.vehicle.radar(t, direction)
 
     def _rear_pose(self, m: MissionRun | None) -> tuple[float, float, float] | None:
         """Rear axle centre and yaw in the mission frame, from the estimator."""
@@ -595,8 +605,8 @@ class MowerAgent:
             lon, lat, x, y = fix.lon, fix.lat, None, None
             heading = self.receiver.heading.yaw(t, 1)
             yaw = heading[0] if heading is not None else None
-        elif self.world is not None:
-            lon, lat = self.world.position_wgs84()
+        elif self.vehicle.position_wgs84() is not None:
+            lon, lat = self.vehicle.position_wgs84()
             x = y = yaw = None
         else:
             return

@@ -150,6 +150,7 @@ def run(opts: RunOptions) -> int:
             agent._save()
         link.close()
         agent.motors.close()
+        agent.vehicle.close()
         if agent.radar is not None:
             agent.radar.close()
     return 0

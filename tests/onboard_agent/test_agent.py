@@ -14,8 +14,10 @@ from onboard_agent.motors import SimulatedDrives
 from onboard_agent.radar.driver import RadarDriver
 from onboard_agent.radar.emulator import RadarEmulator
 from onboard_agent.safety import Reason, SafetyInputs, SafetySupervisor
+from onboard_agent.sim import nmea_emit
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.world import SimWorld
+from onboard_agent.vehicle import RealVehicle
 from protocol.geo import LocalFrame
 from protocol.messages import Command, CommandName, EventKind, MissionOrder, MissionState, plan_hash
 
@@ -344,3 +346,33 @@ def healthy_at(now: float, p: Point) -> SafetyInputs:
         position=(p.x, p.y),
         heading_rad=0.0,
     )
+
+
+class NmeaBytes:
+    """An NMEA byte stream as a serial port or TCP socket delivers it: what arrived since the last read."""
+
+    def __init__(self, lon: float, lat: float):
+        self.lon, self.lat, self.utc = lon, lat, 36000.0
+
+    def read(self) -> bytes:
+        time.sleep(0.2)  # a 5 Hz receiver: the read blocks until the next epoch
+        self.utc += 0.2
+        return nmea_emit.gga(self.utc, self.lat, self.lon, 4) + nmea_emit.hdt(90.0)
+
+
+def test_the_real_vehicle_port_feeds_the_same_loop_nmea_in_radar_required():
+    rec = Recorder()
+    agent = MowerAgent(
+        AgentConfig(mower_id="m1", home=ORIGIN),
+        motors=SimulatedDrives(),
+        vehicle=RealVehicle(NmeaBytes(8.5401, 47.3701)),
+        publish_telemetry=rec.telemetry.append,
+    )
+    agent.motors.start()
+    rec.agent = agent
+    # the fix holds for a second, then only the missing radar keeps it halted
+    assert run_wall(agent, 10.0, until=lambda: agent._decision.reasons == (Reason.RADAR_STALE,))
+    run_wall(agent, 0.5, until=lambda: False)
+    tel = rec.telemetry[-1]
+    assert tel.fix_quality == 4 and tel.lon == pytest.approx(8.5401) and tel.lat == pytest.approx(47.3701)
+    assert tel.radar == "missing"
