@@ -1,0 +1,80 @@
+"""A whole mission on the real agent's hardware path: CANopen drives, NMEA over TCP and ARS408 radars, each
+emulated at its own interface (:class:`~onboard_agent.sim.rig.HardwareRig`), the loop on the wall clock."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from test_agent import ORIGIN, make_order
+
+from onboard_agent.agent import AgentConfig, MowerAgent
+from onboard_agent.gps.source import open_source
+from onboard_agent.motors import CanDrives
+from onboard_agent.radar.driver import RadarDriver
+from onboard_agent.runtime import run_loop
+from onboard_agent.safety import Reason
+from onboard_agent.sim.rig import HardwareRig
+from protocol.geo import LocalFrame
+from protocol.messages import EventKind, MissionState
+
+
+def wait_for(predicate, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_stops_it():
+    frame = LocalFrame(*ORIGIN)
+    order = make_order(lines=2, length=12.0)
+    with HardwareRig(frame, can="hw-path", radar_can="hw-path-radar", seed=4) as rig:
+        # the operator has driven the mower to the plan's start: its cutter on the first point
+        (x0, y0), (x1, y1) = order.plan["features"][0]["geometry"]["coordinates"][:2]
+        yaw = math.atan2(y1 - y0, x1 - x0)
+        rig.place(frame, x0 - 0.8 * math.cos(yaw), y0 - 0.8 * math.sin(yaw), yaw)
+        motors = CanDrives(rig.can)
+        motors.start()
+        radar = RadarDriver(rig.radar_can)
+        radar.start()
+        events, telemetry = [], []
+        agent = MowerAgent(
+            AgentConfig(mower_id="hw1", home=ORIGIN),
+            motors=motors,
+            nmea_source=open_source(rig.gps),
+            radar=radar,
+            publish_event=events.append,
+            publish_telemetry=telemetry.append,
+        )
+        stop = threading.Event()
+        loop = threading.Thread(target=run_loop, args=(agent, stop), daemon=True)
+        loop.start()
+        try:
+            assert wait_for(lambda: agent._decision is not None and not agent._decision.findings, 10.0), (
+                agent._decision and agent._decision.message
+            )
+            assert agent.on_mission(order).accepted
+            assert wait_for(lambda: abs(rig.world.vehicle.v) > 1.0, 60.0), (
+                agent._decision.message,
+                agent.mission and agent.mission.state,
+                agent.motors.status(),
+                rig.world.vehicle,
+            )
+            rig.radar.set_objects(0, [(1.5, 0.2)])  # someone steps in front of the mower
+            assert wait_for(lambda: Reason.OBSTACLE in agent._decision.reasons, 2.0)
+            assert wait_for(lambda: abs(rig.world.vehicle.v) < 0.01, 3.0)
+            assert any(e.kind == EventKind.alert and e.code == "obstacle" for e in events)
+            rig.radar.set_objects(0, [])
+            assert wait_for(lambda: agent.mission is None, 120.0), agent._decision.message
+            assert agent.finished.state == MissionState.completed
+            assert telemetry[-1].radar == "ars408"
+        finally:
+            stop.set()
+            loop.join(timeout=2.0)
+            agent.vehicle.close()
+            radar.close()
+            motors.close()
