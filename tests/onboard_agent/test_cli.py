@@ -109,3 +109,9 @@ def test_simulate_refuses_a_plan_that_crosses_a_zone_or_leaves_the_field(tmp_pat
     small.write_text(json.dumps(mapping(Polygon([(-2, -2), (10, -2), (10, 15), (-2, 15)]))))
     assert main(["simulate", plan, "--local", "--field", str(small)]) == 2
     assert "leaves the field by" in capsys.readouterr().err
+
+
+def test_run_refuses_a_radar_channel_it_cannot_read(capsys):
+    assert main(["run", "--id", "m1", "--radar", "virtual:"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mower-agent: --radar:") and len(err.splitlines()) == 1
