@@ -6,15 +6,18 @@ import time
 
 import pytest
 from plan_fixtures import paper_experiment_plan
-from shapely.geometry import LineString, Point, mapping
+from shapely.geometry import LineString, MultiPolygon, Point, Polygon, mapping
 
-from onboard_agent.agent import AgentConfig, MowerAgent
+from backend.planning import PlanParams, plan_field
+from onboard_agent.agent import AgentConfig, MissionRun, MowerAgent
 from onboard_agent.motors import SimulatedDrives
 from onboard_agent.radar.driver import RadarDriver
 from onboard_agent.radar.emulator import RadarEmulator
-from onboard_agent.safety import Reason
+from onboard_agent.safety import Reason, SafetyInputs, SafetySupervisor
+from onboard_agent.sim import nmea_emit
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.world import SimWorld
+from onboard_agent.vehicle import RealVehicle
 from protocol.geo import LocalFrame
 from protocol.messages import Command, CommandName, EventKind, MissionOrder, MissionState, plan_hash
 from protocol.vehicle import VehicleProfile, box
@@ -123,7 +126,7 @@ def test_a_plan_checked_for_a_smaller_body_is_refused_by_the_mower_itself():
     small = VehicleProfile(footprint=box(-0.2, 1.8, 0.7))  # narrower than this mower's 1.6 m body
     r = agent.on_mission(make_order(1).model_copy(update={"vehicle": small}))
     assert not r.accepted and "body outline" in r.reason
-    assert agent.on_mission(make_order(2).model_copy(update={"vehicle": agent.vehicle})).accepted
+    assert agent.on_mission(make_order(2).model_copy(update={"vehicle": agent.profile})).accepted
 
 
 def _speed(agent):
@@ -305,3 +308,80 @@ def run_wall(agent, seconds, until):
             return True
         time.sleep(DT)
     return False
+
+
+def test_a_two_part_field_is_driven_to_the_end_through_the_marked_hop_between_its_parts():
+    field = MultiPolygon(
+        [Polygon([(0, 0), (14, 0), (14, 10), (0, 10)]), Polygon([(20, 0), (32, 0), (32, 10), (20, 10)])]
+    )
+    doc = plan_field(field, PlanParams(cut_width_m=1.2, min_turn_radius_m=2.77)).to_feature_collection()
+    hops = [f for f in doc["features"] if f["properties"].get("leaves_field")]
+    assert len(hops) == 1 and hops[0]["properties"]["kind"] == "transit"
+    order = MissionOrder(
+        mission_id=1,
+        origin=ORIGIN,
+        field=mapping(field),
+        plan=doc,
+        cut_width_m=1.2,
+        min_turn_radius_m=2.77,
+        plan_hash=plan_hash(doc),
+    )
+    agent, rec = make_agent()
+    assert agent.on_mission(order).accepted
+    assert run(agent, 900, until=lambda: agent.mission is None)
+    assert agent.finished.state == MissionState.completed
+    assert not [e.code for e in rec.events if e.kind == EventKind.alert and e.code != "battery_only"]
+    # the corridor is exactly the hop's: beside it, outside both parts, the mower would be stopped
+    hop = LineString(hops[0]["geometry"]["coordinates"])
+    beside = Point(17.0, -3.0)
+    assert hop.distance(beside) > 2.0 and not field.buffer(0.5).contains(beside)
+    (corridor,) = MissionRun(order, agent.config).corridors
+    assert corridor.contains(hop.buffer(1.0)) and not corridor.contains(beside)
+    sup = SafetySupervisor(
+        field_polygon=field, body_outline=[(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)]
+    )
+    sup.set_field(field, [corridor])
+    assert not sup.update(0.0, healthy_at(0.0, hop.interpolate(0.5, normalized=True))).halted
+    assert sup.update(0.1, healthy_at(0.1, beside)).halted
+
+
+def healthy_at(now: float, p: Point) -> SafetyInputs:
+    return SafetyInputs(
+        fix_quality=4,
+        last_fix_time=now,
+        last_radar_time=now,
+        last_link_time=now,
+        last_loop_tick=now,
+        position=(p.x, p.y),
+        heading_rad=0.0,
+    )
+
+
+class NmeaBytes:
+    """An NMEA byte stream as a serial port or TCP socket delivers it: what arrived since the last read."""
+
+    def __init__(self, lon: float, lat: float):
+        self.lon, self.lat, self.utc = lon, lat, 36000.0
+
+    def read(self) -> bytes:
+        time.sleep(0.2)  # a 5 Hz receiver: the read blocks until the next epoch
+        self.utc += 0.2
+        return nmea_emit.gga(self.utc, self.lat, self.lon, 4) + nmea_emit.hdt(90.0)
+
+
+def test_the_real_vehicle_port_feeds_the_same_loop_nmea_in_radar_required():
+    rec = Recorder()
+    agent = MowerAgent(
+        AgentConfig(mower_id="m1", home=ORIGIN),
+        motors=SimulatedDrives(),
+        vehicle=RealVehicle(NmeaBytes(8.5401, 47.3701)),
+        publish_telemetry=rec.telemetry.append,
+    )
+    agent.motors.start()
+    rec.agent = agent
+    # the fix holds for a second, then only the missing radar keeps it halted
+    assert run_wall(agent, 10.0, until=lambda: agent._decision.reasons == (Reason.RADAR_STALE,))
+    run_wall(agent, 0.5, until=lambda: False)
+    tel = rec.telemetry[-1]
+    assert tel.fix_quality == 4 and tel.lon == pytest.approx(8.5401) and tel.lat == pytest.approx(47.3701)
+    assert tel.radar == "missing"
