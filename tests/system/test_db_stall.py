@@ -31,7 +31,7 @@ def test_a_stalled_database_stalls_neither_ingest_nor_the_live_map(tmp_path, pro
         geojson = json.dumps({"type": "Feature", "geometry": rectangle(20, 10), "properties": {}})
         # every endpoint that is async and uses the database, each waiting on it at once
         calls = [
-            ("POST", f"/fields/{field_id}/plans", {"json": PLAN}),
+            ("POST", f"/fields/{field_id}/plans", {"json": PLAN | {"mower_id": "m1"}}),
             ("POST", "/fields/import", {"files": {"file": ("f.geojson", geojson)}, "data": {"name": "x"}}),
             ("POST", f"/missions/{m['id']}/pause", {}),
             ("GET", f"/missions/{m['id']}/track", {}),
