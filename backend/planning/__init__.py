@@ -22,6 +22,7 @@ Pipeline, one small module per stage:
 - :mod:`.turns`     S-shift, Dubins, three-point turn
 - :mod:`.route`     loops, cell order and transits that stay inside the field
 - :mod:`.cleanup`   the last stage: passes over what the plan left uncut, and what stays uncut and why
+- :mod:`.timing`    how long the onboard follower takes to drive a plan (``est_duration_s``)
 - :mod:`.metrics`   coverage sweep and the hard-constraint checks
 - :mod:`.planner`   the pipeline (:func:`plan_field`); :mod:`.cli` the ``mowfleet plan`` command
 """

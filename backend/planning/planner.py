@@ -35,6 +35,7 @@ from backend.planning.route import (
     straight_stations,
 )
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
+from backend.planning.timing import drive_seconds
 from backend.planning.turns import Manoeuvre, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
@@ -689,7 +690,7 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
         "transits": sum(1 for s in segments if s.kind == "transit"),
         "unresolved_transits": unresolved,
         "unreachable_swaths": unreachable,
-        "est_duration_s": _duration(segments, params),
+        "est_duration_s": drive_seconds(segments, params.speed_mps, params.reverse_speed_mps),
         "predicted_missed_fraction": missed,
         "missed_area_m2": missed * field_geom.area,
         "cut_width_m": w,
