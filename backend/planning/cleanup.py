@@ -24,6 +24,7 @@ from shapely.ops import substring
 
 from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
+from backend.planning.metrics import swept, uncut
 from backend.planning.route import Router, ring_from, ring_pose, straight_stations
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import Segment
@@ -42,6 +43,8 @@ RETREAT_PIECES = 6
 RETREAT_STARTS = 3
 #: manoeuvres checked at most in looking for a way to one piece (bounds the time a piece out of reach costs)
 CHECKS_PER_PIECE = 400
+#: starts straight back from where the mower is (one and two turning radii)
+BACK_OUT_STARTS = 2
 #: road stations tried for getting onto and off a road
 ROAD_TRIES = 8
 
@@ -60,19 +63,9 @@ class Cleanup:
     missed_area_m2: float = 0.0
 
 
-def swept(segments: list[Segment], cut_width: float) -> BaseGeometry:
-    """Ground the cutter covers along the cutting segments (flat-ended bar, round joins)."""
-    lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
-    if not lines:
-        return Polygon()
-    bar = cut_width / 2
-    strips = shapely.buffer(np.array(lines, dtype=object), bar, cap_style="flat", join_style="round")
-    return shapely.union_all(strips)
-
-
 def unmowed(segments: list[Segment], field: BaseGeometry, cut_width: float) -> list[Polygon]:
     """Pieces of ``field`` the path leaves uncut, larger than :data:`MIN_PIECE_M2`, largest first."""
-    return _pieces(field.difference(swept(segments, cut_width)))
+    return _pieces(uncut(segments, field, cut_width))
 
 
 def _pieces(left: BaseGeometry) -> list[Polygon]:
@@ -123,9 +116,18 @@ class _Cleaner:
         near = piece.buffer(self.w / 2)
         e = self.edges
         if len(e):
+            x0, y0, x1, y1 = near.bounds
+            box = (
+                (np.maximum(e[:, 0], e[:, 2]) >= x0)
+                & (np.minimum(e[:, 0], e[:, 2]) <= x1)
+                & (np.maximum(e[:, 1], e[:, 3]) >= y0)
+                & (np.minimum(e[:, 1], e[:, 3]) <= y1)
+            )
+            e = e[box]
+        if len(e):
             segs = shapely.linestrings(np.stack([e[:, :2], e[:, 2:]], axis=1))
             lens = shapely.length(shapely.intersection(segs, near))
-            for i in np.argsort(-lens)[:8]:
+            for i in np.argsort(-lens, kind="stable")[:8]:
                 if lens[i] < 0.2:
                     break
                 out.append((math.atan2(e[i, 3] - e[i, 1], e[i, 2] - e[i, 0]), e[i, :2]))
@@ -215,7 +217,7 @@ class _Cleaner:
     def _backed_out(self, pose: Pose) -> list[tuple[list, Pose]]:
         """Starts one and two turning radii straight back from ``pose``, where they are inside."""
         out = []
-        for k in (1.0, 2.0):
+        for k in (1.0, 2.0)[:BACK_OUT_STARTS]:
             line = straight(pose[0], pose[1], pose[2], -k * self.r)
             if self.ok(line):
                 out.append(([(line, "reverse")], (float(line[-1, 0]), float(line[-1, 1]), pose[2])))
@@ -285,20 +287,22 @@ class _Cleaner:
     def _way_in(self, starts, cands):
         """The first of the best passes that can be reached: (pieces, lead start, direction, a, b)."""
         top = cands[:4]
-        # the best pass: the shortest way in from any start (a corner is left by backing out straight
-        # and turning onto the next edge, not by a loop round)
+        # the best pass: the shortest way in from where the mower is or straight back from there (a
+        # corner is left by backing out straight and turning onto the next edge, not by a loop round);
+        # else the first way in from further back along the path
         found = []
         p0, p1, _, room0, room1 = top[0]
+        near = starts[: 1 + BACK_OUT_STARTS]  # where it is, and straight back from there
         for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
-            for start in starts:
+            for start in near:
                 way = self._direct([start], a, b, room)
                 if way is not None:
                     found.append((sum(polyline_length(pts) for pts, _ in way[0]), (*way, a, b)))
         if found:
             return min(found, key=lambda f: f[0])[1]
-        for p0, p1, _, room0, room1 in top[1:]:
+        for p0, p1, _, room0, room1 in top:
             for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
-                way = self._direct(starts, a, b, room)
+                way = self._direct(starts[len(near) :] if p0 is top[0][0] else starts, a, b, room)
                 if way is not None:
                     return (*way, a, b)
         for p0, p1, _, room0, room1 in top[:1]:
@@ -321,7 +325,7 @@ class _Cleaner:
         passes = 0
         while todo:
             here = shapely.Point(pose[0], pose[1])
-            piece = todo.pop(min(range(len(todo)), key=lambda k: todo[k].distance(here)))
+            piece = todo.pop(int(np.argmin(shapely.distance(np.array(todo, dtype=object), here))))
             target = piece.intersection(self.reach)
             if target.area < MIN_PIECE_M2:
                 regions.append(_region(piece, REASON_NARROW))
@@ -395,10 +399,16 @@ def _region(piece: BaseGeometry, reason: str) -> dict:
 
 
 def clean_up(
-    segments: list[Segment], field: BaseGeometry, cut_width: float, radius: float
+    segments: list[Segment],
+    field: BaseGeometry,
+    cut_width: float,
+    radius: float,
+    left: BaseGeometry | None = None,
 ) -> Cleanup:
-    """``segments`` with cleanup passes appended for every reachable piece of grass they leave uncut."""
-    left = field.difference(swept(segments, cut_width))
+    """``segments`` with cleanup passes appended for every reachable piece of grass they leave uncut
+    (``left``, if the caller has swept them already)."""
+    if left is None:
+        left = uncut(segments, field, cut_width)
     pieces = _pieces(left)
     if not pieces:
         return Cleanup(list(segments), 0, [], float(left.area))

@@ -26,15 +26,24 @@ RADIUS_TOLERANCE = 5e-3
 CURVE_SPACING_M = 0.25
 
 
-def covered_area(segments: Sequence[Segment], field: BaseGeometry, cut_width: float) -> float:
+def swept(segments: Sequence[Segment], cut_width: float) -> BaseGeometry:
+    """Ground the cutter covers along the cutting segments (a bar of width W: flat ends, round joins)."""
     lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
     if not lines:
-        return 0.0
+        return shapely.Polygon()
     strips = shapely.buffer(
         np.array(lines, dtype=object), cut_width / 2, cap_style="flat", join_style="round"
     )
-    swept = shapely.union_all(strips)
-    return float(shapely.intersection(swept, field).area)
+    return shapely.union_all(strips)
+
+
+def uncut(segments: Sequence[Segment], field: BaseGeometry, cut_width: float) -> BaseGeometry:
+    """What of ``field`` the cutting segments leave uncut."""
+    return field.difference(swept(segments, cut_width))
+
+
+def covered_area(segments: Sequence[Segment], field: BaseGeometry, cut_width: float) -> float:
+    return float(shapely.intersection(swept(segments, cut_width), field).area)
 
 
 def missed_fraction(segments: Sequence[Segment], field: BaseGeometry, cut_width: float) -> float:

@@ -664,14 +664,14 @@ def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable, _ = best
+    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable, _, left = best
     if unresolved or (unreachable and missed > 0.5):
         raise PlanningError(
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
             f"{unresolved} part(s) of it cannot be reached without leaving the field"
         )
     t_clean = time.perf_counter()
-    cleaned = clean_up(segments, field_geom, w, params.turn_radius)
+    cleaned = clean_up(segments, field_geom, w, params.turn_radius, left)
     cleanup_from = len(segments) if cleaned.passes else None
     if cleaned.passes:
         segments = cleaned.segments
@@ -710,7 +710,8 @@ def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeomet
     """A planned option with its coverage sweep, as :func:`plan_field` compares them."""
     segments, exempt, swaths, unresolved, used, unreachable, reangled = result
     t_sweep = time.perf_counter()
-    missed = metrics.missed_fraction(segments, field_geom, w)
+    left = metrics.uncut(segments, field_geom, w)
+    missed = left.area / field_geom.area if field_geom.area > 0 else 0.0
     t_sweep = time.perf_counter() - t_sweep
     return (
         pattern,
@@ -724,6 +725,7 @@ def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeomet
         t_sweep,
         unreachable,
         reangled,
+        left,
     )
 
 
