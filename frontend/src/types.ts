@@ -90,8 +90,16 @@ export interface PlanSegmentProps {
   cutting: boolean;
 }
 
+/** A piece of grass the plan leaves uncut: its area, why, and a point inside it ([lon, lat]). */
+export interface UnmowedRegion {
+  area_m2: number;
+  reason: string;
+  at: [number, number];
+}
+
 /** The planner's figures; the keys beyond these are shown as they come. */
 export interface PlanStats {
+  unmowed_regions?: UnmowedRegion[];
   path_length_m?: number;
   cutting_length_m?: number;
   swaths?: number;

@@ -183,6 +183,13 @@ class FleetStub:
             "est_duration_s": 8_230.0,
             "predicted_missed_fraction": 0.0123,
             "angle_deg": 90.0,
+            "unmowed_regions": [
+                {
+                    "area_m2": 1.4,
+                    "reason": "no way in with the turning radius",
+                    "at": [self.lon0 + 0.0005, self.lat0 + 0.0004],
+                }
+            ],
         }
         plan_id = 100 + len(self.plans)
         plan = {

@@ -73,7 +73,7 @@ def test_plan_form_preview_and_figures(ui, page, stub):
     page.get_by_test_id("plan-turn-radius").fill("2.77")
     page.get_by_test_id("plan-submit").click()
     stats = page.get_by_test_id("plan-stats")
-    for text in ("12.35 km", "2 h 17 min", "1.23 %", "Swaths", "Reversals"):
+    for text in ("12.35 km", "2 h 17 min", "1.23 %", "Swaths", "Reversals", "1 piece, 1.4 m²"):
         expect(stats).to_contain_text(text)
     expect(page.get_by_test_id("plan-error")).to_be_hidden()
     expect(page.get_by_test_id("plan-list")).to_contain_text("Plan 100")
@@ -98,7 +98,8 @@ def test_plan_form_preview_and_figures(ui, page, stub):
             return [...seen];
         }"""
     )
-    for rgb in ("21,128,61", "109,40,217", "234,88,12", "220,38,38"):  # swath, headland, turn, reversing
+    # swath, headland, turn, reversing, and the marker of the piece left uncut
+    for rgb in ("21,128,61", "109,40,217", "234,88,12", "220,38,38", "185,28,28"):
         assert rgb in colours, f"no pixel of {rgb} in the plan preview"
     expect(page.get_by_test_id("plan-legend")).to_contain_text("Reversing")
     ui.screenshot("plan_preview.png")

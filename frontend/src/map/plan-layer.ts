@@ -68,6 +68,20 @@ export class PlanLayer {
         this.group,
       );
     }
+    for (const r of plan.stats?.unmowed_regions ?? []) {
+      if (!Array.isArray(r?.at) || r.at.length !== 2) continue;
+      const [lon, lat] = r.at;
+      L.circleMarker([lat, lon], {
+        renderer: this.renderer,
+        radius: 5,
+        color: "#b91c1c",
+        weight: 2,
+        fillColor: "#fecaca",
+        fillOpacity: 0.9,
+      })
+        .bindTooltip(`Left uncut: ${r.area_m2.toFixed(1)} m² (${r.reason})`)
+        .addTo(this.group);
+    }
     if (start) {
       L.circleMarker(start, {
         renderer: this.renderer,

@@ -210,6 +210,18 @@ export class PlanPanel {
     const rows = FIGURES.filter(([key]) => typeof plan.stats[key] === "number").map(([key, label, fmt]) =>
       h("div", { class: "stat", "data-stat": key }, h("dt", {}, label), h("dd", {}, fmt(plan.stats[key] as number))),
     );
+    const left = plan.stats.unmowed_regions ?? [];
+    if (left.length) {
+      const area = left.reduce((sum, r) => sum + (r.area_m2 ?? 0), 0);
+      rows.push(
+        h(
+          "div",
+          { class: "stat", "data-stat": "unmowed_regions" },
+          h("dt", {}, "Left uncut (on the map)"),
+          h("dd", {}, `${left.length} piece${left.length === 1 ? "" : "s"}, ${area.toFixed(1)} m²`),
+        ),
+      );
+    }
     replaceChildren(
       this.stats,
       h("h4", {}, `Plan ${plan.id}`),
