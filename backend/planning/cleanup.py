@@ -45,6 +45,8 @@ RETREAT_STARTS = 3
 CHECKS_PER_PIECE = 400
 #: starts straight back from where the mower is (one and two turning radii)
 BACK_OUT_STARTS = 2
+#: pieces wider than this are mowed in squares of this size (m)
+CHUNK_M = 16.0
 #: road stations tried for getting onto and off a road
 ROAD_TRIES = 8
 
@@ -326,6 +328,8 @@ class _Cleaner:
         while todo:
             here = shapely.Point(pose[0], pose[1])
             piece = todo.pop(int(np.argmin(shapely.distance(np.array(todo, dtype=object), here))))
+            if _split_large(piece, todo):
+                continue
             target = piece.intersection(self.reach)
             if target.area < MIN_PIECE_M2:
                 regions.append(_region(piece, REASON_NARROW))
@@ -370,6 +374,20 @@ class _Cleaner:
             rest = piece.difference(mowed)
             todo.extend(p for p in polygons_of(rest) if p.area > MIN_PIECE_M2)
         return Cleanup(out, passes, regions)
+
+
+def _split_large(piece: Polygon, todo: list[Polygon]) -> bool:
+    """A piece larger than :data:`CHUNK_M` across is cut into squares of that size (added to ``todo``);
+    passes reach only so far from where they start, and small pieces keep the geometry cheap."""
+    x0, y0, x1, y1 = piece.bounds
+    if max(x1 - x0, y1 - y0) <= CHUNK_M + 1e-6:  # a square cut out is not cut again
+        return False
+    xs = np.arange(x0, x1, CHUNK_M)
+    ys = np.arange(y0, y1, CHUNK_M)
+    boxes = [shapely.box(x, y, x + CHUNK_M, y + CHUNK_M) for x in xs for y in ys]
+    parts = shapely.intersection(np.array(boxes, dtype=object), piece)
+    todo.extend(q for part in parts for q in polygons_of(part) if q.area > MIN_PIECE_M2)
+    return True
 
 
 def _retreats(trail: list[tuple[np.ndarray, str]]):
