@@ -247,9 +247,15 @@ def _boundary_edges(geom: BaseGeometry) -> np.ndarray:
 
 
 def unmowed_regions(
-    segments: list[Segment], whole: BaseGeometry, params: PlanParams, room: Region
+    segments: list[Segment],
+    whole: BaseGeometry,
+    params: PlanParams,
+    room: Region,
+    known: list[dict] | None = None,
 ) -> tuple[float, list[dict]]:
-    """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason."""
+    """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason: the
+    body's (behind a narrow gap, along the edge), else the one the planner's cleanup stage gave a piece of
+    ``known`` (its ``unmowed_regions``) inside it."""
     w = params.cut_width_m
     lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
     strips = shapely.buffer(np.array(lines, dtype=object), w / 2, cap_style="flat", join_style="round")
@@ -270,7 +276,9 @@ def unmowed_regions(
         elif band is not None and g.intersection(band).area > 0.5 * g.area:
             reason = f"along the edge: the cutter keeps {keep:.2f} m from it so that the body stays inside"
         else:
-            reason = "not reached by the pattern (corners, line changes, narrow ends)"
+            inside = [r for r in known or [] if g.buffer(TOLERANCE_M).contains(shapely.Point(r["at"]))]
+            generic = "not reached by the pattern (corners, line changes, narrow ends)"
+            reason = inside[0]["reason"] if inside else generic
         c = g.representative_point()
         out.append({"area_m2": round(g.area, 3), "reason": reason, "at": [round(c.x, 2), round(c.y, 2)]})
     return fraction, out
@@ -312,7 +320,9 @@ def finish(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, re
     constraints = metrics.check_constraints(
         plan.segments, room.geom, params.cut_width_m, params.turn_radius, plan.exempt
     )
-    fraction, regions = unmowed_regions(plan.segments, whole, params, room)
+    fraction, regions = unmowed_regions(
+        plan.segments, whole, params, room, plan.stats.get("unmowed_regions")
+    )
     return {
         "violations": result.violations,
         "body_clearance_m": round(result.clearance_m, 4) if math.isfinite(result.clearance_m) else None,
