@@ -52,6 +52,7 @@ class PlanSegment:
     points: np.ndarray  # (N, 2), driving order
     nominal_length: float | None = None  # the length progress counts (a derived path keeps its source's)
     leaves_field: bool = False  # a transit allowed out of the field (between the parts of a field)
+    cleanup: bool = False  # a pass of the planner's cleanup stage (a corner, a wedge) or the way to one
 
     @property
     def length(self) -> float:
@@ -158,6 +159,7 @@ def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
                 cutting=bool(props.get("cutting", kind in ("swath", "headland"))),
                 points=pts,
                 leaves_field=leaves,
+                cleanup=props.get("cleanup", False) is True,
             )
         )
 
@@ -249,6 +251,7 @@ def rear_axle_plan(plan: Plan, cutter_offset: float, step: float = 0.05) -> Plan
                     _simplify(pts),
                     seg.length,
                     seg.leaves_field,
+                    seg.cleanup,
                 )
             )
     return Plan(segments=out, frame=plan.frame, field=plan.field, stats=plan.stats)

@@ -146,6 +146,7 @@ class Plan:
         """
         features = []
         leaving = set(self.exempt)
+        cleanup_from = self.stats.get("cleanup_from_seq")
         for seq, seg in enumerate(self.segments):
             coords = seg.coords.tolist()
             if transform is not None:
@@ -161,7 +162,9 @@ class Plan:
                         "cutting": bool(seg.cutting),
                     }
                     # a hop between parts of a multi-part field: the mower is allowed out of the field here
-                    | ({"leaves_field": True} if seq in leaving else {}),
+                    | ({"leaves_field": True} if seq in leaving else {})
+                    # the cleanup stage's short passes into what the pattern left uncut, and the ways to them
+                    | ({"cleanup": True} if cleanup_from is not None and seq >= cleanup_from else {}),
                 }
             )
         return {"type": "FeatureCollection", "features": features, "stats": stats_in(self.stats, transform)}

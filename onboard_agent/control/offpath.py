@@ -36,8 +36,9 @@ class PathWatch:
         self, plan: Plan, cutter_offset: float, *, wheelbase: float = 1.6, settle_s: float = 3.0
     ) -> None:
         self.paths = [LegPath(leg) for leg in plan.legs()]
-        # turns, and the straight hops between the parts of a field (kinked at both ends): the wider limits
-        self.wide = [s.kind == "turn" or s.leaves_field for s in plan.segments]
+        # turns, the hops between the parts of a field (kinked at both ends) and the cleanup stage's short
+        # passes (driven in from a turn and backed out, never long enough to settle): the wider limits
+        self.wide = [s.kind == "turn" or s.leaves_field or s.cleanup for s in plan.segments]
         n = len(plan.segments)
         self.after_hop = [i > 0 and plan.segments[i - 1].leaves_field for i in range(n)]
         self.before_hop = [i + 1 < n and plan.segments[i + 1].leaves_field for i in range(n)]

@@ -5,7 +5,9 @@ start and after every cusp (the vehicle is still accelerating from standstill th
 (``cross_track_*``, per direction too) are over the cutting work passes, swaths and headland passes; cutting
 line changes (the planner's S-shifts are cutting turns) get their own ``cross_track_turn_*``: an S-shift that
 starts right at a cusp cannot be followed exactly by a cutter that trails the rear axle (reverse), so their
-errors are of another kind and size and are reported beside, not mixed in.
+errors are of another kind and size and are reported beside, not mixed in. So are the cleanup stage's short
+passes into corners and wedges (``cross_track_cleanup_*``), driven in from a turn and backed out before the
+tracker settles.
 
 The missed fraction is the share of the field not covered by the cutter (``cut_width`` wide) while cutting,
 turns included; the field is, in this order: the one given, the plan's top-level ``field``, or the buffered
@@ -25,12 +27,20 @@ from onboard_agent.sim.metrics import cutting_runs, error_stats, missed_fraction
 from onboard_agent.sim.runner import SimRun
 
 WORK_KINDS = ("swath", "headland")
+CLEANUP = ("cleanup",)  # the cleanup stage's passes, whatever their kind
 
 
 def stats_mask(run: SimRun, plan: Plan, settle_s: float, kinds: tuple[str, ...] = WORK_KINDS) -> np.ndarray:
     """Samples that count: cutting, of one of ``kinds``, settled after a cusp, under autonomy."""
     seg = plan.segments
-    chosen = np.array([seg[i].cutting and seg[i].kind in kinds for i in run.segment], dtype=bool)
+    cleanup = kinds == CLEANUP
+    chosen = np.array(
+        [
+            seg[i].cutting and seg[i].cleanup == cleanup and (cleanup or seg[i].kind in kinds)
+            for i in run.segment
+        ],
+        dtype=bool,
+    )
     return chosen & (run.since_cusp >= settle_s) & run.autonomous
 
 
@@ -47,6 +57,7 @@ def summarize(
     fwd = error_stats(run.e[mask & (run.direction > 0)])
     rev = error_stats(run.e[mask & (run.direction < 0)])
     turns = error_stats(run.e[stats_mask(run, plan, settle_s, ("turn",))])
+    cleanup = error_stats(run.e[stats_mask(run, plan, settle_s, CLEANUP)])
     if field is not None:
         area, source = field, "given"
     elif plan.field is not None:
@@ -72,6 +83,8 @@ def summarize(
         "cross_track_turn_rms_m": r(turns["rms"]),
         "cross_track_turn_p95_m": r(turns["p95"]),
         "cross_track_turn_max_m": r(turns["max"]),
+        "cross_track_cleanup_rms_m": r(cleanup["rms"]),
+        "cross_track_cleanup_max_m": r(cleanup["max"]),
         "missed_fraction": r(missed_fraction(area, mowed), 5),
         "field_source": source,
         "field_area_m2": round(float(area.area), 1),

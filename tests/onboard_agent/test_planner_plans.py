@@ -59,6 +59,9 @@ def test_swaths_and_headland_passes_are_cut_where_planned_in_both_directions(dri
         assert s[f"cross_track_rms_{direction}_m"] <= rms
         assert s[f"cross_track_p95_{direction}_m"] <= p95
     assert s["cross_track_max_reverse_m"] <= 0.10
+    # the cleanup stage's short passes into corners are driven in from a turn and backed out before the
+    # tracker settles (5-60 cm here): they stay within the off-path limit that the supervisor allows them
+    assert s["cross_track_cleanup_max_m"] is None or s["cross_track_cleanup_max_m"] <= 1.0
     # forward, a headland pass can start with up to ~25 cm left from the transit before it: the planner's arcs
     # of radius R are a little tighter than the cutter, 0.8 m ahead of the rear axle, can follow: sqrt(R²+d²)
     assert s["cross_track_max_forward_m"] <= 0.30
