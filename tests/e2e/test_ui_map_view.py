@@ -61,10 +61,11 @@ def test_the_map_opens_on_the_fields_and_the_fleet_and_follows_a_mower(ui, page,
     ui.screenshot("map_opens_on_the_work.png")
 
     # a mission makes the mower drive; following it keeps it in the middle of the map
-    params = {"cut_width_m": 1.2, "min_turn_radius_m": 2.8}
-    plan = server.api("POST", f"/fields/{lawn.json()['id']}/plans", json=params)
+    plan = server.api("POST", f"/fields/{lawn.json()['id']}/plans", json={"mower_id": "sim-1"})
     assert plan.status_code == 201, plan.text
-    mission = server.api("POST", "/missions", json={"plan_id": plan.json()["id"], "mower_id": "sim-1"}).json()
+    mission = server.api("POST", "/missions", json={"plan_id": plan.json()["id"], "mower_id": "sim-1"})
+    assert mission.status_code == 201, mission.text
+    mission = mission.json()
     assert server.api("POST", f"/missions/{mission['id']}/dispatch").status_code == 200
 
     follow = page.get_by_test_id("follow-mower")

@@ -4,6 +4,7 @@ client follows; a client too slow to keep up is marked, not grown without bound.
 from __future__ import annotations
 
 import asyncio
+from concurrent.futures import ThreadPoolExecutor
 
 from backend.fleet.hub import LiveHub, MessageQueue
 
@@ -42,4 +43,6 @@ def test_a_waiting_sender_wakes_once_for_a_batch():
         first = await asyncio.wait_for(waiter, 5)
         return [first, *(q.get_nowait() for _ in range(q.qsize()))]
 
-    assert asyncio.run(scenario()) == ["x", "y", "z"]
+    # a loop of its own on a thread: the browser tests' Playwright keeps the main thread's loop running
+    with ThreadPoolExecutor(1) as pool:
+        assert pool.submit(asyncio.run, scenario()).result(10) == ["x", "y", "z"]
