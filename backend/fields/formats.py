@@ -69,9 +69,12 @@ def parse_geojson_bytes(raw: bytes) -> list[FileFeature]:
 # ---- KML -------------------------------------------------------------------------------------------------
 
 
+def _kml_coords(parent: Element, points: list[list[float]]) -> None:
+    SubElement(parent, "coordinates").text = " ".join(f"{p[0]:.9f},{p[1]:.9f}" for p in points)
+
+
 def _kml_ring(parent: Element, ring: list[list[float]]) -> None:
-    lr = SubElement(parent, "LinearRing")
-    SubElement(lr, "coordinates").text = " ".join(f"{p[0]:.9f},{p[1]:.9f}" for p in ring)
+    _kml_coords(SubElement(parent, "LinearRing"), ring)
 
 
 def _kml_polygon(parent: Element, rings: list[list[list[float]]]) -> None:
@@ -81,19 +84,34 @@ def _kml_polygon(parent: Element, rings: list[list[list[float]]]) -> None:
         _kml_ring(SubElement(poly, "innerBoundaryIs"), hole)
 
 
-def to_kml(name: str, geometry: dict[str, Any]) -> str:
+def _kml_geometry(parent: Element, geometry: dict[str, Any]) -> None:
+    kind, coords = geometry["type"], geometry["coordinates"]
+    if kind == "Polygon":
+        _kml_polygon(parent, coords)
+    elif kind == "LineString":
+        _kml_coords(SubElement(parent, "LineString"), coords)
+    elif kind in ("MultiPolygon", "MultiLineString"):
+        multi = SubElement(parent, "MultiGeometry")
+        for part in coords:
+            _kml_geometry(multi, {"type": kind[len("Multi") :], "coordinates": part})
+    else:
+        raise ValueError(f"no KML for a {kind}")
+
+
+def placemarks_kml(name: str, placemarks: list[tuple[str, dict[str, Any]]]) -> str:
+    """A KML document of named placemarks, each a (Multi)Polygon or (Multi)LineString in WGS84."""
     kml = Element("kml", xmlns=KML_NS)
     doc = SubElement(kml, "Document")
     SubElement(doc, "name").text = name
-    pm = SubElement(doc, "Placemark")
-    SubElement(pm, "name").text = name
-    if geometry["type"] == "Polygon":
-        _kml_polygon(pm, geometry["coordinates"])
-    else:
-        multi = SubElement(pm, "MultiGeometry")
-        for rings in geometry["coordinates"]:
-            _kml_polygon(multi, rings)
+    for pm_name, geometry in placemarks:
+        pm = SubElement(doc, "Placemark")
+        SubElement(pm, "name").text = pm_name
+        _kml_geometry(pm, geometry)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(kml, encoding="unicode")
+
+
+def to_kml(name: str, geometry: dict[str, Any]) -> str:
+    return placemarks_kml(name, [(name, geometry)])
 
 
 # ---- NMEA: a boundary recorded by driving it --------------------------------------------------------------

@@ -61,6 +61,7 @@ ACCESS: dict[str, str] = {
     "POST /api/v1/missions/{mission_id}/abort": "operator",
     "GET /api/v1/missions/{mission_id}/track": "viewer",
     "GET /api/v1/missions/{mission_id}/coverage": "viewer",
+    "GET /api/v1/missions/{mission_id}/report": "viewer",
     "GET /api/v1/alerts": "viewer",
     "POST /api/v1/alerts/{alert_id}/acknowledge": "operator",
     "GET /api/v1/fleet/stats": "admin",

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import asyncio
+from datetime import UTC, datetime
 from typing import Annotated
 
 from anyio.to_thread import run_sync
-from fastapi import APIRouter, Depends, HTTPException, Query, status
+from fastapi import APIRouter, Depends, HTTPException, Query, Response, status
 from shapely.geometry import mapping
 from sqlalchemy import select
 
@@ -15,6 +16,7 @@ from backend.api.deps import DB, Operator, Viewer, get_fleet
 from backend.api.routes.mowers import fleet_error
 from backend.api.schemas import MissionIn, MissionOut, TransitionOut
 from backend.db.models import (
+    Alert,
     FieldRecord,
     MissionRecord,
     MissionTransition,
@@ -22,8 +24,9 @@ from backend.db.models import (
     PlanRecord,
     TrackPoint,
 )
+from backend.fields.formats import placemarks_kml
 from backend.fields.frames import frame_of, to_local_geometry
-from backend.fleet import fit
+from backend.fleet import fit, report
 from backend.fleet.coverage import footprint
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName
@@ -113,6 +116,13 @@ def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> Mis
     return mission_out(db, m, fleet)
 
 
+def _utc(value: datetime | None) -> datetime | None:
+    """A date from the query in UTC; one without a zone is taken as UTC."""
+    if value is None:
+        return None
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
 @router.get("", response_model=list[MissionOut])
 def list_missions(
     db: DB,
@@ -120,13 +130,32 @@ def list_missions(
     _user: Viewer,
     mower_id: str | None = None,
     state: str | None = None,
+    field_id: int | None = None,
+    since: Annotated[datetime | None, Query(description="ISO 8601; missions created at or after it")] = None,
+    until: Annotated[datetime | None, Query(description="ISO 8601; missions created before it")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
 ) -> list[MissionOut]:
+    since, until = _utc(since), _utc(until)
+    if since is not None and until is not None and since >= until:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            f"since ({since.isoformat()}) must be before until ({until.isoformat()})",
+        )
+    if field_id is not None and db.get(FieldRecord, field_id) is None:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"field_id: no field with id {field_id}")
+    if mower_id and db.get(MowerRecord, mower_id) is None:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"mower_id: no mower {mower_id!r}")
     q = select(MissionRecord).order_by(MissionRecord.id.desc()).limit(limit)
     if mower_id:
         q = q.where(MissionRecord.mower_id == mower_id)
     if state:
         q = q.where(MissionRecord.state == state)
+    if field_id is not None:
+        q = q.join(PlanRecord, PlanRecord.id == MissionRecord.plan_id).where(PlanRecord.field_id == field_id)
+    if since is not None:
+        q = q.where(MissionRecord.created_at >= since)
+    if until is not None:
+        q = q.where(MissionRecord.created_at < until)
     return [mission_out(db, m, fleet, with_transitions=False) for m in db.scalars(q)]
 
 
@@ -182,32 +211,58 @@ def _track_rows(db, mission_id: int):
             TrackPoint.y,
             TrackPoint.cutting,
             TrackPoint.speed_mps,
-            TrackPoint.t,
+            TrackPoint.t.label("at_s"),  # a Row has its own .t
+            TrackPoint.boot,
         )
         .where(TrackPoint.mission_id == mission_id)
         .order_by(TrackPoint.boot, TrackPoint.seq)
     ).all()
 
 
-@router.get("/{mission_id}/track")
-async def track(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
+KML_MEDIA = "application/vnd.google-earth.kml+xml"
+ExportFormat = Annotated[str, Query(pattern="^(geojson|kml)$", description="geojson (default) or kml")]
+
+
+def _kml(mission_id: int, what: str, placemarks: list[tuple[str, dict]]) -> Response:
+    return Response(
+        placemarks_kml(f"Mission {mission_id} {what}", placemarks),
+        media_type=KML_MEDIA,
+        headers={"Content-Disposition": f'attachment; filename="mission-{mission_id}-{what}.kml"'},
+    )
+
+
+def _run_name(props: dict) -> str:
+    return f"{props['seq']} {props['kind']} {props['direction']}"
+
+
+@router.get("/{mission_id}/track", response_model=None)
+async def track(
+    mission_id: int, db: DB, fleet: Fleet, _user: Viewer, format: ExportFormat = "geojson"
+) -> dict | Response:
     """The track as driven, in the plan format: runs split where cutting or direction changes."""
     await run_sync(_get, db, mission_id)
     await fleet.flush()  # what has been received is in the answer
-    return await run_sync(_track_geojson, db, mission_id)
+    fc = await run_sync(_track_geojson, db, mission_id)
+    if format == "kml":
+        return _kml(
+            mission_id,
+            "track",
+            [(_run_name(f["properties"]), f["geometry"]) for f in fc["features"]],
+        )
+    return fc
 
 
 def _track_geojson(db, mission_id: int) -> dict:
     rows = _track_rows(db, mission_id)
     features, run, key = [], [], None
-    for lon, lat, _x, _y, cutting, speed, _t in rows:
-        k = (bool(cutting), "reverse" if speed < -0.05 else "forward")
+    for r in rows:
+        k = (bool(r.cutting), "reverse" if r.speed_mps < -0.05 else "forward")
         if key is not None and k != key:
             if len(run) > 1:
                 features.append((key, run))
             run = run[-1:]
         key = k
-        run.append([lon, lat])
+        run.append([r.lon, r.lat])
     if key is not None and len(run) > 1:
         features.append((key, run))
     return {
@@ -229,24 +284,34 @@ def _track_geojson(db, mission_id: int) -> dict:
     }
 
 
-@router.get("/{mission_id}/coverage")
-async def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict:
-    """The mowed area (the swept cutter footprint) as a GeoJSON Feature in WGS84."""
+async def _coverage(mission_id: int, db, fleet: FleetService):
+    """The mission, its field, its stored track, the mowed area (local frame) and it as WGS84 GeoJSON."""
     m = await run_sync(_get, db, mission_id)
     await fleet.flush()
 
     def load():  # database work: off the event loop, so ingest and the live map go on meanwhile
         plan = db.get(PlanRecord, m.plan_id)
         field = db.get(FieldRecord, plan.field_id)
-        rows = [r for r in _track_rows(db, mission_id) if r.x is not None]
-        return plan, field, rows
+        return plan, field, _track_rows(db, mission_id)
 
     plan, field, rows = await run_sync(load)
     frame = frame_of(field.origin_lon, field.origin_lat)
     local_field = to_local_geometry(field.geometry, frame)
     width = float(plan.params["cut_width_m"])
+    located = [r for r in rows if r.x is not None]
     # the union of the footprint is CPU work: off the event loop too
-    mowed, geometry = await asyncio.to_thread(_coverage_geometry, rows, width, local_field, frame)
+    mowed, geometry = await asyncio.to_thread(_coverage_geometry, located, width, local_field, frame)
+    return m, field, frame, rows, mowed, geometry
+
+
+@router.get("/{mission_id}/coverage", response_model=None)
+async def coverage(
+    mission_id: int, db: DB, fleet: Fleet, _user: Viewer, format: ExportFormat = "geojson"
+) -> dict | Response:
+    """The mowed area (the swept cutter footprint) as a GeoJSON Feature in WGS84."""
+    m, field, _frame, _rows, mowed, geometry = await _coverage(mission_id, db, fleet)
+    if format == "kml":
+        return _kml(mission_id, "coverage", [(f"Mowed by mission {m.id}", geometry)])
     live = fleet.live_coverage(m.id)
     return {
         "type": "Feature",
@@ -258,6 +323,42 @@ async def coverage(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> dict
         },
         "geometry": geometry,
     }
+
+
+@router.get("/{mission_id}/report", response_model=None)
+async def mission_report(
+    mission_id: int,
+    db: DB,
+    fleet: Fleet,
+    _user: Viewer,
+    format: Annotated[str, Query(pattern="^(json|csv)$", description="json (default) or csv")] = "json",
+) -> dict | Response:
+    """Time and distance mowing and not, the stops and their reasons, area mowed, missed and per hour."""
+    m, field, frame, rows, mowed, _geometry = await _coverage(mission_id, db, fleet)
+
+    def load():
+        transitions = list(
+            db.scalars(
+                select(MissionTransition)
+                .where(MissionTransition.mission_id == m.id)
+                .order_by(MissionTransition.id)
+            )
+        )
+        alerts = list(db.scalars(select(Alert).where(Alert.mission_id == m.id).order_by(Alert.at, Alert.id)))
+        return transitions, alerts
+
+    transitions, alerts = await run_sync(load)
+    figures = await asyncio.to_thread(report.track_figures, rows, frame)
+    out = report.build_report(
+        m, field.name, field.area_m2, mowed.area, figures, report.stops_of(transitions, alerts), alerts
+    )
+    if format == "csv":
+        return Response(
+            report.report_csv(out),
+            media_type="text/csv",
+            headers={"Content-Disposition": f'attachment; filename="mission-{m.id}-report.csv"'},
+        )
+    return out
 
 
 def _coverage_geometry(rows, width: float, local_field, frame):
