@@ -11,6 +11,8 @@ import type {
   ImportFormat,
   ImportPreview,
   Mission,
+  MissionFilter,
+  MissionReport,
   Mower,
   MowerCommand,
   Plan,
@@ -228,8 +230,13 @@ export class Api {
     return this.call<Mission>("GET", `/missions/${id}`);
   }
   /** null when the server has no mission listing. */
-  listMissions(): Promise<Mission[] | null> {
-    return orNullWhenMissing(this.call<Mission[]>("GET", "/missions"));
+  listMissions(filter: MissionFilter = {}): Promise<Mission[] | null> {
+    const query = Object.fromEntries(Object.entries(filter).filter(([, v]) => v !== undefined && v !== "")) as Record<string, string>;
+    return orNullWhenMissing(this.call<Mission[]>("GET", "/missions", { query }));
+  }
+  /** A finished mission's figures: time and distance mowing and not, stops, area mowed, missed and per hour. */
+  missionReport(id: number): Promise<MissionReport> {
+    return this.call<MissionReport>("GET", `/missions/${id}/report`);
   }
   /** The mowed area: a GeoJSON Feature (Polygon / MultiPolygon) or FeatureCollection. */
   missionCoverage(id: number): Promise<GeoJsonObject> {
@@ -248,8 +255,9 @@ export class Api {
   acknowledgeAlert(id: number): Promise<AlertRecord> {
     return this.call<AlertRecord>("POST", `/alerts/${id}/acknowledge`);
   }
-  exportMission(id: number, what: "track" | "coverage"): Promise<Download> {
-    return this.download(`/missions/${id}/${what}`, {}, `mission-${id}-${what}.geojson`);
+  exportMission(id: number, what: "track" | "coverage" | "report", format: "geojson" | "kml" | "csv" = "geojson"): Promise<Download> {
+    const query: Record<string, string> = format === "geojson" ? {} : { format };
+    return this.download(`/missions/${id}/${what}`, query, `mission-${id}-${what}.${format}`);
   }
 }
 

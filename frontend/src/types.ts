@@ -257,6 +257,39 @@ export interface Mission {
   [key: string]: unknown;
 }
 
+/** The history's filters (GET /missions): since / until are ISO 8601 dates. */
+export interface MissionFilter {
+  field_id?: string;
+  mower_id?: string;
+  since?: string;
+  until?: string;
+}
+
+export interface MissionStop {
+  at: string;
+  state: string;
+  by: string;
+  reason: string;
+  until: string | null;
+  duration_s: number | null;
+}
+
+/** GET /missions/{id}/report */
+export interface MissionReport {
+  mission_id: number;
+  duration_s: number | null;
+  mowing_time_s: number;
+  mowing_distance_m: number;
+  not_mowing_time_s: number;
+  not_mowing_distance_m: number;
+  stationary_time_s: number;
+  mowed_area_m2: number;
+  missed_area_m2: number;
+  covered_fraction: number;
+  area_per_hour_m2: number | null;
+  stops: MissionStop[];
+}
+
 /** An alert as GET /alerts lists it. */
 export interface AlertRecord {
   id: number;

@@ -240,6 +240,8 @@ class FleetStub:
                 "geometry": {"type": "LineString", "coordinates": line},
             }
             return 200, {"type": "FeatureCollection", "features": [feature]}
+        if what == "report":  # as a server without reports answers: the UI shows the mission's own figures
+            return 404, {"detail": "Not Found"}
         moves = {"dispatch": "dispatched", "pause": "paused", "resume": "running", "abort": "aborted"}
         m["state"] = moves[what]
         if what == "dispatch":

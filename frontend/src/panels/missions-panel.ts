@@ -1,11 +1,11 @@
 // Missions: dispatch a plan to a mower, follow the active mission (state, progress, mowed area, trail),
 // pause / resume / abort it, and look back at finished missions with their report and exports.
 
-import { messageOf, saveDownload } from "../api";
+import { ApiError, messageOf, saveDownload } from "../api";
 import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
-import { formatArea, formatDuration, formatPercent, formatTime } from "../format";
-import { ACTIVE_STATES, type Mission, type PlanFit } from "../types";
+import { formatArea, formatDuration, formatLength, formatPercent, formatTime } from "../format";
+import { ACTIVE_STATES, type Mission, type MissionFilter, type MissionReport, type PlanFit } from "../types";
 import { fractionOf, MissionCard, type MissionCommand } from "./mission-card";
 
 const POLL_MS = 2000;
@@ -31,6 +31,12 @@ export class MissionsPanel {
   private readonly card = h("div", { class: "mission-card", testid: "mission-card", hidden: true });
   private readonly history = h("ul", { class: "item-list", testid: "mission-history" });
   private readonly report = h("div", { class: "report", testid: "mission-report", hidden: true });
+  private readonly filterField = h("select", { testid: "history-field" });
+  private readonly filterMower = h("select", { testid: "history-mower" });
+  private readonly filterSince = h("input", { type: "date", testid: "history-since" });
+  private readonly filterUntil = h("input", { type: "date", testid: "history-until" });
+  /** The missions the filtered history listed; null when no filter is set. */
+  private historyIds: Set<number> | null = null;
   private current: Mission | null = null;
   private pollTimer: number | undefined;
   private coverageTimer: number | undefined;
@@ -61,6 +67,14 @@ export class MissionsPanel {
       this.error,
       this.card,
       h("h3", { class: "list-title" }, "Mission history"),
+      h(
+        "div",
+        { class: "history-filters", testid: "history-filters" },
+        h("label", {}, "Field", this.filterField),
+        h("label", {}, "Mower", this.filterMower),
+        h("label", {}, "From", this.filterSince),
+        h("label", {}, "To", this.filterUntil),
+      ),
       this.history,
       this.report,
     );
@@ -70,11 +84,22 @@ export class MissionsPanel {
       this.renderPlanOptions();
       this.planSelect.value = String(plan.id);
     });
-    ctx.bus.on("fields-changed", () => this.renderPlanOptions());
+    for (const el of [this.filterField, this.filterMower, this.filterSince, this.filterUntil]) {
+      el.addEventListener("change", () => {
+        window.clearTimeout(this.historyTimer);
+        void this.loadHistory();
+      });
+    }
+    ctx.bus.on("fields-changed", () => {
+      this.renderPlanOptions();
+      this.renderFilterOptions();
+    });
+    ctx.bus.on("mowers-changed", () => this.renderFilterOptions());
     ctx.bus.on("plans-changed", () => this.renderPlanOptions());
     ctx.bus.on("mowers-changed", () => this.renderMowerOptions());
     this.renderPlanOptions();
     this.renderMowerOptions();
+    this.renderFilterOptions();
   }
 
   start(): void {
@@ -252,13 +277,42 @@ export class MissionsPanel {
     }, wait);
   }
 
+  private renderFilterOptions(): void {
+    const keep = [this.filterField.value, this.filterMower.value];
+    replaceChildren(
+      this.filterField,
+      h("option", { value: "" }, "All fields"),
+      ...this.ctx.state.fields.map((f) => h("option", { value: String(f.id) }, f.name)),
+    );
+    replaceChildren(
+      this.filterMower,
+      h("option", { value: "" }, "All mowers"),
+      ...this.ctx.state.mowers.map((m) => h("option", { value: m.id }, m.name)),
+    );
+    [this.filterField.value, this.filterMower.value] = keep;
+  }
+
+  /** The history's filters; the dates are whole days in UTC, "to" included. */
+  private filter(): MissionFilter {
+    const next = (d: string) => new Date(Date.parse(`${d}T00:00:00Z`) + 86_400_000).toISOString();
+    return {
+      field_id: this.filterField.value || undefined,
+      mower_id: this.filterMower.value || undefined,
+      since: this.filterSince.value ? `${this.filterSince.value}T00:00:00Z` : undefined,
+      until: this.filterUntil.value ? next(this.filterUntil.value) : undefined,
+    };
+  }
+
   private async loadHistory(): Promise<void> {
     try {
-      const missions = await this.ctx.api.listMissions();
+      const filter = this.filter();
+      const filtered = Object.values(filter).some((v) => v !== undefined);
+      const missions = await this.ctx.api.listMissions(filter);
+      this.historyIds = filtered ? new Set((missions ?? []).map((m) => m.id)) : null;
       for (const m of missions ?? []) {
         this.ctx.state.missions.set(m.id, { ...(this.ctx.state.missions.get(m.id) ?? {}), ...m });
       }
-      if (!this.current) {
+      if (!this.current && !filtered) {
         const active = (missions ?? []).filter((m) => ACTIVE_STATES.includes(m.state)).sort((a, b) => b.id - a.id)[0];
         if (active) this.track(active);
       }
@@ -267,8 +321,9 @@ export class MissionsPanel {
         this.historyTimer = window.setTimeout(() => void this.loadHistory(), HISTORY_MS * 2);
         return;
       }
-    } catch {
-      // keep what is known
+    } catch (err) {
+      if (err instanceof ApiError && err.status === 422) showError(this.error, messageOf(err)); // a refused filter
+      // otherwise keep what is known
     }
     this.renderHistory();
     this.historyTimer = window.setTimeout(() => void this.loadHistory(), HISTORY_MS);
@@ -301,9 +356,10 @@ export class MissionsPanel {
   }
 
   private renderHistory(note?: string): void {
-    const missions = [...this.ctx.state.missions.values()].sort((a, b) => b.id - a.id);
+    const ids = this.historyIds;
+    const missions = [...this.ctx.state.missions.values()].filter((m) => !ids || ids.has(m.id)).sort((a, b) => b.id - a.id);
     if (missions.length === 0) {
-      replaceChildren(this.history, h("li", { class: "empty" }, note ?? "No missions yet."));
+      replaceChildren(this.history, h("li", { class: "empty" }, note ?? (ids ? "No mission matches." : "No missions yet.")));
       return;
     }
     replaceChildren(
@@ -329,6 +385,7 @@ export class MissionsPanel {
     const mowedArea = m.mowed_area_m2 ?? (covered !== null && fieldArea !== undefined ? covered * fieldArea : null);
     const missedArea = covered !== null && fieldArea !== undefined ? (1 - covered) * fieldArea : null;
     const duration = durationOf(m);
+    this.report.dataset.missionId = String(m.id);
     replaceChildren(
       this.report,
       h("h4", {}, `Report · mission ${m.id} (${m.state})`),
@@ -344,15 +401,58 @@ export class MissionsPanel {
         h("div", { class: "stat" }, h("dt", {}, "Ended"), h("dd", {}, formatTime(m.ended_at))),
       ),
       m.reason ? h("p", { class: "muted" }, m.reason) : null,
+      h("div", { testid: "report-figures" }),
       h(
         "div",
         { class: "toolbar" },
         h("button", { onclick: () => void this.showOnMap(m.id) }, "Show on map"),
         h("button", { testid: "export-track", onclick: () => void this.exportMission(m.id, "track") }, "Export track"),
+        h("button", { testid: "export-track-kml", onclick: () => void this.exportMission(m.id, "track", "kml") }, "Track KML"),
         h("button", { testid: "export-coverage", onclick: () => void this.exportMission(m.id, "coverage") }, "Export coverage"),
+        h("button", { testid: "export-coverage-kml", onclick: () => void this.exportMission(m.id, "coverage", "kml") }, "Coverage KML"),
+        h("button", { testid: "export-report-csv", onclick: () => void this.exportMission(m.id, "report", "csv") }, "Report CSV"),
       ),
     );
     this.report.hidden = false;
+    if (!ACTIVE_STATES.includes(m.state)) void this.loadReport(m.id);
+  }
+
+  /** The figures of a finished mission from its stored track, transitions and alerts. */
+  private async loadReport(id: number): Promise<void> {
+    let rep: MissionReport;
+    try {
+      rep = await this.ctx.api.missionReport(id);
+    } catch {
+      return; // the report shows what the mission itself says
+    }
+    const box = this.report.querySelector('[data-testid="report-figures"]');
+    if (!box || this.report.dataset.missionId !== String(id)) return;
+    const stat = (label: string, testid: string, value: string) =>
+      h("div", { class: "stat" }, h("dt", {}, label), h("dd", { testid }, value));
+    replaceChildren(
+      box as HTMLElement,
+      h(
+        "dl",
+        { class: "stat-grid" },
+        stat("Mowing", "report-mowing", `${formatDuration(rep.mowing_time_s)} · ${formatLength(rep.mowing_distance_m)}`),
+        stat("Not mowing", "report-not-mowing", `${formatDuration(rep.not_mowing_time_s)} · ${formatLength(rep.not_mowing_distance_m)}`),
+        stat("Standing still", "report-still", formatDuration(rep.stationary_time_s)),
+        stat("Area per hour", "report-rate", rep.area_per_hour_m2 !== null ? `${formatArea(rep.area_per_hour_m2)} / h` : "–"),
+      ),
+      h(
+        "ul",
+        { class: "report-stops", testid: "report-stops" },
+        ...(rep.stops.length === 0
+          ? [h("li", { class: "muted" }, "No stops.")]
+          : rep.stops.map((s) =>
+              h(
+                "li",
+                {},
+                `${formatTime(s.at)} ${s.state}${s.duration_s !== null ? ` for ${formatDuration(s.duration_s)}` : ""}: ${s.reason || "no reason given"} (${s.by})`,
+              ),
+            )),
+      ),
+    );
   }
 
   private async showOnMap(id: number): Promise<void> {
@@ -365,9 +465,9 @@ export class MissionsPanel {
     }
   }
 
-  private async exportMission(id: number, what: "track" | "coverage"): Promise<void> {
+  private async exportMission(id: number, what: "track" | "coverage" | "report", format: "geojson" | "kml" | "csv" = "geojson"): Promise<void> {
     try {
-      saveDownload(await this.ctx.api.exportMission(id, what));
+      saveDownload(await this.ctx.api.exportMission(id, what, format));
     } catch (err) {
       showError(this.error, messageOf(err));
     }
