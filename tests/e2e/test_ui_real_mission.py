@@ -1,6 +1,6 @@
 """The operator's whole workflow in a real Chromium against the real backend and a simulated mower over Zenoh:
 log in, draw a field with mouse clicks, plan with the form's defaults, dispatch, watch the mower move and the
-mowed area grow, pause, resume, abort."""
+mowed area grow, pause, resume, abort, and read the mission's report."""
 
 from __future__ import annotations
 
@@ -105,3 +105,18 @@ def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume
     states = [t["to_state"] for t in server.api("GET", f"/missions/{mission['id']}").json()["transitions"]]
     assert states == ["pending", "dispatched", "running", "paused", "running", "aborted"]
     ui.screenshot("real_mission_aborted.png")
+
+    # the report of the finished mission, from the track and transitions the backend stored
+    page.get_by_test_id("mission-close").click()
+    report = page.get_by_test_id("mission-report")
+    expect(report).to_contain_text(f"mission {mission['id']} (aborted)")
+    expect(report.get_by_test_id("report-mowing")).to_contain_text(re.compile(r"· [\d.,]+ k?m$"))
+    stops = report.get_by_test_id("report-stops")
+    expect(stops).to_contain_text("paused for")
+    expect(stops).to_contain_text("aborted")
+    figures = server.api("GET", f"/missions/{mission['id']}/report").json()
+    assert figures["mowing_distance_m"] > 1.0 and figures["mowed_area_m2"] > 0
+    with page.expect_download() as dl:
+        report.get_by_test_id("export-report-csv").click()
+    assert dl.value.suggested_filename == f"mission-{mission['id']}-report.csv"
+    ui.screenshot("real_mission_report.png")
