@@ -246,3 +246,26 @@ def test_history_filters(client, admin_headers, settings):
     assert "must be before" in refused(since="2026-06-01", until="2026-05-01")
     assert "no field with id 9999" in refused(field_id=9999)
     assert "no mower 'nobody'" in refused(mower_id="nobody")
+
+
+def test_a_gap_in_the_record_and_an_agent_restart_are_not_driving():
+    from types import SimpleNamespace
+
+    from backend.fleet.report import MAX_STEP_S, track_figures
+
+    def pt(x: float, t: float, boot: str = "b1") -> SimpleNamespace:
+        return SimpleNamespace(lon=0.0, lat=0.0, x=x, y=0.0, cutting=True, at_s=t, boot=boot)
+
+    rows = [
+        pt(0, 0),
+        pt(1, 1),
+        pt(50, 1 + MAX_STEP_S + 5),
+        pt(51, 2 + MAX_STEP_S + 5),
+        pt(90, 0, "b2"),
+        pt(91, 1, "b2"),
+    ]
+    f = track_figures(rows, frame_of(8.5, 47.3))
+    assert f.mowing_distance_m == pytest.approx(3.0)
+    assert f.mowing_time_s == pytest.approx(3.0)
+    assert f.gap_time_s == pytest.approx(MAX_STEP_S + 5)
+    assert f.not_mowing_distance_m == 0.0
