@@ -177,6 +177,18 @@ def _closing_tolerance(xy: list[tuple[float, float]]) -> float:
     return max(LOOP_CLOSE_TOLERANCE_M, 2.0 * steps[len(steps) // 2]) if steps else LOOP_CLOSE_TOLERANCE_M
 
 
+def _thinned(xy: list[Point2]) -> list[Point2]:
+    """The track without the jitter of a mower standing still (a centimetre or two of GNSS noise, which
+    zig-zags across itself): a position is kept once it is 2 x BOUNDARY_SIMPLIFY_M from the last kept."""
+    if not xy:
+        return xy
+    kept = [xy[0]]
+    for p in xy[1:]:
+        if math.dist(p, kept[-1]) >= 2 * BOUNDARY_SIMPLIFY_M:
+            kept.append(p)
+    return kept
+
+
 def _loop_crossing_near_start(ring: list[Point2], frame: LocalFrame, tolerance: float) -> Polygon:
     """A loop whose end crosses its beginning (the driver came round a little inside or outside the start):
     the boundary is the largest area it encloses. A crossing anywhere else is a track that crosses itself."""
@@ -204,7 +216,7 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
     lon0 = sum(p[0] for p in points_lonlat) / len(points_lonlat)
     lat0 = sum(p[1] for p in points_lonlat) / len(points_lonlat)
     frame = LocalFrame(lon0, lat0)
-    xy = frame.coords_to_local(points_lonlat)
+    xy = _thinned(frame.coords_to_local(points_lonlat))
     tolerance = _closing_tolerance(xy)
     xy = _close_loop(xy, tolerance)
     if len(set(xy)) < 3:

@@ -218,3 +218,19 @@ def test_a_boundary_driven_round_more_than_once_is_its_first_loop():
         ring = boundary_from_track(loop)["coordinates"][0]
         area = Polygon(FRAME.coords_to_local(ring)).area
         assert abs(area - math.pi * r**2) / (math.pi * r**2) < 0.05, turns
+
+
+def test_a_loop_driven_in_bursts_with_the_mower_jittering_while_it_stands_is_a_field():
+    """Hold-to-drive moves the mower in bursts; while it stands, its RTK position wobbles by a centimetre or
+    two, which zig-zags the track across itself: that jitter is not the boundary."""
+    from backend.fields.formats import boundary_from_track
+
+    r, track = 2.77, []
+    for k in range(60):  # 0.3 m bursts, then eight samples standing still
+        a = 2 * math.pi * k / 58
+        x, y = r * math.sin(a), r - r * math.cos(a)
+        wobble = [(0.015 * math.sin(7.0 * (k + j)), 0.015 * math.cos(5.0 * (k + j))) for j in range(9)]
+        track += [(x + dx, y + dy) for dx, dy in wobble]
+    ring = boundary_from_track([FRAME.to_wgs84(x, y) for x, y in track])["coordinates"][0]
+    area = Polygon(FRAME.coords_to_local(ring)).area
+    assert abs(area - math.pi * r**2) / (math.pi * r**2) < 0.05
