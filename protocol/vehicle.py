@@ -57,7 +57,7 @@ def box(x_min: float, x_max: float, half_width: float) -> Footprint:
 
 
 class VehicleProfile(BaseModel):
-    """A mower as the planner, the agent and the simulator see it (DESIGN.md defaults: the paper's
+    """A mower as the planner, the agent and the simulator see it (the seed paper's
     simulated mower with a 1.2 m deck, 0.8 m ahead of the rear axle)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)

@@ -1,4 +1,4 @@
-"""`mowfleet plan FIELD.geojson --cut-width W --min-turn-radius R ...` (see CONTRACT.md)."""
+"""`mowfleet plan FIELD.geojson --cut-width W --min-turn-radius R ...` (its options: `mowfleet plan --help`)."""
 
 from __future__ import annotations
 
