@@ -88,7 +88,7 @@ async def get_current_user(
     request: Request, db: DB, token: Annotated[str | None, Depends(oauth2_scheme)]
 ) -> CurrentUser:
     """The token's user: from the token cache when it was checked moments ago, else from the database."""
-    cache: TokenCache = request.app.state.token_cache
+    cache: TokenCache[CurrentUser] = request.app.state.token_cache
     if token and (user := cache.get(token)) is not None:
         return user
     claims = token_claims(request.app.state.secret_key, token)

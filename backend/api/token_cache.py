@@ -13,31 +13,36 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Generic, Protocol, TypeVar
 
-if TYPE_CHECKING:
-    from backend.api.deps import CurrentUser
+
+class _HasUsername(Protocol):
+    @property
+    def username(self) -> str: ...
+
+
+U = TypeVar("U", bound=_HasUsername)  # the checked user (``backend.api.deps.CurrentUser``)
 
 TTL_S = 5.0
 MAX_ENTRIES = 10_000
 
 
 @dataclass(frozen=True)
-class _Entry:
-    user: CurrentUser
+class _Entry(Generic[U]):
+    user: U
     until: float  # time.monotonic() after which the answer is asked for again
     expires: float  # time.time() when the token itself expires
 
 
-class TokenCache:
+class TokenCache(Generic[U]):
     def __init__(self, ttl_s: float = TTL_S, max_entries: int = MAX_ENTRIES) -> None:
         self.ttl_s = ttl_s
         self.max_entries = max_entries
-        self._entries: dict[str, _Entry] = {}
+        self._entries: dict[str, _Entry[U]] = {}
         self._epochs: dict[str, int] = {}
         self._lock = threading.Lock()
 
-    def get(self, token: str) -> CurrentUser | None:
+    def get(self, token: str) -> U | None:
         e = self._entries.get(token)
         if e is None:
             return None
@@ -49,7 +54,7 @@ class TokenCache:
     def epoch(self, username: str) -> int:
         return self._epochs.get(username, 0)
 
-    def put(self, token: str, user: CurrentUser, expires: float, epoch: int) -> None:
+    def put(self, token: str, user: U, expires: float, epoch: int) -> None:
         """Keeps the answer unless the user's tokens were revoked since `epoch` was read."""
         with self._lock:
             if self._epochs.get(user.username, 0) != epoch:

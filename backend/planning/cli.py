@@ -1,4 +1,4 @@
-"""`mowfleet plan FIELD.geojson --cut-width W --min-turn-radius R ...` (its options: `mowfleet plan --help`)."""
+"""`mowfleet plan FIELD.geojson --cut-width W --min-turn-radius R ...`: plan a field from the shell."""
 
 from __future__ import annotations
 
