@@ -14,7 +14,6 @@ far it got are kept on disk, so a restarted agent resumes where it stopped.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import threading
@@ -27,6 +26,7 @@ from typing import Any
 
 from shapely.geometry import LineString, Polygon, shape
 
+from onboard_agent.commands import ManualDrive, execute_command
 from onboard_agent.control.base import VehicleParams
 from onboard_agent.control.follower import Command as DriveCommand
 from onboard_agent.control.offpath import PathWatch, braking_path
@@ -48,11 +48,11 @@ from onboard_agent.safety import (
     braking_distance,
     deck_outline,
 )
+from onboard_agent.saved_state import SavedMission, read_state, state_file, write_state
 from onboard_agent.vehicle import RealVehicle, SimVehicle, Vehicle
 from protocol.geo import LocalFrame
 from protocol.messages import (
     Command,
-    CommandName,
     Event,
     EventKind,
     MissionOrder,
@@ -67,7 +67,6 @@ from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
 
 log = logging.getLogger("mower.agent")
 
-ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
 DECK_HALF_DEPTH_M = 0.3
 POWER_ALERT_HOLD_S = 5.0
 
@@ -181,13 +180,6 @@ class MissionRun:
 
 
 @dataclass
-class ManualDrive:
-    speed: float
-    steer: float
-    until: float
-
-
-@dataclass
 class MowerAgent:
     """The agent core. ``io`` is the vehicle: a SimWorld, or the real receiver and drives."""
 
@@ -245,58 +237,35 @@ class MowerAgent:
         self.vehicle.start(self.motors)
         self._restore()
 
-    # -- persistence -------------------------------------------------------------------------------------
+    # -- persistence (onboard_agent.saved_state) ---------------------------------------------------------
     @property
     def _state_file(self) -> Path | None:
-        d = self.config.state_dir
-        return None if d is None else d / f"agent-{self.config.mower_id}.json"
+        return state_file(self.config.state_dir, self.config.mower_id)
 
     def _save(self) -> None:
-        path = self._state_file
-        if path is None:
-            return
         m = self.mission
-        data: dict[str, Any] = {"mission": None}
-        if m is not None:
-            data["mission"] = {
-                "order": m.order.model_dump(mode="json"),
-                "segment": m.segment,
-                "state": m.state.value,
-            }
-        pose = self.vehicle.saved_pose()
-        if pose is not None:
-            data["sim_pose"] = pose
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(data))
-        tmp.replace(path)
+        saved = None if m is None else SavedMission(m.order, m.segment, m.state)
+        write_state(self._state_file, saved, self.vehicle.saved_pose())
 
     def _restore(self) -> None:
-        path = self._state_file
-        if path is None or not path.exists():
+        saved = read_state(self._state_file)
+        if saved is None:
             return
+        if saved.pose:
+            self.vehicle.restore_pose(saved.pose, None)
+        if saved.mission is None:
+            return
+        order = saved.mission.order
         try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            log.error("agent state %s unreadable (%s): starting without a mission", path, exc)
-            return
-        pose = data.get("sim_pose")
-        if pose:
-            self.vehicle.restore_pose(pose, None)
-        saved = data.get("mission")
-        if not saved:
-            return
-        try:
-            order = MissionOrder.model_validate(saved["order"])
-            run = MissionRun(order, self.config, start_segment=int(saved["segment"]))
+            run = MissionRun(order, self.config, start_segment=saved.mission.segment)
         except (PlanError, ValueError, KeyError) as exc:
             log.error("saved mission unusable (%s): starting without it", exc)
             return
-        run.state = MissionState(saved["state"])
+        run.state = saved.mission.state
         self.mission = run
         self.safety.set_field(run.field, run.corridors)
-        if pose:
-            self.vehicle.restore_pose(pose, run.frame)
+        if saved.pose:
+            self.vehicle.restore_pose(saved.pose, run.frame)
         log.info("resuming mission %s from segment %s (%s)", order.mission_id, run.segment, run.state)
 
     # -- AgentCore: missions, commands, status (called on the link's threads) ---------------------------
@@ -348,88 +317,9 @@ class MowerAgent:
 
     def on_command(self, cmd: Command) -> Reply:
         with self.lock:
-            reply = self._command_locked(cmd)
+            reply = execute_command(self, cmd)
         log.info("command %s -> %s %s", cmd.command.value, reply.accepted, reply.reason)
         return reply
-
-    def _command_locked(self, cmd: Command) -> Reply:
-        m = self.mission
-        name = cmd.command
-        if name == CommandName.estop:
-            self.safety.emergency_stop(f"remote e-stop by {cmd.issued_by or 'operator'}")
-            return Reply(accepted=True, reason="emergency stop latched")
-        if name == CommandName.estop_reset:
-            ok = self.safety.reset_estop(estop_pressed=False)
-            if ok:
-                self.motors.reset_faults()  # the drives were quick-stopped
-            return Reply(accepted=ok, reason="" if ok else "the e-stop input is still pressed")
-        if name == CommandName.deck_height:
-            if cmd.deck_height_cm is None:
-                return Reply(accepted=False, reason="deck_height needs deck_height_cm (8 to 30)")
-            low, high = self.profile.deck_height_cm
-            if not low <= cmd.deck_height_cm <= high:
-                return Reply(accepted=False, reason=f"this deck sets {low:g} to {high:g} cm")
-            try:
-                self.motors.set_deck_height(cmd.deck_height_cm)
-            except ValueError as exc:
-                return Reply(accepted=False, reason=str(exc))
-            self.deck_height_cm = cmd.deck_height_cm
-            return Reply(accepted=True)
-        if name in (CommandName.pause, CommandName.resume, CommandName.abort):
-            if m is None or m.state not in ACTIVE:
-                return Reply(accepted=False, reason="no mission in progress")
-            if cmd.mission_id is not None and cmd.mission_id != m.order.mission_id:
-                return Reply(accepted=False, reason=f"mission {cmd.mission_id} is not the one in progress")
-            if name == CommandName.pause:
-                self._set_state(m, MissionState.paused, f"paused by {cmd.issued_by}")
-            elif name == CommandName.resume:
-                self.motors.reset_faults()
-                # cleared at the next control cycle, once the supervisor has seen the present inputs (this
-                # command itself came over the link, so a lost link is back)
-                self._resume_requested = True
-                self._set_state(m, MissionState.running, f"resumed by {cmd.issued_by}")
-            else:
-                self._set_state(m, MissionState.aborted, f"aborted by {cmd.issued_by}")
-                self.finished, self.mission = m, None
-                self.safety.set_field(None)
-            self._save()
-            return Reply(accepted=True)
-        if name == CommandName.return_to_start:
-            return self._return_to_start()
-        if name == CommandName.record_boundary_start:
-            if m is not None and m.state == MissionState.running:
-                return Reply(accepted=False, reason="pause or finish the mission before recording a boundary")
-            self.recording = []
-            return Reply(accepted=True, reason="recording RTK-fixed positions")
-        if name == CommandName.record_boundary_stop:
-            if self.recording is None:
-                return Reply(accepted=False, reason="no boundary recording in progress")
-            points, self.recording = self.recording, None
-            return Reply(accepted=True, data={"points": [list(p) for p in points]})
-        if name == CommandName.manual_drive:
-            if m is not None and m.state == MissionState.running:
-                return Reply(accepted=False, reason="pause the mission before driving by hand")
-            if cmd.speed_mps is None or cmd.steering_deg is None:
-                return Reply(accepted=False, reason="manual_drive needs speed_mps and steering_deg")
-            hold = min(cmd.duration_s or 0.5, 2.0)
-            self.manual = ManualDrive(cmd.speed_mps, math.radians(cmd.steering_deg), self.t + hold)
-            return Reply(accepted=True, reason=f"driving for {hold:g} s unless repeated")
-        return Reply(accepted=False, reason=f"unknown command {name}")
-
-    def _return_to_start(self) -> Reply:
-        m = self.mission or self.finished
-        if m is None:
-            return Reply(accepted=False, reason="no mission whose start to return to")
-        pose = self._pose_local(m)
-        start = m.full.segments[0].points[0]
-        if pose is None:
-            return Reply(accepted=False, reason="no position fix")
-        line = LineString([pose[:2], tuple(start)])
-        if not m.field.buffer(0.5).contains(line):
-            return Reply(
-                accepted=False, reason="the straight way back leaves the field or crosses an exclusion zone"
-            )
-        return Reply(accepted=False, reason="returning to start needs a planned transit; drive it by hand")
 
     def status(self) -> Status:
         with self.lock:

@@ -1,0 +1,122 @@
+"""The operator's commands to the agent: e-stop and its reset, deck height, pause / resume / abort of the
+mission, return to start, boundary recording and driving by hand.
+
+:func:`execute_command` is called with the agent's loop lock held (``MowerAgent.on_command``) and answers
+each command with a :class:`~protocol.messages.Reply` saying what was done, or why not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from shapely.geometry import LineString
+
+from protocol.messages import Command, CommandName, MissionState, Reply
+
+if TYPE_CHECKING:
+    from onboard_agent.agent import MowerAgent
+
+ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
+MANUAL_HOLD_MAX_S = 2.0
+"""A manual drive command moves the mower for at most this long unless it is repeated (a dead man's
+button held down by the operator's client)."""
+
+
+@dataclass
+class ManualDrive:
+    speed: float
+    steer: float
+    until: float
+
+
+def execute_command(agent: MowerAgent, cmd: Command) -> Reply:
+    m = agent.mission
+    name = cmd.command
+    if name == CommandName.estop:
+        agent.safety.emergency_stop(f"remote e-stop by {cmd.issued_by or 'operator'}")
+        return Reply(accepted=True, reason="emergency stop latched")
+    if name == CommandName.estop_reset:
+        ok = agent.safety.reset_estop(estop_pressed=False)
+        if ok:
+            agent.motors.reset_faults()  # the drives were quick-stopped
+        return Reply(accepted=ok, reason="" if ok else "the e-stop input is still pressed")
+    if name == CommandName.deck_height:
+        return _deck_height(agent, cmd)
+    if name in (CommandName.pause, CommandName.resume, CommandName.abort):
+        return _mission_command(agent, cmd)
+    if name == CommandName.return_to_start:
+        return return_to_start(agent)
+    if name == CommandName.record_boundary_start:
+        if m is not None and m.state == MissionState.running:
+            return Reply(accepted=False, reason="pause or finish the mission before recording a boundary")
+        agent.recording = []
+        return Reply(accepted=True, reason="recording RTK-fixed positions")
+    if name == CommandName.record_boundary_stop:
+        if agent.recording is None:
+            return Reply(accepted=False, reason="no boundary recording in progress")
+        points, agent.recording = agent.recording, None
+        return Reply(accepted=True, data={"points": [list(p) for p in points]})
+    if name == CommandName.manual_drive:
+        if m is not None and m.state == MissionState.running:
+            return Reply(accepted=False, reason="pause the mission before driving by hand")
+        if cmd.speed_mps is None or cmd.steering_deg is None:
+            return Reply(accepted=False, reason="manual_drive needs speed_mps and steering_deg")
+        hold = min(cmd.duration_s or 0.5, MANUAL_HOLD_MAX_S)
+        agent.manual = ManualDrive(cmd.speed_mps, math.radians(cmd.steering_deg), agent.t + hold)
+        return Reply(accepted=True, reason=f"driving for {hold:g} s unless repeated")
+    return Reply(accepted=False, reason=f"unknown command {name}")
+
+
+def _deck_height(agent: MowerAgent, cmd: Command) -> Reply:
+    if cmd.deck_height_cm is None:
+        return Reply(accepted=False, reason="deck_height needs deck_height_cm (8 to 30)")
+    low, high = agent.profile.deck_height_cm
+    if not low <= cmd.deck_height_cm <= high:
+        return Reply(accepted=False, reason=f"this deck sets {low:g} to {high:g} cm")
+    try:
+        agent.motors.set_deck_height(cmd.deck_height_cm)
+    except ValueError as exc:
+        return Reply(accepted=False, reason=str(exc))
+    agent.deck_height_cm = cmd.deck_height_cm
+    return Reply(accepted=True)
+
+
+def _mission_command(agent: MowerAgent, cmd: Command) -> Reply:
+    """Pause, resume or abort the mission in progress (the one named, if the command names one)."""
+    m = agent.mission
+    if m is None or m.state not in ACTIVE:
+        return Reply(accepted=False, reason="no mission in progress")
+    if cmd.mission_id is not None and cmd.mission_id != m.order.mission_id:
+        return Reply(accepted=False, reason=f"mission {cmd.mission_id} is not the one in progress")
+    if cmd.command == CommandName.pause:
+        agent._set_state(m, MissionState.paused, f"paused by {cmd.issued_by}")
+    elif cmd.command == CommandName.resume:
+        agent.motors.reset_faults()
+        # cleared at the next control cycle, once the supervisor has seen the present inputs (this command
+        # itself came over the link, so a lost link is back)
+        agent._resume_requested = True
+        agent._set_state(m, MissionState.running, f"resumed by {cmd.issued_by}")
+    else:
+        agent._set_state(m, MissionState.aborted, f"aborted by {cmd.issued_by}")
+        agent.finished, agent.mission = m, None
+        agent.safety.set_field(None)
+    agent._save()
+    return Reply(accepted=True)
+
+
+def return_to_start(agent: MowerAgent) -> Reply:
+    m = agent.mission or agent.finished
+    if m is None:
+        return Reply(accepted=False, reason="no mission whose start to return to")
+    pose = agent._pose_local(m)
+    start = m.full.segments[0].points[0]
+    if pose is None:
+        return Reply(accepted=False, reason="no position fix")
+    line = LineString([pose[:2], tuple(start)])
+    if not m.field.buffer(0.5).contains(line):
+        return Reply(
+            accepted=False, reason="the straight way back leaves the field or crosses an exclusion zone"
+        )
+    return Reply(accepted=False, reason="returning to start needs a planned transit; drive it by hand")
