@@ -66,6 +66,17 @@ def system(tmp_path, database):
         s.stop()
 
 
+@pytest.fixture
+def sqlite_system(tmp_path):
+    """The backend on SQLite alone, for a test about the mowers rather than the database."""
+    s = System(tmp_path)
+    s.start_backend()
+    try:
+        yield s
+    finally:
+        s.stop()
+
+
 @pytest.fixture(autouse=True)
 def _print_logs_on_failure(request, tmp_path):
     yield

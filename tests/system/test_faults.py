@@ -69,12 +69,9 @@ def assert_every_published_sample_stored(
 
 
 @pytest.fixture
-def system(tmp_path):
+def system(sqlite_system):
     """Faults once, on SQLite (the database outage test below uses PostgreSQL)."""
-    s = System(tmp_path)
-    s.start_backend()
-    yield s
-    s.stop()
+    return sqlite_system
 
 
 @pytest.fixture
