@@ -89,11 +89,29 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--sim", action="store_true")
     run.add_argument("--zenoh", default="tcp/127.0.0.1:7447")
     run.add_argument("--gps", help="NMEA source: tcp://HOST:PORT or a serial device[@baud]")
-    run.add_argument("--can", help="CAN channel of the drives, e.g. socketcan:can0")
+    run.add_argument(
+        "--can",
+        default="socketcan:can0",
+        help="CAN channel of the drives: socketcan:can0 (default), or socketcand:CHANNEL@HOST:PORT for a bus "
+        "served over TCP (the simulator rig's)",
+    )
+    run.add_argument(
+        "--handshake-timeout-ms",
+        type=int,
+        default=None,
+        help="how long the drives tolerate silence from the controller before they quick-stop "
+        "(default 200 ms, the machine's)",
+    )
+    run.add_argument(
+        "--drive-heartbeat-ms",
+        type=int,
+        default=None,
+        help="each drive's heartbeat period; a drive silent for 3 periods is a drive fault (default 100 ms)",
+    )
     run.add_argument(
         "--radar",
-        help="CAN channel of the ARS408 radars (e.g. socketcan:can1), or 'none' for a mower without radar "
-        "(reported in telemetry); without it the real agent halts on radar_stale",
+        help="CAN channel of the ARS408 radars (e.g. socketcan:can1 or socketcand:can1@HOST:PORT), or 'none' "
+        "for a mower without radar (reported in telemetry); without it the real agent halts on radar_stale",
     )
     run.add_argument(
         "--time-scale",
@@ -122,6 +140,17 @@ def build_parser() -> argparse.ArgumentParser:
         default="halt",
         help="what to do when the backend is not heard for the link timeout",
     )
+    rig = sub.add_parser(
+        "rig",
+        help="the hardware rig for a real agent: emulated drives and radars on a CAN hub (socketcand "
+        "protocol) and the simulated receiver's NMEA over TCP, all on 127.0.0.1; commands on stdin",
+    )
+    rig.add_argument("--home", default="8.5400,47.3700", help="lon,lat where the mower stands at first")
+    rig.add_argument(
+        "--hub-port", type=int, default=29536, help="the CAN hub's TCP port (default 29536, socketcand's)"
+    )
+    rig.add_argument("--gps-port", type=int, default=0, help="the NMEA TCP port (default: any free one)")
+    rig.add_argument("--seed", type=int, default=0)
     return parser
 
 
@@ -235,7 +264,28 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "simulate":
         return simulate_main(args)
+    if args.command == "rig":
+        return rig_main(args)
     return run_main(args)
+
+
+def rig_main(args: argparse.Namespace) -> int:
+    import logging
+
+    from onboard_agent.sim.rig_process import serve
+
+    try:
+        lon, lat = (float(v) for v in args.home.split(","))
+    except ValueError:
+        return _fail(f"--home {args.home!r}: expected LON,LAT")
+    for name in ("hub_port", "gps_port"):
+        if not 0 <= getattr(args, name) < 65536:
+            return _fail(f"--{name.replace('_', '-')} {getattr(args, name)}: not a TCP port")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        return serve((lon, lat), hub_port=args.hub_port, gps_port=args.gps_port, seed=args.seed)
+    except OSError as exc:
+        return _fail(f"cannot serve the rig: {exc}")
 
 
 def run_main(args: argparse.Namespace) -> int:
@@ -250,13 +300,14 @@ def run_main(args: argparse.Namespace) -> int:
         return _fail(
             f"--zenoh {args.zenoh!r}: TLS needs MOWER_ZENOH_TLS_ROOT_CA (the router's CA certificate)"
         )
-    if args.radar not in (None, "none"):
-        from onboard_agent.motors.can_drives import parse_channel
+    from onboard_agent.canbus import parse_channel
 
-        try:
-            parse_channel(args.radar)
-        except ValueError as exc:
-            return _fail(f"--radar: {exc}")
+    for option, spec in (("--can", args.can), ("--radar", args.radar)):
+        if spec not in (None, "none"):
+            try:
+                parse_channel(spec)
+            except ValueError as exc:
+                return _fail(f"{option}: {exc}")
     try:
         lon, lat = (float(v) for v in args.home.split(","))
     except ValueError:
@@ -268,6 +319,19 @@ def run_main(args: argparse.Namespace) -> int:
         vehicle = load_vehicle(args.config, overrides)
     except ProfileError as exc:
         return _fail(str(exc))
+    from onboard_agent.motors import MotorConfig
+
+    timing = {
+        k: v
+        for k, v in (
+            ("handshake_timeout_ms", args.handshake_timeout_ms),
+            ("drive_heartbeat_ms", args.drive_heartbeat_ms),
+        )
+        if v is not None
+    }
+    for name, ms in timing.items():
+        if not 10 <= ms <= 60000:
+            return _fail(f"--{name.replace('_', '-')} {ms}: expected 10 to 60000 ms")
     state_dir = args.state_dir or Path("data") / "agent"
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
@@ -285,6 +349,7 @@ def run_main(args: argparse.Namespace) -> int:
             seed=args.seed,
             link_loss_policy=args.link_loss,
             radar=args.radar,
+            motors=MotorConfig(**timing),
         )
     )
 

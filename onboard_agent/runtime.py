@@ -17,6 +17,7 @@ from pathlib import Path
 
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.link import AgentLink
+from onboard_agent.motors.config import MotorConfig
 from protocol.geo import LocalFrame
 from protocol.messages import Reply
 from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
@@ -31,7 +32,7 @@ class RunOptions:
     zenoh: str = "tcp/127.0.0.1:7447"
     sim: bool = False
     gps: str | None = None
-    can: str | None = None
+    can: str = "socketcan:can0"  # the drives' CAN channel (onboard_agent.canbus)
     time_scale: float = 1.0
     state_dir: Path | None = None
     home: tuple[float, float] = (8.5400, 47.3700)
@@ -39,6 +40,7 @@ class RunOptions:
     seed: int = 0
     link_loss_policy: str = "halt"
     radar: str | None = None  # CAN channel of the ARS408 radars, or "none" for a mower without radar
+    motors: MotorConfig | None = None  # the drives (default MotorConfig(): the machine's timings)
 
 
 def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
@@ -65,12 +67,12 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         world = SimWorld(frame=LocalFrame(*opts.home), seed=opts.seed, profile=opts.vehicle)
         agent = MowerAgent(config, motors=SimulatedDrives(), world=world, radar=radar)
     else:
-        if not opts.gps or not opts.can:
-            raise SystemExit("mower-agent run: the real agent needs --gps and --can (or use --sim)")
+        if not opts.gps:
+            raise SystemExit("mower-agent run: the real agent needs --gps (or use --sim)")
         from onboard_agent.gps.source import open_source
         from onboard_agent.motors import CanDrives
 
-        motors = CanDrives(opts.can)
+        motors = CanDrives(opts.can, opts.motors)
         motors.start()
         agent = MowerAgent(config, motors=motors, nmea_source=open_source(opts.gps), radar=radar)
     link = AgentLink(

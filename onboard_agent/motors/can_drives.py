@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import can
 
+from onboard_agent.canbus import open_bus, parse_channel
 from onboard_agent.motors import canopen as co
 from onboard_agent.motors import cia402 as ds
 from onboard_agent.motors.cia402 import Mode, State
@@ -52,18 +53,6 @@ _log = logging.getLogger(__name__)
 
 HEARTBEAT_LOST_PERIODS = 3
 """A drive silent for this many of its heartbeat periods is reported offline."""
-
-
-def parse_channel(spec: str) -> tuple[str, str]:
-    """``"socketcan:can0"`` -> ``("socketcan", "can0")``; a bare ``"can0"`` means socketcan."""
-    interface, sep, channel = spec.partition(":")
-    if not sep:
-        return "socketcan", spec
-    if not interface or not channel:
-        raise ValueError(
-            f"CAN channel must look like INTERFACE:CHANNEL (socketcan:can0, virtual:sim), got {spec!r}"
-        )
-    return interface, channel
 
 
 @dataclass
@@ -140,7 +129,7 @@ class CanDrives:
         if self._bus is None:
             interface, channel = parse_channel(self.channel)
             kwargs = {} if self._bitrate is None else {"bitrate": self._bitrate}
-            self._bus = can.Bus(interface=interface, channel=channel, **kwargs)
+            self._bus = open_bus(interface, channel, **kwargs)
         self._notifier = can.Notifier(self._bus, [self._on_message])
         self._bringing_up = True
         try:

@@ -12,7 +12,8 @@ than the configured time, sends an EMCY (0x8130, heartbeat error) and takes the 
 (default: quick stop, velocity to 0, position held).
 
 :class:`DriveEmulator` puts several nodes on one bus and runs them in a thread; tests use the in-process
-``virtual`` interface, where buses opened with the same channel name see each other's frames.
+``virtual`` interface, where buses opened with the same channel name see each other's frames; separate
+processes share a ``socketcand`` bus (:mod:`onboard_agent.sim.can_hub`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 
 import can
 
+from onboard_agent.canbus import open_bus
 from onboard_agent.motors import canopen as co
 from onboard_agent.motors import cia402 as ds
 from onboard_agent.motors.cia402 import Mode, State
@@ -442,12 +444,19 @@ class DriveEmulator:
 
     @classmethod
     def for_config(
-        cls, channel: str, config: MotorConfig, *, deck_height_cm: float | None = None
+        cls,
+        channel: str,
+        config: MotorConfig,
+        *,
+        deck_height_cm: float | None = None,
+        interface: str = "virtual",
     ) -> DriveEmulator:
         """The drives of ``config``, the deck resting at ``deck_height_cm`` (default: fully raised)."""
         height = config.deck_max_cm if deck_height_cm is None else deck_height_cm
         positions = {d.node_id: config.deck_to_counts(height) for d in config.by_role(Role.DECK_LIFT)}
-        return cls(channel, node_ids=[d.node_id for d in config.drives], positions=positions)
+        return cls(
+            channel, interface=interface, node_ids=[d.node_id for d in config.drives], positions=positions
+        )
 
     def __enter__(self) -> DriveEmulator:
         self.start()
@@ -457,7 +466,7 @@ class DriveEmulator:
         self.close()
 
     def start(self) -> None:
-        self._bus = can.Bus(interface=self.interface, channel=self.channel)
+        self._bus = open_bus(self.interface, self.channel)
         now = time.monotonic()
         with self._lock:
             boot = [m for d in self._drives.values() for m in d.boot(now)]

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import can
 
-from onboard_agent.motors.can_drives import parse_channel
+from onboard_agent.canbus import open_bus, parse_channel
 from onboard_agent.radar import ars408
 
 log = logging.getLogger("mower.radar")
@@ -110,7 +110,7 @@ class RadarDriver:
             return
         if self._bus is None:
             interface, channel = parse_channel(self.channel)
-            self._bus = can.Bus(interface=interface, channel=channel)
+            self._bus = open_bus(interface, channel)
         self._notifier = can.Notifier(self._bus, [self._on_message])
 
     def close(self) -> None:

@@ -14,6 +14,7 @@ from collections.abc import Iterable, Sequence
 
 import can
 
+from onboard_agent.canbus import open_bus
 from onboard_agent.radar import ars408
 
 
@@ -43,7 +44,7 @@ class RadarEmulator:
         self.close()
 
     def start(self) -> None:
-        self._bus = can.Bus(interface=self.interface, channel=self.channel)
+        self._bus = open_bus(self.interface, self.channel)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="radar-emulator", daemon=True)
         self._thread.start()
@@ -55,6 +56,10 @@ class RadarEmulator:
         if self._bus is not None:
             self._bus.shutdown()
         self._bus = self._thread = None
+
+    @property
+    def sensor_ids(self) -> tuple[int, ...]:
+        return tuple(self._objects)
 
     def set_objects(self, sensor_id: int, points: Iterable[tuple[float, float]]) -> None:
         """Objects the sensor sees from now on, ``(forward, left)`` metres in its own frame."""

@@ -8,6 +8,11 @@
 
 The agent under test sees only CAN frames and NMEA bytes, as on the machine: ``CanDrives``, a
 ``TcpNmeaSource`` and a ``RadarDriver``. Runs on the wall clock (a thread steps the world every 25 ms).
+
+The buses are python-can's in-process ``virtual`` ones (the agent in the same process), or, with a
+``hub_port``, two channels of a :class:`~onboard_agent.sim.can_hub.CanHub` the rig serves on 127.0.0.1,
+which an agent in another process opens with ``--can socketcand:CHANNEL@127.0.0.1:PORT``
+(``mower-agent rig`` runs the rig as a process of its own, :mod:`onboard_agent.sim.rig_process`).
 """
 
 from __future__ import annotations
@@ -16,23 +21,42 @@ import socket
 import threading
 import time
 
+from onboard_agent.canbus import parse_channel
 from onboard_agent.motors.config import MotorConfig, Role
 from onboard_agent.motors.emulator import DriveEmulator
 from onboard_agent.radar.emulator import RadarEmulator
+from onboard_agent.sim.can_hub import CanHub
 from onboard_agent.sim.world import PHYSICS_DT, SimWorld
 from protocol.geo import LocalFrame
 
 
 class HardwareRig:
+    """The emulated devices; ``can`` and ``radar_can`` (channel strings) and ``gps`` are what the agent
+    opens: its ``--can``, ``--radar`` and ``--gps``."""
+
     def __init__(
-        self, frame: LocalFrame, *, can: str = "rig", radar_can: str = "rig-radar", seed: int = 0
+        self,
+        frame: LocalFrame,
+        *,
+        can: str = "rig",
+        radar_can: str = "rig-radar",
+        seed: int = 0,
+        hub_port: int | None = None,
+        gps_port: int = 0,
     ) -> None:
         self.config = MotorConfig()
-        self.drives = DriveEmulator.for_config(can, self.config)
-        self.radar = RadarEmulator(radar_can)
+        self.hub = None if hub_port is None else CanHub("127.0.0.1", hub_port)
+        if self.hub is None:
+            interface, drives_channel, radar_channel = "virtual", can, radar_can
+            self.can, self.radar_can = f"virtual:{can}", f"virtual:{radar_can}"
+        else:
+            self.can, self.radar_can = self.hub.channel(can), self.hub.channel(radar_can)
+            interface, drives_channel = parse_channel(self.can)
+            radar_channel = parse_channel(self.radar_can)[1]
+        self.drives = DriveEmulator.for_config(drives_channel, self.config, interface=interface)
+        self.radar = RadarEmulator(radar_channel, interface=interface)
         self.world = SimWorld(frame=frame, seed=seed)
-        self.can, self.radar_can = f"virtual:{can}", f"virtual:{radar_can}"
-        self._server = socket.create_server(("127.0.0.1", 0))
+        self._server = socket.create_server(("127.0.0.1", gps_port))
         self.gps = f"tcp://127.0.0.1:{self._server.getsockname()[1]}"
         self._client: socket.socket | None = None
         self._lock = threading.Lock()
@@ -40,6 +64,8 @@ class HardwareRig:
         self._threads: list[threading.Thread] = []
 
     def __enter__(self) -> HardwareRig:
+        if self.hub is not None:
+            self.hub.start()
         self.drives.start()
         self.radar.start()
         for target in (self._accept, self._run):
@@ -57,11 +83,19 @@ class HardwareRig:
             self._client.close()
         self.radar.close()
         self.drives.close()
+        if self.hub is not None:
+            self.hub.close()
 
     def place(self, frame: LocalFrame, x: float, y: float, yaw: float) -> None:
         """The mower is driven to a pose (rear axle ``x, y`` and ``yaw`` in ``frame``)."""
         with self._lock:
             self.world.place(frame, x, y, yaw)
+
+    def pose(self) -> tuple[float, float, float, float]:
+        """Where the mower really is: ``lon, lat``, yaw (counter-clockwise from east) and speed (m/s)."""
+        with self._lock:
+            lon, lat = self.world.position_wgs84()
+            return lon, lat, self.world.vehicle.yaw, self.world.vehicle.v
 
     def _accept(self) -> None:
         self._server.settimeout(0.2)

@@ -94,6 +94,8 @@ def test_run_refuses_an_inconsistent_profile_with_one_line(tmp_path, capsys, pro
     assert main(["run", "--id", "m1", "--sim", "--config", str(config)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(config) in err and words in err, err
+
+
 def _plan_and_field(tmp_path, hole=None):
     doc = paper_experiment_plan(length=20.0, n_lines=3)
     doc.pop("start", None)
@@ -138,3 +140,38 @@ def test_run_refuses_a_radar_channel_it_cannot_read(capsys):
     assert main(["run", "--id", "m1", "--radar", "virtual:"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("mower-agent: --radar:") and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (
+            ["--can", "socketcand:can0"],
+            "--can: a socketcand channel must look like socketcand:CHANNEL@HOST:PORT",
+        ),
+        (["--can", "socketcand:can0@127.0.0.1:99999"], "--can: a socketcand channel"),
+        (["--handshake-timeout-ms", "0"], "--handshake-timeout-ms 0: expected 10 to 60000 ms"),
+        (["--drive-heartbeat-ms", "70000"], "--drive-heartbeat-ms 70000: expected 10 to 60000 ms"),
+    ],
+)
+def test_run_refuses_drive_settings_it_cannot_use(capsys, args, words):
+    assert main(["run", "--id", "m1", "--gps", "tcp://127.0.0.1:1", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and len(err.splitlines()) == 1, err
+
+
+def test_run_defaults_to_the_mowers_own_can_bus():
+    from onboard_agent.cli import build_parser
+
+    args = build_parser().parse_args(["run", "--id", "m1"])
+    assert args.can == "socketcan:can0" and args.handshake_timeout_ms is None
+
+
+def test_the_rig_refuses_bad_arguments_clearly(capsys):
+    assert main(["rig", "--home", "north"]) == 2
+    assert main(["rig", "--hub-port", "70000"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [
+        "mower-agent: --home 'north': expected LON,LAT",
+        "mower-agent: --hub-port 70000: not a TCP port",
+    ]

@@ -7,6 +7,7 @@ import asyncio
 import json
 import os
 import secrets
+import select
 import signal
 import socket
 import subprocess
@@ -135,19 +136,20 @@ class System:
         self.backend.send_signal(signal.SIGKILL)
         self.backend.wait(10)
 
-    def start_agent(self, mower_id: str, *args: str, zenoh: str | None = None) -> None:
+    def start_agent(self, mower_id: str, *args: str, zenoh: str | None = None, sim: bool = True) -> None:
+        """``mower-agent run``: a simulated mower, or (``sim=False``) the real agent on the hardware path
+        (``args`` then give its ``--gps``, ``--can`` and ``--radar``; it runs on the wall clock)."""
         log = (self.root / f"{mower_id}.log").open("ab")
+        simulated = ["--sim", "--time-scale", f"{self.time_scale:g}"] if sim else []
         self.agents[mower_id] = subprocess.Popen(
             [
                 BIN / "mower-agent",
                 "run",
                 "--id",
                 mower_id,
-                "--sim",
+                *simulated,
                 "--zenoh",
                 zenoh or self.endpoint,
-                "--time-scale",
-                f"{self.time_scale:g}",
                 "--state-dir",
                 str(self.root / "agents"),
                 *args,
@@ -155,6 +157,11 @@ class System:
             stdout=log,
             stderr=subprocess.STDOUT,
         )
+
+    def start_rig(self, home: tuple[float, float] = (8.5400, 47.3700)) -> Rig:
+        """``mower-agent rig``: emulated drives and radars on a CAN hub, NMEA over TCP (one process)."""
+        self.rig = Rig(self.root, home)
+        return self.rig
 
     def kill_agent(self, mower_id: str) -> None:
         p = self.agents.pop(mower_id)
@@ -169,6 +176,8 @@ class System:
                 p.wait(10)
             except subprocess.TimeoutExpired:
                 p.kill()
+        if getattr(self, "rig", None) is not None:
+            self.rig.stop()
         if self.backend is not None and self.backend.poll() is None:
             self.backend.terminate()
             try:
@@ -178,7 +187,8 @@ class System:
 
     def dump_stacks(self) -> None:
         """Has every live process write its threads' stacks to its log (SIGUSR1): what a hang waits on."""
-        named = [("backend", self.backend), *self.agents.items()]
+        rig = getattr(self, "rig", None)
+        named = [("backend", self.backend), *self.agents.items(), *([("rig", rig.process)] if rig else [])]
         for name, p in named:
             if p is not None and p.poll() is not None:
                 print(f"{name} is not running: it exited with code {p.returncode}")
@@ -282,3 +292,58 @@ class System:
             assert replies and replies[0].ok is not None, "the simulated mower did not answer"
         finally:
             s.close()
+
+
+class Rig:
+    """``mower-agent rig`` as a process: its settings for the agent, and its commands (stdin, one JSON line
+    each, answered on stdout; see onboard_agent/sim/rig_process.py)."""
+
+    def __init__(self, root: Path, home: tuple[float, float]) -> None:
+        log = (root / "rig.log").open("ab")
+        self.process = subprocess.Popen(
+            [
+                BIN / "mower-agent",
+                "rig",
+                "--home",
+                f"{home[0]},{home[1]}",
+                "--hub-port",
+                str(free_port()),
+                "--gps-port",
+                str(free_port()),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=log,
+            text=True,
+        )
+        ready = self._line(120)  # start-up imports: slow on a loaded machine
+        self.can, self.radar, self.gps = ready["can"], ready["radar"], ready["gps"]
+
+    def agent_args(self) -> tuple[str, ...]:
+        return ("--can", self.can, "--radar", self.radar, "--gps", self.gps)
+
+    def command(self, **request) -> dict:
+        assert self.process.stdin is not None
+        self.process.stdin.write(json.dumps(request) + "\n")
+        self.process.stdin.flush()
+        answer = self._line(60)
+        assert answer["ok"], answer
+        return answer
+
+    def _line(self, timeout: float) -> dict:
+        assert self.process.stdout is not None
+        ready, _, _ = select.select([self.process.stdout], [], [], timeout)
+        line = self.process.stdout.readline() if ready else ""
+        if not line:
+            raise AssertionError(
+                f"the rig did not answer within {timeout} s (exit code {self.process.poll()})"
+            )
+        return json.loads(line)
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()

@@ -1,0 +1,85 @@
+"""A whole mission on the real agent's hardware path, every part its own process on 127.0.0.1.
+
+- ``mowfleet serve``: the backend, over the REST API;
+- ``mower-agent rig``: the CiA 402 drives and the ARS408 radars, emulated on two channels of a CAN hub that
+  speaks the socketcand protocol, and the vehicle simulator moved by what the emulated drives really do,
+  its receiver's NMEA served over TCP;
+- ``mower-agent run`` without ``--sim``: ``CanDrives`` and the ``RadarDriver`` on python-can's ``socketcand``
+  interface, the NMEA read from TCP: what it would run on the mower, with other channel strings.
+
+The agent runs on the wall clock (its drives' handshake is in real milliseconds): the field is small.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from tests.system.harness import wait_for
+from tests.system.test_fleet_missions import FRAME, field_and_plan
+
+GENEROUS_DRIVES = ("--handshake-timeout-ms", "2000", "--drive-heartbeat-ms", "1000")
+PLAN = {"pattern": "round_trip", "headland_passes": 0, "angle_deg": 90}  # swaths along the 10 m side
+
+
+def telemetry(system, mower_id: str) -> dict:
+    return system.ok("GET", f"/mowers/{mower_id}")["telemetry"]
+
+
+def bring_to_start(system, rig, mower_id: str, plan: dict) -> tuple[float, float]:
+    """The operator drives the mower to the plan's start: its cutter on the first point, facing along it."""
+    first = plan["geojson"]["features"][0]
+    (x0, y0), (x1, y1) = (FRAME.to_local(*p) for p in first["geometry"]["coordinates"][:2])
+    yaw = math.atan2(y1 - y0, x1 - x0) + (math.pi if first["properties"]["direction"] == "reverse" else 0.0)
+    offset = system.ok("GET", f"/mowers/{mower_id}")["vehicle"]["cutter_offset_m"]
+    lon, lat = FRAME.to_wgs84(x0 - offset * math.cos(yaw), y0 - offset * math.sin(yaw))
+    rig.command(place={"lon": lon, "lat": lat, "yaw_rad": yaw})
+    return x0, y0
+
+
+@pytest.mark.timeout(900)  # the mission runs on the wall clock: about two minutes, more on a loaded machine
+def test_a_mission_on_the_hardware_path_stops_for_an_obstacle_and_runs_to_completion(sqlite_system):
+    system = sqlite_system  # the hardware path is the mower's business: one database is enough
+    rig = system.start_rig((FRAME.lon0, FRAME.lat0))  # the mower waits at the simulated home
+    system.register("hw1")
+    # the drives tolerate a controller silent for 2 s, and are missed after 3 s (on the mower 0.2 s and
+    # 0.3 s): a loaded test machine may stall a process for longer than the machine's own timings
+    system.start_agent("hw1", *rig.agent_args(), *GENEROUS_DRIVES, sim=False)
+    plan = field_and_plan(system, 10, 6, params=PLAN, mower_id="hw1")  # about 85 m of driving
+    x0, y0 = bring_to_start(system, rig, "hw1", plan)
+    # the agent reads where it now stands from the receiver's NMEA
+    wait_for(
+        lambda: math.dist(FRAME.to_local((t := telemetry(system, "hw1"))["lon"], t["lat"]), (x0, y0)) < 1.5,
+        60,
+        "the mower's position at the plan's start",
+    )
+    assert telemetry(system, "hw1")["radar"] == "ars408"
+
+    m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "hw1"})
+    system.ok("POST", f"/missions/{m['id']}/dispatch")
+    system.wait_state(m["id"], "running", 60)
+    wait_for(lambda: rig.command(pose=None)["speed_mps"] > 0.5, 60, "the emulated drives moving the mower")
+
+    # someone steps in front of the mower: the front radar sees them 1.5 m ahead
+    rig.command(radar={"sensor": 0, "objects": [[1.5, 0.2]]})
+    wait_for(lambda: abs(rig.command(pose=None)["speed_mps"]) < 0.01, 60, "the mower stopped")
+
+    def alerts() -> set[str]:
+        return {a["code"] for a in system.ok("GET", "/alerts") if a["mission_id"] == m["id"]}
+
+    wait_for(lambda: "obstacle" in alerts(), 60, "the obstacle alert in the backend")
+    wait_for(lambda: "obstacle" in (telemetry(system, "hw1")["safety"] or ""), 60, "the reason in telemetry")
+    assert system.mission(m["id"])["state"] == "running"  # halted in place, not given up
+
+    rig.command(radar={"sensor": 0, "objects": []})  # the way is clear again
+    done = system.wait_state(m["id"], "completed", 600)
+    states = [t["to_state"] for t in done["transitions"]]
+    assert states == ["pending", "dispatched", "running", "completed"], states
+    assert done["progress"] == 1.0
+    assert "drive_fault" not in alerts(), alerts()
+    # the telemetry is stored: the mission's track covers the field as planned
+    track = system.ok("GET", f"/missions/{m['id']}/track")
+    assert sum(len(f["geometry"]["coordinates"]) for f in track["features"]) > 20
+    predicted = 1.0 - plan["stats"]["predicted_missed_fraction"]
+    assert abs(done["covered_fraction"] - predicted) <= 0.03, (done["covered_fraction"], predicted)
