@@ -1,4 +1,8 @@
-"""Figures of the CAN motor layer against the drive emulator on a virtual bus (printed, never asserted).
+"""Figures of the CAN motor layer against the drive emulator (printed, never asserted), on python-can's
+in-process virtual bus and on the rig's socketcand hub over TCP on 127.0.0.1 (what a test with the agent in
+a process of its own uses), side by side:
+
+    .venv/bin/python bench/bench_motors.py
 
 - bring-up: NMT reset, SDO configuration of the nine drives, state machine to OPERATION_ENABLED
 - cost of one ``heartbeat()`` call (the per-cycle CPU time of the control loop spent on the motors)
@@ -14,8 +18,10 @@ import threading
 import time
 import uuid
 
+from onboard_agent.canbus import parse_channel
 from onboard_agent.motors import CanDrives, MotorConfig
 from onboard_agent.motors.emulator import DriveEmulator
+from onboard_agent.sim.can_hub import CanHub
 
 CYCLE_S = 0.02
 BITRATE = 500_000
@@ -37,20 +43,37 @@ def wait(condition, timeout_s: float = 5.0) -> float:
 
 
 def main() -> None:
+    rows = {"virtual": measure(None)}
+    with CanHub() as hub:
+        rows["socketcand hub"] = measure(hub)
+    names = list(rows["virtual"])
+    print(f"{'figure':36s}" + "".join(f"{bus:>16s}" for bus in rows))
+    for name in names:
+        print(f"{name:36s}" + "".join(f"{rows[bus][name]:>16}" for bus in rows))
+    print(json.dumps(rows, indent=2))
+
+
+def measure(hub: CanHub | None) -> dict[str, float | int]:
     config = MotorConfig()
-    channel = f"bench-{uuid.uuid4().hex[:6]}"
+    if hub is None:
+        channel = f"bench-{uuid.uuid4().hex[:6]}"
+        interface, agent_channel = "virtual", f"virtual:{channel}"
+    else:
+        agent_channel = hub.channel("can0")
+        interface, channel = parse_channel(agent_channel)
     figures: dict[str, float | int] = {}
-    with DriveEmulator.for_config(channel, config, deck_height_cm=20.0) as emu:
-        drives = CanDrives(f"virtual:{channel}", config)
+    with DriveEmulator.for_config(channel, config, deck_height_cm=20.0, interface=interface) as emu:
+        drives = CanDrives(agent_channel, config)
         t0 = time.perf_counter()
         drives.start()
         figures["bring_up_s"] = round(time.perf_counter() - t0, 3)
 
         n = 500
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n):
             drives.heartbeat(time.monotonic())
         figures["heartbeat_call_us"] = round((time.perf_counter() - t0) / n * 1e6, 1)
+        figures["heartbeat_cpu_us"] = round((time.process_time() - c0) / n * 1e6, 1)
 
         drives_n = len(config.drives)
         per_cycle_bits = drives_n * frame_bits(6) + frame_bits(0) + frame_bits(1) + drives_n * frame_bits(6)
@@ -85,7 +108,7 @@ def main() -> None:
         figures["handshake_silence_to_standstill_ms"] = round(1000 * (time.monotonic() - silent_since), 1)
         figures["handshake_timeout_ms"] = config.handshake_timeout_ms
         drives.close()
-    print(json.dumps(figures, indent=2))
+    return figures
 
 
 if __name__ == "__main__":
