@@ -30,6 +30,7 @@ from backend.api.routes import (
     missions,
     mowers,
     plans,
+    schedules,
     users,
     vehicle_profiles,
 )
@@ -41,6 +42,7 @@ from backend.db.migrate import upgrade
 from backend.db.models import User
 from backend.db.session import POOL_CONNECTIONS, is_memory_sqlite, make_engine, make_session_factory
 from backend.fleet.hub import LiveHub
+from backend.fleet.scheduler import Scheduler
 from backend.fleet.service import FleetService
 from backend.sim_fleet import SimFleet, register, sim_ids
 
@@ -89,10 +91,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if generated:
             print(f"mowfleet: created user 'admin' with password: {generated}", file=sys.stderr, flush=True)
         sims = None
+        scheduler = None
         if settings.fleet_link:
             fleet = FleetService(settings, make_session_factory(fleet_engine), LiveHub())
             await fleet.start()
             app.state.fleet = fleet
+            scheduler = Scheduler(
+                make_session_factory(fleet_engine), fleet, check_s=settings.schedule_check_s
+            )
+            scheduler.start()
             if settings.sim_mowers:
                 ids = sim_ids(settings.sim_mowers)
                 await asyncio.to_thread(register, session_factory, ids)
@@ -109,6 +116,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await app.state.live_guard.stop()
+            if scheduler is not None:
+                await scheduler.stop()
             if sims is not None:
                 await asyncio.to_thread(sims.stop)
             if app.state.fleet is not None:
@@ -148,7 +157,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     api = APIRouter(prefix=API_PREFIX)
     for module in (
-        auth, users, audit_routes, fields, plans, vehicle_profiles, mowers, missions, alerts, fleet, live
+        auth, users, audit_routes, fields, plans, vehicle_profiles, mowers, missions, schedules, alerts,
+        fleet, live,
     ):
         api.include_router(module.router)
 

@@ -61,6 +61,9 @@ class Settings(BaseSettings):
     ingest_flush_s: float = 0.5
     mower_snapshot_s: float = 5.0  # how often each mower's latest telemetry is written to the database
 
+    # schedules
+    schedule_check_s: float = Field(default=15.0, gt=0, le=600)  # how often due schedules are looked for
+
     # simulated mowers started by `mowfleet serve`
     sim_mowers: int = Field(default=3, ge=0, le=50)
     sim_time_scale: float = Field(default=1.0, gt=0, le=100)

@@ -1,4 +1,4 @@
-"""SQLAlchemy 2 models: users, fields, plans, audit log."""
+"""SQLAlchemy 2 models: users, fields, plans, audit log, fleet, missions, schedules."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import uuid
 from datetime import datetime
 from typing import Any, ClassVar
 
-from sqlalchemy import JSON, Float, ForeignKey, Index, Integer, String, Text
+from sqlalchemy import JSON, Float, ForeignKey, Index, Integer, String, Text, UniqueConstraint
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 from backend.db.types import UTCDateTime, utcnow
@@ -187,3 +187,46 @@ class Alert(Base):
     at: Mapped[datetime] = mapped_column(default=utcnow)
     acknowledged_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
     acknowledged_at: Mapped[datetime | None] = mapped_column(nullable=True)
+
+
+class ScheduleRecord(Base):
+    """A recurring mission: a field mowed with a stored plan, or planned for a vehicle profile at each run,
+    on some days of the week at a local start time, started only inside its allowed window."""
+
+    __tablename__ = "schedules"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    field_id: Mapped[int] = mapped_column(ForeignKey("fields.id", ondelete="CASCADE"), index=True)
+    plan_id: Mapped[int | None] = mapped_column(ForeignKey("plans.id", ondelete="CASCADE"), nullable=True)
+    vehicle_profile_id: Mapped[int | None] = mapped_column(
+        ForeignKey("vehicle_profiles.id", ondelete="CASCADE"), nullable=True
+    )
+    days: Mapped[list[Any]] = mapped_column()  # ["mon", "wed", ...]
+    start_time: Mapped[str] = mapped_column(String(5))  # "HH:MM", local to `timezone`
+    not_before: Mapped[str | None] = mapped_column(String(5), nullable=True)
+    not_after: Mapped[str | None] = mapped_column(String(5), nullable=True)
+    timezone: Mapped[str] = mapped_column(String(64))
+    min_battery_pct: Mapped[float] = mapped_column(Float, default=50.0)
+    enabled: Mapped[bool] = mapped_column(default=True)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+
+class ScheduleRun(Base):
+    """One occurrence of a schedule: claimed once (the unique key), whichever backend gets there first."""
+
+    __tablename__ = "schedule_runs"
+    __table_args__ = (UniqueConstraint("schedule_id", "occurrence", name="uq_schedule_runs_occurrence"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    schedule_id: Mapped[int] = mapped_column(ForeignKey("schedules.id", ondelete="CASCADE"), index=True)
+    occurrence: Mapped[datetime] = mapped_column()  # the start time it is for, in UTC
+    deadline: Mapped[datetime] = mapped_column()  # the last moment it may still start
+    # starting (claimed, being started) | waiting (no mower yet, tried again) | started | missed | failed
+    status: Mapped[str] = mapped_column(String(16))
+    reason: Mapped[str] = mapped_column(Text, default="")
+    mission_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    mower_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)

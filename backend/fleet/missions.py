@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from sqlalchemy.orm import Session
 
+from backend import audit
 from backend.db.models import MissionRecord, MissionTransition
 from backend.db.types import utcnow
 from protocol.messages import MissionState as S
@@ -58,3 +59,14 @@ def transition(db: Session, mission: MissionRecord, target: S, by: str, reason: 
         mission.ended_at = now
     mission.updated_at = now
     return True
+
+
+def new_mission(db: Session, plan_id: int, mower_id: str, by: str, why: str = "created") -> MissionRecord:
+    """A pending mission of `plan_id` on `mower_id`, its first transition and its audit line (the caller
+    commits)."""
+    m = MissionRecord(plan_id=plan_id, mower_id=mower_id, state=S.pending.value, created_by=by)
+    db.add(m)
+    db.flush()
+    db.add(MissionTransition(mission_id=m.id, from_state="", to_state=S.pending.value, by=by, reason=why))
+    audit.record(db, by, "mission.create", f"mission {m.id}", detail=f"plan {plan_id} on {mower_id}")
+    return m

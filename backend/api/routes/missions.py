@@ -11,7 +11,6 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Response, status
 from shapely.geometry import mapping
 from sqlalchemy import select
 
-from backend import audit
 from backend.api.deps import DB, Operator, Viewer, get_fleet
 from backend.api.routes.mowers import fleet_error
 from backend.api.schemas import MissionIn, MissionOut, TransitionOut
@@ -28,6 +27,7 @@ from backend.fields.formats import placemarks_kml
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit, report
 from backend.fleet.coverage import footprint
+from backend.fleet.missions import new_mission
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName
 
@@ -101,17 +101,7 @@ def create_mission(body: MissionIn, db: DB, fleet: Fleet, user: Operator) -> Mis
         raise HTTPException(
             status.HTTP_409_CONFLICT, f"mower {mower.id} cannot drive plan {plan.id}: {'; '.join(reasons)}"
         )
-    m = MissionRecord(plan_id=body.plan_id, mower_id=body.mower_id, state="pending", created_by=user.username)
-    db.add(m)
-    db.flush()
-    db.add(
-        MissionTransition(
-            mission_id=m.id, from_state="", to_state="pending", by=user.username, reason="created"
-        )
-    )
-    audit.record(
-        db, user.username, "mission.create", f"mission {m.id}", detail=f"plan {body.plan_id} on {mower.id}"
-    )
+    m = new_mission(db, body.plan_id, mower.id, user.username)
     db.commit()
     return mission_out(db, m, fleet)
 

@@ -16,6 +16,7 @@ from backend.api.schemas import PlanFitOut, PlanIn, PlanOut
 from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit
+from backend.fleet.plan_records import plan_record
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.types import stats_in
 from backend.planning.vehicle import plan_params
@@ -120,20 +121,7 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
         plan = await asyncio.to_thread(plan_field, local, params)
     except PlanningError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"cannot plan this field: {exc}") from exc
-    recorded = body.model_dump(mode="json") | {
-        "cut_width_m": params.cut_width_m,
-        "min_turn_radius_m": params.min_turn_radius_m,
-        "reference_offset_m": params.reference_offset_m,
-        "speed_mps": params.speed_mps,
-        "vehicle": vehicle.api() if vehicle is not None else None,
-    }
-    record = PlanRecord(
-        field_id=field.id,
-        params=recorded,
-        stats=plan.stats,
-        geojson_local=plan.to_feature_collection(),
-        created_by=user.username,
-    )
+    record = plan_record(field.id, body.model_dump(mode="json"), params, vehicle, plan, user.username)
 
     def store() -> PlanOut:
         db.add(record)
