@@ -68,6 +68,7 @@ class Settings(BaseSettings):
     sim_mowers: int = Field(default=3, ge=0, le=50)
     sim_time_scale: float = Field(default=1.0, gt=0, le=100)
     sim_home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where simulated mowers are parked
+    sim_battery_pct: float | None = Field(default=None, ge=0, le=100)  # their battery at start (default 80)
 
     def zenoh_tls(self) -> TlsFiles | None:
         return tls_files(self.zenoh_tls_root_ca, self.zenoh_tls_cert, self.zenoh_tls_key)

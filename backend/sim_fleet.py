@@ -66,6 +66,8 @@ class SimFleet:
                 "--seed",
                 str(k + 1),
             ]
+            if s.sim_battery_pct is not None:
+                cmd += ["--battery-pct", f"{s.sim_battery_pct:g}"]
             out = (logs / f"{mid}.log").open("ab")
             self.procs.append(subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=Path.cwd()))
             log.info("started simulated mower %s (pid %s)", mid, self.procs[-1].pid)

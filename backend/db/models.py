@@ -172,6 +172,9 @@ class TrackPoint(Base):
     speed_mps: Mapped[float] = mapped_column(Float)
     fix_quality: Mapped[int] = mapped_column(Integer)
     cutting: Mapped[bool] = mapped_column()
+    # the power model's state (percent of the pack and of the tank): what a mission's energy is read from
+    battery_pct: Mapped[float | None] = mapped_column(Float, nullable=True)
+    fuel_pct: Mapped[float | None] = mapped_column(Float, nullable=True)
 
 
 class Alert(Base):

@@ -119,6 +119,33 @@ def stops_of(transitions: Sequence[TransitionRow], alerts: Iterable[AlertRow]) -
     return stops
 
 
+class LevelRow(Protocol):
+    battery_pct: float | None
+    fuel_pct: float | None
+
+
+def energy_of(rows: Sequence[LevelRow]) -> dict[str, Any] | None:
+    """The energy the mission used, from the power model's levels in its stored track: how much of the
+    tank and of the battery pack went (in percent: the mower reports levels, not capacities). The battery's
+    figure is net: the generator charges it while the engine runs, so it may have gained. None when the
+    track holds no levels (points stored before they were kept)."""
+    levels = [
+        (r.battery_pct, r.fuel_pct) for r in rows if r.battery_pct is not None and r.fuel_pct is not None
+    ]
+    if not levels:
+        return None
+    (b0, f0), (b1, f1) = levels[0], levels[-1]
+    return {
+        "unit": "%",
+        "fuel_start_pct": f0,
+        "fuel_end_pct": f1,
+        "fuel_used_pct": round(f0 - f1, 3),
+        "battery_start_pct": b0,
+        "battery_end_pct": b1,
+        "battery_used_pct": round(b0 - b1, 3),
+    }
+
+
 def build_report(
     mission: Any,
     field_name: str,
@@ -127,6 +154,7 @@ def build_report(
     figures: TrackFigures,
     stops: list[Stop],
     alerts: Iterable[AlertRow],
+    energy: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The report as a JSON-ready dict; areas in m², times in seconds, distances in metres."""
     duration = (
@@ -152,8 +180,7 @@ def build_report(
         "covered_fraction": mowed / field_area_m2 if field_area_m2 > 0 else 0.0,
         "area_per_hour_m2": mowed / duration * 3600.0 if duration else None,
         "area_per_mowing_hour_m2": mowed / figures.mowing_time_s * 3600.0 if figures.mowing_time_s else None,
-        # the track keeps no power figures, so the energy a mission used is not known
-        "energy": None,
+        "energy": energy,
         "stops": [asdict(s) for s in stops],
         "alerts": [{"at": a.at, "code": a.code, "message": a.message} for a in alerts],
     }
@@ -181,6 +208,16 @@ CSV_FIGURES = (
 )
 
 
+ENERGY_FIGURES = (
+    "fuel_start_pct",
+    "fuel_end_pct",
+    "fuel_used_pct",
+    "battery_start_pct",
+    "battery_end_pct",
+    "battery_used_pct",
+)
+
+
 def _cell(value: Any) -> str:
     if value is None:
         return ""
@@ -198,6 +235,9 @@ def report_csv(report: dict[str, Any]) -> str:
     w.writerow(["section", "name", "value", "detail"])
     for key in CSV_FIGURES:
         w.writerow(["figure", key, _cell(report[key]), ""])
+    energy = report.get("energy") or {}
+    for key in ENERGY_FIGURES:
+        w.writerow(["energy", key, _cell(energy.get(key)), "percent" if key in energy else "not recorded"])
     for s in report["stops"]:
         lasted = f", {s['duration_s']:.0f} s" if s["duration_s"] is not None else ""
         w.writerow(["stop", s["state"], _cell(s["at"]), f"{s['reason']} (by {s['by']}{lasted})"])

@@ -83,6 +83,8 @@ TRACK_COLUMNS = (
     "speed_mps",
     "fix_quality",
     "cutting",
+    "battery_pct",
+    "fuel_pct",
 )
 
 
@@ -474,6 +476,8 @@ class FleetService:
                 t.speed_mps,
                 t.fix_quality,
                 t.cutting,
+                t.power.battery_pct,
+                t.power.fuel_pct,
             )
         )
 

@@ -130,6 +130,8 @@ def _store_mission(url: str, field_id: int, mower_id: str, created: datetime, wi
                         speed_mps=1.0,
                         fix_quality=4,
                         cutting=cut,
+                        battery_pct=60.0 - 0.02 * i,  # the power model's levels: 1.9 % of the pack used
+                        fuel_pct=90.0 - 0.005 * i,  # and 0.475 % of the tank
                     )
                 )
         db.commit()
@@ -165,6 +167,40 @@ def test_report_figures_and_stops(client, admin_headers, mission):
     assert stops[0]["duration_s"] == pytest.approx(20.0)
     assert "obstacle" in stops[0]["reason"] and "2.1 m ahead" in stops[0]["reason"]
     assert [a["code"] for a in rep["alerts"]] == ["obstacle"]
+    energy = rep["energy"]
+    assert energy["unit"] == "%"
+    assert energy["battery_start_pct"] == pytest.approx(60.0) and energy["battery_used_pct"] == pytest.approx(
+        1.9
+    )
+    assert energy["fuel_start_pct"] == pytest.approx(90.0) and energy["fuel_used_pct"] == pytest.approx(0.475)
+
+
+def test_a_mission_without_stored_levels_reports_no_energy(client, admin_headers, settings):
+    field_id = _field(client, admin_headers, "Bare")
+    mission_id = _store_mission(settings.database_url, field_id, "m9", T0, with_track=False)
+    rep = client.get(f"/api/v1/missions/{mission_id}/report", headers=admin_headers).json()
+    assert rep["energy"] is None
+    csv_text = client.get(f"/api/v1/missions/{mission_id}/report?format=csv", headers=admin_headers).text
+    assert "energy,fuel_used_pct,,not recorded" in csv_text
+
+
+def test_the_missed_area_is_the_field_less_what_was_mowed(client, admin_headers, mission):
+    from shapely.geometry import shape
+
+    mowed = client.get(f"/api/v1/missions/{mission}/coverage", headers=admin_headers).json()
+    r = client.get(f"/api/v1/missions/{mission}/coverage?part=missed", headers=admin_headers)
+    assert r.status_code == 200, r.text
+    missed = r.json()
+    props = missed["properties"]
+    assert props["part"] == "missed"
+    assert props["area_m2"] == pytest.approx(props["field_area_m2"] - props["mowed_area_m2"], rel=0.01)
+    a, b = shape(mowed["geometry"]), shape(missed["geometry"])
+    assert a.intersection(b).area < 0.01 * a.area  # what was mowed is not drawn as missed
+    assert a.union(b).area == pytest.approx(a.area + b.area, rel=0.01)
+    r = client.get(f"/api/v1/missions/{mission}/coverage?part=missed&format=kml", headers=admin_headers)
+    assert r.status_code == 200 and _kml_coords(r.text)
+    r = client.get(f"/api/v1/missions/{mission}/coverage?part=cut", headers=admin_headers)
+    assert r.status_code == 422
 
 
 def test_report_csv(client, admin_headers, mission):
@@ -178,6 +214,9 @@ def test_report_csv(client, admin_headers, mission):
     assert figures["state"] == "completed"
     stops = [row for row in rows if row[0] == "stop"]
     assert len(stops) == 1 and stops[0][1] == "paused" and "obstacle" in stops[0][3]
+    energy = {name: value for section, name, value, _ in rows[1:] if section == "energy"}
+    assert float(energy["battery_used_pct"]) == pytest.approx(1.9)
+    assert float(energy["fuel_used_pct"]) == pytest.approx(0.475)
     assert (
         client.get(f"/api/v1/missions/{mission}/report?format=pdf", headers=admin_headers).status_code == 422
     )

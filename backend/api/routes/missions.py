@@ -8,7 +8,7 @@ from typing import Annotated
 
 from anyio.to_thread import run_sync
 from fastapi import APIRouter, Depends, HTTPException, Query, Response, status
-from shapely.geometry import mapping
+from shapely.geometry import MultiPolygon, mapping
 from sqlalchemy import select
 
 from backend.api.deps import DB, Operator, Viewer, get_fleet
@@ -203,6 +203,8 @@ def _track_rows(db, mission_id: int):
             TrackPoint.speed_mps,
             TrackPoint.t.label("at_s"),  # a Row has its own .t
             TrackPoint.boot,
+            TrackPoint.battery_pct,
+            TrackPoint.fuel_pct,
         )
         .where(TrackPoint.mission_id == mission_id)
         .order_by(TrackPoint.boot, TrackPoint.seq)
@@ -290,25 +292,47 @@ async def _coverage(mission_id: int, db, fleet: FleetService):
     width = float(plan.params["cut_width_m"])
     located = [r for r in rows if r.x is not None]
     # the union of the footprint is CPU work: off the event loop too
-    mowed, geometry = await asyncio.to_thread(_coverage_geometry, located, width, local_field, frame)
-    return m, field, frame, rows, mowed, geometry
+    mowed = await asyncio.to_thread(_mowed, located, width, local_field)
+    return m, field, frame, rows, mowed, local_field
+
+
+CoveragePart = Annotated[
+    str,
+    Query(
+        pattern="^(mowed|missed)$",
+        description="mowed (default): the swept cutter footprint; "
+        "missed: the field (its holes left out) minus what was mowed",
+    ),
+]
 
 
 @router.get("/{mission_id}/coverage", response_model=None)
 async def coverage(
-    mission_id: int, db: DB, fleet: Fleet, _user: Viewer, format: ExportFormat = "geojson"
+    mission_id: int,
+    db: DB,
+    fleet: Fleet,
+    _user: Viewer,
+    format: ExportFormat = "geojson",
+    part: CoveragePart = "mowed",
 ) -> dict | Response:
-    """The mowed area (the swept cutter footprint) as a GeoJSON Feature in WGS84."""
-    m, field, _frame, _rows, mowed, geometry = await _coverage(mission_id, db, fleet)
+    """The mowed area (the swept cutter footprint), or what of the field it missed, as a GeoJSON Feature
+    in WGS84."""
+    m, field, frame, _rows, mowed, local_field = await _coverage(mission_id, db, fleet)
+    shape = mowed if part == "mowed" else await asyncio.to_thread(_missed, local_field, mowed)
+    geometry = _wgs84_geojson(shape, frame)
     if format == "kml":
-        return _kml(mission_id, "coverage", [(f"Mowed by mission {m.id}", geometry)])
+        title = f"Mowed by mission {m.id}" if part == "mowed" else f"Missed by mission {m.id}"
+        return _kml(mission_id, "coverage" if part == "mowed" else "missed", [(title, geometry)])
     live = fleet.live_coverage(m.id)
     return {
         "type": "Feature",
         "properties": {
             "mission_id": m.id,
+            "part": part,
             "covered_fraction": live if live is not None else m.covered_fraction,
             "mowed_area_m2": mowed.area,
+            "missed_area_m2": max(0.0, local_field.area - mowed.area),
+            "area_m2": shape.area,
             "field_area_m2": field.area_m2,
         },
         "geometry": geometry,
@@ -324,7 +348,7 @@ async def mission_report(
     format: Annotated[str, Query(pattern="^(json|csv)$", description="json (default) or csv")] = "json",
 ) -> dict | Response:
     """Time and distance mowing and not, the stops and their reasons, area mowed, missed and per hour."""
-    m, field, frame, rows, mowed, _geometry = await _coverage(mission_id, db, fleet)
+    m, field, frame, rows, mowed, _local_field = await _coverage(mission_id, db, fleet)
 
     def load():
         transitions = list(
@@ -340,7 +364,14 @@ async def mission_report(
     transitions, alerts = await run_sync(load)
     figures = await asyncio.to_thread(report.track_figures, rows, frame)
     out = report.build_report(
-        m, field.name, field.area_m2, mowed.area, figures, report.stops_of(transitions, alerts), alerts
+        m,
+        field.name,
+        field.area_m2,
+        mowed.area,
+        figures,
+        report.stops_of(transitions, alerts),
+        alerts,
+        report.energy_of(rows),
     )
     if format == "csv":
         return Response(
@@ -351,17 +382,30 @@ async def mission_report(
     return out
 
 
-def _coverage_geometry(rows, width: float, local_field, frame):
+def _mowed(rows, width: float, local_field):
     mowed = footprint([(r.x, r.y) for r in rows], [bool(r.cutting) for r in rows], width)
-    mowed = mowed.intersection(local_field).simplify(0.02)
+    return mowed.intersection(local_field).simplify(0.02)
 
+
+MIN_MISSED_M2 = 0.05  # slivers left between the simplified footprint and the field's edge are no miss
+
+
+def _missed(local_field, mowed):
+    left = local_field.difference(mowed)
+    parts = [
+        p for p in getattr(left, "geoms", [left]) if p.geom_type == "Polygon" and p.area >= MIN_MISSED_M2
+    ]
+    return MultiPolygon(parts).simplify(0.02) if parts else MultiPolygon()
+
+
+def _wgs84_geojson(shape, frame) -> dict:
     def conv(obj):
         if isinstance(obj[0], int | float):
             return list(frame.to_wgs84(obj[0], obj[1]))
         return [conv(o) for o in obj]
 
-    geom = mapping(mowed)
+    geom = mapping(shape)
     coords = geom.get("coordinates", [])
     if geom["type"] == "GeometryCollection" or not coords:
-        return mowed, {"type": "MultiPolygon", "coordinates": []}
-    return mowed, {"type": geom["type"], "coordinates": conv(coords)}
+        return {"type": "MultiPolygon", "coordinates": []}
+    return {"type": geom["type"], "coordinates": conv(coords)}
