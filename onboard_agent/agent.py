@@ -100,6 +100,8 @@ class AgentConfig:
     radar: str = "required"
     """``required``: the mower halts while its radar is stale or missing; ``none``: it has no radar and
     drives without one (an explicit choice, reported in every telemetry message)."""
+    battery_pct: float | None = None
+    """The battery's state of charge at start (simulation); None: the power model's default."""
     body_outline: BodyOutline | None = None
     """The body in the vehicle frame (x forward from the rear axle, y left, metres), what the geofence keeps
     in the field and out of every exclusion zone; default :func:`default_body_outline`."""
@@ -217,7 +219,7 @@ class MowerAgent:
             ),
             body_outline=c.body_outline if c.body_outline is not None else default_body_outline(c),
         )
-        self.power = PowerSystem()
+        self.power = PowerSystem() if c.battery_pct is None else PowerSystem(battery_soc_pct=c.battery_pct)
         self.mission: MissionRun | None = None
         self.finished: MissionRun | None = None  # the last mission that ended, for status
         self.receiver = GnssReceiver(LocalFrame(*c.home))

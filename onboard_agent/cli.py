@@ -29,6 +29,13 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _percent(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and 0 <= value <= 100):
+        raise argparse.ArgumentTypeError(f"must be a percentage from 0 to 100, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mower-agent", description="mowfleet onboard agent")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -115,6 +122,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="TOML or JSON file whose [vehicle] table is the mower's profile (default: the default profile)",
     )
     run.add_argument("--cut-width", type=_positive, default=None, help="the deck's cutting width (m)")
+    run.add_argument(
+        "--battery-pct",
+        type=_percent,
+        default=None,
+        help="simulation: the battery's state of charge at start, 0 to 100 (default 80)",
+    )
     run.add_argument("--seed", type=int, default=0)
     run.add_argument(
         "--link-loss",
@@ -285,6 +298,7 @@ def run_main(args: argparse.Namespace) -> int:
             seed=args.seed,
             link_loss_policy=args.link_loss,
             radar=args.radar,
+            battery_pct=args.battery_pct,
         )
     )
 

@@ -39,6 +39,7 @@ class RunOptions:
     seed: int = 0
     link_loss_policy: str = "halt"
     radar: str | None = None  # CAN channel of the ARS408 radars, or "none" for a mower without radar
+    battery_pct: float | None = None  # simulation: the battery's charge at start (default the model's)
 
 
 def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
@@ -49,6 +50,7 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         vehicle=opts.vehicle,
         link_loss_policy=opts.link_loss_policy,
         radar="none" if opts.radar == "none" else "required",
+        battery_pct=opts.battery_pct if opts.sim else None,
     )
     radar = None
     if opts.radar not in (None, "none"):
