@@ -19,6 +19,8 @@ import type {
   PlanFit,
   PlanParams,
   Role,
+  Schedule,
+  ScheduleInput,
   Token,
   UiConfig,
   User,
@@ -239,12 +241,25 @@ export class Api {
     return this.call<MissionReport>("GET", `/missions/${id}/report`);
   }
   /** The mowed area: a GeoJSON Feature (Polygon / MultiPolygon) or FeatureCollection. */
-  missionCoverage(id: number): Promise<GeoJsonObject> {
-    return this.call<GeoJsonObject>("GET", `/missions/${id}/coverage`);
+  missionCoverage(id: number, part: "mowed" | "missed" = "mowed"): Promise<GeoJsonObject> {
+    const query: Record<string, string> = part === "mowed" ? {} : { part };
+    return this.call<GeoJsonObject>("GET", `/missions/${id}/coverage`, { query });
   }
   /** The track as driven, in the plan format (FeatureCollection of LineStrings). */
   missionTrack(id: number): Promise<FeatureCollection> {
     return this.call<FeatureCollection>("GET", `/missions/${id}/track`);
+  }
+
+  // schedules
+  /** null when the server keeps no schedules. */
+  listSchedules(): Promise<Schedule[] | null> {
+    return orNullWhenMissing(this.call<Schedule[]>("GET", "/schedules"));
+  }
+  createSchedule(body: ScheduleInput): Promise<Schedule> {
+    return this.call<Schedule>("POST", "/schedules", { json: body });
+  }
+  deleteSchedule(id: number): Promise<void> {
+    return this.call<void>("DELETE", `/schedules/${id}`);
   }
 
   // alerts

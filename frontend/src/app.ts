@@ -17,6 +17,7 @@ import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
 import { PlanPanel } from "./panels/plan-panel";
+import { SchedulesPanel } from "./panels/schedules-panel";
 import { type Section, Sidebar } from "./panels/sidebar";
 import { UsersPanel } from "./panels/users-panel";
 import { fitWork, fitWorkAfterLogin, followButton } from "./map/work-view";
@@ -73,6 +74,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const planPanel = new PlanPanel(ctx);
   const fleetPanel = new FleetPanel(ctx);
   const missionsPanel = new MissionsPanel(ctx);
+  const schedulesPanel = new SchedulesPanel(ctx);
   const alerts = new AlertsBanner(ctx);
   header.insertBefore(alerts.counter, header.querySelector(".spacer"));
   mapWrap.append(alerts.element, gotoForm(ctx));
@@ -82,6 +84,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     { id: "plan", label: "Plan", element: planPanel.element },
     { id: "fleet", label: "Fleet", element: fleetPanel.element },
     { id: "missions", label: "Missions", element: missionsPanel.element },
+    { id: "schedules", label: "Schedules", element: schedulesPanel.element },
   ];
   if (allows(session.role, "operator")) {
     const control = new ControlPanel(ctx, () => void fieldsPanel.load());
@@ -156,6 +159,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     live.stop();
     fleetPanel.stop();
     missionsPanel.stop();
+    schedulesPanel.stop();
     alerts.stop();
     const done = (): void => {
       clearSession();
@@ -168,6 +172,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   fitWorkAfterLogin(ctx, fieldsPanel.load());
   fleetPanel.start();
   missionsPanel.start();
+  schedulesPanel.start();
   alerts.start();
   live.start();
 }

@@ -288,6 +288,18 @@ export interface MissionReport {
   covered_fraction: number;
   area_per_hour_m2: number | null;
   stops: MissionStop[];
+  /** From the power model's levels in the track, in percent of the tank and of the pack; null if not recorded. */
+  energy: MissionEnergy | null;
+}
+
+export interface MissionEnergy {
+  unit: "%";
+  fuel_start_pct: number;
+  fuel_end_pct: number;
+  fuel_used_pct: number;
+  battery_start_pct: number;
+  battery_end_pct: number;
+  battery_used_pct: number;
 }
 
 /** An alert as GET /alerts lists it. */
@@ -331,3 +343,39 @@ export type LiveMessage =
       message?: string;
       at?: string;
     };
+
+export type Weekday = "mon" | "tue" | "wed" | "thu" | "fri" | "sat" | "sun";
+
+/** A recurring mission (POST /schedules): a stored plan, or a vehicle profile to plan for at each run. */
+export interface ScheduleInput {
+  name: string;
+  field_id: number;
+  plan_id?: number | null;
+  vehicle_profile_id?: number | null;
+  days: Weekday[];
+  start_time: string;
+  not_before?: string | null;
+  not_after?: string | null;
+  timezone: string;
+  min_battery_pct: number;
+  enabled?: boolean;
+}
+
+/** What one occurrence of a schedule came to, and why. */
+export interface ScheduleRun {
+  occurrence: string;
+  deadline: string;
+  status: "starting" | "waiting" | "started" | "missed" | "failed" | string;
+  reason: string;
+  mission_id: number | null;
+  mower_id: string | null;
+  updated_at: string;
+}
+
+export interface Schedule extends ScheduleInput {
+  id: number;
+  created_by: string;
+  created_at: string;
+  next_start: string | null;
+  last_result: ScheduleRun | null;
+}

@@ -38,9 +38,14 @@ class Server:
         return {"Authorization": f"Bearer {self.tokens[username]}"}
 
     def api(self, method: str, path: str, username: str = "admin", **kw) -> httpx.Response:
-        return httpx.request(
-            method, f"{self.base}/api/v1{path}", headers=self.headers(username), timeout=10, **kw
-        )
+        kw.setdefault("timeout", 10)
+        return httpx.request(method, f"{self.base}/api/v1{path}", headers=self.headers(username), **kw)
+
+    def add_user(self, role: str) -> None:
+        """A user named after its role, logged in."""
+        user = {"username": role, "password": PASSWORD, "role": role}
+        self.api("POST", "/users", json=user).raise_for_status()
+        self.tokens[role] = _login(self.base, role, PASSWORD)
 
 
 def _login(base: str, username: str, password: str) -> str:
@@ -50,12 +55,16 @@ def _login(base: str, username: str, password: str) -> str:
 
 
 @contextmanager
-def one_sim_mower_server(data: Path, home: tuple[float, float], time_scale: int = 10) -> Iterator[Server]:
-    """A backend of its own with one simulated mower parked at `home` (lon, lat), faster than real time."""
+def one_sim_mower_server(
+    data: Path, home: tuple[float, float], time_scale: int = 10, extra_env: dict[str, str] | None = None
+) -> Iterator[Server]:
+    """A backend of its own with one simulated mower parked at `home` (lon, lat), faster than real time;
+    `extra_env` adds or overrides MOWFLEET_* settings."""
     extra = {
         "MOWFLEET_SIM_MOWERS": "1",
         "MOWFLEET_SIM_TIME_SCALE": str(time_scale),
         "MOWFLEET_SIM_HOME": f"[{home[0]}, {home[1]}]",
+        **(extra_env or {}),
     }
     with ExitStack() as stack:
         try:

@@ -405,7 +405,7 @@ export class MissionsPanel {
       h(
         "div",
         { class: "toolbar" },
-        h("button", { onclick: () => void this.showOnMap(m.id) }, "Show on map"),
+        h("button", { testid: "report-show-map", onclick: () => void this.showOnMap(m.id, m.state) }, "Show on map"),
         h("button", { testid: "export-track", onclick: () => void this.exportMission(m.id, "track") }, "Export track"),
         h("button", { testid: "export-track-kml", onclick: () => void this.exportMission(m.id, "track", "kml") }, "Track KML"),
         h("button", { testid: "export-coverage", onclick: () => void this.exportMission(m.id, "coverage") }, "Export coverage"),
@@ -414,7 +414,10 @@ export class MissionsPanel {
       ),
     );
     this.report.hidden = false;
-    if (!ACTIVE_STATES.includes(m.state)) void this.loadReport(m.id);
+    if (!ACTIVE_STATES.includes(m.state)) {
+      void this.loadReport(m.id);
+      void this.showOnMap(m.id, m.state);
+    }
   }
 
   /** The figures of a finished mission from its stored track, transitions and alerts. */
@@ -438,6 +441,15 @@ export class MissionsPanel {
         stat("Not mowing", "report-not-mowing", `${formatDuration(rep.not_mowing_time_s)} · ${formatLength(rep.not_mowing_distance_m)}`),
         stat("Standing still", "report-still", formatDuration(rep.stationary_time_s)),
         stat("Area per hour", "report-rate", rep.area_per_hour_m2 !== null ? `${formatArea(rep.area_per_hour_m2)} / h` : "–"),
+        stat("Energy used", "report-energy", energyText(rep)),
+      ),
+      h(
+        "p",
+        { class: "legend", testid: "report-legend" },
+        h("span", { class: "swatch swatch-mowed" }),
+        "mowed ",
+        h("span", { class: "swatch swatch-missed" }),
+        "missed (on the map)",
       ),
       h(
         "ul",
@@ -455,11 +467,18 @@ export class MissionsPanel {
     );
   }
 
-  private async showOnMap(id: number): Promise<void> {
+  /** The mission's track and mowed area on the map; for an ended one also what it missed. */
+  private async showOnMap(id: number, state?: Mission["state"]): Promise<void> {
+    const ended = !ACTIVE_STATES.includes(state ?? this.ctx.state.missions.get(id)?.state ?? "running");
     try {
-      const [track, coverage] = await Promise.all([this.ctx.api.missionTrack(id), this.ctx.api.missionCoverage(id)]);
+      const [track, coverage, missed] = await Promise.all([
+        this.ctx.api.missionTrack(id),
+        this.ctx.api.missionCoverage(id),
+        ended ? this.ctx.api.missionCoverage(id, "missed") : Promise.resolve(null),
+      ]);
       this.ctx.layers.mission.setTrack(track);
       this.ctx.layers.mission.setCoverage(coverage);
+      this.ctx.layers.mission.setMissed(missed);
     } catch (err) {
       showError(this.error, messageOf(err));
     }
@@ -472,4 +491,19 @@ export class MissionsPanel {
       showError(this.error, messageOf(err));
     }
   }
+}
+
+/** Fuel and battery used, in percent of the tank and of the pack (the battery may have been charged). */
+function energyText(rep: MissionReport): string {
+  const e = rep.energy;
+  if (!e) return "not recorded";
+  const battery =
+    e.battery_used_pct >= 0
+      ? `battery ${formatNumber(e.battery_used_pct)} % of the pack`
+      : `battery charged ${formatNumber(-e.battery_used_pct)} %`;
+  return `fuel ${formatNumber(e.fuel_used_pct)} % of the tank · ${battery}`;
+}
+
+function formatNumber(v: number): string {
+  return v.toFixed(Math.abs(v) < 10 ? 1 : 0);
 }
