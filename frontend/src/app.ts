@@ -16,6 +16,7 @@ import { ControlPanel, stopAllButton, stopChosenButton } from "./panels/control-
 import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
+import { MowerStrip } from "./panels/mower-strip";
 import { PlanPanel } from "./panels/plan-panel";
 import { SchedulesPanel } from "./panels/schedules-panel";
 import { type Section, Sidebar } from "./panels/sidebar";
@@ -36,7 +37,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const header = h(
     "header",
     { class: "topbar" },
-    h("div", { class: "brand" }, h("span", { class: "brand-mark" }), "mowfleet"),
+    h("h1", { class: "brand" }, h("span", { class: "brand-mark" }), h("span", { class: "brand-name" }, "mowfleet")),
     liveBadge,
     h("div", { class: "spacer" }),
     h("span", { class: "user", testid: "session-user" }, session.username),
@@ -77,7 +78,9 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const schedulesPanel = new SchedulesPanel(ctx);
   const alerts = new AlertsBanner(ctx);
   header.insertBefore(alerts.counter, header.querySelector(".spacer"));
-  mapWrap.append(alerts.element, gotoForm(ctx));
+  const strip = new MowerStrip(ctx);
+  // on a phone the tools, the selected mower's state and the alerts stack at the top of the map
+  mapWrap.append(h("div", { class: "map-top" }, gotoForm(ctx), strip.element, alerts.element));
 
   const sections: Section[] = [
     { id: "fields", label: "Fields", element: fieldsPanel.element },
@@ -160,6 +163,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     fleetPanel.stop();
     missionsPanel.stop();
     schedulesPanel.stop();
+    strip.stop();
     alerts.stop();
     const done = (): void => {
       clearSession();
@@ -173,6 +177,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   fleetPanel.start();
   missionsPanel.start();
   schedulesPanel.start();
+  strip.start();
   alerts.start();
   live.start();
 }

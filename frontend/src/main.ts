@@ -27,7 +27,7 @@ async function main(): Promise<void> {
       return;
     } catch (err) {
       if (!(err instanceof ApiError) || err.status !== 401) {
-        root.replaceChildren(h("div", { class: "login-screen" }, h("div", { class: "login-card error" }, String(err))));
+        root.replaceChildren(h("main", { class: "login-screen" }, h("div", { class: "login-card error" }, String(err))));
         return;
       }
       clearSession();

@@ -137,7 +137,20 @@ def watch() -> Watch:
 
 @pytest.fixture
 def page(browser, server, watch, request):
-    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True, base_url=server.base)
+    yield from _watched_page(browser, server, watch, request, viewport=VIEWPORT)
+
+
+PHONE = {"viewport": {"width": 390, "height": 844}, "has_touch": True, "is_mobile": True}
+
+
+@pytest.fixture
+def phone_page(browser, server, watch, request):
+    """A page on a 390 x 844 touch screen."""
+    yield from _watched_page(browser, server, watch, request, **PHONE)
+
+
+def _watched_page(browser, server, watch, request, **context_options):
+    context = browser.new_context(accept_downloads=True, base_url=server.base, **context_options)
     pg = context.new_page()
     pg.set_default_timeout(8000)
 

@@ -178,7 +178,7 @@ function setText(el: HTMLElement, text: string): void {
 }
 
 /** The state of a mower as chips: [text, level, testid]. */
-function chipsOf(m: Mower): Array<[string, string, string]> {
+export function chipsOf(m: Mower): Array<[string, string, string]> {
   const t = m.telemetry ?? {};
   const fix = fixLabel(typeof t.fix_quality === "number" ? t.fix_quality : undefined);
   const { battery, fuel } = energyOf(t);

@@ -12,7 +12,7 @@ export function loginView(api: Api, version: string, onLoggedIn: (s: Session) =>
   const form = h(
     "form",
     { class: "login-card" },
-    h("div", { class: "brand big" }, h("span", { class: "brand-mark" }), "mowfleet"),
+    h("h1", { class: "brand big" }, h("span", { class: "brand-mark" }), "mowfleet"),
     h("p", { class: "muted" }, "Fleet and mission control for autonomous GPS-RTK mowers"),
     h("label", {}, "User name", user),
     h("label", {}, "Password", password),
@@ -33,5 +33,5 @@ export function loginView(api: Api, version: string, onLoggedIn: (s: Session) =>
       submit.disabled = false;
     }
   });
-  return h("div", { class: "login-screen", testid: "login-screen" }, form);
+  return h("main", { class: "login-screen", testid: "login-screen" }, form);
 }

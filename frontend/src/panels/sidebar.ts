@@ -1,5 +1,7 @@
 // The side bar: every panel stacked in one scrolling column, each under a header that folds it, with a
 // row of jump buttons on top. Nothing is ever on a hidden page, so every control is one scroll away.
+// On a phone it is a sheet over the bottom of the map: its handle pulls it up or down (touch, pen or
+// mouse, through pointer events), a tap on the handle opens or lowers it, and a jump button opens it.
 
 import { h } from "../dom";
 
@@ -10,6 +12,9 @@ export interface Section {
 }
 
 const FOLDED_KEY = "mowfleet.folded";
+const PHONE = window.matchMedia("(max-width: 640px)");
+type SheetState = "peek" | "half" | "full";
+const TAP_PX = 6; // a pointer that moved less than this on the handle tapped it
 
 export class Sidebar {
   readonly element: HTMLElement;
@@ -20,6 +25,11 @@ export class Sidebar {
   /** The section jumped to stays marked until the side bar scrolls away from where the jump left it
    * (the last sections cannot scroll up to the top). */
   private pinned: { id: string; top: number } | null = null;
+  private readonly handle = h(
+    "button",
+    { class: "sheet-handle", testid: "sheet-handle", "aria-label": "Pull the panels up or down", "aria-expanded": "false" },
+    h("span", { class: "sheet-grip" }),
+  );
 
   constructor(sections: Section[]) {
     this.folded = new Set(readFolded());
@@ -36,14 +46,54 @@ export class Sidebar {
       this.setFolded(s.id, this.folded.has(s.id));
     }
     this.host.addEventListener("scroll", () => this.spy(), { passive: true });
-    this.element = h("aside", { class: "sidebar" }, this.nav, this.host);
+    this.element = h("aside", { class: "sidebar", "aria-label": "Side panels", "data-sheet": "peek" }, this.handle, this.nav, this.host);
+    this.dragHandle();
     requestAnimationFrame(() => this.spy()); // once laid out
+  }
+
+  /** The sheet's height on a phone: peek (the handle and the jump buttons), half the screen, or all of it. */
+  setSheet(state: SheetState): void {
+    this.element.dataset.sheet = state;
+    this.element.style.removeProperty("--sheet-h");
+    this.handle.setAttribute("aria-expanded", String(state !== "peek"));
+  }
+
+  private dragHandle(): void {
+    let start: { y: number; height: number; id: number } | null = null;
+    let moved = 0;
+    this.handle.addEventListener("pointerdown", (e) => {
+      start = { y: e.clientY, height: this.element.getBoundingClientRect().height, id: e.pointerId };
+      moved = 0;
+      this.handle.setPointerCapture(e.pointerId);
+      this.element.classList.add("dragging");
+    });
+    this.handle.addEventListener("pointermove", (e) => {
+      if (!start || e.pointerId !== start.id) return;
+      moved = Math.max(moved, Math.abs(e.clientY - start.y));
+      const height = Math.min(window.innerHeight - 48, Math.max(72, start.height + start.y - e.clientY));
+      this.element.style.setProperty("--sheet-h", `${height}px`);
+    });
+    const end = (e: PointerEvent): void => {
+      if (!start || e.pointerId !== start.id) return;
+      const height = this.element.getBoundingClientRect().height;
+      start = null;
+      this.element.classList.remove("dragging");
+      if (moved < TAP_PX) {
+        this.setSheet(this.element.dataset.sheet === "peek" ? "half" : "peek");
+        return;
+      }
+      const h = window.innerHeight;
+      this.setSheet(height < h * 0.3 ? "peek" : height < h * 0.72 ? "half" : "full");
+    };
+    this.handle.addEventListener("pointerup", end);
+    this.handle.addEventListener("pointercancel", end);
   }
 
   /** Unfolds a section and scrolls it to the top of the side bar. */
   show(id: string): void {
     const s = this.sections.get(id);
     if (!s) return;
+    if (PHONE.matches && this.element.dataset.sheet === "peek") this.setSheet("half");
     this.setFolded(id, false);
     this.host.scrollTo({ top: s.wrapper.offsetTop, behavior: "auto" });
     this.pinned = { id, top: this.host.scrollTop };
