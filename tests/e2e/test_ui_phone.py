@@ -12,6 +12,7 @@ from playwright.sync_api import expect
 
 from tests.e2e.axe import violations
 from tests.e2e.conftest import UI, one_sim_mower_server
+from tests.e2e.driving import CameRound
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3740
@@ -158,14 +159,7 @@ def test_hold_to_drive_and_boundary_recording_with_a_finger(phone, phone_page, s
     pg.get_by_test_id("manual-steer").fill("30")
     deadman = pg.get_by_test_id("deadman")
     deadman.scroll_into_view_if_needed()
-    start, far = where(), 0.0
-
-    def came_round() -> bool:
-        nonlocal far
-        d = math.dist(where(), start)
-        far = max(far, d)
-        return far > 4.0 and d < 1.0
-
+    came_round = CameRound(where)
     finger.hold_on(deadman)
     try:
         expect(deadman).to_have_class("deadman held")

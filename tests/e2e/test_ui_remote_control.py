@@ -11,6 +11,7 @@ import pytest
 from playwright.sync_api import expect
 
 from tests.e2e.conftest import PASSWORD, _login, one_sim_mower_server
+from tests.e2e.driving import CameRound
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3700
@@ -146,13 +147,7 @@ def test_a_boundary_recorded_by_driving_a_loop_by_hand_becomes_a_field(ui, page,
     expect(page.get_by_test_id("control-notice")).to_contain_text("Recording")
     page.get_by_test_id("manual-speed").fill("1")
     page.get_by_test_id("manual-steer").fill("30")  # full lock: a circle of about the turning radius
-    start, far = where(), 0.0
-
-    def came_round() -> bool:
-        nonlocal far
-        d = math.dist(where(), start)
-        far = max(far, d)
-        return far > 4.0 and d < 1.0
+    came_round = CameRound(where)
 
     deadman = page.get_by_test_id("deadman")
     deadman.scroll_into_view_if_needed()
@@ -169,5 +164,6 @@ def test_a_boundary_recorded_by_driving_a_loop_by_hand_becomes_a_field(ui, page,
     expect(ui.field_item("Driven loop")).to_be_visible()
     [field] = [f for f in server.api("GET", "/fields").json() if f["name"] == "Driven loop"]
     # a circle of diameter about the farthest the mower got from where it started
+    far = came_round.far
     assert 0.5 * math.pi * (far / 2) ** 2 < field["area_m2"] < 1.5 * math.pi * (far / 2) ** 2
     assert ("admin", "sim-1", "accepted") in audited(backend[1], "command.record_boundary_start")
