@@ -122,7 +122,7 @@ class AgentLink:
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
-        decls += [tel, ev]
+        decls += [tel, ev, ev.declare_matching_listener(self._on_matching)]
         handlers = {
             keys.mission(mid): self._answer_mission,
             keys.cmd(mid): self._answer_command,
@@ -142,6 +142,15 @@ class AgentLink:
         with self._lock:
             self.session, self._decls, self._tel_pub, self._ev_pub = session, decls, tel, ev
         log.info("link: session open to %s", self.endpoint)
+        if self.up():
+            # the backend was heard before the event publisher was ready: what waited (an alert raised at
+            # start) goes now, not with the next event
+            threading.Thread(target=self._flush_outbox, daemon=True).start()
+
+    def _on_matching(self, status) -> None:
+        """The backend's event subscriber is known to this session (again): what waited goes out."""
+        if status.matching:
+            threading.Thread(target=self._flush_outbox, daemon=True).start()
 
     def close(self) -> None:
         self._stop.set()
@@ -189,6 +198,10 @@ class AgentLink:
         if pub is None:
             return False
         try:
+            if not pub.matching_status.matching:
+                # nobody would get it yet (the backend's subscriber is not known to this session):
+                # it waits, and goes when the subscriber is matched
+                return False
             pub.put(encode(e))
             return True
         except Exception:

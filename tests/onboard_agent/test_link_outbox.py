@@ -8,10 +8,18 @@ from onboard_agent.link import AgentLink
 from protocol.messages import Event, EventKind
 
 
+class Matching:
+    def __init__(self, matching: bool) -> None:
+        self.matching = matching
+
+
 class Recorder:
-    def __init__(self):
+    """A publisher: what it sent, and whether a subscriber of the backend is matched."""
+
+    def __init__(self, matching: bool = True):
         self.sent = []
         self.lock = threading.Lock()
+        self.matching_status = Matching(matching)
 
     def put(self, payload):
         with self.lock:
@@ -47,3 +55,20 @@ def test_concurrent_flushes_send_every_event_once_in_order():
     for tag in ("a", "b"):
         seqs = [m["seq"] for m in map(json.loads, pub.sent) if m["code"] == tag]
         assert seqs == list(range(300))  # every one, once, in order
+
+
+def test_an_event_raised_before_the_backends_subscriber_is_matched_waits_for_it():
+    """An alert raised at start, while the session does not know the backend's subscriber yet, is not lost
+    and does not wait for the next event: it goes when the subscriber is matched."""
+    link = AgentLink("m1", "tcp/127.0.0.1:1", core=None)
+    pub = Recorder(matching=False)
+    link._ev_pub = pub
+    link.last_heartbeat = link.clock()
+    link.publish_event(Event(mower_id="m1", boot="b", seq=1, t=0.0, kind=EventKind.alert, code="low_battery"))
+    assert pub.sent == [] and len(link.outbox) == 1
+    pub.matching_status = Matching(True)
+    link._on_matching(pub.matching_status)
+    deadline = time.monotonic() + 10
+    while link.outbox and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert [json.loads(m)["code"] for m in pub.sent] == ["low_battery"] and not link.outbox
