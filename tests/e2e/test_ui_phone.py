@@ -176,3 +176,38 @@ def test_hold_to_drive_and_boundary_recording_with_a_finger(phone, phone_page, s
     expect(pg.get_by_test_id("control-notice")).to_contain_text("Field “Phone loop” made")
     assert [f for f in server.api("GET", "/fields").json() if f["name"] == "Phone loop"]
     phone.screenshot("phone_boundary_recorded.png")
+
+
+def test_on_a_phone_a_schedule_is_made_and_deleted_in_the_sheet(phone, phone_page, server):
+    pg = phone_page
+    ring = [[HOME_LON, HOME_LAT + 0.0001], [HOME_LON + 0.0002, HOME_LAT + 0.0001]]
+    ring += [[HOME_LON + 0.0002, HOME_LAT + 0.0002], [HOME_LON, HOME_LAT + 0.0002], ring[0]]
+    body = {"name": "Phone lawn", "geometry": {"type": "Polygon", "coordinates": [ring]}}
+    field = server.api("POST", "/fields", json=body).json()
+    plan = server.api("POST", f"/fields/{field['id']}/plans", json={"mower_id": "sim-1"}, timeout=120)
+    assert plan.status_code == 201, plan.text
+    phone.login("operator")
+    pg.get_by_test_id("tab-schedules").tap()
+    expect(pg.locator("aside.sidebar")).to_have_attribute("data-sheet", "half")
+    form = pg.get_by_test_id("schedule-form")
+    expect(form.get_by_test_id("schedule-source")).to_have_value(f"plan:{plan.json()['id']}")
+    form.get_by_test_id("schedule-name").fill("Weekend mornings")
+    form.get_by_test_id("schedule-day-sat").tap()
+    form.get_by_test_id("schedule-day-sun").tap()
+    form.get_by_test_id("schedule-start").fill("07:30")
+    form.get_by_test_id("schedule-not-after").fill("12:00")
+    form.get_by_test_id("schedule-timezone").fill("Europe/Zurich")
+    form.get_by_test_id("schedule-create").tap()
+    item = pg.get_by_test_id("schedule-list").locator(
+        "[data-testid=schedule-item]", has_text="Weekend mornings"
+    )
+    expect(item).to_contain_text("Sat Sun at 07:30 (Europe/Zurich)")
+    expect(item).to_contain_text("done by 12:00")
+    expect(item.get_by_test_id("schedule-last")).to_have_text("Not run yet")
+    [made] = server.api("GET", "/schedules").json()
+    assert made["days"] == ["sat", "sun"] and made["not_after"] == "12:00"
+    assert made["created_by"] == "operator" and made["next_start"]
+    assert on_top(pg, pg.get_by_test_id("estop-all"))
+    item.get_by_test_id("schedule-delete").tap()
+    expect(item).to_have_count(0)
+    assert server.api("GET", "/schedules").json() == []
