@@ -4,7 +4,8 @@ Every occurrence is claimed by inserting its row into schedule_runs, unique on (
 of two backends, or of a backend and itself after a restart, only one gets the row. An occurrence no
 mower could take waits (status ``waiting``, with the reason) and is tried again at each check until its
 deadline, each retry claimed by a compare-and-set on the status; past the deadline it is ``missed``.
-A run interrupted while starting stays ``starting``: it is never started a second time.
+A run interrupted while starting (the backend stopped) stays ``starting`` and is never started a second
+time; past its deadline it is marked ``failed``, saying so.
 """
 
 from __future__ import annotations
@@ -122,6 +123,15 @@ class Scheduler:
             ):
                 run.status = "missed"
                 run.reason = f"not started by its deadline: {run.reason}"
+            for run in db.scalars(
+                select(ScheduleRun).where(ScheduleRun.status == "starting", ScheduleRun.deadline <= now)
+            ):
+                made = f" (mission {run.mission_id} was made)" if run.mission_id is not None else ""
+                run.status = "failed"
+                run.reason = (
+                    f"interrupted while it was being started{made}, as when the backend stopped; "
+                    "it is not started twice"
+                )
             db.commit()
             schedules = list(db.scalars(select(ScheduleRecord).where(ScheduleRecord.enabled)))
             claimed = []

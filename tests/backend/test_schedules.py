@@ -314,3 +314,25 @@ def test_a_schedule_for_a_profile_plans_at_its_run(client, admin_headers, sf, fi
         plan = db.get(PlanRecord, db.get(MissionRecord, run.mission_id).plan_id)
         assert plan.field_id == field_id and plan.params["vehicle"]["name"] == "small deck"
         assert len(plan.geojson_local["features"]) > 0
+
+
+def test_a_run_interrupted_while_starting_is_not_retried_and_fails_at_its_deadline(
+    client, admin_headers, sf, field_id
+):
+    plan_id = stored_plan(sf, field_id)
+    sid = schedule(client, admin_headers, field_id, plan_id, local(-1, 12, 0))
+    with sf() as db:  # a backend claimed the occurrence, then stopped before it started anything
+        db.add(
+            ScheduleRun(
+                schedule_id=sid, occurrence=local(0, 7, 0), deadline=local(0, 20, 0), status="starting"
+            )
+        )
+        db.commit()
+    fleet = Fleet(sf, {"m1": 90.0})
+    clock = Clock(local(0, 7, 1))
+    assert asyncio.run(Scheduler(sf, fleet, clock).tick()) == []
+    clock.now = local(0, 20, 0)
+    asyncio.run(Scheduler(sf, fleet, clock).tick())
+    [run] = runs(sf, sid)
+    assert run.status == "failed" and "interrupted while it was being started" in run.reason
+    assert fleet.dispatched == [] and missions(sf) == 0
