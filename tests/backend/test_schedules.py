@@ -336,3 +336,16 @@ def test_a_run_interrupted_while_starting_is_not_retried_and_fails_at_its_deadli
     [run] = runs(sf, sid)
     assert run.status == "failed" and "interrupted while it was being started" in run.reason
     assert fleet.dispatched == [] and missions(sf) == 0
+
+
+def test_a_disabled_schedule_does_not_run_and_a_deleted_field_takes_its_schedules(
+    client, admin_headers, sf, field_id
+):
+    plan_id = stored_plan(sf, field_id)
+    sid = schedule(client, admin_headers, field_id, plan_id, local(-1, 12, 0), enabled=False)
+    backdate(client, sid, local(-1, 12, 0))
+    fleet = Fleet(sf, {"m1": 90.0})
+    assert asyncio.run(Scheduler(sf, fleet, Clock(local(0, 7, 0))).tick()) == []
+    assert runs(sf, sid) == [] and fleet.dispatched == []
+    assert client.delete(f"/api/v1/fields/{field_id}", headers=admin_headers).status_code == 204
+    assert client.get("/api/v1/schedules", headers=admin_headers).json() == []
