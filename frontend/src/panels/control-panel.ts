@@ -56,6 +56,8 @@ export class ControlPanel {
       this.startDriving(deadman);
     });
     for (const ev of ["pointerup", "pointercancel", "lostpointercapture"]) deadman.addEventListener(ev, () => this.stopDriving(deadman));
+    // a finger held on it is a hold, not a long press that opens a menu
+    deadman.addEventListener("contextmenu", (e) => e.preventDefault());
     replaceChildren(
       this.body,
       h(
