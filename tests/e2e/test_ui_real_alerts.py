@@ -7,17 +7,16 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from datetime import UTC, datetime
 
 import pytest
 from playwright.sync_api import expect
 
 from tests.e2e.browser_env import free_port
 from tests.e2e.conftest import one_sim_mower_server
+from tests.e2e.minutes import DAYS, this_minute_utc
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3760
-DAYS = ("mon", "tue", "wed", "thu", "fri", "sat", "sun")
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +72,7 @@ def test_a_schedule_due_while_the_battery_is_low_waits_and_says_why(ui, page, se
     field = server.api("POST", "/fields", json=body).json()
     plan = server.api("POST", f"/fields/{field['id']}/plans", json={"mower_id": "sim-1"}, timeout=120)
     assert plan.status_code == 201, plan.text
-    now = datetime.now(UTC)
+    now = this_minute_utc()
     schedule = {
         "name": "Now",
         "field_id": field["id"],

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import csv
 import io
-import time
-from datetime import UTC, datetime
 from pathlib import Path
 
 import pytest
@@ -15,11 +13,11 @@ from playwright.sync_api import expect
 
 from protocol.geo import LocalFrame
 from tests.e2e.conftest import one_sim_mower_server
+from tests.e2e.minutes import DAYS, this_minute_utc
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3720
 FRAME = LocalFrame(HOME_LON, HOME_LAT)
-DAYS = ("mon", "tue", "wed", "thu", "fri", "sat", "sun")
 
 
 @pytest.fixture(scope="module")
@@ -42,15 +40,6 @@ def small_field(server) -> int:
     r = server.api("POST", "/fields", json=body)
     assert r.status_code == 201, r.text
     return r.json()["id"]
-
-
-def this_minute_utc() -> datetime:
-    """Now, not in the last seconds of a minute (a start time typed then could be passed when saved)."""
-    now = datetime.now(UTC)
-    if now.second >= 50:
-        time.sleep(61 - now.second)
-        now = datetime.now(UTC)
-    return now
 
 
 def test_a_schedule_due_now_starts_a_mission_that_completes_with_its_report(ui, page, server):
