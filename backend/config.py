@@ -61,10 +61,14 @@ class Settings(BaseSettings):
     ingest_flush_s: float = 0.5
     mower_snapshot_s: float = 5.0  # how often each mower's latest telemetry is written to the database
 
+    # schedules
+    schedule_check_s: float = Field(default=15.0, gt=0, le=600)  # how often due schedules are looked for
+
     # simulated mowers started by `mowfleet serve`
     sim_mowers: int = Field(default=3, ge=0, le=50)
     sim_time_scale: float = Field(default=1.0, gt=0, le=100)
     sim_home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where simulated mowers are parked
+    sim_battery_pct: float | None = Field(default=None, ge=0, le=100)  # their battery at start (default 80)
 
     def zenoh_tls(self) -> TlsFiles | None:
         return tls_files(self.zenoh_tls_root_ca, self.zenoh_tls_cert, self.zenoh_tls_key)

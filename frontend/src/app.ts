@@ -16,7 +16,9 @@ import { ControlPanel, stopAllButton, stopChosenButton } from "./panels/control-
 import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
+import { MowerStrip } from "./panels/mower-strip";
 import { PlanPanel } from "./panels/plan-panel";
+import { SchedulesPanel } from "./panels/schedules-panel";
 import { type Section, Sidebar } from "./panels/sidebar";
 import { UsersPanel } from "./panels/users-panel";
 import { fitWork, fitWorkAfterLogin, followButton } from "./map/work-view";
@@ -35,7 +37,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const header = h(
     "header",
     { class: "topbar" },
-    h("div", { class: "brand" }, h("span", { class: "brand-mark" }), "mowfleet"),
+    h("h1", { class: "brand" }, h("span", { class: "brand-mark" }), h("span", { class: "brand-name" }, "mowfleet")),
     liveBadge,
     h("div", { class: "spacer" }),
     h("span", { class: "user", testid: "session-user" }, session.username),
@@ -73,15 +75,19 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const planPanel = new PlanPanel(ctx);
   const fleetPanel = new FleetPanel(ctx);
   const missionsPanel = new MissionsPanel(ctx);
+  const schedulesPanel = new SchedulesPanel(ctx);
   const alerts = new AlertsBanner(ctx);
   header.insertBefore(alerts.counter, header.querySelector(".spacer"));
-  mapWrap.append(alerts.element, gotoForm(ctx));
+  const strip = new MowerStrip(ctx);
+  // on a phone the tools, the selected mower's state and the alerts stack at the top of the map
+  mapWrap.append(h("div", { class: "map-top" }, gotoForm(ctx), strip.element, alerts.element));
 
   const sections: Section[] = [
     { id: "fields", label: "Fields", element: fieldsPanel.element },
     { id: "plan", label: "Plan", element: planPanel.element },
     { id: "fleet", label: "Fleet", element: fleetPanel.element },
     { id: "missions", label: "Missions", element: missionsPanel.element },
+    { id: "schedules", label: "Schedules", element: schedulesPanel.element },
   ];
   if (allows(session.role, "operator")) {
     const control = new ControlPanel(ctx, () => void fieldsPanel.load());
@@ -156,6 +162,8 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     live.stop();
     fleetPanel.stop();
     missionsPanel.stop();
+    schedulesPanel.stop();
+    strip.stop();
     alerts.stop();
     const done = (): void => {
       clearSession();
@@ -168,6 +176,8 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   fitWorkAfterLogin(ctx, fieldsPanel.load());
   fleetPanel.start();
   missionsPanel.start();
+  schedulesPanel.start();
+  strip.start();
   alerts.start();
   live.start();
 }
