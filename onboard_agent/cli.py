@@ -362,11 +362,8 @@ def run_main(args: argparse.Namespace) -> int:
             seed=args.seed,
             link_loss_policy=args.link_loss,
             radar=args.radar,
-<<<<<<< HEAD
             motors=MotorConfig(**timing),
-=======
             battery_pct=args.battery_pct,
->>>>>>> operator
         )
     )
 
