@@ -48,7 +48,8 @@ def line_change_seconds(params: PlanParams, pattern: str) -> float:
     if pattern == "round_trip":
         # every other line change is a reverse S-shift after the mower has run on and backed up the lead
         lead = params.reverse_lead_m
-        return (2 * s_curve_length(w, r) + lead) / params.turn_speed_mps + params.cusp_time_s
+        shift = s_curve_length(w, r, params.shift_sharpness)
+        return (2 * shift + lead) / params.turn_speed_mps + params.cusp_time_s
     return (math.pi * r + max(0.0, 2 * r)) / params.turn_speed_mps
 
 
@@ -103,7 +104,7 @@ def _stagger(ends: np.ndarray, params: PlanParams, pattern: str) -> float:
     a, b = ends[:, 0], ends[:, 1]
     if pattern != "round_trip":
         return float(np.abs(np.diff(b[::2])).sum() + np.abs(np.diff(a[1::2])).sum()) / 2
-    ls = s_curve_length(params.cut_width_m, params.turn_radius)
+    ls = s_curve_length(params.cut_width_m, params.turn_radius, params.shift_sharpness)
     k = np.arange(len(ends) - 1)
     top = k % 2 == 0
     t = np.where(top, b[1:] + ls, a[1:] - ls)

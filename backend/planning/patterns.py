@@ -95,13 +95,19 @@ def _unmirror(builder: PathBuilder, mirror: Mirror) -> PathBuilder:
 
 
 def round_trip(
-    swaths: list[Swath], radius: float, ok: Checker, mirror: Mirror = Mirror(), lead: float = 0.0
+    swaths: list[Swath],
+    radius: float,
+    ok: Checker,
+    mirror: Mirror = Mirror(),
+    lead: float = 0.0,
+    sharpness: float | None = None,
 ) -> CellPath:
     """The paper's round-trip pattern with planned S-shifts.
 
     The mower keeps facing +y': forward along line k, then, without a U-turn, backward along line k+1
     (Fig. 9). Each line change is an S-shift of two radius-R arcs, driven in the direction of the next
-    line and placed :data:`REACH` of its length beyond the end of the next line's need interval; the
+    line (continuous in curvature with a ``sharpness``, see :func:`s_curve`) and placed :data:`REACH` of
+    its length beyond the end of the next line's need interval; the
     current line is extended (or backed up along) as needed; before a reverse S-shift the mower backs
     up at least ``lead`` metres along the line.
     If the field leaves no room there, the shift slides along the lines, and if it fits nowhere the cell
@@ -118,7 +124,7 @@ def round_trip(
             return CellPath(_unmirror(out, mirror), len(sw))
         n = sw[k + 1]
         lat = n.x - s.x
-        ls = s_curve_length(lat, radius)
+        ls = s_curve_length(lat, radius, sharpness)
         if up:
             # reverse S-shift from (s.x, t) down to (n.x, t - ls)
             want = n.b + REACH * ls
@@ -127,7 +133,7 @@ def round_trip(
             cand = [t for t in cand if t - ls >= n.lo - 1e-9 and t >= s.lo - 1e-9]
             shift, t = None, None
             for t in cand:
-                m = s_curve((s.x, t, UP), lat, radius, "reverse")
+                m = s_curve((s.x, t, UP), lat, radius, "reverse", sharpness)
                 if check(m.points()):
                     shift = m
                     break
@@ -146,7 +152,7 @@ def round_trip(
             cand = [t for t in cand if t + ls <= n.hi + 1e-9 and t <= s.hi + 1e-9]
             shift, t = None, None
             for t in cand:
-                m = s_curve((s.x, t, UP), -lat, radius, "forward")
+                m = s_curve((s.x, t, UP), -lat, radius, "forward", sharpness)
                 if check(m.points()):
                     shift = m
                     break

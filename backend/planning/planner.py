@@ -56,7 +56,8 @@ def auto_passes(params: PlanParams, pattern: str) -> int:
     # round trip: the wedge an S-shift leaves beside the next line lies in the shift's second half,
     # so that half must fall in the headland, and beyond it the straight backed up before a reverse
     # shift; boustrophedon: a U-turn reaches R beyond the line end
-    reach = s_curve_length(w, r) / 2 + params.reverse_lead_m if pattern == "round_trip" else r
+    shift = s_curve_length(w, r, params.shift_sharpness)
+    reach = shift / 2 + params.reverse_lead_m if pattern == "round_trip" else r
     return max(1, math.ceil((reach + w / 2) / w - 1e-9))
 
 
@@ -167,7 +168,7 @@ class _PartPlanner:
         need = need_intervals(boundary_edges(inner), xs, self.w)
         safe = line_intervals(boundary_edges(self.safe), xs)
         lines = [clip_to_safe(x, n, s) for x, n, s in zip(xs, need, safe, strict=True)]
-        return build_cells(lines, s_curve_length(self.w, self.r))
+        return build_cells(lines, s_curve_length(self.w, self.r, self.p.shift_sharpness))
 
     def _missed_by_loops(self, body: Polygon, inner: BaseGeometry, rings: list[np.ndarray]) -> BaseGeometry:
         """What neither the headland loops nor the swath region reach: a wedge or a spike narrower than
@@ -185,7 +186,8 @@ class _PartPlanner:
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
         """The cell's pattern in mirror ``mirror``, in the part's frame."""
         if self.pattern == "round_trip":
-            fn = lambda sw, ok: round_trip(sw, self.r, ok, mirror, self.p.reverse_lead_m)  # noqa: E731
+            lead, sharp = self.p.reverse_lead_m, self.p.shift_sharpness
+            fn = lambda sw, ok: round_trip(sw, self.r, ok, mirror, lead, sharp)  # noqa: E731
         else:
             fn = lambda sw, ok: boustrophedon(sw, self.r, ok, mirror)  # noqa: E731
         if cell.frame is None:
@@ -224,7 +226,7 @@ class _PartPlanner:
     def _split_reangled(self, cell: Cell) -> list[Cell] | None:
         """The paper's split at angles over 180 degrees: cut the cell where its line ends jump (a reflex
         corner) and give each piece its best angle, if the estimate says that pays for the extra transit."""
-        jump = max(8 * self.w, 2 * s_curve_length(self.w, self.r))
+        jump = max(8 * self.w, 2 * s_curve_length(self.w, self.r, self.p.shift_sharpness))
         sw = cell.swaths
         cuts = [
             k
@@ -277,7 +279,7 @@ class _PartPlanner:
         need = need_intervals(boundary_edges(local), xs, self.w)
         safe_iv = line_intervals(boundary_edges(safe), xs)
         lines = [clip_to_safe(x, n, sv) for x, n, sv in zip(xs, need, safe_iv, strict=True)]
-        cells = build_cells(lines, s_curve_length(self.w, self.r))
+        cells = build_cells(lines, s_curve_length(self.w, self.r, self.p.shift_sharpness))
         for c in cells:
             c.frame = frame
         return cells or None

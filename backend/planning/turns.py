@@ -1,8 +1,10 @@
 """Line changes and turns with curvature radius >= R.
 
 - :func:`s_curve`: the S-shift that moves the mower sideways onto the next line without a U-turn (two
-  opposite arcs of radius R). It is how the paper's round-trip pattern (forward along one line, backward
-  along the next) changes lines with a mower whose R exceeds W/2, planned rather than left to the controller.
+  opposite arcs of radius R, or with a sharpness: the continuous-curvature shift of :mod:`clothoid`,
+  clothoids between the straight and the arcs so that the steering never has to jump). It is how the
+  paper's round-trip pattern (forward along one line, backward along the next) changes lines with a
+  mower whose R exceeds W/2, planned rather than left to the controller.
 - :func:`dubins`: the shortest forward paths between two poses (Dubins 1957, words LSL, RSR, LSR, RSL,
   RLR, LRL), used for U-turns between swaths and for transits.
 - :func:`k_turn`: a three-point turn (forward arc, reverse straight, forward arc) for a U-turn to a line
@@ -19,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from backend.planning.clothoid import cc_shift_length, cc_shift_points
 from backend.planning.geometry import CURVE_STEP_M, arc, join, polyline_length, straight
 
 Pose = tuple[float, float, float]
@@ -40,8 +43,11 @@ class Manoeuvre:
         return join([p for p, _ in self.pieces])
 
 
-def s_curve_length(lateral: float, radius: float) -> float:
-    """Distance along the line that an S-shift of ``lateral`` metres takes with radius R."""
+def s_curve_length(lateral: float, radius: float, sharpness: float | None = None) -> float:
+    """Distance along the line that an S-shift of ``lateral`` metres takes with radius R (and, if given,
+    curvature changing by at most ``sharpness`` per metre)."""
+    if sharpness:
+        return cc_shift_length(lateral, radius, sharpness)
     lat = abs(lateral)
     if lat <= 2 * radius:
         theta = math.acos(1 - lat / (2 * radius))
@@ -49,8 +55,13 @@ def s_curve_length(lateral: float, radius: float) -> float:
     return 2 * radius
 
 
-def s_curve(pose: Pose, lateral: float, radius: float, direction: str = "forward") -> Manoeuvre:
+def s_curve(
+    pose: Pose, lateral: float, radius: float, direction: str = "forward", sharpness: float | None = None
+) -> Manoeuvre:
     """S-shift from ``pose`` to the parallel line ``lateral`` metres to the left of the motion direction.
+
+    With ``sharpness`` (1/m2) the curvature is continuous: clothoids of that sharpness lead from the
+    straight into the arcs and from one arc into the other (:func:`clothoid.cc_shift_points`).
 
     For ``direction='reverse'`` the mower keeps its heading and moves backwards: the curve is laid along
     the opposite of the heading and ``lateral`` is measured to the left of that motion.
@@ -61,6 +72,12 @@ def s_curve(pose: Pose, lateral: float, radius: float, direction: str = "forward
     lat = abs(lateral)
     if lat < 1e-9:
         return Manoeuvre([(straight(x, y, motion, 0.0), direction)])
+    if sharpness:
+        local = cc_shift_points(lateral, radius, sharpness)
+        c, s = math.cos(motion), math.sin(motion)
+        pts = np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+        pts[0] = (x, y)
+        return Manoeuvre([(pts, direction)])
     if lat <= 2 * radius:
         theta = math.acos(1 - lat / (2 * radius))
         a1, h1 = arc(x, y, motion, radius, sigma * theta)

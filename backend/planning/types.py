@@ -9,6 +9,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from backend.planning.clothoid import DEFAULT_SHARPNESS
+
 Pattern = Literal["auto", "round_trip", "boustrophedon"]
 Kind = Literal["swath", "headland", "turn", "transit"]
 Direction = Literal["forward", "reverse"]
@@ -33,7 +35,11 @@ class PlanParams:
     rear axle. A body point d ahead of a rear axle turning on radius R turns on sqrt(R^2 + d^2), so every
     curve is planned on that radius and the rear axle never has to turn tighter than R.
     ``reverse_lead_m`` is the straight the mower backs up along the line before each reverse S-shift of
-    the round trip, to settle onto the line in reverse after the cusp.
+    the round trip, to settle onto the line in reverse after the cusp: the cutter trails the rear axle
+    in reverse, and a shift that starts right at the cusp asks the rear axle to be on its way already.
+    ``shift_sharpness`` (1/m2) is how fast the S-shifts' curvature may change per metre: clothoids of
+    it lead into and out of their arcs (:mod:`.clothoid`); the default suits the default vehicle at the
+    follower's settle speed (:func:`.clothoid.sharpness_for`); ``None`` joins straights and arcs directly.
     ``footprint`` is the vehicle's body outline (corners in the vehicle frame: x forward from the rear
     axle, y left, metres): the plan keeps all of it in the field (:mod:`.footprint`); without it, the deck.
     ``per_cell_angles`` lets large cells of a non-convex field (an L's arms) have their own swath angle
@@ -50,7 +56,8 @@ class PlanParams:
     turn_speed_mps: float = 1.0
     cusp_time_s: float = 2.0
     reference_offset_m: float = 0.8
-    reverse_lead_m: float = 0.0
+    reverse_lead_m: float = 0.6
+    shift_sharpness: float | None = DEFAULT_SHARPNESS
     per_cell_angles: bool = True
     footprint: tuple[tuple[float, float], ...] | None = None
 
@@ -64,6 +71,7 @@ class PlanParams:
             "cusp time": self.cusp_time_s,
             "reference offset": self.reference_offset_m,
             "reverse lead": self.reverse_lead_m,
+            "shift sharpness": 1.0 if self.shift_sharpness is None else self.shift_sharpness,
         }
         for name, value in checks.items():
             if not isinstance(value, int | float) or not math.isfinite(value):
@@ -77,6 +85,8 @@ class PlanParams:
         for name in ("speed", "reverse speed", "turn speed"):
             if checks[name] <= 0:
                 raise PlanningError(f"{name} must be positive, got {checks[name]} m/s")
+        if self.shift_sharpness is not None and self.shift_sharpness <= 0:
+            raise PlanningError(f"shift sharpness must be positive, got {self.shift_sharpness} 1/m2")
         for name in ("cusp time", "reference offset", "reverse lead"):
             if checks[name] < 0:
                 unit = "s" if name == "cusp time" else "m"

@@ -55,6 +55,31 @@ def test_follower_status_for_an_executor():
     assert cmd.speed > 0.0
 
 
+def test_follower_sets_the_steering_standing_at_a_cusp_before_it_leaves():
+    from onboard_agent.control.base import VehicleState
+    from onboard_agent.plan import Plan, PlanSegment
+
+    radius = 3.0
+    straight = np.array([[0.0, 0.0], [0.0, 5.0]])
+    th = np.linspace(0.0, math.pi / 2, 40)  # reverse from (0, 5) towards -y, curving left of travel (+x)
+    arc = np.column_stack([radius * (1 - np.cos(th)), 5.0 - radius * np.sin(th)])
+    plan = Plan([PlanSegment(0, "swath", 1, True, straight), PlanSegment(1, "turn", -1, True, arc)])
+    follower = PathFollower(plan, make_controller("lqr"), speed=1.5)
+    state = VehicleState(0.0, 5.0, math.pi / 2)  # stopped at the end of the forward leg, wheels straight
+    cmd = follower.update(state, 0.05)
+    assert follower.leg == 1 and follower.cusps == 1
+    want = -math.atan(1.6 / radius)  # reversing along a left curve of travel: wheels to the right
+    assert cmd.speed == 0.0 and cmd.steer == pytest.approx(want, abs=math.radians(3.0))
+    rate = math.radians(40.0) * 0.05
+    for _ in range(200):  # the wheels turn at their rate limit; the mower stands until they are there
+        if cmd.speed != 0.0:
+            break
+        state.steer += max(-rate, min(rate, cmd.steer - state.steer))
+        cmd = follower.update(state, 0.05)
+    assert cmd.speed < 0.0  # it moves off, in reverse, with the wheels already turned
+    assert abs(state.steer - cmd.steer) <= math.radians(1.0) and state.steer < math.radians(-20.0)
+
+
 def test_vehicle_steering_lag_and_rate_limit():
     veh = VehicleSim()
     for _ in range(10):  # 0.1 s

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Polygon
 
-from backend.planning import PlanningError, PlanParams
+from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning.clothoid import DEFAULT_SHARPNESS, sharpness_for
 from backend.planning.decompose import Swath, build_cells, clip_to_safe
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, pass_region, reflex_corners
@@ -102,6 +103,69 @@ def test_s_curve_shifts_one_width_with_radius_r():
     assert min_turn_radius([Segment(m.points(), "turn")]) >= R * 0.999
     back = s_curve((0.0, 0.0, math.pi / 2), W, R, "reverse")
     assert back.points()[-1] == pytest.approx([W, -s_curve_length(W, R)])
+
+
+def _vertex_curvature(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Arc length and curvature (heading change over the mean adjacent chord) at every inner vertex."""
+    d = np.diff(pts, axis=0)
+    ln = np.hypot(d[:, 0], d[:, 1])
+    turn = np.angle(np.exp(1j * np.diff(np.arctan2(d[:, 1], d[:, 0]))))
+    return np.cumsum(ln)[:-1], turn / (0.5 * (ln[:-1] + ln[1:]))
+
+
+def _steepest_curvature_change(pts: np.ndarray) -> float:
+    """Largest change of curvature per metre between neighbouring vertices."""
+    s, k = _vertex_curvature(pts)
+    return float(np.max(np.abs(np.diff(k)) / np.diff(s)))
+
+
+@pytest.mark.parametrize("lateral", [0.3, -W, 2 * W, 4 * R])
+@pytest.mark.parametrize("direction", ["forward", "reverse"])
+def test_s_curve_curvature_is_continuous_at_its_joins(lateral, direction):
+    r = math.hypot(R, 0.8)
+    sharp = sharpness_for(1.6, math.radians(40.0), 0.5)
+    assert sharp == pytest.approx(DEFAULT_SHARPNESS)
+    m = s_curve((0.0, 0.0, math.pi / 2), lateral, r, direction, sharp)
+    pts = m.points()
+    sign = 1.0 if direction == "forward" else -1.0
+    assert pts[-1] == pytest.approx([-lateral * sign, sign * s_curve_length(lateral, r, sharp)], abs=1e-6)
+    assert np.max(np.hypot(*np.diff(pts, axis=0).T)) <= 0.25
+    assert min_turn_radius([Segment(pts, "turn", direction)]) >= r * 0.999
+    # straight in, shift, straight out: the curvature ramps at the sharpness, nowhere jumps
+    before = np.array([[0.0, -sign * 2.0], [0.0, -sign * 1.0]])
+    after = pts[-1] + np.array([[0.0, sign * 1.0], [0.0, sign * 2.0]])
+    joined = np.vstack([before, pts, after])
+    assert _steepest_curvature_change(joined) <= 1.1 * sharp
+    # the shift with arcs only jumps from straight to 1 / R within one sample
+    arcs = s_curve((0.0, 0.0, math.pi / 2), lateral, r, direction).points()
+    assert _steepest_curvature_change(np.vstack([before, arcs, arcs[-1] + after - pts[-1]])) > 3 * sharp
+
+
+def test_round_trip_line_changes_have_continuous_curvature():
+    field = Polygon([(0, 0), (30, 0), (30, 20), (0, 20)])
+    plan = plan_field(field, PlanParams(W, R, pattern="round_trip"))
+    segs = plan.segments[: plan.stats["cleanup_from_seq"]]
+    shifts = 0
+    for i, seg in enumerate(segs[1:-1], start=1):
+        if seg.kind != "turn" or segs[i - 1].kind != "swath" or segs[i + 1].kind != "swath":
+            continue  # a line change between two swaths; not a route's turn onto a headland loop
+        # the shift with the straights it joins in the same direction of travel
+        run = [seg.coords]
+        if segs[i - 1].direction == seg.direction:
+            run.insert(0, segs[i - 1].coords[-3:])
+        if segs[i + 1].direction == seg.direction:
+            run.append(segs[i + 1].coords[:3])
+        pts = np.vstack(run)
+        pts = pts[np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9])]
+        if len(pts) > 3:
+            assert _steepest_curvature_change(pts) <= 1.1 * DEFAULT_SHARPNESS
+            shifts += 1
+    assert shifts >= 10
+
+
+def test_shift_sharpness_must_be_positive():
+    with pytest.raises(PlanningError, match="sharpness"):
+        PlanParams(W, R, shift_sharpness=0.0)
 
 
 @pytest.mark.parametrize("goal", [(10.0, 5.0, 1.0), (8.0, 0.0, -math.pi / 2), (1.2, 0.0, -math.pi / 2)])
