@@ -18,7 +18,9 @@ steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre (0.8 
   with the controller's model exactly, then disagreeing (``onboard_agent.sim.faults``): 5 % longitudinal
   slip, 1 deg steering backlash, +-30 ms GNSS latency jitter, a 0.3 m antenna lever arm on a 10 deg slope
   (downhill to the south), each alone and all together; supervised as a mission is (``off_path``, the deck
-  kept in the field), so a run the supervisor stops says why.
+  kept in the field), so a run the supervisor stops says why. The last row drives all four with tilt
+  compensation: the receiver reports roll and pitch (PASHR) and the agent knows its antenna is 0.3 m up;
+  without it the lever arm's 5 cm downhill lean is invisible to everything on board.
 
 The first tables run unsupervised: they measure the trackers, not the safety envelope.
 
@@ -34,7 +36,7 @@ import math
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +67,9 @@ MISMATCHES: list[tuple[str, tuple[SimFault, ...]]] = [
     ("0.3 m lever arm, 10 deg slope", (SimFault("lever_arm", 0.3), SimFault("slope", 10.0))),
 ]
 MISMATCHES.append(("all four together", tuple(f for _, faults in MISMATCHES for f in faults)))
+#: rows driven with tilt compensation: the receiver reports roll and pitch, the agent knows the antenna height
+TILT_COMPENSATED = {"all four, tilt-compensated": MISMATCHES[-1][1]}
+MISMATCHES.extend(TILT_COMPENSATED.items())
 
 
 @dataclass(frozen=True)
@@ -120,10 +125,13 @@ def field_run(entry: Entry, doc: dict[str, Any]) -> dict:
     return summarize(run, plan, cut_width=CUT_WIDTH)
 
 
-def mismatch_run(faults: tuple[SimFault, ...], doc: dict[str, Any]) -> dict:
+def mismatch_run(faults: tuple[SimFault, ...], doc: dict[str, Any], tilt_compensated: bool = False) -> dict:
     plan = load_plan(doc, local=True)
     field = load_field(json.loads(field_path().read_text()), None)  # the geofence: the whole field
     cfg = SimConfig(seed=1, faults=faults, geofence_field=field)
+    if tilt_compensated:
+        cfg.gnss = replace(cfg.gnss, attitude=True)
+        cfg.antenna_height = next(f.value for f in faults if f.kind == "lever_arm")
     cfg.body_outline = deck_outline(cfg.cutter_offset, CUT_WIDTH)
     run = simulate(plan, make_controller("lqr"), cfg)
     return summarize(run, plan, cut_width=CUT_WIDTH)
@@ -225,7 +233,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.mismatch_only:
         doc = field_plan("auto", args.quick)
-        jobs_m = [("mismatch", ENTRIES[-1], (faults, doc)) for _, faults in MISMATCHES]
+        jobs_m = [("mismatch", ENTRIES[-1], (f, doc, label in TILT_COMPENSATED)) for label, f in MISMATCHES]
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             found = list(pool.map(evaluate, jobs_m))
         print_mismatch_table(
@@ -245,7 +253,7 @@ def main() -> int:
     jobs += [("step", e, d) for e in ENTRIES for d in ("forward", "reverse")]
     jobs += [("exp", e, None) for e in ENTRIES]
     auto = dict(plans)[PATTERNS[0]]
-    jobs += [("mismatch", ENTRIES[-1], (faults, auto)) for _, faults in MISMATCHES]
+    jobs += [("mismatch", ENTRIES[-1], (f, auto, label in TILT_COMPENSATED)) for label, f in MISMATCHES]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         results = list(pool.map(evaluate, jobs))
     by_job = dict(zip(range(len(jobs)), results, strict=True))

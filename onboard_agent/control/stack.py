@@ -14,7 +14,9 @@ What a mission executor drives (and what the simulator drives, so both run the s
 
 Autonomy is gated on RTK fixed (debounced); without it the follower brakes to a stop and holds its place on
 the plan, then continues when the gate opens again. Without a dual-antenna heading the stack creeps straight
-at ``acquire_speed`` until the course over ground gives one.
+at ``acquire_speed`` until the course over ground gives one. With ``antenna_height`` and a receiver that
+reports roll and pitch (PASHR), each fix is tilt-compensated: on a slope the antenna leans downhill of the
+ground point by its height times the sine of the tilt.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class TrackingStack:
         params: VehicleParams | None = None,
         latency_s: float = 0.1,
         antenna_offset: float = 0.0,
+        antenna_height: float = 0.0,
         fix_gain: float | None = None,
         gnss_rate_hz: float = 5.0,
         gate: FixGate | None = None,
@@ -58,6 +61,8 @@ class TrackingStack:
         )
         self.follower = PathFollower(plan, controller, speed)
         self.antenna_offset = antenna_offset
+        self.antenna_height = antenna_height
+        self.attitude_max_age = max_age
         self.acquire_speed = acquire_speed
         self.command = Command(0.0, 0.0)
 
@@ -88,10 +93,23 @@ class TrackingStack:
         yaw = heading[0] if heading is not None else self.estimator.predict(t).yaw
         x = fix.x - self.antenna_offset * math.cos(yaw)
         y = fix.y - self.antenna_offset * math.sin(yaw)
+        x, y = self._untilted(x, y, yaw, t)
         if heading is not None:
             self.estimator.fix(t, x, y, yaw)
         else:
             self.estimator.fix_position(t, x, y)
+
+    def _untilted(self, x: float, y: float, yaw: float, t: float) -> tuple[float, float]:
+        """The antenna position less its lever arm on a slope (tilt compensation): an antenna ``h`` above
+        the ground leans with the mower, ``-h sin(pitch)`` forward and ``h sin(roll)`` to the right
+        (roll right side down, pitch bow up, from the receiver's IMU). Without a recent attitude, as is."""
+        att = self.receiver.attitude
+        if self.antenna_height <= 0.0 or att is None or t - att.t > self.attitude_max_age:
+            return x, y
+        fwd = -self.antenna_height * math.sin(att.pitch)
+        right = self.antenna_height * math.sin(att.roll)
+        c, s = math.cos(yaw), math.sin(yaw)
+        return x - fwd * c - right * s, y - fwd * s + right * c
 
     def step(self, t: float, dt: float) -> Command:
         """One control period: estimated pose -> follower -> command (also fed back to the estimator)."""

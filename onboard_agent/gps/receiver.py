@@ -1,8 +1,9 @@
 """From NMEA sentences to GNSS fixes in the local frame.
 
 GGA gives the position and the fix quality (and the measurement time), HDT the dual-antenna heading, RMC and
-VTG the course and speed over ground, GST the position standard deviations. Fields that are empty, not finite
-or out of range make the sentence count as an error; they never reach the tracker.
+VTG the course and speed over ground, GST the position standard deviations, PASHR the roll and pitch of a
+receiver with an IMU (what tilt compensation of the antenna needs on a slope). Fields that are empty, not
+finite or out of range make the sentence count as an error; they never reach the tracker.
 """
 
 from __future__ import annotations
@@ -18,6 +19,13 @@ from onboard_agent.gps.nmea import NmeaError, NmeaStream
 from protocol.geo import LocalFrame
 
 KNOT = 1852.0 / 3600.0
+
+
+@dataclass(frozen=True)
+class Attitude:
+    t: float  # agent time when received (s)
+    roll: float  # rad, right side down positive
+    pitch: float  # rad, bow up positive
 
 
 @dataclass(frozen=True)
@@ -56,6 +64,7 @@ class GnssReceiver:
         self.fix_count = 0
         self.std_lat_lon: tuple[float, float] | None = None
         self.speed_over_ground: float | None = None
+        self.attitude: Attitude | None = None  # last PASHR
         self.rejected = 0
         self.last_rejection = ""
 
@@ -90,6 +99,13 @@ class GnssReceiver:
                 self.speed_over_ground = sog * KNOT
             if cog is not None and sog is not None:
                 self.heading.on_course(t, cog, sog * KNOT)
+        elif ident == "ASHR":
+            roll = _finite(getattr(msg, "roll", None))
+            pitch = _finite(getattr(msg, "pitch", None))
+            if roll is None or pitch is None or abs(roll) > 90.0 or abs(pitch) > 90.0:
+                self._reject("PASHR without a valid roll and pitch")
+                return 0
+            self.attitude = Attitude(t, math.radians(roll), math.radians(pitch))
         elif ident == "GST":
             s_lat = _finite(getattr(msg, "stdLat", None))
             s_lon = _finite(getattr(msg, "stdLong", None))

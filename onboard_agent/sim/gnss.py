@@ -16,7 +16,9 @@ Two ways the receiver disagrees with what the controller assumes, 0 by default:
   it for, and the field slopes by ``slope_deg`` downhill towards the yaw ``downhill_deg`` (east = 0,
   counter-clockwise; default south). The mower rolls and pitches with the ground, so the antenna is
   displaced horizontally by ``lever_arm_m * sin(slope)`` downhill: a sideways error on a swath across the
-  slope (the roll), whose sign flips with the direction of travel.
+  slope (the roll), whose sign flips with the direction of travel. With ``attitude`` the receiver also
+  reports the mower's roll and pitch (an IMU, PASHR), from which an agent that knows its antenna height
+  takes the displacement back out (tilt compensation, ``TrackingStack(antenna_height=...)``).
 - ``wrong_fix_m``: an RTK solution that reports quality 4 ("fixed") and is this far off, to the north (a
   wrong integer ambiguity fix).
 """
@@ -60,6 +62,18 @@ class GnssConfig:
     slope_deg: float = 0.0
     downhill_deg: float = -90.0
     wrong_fix_m: float = 0.0
+    attitude: bool = False  # the receiver has an IMU and reports roll and pitch (PASHR) every epoch
+    attitude_noise_deg: float = 0.05
+
+
+def ground_attitude(yaw: float, slope_deg: float, downhill: float) -> tuple[float, float]:
+    """(roll, pitch) in rad of a mower standing on the slope with heading ``yaw``: the tilt of its up axis
+    (the ground's normal, ``sin(slope)`` towards ``downhill`` horizontally) split along its right side
+    (roll, right side down positive) and its bow (pitch, bow up positive)."""
+    tilt = math.sin(math.radians(slope_deg))
+    along = math.cos(downhill - yaw)  # downhill . forward
+    right = math.sin(downhill - yaw) * -1.0  # downhill . right, right = (sin yaw, -cos yaw)
+    return math.asin(tilt * right), math.asin(-tilt * along)
 
 
 class GnssSim:
@@ -100,6 +114,12 @@ class GnssSim:
         if c.dual_antenna:
             heading = true_heading_from_yaw(vehicle.yaw) + c.heading_noise_deg * w[4]
             out.append(nmea_emit.hdt(heading))
+        if c.attitude:
+            roll, pitch = ground_attitude(vehicle.yaw, c.slope_deg, downhill)
+            tilt_noise = self.rng.standard_normal(2) * c.attitude_noise_deg
+            heading = true_heading_from_yaw(vehicle.yaw)
+            roll_deg, pitch_deg = math.degrees(roll) + tilt_noise[0], math.degrees(pitch) + tilt_noise[1]
+            out.append(nmea_emit.pashr(utc, heading, roll_deg, pitch_deg))
         if not c.dual_antenna or self._epoch % c.aux_every == 0:
             travel = vehicle.yaw if vehicle.v >= 0 else vehicle.yaw + math.pi
             cog = true_heading_from_yaw(travel) + c.heading_noise_deg * w[4]

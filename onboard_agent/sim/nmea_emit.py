@@ -66,6 +66,17 @@ def gga(
     )
 
 
+def pashr(
+    utc_s: float, heading_deg: float, roll_deg: float, pitch_deg: float, accuracy_deg: float = 0.05
+) -> bytes:
+    """Attitude from the receiver's IMU: true heading, roll (right side down positive) and pitch (bow up
+    positive), degrees, with their accuracies; GNSS quality 2 (RTK fixed), IMU aligned."""
+    return sentence(
+        f"PASHR,{_utc(utc_s)},{heading_deg % 360.0:.2f},T,{roll_deg:.3f},{pitch_deg:.3f},,"
+        f"{accuracy_deg:.3f},{accuracy_deg:.3f},{accuracy_deg:.3f},2,1"
+    )
+
+
 def hdt(heading_deg: float) -> bytes:
     return sentence(f"{TALKER}HDT,{heading_deg % 360.0:.3f},T")
 

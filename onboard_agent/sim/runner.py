@@ -57,6 +57,7 @@ class SimConfig:
     gnss: GnssConfig = field(default_factory=GnssConfig)
     start_pose: tuple[float, float, float] | None = None  # rear axle x, y, yaw; default: on the plan start
     cutter_offset: float = DEFAULT_PROFILE.cutter_offset_m
+    antenna_height: float = 0.0  # what the agent is told its antenna's height is (tilt compensation)
     fix_gain: float | None = None  # estimator's blend of each fix; default: the tracker's own setting
     max_time_s: float | None = None  # default: generous bound from the plan length
     faults: tuple[SimFault, ...] = ()
@@ -111,6 +112,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         params=cfg.vehicle,
         latency_s=cfg.gnss.latency_s,
         antenna_offset=cfg.gnss.antenna_offset,
+        antenna_height=cfg.antenna_height,
         fix_gain=cfg.fix_gain,
         gnss_rate_hz=cfg.gnss.rate_hz,
     )

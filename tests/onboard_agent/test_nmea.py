@@ -67,6 +67,17 @@ def test_nan_and_empty_fields_never_reach_the_tracker():
     assert rx.heading.yaw(0.0, 1) is None
 
 
+def test_pashr_gives_the_receivers_roll_and_pitch_and_bad_ones_are_refused():
+    rx = GnssReceiver(FRAME)
+    rx.feed(nmea_emit.pashr(36000.0, 90.0, 1.5, -2.25), t=3.0)
+    assert rx.attitude is not None and rx.attitude.t == 3.0
+    assert math.degrees(rx.attitude.roll) == pytest.approx(1.5)
+    assert math.degrees(rx.attitude.pitch) == pytest.approx(-2.25)
+    rx.feed(nmea_emit.sentence("PASHR,100000.00,90.00,T,,-2.0,,0.05,0.05,0.10,2,1"), t=4.0)
+    rx.feed(nmea_emit.sentence("PASHR,100000.00,90.00,T,120.0,-2.0,,0.05,0.05,0.10,2,1"), t=4.0)
+    assert rx.rejected == 2 and rx.attitude.t == 3.0  # the last good one stays
+
+
 def test_stream_recovers_after_garbage_and_split_reads():
     stream = NmeaStream()
     good = nmea_emit.hdt(10.0)

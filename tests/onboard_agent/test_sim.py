@@ -120,6 +120,29 @@ def test_a_steering_bias_that_drives_the_cutter_off_the_plan_halts_the_run():
     assert len(crossed) and run.duration_s - crossed[0] < 5.0
 
 
+def test_tilt_compensation_takes_the_antennas_lean_on_a_slope_out_of_the_fixes():
+    from dataclasses import replace
+
+    from plan_fixtures import straight_plan
+
+    from onboard_agent.sim.gnss import GnssConfig
+    from onboard_agent.sim.report import summarize
+
+    plan = load_plan(straight_plan(30.0), local=True)  # northwards, across a slope falling to the east
+    slope = (SimFault("lever_arm", 0.3), SimFault("slope", 10.0))
+    east = replace(GnssConfig(), downhill_deg=0.0)
+
+    def rms(**options) -> float:
+        cfg = SimConfig(seed=2, faults=slope, **options)
+        run = simulate(plan, make_controller("lqr"), cfg)
+        return summarize(run, plan, cut_width=1.2)["cross_track_rms_m"]
+
+    leaning = rms(gnss=east)  # 0.3 m up, 10 deg: the antenna leans 5.2 cm downhill, off the line
+    assert leaning > 0.04
+    assert rms(gnss=replace(east, attitude=True), antenna_height=0.3) < 0.015  # roll from the receiver
+    assert rms(gnss=east, antenna_height=0.3) > 0.04  # a height without an attitude changes nothing
+
+
 def test_the_vehicle_can_disagree_with_the_controllers_model():
     def drive(**mismatch) -> VehicleSim:
         v = VehicleSim(**mismatch)
