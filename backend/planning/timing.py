@@ -10,6 +10,10 @@ segments in one direction, between cusps) with
 - at every cusp a stop, then the wheels turned to the new leg's first curvature before it moves on.
 
 :func:`drive_seconds` integrates that profile along the plan. Its constants are the follower's defaults.
+The curvature is taken from the plan's own points, so the clothoids of a continuous-curvature S-shift
+(:mod:`.clothoid`) count at the speed their steering rate allows, and a straight-to-arc join at the crawl
+the steering forces there; each cusp adds its stop and the wait, standing, for the wheels to reach the new
+leg's first steering angle.
 """
 
 from __future__ import annotations
