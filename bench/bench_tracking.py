@@ -6,7 +6,8 @@ steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre (0.8 
 
 - field: the paper's polygon field (``fixtures/paper_field.geojson``, 13 500 m2) planned by
   ``backend.planning.plan_field`` with W = 1.2 m, R = 2.77 m, pattern auto and round_trip (the paper's): swath
-  ends with a cusp followed directly by a cutting S-shift, headland passes around the boundary. rms/p95/max
+  ends with a cusp followed by a cutting S-shift (clothoids into and out of its arcs; in reverse after 0.6 m
+  backed up straight), headland passes around the boundary. rms/p95/max
   over the cutting swaths and headland passes (1 s after each cusp left out), per direction (F, R); turn = the
   cutting S-shifts; missed = unmowed share of the field as actually driven (plan = the plan's own prediction).
 - step: a 40 m straight line started 1 m to the side, forward and in reverse; settling = distance travelled by

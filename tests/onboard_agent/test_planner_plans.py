@@ -1,8 +1,9 @@
-"""The tracking stack on the coverage planner's own plans: cusps followed directly by cutting S-shifts.
+"""The tracking stack on the coverage planner's own plans: cusps followed by cutting S-shifts.
 
-The planner's round trip ends every swath in a cusp and starts the next one with an S-shift at once (no
-straight run-in), then mows headland passes. What users see: the swaths and headland passes are cut where
-planned, forward and in reverse, and tracking leaves hardly more of the field unmowed than the plan itself.
+The planner's round trip ends every swath in a cusp and starts the next one with an S-shift (after 0.6 m
+backed up straight when it is driven in reverse), then mows headland passes. What users see: the swaths and
+headland passes are cut where planned, forward and in reverse, the line changes within 10 cm RMS, and
+tracking leaves hardly more of the field unmowed than the plan itself.
 """
 
 import math
@@ -70,9 +71,10 @@ def test_swaths_and_headland_passes_are_cut_where_planned_in_both_directions(dri
 def test_tracking_adds_little_to_the_unmowed_share_of_the_plan(driven):
     _, _, stats, _, s = driven
     assert s["missed_fraction"] <= stats["predicted_missed_fraction"] + 0.01
-    # an S-shift straight after a cusp, driven in reverse, has the trailing cutter cut inside the curve
-    # for a moment; it stays well within a cut width
-    assert s["cross_track_turn_max_m"] <= 0.6
+    # the line changes: S-shifts continuous in curvature, the reverse ones after a straight backed up
+    # from the cusp (started right at the cusp on arcs they were cut 20 cm RMS, 44 cm at most, off)
+    assert s["cross_track_turn_rms_m"] <= 0.10
+    assert s["cross_track_turn_max_m"] <= 0.20
 
 
 def test_rear_axle_path_is_the_tractrix_of_the_cutter_path():
