@@ -55,6 +55,31 @@ def test_follower_status_for_an_executor():
     assert cmd.speed > 0.0
 
 
+def test_follower_sets_the_steering_standing_at_a_cusp_before_it_leaves():
+    from onboard_agent.control.base import VehicleState
+    from onboard_agent.plan import Plan, PlanSegment
+
+    radius = 3.0
+    straight = np.array([[0.0, 0.0], [0.0, 5.0]])
+    th = np.linspace(0.0, math.pi / 2, 40)  # reverse from (0, 5) towards -y, curving left of travel (+x)
+    arc = np.column_stack([radius * (1 - np.cos(th)), 5.0 - radius * np.sin(th)])
+    plan = Plan([PlanSegment(0, "swath", 1, True, straight), PlanSegment(1, "turn", -1, True, arc)])
+    follower = PathFollower(plan, make_controller("lqr"), speed=1.5)
+    state = VehicleState(0.0, 5.0, math.pi / 2)  # stopped at the end of the forward leg, wheels straight
+    cmd = follower.update(state, 0.05)
+    assert follower.leg == 1 and follower.cusps == 1
+    want = -math.atan(1.6 / radius)  # reversing along a left curve of travel: wheels to the right
+    assert cmd.speed == 0.0 and cmd.steer == pytest.approx(want, abs=math.radians(3.0))
+    rate = math.radians(40.0) * 0.05
+    for _ in range(200):  # the wheels turn at their rate limit; the mower stands until they are there
+        if cmd.speed != 0.0:
+            break
+        state.steer += max(-rate, min(rate, cmd.steer - state.steer))
+        cmd = follower.update(state, 0.05)
+    assert cmd.speed < 0.0  # it moves off, in reverse, with the wheels already turned
+    assert abs(state.steer - cmd.steer) <= math.radians(1.0) and state.steer < math.radians(-20.0)
+
+
 def test_vehicle_steering_lag_and_rate_limit():
     veh = VehicleSim()
     for _ in range(10):  # 0.1 s
@@ -93,6 +118,29 @@ def test_a_steering_bias_that_drives_the_cutter_off_the_plan_halts_the_run():
     assert run.duration_s < clean.duration_s / 2
     crossed = run.t[np.abs(run.e) > 0.3]
     assert len(crossed) and run.duration_s - crossed[0] < 5.0
+
+
+def test_tilt_compensation_takes_the_antennas_lean_on_a_slope_out_of_the_fixes():
+    from dataclasses import replace
+
+    from plan_fixtures import straight_plan
+
+    from onboard_agent.sim.gnss import GnssConfig
+    from onboard_agent.sim.report import summarize
+
+    plan = load_plan(straight_plan(30.0), local=True)  # northwards, across a slope falling to the east
+    slope = (SimFault("lever_arm", 0.3), SimFault("slope", 10.0))
+    east = replace(GnssConfig(), downhill_deg=0.0)
+
+    def rms(**options) -> float:
+        cfg = SimConfig(seed=2, faults=slope, **options)
+        run = simulate(plan, make_controller("lqr"), cfg)
+        return summarize(run, plan, cut_width=1.2)["cross_track_rms_m"]
+
+    leaning = rms(gnss=east)  # 0.3 m up, 10 deg: the antenna leans 5.2 cm downhill, off the line
+    assert leaning > 0.04
+    assert rms(gnss=replace(east, attitude=True), antenna_height=0.3) < 0.015  # roll from the receiver
+    assert rms(gnss=east, antenna_height=0.3) > 0.04  # a height without an attitude changes nothing
 
 
 def test_the_vehicle_can_disagree_with_the_controllers_model():
