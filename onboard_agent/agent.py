@@ -101,6 +101,9 @@ class AgentConfig:
     drives without one (an explicit choice, reported in every telemetry message)."""
     battery_pct: float | None = None
     """The battery's state of charge at start (simulation); None: the power model's default."""
+    antenna_height_m: float = 0.0
+    """The GNSS antenna's height above the ground: with a receiver that reports roll and pitch (PASHR) each
+    fix is tilt-compensated (:class:`~onboard_agent.control.stack.TrackingStack`); 0 turns it off."""
     body_outline: BodyOutline | None = None
     """The body in the vehicle frame (x forward from the rear axle, y left, metres), what the geofence keeps
     in the field and out of every exclusion zone; default :func:`default_body_outline`."""
@@ -161,6 +164,7 @@ class MissionRun:
             frame=self.frame,
             speed=min(order.speed_mps, config.speed_mps, config.vehicle.max_speed_mps),
             params=params,
+            antenna_height=config.antenna_height_m,
         )
         self.state = MissionState.dispatched
 

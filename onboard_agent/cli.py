@@ -146,6 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="simulation: the battery's state of charge at start, 0 to 100 (default 80)",
     )
+    run.add_argument(
+        "--antenna-height",
+        type=float,
+        default=0.0,
+        help="the GNSS antenna's height above the ground (m): with a receiver that reports roll and pitch "
+        "(PASHR), each fix is taken back from the antenna's lean on a slope (default 0: off)",
+    )
     run.add_argument("--seed", type=int, default=0)
     run.add_argument(
         "--link-loss",
@@ -364,6 +371,7 @@ def run_main(args: argparse.Namespace) -> int:
             radar=args.radar,
             motors=MotorConfig(**timing),
             battery_pct=args.battery_pct,
+            antenna_height_m=args.antenna_height,
         )
     )
 

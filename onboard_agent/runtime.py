@@ -42,6 +42,7 @@ class RunOptions:
     radar: str | None = None  # CAN channel of the ARS408 radars, or "none" for a mower without radar
     motors: MotorConfig | None = None  # the drives (default MotorConfig(): the machine's timings)
     battery_pct: float | None = None  # simulation: the battery's charge at start (default the model's)
+    antenna_height_m: float = 0.0  # the GNSS antenna above the ground, for tilt compensation (0: off)
 
 
 def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
@@ -53,6 +54,7 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         link_loss_policy=opts.link_loss_policy,
         radar="none" if opts.radar == "none" else "required",
         battery_pct=opts.battery_pct if opts.sim else None,
+        antenna_height_m=opts.antenna_height_m,
     )
     radar = None
     if opts.radar not in (None, "none"):

@@ -385,3 +385,16 @@ def test_the_real_vehicle_port_feeds_the_same_loop_nmea_in_radar_required():
     tel = rec.telemetry[-1]
     assert tel.fix_quality == 4 and tel.lon == pytest.approx(8.5401) and tel.lat == pytest.approx(47.3701)
     assert tel.radar == "missing"
+
+
+def test_the_antenna_height_set_for_the_mower_reaches_its_tracking_stack():
+    """``mower-agent run --antenna-height`` is the tilt compensation's lever arm: it must reach the stack
+    that takes each fix back from the antenna's lean on a slope (0, the default, leaves fixes as they are)."""
+    from onboard_agent.cli import build_parser
+
+    args = build_parser().parse_args(["run", "--id", "m1", "--sim", "--antenna-height", "1.9"])
+    assert args.antenna_height == 1.9
+    order = make_order()
+    tilted = MissionRun(order, AgentConfig(mower_id="m1", antenna_height_m=args.antenna_height))
+    level = MissionRun(order, AgentConfig(mower_id="m1"))
+    assert tilted.stack.antenna_height == 1.9 and level.stack.antenna_height == 0.0
