@@ -72,6 +72,10 @@ class WireTelemetry(msgspec.Struct):
 _decoder = msgspec.json.Decoder(WireTelemetry)
 _encoder = msgspec.json.Encoder()
 encode_telemetry = _encoder.encode  # WireTelemetry -> JSON bytes, every field, as the model writes them
+# The fast path alone, for a loop over a batch (no call of ours per sample): a payload of at most
+# MAX_TELEMETRY_BYTES that it refuses with FAST_DECODE_ERRORS goes to decode_telemetry_slow.
+decode_wire = _decoder.decode
+FAST_DECODE_ERRORS = (msgspec.DecodeError, UnicodeEncodeError)
 
 
 def decode_telemetry(payload: bytes) -> WireTelemetry:
@@ -79,8 +83,14 @@ def decode_telemetry(payload: bytes) -> WireTelemetry:
     if len(payload) <= MAX_TELEMETRY_BYTES:
         try:
             return _decoder.decode(payload)
-        except (msgspec.DecodeError, UnicodeEncodeError):
+        except FAST_DECODE_ERRORS:
             pass
+    return decode_telemetry_slow(payload)
+
+
+def decode_telemetry_slow(payload: bytes) -> WireTelemetry:
+    """decode_telemetry through the pydantic model only: what the fast path refused, or a payload too
+    large for it."""
     model = decode(Telemetry, payload, MAX_TELEMETRY_BYTES)  # raises what is wrong
     try:
         return msgspec.convert(model.model_dump(), WireTelemetry)

@@ -32,12 +32,19 @@ from backend.db.models import Alert, FieldRecord, MissionRecord, MowerRecord, Pl
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet.coverage import CoverageGrid
 from backend.fleet.hub import LiveHub, telemetry_prefix, telemetry_suffix
-from backend.fleet.ingest import WireTelemetry, decode_telemetry, encode_telemetry
+from backend.fleet.ingest import (
+    FAST_DECODE_ERRORS,
+    WireTelemetry,
+    decode_telemetry_slow,
+    decode_wire,
+    encode_telemetry,
+)
 from backend.fleet.link import FleetLink, Incoming
 from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
 from protocol import keys
 from protocol.messages import (
     MAX_EVENT_BYTES,
+    MAX_TELEMETRY_BYTES,
     Command,
     CommandName,
     Event,
@@ -61,7 +68,11 @@ MAX_MISSING = 50_000
 # WebSocket senders run between turns.
 DRAIN_CHUNK = 64
 TELEMETRY_CHUNK = 256
-PROFILE_RETRY_S = 5.0  # how often a mower whose profile is not stored yet is asked for its status
+# A mower whose profile is not stored yet is asked for its status again after PROFILE_RETRY_S, then after
+# twice as long each time it leaves the question unanswered, up to PROFILE_RETRY_MAX_S; a new boot starts
+# over.
+PROFILE_RETRY_S = 5.0
+PROFILE_RETRY_MAX_S = 60.0
 INGEST_PAUSE_S = 0.01
 REFUSAL_LOG_EVERY_S = 10.0
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
@@ -151,7 +162,9 @@ class MowerLive:
     snapshot_due: float = 0.0  # time.monotonic() when its telemetry is next written (0: not yet scheduled)
     prefix: str = ""  # its live telemetry messages up to the telemetry's JSON
     profile_boot: str | None = None  # the agent boot whose vehicle profile is stored
-    profile_asked: float = -math.inf  # time.monotonic() of the last status query for it
+    profile_next: float = -math.inf  # time.monotonic() from which its status may be asked again
+    profile_wait: float = PROFILE_RETRY_S  # how long after the next question the one after it may come
+    profile_asking: bool = False  # a status query for its profile is on its way
     _telemetry: dict[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -345,6 +358,7 @@ class FleetService:
         """True for a sample not seen before; notes gaps to fill."""
         if m.boot != boot:
             m.boot, m.seen_max, m.contiguous, m.missing = boot, -1, -1, set()
+            m.profile_next, m.profile_wait = -math.inf, PROFILE_RETRY_S  # a new boot may bring a new profile
         if seq > m.seen_max:
             if seq > m.seen_max + 1 and len(m.missing) < MAX_MISSING:
                 gap = range(m.seen_max + 1, min(seq, m.seen_max + 1 + MAX_MISSING - len(m.missing)))
@@ -367,21 +381,29 @@ class FleetService:
     def _ingest_batch(self, samples: list[tuple[str, bytes]]) -> None:
         """Telemetry samples (mower id from the key, payload) in the order they came: decoded, checked,
         applied to each mower's live state, kept as track points and fanned out to live clients in one
-        pass, with one hand-over to the hub for the whole batch."""
+        pass, with one hand-over to the hub and one to the track buffer for the whole batch."""
         if not samples:
             return
         stats, mowers, active = self.stats, self.mowers, self.active
         stats["received"] += len(samples)
         messages: list[tuple[str, str | None]] = []
-        latency = self.latency_ms
-        now = time.time()
+        kept: list[tuple] = []
+        latencies: list[float] = []
+        now, mono = time.time(), time.monotonic()
+        decode_fast = decode_wire  # msgspec, in C: every sample a real agent sends; else the slow path
+        ingested = replayed = 0
         for mower_id, payload in samples:
             try:
-                t = decode_telemetry(payload)
-            except ProtocolError as exc:
-                stats["invalid"] += 1
-                self._refused(Incoming("telemetry", mower_id, b"", now), str(exc))
-                continue
+                t = decode_fast(payload) if len(payload) <= MAX_TELEMETRY_BYTES else None
+            except FAST_DECODE_ERRORS:
+                t = None
+            if t is None:
+                try:
+                    t = decode_telemetry_slow(payload)
+                except ProtocolError as exc:
+                    stats["invalid"] += 1
+                    self._refused(Incoming("telemetry", mower_id, b"", now), str(exc))
+                    continue
             try:
                 if t.mower_id != mower_id:
                     stats["invalid"] += 1
@@ -394,15 +416,17 @@ class FleetService:
                         stats["refused_unknown"] += 1  # made-up ids must not grow the fleet without bound
                         continue
                     m = self._mower(mower_id)
-                if not self._accept_seq(m, t.boot, t.seq):
+                seq = t.seq
+                if m.boot == t.boot and seq == m.seen_max + 1 and not m.missing:
+                    m.seen_max = m.contiguous = seq  # the next one, as nearly every sample is
+                elif not self._accept_seq(m, t.boot, seq):
                     stats["duplicates"] += 1
                     continue
-                stats["ingested"] += 1
+                ingested += 1
                 if t.replayed:
-                    stats["replayed"] += 1
-                if m.profile_boot != t.boot and time.monotonic() - m.profile_asked > PROFILE_RETRY_S:
-                    m.profile_asked = time.monotonic()  # a new boot may bring a new profile: ask its status
-                    asyncio.get_running_loop().create_task(self._ask_profile(m.id, t.boot))
+                    replayed += 1
+                if m.profile_boot != t.boot and mono >= m.profile_next:
+                    self._schedule_profile(m, mono)
                 text = encode_telemetry(t).decode()
                 newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
                 if newest:
@@ -411,7 +435,9 @@ class FleetService:
                 m.dirty = True
                 if m.missing and not m.replaying and m.alive:
                     asyncio.get_running_loop().create_task(self._fill_gaps(m.id))
-                self._keep_track_point(m, t)
+                row = self._track_row(m, t)
+                if row is not None:
+                    kept.append(row)
                 am = active.get(t.mission_id) if t.mission_id is not None else None
                 if am is not None and am.mower_id == m.id and t.x is not None and t.y is not None:
                     if t.cutting:
@@ -425,11 +451,27 @@ class FleetService:
                     messages.append((m.prefix + text + telemetry_suffix(am.coverage.fraction), m.id))
                 else:
                     messages.append((m.prefix + text + "}", m.id))
-                latency.append((now - t.t) * 1000.0)
+                latencies.append((now - t.t) * 1000.0)
             except Exception:  # one bad sample must never stop ingest
                 stats["invalid"] += 1
                 log.exception("could not handle a telemetry sample from %s", mower_id)
+        stats["ingested"] += ingested
+        stats["replayed"] += replayed
+        self.latency_ms.extend(latencies)
+        if kept:
+            self._make_room(len(kept))
+            self.rows.extend(kept)
         self.hub.publish_batch(messages)
+
+    def _schedule_profile(self, m: MowerLive, mono: float) -> None:
+        """Asks the mower's status for its vehicle profile: one question at a time, less and less often
+        while it goes unanswered (a mower that never answers costs a query a minute, not one per sample)."""
+        if m.profile_asking:
+            return
+        m.profile_asking = True
+        m.profile_next = mono + m.profile_wait
+        m.profile_wait = min(2 * m.profile_wait, PROFILE_RETRY_MAX_S)
+        asyncio.get_running_loop().create_task(self._ask_profile(m.id))
 
     def _refused(self, item: Incoming, why: str) -> None:
         """Log a refused sample: the first of each mower and kind, then one line per 10 s with a count."""
@@ -445,7 +487,8 @@ class FleetService:
         log.warning("%s from %s refused: %s%s", item.kind, item.mower_id, why, more)
         self._refusals[key] = (now, 0)
 
-    def _keep_track_point(self, m: MowerLive, t: WireTelemetry) -> None:
+    def _track_row(self, m: MowerLive, t: WireTelemetry) -> tuple | None:
+        """The sample as a track point (TRACK_COLUMNS), or None when it is too close to the last one kept."""
         s = self.settings
         x = t.x if t.x is not None else t.lon * 111_320.0 * math.cos(math.radians(t.lat))
         y = t.y if t.y is not None else t.lat * 110_540.0
@@ -456,26 +499,29 @@ class FleetService:
             and math.dist((x, y), last[:2]) < s.track_resolution_m
             and t.t - last[2] < s.track_max_interval_s
         ):
-            return
+            return None
         m.last_kept = (x, y, t.t)
-        self._make_room(1)
-        self.rows.append(
-            (
-                m.id,
-                t.mission_id,
-                t.boot,
-                t.seq,
-                t.t,
-                t.lon,
-                t.lat,
-                t.x,
-                t.y,
-                t.heading_deg,
-                t.speed_mps,
-                t.fix_quality,
-                t.cutting,
-            )
+        return (
+            m.id,
+            t.mission_id,
+            t.boot,
+            t.seq,
+            t.t,
+            t.lon,
+            t.lat,
+            t.x,
+            t.y,
+            t.heading_deg,
+            t.speed_mps,
+            t.fix_quality,
+            t.cutting,
         )
+
+    def _keep_track_point(self, m: MowerLive, t: WireTelemetry) -> None:
+        row = self._track_row(m, t)
+        if row is not None:
+            self._make_room(1)
+            self.rows.append(row)
 
     def _on_event(self, item: Incoming) -> None:
         try:
@@ -782,8 +828,16 @@ class FleetService:
             m.seen_max = st.last_telemetry_seq
             await self._fill_gaps(mower_id)
 
-    async def _ask_profile(self, mower_id: str, boot: str) -> None:
+    async def _ask_profile(self, mower_id: str) -> None:
         """The mower's vehicle profile, from its status (retried with later telemetry if unanswered)."""
+        try:
+            await self._query_profile(mower_id)
+        finally:
+            m = self.mowers.get(mower_id)
+            if m is not None:
+                m.profile_asking = False
+
+    async def _query_profile(self, mower_id: str) -> None:
         if self.link is None:
             return
         try:
