@@ -18,6 +18,7 @@ import time
 import uuid
 import zlib
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
@@ -95,6 +96,22 @@ TRACK_COLUMNS = (
     "fix_quality",
     "cutting",
 )
+# the types COPY dumps TRACK_COLUMNS' values as (in its text format the server reads them into its columns)
+_TRACK_COPY_TYPES = (
+    "text",
+    "int4",
+    "text",
+    "int4",
+    "float8",
+    "float8",
+    "float8",
+    "float8",
+    "float8",
+    "float8",
+    "float8",
+    "int4",
+    "bool",
+)
 
 
 _BY_MOWER = operator.itemgetter(0, 2, 3)  # mower_id, boot, seq
@@ -121,8 +138,10 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
         copy = f"COPY track_points ({', '.join(TRACK_COLUMNS)}) FROM STDIN"
         try:
             with raw.cursor() as cur, cur.copy(copy) as cp:
+                cp.set_types(_TRACK_COPY_TYPES)  # each value's dumper known up front: half the cost per row
+                write = cp.write_row
                 for row in rows:
-                    cp.write_row(row)
+                    write(row)
         except conn.dialect.loaded_dbapi.Error as exc:  # the driver's own: as SQLAlchemy would raise it
             raise DBAPIError.instance(copy, None, exc, conn.dialect.loaded_dbapi.Error) from exc
         return
@@ -213,6 +232,10 @@ class FleetService:
         self.latency_ms: deque[float] = deque(maxlen=100_000)
         self._tasks: list[asyncio.Task] = []
         self._flush_lock = asyncio.Lock()
+        # Status questions for vehicle profiles wait on a thread of their own, one at a time: a fleet of
+        # mowers that leave them unanswered never holds the worker threads that database writes,
+        # dispatches and commands wait for.
+        self._profile_queries = ThreadPoolExecutor(max_workers=1, thread_name_prefix="profile-query")
         self.db_ok = True
 
     # -- life cycle --------------------------------------------------------------------------------------
@@ -247,6 +270,7 @@ class FleetService:
         while self._drain():
             pass
         await self.flush(all_mowers=True)
+        self._profile_queries.shutdown(wait=False, cancel_futures=True)
         if self.link is not None:
             await asyncio.to_thread(self.link.close)
             self.link = None
@@ -425,8 +449,8 @@ class FleetService:
                 ingested += 1
                 if t.replayed:
                     replayed += 1
-                if m.profile_boot != t.boot and mono >= m.profile_next:
-                    self._schedule_profile(m, mono)
+                if m.profile_boot != t.boot and mono >= m.profile_next and m.alive:
+                    self._schedule_profile(m, mono)  # only a mower that is there is asked (as for gaps)
                 text = encode_telemetry(t).decode()
                 newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
                 if newest:
@@ -841,8 +865,12 @@ class FleetService:
         if self.link is None:
             return
         try:
-            replies = await asyncio.to_thread(
-                self.link.query, keys.status(mower_id), b"{}", self.settings.command_timeout_s
+            replies = await asyncio.get_running_loop().run_in_executor(
+                self._profile_queries,
+                self.link.query,
+                keys.status(mower_id),
+                b"{}",
+                self.settings.command_timeout_s,
             )
             st = decode(Status, replies[0], MAX_EVENT_BYTES) if replies else None
         except ProtocolError as exc:
