@@ -13,6 +13,9 @@ rows read back from the database and among the messages the WebSocket client rec
 the REST clients first run alone for --baseline-seconds (the unloaded row of the table), then during the
 telemetry.
 
+The table also gives the machine's 1-minute load average before and after the run: the latencies depend
+on what else runs on the machine, the CPU time per sample far less.
+
 With a PostgreSQL --database URL the run gets a database of its own on that server, made for it and
 dropped after it, so every run starts from the same empty schema.
 """
@@ -246,6 +249,7 @@ def main() -> int:
     ap.add_argument("--json", default="", help="also write the counts and latencies to this file")
     args = ap.parse_args()
 
+    load_before = os.getloadavg()[0]  # latency depends on what else runs on the machine; CPU time hardly
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
     port, zport = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
@@ -350,6 +354,7 @@ def main() -> int:
         if fresh:
             fresh[1]()
 
+    load_after = os.getloadavg()[0]
     sent = generated["sent"]
     published = {(f"load-{i:04d}", k) for i in range(args.mowers) for k in range(generated["per_mower"])}
     stored_set = set(rows_back)
@@ -363,7 +368,12 @@ def main() -> int:
     ingest_rate = ingested / generated["seconds"]
     cpu = cpu1 - cpu0
     rows = [
+        ("database", make_url(db_url).get_backend_name()),
         ("mowers x rate", f"{args.mowers} x {args.hz:g} Hz for {args.seconds:g} s"),
+        (
+            f"machine load average, 1 min, before / after ({os.cpu_count()} cores)",
+            f"{load_before:.2f} / {load_after:.2f}",
+        ),
         ("samples published", sent),
         ("raw Zenoh subscriber received", raw["n"]),
         ("backend ingested", ingested),
@@ -455,6 +465,7 @@ def main() -> int:
             "api_errors": api_out.get("errors", 0),
             "api_latency_ms_p99": pct(api_out.get("latency_ms", []), 0.99),
             "cpu_us_per_sample": cpu / max(ingested, 1) * 1e6,
+            "load_average_1min": [load_before, load_after],
         }
         Path(args.json).write_text(json.dumps(result))
     width = max(len(r[0]) for r in rows)
