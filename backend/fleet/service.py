@@ -483,8 +483,8 @@ class FleetService:
         stats["replayed"] += replayed
         self.latency_ms.extend(latencies)
         if kept:
-            self._make_room(len(kept))
             self.rows.extend(kept)
+            self._make_room(0)  # the oldest go when full, as if each had been added alone
         self.hub.publish_batch(messages)
 
     def _schedule_profile(self, m: MowerLive, mono: float) -> None:

@@ -61,3 +61,23 @@ def test_points_dropped_for_room_during_a_slow_write_are_the_unwritten_ones_and_
     assert stored[8:] == [11, 12], "the oldest points not yet written were the ones dropped"
     assert fleet.stats["dropped"] == 3
     assert not fleet.rows
+
+
+def test_a_batch_larger_than_the_room_left_keeps_the_newest_points_and_counts_the_rest(settings, monkeypatch):
+    """Ingest hands a whole batch to the buffer at once: when it does not fit, the oldest points go, the
+    batch's own first ones included, just as if they had come one by one."""
+    monkeypatch.setattr(service, "MAX_BUFFERED_ROWS", 10)
+    every_sample = settings.model_copy(update={"track_resolution_m": 0.0})
+    fleet = FleetService(every_sample, session_factory=None, hub=LiveHub())
+
+    def batch(seqs: range) -> list[tuple[str, bytes]]:
+        return [("m1", _telemetry(seq).model_dump_json().encode()) for seq in seqs]
+
+    async def scenario() -> None:
+        fleet._ingest_batch(batch(range(6)))
+        fleet._ingest_batch(batch(range(6, 21)))  # 6 buffered + 15 new > 10
+
+    asyncio.run(scenario())
+    assert [row[3] for row in fleet.rows] == list(range(11, 21))
+    assert fleet.stats["dropped"] == 11
+    assert fleet.stats["ingested"] == 21
