@@ -81,41 +81,27 @@ REPLAY_BATCH = 500  # sequence numbers awaited per mower for gap filling
 MAX_BUFFERED_ROWS = 2_000_000
 
 
-TRACK_COLUMNS = (
-    "mower_id",
-    "mission_id",
-    "boot",
-    "seq",
-    "t",
-    "lon",
-    "lat",
-    "x",
-    "y",
-    "heading_deg",
-    "speed_mps",
-    "fix_quality",
-    "cutting",
-    "battery_pct",
-    "fuel_pct",
-)
-# the types COPY dumps TRACK_COLUMNS' values as (in its text format the server reads them into its columns)
-_TRACK_COPY_TYPES = (
-    "text",
-    "int4",
-    "text",
-    "int4",
-    "float8",
-    "float8",
-    "float8",
-    "float8",
-    "float8",
-    "float8",
-    "float8",
-    "int4",
-    "bool",
-    "float8",
-    "float8",
-)
+# a track point's columns in the order rows are kept, with the type COPY dumps each value as (in its text
+# format the server reads them into its columns)
+_TRACK_COLUMN_TYPES = {
+    "mower_id": "text",
+    "mission_id": "int4",
+    "boot": "text",
+    "seq": "int4",
+    "t": "float8",
+    "lon": "float8",
+    "lat": "float8",
+    "x": "float8",
+    "y": "float8",
+    "heading_deg": "float8",
+    "speed_mps": "float8",
+    "fix_quality": "int4",
+    "cutting": "bool",
+    "battery_pct": "float8",
+    "fuel_pct": "float8",
+}
+TRACK_COLUMNS = tuple(_TRACK_COLUMN_TYPES)
+_TRACK_COPY_TYPES = tuple(_TRACK_COLUMN_TYPES.values())
 
 
 _BY_MOWER = operator.itemgetter(0, 2, 3)  # mower_id, boot, seq
