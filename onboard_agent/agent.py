@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from shapely.geometry import LineString, Polygon, shape
+from shapely.geometry import LineString, Point, Polygon, shape
 
 from onboard_agent.commands import ManualDrive, execute_command
 from onboard_agent.control.base import VehicleParams
@@ -121,6 +121,22 @@ class AgentConfig:
         return self.vehicle.cutter_offset_m
 
 
+def mission_body_outline(config: AgentConfig, order: MissionOrder) -> Polygon:
+    """The outline the geofence keeps in the field and out of every zone during ``order``.
+
+    An outline set in the config wins. Otherwise a mission whose plan the backend checked for this mower's
+    own body (the order's ``vehicle`` has the same body) is watched with the whole body: the mower stops
+    before any part of it would touch a zone. A plan checked for no body (made from numbers alone) keeps
+    only the deck in the field, so only the deck is watched (:func:`default_body_outline`)."""
+    if config.body_outline is not None:
+        outline = config.body_outline
+        return outline if isinstance(outline, Polygon) else Polygon(outline)
+    checked = order.vehicle
+    if checked is not None and config.vehicle.same_body(checked.footprint):
+        return config.vehicle.body()
+    return default_body_outline(config)
+
+
 def default_body_outline(config: AgentConfig) -> Polygon:
     """The cutting deck as the planner keeps it in the field and out of every zone: a disc of half the
     cutting width around the cutter centre (``cutter_offset_m`` ahead of the rear axle).
@@ -151,9 +167,11 @@ class MissionRun:
         self.offset_m = sum(s.length for s in full.segments[:start_segment])
         self.total_m = full.length
         self.field = shape(order.field)
-        # the hops between the parts of a multi-part field: the deck's footprint along each, with the margin
-        # the boundary has (exactly that corridor, nothing more, is allowed out of the field)
-        reach = config.cut_width_m / 2.0 + SafetyConfig.field_margin_m
+        self.body = mission_body_outline(config, order)
+        # the hops between the parts of a multi-part field: the watched outline's reach round the cutter
+        # along each, with the margin the boundary has (exactly that corridor is allowed out of the field)
+        cutter = Point(config.cutter_offset_m, 0.0)
+        reach = self.body.hausdorff_distance(cutter) + SafetyConfig.field_margin_m
         self.corridors = [
             LineString(s.points).buffer(reach) for s in full.segments[start_segment:] if s.leaves_field
         ]
@@ -269,7 +287,7 @@ class MowerAgent:
             return
         run.state = saved.mission.state
         self.mission = run
-        self.safety.set_field(run.field, run.corridors)
+        self.safety.set_field(run.field, run.corridors, run.body)
         if saved.pose:
             self.vehicle.restore_pose(saved.pose, run.frame)
         log.info("resuming mission %s from segment %s (%s)", order.mission_id, run.segment, run.state)
@@ -305,7 +323,7 @@ class MowerAgent:
             # the old mission is kept until here: only an accepted mission replaces it
             self.mission = run
             self.manual = None
-            self.safety.set_field(run.field, run.corridors)
+            self.safety.set_field(run.field, run.corridors, run.body)
             self._bring_to_start(run)
             self._save()
         self._event(EventKind.state, "accepted", f"mission {order.mission_id} accepted", run)

@@ -330,7 +330,8 @@ class SafetySupervisor:
     body_outline: BodyOutline | None = None
     """The mower's body in the vehicle frame (x forward from the rear axle, y left, metres): a shapely
     Polygon or its corners; default the rectangle of ``config.footprint_*``."""
-    _body: Polygon = field(init=False, repr=False)
+    _body: Polygon = field(init=False, repr=False)  # the outline the geofence checks now
+    _default_body: Polygon = field(init=False, repr=False)
     _active: dict[Reason, _Active] = field(default_factory=dict, init=False, repr=False)
     _fix_watch: Watchdog | None = field(default=None, init=False, repr=False)
     _link_watch: Watchdog | None = field(default=None, init=False, repr=False)
@@ -342,18 +343,26 @@ class SafetySupervisor:
     _outer: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self._body = body_polygon(self.body_outline, self.config)
+        self._default_body = body_polygon(self.body_outline, self.config)
+        self._body = self._default_body
         self.set_field(self.field_polygon)
 
     # -- commands -----------------------------------------------------------------------------------------
 
-    def set_field(self, polygon: BaseGeometry | None, corridors: Sequence[BaseGeometry] = ()) -> None:
+    def set_field(
+        self,
+        polygon: BaseGeometry | None,
+        corridors: Sequence[BaseGeometry] = (),
+        body: BodyOutline | None = None,
+    ) -> None:
         """The field the mower must stay in (local metres), or ``None`` to not check (transit, manual).
 
         ``corridors``: where else the mower may be, exactly (the planned hops between the parts of a
-        multi-part field); exclusion zones stay out of bounds in them too."""
+        multi-part field); exclusion zones stay out of bounds in them too. ``body``: the outline kept in
+        this field (the mission's plan was checked for it); ``None``: the supervisor's own."""
         if polygon is not None and (polygon.is_empty or not polygon.is_valid):
             raise ValueError("the field polygon must be a valid, non-empty polygon in local metres")
+        self._body = self._default_body if body is None else body_polygon(body, self.config)
         self.field_polygon = polygon
         margin = self.config.field_margin_m
         outer = None if polygon is None else shapely.union_all([_grown_outline(polygon, margin), *corridors])

@@ -398,3 +398,54 @@ def test_the_antenna_height_set_for_the_mower_reaches_its_tracking_stack():
     tilted = MissionRun(order, AgentConfig(mower_id="m1", antenna_height_m=args.antenna_height))
     level = MissionRun(order, AgentConfig(mower_id="m1"))
     assert tilted.stack.antenna_height == 1.9 and level.stack.antenna_height == 0.0
+
+
+def _order_with_a_tree_beside_the_outer_swath(mission_id: int) -> MissionOrder:
+    """A thin tree 0.7 m beside the outermost swath: the deck (0.6 m from the cutter's path) passes it,
+    the body (0.8 m) would hit it."""
+    order = make_order(mission_id)
+    feats = order.plan["features"]
+    swaths = [LineString(f["geometry"]["coordinates"]) for f in feats if f["properties"]["cutting"]]
+    lines = [s for s in swaths if s.length > 10.0]
+    centroid = LineString([p for s in lines for p in s.coords]).centroid
+    outer = max(lines, key=lambda s: s.distance(centroid))
+    mid = outer.interpolate(0.5, normalized=True)
+    (x0, y0), (x1, y1) = outer.coords[0], outer.coords[-1]
+    nx, ny = -(y1 - y0) / outer.length, (x1 - x0) / outer.length
+    if Point(mid.x + nx, mid.y + ny).distance(centroid) < mid.distance(centroid):
+        nx, ny = -nx, -ny  # point away from the other swaths
+    tree = Point(mid.x + 0.7 * nx, mid.y + 0.7 * ny).buffer(0.05)
+    field = shape_of(order).difference(tree)
+    return order.model_copy(update={"field": mapping(field)})
+
+
+def shape_of(order: MissionOrder):
+    from shapely.geometry import shape
+
+    return shape(order.field)
+
+
+def test_a_plan_checked_for_the_mowers_body_is_watched_with_the_whole_body():
+    """The backend dispatches a plan only once the mower's body fits it, and says so in the order
+    (``vehicle``): then the geofence keeps the whole body out of every zone, and a tree the deck would pass
+    but the body would hit stops the mower before it touches it. A plan checked for no body keeps only
+    the deck in the field, and only the deck is watched."""
+    from onboard_agent.safety import place_body
+
+    agent, _ = make_agent()
+    checked = _order_with_a_tree_beside_the_outer_swath(1).model_copy(update={"vehicle": agent.profile})
+    tree = Polygon(shape_of(checked).interiors[0])
+    assert agent.on_mission(checked).accepted
+    assert run(agent, 400, until=lambda: Reason.OUTSIDE_FIELD in agent._decision.reasons)
+    run(agent, 3)  # braking to a standstill
+    v = agent.world.vehicle
+    assert v.v == pytest.approx(0.0, abs=0.01) and agent.mission.state == MissionState.running
+    stopped_at = place_body(agent.profile.body(), (v.x, v.y, v.yaw))
+    assert stopped_at.distance(tree) > 0.0  # stopped before the body touched it
+    assert stopped_at.distance(tree) < 2.0  # and because of it, beside it
+
+    agent, _ = make_agent()
+    deck_only = _order_with_a_tree_beside_the_outer_swath(2)
+    assert agent.on_mission(deck_only).accepted
+    assert run(agent, 400, until=lambda: agent.mission is None)
+    assert agent.finished.state == MissionState.completed
