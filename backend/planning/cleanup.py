@@ -63,6 +63,8 @@ class Cleanup:
     unmowed_regions: list[dict]
     #: the field's area the path with its cleanup passes leaves uncut
     missed_area_m2: float = 0.0
+    #: what of the field the path with its cleanup passes leaves uncut
+    left: BaseGeometry | None = None
 
 
 def unmowed(segments: list[Segment], field: BaseGeometry, cut_width: float) -> list[Polygon]:
@@ -429,10 +431,11 @@ def clean_up(
         left = uncut(segments, field, cut_width)
     pieces = _pieces(left)
     if not pieces:
-        return Cleanup(list(segments), 0, [], float(left.area))
+        return Cleanup(list(segments), 0, [], float(left.area), left)
     roads = [s.coords for s in segments if s.kind == "headland" and len(s.coords) > 3]
     roads = [r for r in roads if np.hypot(*(r[-1] - r[0])) < 1e-6]
     done = _Cleaner(field, cut_width, radius, roads).run(segments, pieces)
-    done.missed_area_m2 = float(left.difference(swept(done.segments[len(segments) :], cut_width)).area)
+    done.left = left.difference(swept(done.segments[len(segments) :], cut_width))
+    done.missed_area_m2 = float(done.left.area)
     return done
 

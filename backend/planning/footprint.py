@@ -252,16 +252,27 @@ def unmowed_regions(
     params: PlanParams,
     room: Region,
     known: list[dict] | None = None,
+    left: BaseGeometry | None = None,
 ) -> tuple[float, list[dict]]:
     """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason: the
     body's (behind a narrow gap, along the edge), else the one the planner's cleanup stage gave a piece of
-    ``known`` (its ``unmowed_regions``) inside it."""
+    ``known`` (its ``unmowed_regions``) inside it. ``left``: what of ``room`` the segments leave uncut,
+    if the planner has swept them already."""
     w = params.cut_width_m
-    lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
-    strips = shapely.buffer(np.array(lines, dtype=object), w / 2, cap_style="flat", join_style="round")
-    covered = shapely.intersection(shapely.union_all(strips), whole) if lines else Polygon()
-    missed = whole.difference(covered)
-    fraction = max(0.0, 1.0 - covered.area / whole.area) if whole.area > 0 else 0.0
+    if left is not None:
+        # the planner's own sweep of the planned region; the cutter never leaves that region, so the
+        # rest of the field (the band the body's margin takes off) is uncut as well
+        missed = left if room.margin <= 0 else shapely.union(left, whole.difference(room.geom))
+        covered_area = whole.area - float(missed.area)
+    else:
+        lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
+        strips = shapely.buffer(np.array(lines, dtype=object), w / 2, cap_style="flat", join_style="round")
+        cut = shapely.union_all(strips) if lines else Polygon()
+        # the difference with the cut itself: the cut clipped to the field first would leave cracks of no
+        # width along the boundary that join separate pieces
+        missed = whole.difference(cut)
+        covered_area = whole.area - float(missed.area)
+    fraction = max(0.0, 1.0 - covered_area / whole.area) if whole.area > 0 else 0.0
     pieces = sorted((g for g in polygons_of(missed) if g.area >= MIN_REGION_M2), key=lambda g: -g.area)
     cut_off = shapely.union_all(room.cut_off).buffer(room.margin + w) if room.cut_off else None
     band = whole.difference(whole.buffer(-(room.margin + TOLERANCE_M))) if room.margin > 0 else None
@@ -321,7 +332,7 @@ def finish(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, re
         plan.segments, room.geom, params.cut_width_m, params.turn_radius, plan.exempt
     )
     fraction, regions = unmowed_regions(
-        plan.segments, whole, params, room, plan.stats.get("unmowed_regions")
+        plan.segments, whole, params, room, plan.stats.get("unmowed_regions"), plan.uncut
     )
     return {
         "violations": result.violations,

@@ -56,6 +56,8 @@ MIN_CHORD_M = 1e-4
 
 def thin(coords: np.ndarray, min_chord: float = MIN_CHORD_M) -> np.ndarray:
     """Drop points closer than ``min_chord`` to the previous kept point (numerical dust, not geometry)."""
+    if len(coords) < 2 or bool((np.hypot(*np.diff(coords, axis=0).T) >= min_chord).all()):
+        return coords  # nothing to drop (the usual case), without walking the points one by one
     keep = [0]
     for i in range(1, len(coords)):
         if np.hypot(*(coords[i] - coords[keep[-1]])) >= min_chord:

@@ -712,7 +712,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "unmowed_regions": cleaned.unmowed_regions,
     }
     stats["planning_seconds"] = time.perf_counter() - t0
-    return Plan(segments, stats, exempt=exempt)
+    return Plan(segments, stats, exempt=exempt, uncut=cleaned.left)
 
 
 def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeometry, w: float) -> tuple:

@@ -137,6 +137,9 @@ class Plan:
     stats: dict[str, Any] = field(default_factory=dict)
     #: indices of transits between separate parts of a multi-part field (they must leave the field)
     exempt: list[int] = field(default_factory=list)
+    #: what of the planned region the cutting segments leave uncut, as the planner's own sweep found it
+    #: (kept so that the figures of the finished plan need not sweep the whole path again)
+    uncut: Any = field(default=None, repr=False, compare=False)
 
     def to_feature_collection(self, transform: Transform | None = None) -> dict[str, Any]:
         """GeoJSON FeatureCollection in driving order (CONTRACT "Plan and track format").
