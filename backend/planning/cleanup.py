@@ -26,17 +26,27 @@ from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
 from backend.planning.metrics import swept, uncut
 from backend.planning.route import Router, ring_from, ring_pose, straight_stations
+from backend.planning.swaths import boundary_edges, interval_arrays
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import Segment
 
 #: pieces of grass smaller than this are not worth a pass (and are not listed)
 MIN_PIECE_M2 = 0.5
+#: grass narrower than twice this is no piece of its own (and joins no two pieces)
+SLIVER_M = 0.01
 #: at most this many passes are added (a field that needs more has a planning problem of its own)
 MAX_PASSES = 400
 #: how far back along a pass's line the approach may join it (in turning radii)
 LEAD_IN_R = 8.0
 #: a pass must mow at least this much of what is left to be worth driving
 MIN_GAIN_M2 = 0.25
+#: pieces at least this large are mowed whenever the mower can get there; a smaller one only when the
+#: drive to it and along its pass is short for the grass it mows (:data:`WORTH_DRIVE_W`)
+MUST_MOW_M2 = 1.0
+#: a pass over a small piece is driven when its metres (way in and pass) are at most this many times what
+#: mowing the same area takes in a swath (area / W): the weight the planner's objective gives grass left
+#: uncut against time driving
+WORTH_DRIVE_W = 3.0
 
 #: pieces of the path remembered for backing out of a corner, and how many poses back along it are tried
 RETREAT_PIECES = 6
@@ -54,6 +64,7 @@ REASON_NARROW = "narrower than the cutter"
 REASON_NO_WAY = "no way in with the turning radius"
 REASON_THIN = "slivers too thin to be worth a pass"
 REASON_LIMIT = "too many pieces"
+REASON_NOT_WORTH = "too small for the drive to it"
 
 
 @dataclass
@@ -73,7 +84,14 @@ def unmowed(segments: list[Segment], field: BaseGeometry, cut_width: float) -> l
 
 
 def _pieces(left: BaseGeometry) -> list[Polygon]:
-    return sorted((p for p in polygons_of(left) if p.area > MIN_PIECE_M2), key=lambda p: -p.area)
+    """The pieces of ``left``, each apart from the others: slivers a few millimetres wide (a headland
+    pass a hair's breadth from the edge) would otherwise join the corners at both ends of an edge."""
+    return sorted((p for p in polygons_of(apart(left)) if p.area > MIN_PIECE_M2), key=lambda p: -p.area)
+
+
+def apart(left: BaseGeometry) -> BaseGeometry:
+    """``left`` less its slivers narrower than 2 :data:`SLIVER_M`."""
+    return left.buffer(-SLIVER_M, quad_segs=2).buffer(SLIVER_M, quad_segs=2)
 
 
 class _Cleaner:
@@ -176,9 +194,20 @@ class _Cleaner:
                     offsets.add(off)
         span = (float(s.min()) - 4 * self.r - self.w, float(s.max()) + 4 * self.r + self.w)
         offs = np.array(sorted(offsets))
-        ends = np.stack([offs[:, None] * n + span[0] * d, offs[:, None] * n + span[1] * d], axis=1)
-        runs = shapely.get_parts(shapely.intersection(shapely.linestrings(ends), window))
-        runs = runs[(shapely.get_type_id(runs) == 1) & (shapely.length(runs) > 3e-3)]
+        # the lines' runs inside the window: its edges in the (across, along) frame of the heading, every
+        # line's crossings solved at once (eq. (5)) instead of one polygon intersection per line
+        e = boundary_edges(window)
+        frame = np.column_stack([e[:, :2] @ n, e[:, :2] @ d, e[:, 2:] @ n, e[:, 2:] @ d])
+        k, ya, yb = interval_arrays(frame, offs)
+        ya, yb = np.maximum(ya, span[0]), np.minimum(yb, span[1])
+        keep = yb - ya > 3e-3
+        k, ya, yb = k[keep], ya[keep], yb[keep]
+        if not len(k):
+            return []
+        base = offs[k, None] * n
+        runs = shapely.linestrings(np.stack([base + ya[:, None] * d, base + yb[:, None] * d], axis=1))
+        shapely.prepare(target)
+        runs = runs[shapely.dwithin(target, runs, half)]  # the bar of a run farther off cuts nothing
         if not len(runs):
             return []
         cuts = shapely.intersection(shapely.buffer(runs, half, cap_style="flat"), target)
@@ -349,6 +378,10 @@ class _Cleaner:
                 regions.append(_region(piece, REASON_THIN))
                 continue
             cands.sort(key=lambda p: -p[2])
+            worth = WORTH_DRIVE_W * cands[0][2] / self.w  # metres the best pass over it is worth
+            if piece.area < MUST_MOW_M2 and float(target.distance(here)) > worth:
+                regions.append(_region(piece, REASON_NOT_WORTH))  # farther off than that
+                continue
             starts = [([], pose), *self._backed_out(pose), *_retreats(trail)]
             self.checks = 0
             way = self._way_in(starts, cands)
@@ -356,6 +389,9 @@ class _Cleaner:
                 regions.append(_region(piece, REASON_NO_WAY))
                 continue
             pieces_in, lead, direction, a, b = way
+            if piece.area < MUST_MOW_M2 and not self._worth(piece, pieces_in, lead, b):
+                regions.append(_region(piece, REASON_NOT_WORTH))
+                continue
             for pts, dirn in pieces_in:
                 out.append(Segment(pts, "transit", dirn, cutting=False))
                 trail.append((pts, dirn))
@@ -376,6 +412,14 @@ class _Cleaner:
             rest = piece.difference(mowed)
             todo.extend(p for p in polygons_of(rest) if p.area > MIN_PIECE_M2)
         return Cleanup(out, passes, regions)
+
+
+    def _worth(self, piece: Polygon, way: list, lead: np.ndarray, end: np.ndarray) -> bool:
+        """Whether the way in and the pass from ``lead`` to ``end`` are short for what the pass mows."""
+        drive = sum(polyline_length(pts) for pts, _ in way) + float(np.hypot(*(end - lead)))
+        bar = LineString([lead, end]).buffer(self.w / 2, cap_style="flat") if drive > 0 else None
+        gain = float(piece.intersection(bar).area) if bar is not None else 0.0
+        return drive <= WORTH_DRIVE_W * gain / self.w
 
 
 def _split_large(piece: Polygon, todo: list[Polygon]) -> bool:

@@ -38,6 +38,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
+from backend.planning.cleanup import apart
 from backend.planning.headland import polygons_of
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from protocol.vehicle import tractrix
@@ -273,10 +274,12 @@ def unmowed_regions(
         missed = whole.difference(cut)
         covered_area = whole.area - float(missed.area)
     fraction = max(0.0, 1.0 - covered_area / whole.area) if whole.area > 0 else 0.0
-    pieces = sorted((g for g in polygons_of(missed) if g.area >= MIN_REGION_M2), key=lambda g: -g.area)
+    pieces = sorted((g for g in polygons_of(apart(missed)) if g.area >= MIN_REGION_M2), key=lambda g: -g.area)
     cut_off = shapely.union_all(room.cut_off).buffer(room.margin + w) if room.cut_off else None
     band = whole.difference(whole.buffer(-(room.margin + TOLERANCE_M))) if room.margin > 0 else None
     keep = room.margin + w / 2
+    known = known or []
+    at = np.array([r["at"] for r in known], dtype=float).reshape(-1, 2)
     out = []
     for g in pieces[:MAX_REGIONS]:
         if cut_off is not None and g.intersection(cut_off).area > 0.5 * g.area:
@@ -287,9 +290,9 @@ def unmowed_regions(
         elif band is not None and g.intersection(band).area > 0.5 * g.area:
             reason = f"along the edge: the cutter keeps {keep:.2f} m from it so that the body stays inside"
         else:
-            inside = [r for r in known or [] if g.buffer(TOLERANCE_M).contains(shapely.Point(r["at"]))]
+            inside = np.nonzero(shapely.contains_xy(g.buffer(TOLERANCE_M), at[:, 0], at[:, 1]))[0]
             generic = "not reached by the pattern (corners, line changes, narrow ends)"
-            reason = inside[0]["reason"] if inside else generic
+            reason = known[inside[0]]["reason"] if len(inside) else generic
         c = g.representative_point()
         out.append({"area_m2": round(g.area, 3), "reason": reason, "at": [round(c.x, 2), round(c.y, 2)]})
     return fraction, out

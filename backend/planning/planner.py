@@ -19,7 +19,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning import footprint, metrics
+from backend.planning import footprint, metrics, parallel
 from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
 from backend.planning.cleanup import clean_up
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
@@ -649,7 +649,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     best = None
     for _, pattern, angles in options:
         # a short list of angles, each planned in full; the coverage sweep runs only for the winner
-        planned = [(a, plan_once(field_geom, params, pattern, a, passes_for[pattern])) for a in angles]
+        planned = parallel.plan_angles(field_geom, params, pattern, angles, passes_for[pattern], plan_once)
         planned = [(a, r) for a, r in planned if r[0]]
         if not planned:
             continue

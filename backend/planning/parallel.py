@@ -1,0 +1,83 @@
+"""The shortlisted swath angles of a large field planned side by side, one in a worker process.
+
+Planning one angle of a 100 ha field takes a second or more; the second angle goes to a worker process
+while this one plans the first. Small fields (under :data:`PARALLEL_MIN_AREA_M2`) are planned here, one
+angle after the other: a worker would cost more than it saves. The worker is started once (a fork server
+with the planner preloaded, so that it is safe in a process that runs threads) and kept for later plans.
+Each angle's plan is the same wherever it is made, so the result does not depend on which process made
+which plan.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+
+from shapely.geometry.base import BaseGeometry
+
+from backend.planning.types import PlanParams
+
+#: fields at least this large have their second candidate angle planned in a worker
+PARALLEL_MIN_AREA_M2 = 200_000.0
+#: MOWFLEET_PLANNER_WORKERS=0 keeps every plan in the calling process
+WORKERS_ENV = "MOWFLEET_PLANNER_WORKERS"
+
+_pool: ProcessPoolExecutor | None = None
+_lock = threading.Lock()
+
+
+def _executor() -> ProcessPoolExecutor | None:
+    global _pool
+    if os.environ.get(WORKERS_ENV, "1") == "0" or (os.cpu_count() or 1) < 2:
+        return None
+    with _lock:
+        if _pool is None:
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(["backend.planning.planner"])
+            _pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        return _pool
+
+
+def _plan_in_worker(field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int):
+    from backend.planning.planner import plan_once
+
+    return plan_once(field, params, pattern, angle, passes)
+
+
+def plan_angles(
+    field: BaseGeometry,
+    params: PlanParams,
+    pattern: str,
+    angles: list[float],
+    passes: int,
+    plan_once: Callable,
+) -> list[tuple[float, tuple]]:
+    """(angle, :func:`plan_once` result) for every angle, in the order given."""
+    pool = _executor() if len(angles) > 1 and field.area >= PARALLEL_MIN_AREA_M2 else None
+    if pool is None:
+        return [(a, plan_once(field, params, pattern, a, passes)) for a in angles]
+    futures: list[Future | None] = [None]
+    try:
+        futures += [pool.submit(_plan_in_worker, field, params, pattern, a, passes) for a in angles[1:]]
+    except RuntimeError:  # the pool was shut down (interpreter exit): plan here
+        return [(a, plan_once(field, params, pattern, a, passes)) for a in angles]
+    out = [(angles[0], plan_once(field, params, pattern, angles[0], passes))]
+    for a, fut in zip(angles[1:], futures[1:], strict=True):
+        try:
+            out.append((a, fut.result()))
+        except Exception:  # a worker that died (killed, out of memory): the plan is made here instead
+            _forget(pool)
+            out.append((a, plan_once(field, params, pattern, a, passes)))
+    return out
+
+
+def _forget(pool: ProcessPoolExecutor) -> None:
+    """A broken pool is not used again; the next large field starts a new worker."""
+    global _pool
+    with _lock:
+        if _pool is pool:
+            _pool = None
+    pool.shutdown(wait=False, cancel_futures=True)

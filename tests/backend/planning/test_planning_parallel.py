@@ -1,0 +1,36 @@
+"""Large fields plan their shortlisted swath angles side by side; the plan is the same either way."""
+
+import pytest
+
+from backend.planning import PlanParams, parallel, plan_field
+
+W, R = 1.2, 2.77
+
+
+def _coords(plan):
+    return [(s.kind, s.direction, s.coords.tolist()) for s in plan.segments]
+
+
+@pytest.mark.timeout(300)
+def test_a_plan_made_with_a_worker_process_equals_the_one_made_alone(paper_field, monkeypatch):
+    params = PlanParams(W, R, pattern="round_trip")
+    monkeypatch.setenv(parallel.WORKERS_ENV, "0")
+    alone = plan_field(paper_field, params)
+    monkeypatch.setenv(parallel.WORKERS_ENV, "1")
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_AREA_M2", 0.0)  # the paper field counts as large
+    calls = []
+    monkeypatch.setattr(parallel.ProcessPoolExecutor, "submit", _counting(calls))
+    shared = plan_field(paper_field, params)
+    assert calls, "the second angle was not handed to the worker"
+    assert _coords(shared) == _coords(alone)
+    assert shared.stats["predicted_missed_fraction"] == alone.stats["predicted_missed_fraction"]
+
+
+def _counting(calls):
+    submit = parallel.ProcessPoolExecutor.submit
+
+    def wrapped(self, fn, *args, **kwargs):
+        calls.append(fn)
+        return submit(self, fn, *args, **kwargs)
+
+    return wrapped
