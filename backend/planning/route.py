@@ -146,6 +146,8 @@ class Router:
         cost = np.hypot(w[:, 0] - p[0], w[:, 1] - p[1]) + np.hypot(w[:, 0] - q[0], w[:, 1] - q[1])
         best = None
         for i in np.argsort(cost, kind="stable")[:tries]:
+            if best is not None and cost[i] >= best.length:
+                break  # the straight distance through this waypoint and all later ones is no shorter
             wp = tuple(map(float, w[i]))
             a = self.direct(p, wp)
             if a is None:
