@@ -228,6 +228,16 @@ class _Cleaner:
             out.append((origin + s0 * d, origin + s1 * d, float(area), s0 - lo, hi - s1))
         return out
 
+    def candidates(self, target: BaseGeometry) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
+        """Every pass over ``target`` (see :meth:`_passes`) at the directions worth one, the one that mows
+        most first."""
+        x0, y0, x1, y1 = target.bounds
+        grow = 4 * self.r + 3 * self.w  # the centre region near the piece: what passes may use
+        window = shapely.clip_by_rect(self.centre, x0 - grow, y0 - grow, x1 + grow, y1 + grow)
+        cands = [p for hd, hugs in self._bearings(target) for p in self._passes(target, window, hd, hugs)]
+        cands.sort(key=lambda p: -p[2])
+        return cands
+
     # -- driving ----------------------------------------------------------------------------------
     def _direct(self, starts: list[tuple[list, Pose]], p0: np.ndarray, p1: np.ndarray, room: float):
         """A Dubins path from one of ``starts`` ((pieces backed out, pose)) onto the pass p0 -> p1, driven
@@ -368,16 +378,10 @@ class _Cleaner:
             if passes >= MAX_PASSES:
                 regions.append(_region(piece, REASON_LIMIT))
                 continue
-            x0, y0, x1, y1 = target.bounds
-            grow = 4 * self.r + 3 * self.w  # the centre region near the piece: what passes may use
-            window = shapely.clip_by_rect(self.centre, x0 - grow, y0 - grow, x1 + grow, y1 + grow)
-            cands = [
-                p for hd, hugs in self._bearings(target) for p in self._passes(target, window, hd, hugs)
-            ]
+            cands = self.candidates(target)
             if not cands:
                 regions.append(_region(piece, REASON_THIN))
                 continue
-            cands.sort(key=lambda p: -p[2])
             worth = WORTH_DRIVE_W * cands[0][2] / self.w  # metres the best pass over it is worth
             if piece.area < MUST_MOW_M2 and float(target.distance(here)) > worth:
                 regions.append(_region(piece, REASON_NOT_WORTH))  # farther off than that

@@ -23,6 +23,7 @@ from backend.planning import footprint, metrics, parallel
 from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
 from backend.planning.cleanup import clean_up
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
+from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
@@ -680,6 +681,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
             f"{unresolved} part(s) of it cannot be reached without leaving the field"
         )
     t_clean = time.perf_counter()
+    segments, left, detours = with_detours(segments, field_geom, w, params.turn_radius, left)
     cleaned = clean_up(segments, field_geom, w, params.turn_radius, left)
     cleanup_from = len(segments) if cleaned.passes else None
     if cleaned.passes:
@@ -707,6 +709,9 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "planned_turn_radius_m": params.turn_radius,
         "sweep_seconds": t_sweep,
         "cleanup_passes": cleaned.passes,
+        # detours from the last headland pass into corners (their segments are driven like cleanup passes)
+        "corner_detour_passes": sum(1 for i in detours if segments[i].cutting),
+        "corner_detour_seqs": detours,
         "cleanup_from_seq": cleanup_from,
         "cleanup_seconds": t_clean,
         "unmowed_regions": cleaned.unmowed_regions,

@@ -150,6 +150,7 @@ class Plan:
         features = []
         leaving = set(self.exempt)
         cleanup_from = self.stats.get("cleanup_from_seq")
+        detours = set(self.stats.get("corner_detour_seqs") or ())
         for seq, seg in enumerate(self.segments):
             coords = seg.coords.tolist()
             if transform is not None:
@@ -167,7 +168,12 @@ class Plan:
                     # a hop between parts of a multi-part field: the mower is allowed out of the field here
                     | ({"leaves_field": True} if seq in leaving else {})
                     # the cleanup stage's short passes into what the pattern left uncut, and the ways to them
-                    | ({"cleanup": True} if cleanup_from is not None and seq >= cleanup_from else {}),
+                    # (and the detours from the last headland pass into corners, driven the same way)
+                    | (
+                        {"cleanup": True}
+                        if (cleanup_from is not None and seq >= cleanup_from) or seq in detours
+                        else {}
+                    ),
                 }
             )
         return {"type": "FeatureCollection", "features": features, "stats": stats_in(self.stats, transform)}

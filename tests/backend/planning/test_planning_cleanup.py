@@ -35,8 +35,26 @@ def test_small_lawns_have_their_corners_and_swath_ends_mowed(make, limit):
     field = make()
     plan = _plan(field)
     assert plan.stats["predicted_missed_fraction"] <= limit
-    assert plan.stats["cleanup_passes"] > 0
+    assert plan.stats["cleanup_passes"] + plan.stats["corner_detour_passes"] > 0
     _every_piece_listed(plan, field)
+
+
+def test_the_paper_fields_corners_are_mowed_on_the_way_round(paper_field):
+    # the corners the turning circle rounds off used to be mowed after the last headland pass, from
+    # wherever it ended: 290 m of driving to three corners, 3 % of the whole path
+    plan = _plan(paper_field)
+    assert plan.stats["corner_detour_passes"] >= 2
+    assert all(p.area < 1.0 for p in unmowed(plan.segments, paper_field, W))
+    start = plan.stats["cleanup_from_seq"]
+    after = sum(s.length for s in plan.segments[start:]) if start is not None else 0.0
+    assert after < 50.0
+    assert plan.stats["path_length_m"] * W / paper_field.area < 1.07
+    assert plan.stats["predicted_missed_fraction"] <= 0.003
+    # the mower drives the detours as it drives cleanup passes (with its off-path limits for turns)
+    features = plan.to_feature_collection()["features"]
+    for seq in plan.stats["corner_detour_seqs"]:
+        assert features[seq]["properties"]["cleanup"] is True
+    assert not any(f["properties"].get("cleanup") for f in features if f["properties"]["kind"] == "headland")
 
 
 def test_the_grass_between_two_bunkers_3_m_apart_is_mowed():
