@@ -426,7 +426,8 @@ def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
 @st.composite
 def lobed_fields(draw):
     """Fairway-like fields: a rounded outline of 60-120 vertices, 50-90 m across, swelling into two or
-    three lobes, with a pair of elliptic bunkers 2.5-4 m apart inside."""
+    three lobes, with a pair of elliptic bunkers 2.5-4 m apart inside, 3-10 m from the edge (somewhere
+    on a line from the centre towards a lobe, or the other way)."""
     n = draw(st.integers(60, 120))
     r0 = draw(st.floats(25, 45))
     lobe = st.tuples(st.floats(0, 2 * math.pi), st.floats(0.15, 0.45))
@@ -442,8 +443,12 @@ def lobed_fields(draw):
     e = np.linspace(0, 2 * math.pi, 20, endpoint=False)
     ring = np.column_stack([a * np.cos(e), b * np.sin(e)]) @ np.array([[u[0], u[1]], [-u[1], u[0]]])
     half = a + gap / 2  # along u, the ellipses' tips are ``gap`` apart
-    holes = [Polygon([_mm(p + side * half * u) for p in ring]) for side in (-1.0, 1.0)]
-    assume(all(poly.buffer(-8).contains(h) for h in holes))
+    toward = draw(st.sampled_from([c for c, _ in lobes] + [c + math.pi for c, _ in lobes]))
+    reach = draw(st.floats(0.0, 0.8)) * r0
+    centre = reach * np.array([math.cos(toward), math.sin(toward)])
+    holes = [Polygon([_mm(centre + p + side * half * u) for p in ring]) for side in (-1.0, 1.0)]
+    inset = draw(st.floats(3.0, 10.0))
+    assume(all(poly.buffer(-inset).contains(h) for h in holes))
     return Polygon(poly.exterior.coords, [h.exterior.coords for h in holes])
 
 
