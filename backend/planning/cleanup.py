@@ -472,18 +472,25 @@ def clean_up(
     cut_width: float,
     radius: float,
     left: BaseGeometry | None = None,
+    cleaner: _Cleaner | None = None,
 ) -> Cleanup:
     """``segments`` with cleanup passes appended for every reachable piece of grass they leave uncut
-    (``left``, if the caller has swept them already)."""
+    (``left``, if the caller has swept them already; ``cleaner``, if it has one for this field)."""
     if left is None:
         left = uncut(segments, field, cut_width)
     pieces = _pieces(left)
     if not pieces:
         return Cleanup(list(segments), 0, [], float(left.area), left)
-    roads = [s.coords for s in segments if s.kind == "headland" and len(s.coords) > 3]
-    roads = [r for r in roads if np.hypot(*(r[-1] - r[0])) < 1e-6]
-    done = _Cleaner(field, cut_width, radius, roads).run(segments, pieces)
+    cleaner = cleaner or cleaner_for(segments, field, cut_width, radius)
+    done = cleaner.run(segments, pieces)
     done.left = left.difference(swept(done.segments[len(segments) :], cut_width))
     done.missed_area_m2 = float(done.left.area)
     return done
 
+
+
+def cleaner_for(segments: list[Segment], field: BaseGeometry, cut_width: float, radius: float) -> _Cleaner:
+    """The cleanup stage for ``field``, with the closed headland loops of ``segments`` as its roads."""
+    roads = [s.coords for s in segments if s.kind == "headland" and len(s.coords) > 3]
+    roads = [r for r in roads if np.hypot(*(r[-1] - r[0])) < 1e-6]
+    return _Cleaner(field, cut_width, radius, roads)

@@ -36,9 +36,10 @@ GROUP_M = 6.0
 
 
 def with_detours(
-    segments: list[Segment], field: BaseGeometry, cut_width: float, radius: float, left: BaseGeometry
+    segments: list[Segment], cleaner: _Cleaner, left: BaseGeometry
 ) -> tuple[list[Segment], BaseGeometry, list[int]]:
-    """``segments`` with detours spliced into the final headland pass, what is still uncut, and the
+    """``segments`` with detours spliced into the final headland pass (planned by ``cleaner``, the
+    cleanup stage for the field), what is still uncut, and the
     indices of the detours' segments (ways in and out, passes) in the new list. The plan is returned
     unchanged when it does not end with a closed headland loop."""
     if not segments or segments[-1].kind != "headland":
@@ -49,9 +50,7 @@ def with_detours(
     pieces = [p for p in _pieces(left) if p.area >= MUST_MOW_M2]
     if not pieces:
         return segments, left, []
-    roads = [s.coords for s in segments if s.kind == "headland" and len(s.coords) > 3]
-    roads = [r for r in roads if np.hypot(*(r[-1] - r[0])) < 1e-6]
-    cleaner = _Cleaner(field, cut_width, radius, roads)
+    cut_width = cleaner.w
     line = LineString(ring)
     total = line.length
     found = []

@@ -21,7 +21,7 @@ from shapely.geometry.base import BaseGeometry
 
 from backend.planning import footprint, metrics, parallel
 from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
-from backend.planning.cleanup import clean_up
+from backend.planning.cleanup import clean_up, cleaner_for
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
@@ -681,8 +681,10 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
             f"{unresolved} part(s) of it cannot be reached without leaving the field"
         )
     t_clean = time.perf_counter()
-    segments, left, detours = with_detours(segments, field_geom, w, params.turn_radius, left)
-    cleaned = clean_up(segments, field_geom, w, params.turn_radius, left)
+    # the same roads (the headland loops, before detours cut the last in pieces) for both stages
+    cleaner = cleaner_for(segments, field_geom, w, params.turn_radius)
+    segments, left, detours = with_detours(segments, cleaner, left)
+    cleaned = clean_up(segments, field_geom, w, params.turn_radius, left, cleaner)
     cleanup_from = len(segments) if cleaned.passes else None
     if cleaned.passes:
         segments = cleaned.segments
