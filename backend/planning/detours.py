@@ -31,6 +31,8 @@ MAX_DETOUR_M = 90.0
 STATION_STEP_M = 2.0
 #: passes a detour may drive after its first, over what the first left of its piece
 MORE_PASSES = 2
+#: pieces farther than this many turning radii from the pass get no detour
+NEAR_R = 2.0
 #: pieces closer together than this are mowed on one detour (m)
 GROUP_M = 6.0
 
@@ -56,8 +58,8 @@ def with_detours(
     found = []
     done: set[int] = set()
     for i, piece in enumerate(pieces):
-        if i in done:
-            continue
+        if i in done or float(line.distance(piece)) > NEAR_R * cleaner.r:
+            continue  # (a piece far from the pass is left to the cleanup stage)
         # pieces close together (the two sides of a corner) are mowed on one detour
         group = [j for j, q in enumerate(pieces) if j not in done and q.distance(piece) < GROUP_M]
         done.update(group)
