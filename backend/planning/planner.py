@@ -19,10 +19,11 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning import footprint, metrics
+from backend.planning import footprint, metrics, parallel
 from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_angles, shortlist
-from backend.planning.cleanup import clean_up
+from backend.planning.cleanup import clean_up, cleaner_for
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
+from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
@@ -651,7 +652,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     best = None
     for _, pattern, angles in options:
         # a short list of angles, each planned in full; the coverage sweep runs only for the winner
-        planned = [(a, plan_once(field_geom, params, pattern, a, passes_for[pattern])) for a in angles]
+        planned = parallel.plan_angles(field_geom, params, pattern, angles, passes_for[pattern], plan_once)
         planned = [(a, r) for a, r in planned if r[0]]
         if not planned:
             continue
@@ -682,7 +683,10 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
             f"{unresolved} part(s) of it cannot be reached without leaving the field"
         )
     t_clean = time.perf_counter()
-    cleaned = clean_up(segments, field_geom, w, params.turn_radius, left)
+    # the same roads (the headland loops, before detours cut the last in pieces) for both stages
+    cleaner = cleaner_for(segments, field_geom, w, params.turn_radius)
+    segments, left, detours = with_detours(segments, cleaner, left)
+    cleaned = clean_up(segments, field_geom, w, params.turn_radius, left, cleaner)
     cleanup_from = len(segments) if cleaned.passes else None
     if cleaned.passes:
         segments = cleaned.segments
@@ -709,12 +713,15 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "planned_turn_radius_m": params.turn_radius,
         "sweep_seconds": t_sweep,
         "cleanup_passes": cleaned.passes,
+        # detours from the last headland pass into corners (their segments are driven like cleanup passes)
+        "corner_detour_passes": sum(1 for i in detours if segments[i].cutting),
+        "corner_detour_seqs": detours,
         "cleanup_from_seq": cleanup_from,
         "cleanup_seconds": t_clean,
         "unmowed_regions": cleaned.unmowed_regions,
     }
     stats["planning_seconds"] = time.perf_counter() - t0
-    return Plan(segments, stats, exempt=exempt)
+    return Plan(segments, stats, exempt=exempt, uncut=cleaned.left)
 
 
 def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeometry, w: float) -> tuple:

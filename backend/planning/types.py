@@ -147,6 +147,9 @@ class Plan:
     stats: dict[str, Any] = field(default_factory=dict)
     #: indices of transits between separate parts of a multi-part field (they must leave the field)
     exempt: list[int] = field(default_factory=list)
+    #: what of the planned region the cutting segments leave uncut, as the planner's own sweep found it
+    #: (kept so that the figures of the finished plan need not sweep the whole path again)
+    uncut: Any = field(default=None, repr=False, compare=False)
 
     def to_feature_collection(self, transform: Transform | None = None) -> dict[str, Any]:
         """GeoJSON FeatureCollection in driving order (CONTRACT "Plan and track format").
@@ -157,6 +160,7 @@ class Plan:
         features = []
         leaving = set(self.exempt)
         cleanup_from = self.stats.get("cleanup_from_seq")
+        detours = set(self.stats.get("corner_detour_seqs") or ())
         for seq, seg in enumerate(self.segments):
             coords = seg.coords.tolist()
             if transform is not None:
@@ -174,7 +178,12 @@ class Plan:
                     # a hop between parts of a multi-part field: the mower is allowed out of the field here
                     | ({"leaves_field": True} if seq in leaving else {})
                     # the cleanup stage's short passes into what the pattern left uncut, and the ways to them
-                    | ({"cleanup": True} if cleanup_from is not None and seq >= cleanup_from else {}),
+                    # (and the detours from the last headland pass into corners, driven the same way)
+                    | (
+                        {"cleanup": True}
+                        if (cleanup_from is not None and seq >= cleanup_from) or seq in detours
+                        else {}
+                    ),
                 }
             )
         return {"type": "FeatureCollection", "features": features, "stats": stats_in(self.stats, transform)}
