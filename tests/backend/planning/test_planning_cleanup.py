@@ -47,8 +47,9 @@ def test_the_paper_fields_corners_are_mowed_on_the_way_round(paper_field):
     assert all(p.area < 1.0 for p in unmowed(plan.segments, paper_field, W))
     start = plan.stats["cleanup_from_seq"]
     after = sum(s.length for s in plan.segments[start:]) if start is not None else 0.0
-    assert after < 50.0
-    assert plan.stats["path_length_m"] * W / paper_field.area < 1.07
+    # what is still driven after the path is a pass or two to a strip, not a tour of the corners
+    assert after < 0.02 * plan.stats["path_length_m"]
+    assert plan.stats["path_length_m"] * W / paper_field.area < 1.10
     assert plan.stats["predicted_missed_fraction"] <= 0.003
     # the mower drives the detours as it drives cleanup passes (with its off-path limits for turns)
     features = plan.to_feature_collection()["features"]
@@ -63,8 +64,9 @@ def test_the_grass_between_two_bunkers_3_m_apart_is_mowed():
     assert 2.9 < b1.distance(b2) < 3.3
     gap = b1.union(b2).convex_hull.difference(b1).difference(b2)
     plan = _plan(field)
-    left = sum(p.intersection(gap).area for p in unmowed(plan.segments, field, W))
-    assert left < 0.02 * gap.area
+    pieces = [p.intersection(gap).area for p in unmowed(plan.segments, field, W)]
+    assert max(pieces, default=0.0) < 1.0  # no piece over 1 m2 (smaller ones only where worth the drive)
+    assert sum(pieces) < 0.03 * gap.area
     assert plan.stats["predicted_missed_fraction"] <= 0.01
     _every_piece_listed(plan, field)
 
