@@ -28,6 +28,8 @@ from pathlib import Path
 import httpx
 from playwright.sync_api import sync_playwright
 
+from protocol.plan_format import plan_feature
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -50,15 +52,8 @@ def synthetic_plan(side: float, cut: float, sample: float) -> list[dict]:
     feats: list[dict] = []
 
     def line(points, kind, cutting=True):
-        props = {"seq": len(feats), "kind": kind, "direction": "forward", "cutting": cutting}
         coords = [to_lonlat(x, y) for x, y in points]
-        feats.append(
-            {
-                "type": "Feature",
-                "properties": props,
-                "geometry": {"type": "LineString", "coordinates": coords},
-            }
-        )
+        feats.append(plan_feature(len(feats), kind, "forward", cutting, coords))
 
     for k in range(3):
         o = cut * (k + 0.5)

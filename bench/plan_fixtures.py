@@ -23,6 +23,9 @@ from typing import Any
 import numpy as np
 from shapely.geometry import Polygon, box, mapping
 
+from protocol.plan_format import Direction, Kind, PlanFeature, plan_feature, reprojected
+from protocol.plan_format import collection as plan_collection
+
 PAPER_FIELD = [(0.0, 0.0), (0.0, 50.0), (50.0, 100.0), (120.0, 50.0), (150.0, 0.0), (50.0, -50.0)]
 
 
@@ -49,15 +52,9 @@ def s_shift(
     return np.column_stack([start[0] + lat, start[1] + travel_sign * lon])
 
 
-def _feature(seq: int, kind: str, direction: str, cutting: bool, pts: np.ndarray) -> dict[str, Any]:
-    return {
-        "type": "Feature",
-        "properties": {"seq": seq, "kind": kind, "direction": direction, "cutting": cutting},
-        "geometry": {
-            "type": "LineString",
-            "coordinates": [[round(float(x), 6), round(float(y), 6)] for x, y in pts],
-        },
-    }
+def _feature(seq: int, kind: Kind, direction: Direction, cutting: bool, pts: np.ndarray) -> PlanFeature:
+    coords = [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
+    return plan_feature(seq, kind, direction, cutting, coords)
 
 
 def round_trip_plan(
@@ -102,7 +99,7 @@ def round_trip_plan(
 
 
 def collection(features: list[dict[str, Any]], field: Polygon, **extra: Any) -> dict[str, Any]:
-    return {"type": "FeatureCollection", "features": features, "field": mapping(field), **extra}
+    return plan_collection(features, field=mapping(field), **extra)
 
 
 def paper_field_plan(width: float = 1.2, turn_radius: float = 3.2, step: float = 0.25) -> dict[str, Any]:
@@ -138,11 +135,7 @@ def to_wgs84(doc: dict[str, Any], lon0: float, lat0: float) -> dict[str, Any]:
     from protocol.geo import LocalFrame
 
     frame = LocalFrame(lon0, lat0)
-    feats = []
-    for f in doc["features"]:
-        coords = frame.coords_to_wgs84(f["geometry"]["coordinates"])
-        feats.append({**f, "geometry": {"type": "LineString", "coordinates": [list(c) for c in coords]}})
-    out = {**doc, "features": feats, "origin": [lon0, lat0]}
+    out = {**reprojected(doc, frame.coords_to_wgs84), "origin": [lon0, lat0]}
     if "start" in doc:
         out["start"] = list(frame.to_wgs84(*doc["start"]))
     if "field" in doc:

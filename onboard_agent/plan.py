@@ -1,7 +1,8 @@
 """Loading a plan GeoJSON (the shared plan and track format) into local-metre segments and legs.
 
 A plan is a FeatureCollection of LineStrings in driving order, each with ``seq``, ``kind``
-(swath|headland|turn|transit), ``direction`` (forward|reverse) and ``cutting``. Coordinates are local metres
+(swath|headland|turn|transit), ``direction`` (forward|reverse) and ``cutting``; the format and its checks are
+:mod:`protocol.plan_format`. Coordinates are local metres
 (``local=True``) or WGS84 lon/lat; WGS84 plans are projected into the field's local frame, whose origin is the
 top-level ``"origin": [lon, lat]`` if present, else the plan's first coordinate.
 
@@ -29,9 +30,9 @@ from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
 from protocol.geo import LocalFrame
+from protocol.plan_format import PlanFormatError, properties, read_plan
 from protocol.vehicle import tractrix
 
-KINDS = ("swath", "headland", "turn", "transit")
 FORWARD = 1
 REVERSE = -1
 _DIRECTIONS = {"forward": FORWARD, "reverse": REVERSE}
@@ -90,22 +91,9 @@ class Plan:
         return sum(s.length for s in self.segments)
 
 
-def _parse_direction(value: Any, where: str) -> int:
-    if value not in _DIRECTIONS:
-        raise PlanError(f"{where}: direction must be 'forward' or 'reverse', got {value!r}")
-    return _DIRECTIONS[value]
-
-
-def _clean_points(coords: Any, where: str) -> np.ndarray:
-    try:
-        arr = np.asarray(coords, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise PlanError(f"{where}: coordinates are not numbers") from exc
-    if arr.ndim != 2 or arr.shape[1] < 2 or arr.shape[0] < 2:
-        raise PlanError(f"{where}: a LineString needs at least two [x, y] positions")
-    arr = arr[:, :2]
-    if not np.all(np.isfinite(arr)):
-        raise PlanError(f"{where}: coordinates must be finite")
+def _clean_points(coords: list[list[float]], where: str) -> np.ndarray:
+    """The (N, 2) local points of checked coordinates, without repeated points."""
+    arr = np.asarray([c[:2] for c in coords], dtype=float)
     keep = np.ones(len(arr), dtype=bool)
     keep[1:] = np.hypot(*np.diff(arr, axis=0).T) > 1e-9
     arr = arr[keep]
@@ -115,50 +103,33 @@ def _clean_points(coords: Any, where: str) -> np.ndarray:
 
 
 def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
-    """Build a :class:`Plan` from a parsed plan GeoJSON document."""
-    if not isinstance(doc, Mapping) or doc.get("type") != "FeatureCollection":
-        raise PlanError("plan: expected a GeoJSON FeatureCollection")
-    features = doc.get("features")
-    if not isinstance(features, list) or not features:
-        raise PlanError("plan: the FeatureCollection has no features")
+    """Build a :class:`Plan` from a parsed plan GeoJSON document (checked by :func:`read_plan`)."""
+    try:
+        checked = read_plan(doc)
+    except PlanFormatError as exc:
+        raise PlanError(str(exc)) from None
+    features = checked["features"]
 
     frame: LocalFrame | None = None
     if not local:
-        origin = doc.get("origin")
-        try:
-            if origin is None:
-                origin = features[0]["geometry"]["coordinates"][0]
-            frame = LocalFrame(float(origin[0]), float(origin[1]))
-        except (TypeError, ValueError, IndexError, KeyError) as exc:
-            raise PlanError(
-                "plan: the frame origin must be a top-level 'origin': [lon, lat] or the first feature's "
-                f"first coordinate; got {origin!r}"
-            ) from exc
+        origin = checked.get("origin") or features[0]["geometry"]["coordinates"][0]
+        frame = LocalFrame(float(origin[0]), float(origin[1]))
 
     segments: list[PlanSegment] = []
     for i, feat in enumerate(features):
-        where = f"feature {i}"
-        geom = feat.get("geometry") if isinstance(feat, Mapping) else None
-        if not isinstance(geom, Mapping) or geom.get("type") != "LineString":
-            raise PlanError(f"{where}: geometry must be a LineString")
-        props = feat.get("properties") or {}
-        kind = props.get("kind", "swath")
-        if kind not in KINDS:
-            raise PlanError(f"{where}: kind must be one of {', '.join(KINDS)}, got {kind!r}")
-        pts = _clean_points(geom.get("coordinates"), where)
-        leaves = props.get("leaves_field", False) is True
-        if leaves and (kind != "transit" or props.get("cutting", False)):
-            raise PlanError(f"{where}: only a transit that does not cut may leave the field")
+        seq, kind, direction, cutting = properties(feat, i)
+        pts = _clean_points(feat["geometry"]["coordinates"], f"feature {i}")
         if frame is not None:
             pts = np.asarray(frame.coords_to_local(pts), dtype=float)
+        props = feat.get("properties") or {}
         segments.append(
             PlanSegment(
-                seq=int(props.get("seq", i)),
+                seq=seq,
                 kind=kind,
-                direction=_parse_direction(props.get("direction", "forward"), where),
-                cutting=bool(props.get("cutting", kind in ("swath", "headland"))),
+                direction=_DIRECTIONS[direction],
+                cutting=cutting,
                 points=pts,
-                leaves_field=leaves,
+                leaves_field=props.get("leaves_field", False) is True,
                 cleanup=props.get("cleanup", False) is True,
             )
         )
@@ -166,7 +137,7 @@ def plan_from_geojson(doc: Mapping[str, Any], local: bool) -> Plan:
     field_geom = None
     if doc.get("field") is not None:
         field_geom = load_field(doc["field"], frame)
-    return Plan(segments=segments, frame=frame, field=field_geom, stats=dict(doc.get("stats") or {}))
+    return Plan(segments=segments, frame=frame, field=field_geom, stats=dict(checked.get("stats") or {}))
 
 
 def load_field(doc: Mapping[str, Any], frame: LocalFrame | None) -> BaseGeometry:

@@ -9,11 +9,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from enum import StrEnum
 from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from protocol.plan_format import PlanCollection
 from protocol.vehicle import VehicleProfile
 
 WIRE_VERSION = 1
@@ -133,7 +135,7 @@ class MissionOrder(_Msg):
     version: Id = 1
     origin: tuple[float, float]  # lon, lat of the local frame
     field: FiniteJSON  # GeoJSON Polygon/MultiPolygon in local metres (for the leave-the-field guard)
-    plan: FiniteJSON  # plan FeatureCollection in local metres
+    plan: Annotated[PlanCollection, AfterValidator(_only_finite_numbers)]  # in local metres
     cut_width_m: float = Field(gt=0)
     min_turn_radius_m: float = Field(ge=0)
     speed_mps: float = Field(default=1.5, gt=0, le=5)
@@ -242,7 +244,7 @@ def decode(model: type[M], payload: bytes | bytearray | memoryview, max_bytes: i
         raise ProtocolError(f"{model.__name__}: {where}: {first.get('msg')}") from exc
 
 
-def plan_hash(plan: dict[str, Any]) -> str:
+def plan_hash(plan: Mapping[str, Any]) -> str:
     """sha256 of the plan's canonical JSON (sorted keys, no spaces): both sides compute it alike."""
     canon = json.dumps(plan, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(canon.encode()).hexdigest()

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from protocol.plan_format import Direction, Kind, PlanCollection, Transform, write_plan
+
 Pattern = Literal["auto", "round_trip", "boustrophedon"]
-Kind = Literal["swath", "headland", "turn", "transit"]
-Direction = Literal["forward", "reverse"]
 
 PATTERNS = ("auto", "round_trip", "boustrophedon")
 
@@ -126,9 +125,6 @@ class Segment:
         return float(np.hypot(*np.diff(self.coords, axis=0).T).sum())
 
 
-Transform = Callable[[Sequence[Sequence[float]]], Sequence[Sequence[float]]]
-
-
 @dataclass
 class Plan:
     """An ordered, drivable coverage path and its figures."""
@@ -138,36 +134,19 @@ class Plan:
     #: indices of transits between separate parts of a multi-part field (they must leave the field)
     exempt: list[int] = field(default_factory=list)
 
-    def to_feature_collection(self, transform: Transform | None = None) -> dict[str, Any]:
-        """GeoJSON FeatureCollection in driving order (CONTRACT "Plan and track format").
+    def to_feature_collection(self, transform: Transform | None = None) -> PlanCollection:
+        """GeoJSON FeatureCollection in driving order (:mod:`protocol.plan_format`).
 
         ``transform`` maps an (N, 2) list of local coordinates to output coordinates, for example
         ``LocalFrame.coords_to_wgs84``; without it the coordinates stay in local metres.
         """
-        features = []
-        leaving = set(self.exempt)
-        cleanup_from = self.stats.get("cleanup_from_seq")
-        for seq, seg in enumerate(self.segments):
-            coords = seg.coords.tolist()
-            if transform is not None:
-                coords = [list(map(float, c)) for c in transform(coords)]
-            features.append(
-                {
-                    "type": "Feature",
-                    "geometry": {"type": "LineString", "coordinates": coords},
-                    "properties": {
-                        "seq": seq,
-                        "kind": seg.kind,
-                        "direction": seg.direction,
-                        "cutting": bool(seg.cutting),
-                    }
-                    # a hop between parts of a multi-part field: the mower is allowed out of the field here
-                    | ({"leaves_field": True} if seq in leaving else {})
-                    # the cleanup stage's short passes into what the pattern left uncut, and the ways to them
-                    | ({"cleanup": True} if cleanup_from is not None and seq >= cleanup_from else {}),
-                }
-            )
-        return {"type": "FeatureCollection", "features": features, "stats": stats_in(self.stats, transform)}
+        return write_plan(
+            self.segments,
+            transform=transform,
+            stats=stats_in(self.stats, transform),
+            leaving=self.exempt,  # hops between parts of a multi-part field: the mower may leave it there
+            cleanup_from=self.stats.get("cleanup_from_seq"),  # the cleanup stage's passes and ways to them
+        )
 
 
 def stats_in(stats: dict[str, Any], transform: Transform | None) -> dict[str, Any]:

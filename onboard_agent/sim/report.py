@@ -25,6 +25,7 @@ from shapely.geometry.base import BaseGeometry
 from onboard_agent.plan import Plan
 from onboard_agent.sim.metrics import cutting_runs, error_stats, missed_fraction, mowed_area, planned_area
 from onboard_agent.sim.runner import SimRun
+from protocol.plan_format import collection, plan_feature
 
 WORK_KINDS = ("swath", "headland")
 CLEANUP = ("cleanup",)  # the cleanup stage's passes, whatever their kind
@@ -117,24 +118,18 @@ def track_geojson(run: SimRun, plan: Plan, stats: dict[str, Any] | None = None) 
                 coords = [[round(a, 9), round(b, 9)] for a, b in plan.frame.coords_to_wgs84(pts)]
             else:
                 coords = [[round(float(a), 4), round(float(b), 4)] for a, b in pts]
+            direction = "forward" if int(run.direction[i]) > 0 else "reverse"
             features.append(
-                {
-                    "type": "Feature",
-                    "properties": {
-                        "seq": len(features),
-                        "plan_seq": seg.seq,
-                        "kind": seg.kind,
-                        "direction": "forward" if int(run.direction[i]) > 0 else "reverse",
-                        "cutting": seg.cutting,
-                        "t_start_s": round(float(run.t[i]), 2),
-                    },
-                    "geometry": {"type": "LineString", "coordinates": coords},
-                }
+                plan_feature(
+                    len(features),
+                    seg.kind,
+                    direction,
+                    seg.cutting,
+                    coords,
+                    plan_seq=seg.seq,
+                    t_start_s=round(float(run.t[i]), 2),
+                )
             )
         i = j + 1
-    doc: dict[str, Any] = {"type": "FeatureCollection", "features": features}
-    if plan.frame is not None:
-        doc["origin"] = [plan.frame.lon0, plan.frame.lat0]
-    if stats is not None:
-        doc["stats"] = stats
-    return doc
+    origin = {} if plan.frame is None else {"origin": [plan.frame.lon0, plan.frame.lat0]}
+    return collection(features, stats, **origin)

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import urlsplit
 
+from protocol.plan_format import collection, plan_feature
+
 ROUTES = re.compile(r"/api/v1/(mowers|missions|alerts|plans|fields/\d+/plans)(/|$)")
 NOW = "2026-12-13T06:00:00+00:00"
 
@@ -30,14 +32,7 @@ def stripe_plan(lon0: float, lat0: float, width_m: float, height_m: float, cut_m
 
     def add(points: list[tuple[float, float]], kind: str, direction: str = "forward", cutting: bool = True):
         feats.append(
-            {
-                "type": "Feature",
-                "properties": {"seq": len(feats), "kind": kind, "direction": direction, "cutting": cutting},
-                "geometry": {
-                    "type": "LineString",
-                    "coordinates": [lonlat(lon0, lat0, x, y) for x, y in points],
-                },
-            }
+            plan_feature(len(feats), kind, direction, cutting, [lonlat(lon0, lat0, x, y) for x, y in points])
         )
 
     h = cut_m / 2
@@ -197,7 +192,7 @@ class FleetStub:
             "field_id": field_id,
             "params": params,
             "stats": stats,
-            "geojson": {"type": "FeatureCollection", "features": feats, "stats": stats},
+            "geojson": collection(feats, stats),
             "created_at": NOW,
         }
         self.plans[plan_id] = plan
@@ -234,12 +229,7 @@ class FleetStub:
             return 200, self._coverage(m)
         if what == "track":
             line = [lonlat(self.lon0, self.lat0, 3.6, y) for y in (3.6, 140.0)]
-            feature = {
-                "type": "Feature",
-                "properties": {"seq": 0, "kind": "swath", "direction": "forward", "cutting": True},
-                "geometry": {"type": "LineString", "coordinates": line},
-            }
-            return 200, {"type": "FeatureCollection", "features": [feature]}
+            return 200, collection([plan_feature(0, "swath", "forward", True, line)])
         if what == "report":  # as a server without reports answers: the UI shows the mission's own figures
             return 404, {"detail": "Not Found"}
         moves = {"dispatch": "dispatched", "pause": "paused", "resume": "running", "abort": "aborted"}

@@ -21,6 +21,7 @@ from protocol.messages import (
     Telemetry,
     plan_hash,
 )
+from protocol.plan_format import collection, plan_feature
 from tests.system.harness import wait_for
 
 
@@ -80,14 +81,8 @@ def simple_plan():
     feats = []
     for k in range(3):
         x = 1.0 + k * 1.2
-        feats.append(
-            {
-                "type": "Feature",
-                "properties": {"seq": k, "kind": "swath", "direction": "forward", "cutting": True},
-                "geometry": {"type": "LineString", "coordinates": [[x, 1.0], [x, 39.0]]},
-            }
-        )
-    return {"type": "FeatureCollection", "features": feats, "stats": {"predicted_missed_fraction": 0.9}}
+        feats.append(plan_feature(k, "swath", "forward", True, [[x, 1.0], [x, 39.0]]))
+    return collection(feats, {"predicted_missed_fraction": 0.9})
 
 
 @pytest.fixture

@@ -30,6 +30,7 @@ from backend.fleet import fit, report
 from backend.fleet.coverage import footprint
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName
+from protocol.plan_format import collection, plan_feature
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
@@ -265,23 +266,13 @@ def _track_geojson(db, mission_id: int) -> dict:
         run.append([r.lon, r.lat])
     if key is not None and len(run) > 1:
         features.append((key, run))
-    return {
-        "type": "FeatureCollection",
-        "features": [
-            {
-                "type": "Feature",
-                "properties": {
-                    "seq": i,
-                    "kind": "swath" if cut else "transit",
-                    "direction": d,
-                    "cutting": cut,
-                },
-                "geometry": {"type": "LineString", "coordinates": coords},
-            }
+    return collection(
+        [
+            plan_feature(i, "swath" if cut else "transit", d, cut, coords)
             for i, ((cut, d), coords) in enumerate(features)
         ],
-        "stats": {"points": len(rows)},
-    }
+        {"points": len(rows)},
+    )
 
 
 async def _coverage(mission_id: int, db, fleet: FleetService):

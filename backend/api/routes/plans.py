@@ -19,18 +19,14 @@ from backend.fleet import fit
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.types import stats_in
 from backend.planning.vehicle import plan_params
+from protocol.plan_format import reprojected
 from protocol.vehicle import VehicleProfile
 
 router = APIRouter(tags=["plans"])
 
 
 def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
-    fc = dict(p.geojson_local)
-    features = []
-    for f in fc.get("features", []):
-        g = f["geometry"]
-        features.append({**f, "geometry": {"type": g["type"], "coordinates": to_wgs84(g["coordinates"])}})
-    geojson = {**fc, "features": features}
+    geojson = reprojected(p.geojson_local, to_wgs84)
     stats = stats_in(p.stats or {}, to_wgs84)
     return PlanOut(
         id=p.id, field_id=p.field_id, params=p.params, stats=stats, geojson=geojson, created_at=p.created_at
