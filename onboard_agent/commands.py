@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING
 from shapely.geometry import LineString
 
 from protocol.messages import Command, CommandName, MissionState, Reply
+from protocol.mission_states import on_mower
 
 if TYPE_CHECKING:
     from onboard_agent.agent import MowerAgent
 
-ACTIVE = (MissionState.dispatched, MissionState.running, MissionState.paused)
 MANUAL_HOLD_MAX_S = 2.0
 """A manual drive command moves the mower for at most this long unless it is repeated (a dead man's
 button held down by the operator's client)."""
@@ -86,7 +86,7 @@ def _deck_height(agent: MowerAgent, cmd: Command) -> Reply:
 def _mission_command(agent: MowerAgent, cmd: Command) -> Reply:
     """Pause, resume or abort the mission in progress (the one named, if the command names one)."""
     m = agent.mission
-    if m is None or m.state not in ACTIVE:
+    if m is None or not on_mower(m.state):
         return Reply(accepted=False, reason="no mission in progress")
     if cmd.mission_id is not None and cmd.mission_id != m.order.mission_id:
         return Reply(accepted=False, reason=f"mission {cmd.mission_id} is not the one in progress")

@@ -7,8 +7,7 @@ from sqlalchemy.orm import Session
 from backend.db.models import MissionRecord, MissionTransition
 from backend.db.types import utcnow
 from protocol.messages import MissionState as S
-
-TERMINAL = {S.completed, S.aborted, S.failed}
+from protocol.mission_states import TERMINAL
 
 ALLOWED: dict[S, set[S]] = {
     S.pending: {S.dispatched, S.failed, S.aborted},

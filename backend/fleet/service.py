@@ -52,6 +52,7 @@ from protocol.messages import (
     encode,
     plan_hash,
 )
+from protocol.mission_states import ON_MOWER
 from protocol.vehicle import VehicleProfile
 
 log = logging.getLogger("mowfleet.fleet")
@@ -261,8 +262,7 @@ class FleetService:
                 )
                 if m.last_telemetry is not None:
                     live.set_telemetry(json.dumps(m.last_telemetry), float(m.last_telemetry.get("t", 0.0)))
-            open_states = [s.value for s in MissionState if s not in TERMINAL and s != MissionState.pending]
-            for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(open_states))):
+            for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(ON_MOWER))):
                 self._activate(db, mission)
 
     def _activate(self, db: Session, mission: MissionRecord) -> ActiveMission:
@@ -818,7 +818,7 @@ class FleetService:
             open_missions = db.scalars(
                 select(MissionRecord).where(
                     MissionRecord.mower_id == mower_id,
-                    MissionRecord.state.in_(["dispatched", "running", "paused"]),
+                    MissionRecord.state.in_(ON_MOWER),
                 )
             ).all()
             for mission in open_missions:

@@ -17,12 +17,10 @@ from backend.fields.formats import boundary_from_track
 from backend.fields.validation import GeometryError
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName
+from protocol.mission_states import ON_MOWER
 
 router = APIRouter(prefix="/mowers", tags=["mowers"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
-
-OPEN_STATES = ("pending", "dispatched", "running", "paused")
-
 
 def fleet_error(exc: FleetError) -> HTTPException:
     return HTTPException(exc.status, exc.message)
@@ -31,7 +29,7 @@ def fleet_error(exc: FleetError) -> HTTPException:
 def mower_out(db, m: MowerRecord, fleet: FleetService | None) -> MowerOut:
     mission_id = db.scalar(
         select(MissionRecord.id)
-        .where(MissionRecord.mower_id == m.id, MissionRecord.state.in_(OPEN_STATES[1:]))
+        .where(MissionRecord.mower_id == m.id, MissionRecord.state.in_(ON_MOWER))
         .order_by(MissionRecord.id.desc())
         .limit(1)
     )
