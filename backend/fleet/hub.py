@@ -1,5 +1,8 @@
 """The live hub: fans telemetry, mission changes and alerts out to WebSocket clients.
 
+The messages are those of :mod:`protocol.live`; telemetry is written around the sample's JSON as it came
+(:func:`telemetry_message`), the other messages are encoded from their models.
+
 Telemetry comes in batches (what one turn of ingest took from the link): each client gets the batch's
 messages in one call, with one wake-up of its sender, not one per message.
 """
@@ -11,7 +14,8 @@ import json
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+
+from protocol.live import LiveMessage, encode_live
 
 CLIENT_QUEUE = 50_000
 
@@ -93,10 +97,10 @@ class LiveHub:
     def disconnect(self, client: Client) -> None:
         self.clients.discard(client)
 
-    def publish(self, message: dict[str, Any], mower_id: str | None = None) -> None:
+    def publish(self, message: LiveMessage, mower_id: str | None = None) -> None:
         """Called on the event loop. A client too slow to keep up is marked and dropped by its sender."""
         if self.clients:
-            self.publish_text(json.dumps(message, separators=(",", ":")), mower_id)
+            self.publish_text(encode_live(message), mower_id)
 
     def publish_text(self, text: str, mower_id: str | None = None) -> None:
         """publish() of a message already serialised to JSON."""

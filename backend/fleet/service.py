@@ -36,6 +36,7 @@ from backend.fleet.ingest import WireTelemetry, decode_telemetry, encode_telemet
 from backend.fleet.link import FleetLink, Incoming
 from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
 from protocol import keys
+from protocol.live import LiveAlert, LiveMessage, LiveMission, LiveMower
 from protocol.messages import (
     MAX_EVENT_BYTES,
     Command,
@@ -326,12 +327,12 @@ class FleetService:
         elif item.kind == "alive":
             m = self._mower(item.mower_id)
             m.alive = True
-            self.hub.publish({"type": "mower", "mower_id": m.id, "online": True}, m.id)
+            self.hub.publish(LiveMower(mower_id=m.id, online=True), m.id)
             asyncio.get_running_loop().create_task(self.reconcile(m.id))
         elif item.kind == "gone":
             m = self._mower(item.mower_id)
             m.alive = False
-            self.hub.publish({"type": "mower", "mower_id": m.id, "online": False}, m.id)
+            self.hub.publish(LiveMower(mower_id=m.id, online=False), m.id)
 
     def _mower(self, mower_id: str) -> MowerLive:
         m = self.mowers.get(mower_id)
@@ -509,15 +510,14 @@ class FleetService:
                 db.add(alert)
                 db.commit()
                 self._publish_threadsafe(
-                    {
-                        "type": "alert",
-                        "id": alert.id,
-                        "mower_id": ev.mower_id,
-                        "mission_id": ev.mission_id,
-                        "code": ev.code,
-                        "message": ev.message,
-                        "at": alert.at.isoformat(),
-                    },
+                    LiveAlert(
+                        id=alert.id,
+                        mower_id=ev.mower_id,
+                        mission_id=ev.mission_id,
+                        code=ev.code,
+                        message=ev.message,
+                        at=alert.at.isoformat(),
+                    ),
                     ev.mower_id,
                 )
             if ev.mission_id is not None and ev.mission_state is not None:
@@ -543,21 +543,20 @@ class FleetService:
                     db.commit()
                     self._publish_mission(mission)
 
-    def _publish_threadsafe(self, msg: dict[str, Any], mower_id: str | None) -> None:
+    def _publish_threadsafe(self, msg: LiveMessage, mower_id: str | None) -> None:
         """Hands a hub message to the event loop (callers may run on worker threads)."""
         self._aloop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
 
     def _publish_mission(self, mission: MissionRecord) -> None:
         am = self.active.get(mission.id)
-        msg = {
-            "type": "mission",
-            "mission_id": mission.id,
-            "mower_id": mission.mower_id,
-            "state": mission.state,
-            "reason": mission.reason,
-            "progress": mission.progress,
-            "covered_fraction": am.coverage.fraction if am else mission.covered_fraction,
-        }
+        msg = LiveMission(
+            mission_id=mission.id,
+            mower_id=mission.mower_id,
+            state=mission.state,
+            reason=mission.reason,
+            progress=mission.progress,
+            covered_fraction=am.coverage.fraction if am else mission.covered_fraction,
+        )
         self._publish_threadsafe(msg, mission.mower_id)
 
     def _finish_if_terminal(self, mission: MissionRecord) -> None:
@@ -742,7 +741,7 @@ class FleetService:
                 state = m.online(now, self.settings.mower_stale_s)
                 if online.get(m.id) != state:
                     online[m.id] = state
-                    self.hub.publish({"type": "mower", "mower_id": m.id, "online": state}, m.id)
+                    self.hub.publish(LiveMower(mower_id=m.id, online=state), m.id)
 
     def is_online(self, mower_id: str) -> bool:
         m = self.mowers.get(mower_id)

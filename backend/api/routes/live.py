@@ -21,6 +21,7 @@ from backend.api.deps import CurrentUser, token_claims, user_of
 from backend.api.live_auth import CLOSE_UNAUTHORIZED, accepted_protocol, close_when_ended, token_of
 from backend.auth import TokenClaims
 from backend.fleet.hub import telemetry_message
+from protocol.live import LiveHello, encode_live
 
 router = APIRouter(tags=["live"])
 MAX_BATCH = 500
@@ -55,7 +56,7 @@ async def live(ws: WebSocket) -> None:
     mowers = ws.query_params.get("mowers")
     if mowers:
         client.mowers = set(mowers.split(","))
-    await ws.send_text(json.dumps({"type": "hello", "user": user.username, "role": user.role.value}))
+    await ws.send_text(encode_live(LiveHello(user=user.username, role=user.role.value)))
     for m in list(fleet.mowers.values()):
         if m.telemetry_json is not None and (client.mowers is None or m.id in client.mowers):
             await ws.send_text(telemetry_message(m.id, m.telemetry_json))
