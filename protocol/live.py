@@ -18,7 +18,7 @@ JSON Schema.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
@@ -38,7 +38,14 @@ class LiveHello(_Live):
     role: Literal["viewer", "operator", "admin"]
 
 
+def _covered_fraction_optional(schema: dict[str, Any]) -> None:
+    schema["required"] = [name for name in schema.get("required", []) if name != "covered_fraction"]
+
+
 class LiveTelemetry(_Live):
+    """``covered_fraction`` is left out when the mower is not on a mission."""
+
+    model_config = ConfigDict(json_schema_extra=_covered_fraction_optional)
     type: Literal["telemetry"] = "telemetry"
     mower_id: str
     telemetry: Telemetry

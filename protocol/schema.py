@@ -9,12 +9,21 @@ import json
 import sys
 from typing import Any
 
+from pydantic.json_schema import GenerateJsonSchema
+
 from protocol.live import LIVE_ADAPTER
+
+
+class _UntitledFields(GenerateJsonSchema):
+    """Titles for the messages only: a title per field would become a type per field in TypeScript."""
+
+    def field_title_should_be_set(self, schema: Any) -> bool:
+        return False
 
 
 def live_schema() -> dict[str, Any]:
     """One schema: ``LiveMessage`` (any message, told apart by ``type``) and each message in ``$defs``."""
-    schema = LIVE_ADAPTER.json_schema(mode="serialization")
+    schema = LIVE_ADAPTER.json_schema(mode="serialization", schema_generator=_UntitledFields)
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "LiveMessage", **schema}
 
 
