@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from backend.auth import Role
+from protocol.messages import MissionState
 
 
 class Token(BaseModel):
@@ -213,7 +214,7 @@ class MissionOut(BaseModel):
     plan_id: int
     field_id: int
     mower_id: str
-    state: str
+    state: MissionState
     reason: str
     progress: float
     covered_fraction: float

@@ -111,7 +111,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     switch (msg.type) {
       case "telemetry": {
         if (!msg.mower_id) return;
-        const t = msg.telemetry ?? (msg as unknown as Telemetry);
+        const t: Telemetry = msg.telemetry;
         fleetPanel.telemetry(msg.mower_id, t);
         const missionId = t.mission_id;
         if (typeof missionId === "number" && state.missions.has(missionId)) {
@@ -126,15 +126,12 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
         if (msg.mower_id && typeof msg.online === "boolean") fleetPanel.setOnline(msg.mower_id, msg.online);
         return;
       case "mission": {
-        const m = (msg.mission ?? msg) as Partial<Mission> & { mission_id?: number; type?: string };
-        const id = typeof m.id === "number" ? m.id : m.mission_id;
-        if (typeof id !== "number") return;
-        const { type: _type, mission_id: _mid, ...patch } = m;
+        const { type: _type, mission_id: id, ...patch } = msg;
         missionsPanel.update({ ...patch, id });
         return;
       }
       case "alert": {
-        const kind = msg.code ?? msg.kind ?? "alert";
+        const kind = msg.code || "alert";
         const at = msg.at ?? new Date().toISOString();
         bus.emit("alert", {
           key: alertKey(msg.id, msg.mower_id, kind, at),

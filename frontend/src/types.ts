@@ -1,6 +1,13 @@
 // Shapes of the JSON the backend sends (REST under /api/v1 and the live WebSocket).
+// Where the server's schemas describe a shape, the type here is an alias of the generated one
+// (src/generated/, made by scripts/generate-types.sh from the OpenAPI document and protocol.schema).
 
-export type Role = "viewer" | "operator" | "admin";
+import type { components } from "./generated/api";
+import type * as Live from "./generated/live";
+
+type Schemas = components["schemas"];
+
+export type Role = Schemas["Role"];
 
 export type Position = [number, number] | [number, number, number];
 export interface PolygonGeometry {
@@ -31,35 +38,17 @@ export interface FeatureCollection<F = unknown> {
   [member: string]: unknown;
 }
 
-export interface Token {
-  access_token: string;
-  token_type: string;
-  expires_at: string;
-  username: string;
-  role: Role;
-}
+export type Token = Schemas["Token"];
 
 export interface UiConfig {
   tile_url: string;
   version: string;
 }
 
-export interface User {
-  username: string;
-  role: Role;
-  created_at: string;
-}
+export type User = Schemas["UserOut"];
 
-export interface Field {
-  id: number;
-  name: string;
-  geometry: FieldGeometry;
-  area_m2: number;
-  origin: [number, number];
-  created_at: string;
-  updated_at: string;
-  created_by: string;
-}
+/** The server's schema has the geometry as any object: it is a Polygon or MultiPolygon. */
+export type Field = Omit<Schemas["FieldOut"], "geometry"> & { geometry: FieldGeometry };
 
 export interface FieldInput {
   name: string;
@@ -75,11 +64,7 @@ export interface MowerCommand {
   duration_s?: number;
 }
 
-export interface CommandReply {
-  accepted: boolean;
-  reason: string;
-  data: Record<string, unknown>;
-}
+export type CommandReply = Schemas["CommandOut"];
 
 export type ImportFormat = "geojson" | "kml" | "kmz" | "shapefile" | "gpkg" | "gpx" | "nmea";
 
@@ -126,12 +111,7 @@ export interface VehicleProfileRecord {
 }
 
 /** Whether a mower can drive a plan (GET /plans/{id}/mowers). */
-export interface PlanFit {
-  mower_id: string;
-  can_drive: boolean;
-  reasons: string[];
-  vehicle_known: boolean;
-}
+export type PlanFit = Schemas["PlanFitOut"];
 
 /** A plan is made for a mower, a named profile, or explicit numbers. */
 export interface PlanParams {
@@ -186,76 +166,26 @@ export interface Plan {
   created_at?: string;
 }
 
-/** The hybrid power system: engine, generator, battery pack. */
-export interface Power {
-  engine_on?: boolean;
-  fuel_pct?: number;
-  battery_pct?: number;
-  battery_v?: number;
-  [key: string]: unknown;
-}
+/** The hybrid power system: engine, generator, battery pack (under the telemetry's `power`). */
+export type Power = Live.Power;
 
-export interface Telemetry {
-  t?: number; // the agent's clock, unix seconds
-  lon?: number;
-  lat?: number;
-  heading_deg?: number; // compass, 0 = north, clockwise
-  speed_mps?: number; // signed: negative when reversing
-  fix_quality?: number; // GGA quality, 4 = RTK fixed
-  battery_pct?: number | null;
-  fuel_pct?: number | null;
-  power?: Power;
-  mission_id?: number | null;
-  progress?: number;
-  cutting?: boolean;
-  cross_track_m?: number | null;
-  safety?: string | null; // why the mower is halted, if it is
-  [key: string]: unknown;
-}
+/** A telemetry sample as the mower sends it (the live feed's and GET /mowers' `telemetry`); the UI reads
+ * each member only when it is there. */
+export type Telemetry = Partial<Live.Telemetry>;
 
-export interface Mower {
-  id: string;
-  name: string;
-  online: boolean;
-  approved: boolean;
-  last_seen: string | null;
+/** The server's schema has telemetry and vehicle as any object: they are a sample and a profile. */
+export type Mower = Omit<Schemas["MowerOut"], "telemetry" | "vehicle"> & {
   telemetry: Telemetry | null;
-  mission_id: number | null;
   vehicle?: Vehicle | null;
-}
+};
 
-export type MissionState = "pending" | "dispatched" | "running" | "paused" | "completed" | "aborted" | "failed";
+export type MissionState = Live.MissionState;
 
 export const ACTIVE_STATES: readonly MissionState[] = ["pending", "dispatched", "running", "paused"];
 
-export interface MissionTransition {
-  at: string;
-  from_state: string;
-  to_state: string;
-  by: string;
-  reason: string;
-}
+export type MissionTransition = Schemas["TransitionOut"];
 
-export interface Mission {
-  id: number;
-  plan_id: number;
-  mower_id: string;
-  state: MissionState;
-  field_id?: number;
-  reason?: string;
-  progress?: number; // 0..1 along the plan
-  covered_fraction?: number; // 0..1 of the field mowed
-  predicted_covered_fraction?: number | null;
-  mowed_area_m2?: number;
-  field_area_m2?: number;
-  created_at?: string;
-  updated_at?: string;
-  started_at?: string | null;
-  ended_at?: string | null;
-  duration_s?: number | null;
-  transitions?: MissionTransition[];
-  [key: string]: unknown;
-}
+export type Mission = Schemas["MissionOut"];
 
 /** The history's filters (GET /missions): since / until are ISO 8601 dates. */
 export interface MissionFilter {
@@ -291,16 +221,7 @@ export interface MissionReport {
 }
 
 /** An alert as GET /alerts lists it. */
-export interface AlertRecord {
-  id: number;
-  mower_id: string;
-  mission_id: number | null;
-  code: string;
-  message: string;
-  at: string;
-  acknowledged_by: string | null;
-  acknowledged_at: string | null;
-}
+export type AlertRecord = Schemas["AlertOut"];
 
 export type AlertKind = "fix_lost" | "obstacle" | "link_lost" | "low_battery" | string;
 
@@ -315,19 +236,5 @@ export interface Alert {
   at: string;
 }
 
-/** Messages of the WebSocket /api/v1/live. */
-export type LiveMessage =
-  | { type: "hello"; user?: string; role?: Role }
-  | { type: "telemetry"; mower_id: string; telemetry?: Telemetry; covered_fraction?: number }
-  | { type: "mower"; mower_id: string; online?: boolean }
-  | ({ type: "mission"; mission_id?: number; mission?: Mission } & Partial<Mission>)
-  | {
-      type: "alert";
-      id?: number;
-      mower_id?: string;
-      mission_id?: number | null;
-      code?: string;
-      kind?: string;
-      message?: string;
-      at?: string;
-    };
+/** Messages of the WebSocket /api/v1/live (protocol/live.py). */
+export type LiveMessage = Live.LiveMessage;

@@ -200,11 +200,11 @@ function isNewer(a: Telemetry, b: Telemetry | null): boolean {
   return typeof a.t === "number" && (typeof b?.t !== "number" || a.t > b.t);
 }
 
-/** Battery and fuel levels in percent, flat or under `power`. */
+/** Battery and fuel levels in percent (under the telemetry's `power`). */
 export function energyOf(t: Telemetry): { battery: number | null; fuel: number | null } {
   const pick = (...vs: unknown[]): number | null => {
     for (const v of vs) if (typeof v === "number" && Number.isFinite(v)) return v;
     return null;
   };
-  return { battery: pick(t.battery_pct, t.power?.battery_pct), fuel: pick(t.fuel_pct, t.power?.fuel_pct) };
+  return { battery: pick(t.power?.battery_pct), fuel: pick(t.power?.fuel_pct) };
 }
