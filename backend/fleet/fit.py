@@ -19,19 +19,18 @@ from backend.fields.frames import frame_of, to_local_geometry
 from backend.planning import Segment
 from backend.planning.footprint import sweep
 from backend.planning.vehicle import plan_params
+from protocol.plan_format import properties
 from protocol.vehicle import VehicleProfile
 
 
 def segments_of(plan_geojson: dict[str, Any]) -> list[Segment]:
-    return [
-        Segment(
-            np.asarray(f["geometry"]["coordinates"], dtype=float),
-            f["properties"]["kind"],
-            f["properties"]["direction"],
-            bool(f["properties"]["cutting"]),
-        )
-        for f in plan_geojson.get("features", [])
-    ]
+    """The planner's segments of a stored plan (in the format of :mod:`protocol.plan_format`)."""
+    segments = []
+    for i, f in enumerate(plan_geojson.get("features", [])):
+        _, kind, direction, cutting = properties(f, i)
+        coords = np.asarray(f["geometry"]["coordinates"], dtype=float)
+        segments.append(Segment(coords, kind, direction, cutting))
+    return segments
 
 
 def mower_refusals(db: Session, plan: PlanRecord, mower: MowerRecord) -> list[str]:
