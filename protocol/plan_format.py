@@ -114,7 +114,7 @@ class PlanCollection(TypedDict):
     type: Literal["FeatureCollection"]
     features: list[PlanFeature]  # a plan to drive has at least one (:func:`read_plan` checks)
     stats: NotRequired[PlanStats]
-    origin: NotRequired[Position]
+    origin: NotRequired[Position | None]  # [lon, lat] of the local frame of a WGS84 plan
 
 
 PLAN_ADAPTER: TypeAdapter[PlanCollection] = TypeAdapter(PlanCollection)
