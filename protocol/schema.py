@@ -1,6 +1,7 @@
-"""``python -m protocol.schema``: the JSON Schema of the live WebSocket's messages, on stdout.
+"""``python -m protocol.schema [live|plan]``: a contract's JSON Schema, on stdout.
 
-The frontend's types of those messages are generated from it (``frontend/src/generated/``).
+``live`` (the default): the live WebSocket's messages; ``plan``: the plan and track format. The frontend's
+types of both are generated from them (``frontend/src/generated/``).
 """
 
 from __future__ import annotations
@@ -9,9 +10,11 @@ import json
 import sys
 from typing import Any
 
+from pydantic import TypeAdapter
 from pydantic.json_schema import GenerateJsonSchema
 
 from protocol.live import LIVE_ADAPTER
+from protocol.plan_format import PLAN_ADAPTER
 
 
 class _UntitledFields(GenerateJsonSchema):
@@ -21,14 +24,31 @@ class _UntitledFields(GenerateJsonSchema):
         return False
 
 
+def _schema(adapter: TypeAdapter[Any], title: str) -> dict[str, Any]:
+    schema = adapter.json_schema(mode="serialization", schema_generator=_UntitledFields)
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema, "title": title}
+
+
 def live_schema() -> dict[str, Any]:
     """One schema: ``LiveMessage`` (any message, told apart by ``type``) and each message in ``$defs``."""
-    schema = LIVE_ADAPTER.json_schema(mode="serialization", schema_generator=_UntitledFields)
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "LiveMessage", **schema}
+    return _schema(LIVE_ADAPTER, "LiveMessage")
 
 
-def main() -> int:
-    json.dump(live_schema(), sys.stdout, indent=2, sort_keys=True)
+def plan_schema() -> dict[str, Any]:
+    """The plan FeatureCollection (``PlanCollection``), its features, their properties and the stats."""
+    return _schema(PLAN_ADAPTER, "PlanCollection")
+
+
+SCHEMAS = {"live": live_schema, "plan": plan_schema}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    which = args[0] if args else "live"
+    if which not in SCHEMAS or len(args) > 1:
+        print(f"usage: python -m protocol.schema [{'|'.join(SCHEMAS)}]", file=sys.stderr)
+        return 2
+    json.dump(SCHEMAS[which](), sys.stdout, indent=2, sort_keys=True)
     sys.stdout.write("\n")
     return 0
 

@@ -4,6 +4,7 @@
 
 import type { components } from "./generated/api";
 import type * as Live from "./generated/live";
+import type * as PlanFormat from "./generated/plan";
 
 type Schemas = components["schemas"];
 
@@ -128,34 +129,15 @@ export interface PlanParams {
 export type SegmentKind = "swath" | "headland" | "turn" | "transit";
 export type Direction = "forward" | "reverse";
 
-export interface PlanSegmentProps {
-  seq: number;
-  kind: SegmentKind;
-  direction: Direction;
-  cutting: boolean;
-}
+/** A plan feature's properties as the server writes them: the first four always there. */
+export type PlanSegmentProps = Required<Pick<PlanFormat.PlanProperties, "seq" | "kind" | "direction" | "cutting">> &
+  PlanFormat.PlanProperties;
 
 /** A piece of grass the plan leaves uncut: its area, why, and a point inside it ([lon, lat]). */
-export interface UnmowedRegion {
-  area_m2: number;
-  reason: string;
-  at: [number, number];
-}
+export type UnmowedRegion = PlanFormat.UnmowedRegion;
 
 /** The planner's figures; the keys beyond these are shown as they come. */
-export interface PlanStats {
-  unmowed_regions?: UnmowedRegion[];
-  path_length_m?: number;
-  cutting_length_m?: number;
-  swaths?: number;
-  turns?: number;
-  reversals?: number;
-  est_duration_s?: number;
-  predicted_missed_fraction?: number;
-  angle_deg?: number;
-  planning_seconds?: number;
-  [key: string]: unknown;
-}
+export type PlanStats = PlanFormat.PlanStats;
 
 export interface Plan {
   id: number;
