@@ -43,6 +43,7 @@ from backend.fleet.ingest import (
 from backend.fleet.link import FleetLink, Incoming
 from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
 from protocol import keys
+from protocol.live import LiveAlert, LiveMessage, LiveMission, LiveMower
 from protocol.messages import (
     MAX_EVENT_BYTES,
     MAX_TELEMETRY_BYTES,
@@ -60,6 +61,7 @@ from protocol.messages import (
     encode,
     plan_hash,
 )
+from protocol.mission_states import ON_MOWER
 from protocol.vehicle import VehicleProfile
 
 log = logging.getLogger("mowfleet.fleet")
@@ -288,8 +290,7 @@ class FleetService:
                 )
                 if m.last_telemetry is not None:
                     live.set_telemetry(json.dumps(m.last_telemetry), float(m.last_telemetry.get("t", 0.0)))
-            open_states = [s.value for s in MissionState if s not in TERMINAL and s != MissionState.pending]
-            for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(open_states))):
+            for mission in db.scalars(select(MissionRecord).where(MissionRecord.state.in_(ON_MOWER))):
                 self._activate(db, mission)
 
     def _activate(self, db: Session, mission: MissionRecord) -> ActiveMission:
@@ -353,12 +354,12 @@ class FleetService:
         elif item.kind == "alive":
             m = self._mower(item.mower_id)
             m.alive = True
-            self.hub.publish({"type": "mower", "mower_id": m.id, "online": True}, m.id)
+            self.hub.publish(LiveMower(mower_id=m.id, online=True), m.id)
             asyncio.get_running_loop().create_task(self.reconcile(m.id))
         elif item.kind == "gone":
             m = self._mower(item.mower_id)
             m.alive = False
-            self.hub.publish({"type": "mower", "mower_id": m.id, "online": False}, m.id)
+            self.hub.publish(LiveMower(mower_id=m.id, online=False), m.id)
 
     def _mower(self, mower_id: str) -> MowerLive:
         m = self.mowers.get(mower_id)
@@ -571,15 +572,14 @@ class FleetService:
                 db.add(alert)
                 db.commit()
                 self._publish_threadsafe(
-                    {
-                        "type": "alert",
-                        "id": alert.id,
-                        "mower_id": ev.mower_id,
-                        "mission_id": ev.mission_id,
-                        "code": ev.code,
-                        "message": ev.message,
-                        "at": alert.at.isoformat(),
-                    },
+                    LiveAlert(
+                        id=alert.id,
+                        mower_id=ev.mower_id,
+                        mission_id=ev.mission_id,
+                        code=ev.code,
+                        message=ev.message,
+                        at=alert.at.isoformat(),
+                    ),
                     ev.mower_id,
                 )
             if ev.mission_id is not None and ev.mission_state is not None:
@@ -605,21 +605,20 @@ class FleetService:
                     db.commit()
                     self._publish_mission(mission)
 
-    def _publish_threadsafe(self, msg: dict[str, Any], mower_id: str | None) -> None:
+    def _publish_threadsafe(self, msg: LiveMessage, mower_id: str | None) -> None:
         """Hands a hub message to the event loop (callers may run on worker threads)."""
         self._aloop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
 
     def _publish_mission(self, mission: MissionRecord) -> None:
         am = self.active.get(mission.id)
-        msg = {
-            "type": "mission",
-            "mission_id": mission.id,
-            "mower_id": mission.mower_id,
-            "state": mission.state,
-            "reason": mission.reason,
-            "progress": mission.progress,
-            "covered_fraction": am.coverage.fraction if am else mission.covered_fraction,
-        }
+        msg = LiveMission(
+            mission_id=mission.id,
+            mower_id=mission.mower_id,
+            state=mission.state,
+            reason=mission.reason,
+            progress=mission.progress,
+            covered_fraction=am.coverage.fraction if am else mission.covered_fraction,
+        )
         self._publish_threadsafe(msg, mission.mower_id)
 
     def _finish_if_terminal(self, mission: MissionRecord) -> None:
@@ -804,7 +803,7 @@ class FleetService:
                 state = m.online(now, self.settings.mower_stale_s)
                 if online.get(m.id) != state:
                     online[m.id] = state
-                    self.hub.publish({"type": "mower", "mower_id": m.id, "online": state}, m.id)
+                    self.hub.publish(LiveMower(mower_id=m.id, online=state), m.id)
 
     def is_online(self, mower_id: str) -> bool:
         m = self.mowers.get(mower_id)
@@ -892,7 +891,7 @@ class FleetService:
             open_missions = db.scalars(
                 select(MissionRecord).where(
                     MissionRecord.mower_id == mower_id,
-                    MissionRecord.state.in_(["dispatched", "running", "paused"]),
+                    MissionRecord.state.in_(ON_MOWER),
                 )
             ).all()
             for mission in open_missions:

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
 from backend.planning.clothoid import DEFAULT_SHARPNESS
+from protocol.plan_format import Direction, Kind, PlanCollection, Transform, write_plan
 
 Pattern = Literal["auto", "round_trip", "boustrophedon"]
-Kind = Literal["swath", "headland", "turn", "transit"]
-Direction = Literal["forward", "reverse"]
 
 PATTERNS = ("auto", "round_trip", "boustrophedon")
 
@@ -136,9 +134,6 @@ class Segment:
         return float(np.hypot(*np.diff(self.coords, axis=0).T).sum())
 
 
-Transform = Callable[[Sequence[Sequence[float]]], Sequence[Sequence[float]]]
-
-
 @dataclass
 class Plan:
     """An ordered, drivable coverage path and its figures."""
@@ -151,42 +146,20 @@ class Plan:
     #: (kept so that the figures of the finished plan need not sweep the whole path again)
     uncut: Any = field(default=None, repr=False, compare=False)
 
-    def to_feature_collection(self, transform: Transform | None = None) -> dict[str, Any]:
-        """GeoJSON FeatureCollection in driving order (CONTRACT "Plan and track format").
+    def to_feature_collection(self, transform: Transform | None = None) -> PlanCollection:
+        """GeoJSON FeatureCollection in driving order (:mod:`protocol.plan_format`).
 
         ``transform`` maps an (N, 2) list of local coordinates to output coordinates, for example
         ``LocalFrame.coords_to_wgs84``; without it the coordinates stay in local metres.
         """
-        features = []
-        leaving = set(self.exempt)
-        cleanup_from = self.stats.get("cleanup_from_seq")
-        detours = set(self.stats.get("corner_detour_seqs") or ())
-        for seq, seg in enumerate(self.segments):
-            coords = seg.coords.tolist()
-            if transform is not None:
-                coords = [list(map(float, c)) for c in transform(coords)]
-            features.append(
-                {
-                    "type": "Feature",
-                    "geometry": {"type": "LineString", "coordinates": coords},
-                    "properties": {
-                        "seq": seq,
-                        "kind": seg.kind,
-                        "direction": seg.direction,
-                        "cutting": bool(seg.cutting),
-                    }
-                    # a hop between parts of a multi-part field: the mower is allowed out of the field here
-                    | ({"leaves_field": True} if seq in leaving else {})
-                    # the cleanup stage's short passes into what the pattern left uncut, and the ways to them
-                    # (and the detours from the last headland pass into corners, driven the same way)
-                    | (
-                        {"cleanup": True}
-                        if (cleanup_from is not None and seq >= cleanup_from) or seq in detours
-                        else {}
-                    ),
-                }
-            )
-        return {"type": "FeatureCollection", "features": features, "stats": stats_in(self.stats, transform)}
+        return write_plan(
+            self.segments,
+            transform=transform,
+            stats=stats_in(self.stats, transform),
+            leaving=self.exempt,  # hops between parts of a multi-part field: the mower may leave it there
+            cleanup_from=self.stats.get("cleanup_from_seq"),  # the cleanup stage's passes and ways to them
+            cleanup_seqs=self.stats.get("corner_detour_seqs") or (),  # detours into corners, driven alike
+        )
 
 
 def stats_in(stats: dict[str, Any], transform: Transform | None) -> dict[str, Any]:
