@@ -37,8 +37,9 @@ run: venv frontend
 lint: venv
 	$(BIN)/ruff check backend onboard_agent protocol tests bench migrations
 
-test: venv frontend browser
-	$(BIN)/ruff check backend onboard_agent protocol tests bench migrations
+# pytest's own settings (pyproject.toml) run the suite in two worker processes (pytest-xdist, `-n 2`);
+# `-n 0` runs it in one.
+test: lint frontend browser
 	$(BIN)/python -m pytest
 
 bench: venv frontend browser

@@ -17,6 +17,7 @@ from hypothesis import settings
 from sqlalchemy import create_engine, text
 
 from backend.db.models import Base
+from tests.support.ports import free_port
 
 # The suite's fuzzers draw the same examples every run, so a red run is one anyone can repeat;
 # HYPOTHESIS_PROFILE=explore draws fresh ones (and the planner's own HYPOTHESIS_PROFILE=wide a thousand).
@@ -27,14 +28,6 @@ settings.load_profile("explore" if os.environ.get("HYPOTHESIS_PROFILE") in ("exp
 PG_ADMIN_URL = os.environ.get("MOWFLEET_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgresql").split(",") if b]
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared"
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @contextmanager
@@ -73,6 +66,49 @@ def served(root: Path, database_url: str, **settings: str) -> Iterator[str]:
             except subprocess.TimeoutExpired:
                 proc.kill()  # a server that does not stop must not go on loading the machine
                 proc.wait(5)
+
+
+# Under pytest-xdist (`-n 2`, as pyproject.toml sets) the longest tests go out first, so that no worker is
+# left with one of them at the end while the other has finished; tests that share a module's or the
+# browser session's server stay together on one worker, so that the server starts once.
+LONGEST_FIRST = (
+    "tests/system/",
+    "tests/e2e/test_ui_real_mission.py",
+    "tests/onboard_agent/test_hardware_path.py",
+    "tests/onboard_agent/test_agent.py",
+    "tests/backend/planning/",
+)
+
+
+def _longest_first(item: pytest.Item) -> int:
+    path = item.nodeid.split("::", 1)[0]
+    return next((i for i, prefix in enumerate(LONGEST_FIRST) if path.startswith(prefix)), len(LONGEST_FIRST))
+
+
+def _shares_a_server(item: pytest.Item) -> str | None:
+    """The xdist group of a test whose module or session fixture is worth starting once."""
+    path = item.nodeid.split("::", 1)[0]
+    if path.startswith("tests/e2e/") and path != "tests/e2e/test_ui_real_mission.py":
+        return "e2e-browser"  # one Chromium and one session server for the browser tests
+    if any(d.scope == "module" for d in _fixture_defs(item)):
+        return path
+    return None
+
+
+def _fixture_defs(item: pytest.Item) -> list:
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return []
+    return [d for name in info.names_closure for d in info.name2fixturedefs.get(name, ())]
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return  # one process: the tests run in the order they are written
+    items.sort(key=_longest_first)  # stable: within a module the order stays
+    for item in items:
+        if group := _shares_a_server(item):
+            item.add_marker(pytest.mark.xdist_group(group))
 
 
 def _pg_database() -> Iterator[str]:

@@ -13,7 +13,8 @@ import httpx
 import pytest
 
 from tests.conftest import served
-from tests.deploy.zenoh_router import credentials, first_run, free_port, open_router
+from tests.deploy.zenoh_router import credentials, first_run, open_router
+from tests.support.ports import free_port
 from tests.system.harness import wait_for
 
 BIN = Path(sys.executable).parent

@@ -9,7 +9,8 @@ import zenoh
 
 from protocol import keys
 from protocol.zenoh_config import session_config
-from tests.deploy.zenoh_router import client_tls, credentials, first_run, free_port, open_router
+from tests.deploy.zenoh_router import client_tls, credentials, first_run, open_router
+from tests.support.ports import free_port
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,8 @@ import zenoh
 
 from protocol import keys
 from protocol.zenoh_config import TlsFiles, session_config
-from tests.deploy.zenoh_router import MAKE_CERTS, client_tls, credentials, first_run, free_port, open_router
+from tests.deploy.zenoh_router import MAKE_CERTS, client_tls, credentials, first_run, open_router
+from tests.support.ports import free_port
 
 
 @pytest.fixture(scope="module")

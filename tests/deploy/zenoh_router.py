@@ -3,7 +3,6 @@ with secrets made by deploy/first-run.sh for the test (nothing secret is committ
 
 from __future__ import annotations
 
-import socket
 import subprocess
 from pathlib import Path
 
@@ -16,12 +15,6 @@ CONFIG = ROOT / "deploy/zenoh/router.json5"
 FIRST_RUN = ROOT / "deploy/first-run.sh"
 MAKE_CERTS = ROOT / "deploy/make-certs.sh"
 MOUNTED_SECRETS = "/etc/zenoh/secrets"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def first_run(checkout: Path) -> Path:

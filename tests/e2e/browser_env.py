@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -12,6 +11,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
+
+from tests.support.ports import free_port
 
 REPO = Path(__file__).resolve().parents[2]
 DIST = REPO / "frontend" / "dist"
@@ -32,15 +33,9 @@ class BackendFailed(RuntimeError):
     """The backend process did not come up; the message holds its log."""
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextmanager
 def running_backend(
-    data_dir: Path, admin_password: str, timeout_s: float = 30.0, extra_env: dict[str, str] | None = None
+    data_dir: Path, admin_password: str, timeout_s: float = 120.0, extra_env: dict[str, str] | None = None
 ) -> Iterator[str]:
     """`mowfleet serve` on a free port with a SQLite database in data_dir, serving the built UI; yields
     its base URL once /health answers, and stops it afterwards."""

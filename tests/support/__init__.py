@@ -1,0 +1,1 @@
+"""What many test modules share: free ports, the backend as a process, plans and fields to drive."""
