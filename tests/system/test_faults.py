@@ -18,6 +18,10 @@ from tests.system.test_fleet_missions import field_and_plan
 
 EVERY_SAMPLE = {"MOWFLEET_TRACK_RESOLUTION_M": "0", "MOWFLEET_TRACK_MAX_INTERVAL_S": "0"}
 PLAN = {"pattern": "round_trip", "headland_passes": 0, "angle_deg": "auto"}
+# A fault that strikes at a fraction of the mission comes sooner on a smaller field; a test that leaves the
+# mower driving for a while of wall-clock time (outages, alerts) keeps the large one, so that its mission
+# cannot end before the test looks, however fast the machine.
+SMALL = (24, 14)
 
 
 def start_mission(system: System, mower_id: str = "m1", size=(40, 24)) -> dict:
@@ -88,7 +92,7 @@ def every_sample_system(tmp_path):
 def test_agent_killed_mid_mission_resumes_where_it_stopped(system):
     system.register("m1")
     system.start_agent("m1")
-    m = start_mission(system)
+    m = start_mission(system, size=SMALL)
     wait_for(lambda: system.mission(m["id"])["progress"] > 0.15, 120, "progress")
     system.kill_agent("m1")
     before = system.mission(m["id"])
@@ -116,7 +120,7 @@ def test_backend_killed_mid_mission_loses_no_sample_and_reconciles(every_sample_
     system = every_sample_system
     system.register("m1")
     system.start_agent("m1")
-    m = start_mission(system)
+    m = start_mission(system, size=SMALL)
     wait_for(lambda: system.mission(m["id"])["progress"] > 0.1, 120, "progress")
     system.kill_backend()
     time.sleep(6.0)  # longer than the link timeout: the mower halts (its configured policy)
@@ -143,7 +147,7 @@ def test_link_cut_halts_after_the_timeout_and_resumes_only_on_command(every_samp
     try:
         system.register("m1")
         system.start_agent("m1", zenoh=f"tcp/127.0.0.1:{proxy.port}")
-        m = start_mission(system)
+        m = start_mission(system, size=SMALL)
         wait_for(lambda: system.mission(m["id"])["progress"] > 0.05, 120, "progress")
         cut_at = time.time()
         proxy.cut()

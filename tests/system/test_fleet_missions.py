@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from protocol.geo import LocalFrame
 from tests.system.harness import wait_for
 
@@ -14,6 +16,9 @@ def rectangle(w: float, h: float, x0: float = 20.0, y0: float = 20.0) -> dict:
 
 
 AUTO = {"pattern": "auto", "headland_passes": "auto", "angle_deg": "auto"}
+# The whole mission runs on both databases; the refusals and the recorded boundary are about the fleet link,
+# and store what the API tests already store on both: they run on SQLite alone.
+ON_SQLITE = pytest.mark.parametrize("database", [None], ids=["sqlite"])
 NUMBERS = {"cut_width_m": 1.2, "min_turn_radius_m": 2.77}  # a deck alone: the body is not planned for
 
 
@@ -28,13 +33,25 @@ def field_and_plan(system, w: float, h: float, params: dict | None = None, mower
     return system.ok("POST", f"/fields/{field['id']}/plans", json=params)
 
 
+def paused_progress(live, mission_id: int) -> list[float]:
+    """The progress in each telemetry sample of m1 that the mower sent with the mission paused."""
+    return [
+        x["telemetry"]["progress"]
+        for x in live.of_type("telemetry")
+        if x["mower_id"] == "m1"
+        and x["telemetry"]["mission_id"] == mission_id
+        and x["telemetry"]["mission_state"] == "paused"
+    ]
+
+
 def test_plan_dispatch_watch_pause_resume_complete(system):
     for mid in ("m1", "m2"):
         system.register(mid)
         system.start_agent(mid)
     live = system.live()
     try:
-        plan = field_and_plan(system, 30, 18)
+        # 20 x 12 m: every stage of a mission, pause and reversals included, in 450 s of the mower's time
+        plan = field_and_plan(system, 20, 12)
         predicted = 1.0 - plan["stats"]["predicted_missed_fraction"]
         system.wait_online("m1")
         system.wait_online("m2")
@@ -47,11 +64,14 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
 
         paused = system.ok("POST", f"/missions/{m['id']}/pause")
         assert paused["state"] == "paused"
-        p0 = system.mission(m["id"])["progress"]
         wait_for(
             lambda: abs(system.ok("GET", "/mowers/m1")["telemetry"]["speed_mps"]) < 0.01, 60, "standstill"
         )
-        assert system.mission(m["id"])["progress"] - p0 < 0.02
+        # it stops within 2 % of the mission from where it was told to (read from the mower's own telemetry,
+        # so however late a loaded machine brings the samples) and stays there while paused
+        wait_for(lambda: len(paused_progress(live, m["id"])) >= 10, 60, "telemetry while paused")
+        assert paused_progress(live, m["id"])[-1] - paused_progress(live, m["id"])[0] < 0.02
+        assert len(set(paused_progress(live, m["id"])[-5:])) == 1
 
         assert system.ok("POST", f"/missions/{m['id']}/resume")["state"] == "running"
         done = system.wait_state(m["id"], "completed", 300)
@@ -76,6 +96,7 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
         live.close()
 
 
+@ON_SQLITE
 def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     system.register("m1")
     system.register("m-offline")
@@ -97,6 +118,7 @@ def test_rejected_mission_and_offline_mower_get_clear_errors(system):
     assert r.status_code == 409 and "offline" in r.json()["detail"]
 
 
+@ON_SQLITE
 def test_boundary_recorded_by_driving_becomes_a_field(system):
     """As the paper collects its working area: record, drive the mower round by hand, stop, get a field."""
     import math
