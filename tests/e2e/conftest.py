@@ -26,6 +26,10 @@ ARTIFACTS = REPO / "test-artifacts" / "e2e"
 ADMIN_PASSWORD = os.environ.setdefault("E2E_ADMIN_PASSWORD", secrets.token_urlsafe(18))
 PASSWORD = "password-e2e-1"
 VIEWPORT = {"width": 1400, "height": 900}
+# How long a page may take to show what a test waits for: generous, because a loaded machine (CI, a shared
+# developer box) is slower, never wrong. A passing test waits only as long as the page takes.
+UI_TIMEOUT_MS = 30_000
+API_TIMEOUT_S = 60
 
 
 @dataclass
@@ -39,12 +43,13 @@ class Server:
 
     def api(self, method: str, path: str, username: str = "admin", **kw) -> httpx.Response:
         return httpx.request(
-            method, f"{self.base}/api/v1{path}", headers=self.headers(username), timeout=10, **kw
+            method, f"{self.base}/api/v1{path}", headers=self.headers(username), timeout=API_TIMEOUT_S, **kw
         )
 
 
 def _login(base: str, username: str, password: str) -> str:
-    r = httpx.post(f"{base}/api/v1/auth/token", data={"username": username, "password": password}, timeout=10)
+    form = {"username": username, "password": password}
+    r = httpx.post(f"{base}/api/v1/auth/token", data=form, timeout=API_TIMEOUT_S)
     r.raise_for_status()
     return r.json()["access_token"]
 
@@ -102,7 +107,9 @@ def pytest_collection_modifyitems(items) -> None:
 
 @pytest.fixture(scope="session")
 def browser():
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import expect, sync_playwright
+
+    expect.set_options(timeout=UI_TIMEOUT_MS)
 
     if not CHROMIUM.exists():
         pytest.fail(f"no Chromium at {CHROMIUM}: run `make browser`")
@@ -130,7 +137,7 @@ def watch() -> Watch:
 def page(browser, server, watch, request):
     context = browser.new_context(viewport=VIEWPORT, accept_downloads=True, base_url=server.base)
     pg = context.new_page()
-    pg.set_default_timeout(8000)
+    pg.set_default_timeout(UI_TIMEOUT_MS)
 
     def on_request(req) -> None:
         host = urlsplit(req.url).hostname

@@ -76,8 +76,8 @@ def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume
     expect(page.get_by_test_id("dispatch-mower")).to_have_value("sim-1")
     page.get_by_test_id("dispatch-submit").click()
     state = page.get_by_test_id("mission-state")
-    expect(state).to_have_text(re.compile("dispatched|running"), timeout=15000)
-    expect(state).to_have_text("running", timeout=15000)
+    expect(state).to_have_text(re.compile("dispatched|running"), timeout=60_000)
+    expect(state).to_have_text("running", timeout=60_000)
 
     # the mower drives the plan: its marker moves and the progress bar and mowed area grow
     marker = page.locator(".mf-mower[data-mower-id=sim-1]")
@@ -86,20 +86,20 @@ def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume
     wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) >= 2, 120, "progress in the browser")
     moved = marker.bounding_box()
     assert abs(moved["x"] - first["x"]) + abs(moved["y"] - first["y"]) > 10
-    expect(page.locator("path[fill='#22c55e']").first).to_be_visible(timeout=15000)  # mowed area drawn
+    expect(page.locator("path[fill='#22c55e']").first).to_be_visible(timeout=60_000)  # mowed area drawn
     ui.screenshot("real_mission_running.png")
 
     page.get_by_test_id("mission-pause").click()
-    expect(state).to_have_text("paused", timeout=10000)
+    expect(state).to_have_text("paused", timeout=60_000)
     paused_at = int(progress.get_attribute("aria-valuenow"))
     time.sleep(2.0)
     assert int(progress.get_attribute("aria-valuenow")) <= paused_at + 1
     page.get_by_test_id("mission-resume").click()
-    expect(state).to_have_text("running", timeout=10000)
+    expect(state).to_have_text("running", timeout=60_000)
     wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) > paused_at + 2, 60, "progress again")
 
     page.get_by_test_id("mission-abort").click()
-    expect(state).to_have_text("aborted", timeout=10000)
+    expect(state).to_have_text("aborted", timeout=60_000)
     mission = server.api("GET", "/missions").json()[0]
     assert mission["state"] == "aborted" and mission["covered_fraction"] > 0.01
     states = [t["to_state"] for t in server.api("GET", f"/missions/{mission['id']}").json()["transitions"]]

@@ -153,7 +153,8 @@ def test_a_drive_that_goes_silent_is_reported_offline(rig):
 
 def test_start_fails_clearly_when_a_drive_is_missing(channel):
     with DriveEmulator(channel, node_ids=range(1, 9)):
-        drives = CanDrives(f"virtual:{channel}", CONFIG, bringup_timeout_s=0.3)
+        # long enough for the eight present drives to boot on a loaded machine: only node 9 is named
+        drives = CanDrives(f"virtual:{channel}", CONFIG, bringup_timeout_s=3.0)
         with pytest.raises(MotorError, match=r"did not boot: blade_clutch \(node 9\)"):
             drives.start()
 
