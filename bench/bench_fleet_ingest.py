@@ -25,7 +25,6 @@ import json
 import multiprocessing
 import os
 import secrets
-import socket
 import subprocess
 import sys
 import tempfile
@@ -39,20 +38,12 @@ import websockets
 import zenoh
 from sqlalchemy import create_engine, make_url, text
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from protocol import keys  # noqa: E402
-from protocol.zenoh_config import session_config  # noqa: E402
+from backend.launch import any_free_port, start_backend
+from protocol import keys
+from protocol.zenoh_config import session_config
 
 BIN = Path(sys.executable).parent
 ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def fresh_database(url: str) -> tuple[str, Callable[[], None]]:
@@ -90,7 +81,6 @@ def thread_cpu_seconds(pid: int) -> dict[str, float]:
 
 GENERATOR = r"""
 import json, sys, time, uuid, zenoh
-sys.path.insert(0, sys.argv[5])
 from protocol.zenoh_config import session_config
 endpoint, n, hz, seconds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
 s = zenoh.open(session_config("client", connect=[endpoint]))
@@ -247,11 +237,8 @@ def main() -> int:
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
-    port, zport = free_port(), free_port()
-    endpoint = f"tcp/127.0.0.1:{zport}"
+    endpoint = f"tcp/127.0.0.1:{any_free_port()}"
     env = {
-        **os.environ,
-        "MOWFLEET_DATA_DIR": str(tmp),
         "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
         "MOWFLEET_ZENOH_LISTEN": endpoint,
         "MOWFLEET_SIM_MOWERS": "0",
@@ -261,20 +248,12 @@ def main() -> int:
     fresh = fresh_database(args.database) if args.database.startswith("postgresql") else None
     db_url = fresh[0] if fresh else (args.database or f"sqlite:///{tmp / 'mowfleet.db'}")
     env["MOWFLEET_DATABASE_URL"] = db_url
-    log = (tmp / "server.log").open("w")
-    server = subprocess.Popen(
-        [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
-    )
-    base = f"http://127.0.0.1:{port}"
+    server = start_backend(tmp, env)
+    base = server.base
     baseline: dict = {}
     api_out: dict = {}
     try:
-        for _ in range(300):
-            try:
-                if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
+        server.wait_healthy()
         token = httpx.post(
             f"{base}/api/v1/auth/token",
             data={"username": "admin", "password": ADMIN_PASSWORD},
@@ -304,7 +283,7 @@ def main() -> int:
         ws_out: dict = {}
         ws_thread = threading.Thread(
             target=lambda: asyncio.run(
-                ws_client(f"ws://127.0.0.1:{port}/api/v1/live?batch=1&token={token}", stop, ws_out)
+                ws_client(f"{base.replace('http', 'ws', 1)}/api/v1/live?batch=1&token={token}", stop, ws_out)
             ),
             daemon=True,
         )
@@ -328,7 +307,7 @@ def main() -> int:
                 "-c",
                 GENERATOR,
                 endpoint,
-                *map(str, (args.mowers, args.hz, args.seconds, ROOT)),
+                *map(str, (args.mowers, args.hz, args.seconds)),
             ],
             capture_output=True,
             text=True,
@@ -345,8 +324,7 @@ def main() -> int:
         sub_session.close()
         rows_back = stored_samples(db_url, generated["boot"])
     finally:
-        server.terminate()
-        server.wait(30)
+        server.stop(30)
         if fresh:
             fresh[1]()
 

@@ -40,10 +40,9 @@ from pathlib import Path
 import httpx
 from playwright.sync_api import sync_playwright
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from backend.launch import CHROMIUM, CHROMIUM_ARGS, DIST, any_free_port, serve_backend, ui_settings
 
-from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, free_port, running_backend  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 HOME_LON, HOME_LAT = 8.5400, 47.3700  # the simulated mower's parking place, south-west of the field
@@ -203,7 +202,7 @@ def main() -> int:
         raise SystemExit(f"no built UI in {args.ui}: run `make frontend`")
     SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
 
-    zenoh_endpoint = f"tcp/127.0.0.1:{free_port()}"
+    zenoh_endpoint = f"tcp/127.0.0.1:{any_free_port()}"
     extra = {
         "MOWFLEET_ZENOH_LISTEN": zenoh_endpoint,
         "MOWFLEET_SIM_MOWERS": "1",
@@ -213,9 +212,10 @@ def main() -> int:
     }
     with (
         tempfile.TemporaryDirectory() as data,
-        running_backend(Path(data), PASSWORD, extra_env=extra) as base,
+        serve_backend(Path(data), ui_settings(Path(data), PASSWORD) | extra) as backend,
         sync_playwright() as pw,
     ):
+        base = backend.base
         token = httpx.post(
             f"{base}/api/v1/auth/token", data={"username": "admin", "password": PASSWORD}
         ).json()["access_token"]

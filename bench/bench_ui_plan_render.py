@@ -28,10 +28,9 @@ from pathlib import Path
 import httpx
 from playwright.sync_api import sync_playwright
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from backend.launch import CHROMIUM, CHROMIUM_ARGS, DIST, serve_backend, ui_settings
 
-from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, running_backend  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 LAT0, LON0 = 46.0, 7.0
@@ -106,9 +105,10 @@ def main() -> int:
 
     with (
         tempfile.TemporaryDirectory() as data,
-        running_backend(Path(data), PASSWORD) as base,
+        serve_backend(Path(data), ui_settings(Path(data), PASSWORD)) as backend,
         sync_playwright() as pw,
     ):
+        base = backend.base
         token = httpx.post(
             f"{base}/api/v1/auth/token", data={"username": "admin", "password": PASSWORD}
         ).json()

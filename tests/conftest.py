@@ -3,15 +3,10 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
-import time
 import uuid
 from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
-import httpx
 import pytest
 from hypothesis import settings
 from sqlalchemy import create_engine, text
@@ -28,44 +23,6 @@ settings.load_profile("explore" if os.environ.get("HYPOTHESIS_PROFILE") in ("exp
 PG_ADMIN_URL = os.environ.get("MOWFLEET_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgresql").split(",") if b]
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared"
-
-
-@contextmanager
-def served(root: Path, database_url: str, **settings: str) -> Iterator[str]:
-    """`mowfleet serve` as a process on free ports, with MOWFLEET_* settings; yields its base URL.
-    Its output goes to root/server.log."""
-    port = free_port()
-    env = {
-        **os.environ,
-        "MOWFLEET_DATA_DIR": str(root),
-        "MOWFLEET_DATABASE_URL": database_url,
-        "MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}",
-        **{f"MOWFLEET_{k.upper()}": v for k, v in settings.items()},
-    }
-    log_path = root / "server.log"
-    with log_path.open("w") as log:
-        serve = [Path(sys.executable).parent / "mowfleet", "serve", "--port", str(port)]
-        proc = subprocess.Popen(serve, env=env, stdout=log, stderr=subprocess.STDOUT)
-        base = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        else:
-            proc.kill()
-            pytest.fail("server did not start:\n" + log_path.read_text())
-        try:
-            yield base
-        finally:
-            proc.terminate()
-            try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()  # a server that does not stop must not go on loading the machine
-                proc.wait(5)
 
 
 # Under pytest-xdist (`-n 2`, as pyproject.toml sets) the longest tests go out first, so that no worker is

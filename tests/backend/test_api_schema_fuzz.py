@@ -19,7 +19,8 @@ import schemathesis
 from schemathesis import GenerationMode
 from schemathesis.checks import not_a_server_error
 
-from tests.conftest import _pg_database, served
+from tests.conftest import _pg_database
+from tests.support.serve import serve_backend
 
 EXAMPLES = int(os.environ.get("MOWFLEET_FUZZ_EXAMPLES", "15"))
 PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
@@ -56,7 +57,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
         "argon2_time_cost": "1",
         "argon2_memory_kib": "1024",
     }
-    with served(root, next(db), **settings) as base:
+    with serve_backend(root, database_url=next(db), **settings) as base:
         srv = Server(base, root / "server.log")
         _seed(srv)
         yield srv

@@ -10,7 +10,8 @@ import httpx
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from tests.conftest import _empty_all_tables, served
+from tests.conftest import _empty_all_tables
+from tests.support.serve import serve_backend
 
 
 def test_a_revocation_on_one_process_closes_a_socket_on_the_other(tmp_path, database_url):
@@ -24,8 +25,8 @@ def test_a_revocation_on_one_process_closes_a_socket_on_the_other(tmp_path, data
     with ExitStack() as stack:
         (tmp_path / "a").mkdir()
         (tmp_path / "b").mkdir()
-        first = stack.enter_context(served(tmp_path / "a", database_url, **shared))
-        second = stack.enter_context(served(tmp_path / "b", database_url, **shared))
+        first = stack.enter_context(serve_backend(tmp_path / "a", database_url=database_url, **shared))
+        second = stack.enter_context(serve_backend(tmp_path / "b", database_url=database_url, **shared))
 
         def token(base: str, username: str, password: str) -> str:
             r = httpx.post(f"{base}/api/v1/auth/token", data={"username": username, "password": password})

@@ -9,14 +9,15 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.conftest import _empty_all_tables, served
+from tests.conftest import _empty_all_tables
+from tests.support.serve import serve_backend
 
 BIN = Path(sys.executable).parent
 
 
 @pytest.fixture
 def server(tmp_path, database_url):
-    with served(tmp_path, database_url, admin_password="", sim_mowers="0") as base:
+    with serve_backend(tmp_path, database_url=database_url, admin_password="", sim_mowers="0") as base:
         yield base, tmp_path / "server.log"
     _empty_all_tables(database_url)
 
@@ -59,7 +60,7 @@ def test_a_crowd_of_concurrent_requests_is_served(tmp_path, database_url):
     import asyncio
 
     password = secrets.token_urlsafe(18)
-    with served(tmp_path, database_url, admin_password=password, sim_mowers="0") as base:
+    with serve_backend(tmp_path, database_url=database_url, admin_password=password, sim_mowers="0") as base:
         token = httpx.post(
             f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}
         ).json()["access_token"]

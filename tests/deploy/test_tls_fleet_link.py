@@ -12,9 +12,9 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.conftest import served
 from tests.deploy.zenoh_router import credentials, first_run, open_router
 from tests.support.ports import free_port
+from tests.support.serve import serve_backend
 from tests.system.harness import wait_for
 
 BIN = Path(sys.executable).parent
@@ -55,7 +55,7 @@ def test_backend_and_mower_meet_through_the_tls_router(deployment, tmp_path):
     root = tmp_path / "backend"
     root.mkdir()
     with (
-        served(root, f"sqlite:///{root / 'm.db'}", **backend) as base,
+        serve_backend(root, database_url=f"sqlite:///{root / 'm.db'}", **backend) as base,
         (tmp_path / "agent.log").open("w") as log,
     ):
         agent = subprocess.Popen(

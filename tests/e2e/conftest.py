@@ -18,7 +18,7 @@ from urllib.parse import urlsplit
 import httpx
 import pytest
 
-from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, BackendFailed, running_backend
+from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, running_backend
 
 ARTIFACTS = REPO / "test-artifacts" / "e2e"
 # per run (`mowfleet serve` refuses committed passwords); kept in the environment because this module is
@@ -63,10 +63,7 @@ def one_sim_mower_server(data: Path, home: tuple[float, float], time_scale: int 
         "MOWFLEET_SIM_HOME": f"[{home[0]}, {home[1]}]",
     }
     with ExitStack() as stack:
-        try:
-            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
-        except BackendFailed as exc:
-            pytest.fail(str(exc))
+        base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
         srv = Server(base)
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         yield srv
@@ -79,10 +76,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
         pytest.fail("the UI is not built: run `make frontend` (npm ci && npm run build in frontend/)")
     data = tmp_path_factory.mktemp("e2e-server")
     with ExitStack() as stack:
-        try:
-            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
-        except BackendFailed as exc:
-            pytest.fail(str(exc))
+        base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
         srv = Server(base, log=data / "server.log")
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         for role in ("operator", "viewer"):

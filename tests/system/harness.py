@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 import secrets
 import signal
 import subprocess
@@ -18,6 +17,7 @@ from pathlib import Path
 import httpx
 import websockets
 
+from backend.launch import start_backend
 from tests.support.ports import free_port
 
 BIN = Path(sys.executable).parent
@@ -91,10 +91,7 @@ class System:
     # -- processes ---------------------------------------------------------------------------------------
     def start_backend(self, extra_env: dict[str, str] | None = None) -> None:
         self.extra_env = extra_env or getattr(self, "extra_env", None)
-        extra_env = self.extra_env
-        env = {
-            **os.environ,
-            "MOWFLEET_DATA_DIR": str(self.root / "backend"),
+        settings = {
             "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
             "MOWFLEET_ZENOH_LISTEN": self.endpoint,
             "MOWFLEET_SIM_MOWERS": "0",
@@ -103,17 +100,14 @@ class System:
             # default costs seconds of CPU at every start-up and login on a loaded machine
             "MOWFLEET_ARGON2_TIME_COST": "1",
             "MOWFLEET_ARGON2_MEMORY_KIB": "1024",
-            **(extra_env or {}),
+            **(self.extra_env or {}),
         }
         if self.database_url:
-            env["MOWFLEET_DATABASE_URL"] = self.database_url
-        log = (self.root / "backend.log").open("ab")
-        self.backend = subprocess.Popen(
-            [BIN / "mowfleet", "serve", "--port", str(self.port)],
-            env=env,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
+            settings["MOWFLEET_DATABASE_URL"] = self.database_url
+        # the same port at every start: the agents' links and the test's clients find it again
+        self.backend = start_backend(
+            self.root / "backend", settings, port=self.port, log_path=self.root / "backend.log"
+        ).process
         wait_for(
             lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200,
             120,  # start-up imports and migrates: slow on a loaded machine

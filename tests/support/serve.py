@@ -1,0 +1,47 @@
+"""`mowfleet serve` for a test, on ports of the test's own worker (:mod:`tests.support.ports`)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from backend.launch import BackendFailed, BackendProcess, start_backend
+from tests.support.ports import free_port
+
+
+def env_settings(**settings: str) -> dict[str, str]:
+    """MOWFLEET_* variables for settings named as in backend/config.py (database_url, sim_mowers, ...)."""
+    return {f"MOWFLEET_{name.upper()}": str(value) for name, value in settings.items()}
+
+
+def start(
+    root: Path, env: Mapping[str, str] | None = None, port: int | None = None, **settings: str
+) -> BackendProcess:
+    """The backend process with MOWFLEET_* ``env`` and ``settings``, started, not yet waited for; its
+    output is appended to root/server.log."""
+    zenoh = {"MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}"}
+    full = {**zenoh, **(env or {}), **env_settings(**settings)}
+    return start_backend(root, full, port=port or free_port())
+
+
+def wait_healthy(backend: BackendProcess, timeout_s: float = 120.0) -> None:
+    """Until /health answers (generous: start-up imports and migrates); the test fails with the log if not."""
+    try:
+        backend.wait_healthy(timeout_s)
+    except BackendFailed as exc:
+        pytest.fail(str(exc))
+
+
+@contextmanager
+def serve_backend(root: Path, env: Mapping[str, str] | None = None, **settings: str) -> Iterator[str]:
+    """`mowfleet serve` with MOWFLEET_* ``env`` and ``settings``, its output in root/server.log; yields its
+    base URL once it answers, and stops it afterwards."""
+    backend = start(root, env, **settings)
+    try:
+        wait_healthy(backend)
+        yield backend.base
+    finally:
+        backend.stop()
