@@ -5,33 +5,22 @@ Run: .venv/bin/python bench/bench_planner.py [WORD ...]   (only the rows whose n
 
 from __future__ import annotations
 
-import json
 import math
 import resource
 import sys
 import time
-from pathlib import Path
-
-from shapely.geometry import Point, Polygon, box
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from field_shapes import FAIRWAYS, LAWNS, REAL
+from shapely.geometry import Point, Polygon, box
 
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.metrics import check_constraints
+from backend.planning.sample_fields import paper_field
 
 W, R = 1.2, 2.77
-FIXTURE = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "paper_field.geojson"
-
-
 def paper() -> Polygon:
-    if FIXTURE.exists():
-        from shapely.geometry import shape
-
-        return shape(json.loads(FIXTURE.read_text())["geometry"])
-    return Polygon([(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)])
+    """The seed paper's field."""
+    return paper_field()
 
 
 def big_field() -> Polygon:

@@ -4,7 +4,7 @@ paper's own experiment.
 Prints two tables. All runs at 1.5 m/s, GNSS 5 Hz, 0.1 s latency, 1 cm white noise + 1 cm drift, 0.15 s
 steering lag, 40 deg/s, 30 deg; cross-track against the true cutter centre (0.8 m ahead of the rear axle):
 
-- field: the paper's polygon field (``fixtures/paper_field.geojson``, 13 500 m2) planned by
+- field: the paper's polygon field (``backend.planning.sample_fields.PAPER_FIELD``, 13 500 m2) planned by
   ``backend.planning.plan_field`` with W = 1.2 m, R = 2.77 m, pattern auto and round_trip (the paper's): swath
   ends with a cusp followed directly by a cutting S-shift, headland passes around the boundary. rms/p95/max
   over the cutting swaths and headland passes (1 s after each cusp left out), per direction (F, R); turn = the
@@ -29,33 +29,28 @@ of each plan only).
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from plan_fixtures import paper_experiment_plan, straight_plan
-from shapely.geometry import mapping, shape
+from shapely.geometry import mapping
 
 from backend.planning import PlanParams, plan_field
+from backend.planning.sample_fields import paper_field
 from onboard_agent.control.registry import make_controller
 from onboard_agent.control.zhou import ZhouController
 from onboard_agent.plan import load_field, load_plan
 from onboard_agent.safety import deck_outline
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.metrics import settling_distance
+from onboard_agent.sim.reference_plans import paper_experiment_plan, straight_plan
 from onboard_agent.sim.report import summarize
 from onboard_agent.sim.runner import SimConfig, simulate
 
 CUT_WIDTH = 1.2
 TURN_RADIUS = 2.77
-PAPER_FIELD = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "paper_field.geojson"
 PATTERNS = ("auto", "round_trip")
 MISMATCHES: list[tuple[str, tuple[SimFault, ...]]] = [
     ("matched (the controller's model)", ()),
@@ -89,17 +84,14 @@ def controller_for(entry: Entry):
     return make_controller(entry.controller)
 
 
-def field_path() -> Path:
-    for candidate in (PAPER_FIELD,):
-        if candidate.exists():
-            return candidate
-    raise SystemExit(f"paper field not found at {PAPER_FIELD}")
+def paper_feature() -> dict[str, Any]:
+    """The seed paper's field as a GeoJSON feature (local metres)."""
+    return {"type": "Feature", "properties": {"name": "paper"}, "geometry": mapping(paper_field())}
 
 
 def field_plan(pattern: str, quick: bool) -> dict[str, Any]:
     """The planner's plan of the paper field as plan GeoJSON (local metres, with the field)."""
-    doc = json.loads(field_path().read_text())
-    field = shape(doc.get("geometry", doc))
+    field = paper_field()
     plan = plan_field(
         field, PlanParams(cut_width_m=CUT_WIDTH, min_turn_radius_m=TURN_RADIUS, pattern=pattern)
     )
@@ -122,7 +114,7 @@ def field_run(entry: Entry, doc: dict[str, Any]) -> dict:
 
 def mismatch_run(faults: tuple[SimFault, ...], doc: dict[str, Any]) -> dict:
     plan = load_plan(doc, local=True)
-    field = load_field(json.loads(field_path().read_text()), None)  # the geofence: the whole field
+    field = load_field(paper_feature(), None)  # the geofence: the whole field
     cfg = SimConfig(seed=1, faults=faults, geofence_field=field)
     cfg.body_outline = deck_outline(cfg.cutter_offset, CUT_WIDTH)
     run = simulate(plan, make_controller("lqr"), cfg)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 import pytest
-from plan_fixtures import paper_experiment_plan
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, mapping
 
 from backend.planning import PlanParams, plan_field
@@ -16,6 +15,7 @@ from onboard_agent.radar.emulator import RadarEmulator
 from onboard_agent.safety import Reason, SafetyInputs, SafetySupervisor
 from onboard_agent.sim import nmea_emit
 from onboard_agent.sim.faults import SimFault
+from onboard_agent.sim.reference_plans import paper_experiment_plan
 from onboard_agent.sim.world import SimWorld
 from onboard_agent.vehicle import RealVehicle
 from protocol.geo import LocalFrame

@@ -3,10 +3,10 @@ import subprocess
 import sys
 
 import pytest
-from plan_fixtures import paper_experiment_plan, to_wgs84
 from shapely.geometry import LineString, Point, Polygon, mapping
 
 from onboard_agent.cli import main
+from onboard_agent.sim.reference_plans import paper_experiment_plan, to_wgs84
 
 KEYS = {
     "cross_track_rms_m",

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from plan_fixtures import straight_plan
 
 from onboard_agent.control.base import PathRef, VehicleState
 from onboard_agent.control.lqr import LqrDelayController
@@ -15,6 +14,7 @@ from onboard_agent.control.stanley import StanleyController
 from onboard_agent.control.zhou import ZhouController, reverse_angle, zhou_law
 from onboard_agent.plan import load_plan
 from onboard_agent.sim.metrics import settling_distance
+from onboard_agent.sim.reference_plans import straight_plan
 from onboard_agent.sim.runner import SimConfig, simulate
 
 LENGTH = 40.0

@@ -2,13 +2,13 @@ import math
 
 import numpy as np
 import pytest
-from plan_fixtures import straight_plan
 
 from onboard_agent.control.registry import make_controller
 from onboard_agent.gps.gate import FixGate
 from onboard_agent.gps.heading import HeadingSelector, true_heading_from_yaw, yaw_from_course
 from onboard_agent.plan import load_plan
 from onboard_agent.sim.gnss import GnssConfig, GnssEvent
+from onboard_agent.sim.reference_plans import straight_plan
 from onboard_agent.sim.runner import SimConfig, simulate
 
 

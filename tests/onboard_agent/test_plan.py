@@ -1,10 +1,10 @@
 import json
 
 import pytest
-from plan_fixtures import paper_experiment_plan, straight_plan, to_wgs84
 
 from onboard_agent.control.path import LegPath
 from onboard_agent.plan import FORWARD, REVERSE, PlanError, load_plan
+from onboard_agent.sim.reference_plans import paper_experiment_plan, straight_plan, to_wgs84
 
 
 def test_round_trip_plan_splits_into_legs_at_direction_changes():

@@ -10,11 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Point, Polygon
 
+from backend.planning.sample_fields import paper_field
 from onboard_agent.motors import SimulatedDrives
 from onboard_agent.safety import Action, PathError, Reason, SafetyConfig, SafetyInputs, SafetySupervisor
 
 PERIOD = 0.02
-FIELD = Polygon([(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)])  # the paper's field
+FIELD = paper_field()
 
 
 def healthy(now: float, **changes) -> SafetyInputs:

@@ -2,13 +2,13 @@ import math
 
 import numpy as np
 import pytest
-from plan_fixtures import paper_experiment_plan, s_shift
 
 from onboard_agent.control.follower import PathFollower
 from onboard_agent.control.registry import make_controller
 from onboard_agent.plan import load_plan
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.metrics import settling_distance
+from onboard_agent.sim.reference_plans import paper_experiment_plan, s_shift
 from onboard_agent.sim.runner import SimConfig, simulate
 from onboard_agent.sim.vehicle import VehicleSim
 

@@ -2,13 +2,12 @@
 
 import math
 
-from plan_fixtures import straight_plan, to_wgs84
-
 from onboard_agent.control.registry import make_controller
 from onboard_agent.control.stack import TrackingStack
 from onboard_agent.gps.heading import true_heading_from_yaw
 from onboard_agent.plan import load_plan
 from onboard_agent.sim import nmea_emit
+from onboard_agent.sim.reference_plans import straight_plan, to_wgs84
 
 
 def epoch(plan, x, y, yaw, quality=4):

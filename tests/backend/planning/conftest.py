@@ -1,21 +1,12 @@
-import json
-import sys
-from pathlib import Path
-
 import pytest
-from shapely.geometry import Polygon, shape
+from shapely.geometry import Polygon
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "bench"))
-
-FIXTURE = Path(__file__).resolve().parents[2] / "fixtures" / "paper_field.geojson"
-PAPER_COORDS = [(0, 0), (0, 50), (50, 100), (120, 50), (150, 0), (50, -50)]
+from backend.planning import sample_fields
 
 
 @pytest.fixture(scope="session")
 def paper_field() -> Polygon:
-    if FIXTURE.exists():
-        return shape(json.loads(FIXTURE.read_text())["geometry"])
-    return Polygon(PAPER_COORDS)
+    return sample_fields.paper_field()
 
 
 @pytest.fixture(scope="session")

@@ -1,12 +1,12 @@
 """The cleanup stage: what the plan leaves uncut is mowed when the mower can get there, and named when not."""
 
 import pytest
-from field_shapes import fairway_three_bunkers, lawn, lawn_obstacle
 from shapely.geometry import Point, Polygon
 
 from backend.planning import PlanParams, plan_field
 from backend.planning.cleanup import unmowed
 from backend.planning.metrics import check_constraints
+from backend.planning.sample_fields import fairway_three_bunkers, lawn, lawn_obstacle
 
 W, R = 1.2, 2.77
 

@@ -1,15 +1,13 @@
-"""Test fixture builder: round-trip straight-line plans (the seed paper's pattern) as plan GeoJSON.
+"""Reference plans for the simulated mower: round-trip straight-line plans (the seed paper's pattern) as plan
+GeoJSON.
 
-This is not the coverage planner; it only builds the plans that the tracking tests and the benchmark drive:
+This is not the coverage planner; it only builds the plans that the tracking benchmark and tests drive:
 parallel swaths along y, ``width`` apart, alternately driven forward and in reverse, joined by S-shaped
 lateral shifts of two arcs of radius ``turn_radius`` (>= the 2.77 m minimum turning radius) beyond the swath
 ends, with a cusp (stop and change of direction) after each shift. Curves are sampled every ``step`` metres.
 
 Each swath runs on straight for 1.5 m before its S-shift (a lead-out).
 
-- :func:`paper_field_plan`: the seed paper's field, polygon (0,0),(0,50),(50,100),(120,50),(150,0),(50,-50),
-  cut into 1.2 m strips; each swath spans its strip's extent in the field, so the cutter's full width reaches
-  the boundary.
 - :func:`paper_experiment_plan`: the paper's section VI experiment: start (-1, 0), lines 1.2 m apart along y
   at x = 0 .. 8.4 (eight lines, forward/backward alternately as in its Fig. 12), end (8.4, 0). The paper gives
   no line length; 30 m is used.
@@ -22,8 +20,6 @@ from typing import Any
 
 import numpy as np
 from shapely.geometry import Polygon, box, mapping
-
-PAPER_FIELD = [(0.0, 0.0), (0.0, 50.0), (50.0, 100.0), (120.0, 50.0), (150.0, 0.0), (50.0, -50.0)]
 
 
 def _line(y0: float, y1: float, x: float, step: float) -> np.ndarray:
@@ -103,20 +99,6 @@ def round_trip_plan(
 
 def collection(features: list[dict[str, Any]], field: Polygon, **extra: Any) -> dict[str, Any]:
     return {"type": "FeatureCollection", "features": features, "field": mapping(field), **extra}
-
-
-def paper_field_plan(width: float = 1.2, turn_radius: float = 3.2, step: float = 0.25) -> dict[str, Any]:
-    field = Polygon(PAPER_FIELD)
-    minx, _, maxx, _ = field.bounds
-    lines = []
-    n = round((maxx - minx) / width)
-    for k in range(n):
-        strip = field.intersection(box(minx + k * width, -1e4, minx + (k + 1) * width, 1e4))
-        if strip.is_empty:
-            continue
-        _, lo, _, hi = strip.bounds
-        lines.append((minx + (k + 0.5) * width, lo, hi))
-    return collection(round_trip_plan(lines, width, turn_radius, step), field)
 
 
 def paper_experiment_plan(
