@@ -140,11 +140,11 @@ API_PATHS = [
 ]
 
 
-async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
+async def api_clients(base: str, headers: dict, n: int, seconds: float, timeout_s: float) -> dict:
     """n clients, each sending one request after another (the operators' browsers and scripts)."""
     out: dict = {"latency_ms": [], "errors": 0, "requests": 0, "answered": 0, "error_kinds": {}}
     limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
-    async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10, limits=limits) as c:
+    async with httpx.AsyncClient(base_url=base, headers=headers, timeout=timeout_s, limits=limits) as c:
         end = time.monotonic() + seconds
 
         async def one(k: int) -> None:
@@ -174,9 +174,9 @@ async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
     return out
 
 
-def api_process(base: str, headers: dict, n: int, seconds: float, results) -> None:
+def api_process(base: str, headers: dict, n: int, seconds: float, timeout_s: float, results) -> None:
     """The REST clients in a process of their own, so the benchmark's other clients do not slow them."""
-    results.put(asyncio.run(api_clients(base, headers, n, seconds)) if n > 0 else {})
+    results.put(asyncio.run(api_clients(base, headers, n, seconds, timeout_s)) if n > 0 else {})
 
 
 def pct(values: list[float], q: float) -> float:
@@ -184,14 +184,14 @@ def pct(values: list[float], q: float) -> float:
     return v[min(len(v) - 1, int(q * len(v)))] if v else float("nan")
 
 
-def run_api_clients(ctx, base: str, headers: dict, n: int, seconds: float):
+def run_api_clients(ctx, base: str, headers: dict, n: int, seconds: float, timeout_s: float = 10.0):
     """Starts n REST clients in their own process; returns a function that waits for their results."""
     results = ctx.Queue()
-    proc = ctx.Process(target=api_process, args=(base, headers, n, seconds, results))
+    proc = ctx.Process(target=api_process, args=(base, headers, n, seconds, timeout_s, results))
     proc.start()
 
     def result() -> dict:
-        out = results.get(timeout=seconds + 300)
+        out = results.get(timeout=seconds + timeout_s + 300)
         proc.join(60)
         return out
 
@@ -233,6 +233,12 @@ def main() -> int:
     ap.add_argument(
         "--baseline-seconds", type=float, default=5.0, help="REST clients alone first, for this long"
     )
+    ap.add_argument(
+        "--api-timeout",
+        type=float,
+        default=10.0,
+        help="seconds a REST client waits for an answer before it counts the request as an error",
+    )
     ap.add_argument("--json", default="", help="also write the counts and latencies to this file")
     args = ap.parse_args()
 
@@ -265,7 +271,9 @@ def main() -> int:
         baseline_cpu = 0.0
         if args.api_clients and args.baseline_seconds > 0:  # the REST clients alone: what load costs
             c0 = cpu_seconds(server.pid)
-            baseline = run_api_clients(ctx, base, headers, args.api_clients, args.baseline_seconds)()
+            baseline = run_api_clients(
+                ctx, base, headers, args.api_clients, args.baseline_seconds, args.api_timeout
+            )()
             baseline_cpu = cpu_seconds(server.pid) - c0
 
         raw = {"n": 0, "first": None, "last": None}
@@ -293,7 +301,7 @@ def main() -> int:
 
         stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
         api_result = (
-            run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0)
+            run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0, args.api_timeout)
             if args.api_clients
             else dict
         )

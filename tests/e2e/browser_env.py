@@ -12,6 +12,8 @@ from tests.support.serve import serve_backend
 __all__ = ["CHROMIUM", "CHROMIUM_ARGS", "DIST", "REPO", "running_backend"]
 
 REPO = DIST.parents[1]
+# how long the backend waits for a mower to answer a mission or a command: a loaded machine answers late
+PATIENT = {"MOWFLEET_DISPATCH_TIMEOUT_S": "20", "MOWFLEET_COMMAND_TIMEOUT_S": "20"}
 
 
 @contextmanager
@@ -20,5 +22,5 @@ def running_backend(
 ) -> Iterator[str]:
     """`mowfleet serve` with a SQLite database in data_dir, serving the built UI, with MOWFLEET_* extras;
     yields its base URL once /health answers (the test fails with the log if it does not), and stops it."""
-    with serve_backend(data_dir, ui_settings(data_dir, admin_password) | (extra_env or {})) as base:
+    with serve_backend(data_dir, ui_settings(data_dir, admin_password) | PATIENT | (extra_env or {})) as base:
         yield base

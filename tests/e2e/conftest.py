@@ -99,8 +99,11 @@ def pytest_collection_modifyitems(items) -> None:
             item.add_marker(pytest.mark.e2e)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
+    """Chromium for one module's tests. Playwright's sync API keeps an event loop running on the main thread
+    while it is open, so it is closed after each module: tests that a worker runs after the browser tests
+    call asyncio.run() on that thread."""
     from playwright.sync_api import expect, sync_playwright
 
     expect.set_options(timeout=UI_TIMEOUT_MS)

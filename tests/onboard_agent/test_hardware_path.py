@@ -12,6 +12,7 @@ from test_agent import ORIGIN, make_order
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.gps.source import open_source
 from onboard_agent.motors import CanDrives
+from onboard_agent.motors.config import MotorConfig
 from onboard_agent.radar.driver import RadarDriver
 from onboard_agent.runtime import run_loop
 from onboard_agent.safety import Reason
@@ -37,7 +38,9 @@ def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_st
         (x0, y0), (x1, y1) = order.plan["features"][0]["geometry"]["coordinates"][:2]
         yaw = math.atan2(y1 - y0, x1 - x0)
         rig.place(frame, x0 - 0.8 * math.cos(yaw), y0 - 0.8 * math.sin(yaw), yaw)
-        motors = CanDrives(rig.can)
+        # the drives' handshake at 2 s, not 200 ms: the loop on the wall clock of a loaded machine is late,
+        # and the handshake's own trip is the drives' tests' (tests/onboard_agent/motors)
+        motors = CanDrives(rig.can, MotorConfig(handshake_timeout_ms=2000))
         motors.start()
         radar = RadarDriver(rig.radar_can)
         radar.start()

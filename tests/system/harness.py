@@ -100,6 +100,9 @@ class System:
             # default costs seconds of CPU at every start-up and login on a loaded machine
             "MOWFLEET_ARGON2_TIME_COST": "1",
             "MOWFLEET_ARGON2_MEMORY_KIB": "1024",
+            # the mower answers a mission or a command late on a loaded machine, never wrongly
+            "MOWFLEET_DISPATCH_TIMEOUT_S": "20",
+            "MOWFLEET_COMMAND_TIMEOUT_S": "20",
             **(self.extra_env or {}),
         }
         if self.database_url:

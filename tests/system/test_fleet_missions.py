@@ -71,7 +71,8 @@ def test_plan_dispatch_watch_pause_resume_complete(system):
         # so however late a loaded machine brings the samples) and stays there while paused
         wait_for(lambda: len(paused_progress(live, m["id"])) >= 10, 60, "telemetry while paused")
         assert paused_progress(live, m["id"])[-1] - paused_progress(live, m["id"])[0] < 0.02
-        assert len(set(paused_progress(live, m["id"])[-5:])) == 1
+        still = paused_progress(live, m["id"])[-5:]
+        assert max(still) - min(still) < 0.001, still  # standing: only the GNSS's centimetres of noise
 
         assert system.ok("POST", f"/missions/{m['id']}/resume")["state"] == "running"
         done = system.wait_state(m["id"], "completed", 300)

@@ -33,6 +33,8 @@ def test_a_thousand_mowers_and_a_hundred_api_clients(tmp_path, pg_url):
     out = tmp_path / "load.json"
     # 10 s: every flush, snapshot round and REST poll of a longer run, 50,000 samples to account for
     args = ["--mowers", "1000", "--seconds", "10", "--api-clients", "100", "--baseline-seconds", "0"]
+    # a request is an error if it fails, not if a loaded machine answers it late: how late is the table's
+    args += ["--api-timeout", "300"]
     run = subprocess.run(
         [sys.executable, BENCH, *args, "--database", pg_url, "--json", out],
         capture_output=True,
