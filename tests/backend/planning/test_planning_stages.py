@@ -150,3 +150,15 @@ def test_coverage_sweep_of_two_touching_strips():
     assert covered_area(segs, field, W) == pytest.approx(24.0, rel=1e-6)
     segs[1].cutting = False
     assert covered_area(segs, field, W) == pytest.approx(12.0, rel=1e-6)
+
+
+def test_the_paper_field_file_is_the_paper_field_the_planner_is_tested_on(paper_field):
+    """tests/fixtures/paper_field.geojson, the file users open, holds the same polygon as the code."""
+    import json
+    from pathlib import Path
+
+    from shapely.geometry import shape
+
+    doc = json.loads((Path(__file__).parents[2] / "fixtures" / "paper_field.geojson").read_text())
+    assert shape(doc["geometry"]).equals(paper_field)
+    assert paper_field.area == pytest.approx(doc["properties"]["area_m2"]) == 13_500.0
