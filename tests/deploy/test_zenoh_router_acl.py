@@ -13,6 +13,18 @@ from tests.deploy.zenoh_router import client_tls, credentials, first_run, open_r
 from tests.support.ports import free_port
 
 
+def sent_until_heard(send, heard: list, timeout_s: float = 60.0) -> None:
+    """Sends (``send()``: what must not arrive first, then what must) every 0.2 s until something arrives,
+    then waits half a second more for anything late: a subscription or queryable takes a while to reach
+    the router, longer on a loaded machine, and a fixed sleep before the first send can be too short."""
+    deadline = time.monotonic() + timeout_s
+    while not heard:
+        assert time.monotonic() < deadline, "nothing the router lets through arrived"
+        send()
+        time.sleep(0.2)
+    time.sleep(0.5)
+
+
 @pytest.fixture(scope="module")
 def secrets(tmp_path_factory):
     return first_run(tmp_path_factory.mktemp("deployment"))
@@ -58,12 +70,15 @@ def test_a_mower_is_known_by_its_certificate_as_well_as_its_password(router):
     heard: list[str] = []
     backend.declare_subscriber(keys.ALL_TELEMETRY, lambda s: heard.append(str(s.key_expr)))
     impostor = router("sim-2", cert="sim-1")
-    time.sleep(0.5)
-    impostor.put(keys.telemetry("sim-2"), b"impostor")
-    impostor.put(keys.telemetry("sim-1"), b"impostor")
-    router("sim-1").put(keys.telemetry("sim-1"), b"real")
-    time.sleep(0.5)
-    assert heard == [keys.telemetry("sim-1")]
+    real = router("sim-1")
+
+    def send() -> None:
+        impostor.put(keys.telemetry("sim-2"), b"impostor")
+        impostor.put(keys.telemetry("sim-1"), b"impostor")
+        real.put(keys.telemetry("sim-1"), b"real")
+
+    sent_until_heard(send, heard)
+    assert set(heard) == {keys.telemetry("sim-1")}
 
 
 def test_a_mower_publishing_as_another_is_not_heard(router):
@@ -73,12 +88,14 @@ def test_a_mower_publishing_as_another_is_not_heard(router):
         keys.ALL_TELEMETRY, lambda s: heard.append((str(s.key_expr), s.payload.to_bytes()))
     )
     m1 = router("sim-1")
-    time.sleep(0.5)
-    m1.put(keys.telemetry("sim-1"), b"mine")
-    m1.put(keys.telemetry("sim-2"), b"spoofed")
-    m1.put(keys.event("sim-2"), b"spoofed")
-    time.sleep(0.5)
-    assert heard == [(keys.telemetry("sim-1"), b"mine")]
+
+    def send() -> None:
+        m1.put(keys.telemetry("sim-2"), b"spoofed")
+        m1.put(keys.event("sim-2"), b"spoofed")
+        m1.put(keys.telemetry("sim-1"), b"mine")
+
+    sent_until_heard(send, heard)
+    assert set(heard) == {(keys.telemetry("sim-1"), b"mine")}
 
 
 def test_only_the_backend_sends_missions_and_commands(router):
@@ -93,13 +110,16 @@ def test_only_the_backend_sends_missions_and_commands(router):
         q.drop()
 
     m1.declare_queryable(keys.cmd("sim-1"), answer)
-    time.sleep(0.5)
+    answers: list[bytes] = []
+    # the backend's query is answered once the queryable has reached the router
+    def ask() -> None:
+        answers.extend(r.ok.payload.to_bytes() for r in backend.get(keys.cmd("sim-1"), timeout=2) if r.ok)
+
+    sent_until_heard(ask, answers)
+    assert answers == [b'{"accepted": true}']
+    asked.clear()
     assert [r.ok.payload.to_bytes() for r in m2.get(keys.cmd("sim-1"), timeout=2) if r.ok] == []
     assert asked == []
-    assert [r.ok.payload.to_bytes() for r in backend.get(keys.cmd("sim-1"), timeout=2) if r.ok] == [
-        b'{"accepted": true}'
-    ]
-    assert asked == [keys.cmd("sim-1")]
 
 
 def test_a_mower_cannot_listen_to_another_or_fake_the_server(router):
@@ -110,10 +130,12 @@ def test_a_mower_cannot_listen_to_another_or_fake_the_server(router):
     beats: list[bytes] = []
     m2.declare_subscriber(keys.SERVER_HEARTBEAT, lambda s: beats.append(s.payload.to_bytes()))
     backend = router("backend")
-    time.sleep(0.5)
-    m1.put(keys.telemetry("sim-1"), b"private")
-    m1.put(keys.SERVER_HEARTBEAT, b"fake")
-    backend.put(keys.SERVER_HEARTBEAT, b"real")
-    time.sleep(0.5)
+
+    def send() -> None:
+        m1.put(keys.telemetry("sim-1"), b"private")
+        m1.put(keys.SERVER_HEARTBEAT, b"fake")
+        backend.put(keys.SERVER_HEARTBEAT, b"real")
+
+    sent_until_heard(send, beats)
     assert heard == []
-    assert beats == [b"real"]
+    assert set(beats) == {b"real"}
