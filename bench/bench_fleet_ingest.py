@@ -28,7 +28,6 @@ import json
 import multiprocessing
 import os
 import secrets
-import socket
 import subprocess
 import sys
 import tempfile
@@ -42,20 +41,12 @@ import websockets
 import zenoh
 from sqlalchemy import create_engine, make_url, text
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from protocol import keys  # noqa: E402
-from protocol.zenoh_config import session_config  # noqa: E402
+from backend.launch import any_free_port, start_backend
+from protocol import keys
+from protocol.zenoh_config import session_config
 
 BIN = Path(sys.executable).parent
 ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def fresh_database(url: str) -> tuple[str, Callable[[], None]]:
@@ -93,7 +84,6 @@ def thread_cpu_seconds(pid: int) -> dict[str, float]:
 
 GENERATOR = r"""
 import json, sys, time, uuid, zenoh
-sys.path.insert(0, sys.argv[5])
 from protocol.zenoh_config import session_config
 endpoint, n, hz, seconds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
 s = zenoh.open(session_config("client", connect=[endpoint]))
@@ -153,11 +143,11 @@ API_PATHS = [
 ]
 
 
-async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
+async def api_clients(base: str, headers: dict, n: int, seconds: float, timeout_s: float) -> dict:
     """n clients, each sending one request after another (the operators' browsers and scripts)."""
     out: dict = {"latency_ms": [], "errors": 0, "requests": 0, "answered": 0, "error_kinds": {}}
     limits = httpx.Limits(max_connections=n, max_keepalive_connections=n)
-    async with httpx.AsyncClient(base_url=base, headers=headers, timeout=10, limits=limits) as c:
+    async with httpx.AsyncClient(base_url=base, headers=headers, timeout=timeout_s, limits=limits) as c:
         end = time.monotonic() + seconds
 
         async def one(k: int) -> None:
@@ -187,9 +177,9 @@ async def api_clients(base: str, headers: dict, n: int, seconds: float) -> dict:
     return out
 
 
-def api_process(base: str, headers: dict, n: int, seconds: float, results) -> None:
+def api_process(base: str, headers: dict, n: int, seconds: float, timeout_s: float, results) -> None:
     """The REST clients in a process of their own, so the benchmark's other clients do not slow them."""
-    results.put(asyncio.run(api_clients(base, headers, n, seconds)) if n > 0 else {})
+    results.put(asyncio.run(api_clients(base, headers, n, seconds, timeout_s)) if n > 0 else {})
 
 
 def pct(values: list[float], q: float) -> float:
@@ -197,14 +187,14 @@ def pct(values: list[float], q: float) -> float:
     return v[min(len(v) - 1, int(q * len(v)))] if v else float("nan")
 
 
-def run_api_clients(ctx, base: str, headers: dict, n: int, seconds: float):
+def run_api_clients(ctx, base: str, headers: dict, n: int, seconds: float, timeout_s: float = 10.0):
     """Starts n REST clients in their own process; returns a function that waits for their results."""
     results = ctx.Queue()
-    proc = ctx.Process(target=api_process, args=(base, headers, n, seconds, results))
+    proc = ctx.Process(target=api_process, args=(base, headers, n, seconds, timeout_s, results))
     proc.start()
 
     def result() -> dict:
-        out = results.get(timeout=seconds + 300)
+        out = results.get(timeout=seconds + timeout_s + 300)
         proc.join(60)
         return out
 
@@ -246,16 +236,19 @@ def main() -> int:
     ap.add_argument(
         "--baseline-seconds", type=float, default=5.0, help="REST clients alone first, for this long"
     )
+    ap.add_argument(
+        "--api-timeout",
+        type=float,
+        default=10.0,
+        help="seconds a REST client waits for an answer before it counts the request as an error",
+    )
     ap.add_argument("--json", default="", help="also write the counts and latencies to this file")
     args = ap.parse_args()
 
     load_before = os.getloadavg()[0]  # latency depends on what else runs on the machine; CPU time hardly
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
-    port, zport = free_port(), free_port()
-    endpoint = f"tcp/127.0.0.1:{zport}"
+    endpoint = f"tcp/127.0.0.1:{any_free_port()}"
     env = {
-        **os.environ,
-        "MOWFLEET_DATA_DIR": str(tmp),
         "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
         "MOWFLEET_ZENOH_LISTEN": endpoint,
         "MOWFLEET_SIM_MOWERS": "0",
@@ -265,20 +258,12 @@ def main() -> int:
     fresh = fresh_database(args.database) if args.database.startswith("postgresql") else None
     db_url = fresh[0] if fresh else (args.database or f"sqlite:///{tmp / 'mowfleet.db'}")
     env["MOWFLEET_DATABASE_URL"] = db_url
-    log = (tmp / "server.log").open("w")
-    server = subprocess.Popen(
-        [BIN / "mowfleet", "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
-    )
-    base = f"http://127.0.0.1:{port}"
+    server = start_backend(tmp, env)
+    base = server.base
     baseline: dict = {}
     api_out: dict = {}
     try:
-        for _ in range(300):
-            try:
-                if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
+        server.wait_healthy()
         token = httpx.post(
             f"{base}/api/v1/auth/token",
             data={"username": "admin", "password": ADMIN_PASSWORD},
@@ -290,7 +275,9 @@ def main() -> int:
         baseline_cpu = 0.0
         if args.api_clients and args.baseline_seconds > 0:  # the REST clients alone: what load costs
             c0 = cpu_seconds(server.pid)
-            baseline = run_api_clients(ctx, base, headers, args.api_clients, args.baseline_seconds)()
+            baseline = run_api_clients(
+                ctx, base, headers, args.api_clients, args.baseline_seconds, args.api_timeout
+            )()
             baseline_cpu = cpu_seconds(server.pid) - c0
 
         raw = {"n": 0, "first": None, "last": None}
@@ -308,7 +295,7 @@ def main() -> int:
         ws_out: dict = {}
         ws_thread = threading.Thread(
             target=lambda: asyncio.run(
-                ws_client(f"ws://127.0.0.1:{port}/api/v1/live?batch=1&token={token}", stop, ws_out)
+                ws_client(f"{base.replace('http', 'ws', 1)}/api/v1/live?batch=1&token={token}", stop, ws_out)
             ),
             daemon=True,
         )
@@ -318,7 +305,7 @@ def main() -> int:
 
         stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
         api_result = (
-            run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0)
+            run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0, args.api_timeout)
             if args.api_clients
             else dict
         )
@@ -332,7 +319,7 @@ def main() -> int:
                 "-c",
                 GENERATOR,
                 endpoint,
-                *map(str, (args.mowers, args.hz, args.seconds, ROOT)),
+                *map(str, (args.mowers, args.hz, args.seconds)),
             ],
             capture_output=True,
             text=True,
@@ -349,8 +336,7 @@ def main() -> int:
         sub_session.close()
         rows_back = stored_samples(db_url, generated["boot"])
     finally:
-        server.terminate()
-        server.wait(30)
+        server.stop(30)
         if fresh:
             fresh[1]()
 

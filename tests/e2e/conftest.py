@@ -18,7 +18,7 @@ from urllib.parse import urlsplit
 import httpx
 import pytest
 
-from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, BackendFailed, running_backend
+from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST, REPO, running_backend
 
 ARTIFACTS = REPO / "test-artifacts" / "e2e"
 # per run (`mowfleet serve` refuses committed passwords); kept in the environment because this module is
@@ -26,6 +26,10 @@ ARTIFACTS = REPO / "test-artifacts" / "e2e"
 ADMIN_PASSWORD = os.environ.setdefault("E2E_ADMIN_PASSWORD", secrets.token_urlsafe(18))
 PASSWORD = "password-e2e-1"
 VIEWPORT = {"width": 1400, "height": 900}
+# How long a page may take to show what a test waits for: generous, because a loaded machine (CI, a shared
+# developer box) is slower, never wrong. A passing test waits only as long as the page takes.
+UI_TIMEOUT_MS = 30_000
+API_TIMEOUT_S = 60
 
 
 @dataclass
@@ -38,7 +42,7 @@ class Server:
         return {"Authorization": f"Bearer {self.tokens[username]}"}
 
     def api(self, method: str, path: str, username: str = "admin", **kw) -> httpx.Response:
-        kw.setdefault("timeout", 10)
+        kw.setdefault("timeout", API_TIMEOUT_S)
         return httpx.request(method, f"{self.base}/api/v1{path}", headers=self.headers(username), **kw)
 
     def add_user(self, role: str) -> None:
@@ -49,7 +53,8 @@ class Server:
 
 
 def _login(base: str, username: str, password: str) -> str:
-    r = httpx.post(f"{base}/api/v1/auth/token", data={"username": username, "password": password}, timeout=10)
+    form = {"username": username, "password": password}
+    r = httpx.post(f"{base}/api/v1/auth/token", data=form, timeout=API_TIMEOUT_S)
     r.raise_for_status()
     return r.json()["access_token"]
 
@@ -67,10 +72,7 @@ def one_sim_mower_server(
         **(extra_env or {}),
     }
     with ExitStack() as stack:
-        try:
-            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
-        except BackendFailed as exc:
-            pytest.fail(str(exc))
+        base = stack.enter_context(running_backend(data, ADMIN_PASSWORD, extra_env=extra))
         srv = Server(base)
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         yield srv
@@ -83,10 +85,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
         pytest.fail("the UI is not built: run `make frontend` (npm ci && npm run build in frontend/)")
     data = tmp_path_factory.mktemp("e2e-server")
     with ExitStack() as stack:
-        try:
-            base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
-        except BackendFailed as exc:
-            pytest.fail(str(exc))
+        base = stack.enter_context(running_backend(data, ADMIN_PASSWORD))
         srv = Server(base, log=data / "server.log")
         srv.tokens["admin"] = _login(base, "admin", ADMIN_PASSWORD)
         for role in ("operator", "viewer"):
@@ -109,9 +108,14 @@ def pytest_collection_modifyitems(items) -> None:
             item.add_marker(pytest.mark.e2e)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
-    from playwright.sync_api import sync_playwright
+    """Chromium for one module's tests. Playwright's sync API keeps an event loop running on the main thread
+    while it is open, so it is closed after each module: tests that a worker runs after the browser tests
+    call asyncio.run() on that thread."""
+    from playwright.sync_api import expect, sync_playwright
+
+    expect.set_options(timeout=UI_TIMEOUT_MS)
 
     if not CHROMIUM.exists():
         pytest.fail(f"no Chromium at {CHROMIUM}: run `make browser`")
@@ -152,7 +156,7 @@ def phone_page(browser, server, watch, request):
 def _watched_page(browser, server, watch, request, **context_options):
     context = browser.new_context(accept_downloads=True, base_url=server.base, **context_options)
     pg = context.new_page()
-    pg.set_default_timeout(8000)
+    pg.set_default_timeout(UI_TIMEOUT_MS)
 
     def on_request(req) -> None:
         host = urlsplit(req.url).hostname

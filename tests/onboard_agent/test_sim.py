@@ -2,13 +2,13 @@ import math
 
 import numpy as np
 import pytest
-from plan_fixtures import paper_experiment_plan, s_shift
 
 from onboard_agent.control.follower import PathFollower
 from onboard_agent.control.registry import make_controller
 from onboard_agent.plan import load_plan
 from onboard_agent.sim.faults import SimFault
 from onboard_agent.sim.metrics import settling_distance
+from onboard_agent.sim.reference_plans import paper_experiment_plan, s_shift
 from onboard_agent.sim.runner import SimConfig, simulate
 from onboard_agent.sim.vehicle import VehicleSim
 
@@ -123,7 +123,7 @@ def test_a_steering_bias_that_drives_the_cutter_off_the_plan_halts_the_run():
 def test_tilt_compensation_takes_the_antennas_lean_on_a_slope_out_of_the_fixes():
     from dataclasses import replace
 
-    from plan_fixtures import straight_plan
+    from onboard_agent.sim.reference_plans import straight_plan
 
     from onboard_agent.sim.gnss import GnssConfig
     from onboard_agent.sim.report import summarize
