@@ -123,9 +123,8 @@ def test_a_steering_bias_that_drives_the_cutter_off_the_plan_halts_the_run():
 def test_tilt_compensation_takes_the_antennas_lean_on_a_slope_out_of_the_fixes():
     from dataclasses import replace
 
-    from onboard_agent.sim.reference_plans import straight_plan
-
     from onboard_agent.sim.gnss import GnssConfig
+    from onboard_agent.sim.reference_plans import straight_plan
     from onboard_agent.sim.report import summarize
 
     plan = load_plan(straight_plan(30.0), local=True)  # northwards, across a slope falling to the east
