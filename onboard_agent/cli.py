@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from onboard_agent.control.registry import CONTROLLERS, DEFAULT_CONTROLLER
+from onboard_agent.video.options import add_camera_arguments, camera_options
 
 
 def _positive(text: str) -> float:
@@ -153,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="halt",
         help="what to do when the backend is not heard for the link timeout",
     )
+    add_camera_arguments(run)
     rig = sub.add_parser(
         "rig",
         help="the hardware rig for a real agent: emulated drives and radars on a CAN hub (socketcand "
@@ -345,6 +347,10 @@ def run_main(args: argparse.Namespace) -> int:
     for name, ms in timing.items():
         if not 10 <= ms <= 60000:
             return _fail(f"--{name.replace('_', '-')} {ms}: expected 10 to 60000 ms")
+    try:
+        camera = camera_options(args)
+    except ValueError as exc:
+        return _fail(str(exc))
     state_dir = args.state_dir or Path("data") / "agent"
     faulthandler.enable()  # a crash in native code still leaves its Python stack in the log
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: all stacks to stderr
@@ -364,6 +370,7 @@ def run_main(args: argparse.Namespace) -> int:
             radar=args.radar,
             motors=MotorConfig(**timing),
             battery_pct=args.battery_pct,
+            camera=camera,
         )
     )
 

@@ -67,8 +67,12 @@ class AgentLink:
         clock: Callable[[], float] = time.time,
         extra: dict[str, Callable[[bytes], Reply]] | None = None,
         tls: TlsFiles | None = None,
+        on_open: list[Callable[[zenoh.Session], list]] | None = None,
     ) -> None:
         self.tls = tls
+        # more users of the session (the camera's streamer): each declares what it needs when the session
+        # opens and returns the declarations, undeclared when the link closes
+        self.on_open = on_open or []
         if not keys.valid_mower_id(mower_id):
             raise ValueError(f"invalid mower id {mower_id!r}")
         self.mower_id = mower_id
@@ -131,6 +135,8 @@ class AgentLink:
         }
         for leaf, fn in self.extra.items():
             handlers[f"{keys.PREFIX}/mower/{mid}/{leaf}"] = self._extra_handler(fn)
+        for hook in self.on_open:
+            decls += hook(session)
         for key, handler in handlers.items():
             q = session.declare_queryable(key)
             decls.append(q)

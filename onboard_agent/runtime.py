@@ -18,6 +18,8 @@ from pathlib import Path
 from onboard_agent.agent import AgentConfig, MowerAgent
 from onboard_agent.link import AgentLink
 from onboard_agent.motors.config import MotorConfig
+from onboard_agent.video.options import CameraOptions, build_streamer
+from onboard_agent.video.streamer import VideoStreamer
 from protocol.geo import LocalFrame
 from protocol.messages import Reply
 from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
@@ -42,9 +44,10 @@ class RunOptions:
     radar: str | None = None  # CAN channel of the ARS408 radars, or "none" for a mower without radar
     motors: MotorConfig | None = None  # the drives (default MotorConfig(): the machine's timings)
     battery_pct: float | None = None  # simulation: the battery's charge at start (default the model's)
+    camera: CameraOptions | None = None  # the camera (default: simulated with sim, else none)
 
 
-def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
+def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink, VideoStreamer]:
     config = AgentConfig(
         mower_id=opts.mower_id,
         state_dir=opts.state_dir,
@@ -90,10 +93,16 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink]:
         ),
         extra={"sim": lambda payload: sim_control(agent, payload)} if opts.sim else None,
     )
+    # the camera's pose is the newest telemetry sample's (the simulated camera draws it)
+    video = build_streamer(
+        opts.camera or CameraOptions(), opts.mower_id, opts.sim, lambda: link.ring[-1] if link.ring else None
+    )
+    link.extra["video/info"] = lambda _payload: video.info()
+    link.on_open.append(video.declare)
     agent.publish_telemetry = link.publish_telemetry
     agent.publish_event = link.publish_event
     agent.link_age = link.link_age
-    return agent, link
+    return agent, link, video
 
 
 def sim_control(agent: MowerAgent, payload: bytes) -> Reply:
@@ -137,7 +146,7 @@ def run_loop(agent: MowerAgent, stop: threading.Event, time_scale: float = 1.0) 
 
 def run(opts: RunOptions) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    agent, link = build(opts)
+    agent, link, video = build(opts)
     stop = threading.Event()
 
     def _stop(*_):
@@ -160,6 +169,7 @@ def run(opts: RunOptions) -> int:
             agent.motors.stop()
             agent._save()
         link.close()
+        video.close()
         agent.motors.close()
         agent.vehicle.close()
         if agent.radar is not None:

@@ -8,6 +8,10 @@
 - ``mowfleet/v1/mower/{id}/status``     queryable on the agent: its state, for reconciliation, and its
                                         vehicle profile (asked for whenever the mower comes online)
 - ``mowfleet/v1/mower/{id}/replay``     queryable on the agent: telemetry it kept, by sequence range
+- ``mowfleet/v1/mower/{id}/video/frame`` camera frames (protocol/video.py), published only while watched
+- ``mowfleet/v1/mower/{id}/video/info``  queryable on the agent: its camera, or why it has none
+- ``mowfleet/v1/mower/{id}/video/ack``   the backend's receive reports: the agent's frame rate follows them
+- ``mowfleet/v1/server/video-watch/{id}`` liveliness token held by the backend while someone watches
 - ``mowfleet/v1/server/alive``          liveliness token held by the backend
 - ``mowfleet/v1/server/heartbeat``      the backend's heartbeat (2 Hz): the agents' link-loss timer
 """
@@ -60,6 +64,24 @@ def status(mower_id: str) -> str:
 
 def replay(mower_id: str) -> str:
     return _mower(mower_id, "replay")
+
+
+def video_frame(mower_id: str) -> str:
+    return _mower(mower_id, "video/frame")
+
+
+def video_info(mower_id: str) -> str:
+    return _mower(mower_id, "video/info")
+
+
+def video_ack(mower_id: str) -> str:
+    return _mower(mower_id, "video/ack")
+
+
+def video_watch(mower_id: str) -> str:
+    """The backend holds this liveliness token while at least one person watches the mower's camera."""
+    _mower(mower_id, "")  # checks the id
+    return f"{PREFIX}/server/video-watch/{mower_id}"
 
 
 ALL_ALIVE = f"{PREFIX}/mower/*/alive"
