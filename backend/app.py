@@ -33,6 +33,7 @@ from backend.api.routes import (
     schedules,
     users,
     vehicle_profiles,
+    video,
 )
 from backend.api.routes import audit as audit_routes
 from backend.api.token_cache import TokenCache
@@ -158,7 +159,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     api = APIRouter(prefix=API_PREFIX)
     for module in (
         auth, users, audit_routes, fields, plans, vehicle_profiles, mowers, missions, schedules, alerts,
-        fleet, live,
+        fleet, live, video,
     ):
         api.include_router(module.router)
 

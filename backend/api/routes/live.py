@@ -14,12 +14,10 @@ import asyncio
 import contextlib
 import json
 
-from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
-from sqlalchemy.exc import SQLAlchemyError
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.deps import CurrentUser, token_claims, user_of
-from backend.api.live_auth import CLOSE_UNAUTHORIZED, accepted_protocol, close_when_ended, token_of
-from backend.auth import TokenClaims
+from backend.api.live_auth import accepted_protocol, close_when_ended
+from backend.api.socket_auth import authenticate
 from backend.fleet.hub import telemetry_message
 
 router = APIRouter(tags=["live"])
@@ -29,23 +27,9 @@ MAX_BATCH = 500
 @router.websocket("/live")
 async def live(ws: WebSocket) -> None:
     app = ws.app
-    token = token_of(ws)
-
-    def check() -> tuple[TokenClaims, CurrentUser]:
-        claims = token_claims(app.state.secret_key, token)
-        with app.state.session_factory() as db:
-            return claims, user_of(db, claims)
-
-    try:
-        claims, user = await asyncio.to_thread(check)  # off the event loop: the database may be slow or gone
-    except HTTPException as exc:
-        # accepted first, so that a browser sees the code (a refused handshake is only "1006")
-        await ws.accept(subprotocol=accepted_protocol(ws))
-        await ws.close(code=CLOSE_UNAUTHORIZED, reason=str(exc.detail)[:120])
+    if (who := await authenticate(ws)) is None:
         return
-    except SQLAlchemyError:
-        await ws.close(code=1013, reason="database unavailable; try again shortly")
-        return
+    claims, user = who
     fleet = getattr(app.state, "fleet", None)
     if fleet is None:
         await ws.close(code=1013, reason="the fleet link is not running")
