@@ -12,6 +12,7 @@ import { createMap, parseLatLon } from "./map/map-view";
 import { MissionLayer } from "./map/mission-layer";
 import { PlanLayer } from "./map/plan-layer";
 import { AlertsBanner, alertKey } from "./panels/alerts-panel";
+import { CameraPanel } from "./panels/camera-panel";
 import { ControlPanel, stopAllButton, stopChosenButton } from "./panels/control-panel";
 import { FieldsPanel } from "./panels/fields-panel";
 import { FleetPanel } from "./panels/fleet-panel";
@@ -81,6 +82,8 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const strip = new MowerStrip(ctx);
   // on a phone the tools, the selected mower's state and the alerts stack at the top of the map
   mapWrap.append(h("div", { class: "map-top" }, gotoForm(ctx), strip.element, alerts.element));
+  const camera = new CameraPanel(ctx, () => logout(false));
+  mapWrap.append(camera.element);
 
   const sections: Section[] = [
     { id: "fields", label: "Fields", element: fieldsPanel.element },

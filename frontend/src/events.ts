@@ -13,6 +13,7 @@ export interface AppEvents {
   "mission-changed": Mission;
   alert: Alert;
   "show-panel": string; // unfold a side bar panel and scroll it into view
+  "camera-open": string; // open the mower's camera over the map
 }
 
 type Handler<T> = (payload: T) => void;

@@ -120,6 +120,9 @@ export class AlertsBanner {
               : null,
           ),
           h("span", { class: "alert-time" }, formatClock(a.at)),
+          a.kind.startsWith("obstacle") && a.mower_id
+            ? h("button", { testid: "alert-camera", onclick: () => this.ctx.bus.emit("camera-open", a.mower_id as string) }, "Look")
+            : null,
           operator ? ack : null,
         );
       }),

@@ -132,6 +132,7 @@ class MowerRow {
   private readonly online = h("span", { class: "item-meta", testid: "mower-online" });
   private readonly chips = h("div", { class: "chips" });
   private readonly approveButton = h("button", { testid: "approve-mower" }, "Approve");
+  private readonly cameraButton = h("button", { class: "ghost", testid: "mower-camera", title: "see what the mower sees" }, "Camera");
   private onApprove: () => void = () => {};
   private signature = "";
 
@@ -143,12 +144,17 @@ class MowerRow {
       e.stopPropagation();
       this.onApprove();
     });
+    this.cameraButton.addEventListener("click", (e) => {
+      e.stopPropagation();
+      ctx.bus.emit("camera-open", id);
+    });
     this.element = h(
       "li",
       { class: "item mower", "data-mower-id": id, tabindex: 0, onclick: () => ctx.bus.emit("mower-focus", id) },
       h("div", { class: "mower-head" }, this.dot, this.name, this.online),
       this.chips,
       this.approveButton,
+      this.cameraButton,
     );
   }
 
