@@ -69,7 +69,7 @@ def zenoh_frames(system: System, mower_id: str) -> tuple[zenoh.Session, list[flo
     return session, arrivals
 
 
-def test_a_frame_arrives_recent_and_closing_the_last_viewer_stops_the_mower_publishing(sqlite_system):
+def test_video_frame_arrives_recent_and_closing_the_last_viewer_stops_the_mower_publishing(sqlite_system):
     system = sqlite_system
     start_mower(system, "cam1")
     session, published = zenoh_frames(system, "cam1")
@@ -99,7 +99,7 @@ def test_a_frame_arrives_recent_and_closing_the_last_viewer_stops_the_mower_publ
         session.close()
 
 
-def test_a_mower_without_camera_says_so(sqlite_system):
+def test_video_of_a_mower_without_camera_says_so(sqlite_system):
     system = sqlite_system
     start_mower(system, "blind1", "--camera", "none")
     viewer = VideoViewer(system, "blind1")
@@ -108,7 +108,7 @@ def test_a_mower_without_camera_says_so(sqlite_system):
     assert viewer.close_code == 1000 and not viewer.frames
 
 
-def test_a_revoked_viewer_token_ends_the_stream(system):
+def test_video_stream_ends_when_the_viewer_token_is_revoked(system):
     start_mower(system, "cam2")
     system.ok("POST", "/users", json={"username": "vera", "password": "viewer-pass-123", "role": "viewer"})
     token = httpx.post(

@@ -25,7 +25,7 @@ def server(tmp_path_factory):
         yield srv
 
 
-def test_a_viewer_opens_the_camera_and_sees_a_recent_frame(ui, page, server):
+def test_video_a_viewer_opens_the_camera_and_sees_a_recent_frame(ui, page, server):
     ui.login("viewer")
     row = page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]")
     opened = time.time()
@@ -45,7 +45,7 @@ def test_a_viewer_opens_the_camera_and_sees_a_recent_frame(ui, page, server):
     expect(panel).to_be_hidden()
 
 
-def test_a_mower_that_does_not_answer_shows_no_video(ui, page, server):
+def test_video_of_a_mower_that_does_not_answer_shows_no_video(ui, page, server):
     r = server.api("POST", "/mowers", json={"id": "ghost-1", "name": "Ghost"})
     assert r.status_code in (201, 409), r.text
     ui.login("viewer")

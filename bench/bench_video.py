@@ -1,0 +1,218 @@
+"""Video link benchmark: glass-to-glass latency, the backend's CPU per stream, and telemetry beside it.
+
+    .venv/bin/python bench/bench_video.py [--seconds 30] [--warmup 5] [--size 640x480] [--fps 10]
+
+Runs the real backend (`mowfleet serve`, temp SQLite, the built UI from frontend/dist) and three simulated
+mowers (`mower-agent run --sim`, real time) over Zenoh TCP on 127.0.0.1, and Debian's Chromium headless
+with two pages of the real UI logged in. Phases of --seconds each, alternated --rounds times:
+
+1. no stream: the camera panels closed; a WebSocket client of /api/v1/live records each telemetry
+   sample's latency (arrival minus the sample's time on the mower's clock, the same machine's) and the
+   backend's CPU time is read from /proc;
+2. two streams: each page shows the camera panel of one mower (the real relay); the page records, for
+   each frame drawn on its canvas, the capture time from the frame's header and the time drawImage
+   returned. Glass-to-glass = drawn - captured. Telemetry latency and backend CPU are measured again.
+
+Prints a table, then the same figures as one JSON object:
+glass-to-glass p50/p99/max (ms) and frames drawn, the backend's CPU (percent of
+one core, from its process time) with no stream and with two and the difference per stream, telemetry
+latency p50/p99 (ms) in both phases and the change of p50 and p99, and the load average (other processes
+share the cores: the figures move with it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import websockets
+from playwright.sync_api import sync_playwright
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST  # noqa: E402
+from tests.system.harness import ADMIN_PASSWORD, System  # noqa: E402
+
+MOWERS = ("bench-tel", "bench-cam1", "bench-cam2")  # every one sends telemetry; the last two are watched
+
+
+def pct(values: list[float], p: float) -> float:
+    if not values:
+        return float("nan")
+    s = sorted(values)
+    return s[min(len(s) - 1, round(p / 100 * (len(s) - 1)))]
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class TelemetryProbe:
+    """/api/v1/live on its own thread: (arrival - sample time) of every telemetry sample, in seconds."""
+
+    def __init__(self, url: str, token: str) -> None:
+        self.url, self.token = url, token
+        self.latencies: list[tuple[float, float]] = []  # (arrival, latency)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
+        self._thread.start()
+
+    async def _run(self) -> None:
+        protocols = ["mowfleet.v1", f"bearer.{self.token}"]
+        async with websockets.connect(self.url, subprotocols=protocols, max_size=None) as ws:
+            while not self._stop.is_set():
+                try:
+                    text = await asyncio.wait_for(ws.recv(), timeout=0.2)
+                except TimeoutError:
+                    continue
+                now = time.time()
+                msg = json.loads(text)
+                if msg.get("type") == "telemetry" and not msg["telemetry"].get("replayed"):
+                    self.latencies.append((now, now - msg["telemetry"]["t"]))
+
+    def window(self, start: float, end: float) -> list[float]:
+        return [lat for at, lat in list(self.latencies) if start <= at < end]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+
+def measure(system: System, probe: TelemetryProbe, seconds: float) -> tuple[float, float, list[float]]:
+    assert system.backend is not None
+    start, cpu0 = time.time(), cpu_seconds(system.backend.pid)
+    time.sleep(seconds)
+    end, cpu1 = time.time(), cpu_seconds(system.backend.pid)
+    return start, 100 * (cpu1 - cpu0) / (end - start), probe.window(start, end)
+
+
+def login_page(browser, base: str):
+    page = browser.new_page(base_url=base, viewport={"width": 1280, "height": 900})
+    page.goto("/")
+    page.get_by_test_id("login-user").fill("admin")
+    page.get_by_test_id("login-password").fill(ADMIN_PASSWORD)
+    page.get_by_test_id("login-submit").click()
+    page.get_by_test_id("role-badge").wait_for()
+    return page
+
+
+def open_camera(page, mower_id: str) -> None:
+    page.evaluate("() => { window.mowfleetVideoDrawn = []; }")
+    page.get_by_test_id("mower-list").locator(f"[data-mower-id={mower_id}]").get_by_test_id("mower-camera").click()
+    page.wait_for_function("() => (window.mowfleetVideoDrawn || []).length > 0", timeout=120_000)
+
+
+def close_camera(page) -> None:
+    page.get_by_test_id("camera-close").click()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--warmup", type=float, default=5.0)
+    ap.add_argument("--size", default="640x480")
+    ap.add_argument("--fps", type=float, default=10.0)
+    ap.add_argument("--rounds", type=int, default=2, help="no-stream / two-stream phases, alternated")
+    args = ap.parse_args()
+    if not (DIST / "index.html").exists():
+        print("the UI is not built: run `make frontend`", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="bench-video-") as tmp:
+        system = System(Path(tmp), time_scale=1.0)
+        try:
+            system.start_backend({"MOWFLEET_STATIC_DIR": str(DIST)})
+            for m in MOWERS:
+                system.register(m)
+                system.start_agent(m, "--camera-size", args.size, "--camera-fps", f"{args.fps:g}")
+            for m in MOWERS:
+                system.wait_online(m, 120)
+            probe = TelemetryProbe(system.base.replace("http", "ws") + "/api/v1/live", system.token)
+            cpu_idle = cpu_streams = 0.0
+            tel_idle: list[float] = []
+            tel_streams: list[float] = []
+            g2g: list[float] = []
+            with sync_playwright() as pw:
+                browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+                # the same pages in both phases (logged in, the map and fleet drawn): only the cameras differ
+                pages = [login_page(browser, system.base) for _ in MOWERS[1:]]
+                for _ in range(args.rounds):
+                    time.sleep(args.warmup)
+                    _, cpu, tel = measure(system, probe, args.seconds)
+                    cpu_idle += cpu / args.rounds
+                    tel_idle += tel
+                    for page, m in zip(pages, MOWERS[1:], strict=True):
+                        open_camera(page, m)
+                    time.sleep(args.warmup)
+                    start1, cpu, tel = measure(system, probe, args.seconds)
+                    cpu_streams += cpu / args.rounds
+                    tel_streams += tel
+                    for page in pages:
+                        drawn = page.evaluate("() => window.mowfleetVideoDrawn")
+                        g2g += [1000 * (d["drawn"] - d["captured"]) for d in drawn if start1 <= d["drawn"]]
+                        close_camera(page)
+                browser.close()
+            probe.close()
+        finally:
+            system.stop()
+    t0 = [1000 * v for v in tel_idle]
+    t2 = [1000 * v for v in tel_streams]
+    out = {
+        "size": args.size,
+        "fps": args.fps,
+        "seconds": args.seconds,
+        "rounds": args.rounds,
+        "glass_to_glass_ms": {
+            "p50": round(pct(g2g, 50), 1),
+            "p99": round(pct(g2g, 99), 1),
+            "max": round(max(g2g, default=float("nan")), 1),
+            "frames_drawn": len(g2g),
+            "fps_per_stream": round(len(g2g) / 2 / args.seconds / args.rounds, 2),
+        },
+        "backend_cpu_pct_of_one_core": {
+            "no_stream": round(cpu_idle, 1),
+            "two_streams": round(cpu_streams, 1),
+            "per_stream": round((cpu_streams - cpu_idle) / 2, 1),
+        },
+        "telemetry_latency_ms": {
+            "no_stream": {"p50": round(pct(t0, 50), 1), "p99": round(pct(t0, 99), 1), "samples": len(t0)},
+            "two_streams": {"p50": round(pct(t2, 50), 1), "p99": round(pct(t2, 99), 1), "samples": len(t2)},
+            "p50_change_pct": round(100 * (pct(t2, 50) / pct(t0, 50) - 1), 1) if t0 and t2 else None,
+            "p99_change_pct": round(100 * (pct(t2, 99) / pct(t0, 99) - 1), 1) if t0 and t2 else None,
+        },
+        "mean_telemetry_latency_ms": {
+            "no_stream": round(statistics.fmean(t0), 1) if t0 else None,
+            "two_streams": round(statistics.fmean(t2), 1) if t2 else None,
+        },
+        "loadavg": os.getloadavg(),
+    }
+    g, c, t = out["glass_to_glass_ms"], out["backend_cpu_pct_of_one_core"], out["telemetry_latency_ms"]
+    t0p, t2p = t["no_stream"], t["two_streams"]
+    rows = [
+        ("glass-to-glass latency p50 / p99 (ms)", f"{g['p50']} / {g['p99']}  (target p99 <= 300)"),
+        ("frames drawn (per stream fps)", f"{g['frames_drawn']} ({g['fps_per_stream']})"),
+        ("backend CPU, no stream / two streams (% of a core)", f"{c['no_stream']} / {c['two_streams']}"),
+        ("backend CPU per stream (% of a core)", f"{c['per_stream']}"),
+        ("telemetry latency p50 / p99, no stream (ms)", f"{t0p['p50']} / {t0p['p99']}"),
+        ("telemetry latency p50 / p99, two streams (ms)", f"{t2p['p50']} / {t2p['p99']}"),
+        ("telemetry latency change p50 / p99 (%)", f"{t['p50_change_pct']} / {t['p99_change_pct']}  (<= 10)"),
+        ("load average", " ".join(f"{v:.2f}" for v in out["loadavg"])),
+    ]
+    width = max(len(r[0]) for r in rows)
+    for name, value in rows:
+        print(f"{name:<{width}}  {value}")
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
