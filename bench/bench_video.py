@@ -23,17 +23,14 @@ share the cores: the figures move with it).
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import os
 import statistics
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
-import websockets
 from playwright.sync_api import sync_playwright
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,6 +38,7 @@ sys.path.insert(0, str(ROOT))
 
 from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST  # noqa: E402
 from tests.system.harness import ADMIN_PASSWORD, System  # noqa: E402
+from tests.system.socket_thread import SocketThread  # noqa: E402
 
 MOWERS = ("bench-tel", "bench-cam1", "bench-cam2")  # every one sends telemetry; the last two are watched
 
@@ -57,35 +55,21 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-class TelemetryProbe:
+class TelemetryProbe(SocketThread):
     """/api/v1/live on its own thread: (arrival - sample time) of every telemetry sample, in seconds."""
 
     def __init__(self, url: str, token: str) -> None:
-        self.url, self.token = url, token
         self.latencies: list[tuple[float, float]] = []  # (arrival, latency)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
-        self._thread.start()
+        super().__init__(url, token)
 
-    async def _run(self) -> None:
-        protocols = ["mowfleet.v1", f"bearer.{self.token}"]
-        async with websockets.connect(self.url, subprotocols=protocols, max_size=None) as ws:
-            while not self._stop.is_set():
-                try:
-                    text = await asyncio.wait_for(ws.recv(), timeout=0.2)
-                except TimeoutError:
-                    continue
-                now = time.time()
-                msg = json.loads(text)
-                if msg.get("type") == "telemetry" and not msg["telemetry"].get("replayed"):
-                    self.latencies.append((now, now - msg["telemetry"]["t"]))
+    def on_message(self, msg: str | bytes) -> None:
+        now = time.time()
+        data = json.loads(msg)
+        if data.get("type") == "telemetry" and not data["telemetry"].get("replayed"):
+            self.latencies.append((now, now - data["telemetry"]["t"]))
 
     def window(self, start: float, end: float) -> list[float]:
         return [lat for at, lat in list(self.latencies) if start <= at < end]
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(5)
 
 
 def measure(system: System, probe: TelemetryProbe, seconds: float) -> tuple[float, float, list[float]]:

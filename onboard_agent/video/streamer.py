@@ -3,7 +3,8 @@
 - On demand only: the backend holds the liveliness token ``mowfleet/v1/server/video-watch/{id}`` while at
   least one person has the mower's camera open; the streamer takes pictures only while it sees the token
   (and stops when it goes, also when the backend dies or the link drops).
-- Its own thread: capture and JPEG encoding never run on the control loop or the link's threads.
+- Its own thread, at nice 10: capture and JPEG encoding never run on the control loop or the link's
+  threads, and get the CPU only after them.
 - Below telemetry: the publisher has Zenoh priority DATA_LOW (telemetry and events have DATA) and
   CongestionControl.DROP, so a full queue drops a frame rather than blocking or delaying anything.
 - Newest wins: each frame is taken when it is due and sent at once (express); none waits in a queue of
@@ -14,7 +15,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -31,6 +34,7 @@ log = logging.getLogger("mower.video")
 
 REPORT_SILENCE_S = 2.0  # no receive report for this long while streaming: back off as if congested
 MAX_LAG_S = 1.0  # the backend's newest frame is this far behind what we sent: back off
+VIDEO_NICE = 10  # the streaming thread's nice value
 
 
 class VideoStreamer:
@@ -107,6 +111,10 @@ class VideoStreamer:
 
     # -- the streaming thread ----------------------------------------------------------------------------
     def _run(self) -> None:
+        # below the control loop and the link for the kernel too: capture and encoding take CPU only
+        # when nothing more urgent wants it (Linux gives each thread its own nice value)
+        with contextlib.suppress(OSError, AttributeError):
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), VIDEO_NICE)
         while not self._stop.is_set():
             if not self.watched.wait(0.5):
                 continue

@@ -3,56 +3,34 @@ TCP on 127.0.0.1, and WebSocket viewers of /api/v1/mowers/{id}/video."""
 
 from __future__ import annotations
 
-import asyncio
 import json
-import threading
 import time
 
 import httpx
-import websockets
 import zenoh
 
 from protocol import keys
 from protocol.video import unpack_header
 from protocol.zenoh_config import session_config
 from tests.system.harness import System, wait_for
+from tests.system.socket_thread import SocketThread
 
 
-class VideoViewer:
+class VideoViewer(SocketThread):
     """A viewer of a mower's camera on its own thread: keeps the text messages, the frames' headers with
     their arrival times, and the close code."""
 
     def __init__(self, system: System, mower_id: str, token: str | None = None) -> None:
-        base = system.base.replace("http", "ws")
-        self.url = f"{base}/api/v1/mowers/{mower_id}/video"
-        self.token = token or system.token
         self.texts: list[dict] = []
         self.frames: list[tuple[float, object]] = []  # (arrival, header)
-        self.close_code: int | None = None
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
-        self._thread.start()
+        base = system.base.replace("http", "ws")
+        super().__init__(f"{base}/api/v1/mowers/{mower_id}/video", token or system.token)
 
-    async def _run(self) -> None:
-        protocols = ["mowfleet.v1", f"bearer.{self.token}"]
-        async with websockets.connect(self.url, subprotocols=protocols, max_size=None) as ws:
-            try:
-                while not self._stop.is_set():
-                    try:
-                        msg = await asyncio.wait_for(ws.recv(), timeout=0.2)
-                    except TimeoutError:
-                        continue
-                    if isinstance(msg, bytes):
-                        self.frames.append((time.time(), unpack_header(msg)))
-                    else:
-                        self.texts.append(json.loads(msg))
-            except websockets.ConnectionClosed:
-                pass
-            self.close_code = ws.close_code
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(10)
+    def on_message(self, msg: str | bytes) -> None:
+        if isinstance(msg, bytes):
+            self.frames.append((time.time(), unpack_header(msg)))
+        else:
+            self.texts.append(json.loads(msg))
 
 
 def start_mower(system: System, mower_id: str, *args: str) -> None:

@@ -1,0 +1,39 @@
+"""A WebSocket client of the backend on its own thread (the token in the subprotocol header, as the UI
+sends it): subclasses handle each message; the close code is kept."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+
+import websockets
+
+
+class SocketThread:
+    def __init__(self, url: str, token: str) -> None:
+        self.url, self.token = url, token
+        self.close_code: int | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
+        self._thread.start()
+
+    def on_message(self, msg: str | bytes) -> None:
+        raise NotImplementedError
+
+    async def _run(self) -> None:
+        protocols = ["mowfleet.v1", f"bearer.{self.token}"]
+        async with websockets.connect(self.url, subprotocols=protocols, max_size=None) as ws:
+            try:
+                while not self._stop.is_set():
+                    try:
+                        msg = await asyncio.wait_for(ws.recv(), timeout=0.2)
+                    except TimeoutError:
+                        continue
+                    self.on_message(msg)
+            except websockets.ConnectionClosed:
+                pass
+            self.close_code = ws.close_code
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(10)
