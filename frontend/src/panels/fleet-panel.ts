@@ -132,7 +132,7 @@ class MowerRow {
   private readonly online = h("span", { class: "item-meta", testid: "mower-online" });
   private readonly chips = h("div", { class: "chips" });
   private readonly approveButton = h("button", { testid: "approve-mower" }, "Approve");
-  private readonly cameraButton = h("button", { class: "ghost", testid: "mower-camera", title: "see what the mower sees" }, "Camera");
+  private readonly cameraButton = h("button", { testid: "mower-camera", title: "see what the mower sees" }, "Camera");
   private onApprove: () => void = () => {};
   private signature = "";
 
