@@ -92,7 +92,9 @@ def login_page(browser, base: str):
 
 def open_camera(page, mower_id: str) -> None:
     page.evaluate("() => { window.mowfleetVideoDrawn = []; }")
-    page.get_by_test_id("mower-list").locator(f"[data-mower-id={mower_id}]").get_by_test_id("mower-camera").click()
+    row = page.get_by_test_id("mower-list").locator(f"[data-mower-id={mower_id}]")
+    row.click()  # selects it: the camera is the selected mower's
+    row.get_by_test_id("mower-camera").click()
     page.wait_for_function("() => (window.mowfleetVideoDrawn || []).length > 0", timeout=120_000)
 
 

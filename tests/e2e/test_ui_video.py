@@ -28,6 +28,7 @@ def server(tmp_path_factory):
 def test_video_a_viewer_opens_the_camera_and_sees_a_recent_frame(ui, page, server):
     ui.login("viewer")
     row = page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]")
+    row.click()  # selects it: the camera is the selected mower's
     opened = time.time()
     row.get_by_test_id("mower-camera").click()
     panel = page.get_by_test_id("camera-panel")
@@ -49,7 +50,9 @@ def test_video_of_a_mower_that_does_not_answer_shows_no_video(ui, page, server):
     r = server.api("POST", "/mowers", json={"id": "ghost-1", "name": "Ghost"})
     assert r.status_code in (201, 409), r.text
     ui.login("viewer")
-    page.get_by_test_id("mower-list").locator("[data-mower-id=ghost-1]").get_by_test_id("mower-camera").click()
+    row = page.get_by_test_id("mower-list").locator("[data-mower-id=ghost-1]")
+    row.click()
+    row.get_by_test_id("mower-camera").click()
     no_video = page.get_by_test_id("camera-no-video")
     expect(no_video).to_be_visible(timeout=30_000)
     expect(no_video).to_contain_text("no video")

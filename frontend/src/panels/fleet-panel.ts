@@ -132,7 +132,7 @@ class MowerRow {
   private readonly online = h("span", { class: "item-meta", testid: "mower-online" });
   private readonly chips = h("div", { class: "chips" });
   private readonly approveButton = h("button", { testid: "approve-mower" }, "Approve");
-  private readonly cameraButton = h("button", { testid: "mower-camera", title: "see what the mower sees" }, "Camera");
+  private readonly cameraButton = h("button", { testid: "mower-camera", title: "see what the mower sees", hidden: true }, "Camera");
   private onApprove: () => void = () => {};
   private signature = "";
 
@@ -162,6 +162,7 @@ class MowerRow {
   update(m: Mower, focused: boolean, onApprove: () => void): void {
     this.onApprove = onApprove;
     this.element.classList.toggle("selected", focused);
+    if (this.cameraButton.hidden === focused) this.cameraButton.hidden = !focused; // the selected mower's camera
     this.dot.classList.toggle("on", m.online);
     this.dot.classList.toggle("off", !m.online);
     setText(this.name, m.name);
