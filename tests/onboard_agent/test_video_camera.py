@@ -14,7 +14,7 @@ from protocol.messages import Telemetry
 from protocol.video import FrameHeader, pack_frame, unpack_header
 
 
-def test_a_simulated_frame_is_a_jpeg_of_the_asked_size_and_carries_its_capture_time():
+def test_video_a_simulated_frame_is_a_jpeg_of_the_asked_size_and_carries_its_capture_time():
     tel = Telemetry(mower_id="m1", boot="b", seq=1, t=0.0, lon=8.54, lat=47.37, heading_deg=90)
     cam = SimCamera("m1", lambda: tel, 640, 480, clock=lambda: 1_800_000_000.25)
     cap = cam.capture(quality=70)
@@ -26,14 +26,14 @@ def test_a_simulated_frame_is_a_jpeg_of_the_asked_size_and_carries_its_capture_t
     assert frame[24:] == cap.jpeg
 
 
-def test_something_else_is_not_taken_for_a_frame():
+def test_video_something_else_is_not_taken_for_a_frame():
     with pytest.raises(ValueError, match="not a video frame"):
         unpack_header(b"X" * 40)
     with pytest.raises(ValueError, match="bytes"):
         unpack_header(b"MFV1")
 
 
-def test_rate_and_quality_drop_when_frames_go_missing_and_climb_back_when_all_arrive():
+def test_video_rate_and_quality_drop_when_frames_go_missing_and_climb_back_when_all_arrive():
     r = AdaptiveRate(max_fps=10, max_quality=75)
     r.report(sent=10, received=4)
     assert r.fps == 5 and r.quality == 60 and r.congested()
@@ -46,6 +46,6 @@ def test_rate_and_quality_drop_when_frames_go_missing_and_climb_back_when_all_ar
 
 
 @pytest.mark.parametrize("text", ["640", "axb", "8x8", "640x480x3"])
-def test_a_bad_camera_size_says_what_is_wrong(text):
+def test_video_a_bad_camera_size_says_what_is_wrong(text):
     with pytest.raises(ValueError, match="camera size"):
         parse_size(text)
