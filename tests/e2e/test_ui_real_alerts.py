@@ -11,7 +11,7 @@ import sys
 import pytest
 from playwright.sync_api import expect
 
-from tests.e2e.browser_env import free_port
+from tests.support.ports import free_port
 from tests.e2e.conftest import one_sim_mower_server
 from tests.e2e.minutes import DAYS, this_minute_utc
 from tests.system.harness import wait_for

@@ -76,14 +76,18 @@ export class Sidebar {
     const end = (e: PointerEvent): void => {
       if (!start || e.pointerId !== start.id) return;
       const height = this.element.getBoundingClientRect().height;
+      const startHeight = start.height;
       start = null;
       this.element.classList.remove("dragging");
       if (moved < TAP_PX) {
         this.setSheet(this.element.dataset.sheet === "peek" ? "half" : "peek");
         return;
       }
-      const h = window.innerHeight;
-      this.setSheet(height < h * 0.3 ? "peek" : height < h * 0.72 ? "half" : "full");
+      // it settles the way the finger went: pulled up past the middle it opens fully, pulled down below it
+      // it lowers to the peek, and half way in between
+      const f = height / window.innerHeight;
+      if (height >= startHeight) this.setSheet(f > 0.6 ? "full" : f > 0.25 ? "half" : "peek");
+      else this.setSheet(f < 0.4 ? "peek" : f < 0.8 ? "half" : "full");
     };
     this.handle.addEventListener("pointerup", end);
     this.handle.addEventListener("pointercancel", end);
