@@ -66,6 +66,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TypeAlias
 
 import shapely
 from shapely import affinity, prepared
@@ -73,6 +74,9 @@ from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from onboard_agent.watchdog import Watchdog
+
+_Prepared: TypeAlias = "prepared.PreparedGeometry[BaseGeometry]"
+"""A prepared shape; generic only in shapely's stubs, so the alias is a string."""
 
 RTK_FIXED = 4
 """NMEA GGA fix quality of an RTK fixed solution (centimetre level)."""
@@ -339,8 +343,8 @@ class SafetySupervisor:
     _radar_watch: Watchdog | None = field(default=None, init=False, repr=False)
     _estop_requested: str | None = field(default=None, init=False, repr=False)
     _reported: frozenset[Reason] = field(default=frozenset(), init=False, repr=False)
-    _allowed_area: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
-    _outer: prepared.PreparedGeometry | None = field(default=None, init=False, repr=False)
+    _allowed_area: _Prepared | None = field(default=None, init=False, repr=False)
+    _outer: _Prepared | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._default_body = body_polygon(self.body_outline, self.config)
@@ -529,6 +533,7 @@ class SafetySupervisor:
         assert self._allowed_area is not None and self.field_polygon is not None
         assert inputs.position is not None
         point = Point(inputs.position)
+        shapes: list[BaseGeometry]
         if inputs.heading_rad is None:
             shapes = [point]
         else:
@@ -581,8 +586,9 @@ def body_polygon(outline: BodyOutline | None, config: SafetyConfig) -> Polygon:
     if outline is None:
         return footprint((0.0, 0.0), 0.0, config)
     try:
-        corners = None if isinstance(outline, Polygon) else [(float(x), float(y)) for x, y in outline]
-        body = outline if corners is None else Polygon(corners)
+        body = (
+            outline if isinstance(outline, Polygon) else Polygon([(float(x), float(y)) for x, y in outline])
+        )
     except (TypeError, ValueError) as exc:
         raise ValueError(f"the body outline must be a polygon's corners (x, y) in metres: {exc}") from exc
     if body.is_empty or not body.is_valid or body.area <= 0:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pyproj import Geod, Transformer
@@ -42,13 +43,15 @@ class LocalFrame:
         object.__setattr__(self, "_fwd", Transformer.from_pipeline(fwd))
         object.__setattr__(self, "_inv", Transformer.from_pipeline(inv))
 
-    def to_local(self, lon: float | np.ndarray, lat: float | np.ndarray) -> tuple:
-        """WGS84 degrees to local metres (x east, y north)."""
-        return self._fwd.transform(lon, lat)
+    def to_local(self, lon: float | np.ndarray, lat: float | np.ndarray) -> tuple[Any, Any]:
+        """WGS84 degrees to local metres (x east, y north): floats for floats, arrays for arrays."""
+        x, y = self._fwd.transform(lon, lat)
+        return x, y
 
-    def to_wgs84(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple:
-        """Local metres to WGS84 degrees (lon, lat)."""
-        return self._inv.transform(x, y)
+    def to_wgs84(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple[Any, Any]:
+        """Local metres to WGS84 degrees (lon, lat): floats for floats, arrays for arrays."""
+        lon, lat = self._inv.transform(x, y)
+        return lon, lat
 
     def coords_to_local(self, coords: Sequence[Sequence[float]]) -> list[tuple[float, float]]:
         arr = np.asarray(coords, dtype=float)

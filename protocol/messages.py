@@ -11,14 +11,14 @@ import json
 import math
 from collections.abc import Mapping
 from enum import StrEnum
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Any, Final, Literal, TypeVar
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from protocol.plan_format import PlanCollection
 from protocol.vehicle import VehicleProfile
 
-WIRE_VERSION = 1
+WIRE_VERSION: Final = 1
 MAX_TELEMETRY_BYTES = 16 * 1024
 MAX_EVENT_BYTES = 16 * 1024
 MAX_MISSION_BYTES = 32 * 1024 * 1024

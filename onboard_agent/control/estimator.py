@@ -14,7 +14,9 @@ from collections import deque
 from onboard_agent.control.base import VehicleParams, VehicleState
 
 
-def integrate(x: float, y: float, yaw: float, v: float, delta: float, dt: float, wheelbase: float):
+def integrate(
+    x: float, y: float, yaw: float, v: float, delta: float, dt: float, wheelbase: float
+) -> tuple[float, float, float]:
     """Exact arc step of the rear-axle bicycle over ``dt`` at constant ``v`` and ``delta``."""
     w = v * math.tan(delta) / wheelbase
     if abs(w * dt) < 1e-9:
