@@ -212,7 +212,9 @@ class MowerAgent:
     world: Any = None  # SimWorld in simulation
     nmea_source: Any = None  # a reader with .read() -> bytes on the real machine
     radar: Any = None  # a RadarDriver on the real machine (the simulated world has its own)
-    vehicle: Vehicle | None = None  # default: SimVehicle(world, radar) or RealVehicle(nmea_source, radar)
+    # default: SimVehicle(world, radar) or RealVehicle(nmea_source, radar), made by __post_init__, so the
+    # attribute is a Vehicle from then on
+    vehicle: Vehicle = None  # type: ignore[assignment]  # None only until __post_init__ fills it in
     clock: Callable[[], float] = time.time
     publish_telemetry: Callable[[Telemetry], None] = lambda t: None
     publish_event: Callable[[Event], None] = lambda e: None
@@ -393,6 +395,7 @@ class MowerAgent:
         fix = self.receiver.fix
         link_age = self.link_age()
         running = m is not None and m.state == MissionState.running
+        last_link: float | None
         if c.link_loss_policy != "halt" or not running:
             last_link = t  # an idle mower is not endangered by a silent backend
         else:
@@ -530,16 +533,20 @@ class MowerAgent:
 
     def _send_telemetry(self, t: float, m: MissionRun | None, cutting: bool, reading) -> None:
         fix = self.receiver.fix
-        pose = self._pose_local(self.mission) if self.mission is not None else None
-        if pose is not None:
-            lon, lat = self.mission.frame.to_wgs84(pose[0], pose[1])
+        mission = self.mission
+        pose = self._pose_local(mission) if mission is not None else None
+        x: float | None
+        y: float | None
+        yaw: float | None
+        if mission is not None and pose is not None:
+            lon, lat = mission.frame.to_wgs84(pose[0], pose[1])
             x, y, yaw = pose
         elif fix is not None and fix.quality in (4, 5) and math.isfinite(fix.lat):
             lon, lat, x, y = fix.lon, fix.lat, None, None
             heading = self.receiver.heading.yaw(t, 1)
             yaw = heading[0] if heading is not None else None
-        elif self.vehicle.position_wgs84() is not None:
-            lon, lat = self.vehicle.position_wgs84()
+        elif (wgs84 := self.vehicle.position_wgs84()) is not None:
+            lon, lat = wgs84
             x = y = yaw = None
         else:
             return
@@ -623,7 +630,7 @@ class MowerAgent:
             self._event(EventKind.alert_cleared, reason.value, f"{reason.value} cleared", m)
 
     def _power_alerts(self, reading) -> None:
-        seen = getattr(self, "_power_seen", frozenset())
+        seen: frozenset[PowerAlert] = getattr(self, "_power_seen", frozenset())
         now = frozenset(reading.alerts)
         text = dict(zip(reading.alerts, reading.messages, strict=False))  # one message per alert, in order
         for alert in now - seen:

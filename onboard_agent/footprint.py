@@ -51,4 +51,4 @@ def _xy(p: Point) -> str:
 
 def _coords(geom: BaseGeometry) -> list[tuple[float, float]]:
     polys = getattr(geom, "geoms", [geom])
-    return [xy for p in polys if isinstance(p, Polygon) for xy in p.exterior.coords]
+    return [(xy[0], xy[1]) for p in polys if isinstance(p, Polygon) for xy in p.exterior.coords]

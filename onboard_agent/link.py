@@ -22,6 +22,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 import zenoh
+from pydantic import BaseModel
 
 from protocol import keys
 from protocol.messages import (
@@ -65,7 +66,7 @@ class AgentLink:
         password: str = "",
         ring_size: int = 9000,  # 30 min at 5 Hz
         clock: Callable[[], float] = time.time,
-        extra: dict[str, Callable[[bytes], Reply]] | None = None,
+        extra: dict[str, Callable[[bytes], BaseModel]] | None = None,
         tls: TlsFiles | None = None,
         on_open: list[Callable[[zenoh.Session], list]] | None = None,
     ) -> None:
@@ -85,7 +86,8 @@ class AgentLink:
         self.last_heartbeat: float | None = None
         self.session: zenoh.Session | None = None
         self._decls: list = []
-        self._tel_pub = self._ev_pub = None
+        self._tel_pub: zenoh.Publisher | None = None
+        self._ev_pub: zenoh.Publisher | None = None
         self._lock = threading.Lock()
         self._outbox_lock = threading.Lock()
         self._stop = threading.Event()
@@ -204,7 +206,8 @@ class AgentLink:
         if pub is None:
             return False
         try:
-            if not pub.matching_status.matching:
+            # zenoh's stub types matching_status as a bool; the binding returns a MatchingStatus
+            if not pub.matching_status.matching:  # type: ignore[attr-defined]
                 # nobody would get it yet (the backend's subscriber is not known to this session):
                 # it waits, and goes when the subscriber is matched
                 return False
@@ -239,7 +242,7 @@ class AgentLink:
             finally:
                 query.drop()
 
-    def _extra_handler(self, fn: Callable[[bytes], Reply]):
+    def _extra_handler(self, fn: Callable[[bytes], BaseModel]):
         def handler(query):
             yield encode(fn(self._payload(query)))
 

@@ -30,7 +30,7 @@ from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
 from protocol.geo import LocalFrame
-from protocol.plan_format import PlanFormatError, properties, read_plan
+from protocol.plan_format import Kind, PlanFormatError, properties, read_plan
 from protocol.vehicle import tractrix
 
 FORWARD = 1
@@ -47,7 +47,7 @@ class PlanSegment:
     """One plan feature in local metres. ``direction`` is +1 (forward) or -1 (reverse)."""
 
     seq: int
-    kind: str
+    kind: Kind
     direction: int
     cutting: bool
     points: np.ndarray  # (N, 2), driving order
@@ -149,7 +149,7 @@ def load_field(doc: Mapping[str, Any], frame: LocalFrame | None) -> BaseGeometry
     if doc.get("type") == "Feature":
         doc = doc.get("geometry") or {}
     try:
-        geom = shape(doc)
+        geom = shape(dict(doc))
     except Exception as exc:  # shapely raises several types for malformed geometry
         raise PlanError(f"field: not a GeoJSON geometry: {exc}") from exc
     if geom.geom_type not in ("Polygon", "MultiPolygon"):

@@ -53,14 +53,14 @@ class LocalFrame:
         lon, lat = self._inv.transform(x, y)
         return lon, lat
 
-    def coords_to_local(self, coords: Sequence[Sequence[float]]) -> list[tuple[float, float]]:
+    def coords_to_local(self, coords: Sequence[Sequence[float]] | np.ndarray) -> list[tuple[float, float]]:
         arr = np.asarray(coords, dtype=float)
         if arr.size == 0:
             return []
         x, y = self.to_local(arr[:, 0], arr[:, 1])
         return list(zip(np.asarray(x).tolist(), np.asarray(y).tolist(), strict=True))
 
-    def coords_to_wgs84(self, coords: Sequence[Sequence[float]]) -> list[tuple[float, float]]:
+    def coords_to_wgs84(self, coords: Sequence[Sequence[float]] | np.ndarray) -> list[tuple[float, float]]:
         arr = np.asarray(coords, dtype=float)
         if arr.size == 0:
             return []

@@ -50,5 +50,5 @@ class HeadingSelector:
             return self._hdt[1], "hdt"
         cog = self._cog
         if cog is not None and t - cog[0] <= self.max_age_s and cog[2] >= self.min_cog_speed:
-            return yaw_from_course(self._cog[1], direction), "cog"
+            return yaw_from_course(cog[1], direction), "cog"
         return None

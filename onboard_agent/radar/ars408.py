@@ -9,6 +9,7 @@ several radars (one looking forward, one back) share a bus.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -75,14 +76,27 @@ def encode_general(d: Detection) -> bytes:
     )
 
 
+def _signals(frame_id: int, data: bytes) -> dict[str, float]:
+    """The message's signals by name, as numbers (choices are not decoded to their names)."""
+    decoded = database().get_message_by_frame_id(frame_id).decode(data, decode_choices=False)
+    if not isinstance(decoded, Mapping):
+        raise ValueError(f"ARS408 frame {frame_id:#x} did not decode to signals")
+    signals: dict[str, float] = {}
+    for name, value in decoded.items():
+        if not isinstance(value, int | float):
+            raise ValueError(f"ARS408 frame {frame_id:#x}: signal {name} is not a number: {value!r}")
+        signals[name] = value
+    return signals
+
+
 def decode_status(data: bytes) -> tuple[int, int]:
     """``(number of objects that follow, cycle counter)``."""
-    v = database().get_message_by_frame_id(STATUS_ID).decode(data, decode_choices=False)
+    v = _signals(STATUS_ID, data)
     return int(v["Obj_NofObjects"]), int(v["Obj_MeasCounter"])
 
 
 def decode_general(data: bytes) -> Detection:
-    v = database().get_message_by_frame_id(GENERAL_ID).decode(data, decode_choices=False)
+    v = _signals(GENERAL_ID, data)
     return Detection(
         obj_id=int(v["Obj_ID"]),
         dist_long_m=float(v["Obj_DistLong"]),

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 from onboard_agent.sim.gnss import GnssSim
 from onboard_agent.sim.vehicle import VehicleSim
@@ -71,7 +72,8 @@ class SimFault:
                 "slope": "slope_deg",
                 "wrong_fix": "wrong_fix_m",
             }[k]
-            gnss.config = replace(gnss.config, **{field: v})
+            changes: dict[str, Any] = {field: v}  # each of these GnssConfig fields is a float
+            gnss.config = replace(gnss.config, **changes)
 
 
 def parse_fault(text: str) -> SimFault:

@@ -16,12 +16,13 @@ Each swath runs on straight for 1.5 m before its S-shift (a lead-out).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from shapely.geometry import Polygon, box, mapping
 
-from protocol.plan_format import Direction, Kind, PlanFeature, plan_feature, reprojected
+from protocol.plan_format import Direction, Kind, PlanCollection, PlanFeature, plan_feature, reprojected
 from protocol.plan_format import collection as plan_collection
 
 
@@ -59,16 +60,16 @@ def round_trip_plan(
     turn_radius: float = 3.2,
     step: float = 0.25,
     lead_out: float = 1.5,
-) -> list[dict[str, Any]]:
+) -> list[PlanFeature]:
     """Features for swaths ``(x, y_lo, y_hi)`` (increasing x, ``width`` apart), even ones forward.
 
     Each swath runs on straight for ``lead_out`` metres before its S-shift, so that the cutter (ahead of the
     rear axle forward, behind it in reverse) leaves the swath before the steering starts to turn.
     """
-    feats: list[dict[str, Any]] = []
+    feats: list[PlanFeature] = []
     delta = 2.0 * turn_radius * math.sin(math.acos(1.0 - width / (2.0 * turn_radius)))
 
-    def add(kind: str, direction: str, cutting: bool, pts: np.ndarray) -> None:
+    def add(kind: Kind, direction: Direction, cutting: bool, pts: np.ndarray) -> None:
         if len(pts) >= 2 and math.dist(pts[0], pts[-1]) > 1e-6:
             feats.append(_feature(len(feats), kind, direction, cutting, pts))
 
@@ -94,25 +95,27 @@ def round_trip_plan(
     return feats
 
 
-def collection(features: list[dict[str, Any]], field: Polygon, **extra: Any) -> dict[str, Any]:
+def collection(features: list[PlanFeature], field: Polygon, **extra: Any) -> PlanCollection:
     return plan_collection(features, field=mapping(field), **extra)
 
 
 def paper_experiment_plan(
     width: float = 1.2, length: float = 30.0, n_lines: int = 8, turn_radius: float = 3.2, step: float = 0.25
-) -> dict[str, Any]:
+) -> PlanCollection:
     lines = [(k * width, 0.0, length) for k in range(n_lines)]
     field = box(-width / 2.0, 0.0, (n_lines - 0.5) * width, length)
     return collection(round_trip_plan(lines, width, turn_radius, step), field, start=[-1.0, 0.0])
 
 
-def straight_plan(length: float = 40.0, direction: str = "forward", step: float = 0.25) -> dict[str, Any]:
+def straight_plan(
+    length: float = 40.0, direction: Direction = "forward", step: float = 0.25
+) -> PlanCollection:
     """One swath along x = 0; forward it runs from (0, 0) to (0, length), in reverse back from (0, length)."""
     pts = _line(0.0, length, 0.0, step) if direction == "forward" else _line(length, 0.0, 0.0, step)
     return collection([_feature(0, "swath", direction, True, pts)], box(-0.6, 0.0, 0.6, length))
 
 
-def to_wgs84(doc: dict[str, Any], lon0: float, lat0: float) -> dict[str, Any]:
+def to_wgs84(doc: Mapping[str, Any], lon0: float, lat0: float) -> dict[str, Any]:
     """The same plan with WGS84 coordinates in a local frame at ``(lon0, lat0)`` (sets ``origin``)."""
     from protocol.geo import LocalFrame
 

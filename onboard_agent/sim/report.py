@@ -25,7 +25,7 @@ from shapely.geometry.base import BaseGeometry
 from onboard_agent.plan import Plan
 from onboard_agent.sim.metrics import cutting_runs, error_stats, missed_fraction, mowed_area, planned_area
 from onboard_agent.sim.runner import SimRun
-from protocol.plan_format import collection, plan_feature
+from protocol.plan_format import Direction, PlanCollection, PlanFeature, collection, plan_feature
 
 WORK_KINDS = ("swath", "headland")
 CLEANUP = ("cleanup",)  # the cleanup stage's passes, whatever their kind
@@ -102,9 +102,9 @@ def summarize(
     }
 
 
-def track_geojson(run: SimRun, plan: Plan, stats: dict[str, Any] | None = None) -> dict[str, Any]:
+def track_geojson(run: SimRun, plan: Plan, stats: dict[str, Any] | None = None) -> PlanCollection:
     """The cutter centre as driven, one LineString per plan segment visit, in the plan's coordinates."""
-    features = []
+    features: list[PlanFeature] = []
     n = len(run.t)
     i = 0
     while i < n:
@@ -118,7 +118,7 @@ def track_geojson(run: SimRun, plan: Plan, stats: dict[str, Any] | None = None) 
                 coords = [[round(a, 9), round(b, 9)] for a, b in plan.frame.coords_to_wgs84(pts)]
             else:
                 coords = [[round(float(a), 4), round(float(b), 4)] for a, b in pts]
-            direction = "forward" if int(run.direction[i]) > 0 else "reverse"
+            direction: Direction = "forward" if int(run.direction[i]) > 0 else "reverse"
             features.append(
                 plan_feature(
                     len(features),

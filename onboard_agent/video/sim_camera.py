@@ -15,7 +15,7 @@ from datetime import UTC, datetime
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from onboard_agent.video.source import Capture
+from onboard_agent.video.source import CameraKind, Capture
 from protocol.messages import Telemetry
 
 
@@ -31,7 +31,7 @@ def _background(width: int, height: int) -> Image.Image:
 
 
 class SimCamera:
-    kind = "sim"
+    kind: CameraKind = "sim"
 
     def __init__(
         self,
@@ -46,7 +46,9 @@ class SimCamera:
         self.width, self.height = width, height
         self.clock = clock
         self._background = _background(width, height)
-        self._font = ImageFont.load_default(size=max(12, height // 20))
+        font_px = max(12, height // 20)
+        self._font = ImageFont.load_default(size=font_px)
+        self._line_h = font_px + 6
 
     def capture(self, quality: int) -> Capture:
         captured_at = self.clock()
@@ -67,7 +69,7 @@ class SimCamera:
             lines.append(f"{tel.speed_mps:+.2f} m/s  {'cutting' if tel.cutting else 'not cutting'}")
         else:
             lines.append("no pose yet")
-        line_h = self._font.size + 6
+        line_h = self._line_h
         for i, text in enumerate(lines):
             draw.text((12 + 1, 10 + i * line_h + 1), text, font=self._font, fill=(0, 0, 0))
             draw.text((12, 10 + i * line_h), text, font=self._font, fill=(255, 255, 255))

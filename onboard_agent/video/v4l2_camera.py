@@ -5,11 +5,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from onboard_agent.video.source import Capture
+from onboard_agent.video.source import CameraKind, Capture
 
 
 class V4l2Camera:
-    kind = "v4l2"
+    kind: CameraKind = "v4l2"
 
     def __init__(
         self, device: str, width: int, height: int, fps: float, clock: Callable[[], float] = time.time
