@@ -34,8 +34,10 @@ migrate: venv
 run: venv frontend
 	$(BIN)/mowfleet serve
 
+# ruff on everything; mypy on backend, onboard_agent and protocol (settings in pyproject.toml's [tool.mypy])
 lint: venv
 	$(BIN)/ruff check backend onboard_agent protocol tests bench migrations
+	$(BIN)/mypy
 
 # pytest's own settings (pyproject.toml) run the suite in two worker processes (pytest-xdist, `-n 2`);
 # `-n 0` runs it in one.

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -94,7 +94,8 @@ async def get_current_user(
     claims = token_claims(request.app.state.secret_key, token)
     epoch = cache.epoch(claims.username)
     user = await anyio.to_thread.run_sync(user_of, db, claims)
-    cache.put(token, user, claims.expires_at.timestamp(), epoch)
+    if token:  # always: token_claims refused a missing one
+        cache.put(token, user, claims.expires_at.timestamp(), epoch)
     return user
 
 
@@ -104,7 +105,7 @@ def forget_tokens(request: Request, username: str) -> None:
     request.app.state.live_guard.wake()  # open live sockets of the user are checked now
 
 
-def require(role: Role) -> Callable[..., CurrentUser]:
+def require(role: Role) -> Callable[..., Awaitable[CurrentUser]]:
     async def checker(user: Annotated[CurrentUser, Depends(get_current_user)]) -> CurrentUser:
         if not user.role.allows(role):
             raise HTTPException(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement, tostring
 
@@ -84,7 +85,7 @@ def _kml_polygon(parent: Element, rings: list[list[list[float]]]) -> None:
         _kml_ring(SubElement(poly, "innerBoundaryIs"), hole)
 
 
-def _kml_geometry(parent: Element, geometry: dict[str, Any]) -> None:
+def _kml_geometry(parent: Element, geometry: Mapping[str, Any]) -> None:
     kind, coords = geometry["type"], geometry["coordinates"]
     if kind == "Polygon":
         _kml_polygon(parent, coords)
@@ -98,7 +99,7 @@ def _kml_geometry(parent: Element, geometry: dict[str, Any]) -> None:
         raise ValueError(f"no KML for a {kind}")
 
 
-def placemarks_kml(name: str, placemarks: list[tuple[str, dict[str, Any]]]) -> str:
+def placemarks_kml(name: str, placemarks: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
     """A KML document of named placemarks, each a (Multi)Polygon or (Multi)LineString in WGS84."""
     kml = Element("kml", xmlns=KML_NS)
     doc = SubElement(kml, "Document")
@@ -232,7 +233,7 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
             f"(at most {tolerance:.3g} m); drive back to the start point"
         )
     simplified = path.simplify(BOUNDARY_SIMPLIFY_M, preserve_topology=False)
-    ring = list(simplified.coords)
+    ring: list[Point2] = [(c[0], c[1]) for c in simplified.coords]
     if ring[0] != ring[-1]:
         ring.append(ring[0])
     if len(ring) < 4:
@@ -242,8 +243,8 @@ def boundary_from_track(points_lonlat: list[tuple[float, float]]) -> dict[str, A
     poly = Polygon(ring)
     if not poly.is_valid:
         poly = _loop_crossing_near_start(ring, frame, tolerance)
-    poly = poly.normalize()
-    return {"type": "Polygon", "coordinates": [frame.coords_to_wgs84(mapping(poly)["coordinates"][0])]}
+    outline = mapping(poly.normalize())["coordinates"][0]
+    return {"type": "Polygon", "coordinates": [frame.coords_to_wgs84(outline)]}
 
 
 def parse_nmea_bytes(raw: bytes) -> list[FileFeature]:

@@ -40,6 +40,6 @@ def _lists(obj):
 
 def from_local_geojson(data: dict[str, Any]) -> Polygon | MultiPolygon:
     geom = shape(data)
-    if geom.geom_type not in ("Polygon", "MultiPolygon"):
+    if not isinstance(geom, Polygon | MultiPolygon):
         raise ValueError(f"expected a Polygon or MultiPolygon, got {geom.geom_type}")
     return geom

@@ -86,7 +86,7 @@ def _check_polygon(rings_xy: list[list[tuple[float, float]]], frame: LocalFrame,
     shell = Polygon(shell_xy)
     if not shell.is_valid:
         raise GeometryError(f"{where} boundary: {_explain(shell, frame)}")
-    holes = []
+    holes: list[Polygon] = []
     for k, hole_xy in enumerate(rings_xy[1:], start=1):
         hole = Polygon(hole_xy)
         if not hole.is_valid:

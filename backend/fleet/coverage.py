@@ -29,7 +29,7 @@ def rasterize(
     lines = shapely.linestrings(
         np.stack([np.full(ny, minx - 1), ys, np.full(ny, maxx + 1), ys], axis=1).reshape(ny, 2, 2)
     )
-    cuts = shapely.intersection(lines, field)
+    cuts = np.asarray(shapely.intersection(lines, field))  # one piece per scanline
     for row, cut in enumerate(cuts):
         if cut.is_empty:
             continue
@@ -99,6 +99,8 @@ class CoverageGrid:
         py = ys[:, None] - a[1]
         dx, dy = b[0] - a[0], b[1] - a[1]
         length2 = dx * dx + dy * dy
+        ex: np.ndarray
+        ey: np.ndarray
         if length2 > 1e-12:
             t = np.clip((px * dx + py * dy) / length2, 0.0, 1.0)
             ex, ey = px - t * dx, py - t * dy

@@ -38,7 +38,7 @@ def mower_refusals(db: Session, plan: PlanRecord, mower: MowerRecord) -> list[st
     not announced a profile is left to refuse the plan itself when it is dispatched."""
     if mower.vehicle is None:
         return []
-    field = db.get(FieldRecord, plan.field_id)
+    field = db.get_one(FieldRecord, plan.field_id)
     local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
     vehicle = VehicleProfile.model_validate(mower.vehicle)
     return refusals(vehicle, plan.params, plan.stats, plan.geojson_local, local)

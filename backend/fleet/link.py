@@ -144,7 +144,7 @@ class FleetLink:
         for reply in replies:
             if reply.ok is not None:
                 out.append(reply.ok.payload.to_bytes())
-            else:
+            elif reply.err is not None:
                 log.warning("error reply on %s: %s", key, reply.err.payload.to_bytes()[:200])
         return out
 

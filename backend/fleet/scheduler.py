@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any, Protocol
 
-from sqlalchemy import select, update
+from sqlalchemy import CursorResult, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -157,9 +157,11 @@ class Scheduler:
             ScheduleRun.schedule_id == schedule_id,
             ScheduleRun.occurrence == occ.at,
         )
-        taken = db.execute(
+        claimed = db.execute(
             update(ScheduleRun).where(*mine, ScheduleRun.status == "waiting").values(status="starting")
-        ).rowcount
+        )
+        assert isinstance(claimed, CursorResult)  # what an UPDATE statement returns
+        taken = claimed.rowcount
         db.commit()
         return db.scalar(select(ScheduleRun.id).where(*mine)) if taken == 1 else None
 
@@ -169,12 +171,14 @@ class Scheduler:
         except Exception as exc:
             log.exception("schedule %s: choosing a mower failed", schedule_id)
             choice = Choice(reason=f"could not be started: {exc}", final=True)
-        if choice.mower_id is None:
+        if choice.mower_id is None or choice.plan_id is None:  # a mower is chosen only with its plan
             await asyncio.to_thread(
                 self._finish, run_id, "failed" if choice.final else "waiting", choice.reason
             )
             return
-        mission_id = await asyncio.to_thread(self._create_mission, schedule_id, choice)
+        mission_id = await asyncio.to_thread(
+            self._create_mission, schedule_id, choice.plan_id, choice.mower_id
+        )
         try:
             await self.fleet.dispatch(mission_id, SCHEDULER_USER)
         except Exception as exc:
@@ -206,23 +210,21 @@ class Scheduler:
         mower_id: str | None = None,
     ) -> None:
         with self.sf() as db:
-            run = db.get(ScheduleRun, run_id)
+            run = db.get_one(ScheduleRun, run_id)
             run.status, run.reason = status, reason[:2000]
             run.mission_id, run.mower_id = mission_id, mower_id
             db.commit()
 
-    def _create_mission(self, schedule_id: int, choice: Choice) -> int:
+    def _create_mission(self, schedule_id: int, plan_id: int, mower_id: str) -> int:
         with self.sf() as db:
-            m = new_mission(
-                db, choice.plan_id, choice.mower_id, SCHEDULER_USER, f"created by schedule {schedule_id}"
-            )
+            m = new_mission(db, plan_id, mower_id, SCHEDULER_USER, f"created by schedule {schedule_id}")
             db.commit()
             return m.id
 
     # -- which mower, which plan -------------------------------------------------------------------------
     def _choose(self, schedule_id: int, occ: Occurrence, now: datetime) -> Choice:
         with self.sf() as db:
-            s = db.get(ScheduleRecord, schedule_id)
+            s = db.get_one(ScheduleRecord, schedule_id)
             ready, not_ready = self._ready_mowers(db, s.min_battery_pct)
             wanted = f"no approved idle mower with ≥ {s.min_battery_pct:g} % battery"
             if not ready:
@@ -270,8 +272,8 @@ class Scheduler:
     def _plan_for_profile(self, db: Session, s: ScheduleRecord) -> PlanRecord:
         """A plan of the field for the schedule's vehicle profile: the one an earlier run made, while
         neither the field nor the profile changed since; else a new one."""
-        field = db.get(FieldRecord, s.field_id)
-        profile = db.get(VehicleProfileRecord, s.vehicle_profile_id)
+        field = db.get_one(FieldRecord, s.field_id)
+        profile = db.get_one(VehicleProfileRecord, s.vehicle_profile_id)
         earlier = db.scalar(
             select(PlanRecord)
             .join(MissionRecord, MissionRecord.plan_id == PlanRecord.id)

@@ -21,9 +21,9 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import bindparam, func, select, update
+from sqlalchemy import Table, bindparam, func, select, update
 from sqlalchemy.exc import DBAPIError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -62,6 +62,7 @@ from protocol.messages import (
     plan_hash,
 )
 from protocol.mission_states import ON_MOWER
+from protocol.plan_format import PlanCollection
 from protocol.vehicle import VehicleProfile
 
 log = logging.getLogger("mowfleet.fleet")
@@ -107,7 +108,7 @@ _TRACK_COPY_TYPES = tuple(_TRACK_COLUMN_TYPES.values())
 
 
 _BY_MOWER = operator.itemgetter(0, 2, 3)  # mower_id, boot, seq
-_MOWERS = MowerRecord.__table__
+_MOWERS = cast(Table, MowerRecord.__table__)  # a mapped class's table (typed as any FromClause)
 # a mower's snapshot: one statement executed for many mowers (Core, none of the ORM's work per row)
 _SNAPSHOT = (
     update(_MOWERS)
@@ -127,6 +128,7 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
     conn = db.connection()
     if conn.dialect.name == "postgresql":
         raw = conn.connection.driver_connection
+        assert raw is not None  # an open session's connection has its psycopg connection
         copy = f"COPY track_points ({', '.join(TRACK_COLUMNS)}) FROM STDIN"
         try:
             with raw.cursor() as cur, cur.copy(copy) as cp:
@@ -294,8 +296,8 @@ class FleetService:
                 self._activate(db, mission)
 
     def _activate(self, db: Session, mission: MissionRecord) -> ActiveMission:
-        plan = db.get(PlanRecord, mission.plan_id)
-        fld = db.get(FieldRecord, plan.field_id)
+        plan = db.get_one(PlanRecord, mission.plan_id)
+        fld = db.get_one(FieldRecord, plan.field_id)
         local = to_local_geometry(fld.geometry, frame_of(fld.origin_lon, fld.origin_lat))
         grid = CoverageGrid(local, float(plan.params["cut_width_m"]))
         self._replay_coverage(db, mission.id, grid)
@@ -310,7 +312,7 @@ class FleetService:
             .order_by(TrackPoint.boot, TrackPoint.seq)
         )
         for x, y, cutting in rows:
-            if cutting and x is not None:
+            if cutting and x is not None and y is not None:
                 grid.add(x, y)
             else:
                 grid.lift()
@@ -614,7 +616,7 @@ class FleetService:
         msg = LiveMission(
             mission_id=mission.id,
             mower_id=mission.mower_id,
-            state=mission.state,
+            state=MissionState(mission.state),
             reason=mission.reason,
             progress=mission.progress,
             covered_fraction=am.coverage.fraction if am else mission.covered_fraction,
@@ -681,8 +683,10 @@ class FleetService:
             dirty_missions = [a for a in self.active.values() if a.dirty]
             if not (self.rows or new_ids or dirty_mowers or dirty_missions):
                 return
-            for x in (*dirty_mowers, *dirty_missions):
-                x.dirty = False
+            for mower in dirty_mowers:
+                mower.dirty = False
+            for active in dirty_missions:
+                active.dirty = False
             mower_rows = [
                 {
                     "b_id": m.id,
@@ -722,8 +726,10 @@ class FleetService:
                 error = write.exception()
                 self._written(batch, error)
                 if error is not None:
-                    for x in (*dirty_mowers, *dirty_missions):
-                        x.dirty = True
+                    for mower in dirty_mowers:
+                        mower.dirty = True
+                    for active in dirty_missions:
+                        active.dirty = True
                     for m in dirty_mowers:
                         m.snapshot_due = now  # written at the first flush that finds the database back
                     self.new_mowers.extend(new_ids)
@@ -919,15 +925,16 @@ class FleetService:
 
     # -- dispatch and commands ---------------------------------------------------------------------------
     def _order(self, db: Session, mission: MissionRecord, start_segment: int = 0) -> MissionOrder:
-        plan = db.get(PlanRecord, mission.plan_id)
-        fld = db.get(FieldRecord, plan.field_id)
+        plan = db.get_one(PlanRecord, mission.plan_id)
+        fld = db.get_one(FieldRecord, plan.field_id)
         frame = frame_of(fld.origin_lon, fld.origin_lat)
         local = to_local_geometry(fld.geometry, frame)
         return MissionOrder(
             mission_id=mission.id,
             origin=(fld.origin_lon, fld.origin_lat),
             field=local_geojson(local),
-            plan=plan.geojson_local,
+            # the stored plan was written from a PlanCollection (plan_records); MissionOrder validates it
+            plan=cast(PlanCollection, plan.geojson_local),
             cut_width_m=float(plan.params["cut_width_m"]),
             min_turn_radius_m=float(plan.params["min_turn_radius_m"]),
             speed_mps=float(plan.params.get("speed_mps", 1.5)),
@@ -975,7 +982,7 @@ class FleetService:
         reply: Reply | None = None
         for _attempt in range(s.dispatch_attempts):
             answers = await asyncio.to_thread(
-                self.link.query, keys.mission(mower_id), payload, s.dispatch_timeout_s
+                self._running_link().query, keys.mission(mower_id), payload, s.dispatch_timeout_s
             )
             if answers:
                 try:
@@ -1035,7 +1042,7 @@ class FleetService:
             command=name, command_id=uuid.uuid4().hex, issued_by=user, mission_id=mission_id, **params
         )
         answers = await asyncio.to_thread(
-            self.link.query, keys.cmd(mower_id), encode(cmd), self.settings.command_timeout_s
+            self._running_link().query, keys.cmd(mower_id), encode(cmd), self.settings.command_timeout_s
         )
         if not answers:
             await asyncio.to_thread(self._audit, user, f"command.{name.value}", mower_id, "timeout", "")
@@ -1095,7 +1102,7 @@ class FleetService:
 
     def _set_state(self, mission_id: int, target: MissionState, user: str, reason: str) -> None:
         with self.sf() as db:
-            mission = db.get(MissionRecord, mission_id)
+            mission = db.get_one(MissionRecord, mission_id)
             try:
                 transition(db, mission, target, user, reason)
             except TransitionError:
@@ -1104,6 +1111,11 @@ class FleetService:
             audit.record(db, user, f"mission.{target.value}", f"mission {mission_id}")
             db.commit()
             self._publish_mission(mission)
+
+    def _running_link(self) -> FleetLink:
+        """The Zenoh link, open between start() and stop() (dispatch and commands run only then)."""
+        assert self.link is not None, "the fleet service is not started"
+        return self.link
 
     def live_coverage(self, mission_id: int) -> float | None:
         am = self.active.get(mission_id)

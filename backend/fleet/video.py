@@ -80,7 +80,7 @@ class VideoRelay:
             stream = Stream(viewers=set(), decls=[])
             self.streams[mower_id] = stream
             sub = self.session.declare_subscriber(
-                keys.video_frame(mower_id), lambda s, m=mower_id: self._on_frame(m, s)
+                keys.video_frame(mower_id), lambda s: self._on_frame(mower_id, s)
             )
             ack = self.session.declare_publisher(
                 keys.video_ack(mower_id),

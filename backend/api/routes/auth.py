@@ -54,7 +54,7 @@ def login(request: Request, db: DB, form: Annotated[OAuth2PasswordRequestForm, D
 
 @router.get("/me", response_model=UserOut)
 def me(db: DB, user: Annotated[CurrentUser, Depends(get_current_user)]) -> UserOut:
-    row = db.scalar(select(User).where(User.username == user.username))
+    row = db.scalars(select(User).where(User.username == user.username)).one()
     return UserOut(username=row.username, role=Role(row.role), created_at=row.created_at)
 
 

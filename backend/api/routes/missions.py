@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
-from typing import Annotated
+from typing import Annotated, Any
 
 from anyio.to_thread import run_sync
 from fastapi import APIRouter, Depends, HTTPException, Query, Response, status
@@ -29,8 +30,8 @@ from backend.fleet import fit, report
 from backend.fleet.coverage import footprint
 from backend.fleet.missions import new_mission
 from backend.fleet.service import FleetError, FleetService
-from protocol.messages import CommandName
-from protocol.plan_format import collection, plan_feature
+from protocol.messages import CommandName, MissionState
+from protocol.plan_format import Direction, PlanCollection, PlanFeature, collection, plan_feature, properties
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
@@ -68,7 +69,7 @@ def mission_out(
         plan_id=m.plan_id,
         field_id=plan.field_id,
         mower_id=m.mower_id,
-        state=m.state,
+        state=MissionState(m.state),
         reason=m.reason,
         progress=m.progress,
         covered_fraction=covered,
@@ -216,7 +217,7 @@ KML_MEDIA = "application/vnd.google-earth.kml+xml"
 ExportFormat = Annotated[str, Query(pattern="^(geojson|kml)$", description="geojson (default) or kml")]
 
 
-def _kml(mission_id: int, what: str, placemarks: list[tuple[str, dict]]) -> Response:
+def _kml(mission_id: int, what: str, placemarks: Sequence[tuple[str, Mapping[str, Any]]]) -> Response:
     return Response(
         placemarks_kml(f"Mission {mission_id} {what}", placemarks),
         media_type=KML_MEDIA,
@@ -224,14 +225,15 @@ def _kml(mission_id: int, what: str, placemarks: list[tuple[str, dict]]) -> Resp
     )
 
 
-def _run_name(props: dict) -> str:
-    return f"{props['seq']} {props['kind']} {props['direction']}"
+def _run_name(feature: PlanFeature, index: int) -> str:
+    seq, kind, direction, _cutting = properties(feature, index)
+    return f"{seq} {kind} {direction}"
 
 
 @router.get("/{mission_id}/track", response_model=None)
 async def track(
     mission_id: int, db: DB, fleet: Fleet, _user: Viewer, format: ExportFormat = "geojson"
-) -> dict | Response:
+) -> PlanCollection | Response:
     """The track as driven, in the plan format: runs split where cutting or direction changes."""
     await run_sync(_get, db, mission_id)
     await fleet.flush()  # what has been received is in the answer
@@ -240,16 +242,19 @@ async def track(
         return _kml(
             mission_id,
             "track",
-            [(_run_name(f["properties"]), f["geometry"]) for f in fc["features"]],
+            [(_run_name(f, i), f["geometry"]) for i, f in enumerate(fc["features"])],
         )
     return fc
 
 
-def _track_geojson(db, mission_id: int) -> dict:
+def _track_geojson(db, mission_id: int) -> PlanCollection:
     rows = _track_rows(db, mission_id)
-    features, run, key = [], [], None
+    features: list[tuple[tuple[bool, Direction], list[list[float]]]] = []
+    run: list[list[float]] = []
+    key: tuple[bool, Direction] | None = None
     for r in rows:
-        k = (bool(r.cutting), "reverse" if r.speed_mps < -0.05 else "forward")
+        direction: Direction = "reverse" if r.speed_mps < -0.05 else "forward"
+        k = (bool(r.cutting), direction)
         if key is not None and k != key:
             if len(run) > 1:
                 features.append((key, run))

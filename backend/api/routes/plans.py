@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 import numpy as np
 from anyio.to_thread import run_sync
@@ -30,7 +31,12 @@ def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
     geojson = reprojected(p.geojson_local, to_wgs84)
     stats = stats_in(p.stats or {}, to_wgs84)
     return PlanOut(
-        id=p.id, field_id=p.field_id, params=p.params, stats=stats, geojson=geojson, created_at=p.created_at
+        id=p.id,
+        field_id=p.field_id,
+        params=p.params,
+        stats=stats,
+        geojson=dict(geojson),
+        created_at=p.created_at,
     )
 
 
@@ -102,7 +108,7 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
         return field, local, plan_vehicle(db, body)
 
     field, local, vehicle = await run_sync(load)
-    options = {
+    options: dict[str, Any] = {
         "pattern": body.pattern,
         "headland_passes": None if body.headland_passes in (None, "auto") else int(body.headland_passes),
         "angle_deg": None if body.angle_deg in (None, "auto") else float(body.angle_deg),
@@ -110,6 +116,8 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
     if vehicle is not None:
         params = plan_params(vehicle, **options)
     else:
+        # without a mower or a profile, PlanIn holds both numbers (its validator refuses one alone)
+        assert body.cut_width_m is not None and body.min_turn_radius_m is not None
         params = PlanParams(cut_width_m=body.cut_width_m, min_turn_radius_m=body.min_turn_radius_m, **options)
     _refuse_oversized(local.area, params.cut_width_m)
     _refuse_turns_that_cannot_fit(local, params.min_turn_radius_m)

@@ -45,7 +45,9 @@ def _get(db, username: str) -> User:
 def delete_user(username: str, request: Request, db: DB, admin: Admin) -> None:
     user = _get(db, username)
     if user.role == Role.admin.value:
-        admins = db.scalar(select(func.count()).select_from(User).where(User.role == Role.admin.value))
+        admins = db.execute(
+            select(func.count()).select_from(User).where(User.role == Role.admin.value)
+        ).scalar_one()
         if admins <= 1:
             raise HTTPException(status.HTTP_409_CONFLICT, "cannot delete the last admin")
     db.delete(user)
@@ -59,7 +61,9 @@ def change_role(username: str, body: RoleChange, request: Request, db: DB, admin
     """A new role; the user's tokens (and open live feeds) end with the old one: they log in again."""
     user = _get(db, username)
     if user.role == Role.admin.value and body.role != Role.admin:
-        admins = db.scalar(select(func.count()).select_from(User).where(User.role == Role.admin.value))
+        admins = db.execute(
+            select(func.count()).select_from(User).where(User.role == Role.admin.value)
+        ).scalar_one()
         if admins <= 1:
             raise HTTPException(status.HTTP_409_CONFLICT, "cannot take the role of the last admin")
     old = user.role

@@ -64,7 +64,7 @@ async def video(ws: WebSocket, mower_id: str) -> None:
     if info.camera == "none":
         await _no_video(ws, info.reason or f"mower {mower_id} has no camera")
         return
-    hello = {"type": "hello", "mower": mower_id, "camera": info.camera}
+    hello: dict[str, str | int | float] = {"type": "hello", "mower": mower_id, "camera": info.camera}
     hello |= {"width": info.width, "height": info.height, "fps": info.fps}
     await ws.send_text(json.dumps(hello))
     viewer = relay.join(mower_id)
