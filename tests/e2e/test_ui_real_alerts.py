@@ -11,9 +11,9 @@ import sys
 import pytest
 from playwright.sync_api import expect
 
-from tests.support.ports import free_port
 from tests.e2e.conftest import one_sim_mower_server
 from tests.e2e.minutes import DAYS, this_minute_utc
+from tests.support.ports import free_port
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3760

@@ -10,8 +10,8 @@ import time
 import pytest
 from playwright.sync_api import expect
 
-from tests.support.ports import free_port
 from tests.e2e.conftest import one_sim_mower_server
+from tests.support.ports import free_port
 from tests.system.harness import wait_for
 
 
