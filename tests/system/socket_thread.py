@@ -1,24 +1,23 @@
 """A WebSocket client of the backend on its own thread (the token in the subprotocol header, as the UI
-sends it): subclasses handle each message; the close code is kept."""
+sends it): each message goes to the given handler; the close code is kept."""
 
 from __future__ import annotations
 
 import asyncio
 import threading
+from collections.abc import Callable
 
 import websockets
 
 
 class SocketThread:
-    def __init__(self, url: str, token: str) -> None:
+    def __init__(self, url: str, token: str, on_message: Callable[[str | bytes], None]) -> None:
         self.url, self.token = url, token
+        self.on_message = on_message
         self.close_code: int | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
         self._thread.start()
-
-    def on_message(self, msg: str | bytes) -> None:
-        raise NotImplementedError
 
     async def _run(self) -> None:
         protocols = ["mowfleet.v1", f"bearer.{self.token}"]

@@ -24,9 +24,9 @@ class VideoViewer(SocketThread):
         self.texts: list[dict] = []
         self.frames: list[tuple[float, object]] = []  # (arrival, header)
         base = system.base.replace("http", "ws")
-        super().__init__(f"{base}/api/v1/mowers/{mower_id}/video", token or system.token)
+        super().__init__(f"{base}/api/v1/mowers/{mower_id}/video", token or system.token, self._keep)
 
-    def on_message(self, msg: str | bytes) -> None:
+    def _keep(self, msg: str | bytes) -> None:
         if isinstance(msg, bytes):
             self.frames.append((time.time(), unpack_header(msg)))
         else:
