@@ -15,10 +15,14 @@ import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
+from typing import TYPE_CHECKING
 
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning.types import PlanParams
+
+if TYPE_CHECKING:
+    from backend.planning.planner import FieldPlan
 
 #: fields at least this large have their second candidate angle planned in a worker
 PARALLEL_MIN_AREA_M2 = 200_000.0
@@ -41,7 +45,9 @@ def _executor() -> ProcessPoolExecutor | None:
         return _pool
 
 
-def _plan_in_worker(field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int):
+def _plan_in_worker(
+    field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int
+) -> FieldPlan:
     from backend.planning.planner import plan_once
 
     return plan_once(field, params, pattern, angle, passes)
@@ -53,8 +59,8 @@ def plan_angles(
     pattern: str,
     angles: list[float],
     passes: int,
-    plan_once: Callable,
-) -> list[tuple[float, tuple]]:
+    plan_once: Callable[..., FieldPlan],
+) -> list[tuple[float, FieldPlan]]:
     """(angle, :func:`plan_once` result) for every angle, in the order given."""
     pool = _executor() if len(angles) > 1 and field.area >= PARALLEL_MIN_AREA_M2 else None
     if pool is None:

@@ -592,9 +592,34 @@ def _turns(segments: list[Segment]) -> int:
     return sum(starts)
 
 
+@dataclass(frozen=True)
+class FieldPlan:
+    """Every part of a field planned with one pattern, angle and number of passes (:func:`plan_once`)."""
+
+    segments: list[Segment]
+    exempt: list[int]  # the hops between parts, which leave the field
+    swaths: int
+    unresolved_transits: int
+    headland_passes: int  # the fewest any part could drive
+    unreachable_swaths: int
+    reangled: bool  # some cell has (or, planned again with reangle, would have) its own angle
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A planned option with its coverage sweep, as :func:`plan_deck` compares them."""
+
+    pattern: str
+    angle: float
+    plan: FieldPlan
+    missed_fraction: float
+    sweep_seconds: float
+    uncut: BaseGeometry
+
+
 def plan_once(
     field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int, reangle: bool = False
-) -> tuple:
+) -> FieldPlan:
     """Plan every part of the field with one pattern, angle and number of passes (no search);
     ``reangle`` gives large cells of a non-convex part their own best angle."""
     segments: list[Segment] = []
@@ -620,7 +645,7 @@ def plan_once(
         unresolved += part.unresolved_transits
         unreachable += part.unreachable_swaths
         used_passes = min(used_passes, part.headland_passes)
-    return segments, exempt, swaths, unresolved, used_passes, unreachable, reangled
+    return FieldPlan(segments, exempt, swaths, unresolved, used_passes, unreachable, reangled)
 
 
 def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
@@ -653,21 +678,23 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     for _, pattern, angles in options:
         # a short list of angles, each planned in full; the coverage sweep runs only for the winner
         planned = parallel.plan_angles(field_geom, params, pattern, angles, passes_for[pattern], plan_once)
-        planned = [(a, r) for a, r in planned if r[0]]
+        planned = [(a, r) for a, r in planned if r.segments]
         if not planned:
             continue
-        angle, result = min(planned, key=lambda ar: _duration(ar[1][0], params) + 1e6 * ar[1][3])
+        angle, result = min(
+            planned, key=lambda ar: _duration(ar[1].segments, params) + 1e6 * ar[1].unresolved_transits
+        )
         cand = _candidate(pattern, angle, result, field_geom, w)
         if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
             best = cand
         # the cheap estimate picked this pattern first; plan the other only if this one disappoints
-        if not cand[5] and cand[7] < GOOD_ENOUGH_MISSED:
+        if not cand.plan.unresolved_transits and cand.missed_fraction < GOOD_ENOUGH_MISSED:
             break
-    if best is not None and best[10]:
+    if best is not None and best.plan.reangled:
         # the winner again with a swath angle per large cell (L and U arms), kept if it does better
-        pattern, angle = best[0], best[1]
+        pattern, angle = best.pattern, best.angle
         result = plan_once(field_geom, params, pattern, angle, passes_for[pattern], reangle=True)
-        if result[0]:
+        if result.segments:
             cand = _candidate(pattern, angle, result, field_geom, w)
             if _objective(cand, params, field_geom) < _objective(best, params, field_geom):
                 best = cand
@@ -676,7 +703,9 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable, _, left = best
+    pattern, angle, chosen = best.pattern, best.angle, best.plan
+    missed, left = best.missed_fraction, best.uncut
+    segments, unresolved, unreachable = chosen.segments, chosen.unresolved_transits, chosen.unreachable_swaths
     if unresolved or (unreachable and missed > 0.5):
         raise PlanningError(
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
@@ -695,11 +724,11 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     stats = {
         "pattern": pattern,
         "angle_deg": round(float(angle) % 180.0, 6),
-        "headland_passes": used,
+        "headland_passes": chosen.headland_passes,
         "field_area_m2": float(field_geom.area),
         "path_length_m": sum(s.length for s in segments),
         "cutting_length_m": sum(s.length for s in segments if s.cutting),
-        "swaths": swaths,
+        "swaths": chosen.swaths,
         "turns": _turns(segments),
         "reversals": _cusps(segments),
         "transits": sum(1 for s in segments if s.kind == "transit"),
@@ -711,7 +740,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "cut_width_m": w,
         "min_turn_radius_m": params.min_turn_radius_m,
         "planned_turn_radius_m": params.turn_radius,
-        "sweep_seconds": t_sweep,
+        "sweep_seconds": best.sweep_seconds,
         "cleanup_passes": cleaned.passes,
         # detours from the last headland pass into corners (their segments are driven like cleanup passes)
         "corner_detour_passes": sum(1 for i in detours if segments[i].cutting),
@@ -721,38 +750,22 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "unmowed_regions": cleaned.unmowed_regions,
     }
     stats["planning_seconds"] = time.perf_counter() - t0
-    return Plan(segments, stats, exempt=exempt, uncut=cleaned.left)
+    return Plan(segments, stats, exempt=chosen.exempt, uncut=cleaned.left)
 
 
-def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeometry, w: float) -> tuple:
-    """A planned option with its coverage sweep, as :func:`plan_field` compares them."""
-    segments, exempt, swaths, unresolved, used, unreachable, reangled = result
+def _candidate(pattern: str, angle: float, plan: FieldPlan, field_geom: BaseGeometry, w: float) -> Candidate:
+    """A planned option with its coverage sweep, as :func:`plan_deck` compares them."""
     t_sweep = time.perf_counter()
-    left = metrics.uncut(segments, field_geom, w)
+    left = metrics.uncut(plan.segments, field_geom, w)
     missed = left.area / field_geom.area if field_geom.area > 0 else 0.0
-    t_sweep = time.perf_counter() - t_sweep
-    return (
-        pattern,
-        angle,
-        segments,
-        exempt,
-        swaths,
-        unresolved,
-        used,
-        missed,
-        t_sweep,
-        unreachable,
-        reangled,
-        left,
-    )
+    return Candidate(pattern, angle, plan, missed, time.perf_counter() - t_sweep, left)
 
 
-def _objective(cand: tuple, params: PlanParams, field_geom: BaseGeometry) -> float:
+def _objective(cand: Candidate, params: PlanParams, field_geom: BaseGeometry) -> float:
     """Time to mow, plus three times what mowing the grass left uncut would take, plus a heavy price
     for every transit that could not be planned inside the field."""
-    segments, unresolved, missed = cand[2], cand[5], cand[7]
-    missed_time = missed * field_geom.area / params.cut_width_m / params.speed_mps
-    return _duration(segments, params) + 3.0 * missed_time + 1e6 * unresolved
+    missed_time = cand.missed_fraction * field_geom.area / params.cut_width_m / params.speed_mps
+    return _duration(cand.plan.segments, params) + 3.0 * missed_time + 1e6 * cand.plan.unresolved_transits
 
 
 __all__ = ["plan_field", "plan_once", "replace"]
