@@ -252,7 +252,7 @@ class _Cleaner:
             for direction, body in (("forward", h), ("reverse", h + math.pi)):
                 for back in leads:
                     g = p0 - back * u
-                    m = self._dubins(pose, (float(g[0]), float(g[1]), body))
+                    m = self._dubins(pose, Pose(float(g[0]), float(g[1]), body))
                     if m is not None:
                         return back_pieces + m.pieces, g, direction
         return None
@@ -261,9 +261,10 @@ class _Cleaner:
         """Starts one and two turning radii straight back from ``pose``, where they are inside."""
         out = []
         for k in (1.0, 2.0)[:BACK_OUT_STARTS]:
-            line = straight(pose[0], pose[1], pose[2], -k * self.r)
+            x, y, h = pose
+            line = straight(x, y, h, -k * self.r)
             if self.ok(line):
-                out.append(([(line, "reverse")], (float(line[-1, 0]), float(line[-1, 1]), pose[2])))
+                out.append(([(line, "reverse")], Pose(float(line[-1, 0]), float(line[-1, 1]), h)))
         return out
 
     def _dubins(self, p: Pose, q: Pose) -> Manoeuvre | None:
@@ -318,7 +319,7 @@ class _Cleaner:
             for direction, body in (("forward", h), ("reverse", h + math.pi)):
                 for back in backs:
                     g = p0 - back * u
-                    goal = (float(g[0]), float(g[1]), body)
+                    goal = Pose(float(g[0]), float(g[1]), body)
                     m = self.router.connect(pose, goal, tries=6)
                     if m is not None:
                         return back_pieces + m.pieces, g, direction
@@ -451,14 +452,14 @@ def _retreats(trail: list[tuple[np.ndarray, str]]):
         back.append((pts[::-1].copy(), "forward" if direction == "reverse" else "reverse"))
         h = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
         h += math.pi if direction == "reverse" else 0.0
-        out.append((list(back), (float(pts[0, 0]), float(pts[0, 1]), h)))
+        out.append((list(back), Pose(float(pts[0, 0]), float(pts[0, 1]), h)))
     return out[:RETREAT_STARTS]
 
 
 def _end_pose(seg: Segment) -> Pose:
     c = seg.coords
     h = math.atan2(c[-1, 1] - c[-2, 1], c[-1, 0] - c[-2, 0])
-    return (float(c[-1, 0]), float(c[-1, 1]), h + (math.pi if seg.direction == "reverse" else 0.0))
+    return Pose(float(c[-1, 0]), float(c[-1, 1]), h + (math.pi if seg.direction == "reverse" else 0.0))
 
 
 def _region(piece: BaseGeometry, reason: str) -> dict:

@@ -21,6 +21,7 @@ from shapely.ops import substring
 from backend.planning.cleanup import MUST_MOW_M2, _Cleaner, _pieces
 from backend.planning.geometry import polyline_length
 from backend.planning.route import ring_pose, straight_stations
+from backend.planning.turns import Pose
 from backend.planning.types import Segment
 
 #: how far before a piece (along the pass) the mower may leave it, and how far behind that it may rejoin
@@ -133,7 +134,7 @@ def _detour(cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float,
             if float(np.hypot(*(b - lead))) < 1e-6:
                 continue
             h = math.atan2(b[1] - lead[1], b[0] - lead[0]) + (math.pi if direction == "reverse" else 0.0)
-            end = (float(b[0]), float(b[1]), h)
+            end = Pose(float(b[0]), float(b[1]), h)
             passes = [(pieces_in, pass_line, direction)]
             rest = piece.difference(LineString(pass_line).buffer(cleaner.w / 2, cap_style="flat"))
             for _ in range(MORE_PASSES):
@@ -178,7 +179,7 @@ def _next_pass(cleaner: _Cleaner, rest: BaseGeometry, pose):
         pieces_in, lead, direction = way
         h = math.atan2(b[1] - lead[1], b[0] - lead[0]) + (math.pi if direction == "reverse" else 0.0)
         line = np.vstack([lead, b])
-        return (pieces_in, line, direction), (float(b[0]), float(b[1]), h), LineString(line).buffer(
+        return (pieces_in, line, direction), Pose(float(b[0]), float(b[1]), h), LineString(line).buffer(
             cleaner.w / 2, cap_style="flat"
         )
     return None

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from backend.planning.decompose import Swath
-from backend.planning.turns import Manoeuvre, dubins_candidates, k_turn, s_curve, s_curve_length
+from backend.planning.turns import Manoeuvre, Pose, dubins_candidates, k_turn, s_curve, s_curve_length
 
 Checker = Callable[[np.ndarray], bool]
 UP, DOWN = math.pi / 2, -math.pi / 2
@@ -186,7 +186,7 @@ def skip_order(count: int, skip: int) -> list[int]:
     return order
 
 
-def u_turn(end: tuple[float, float, float], goal: tuple[float, float, float], radius: float, ok: Checker):
+def u_turn(end: Pose, goal: Pose, radius: float, ok: Checker):
     """Shortest drivable U-turn between two line ends: a Dubins path, else a three-point turn."""
     for m in dubins_candidates(end, goal, radius, reverse=False):
         if ok(m.points()):

@@ -37,7 +37,7 @@ from backend.planning.route import (
 )
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
 from backend.planning.timing import drive_seconds
-from backend.planning.turns import Manoeuvre, dubins, s_curve_length
+from backend.planning.turns import Manoeuvre, Pose, dubins, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
 
@@ -101,7 +101,7 @@ class _PartPlanner:
         shapely.prepare(self.allowed)
         self.passes = passes
         self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
-        self._stuck_at: tuple | None = None  # a pose from which even escaping failed
+        self._stuck_at: Pose | None = None  # a pose from which even escaping failed
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
@@ -285,12 +285,13 @@ class _PartPlanner:
             c.frame = frame
         return cells or None
 
-    def _cell_start(self, cell: Cell, m: Mirror) -> tuple[float, float, float]:
-        x, y, h = _cell_start(cell, m)
+    def _cell_start(self, cell: Cell, m: Mirror) -> Pose:
+        start = _cell_start(cell, m)
         if cell.frame is None:
-            return x, y, h
+            return start
+        x, y, h = start
         a, b = self._to_main(cell.frame)(np.array([[x, y], [x + math.cos(h), y + math.sin(h)]]))
-        return float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0])
+        return Pose(float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0]))
 
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
@@ -415,7 +416,7 @@ class _PartPlanner:
         while back <= 8 * self.r:
             gx, gy = x - back * math.cos(motion), y - back * math.sin(motion)
             if back == 0.0 or self.ok(np.array([[gx, gy], [x, y]])):
-                m = router.direct(pose, (gx, gy, h))
+                m = router.direct(pose, Pose(gx, gy, h))
                 if m is not None:
                     out.add_manoeuvre(m, "transit", cutting=False)
                     out.add(np.array([[gx, gy], [x, y]]), first.kind, first.direction, first.cutting)
@@ -519,7 +520,7 @@ class _PartPlanner:
         for k, _ in enumerate(group):
             out.add(ring, "headland", "forward")
             d = ring[-1] - ring[-2]
-            end = (float(ring[-1, 0]), float(ring[-1, 1]), math.atan2(d[1], d[0]))  # as the loop arrives
+            end = Pose(float(ring[-1, 0]), float(ring[-1, 1]), math.atan2(d[1], d[0]))  # as the loop arrives
             if k + 1 == len(group):
                 return end
             nxt = group[k + 1]
@@ -550,11 +551,11 @@ def _signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
-def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float, float]:
+def _cell_start(cell: Cell, m: Mirror) -> Pose:
     """Pose where the pattern would start the cell in mirror ``m`` (the first line is driven forward,
     facing +y' unless mirrored in y')."""
     s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
-    return (s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
+    return Pose(s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
 
 
 def _motion(coords: np.ndarray, at_end: bool) -> float:
@@ -562,14 +563,14 @@ def _motion(coords: np.ndarray, at_end: bool) -> float:
     return math.atan2(d[1], d[0])
 
 
-def _start_pose(pc) -> tuple[float, float, float]:
+def _start_pose(pc) -> Pose:
     h = _motion(pc.coords, False) + (math.pi if pc.direction == "reverse" else 0.0)
-    return (float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
+    return Pose(float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
 
 
-def _end_pose(pc) -> tuple[float, float, float]:
+def _end_pose(pc) -> Pose:
     h = _motion(pc.coords, True) + (math.pi if pc.direction == "reverse" else 0.0)
-    return (float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
+    return Pose(float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
 
 
 def _duration(segments: list[Segment], p: PlanParams) -> float:

@@ -35,7 +35,7 @@ def ring_pose(coords: np.ndarray, dist: float) -> tuple[Pose, int]:
         # at a vertex the tangent lies halfway between the two chords, as on a sampled arc
         prev = seg[i - 1] if i > 0 else seg[-1]
         heading += math.remainder(math.atan2(prev[1], prev[0]) - heading, 2 * math.pi) / 2
-    return (float(p[0]), float(p[1]), heading), i
+    return Pose(float(p[0]), float(p[1]), heading), i
 
 
 def ring_from(coords: np.ndarray, dist: float) -> np.ndarray:
@@ -103,8 +103,8 @@ class Router:
             length = float(np.hypot(*np.diff(ring, axis=0).T).sum())
             for d in np.arange(0.0, length, spacing):
                 (x, y, h), _ = ring_pose(ring, d)
-                poses.append((x, y, h))
-                poses.append((x, y, h + math.pi))
+                poses.append(Pose(x, y, h))
+                poses.append(Pose(x, y, h + math.pi))
         self.waypoints = np.array(poses) if poses else np.empty((0, 3))
 
     def direct(self, p: Pose, q: Pose) -> Manoeuvre | None:
@@ -120,7 +120,7 @@ class Router:
         if not len(w):
             return True
         near = np.argsort(np.hypot(w[:, 0] - p[0], w[:, 1] - p[1]), kind="stable")[:tries]
-        return any(self.direct(p, tuple(map(float, w[i]))) is not None for i in near)
+        return any(self.direct(p, Pose(*map(float, w[i]))) is not None for i in near)
 
     def escape(self, p: Pose, q: Pose, tries: int = 40) -> Manoeuvre | None:
         """:meth:`connect` after a straight back (or on) along the heading: what gets the mower out of
@@ -132,7 +132,7 @@ class Router:
                 line = straight(x, y, h, sign * d)
                 if not self.ok(line):
                     continue
-                rest = self.connect((float(line[-1, 0]), float(line[-1, 1]), h), q, tries)
+                rest = self.connect(Pose(float(line[-1, 0]), float(line[-1, 1]), h), q, tries)
                 if rest is not None:
                     return Manoeuvre([(line, direction), *rest.pieces])
         return None
@@ -148,7 +148,7 @@ class Router:
         for i in np.argsort(cost, kind="stable")[:tries]:
             if best is not None and cost[i] >= best.length:
                 break  # the straight distance through this waypoint and all later ones is no shorter
-            wp = tuple(map(float, w[i]))
+            wp = Pose(*map(float, w[i]))
             a = self.direct(p, wp)
             if a is None:
                 continue

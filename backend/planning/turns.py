@@ -18,13 +18,21 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from backend.planning.clothoid import cc_shift_length, cc_shift_points
 from backend.planning.geometry import CURVE_STEP_M, arc, join, polyline_length, straight
 
-Pose = tuple[float, float, float]
+
+class Pose(NamedTuple):
+    """Where the mower is and which way it faces: metres in the frame at hand, heading in radians
+    counter-clockwise from +x. A tuple, so ``x, y, h = pose`` and ``pose[:2]`` work as well."""
+
+    x: float
+    y: float
+    heading: float
 
 
 @dataclass
