@@ -26,29 +26,19 @@ from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
-from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
-from backend.planning.route import (
-    Router,
-    longest_edge_start,
-    ring_from,
-    ring_pose,
-    shift_to_loop,
-    straight_stations,
-)
+from backend.planning.patterns import CellPath, Mirror, boustrophedon, round_trip
+from backend.planning.route import PartRoute, Router, cell_start_pose, part_hop
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
 from backend.planning.timing import drive_seconds
-from backend.planning.turns import Manoeuvre, Pose, dubins, s_curve_length
+from backend.planning.turns import Pose, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
 
-MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
 GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
-SPLIT_UNREACHABLE = 4  # swaths
 REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
 REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
 TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
-RETRACE_PIECES = 3  # pieces back along its own path where a transit looks for room to turn
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
@@ -101,7 +91,6 @@ class _PartPlanner:
         shapely.prepare(self.allowed)
         self.passes = passes
         self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
-        self._stuck_at: Pose | None = None  # a pose from which even escaping failed
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
@@ -286,7 +275,7 @@ class _PartPlanner:
         return cells or None
 
     def _cell_start(self, cell: Cell, m: Mirror) -> Pose:
-        start = _cell_start(cell, m)
+        start = cell_start_pose(cell, m)
         if cell.frame is None:
             return start
         x, y, h = start
@@ -303,274 +292,24 @@ class _PartPlanner:
             cells = regrouped
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
         router = Router(self.ok, self.r, roads, inside=self.inside)
-        out = PathBuilder()
-        res = PartResult(headland_passes=self.passes, reangled=reangled)
-        pose = None
-        jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
-        jobs += [("loops", g) for g in around.values()]
-        while jobs:
-            i, variant = self._nearest(jobs, pose)
-            kind, job = jobs.pop(i)
-            if kind == "loops":
-                pose = self._drive_loops(out, job, pose, router, res)
-                continue
-            before = pose
-            pose = self._drive_cell(out, job, variant, pose, router, res, jobs)
-            if pose != before and not router.can_leave(pose):
-                pose = self._back_out(out, pose, router)
-        if boundary:
-            # the headland last, innermost pass first, each S-shift stepping outwards
-            pose = self._drive_loops(out, boundary[::-1], pose, router, res, lateral=-self.w)
-        segs = [
-            Segment(self.frame.to_field(pc.coords), pc.kind, pc.direction, pc.cutting) for pc in out.pieces
-        ]
-        res.segments = segs
-        res.swaths = sum(1 for s in segs if s.kind == "swath")
-        return res
-
-    def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
-        """The job to drive next from ``pose``, and the mirror to start a cell in. The first job is the
-        largest cell: one in a corner could leave the mower nowhere to go but back."""
-        if pose is None:
-            cells = [(job.length, -i) for i, (kind, job) in enumerate(jobs) if kind == "cell"]
-            return (-max(cells)[1], MIRRORS[0]) if cells else (0, None)
-        best = (math.inf, 0, None)
-        for i, (kind, job) in enumerate(jobs):
-            if kind == "loops":
-                ring = job[0]
-                d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
-                cand = [(d, None)]
-            else:
-                cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
-            for d, m in cand:
-                if d < best[0] - 1e-9:
-                    best = (d, i, m)
-        return best[1], best[2]
-
-    def _approach(self, pose, start) -> float:
-        """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
-        if the mower must turn round."""
-        if pose is None:
-            return 0.0
-        turn = abs(math.remainder(start[2] - pose[2], 2 * math.pi))
-        return math.hypot(start[0] - pose[0], start[1] - pose[1]) + self.r * turn
-
-    def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
-        if pose is None:
-            return
-        if (
-            math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9
-            and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
-        ):
-            return
-        m = router.connect(pose, goal) or router.escape(pose, goal) or self._retrace(out, goal, router)
-        if m is None:
-            res.unresolved_transits += 1
-            m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
-        out.add_manoeuvre(m, "transit", cutting=False)
-
-    def _back_out(self, out: PathBuilder, pose, router: Router) -> tuple:
-        """Out of a corner the mower has mowed its way into: back along its path to the first point
-        from which a road can be reached (``pose`` if there is none)."""
-        for back, start in self._retrace_poses(out):
-            if router.can_leave(start):
-                out.add_manoeuvre(Manoeuvre(back), "transit", cutting=False)
-                return start
-        return pose
-
-    def _retrace(self, out: PathBuilder, goal, router: Router) -> Manoeuvre | None:
-        """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which
-        ``goal`` can be reached."""
-        for back, pose in self._retrace_poses(out):
-            m = router.connect(pose, goal)
-            if m is not None:
-                return Manoeuvre(back + m.pieces)
-        return None
-
-    @staticmethod
-    def _retrace_poses(out: PathBuilder):
-        """(pieces driven back, pose reached) at the ends of the last few pieces of the path, then at
-        the start of the last two transits (where the mower came into the corner it is stuck in).
-
-        Every piece of the path is drivable the other way round, so a mower that has mowed its way
-        into a corner too tight to turn in can always leave it the way it came."""
-        back: list[tuple[np.ndarray, str]] = []
-        transits = 0
-        for k, pc in enumerate(out.pieces[::-1]):
-            back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
-            transits += pc.kind == "transit"
-            if k < RETRACE_PIECES or pc.kind == "transit":
-                yield list(back), _start_pose(pc)
-            if transits >= 2:
-                return
-
-    def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> bool:
-        """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
-        then extended back to the joining point), so the approach finds room to straighten up."""
-        start = _start_pose(first)
-        if pose is None:
-            return True
-        x, y, h = start
-        motion = h + (math.pi if first.direction == "reverse" else 0.0)
-        back = 0.0
-        while back <= 8 * self.r:
-            gx, gy = x - back * math.cos(motion), y - back * math.sin(motion)
-            if back == 0.0 or self.ok(np.array([[gx, gy], [x, y]])):
-                m = router.direct(pose, Pose(gx, gy, h))
-                if m is not None:
-                    out.add_manoeuvre(m, "transit", cutting=False)
-                    out.add(np.array([[gx, gy], [x, y]]), first.kind, first.direction, first.cutting)
-                    return True
-            else:
-                break
-            back += 1.0
-        m = router.connect(pose, start)
-        if m is None and pose != self._stuck_at:
-            # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
-            m = router.escape(pose, start) or self._retrace(out, start, router)
-            self._stuck_at = pose if m is None else None
-        if m is None:
-            return False
-        out.add_manoeuvre(m, "transit", cutting=False)
-        return True
-
-    def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
-        """Cover ``cell`` from the first starting corner that both covers it and can be reached.
-
-        A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
-        in a narrow wedge leaves no room to line up on it. Then the other corners are tried. A cell
-        that no corner covers whole is covered as far as it goes (round trip) or split in two; so is a
-        cell of :data:`SPLIT_UNREACHABLE` swaths or more that no corner reaches (its halves start
-        elsewhere).
-        """
-        n = len(cell.swaths)
-        partial: list[tuple[Mirror, CellPath]] = []
-        for m in [mirror] + [m for m in MIRRORS if m != mirror]:
-            path = self.cover(cell, m)
-            if path.done < n:
-                partial.append((m, path))
-            elif n < SPLIT_UNREACHABLE and not router.can_leave(_end_pose(path.builder.pieces[-1])):
-                continue  # a small cell in a corner, ending where the mower could only go back
-            elif self._enter(out, path.builder.pieces[0], pose, router, res):
-                return self._append(out, path)
-        if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
-            res.unreachable_swaths += n  # coverable, but from nowhere the mower can get to
-            return pose
-        if self.pattern == "round_trip":
-            for m, path in sorted(partial, key=lambda mp: -mp[1].done)[:2]:
-                if path.done and self._enter(out, path.builder.pieces[0], pose, router, res):
-                    rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
-                    jobs.append(("cell", Cell(rest, cell.frame)))
-                    return self._append(out, path)
-        if n > 1:
-            jobs.append(("cell", Cell(cell.swaths[: n // 2], cell.frame)))
-            jobs.append(("cell", Cell(cell.swaths[n // 2 :], cell.frame)))
-            return pose
-        res.unreachable_swaths += n
-        return pose
-
-    @staticmethod
-    def _append(out: PathBuilder, path: CellPath) -> tuple:
-        for pc in path.builder.pieces:
-            out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
-        return _end_pose(path.builder.pieces[-1])
-
-    def _find_join(self, ring: np.ndarray, pose, router: Router):
-        """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
-
-        Joins are on straight stretches, so the transit ends exactly on the loop's heading."""
-        line = shapely.LineString(ring)
-        near = float(line.project(shapely.Point(pose[0], pose[1])))
-        for at in straight_stations(ring, near, 12.0 * self.r + 20.0)[:60]:
-            m = router.direct(pose, ring_pose(ring, at)[0])
-            if m is not None:
-                return m, at
-        return None
-
-    def _join_loops(self, out: PathBuilder, group: list[np.ndarray], pose, router: Router, lateral: float):
-        """A way onto the first loop of ``group``: from ``pose``, else after backing out along the path
-        driven so far; the loops are reversed (and the lateral shift with them) if joined the other
-        way round. Returns (join or None, group, lateral)."""
-        flipped = [g[::-1].copy() for g in group]
-        starts = itertools.chain([([], pose)], self._retrace_poses(out))
-        for back, start in starts:
-            for loops, lat in ((group, lateral), (flipped, -lateral)):
-                join = self._find_join(loops[0], start, router)
-                if join is not None:
-                    m, at = join
-                    return (Manoeuvre(back + m.pieces), at), loops, lat
-        return None, group, lateral
-
-    def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
-        """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
-        (default W to the left: away from the hole the loops surround). If the loops cannot be joined
-        in their own sense they are driven the other way round."""
-        lateral = self.w if lateral is None else lateral
-        if pose is None:
-            ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
-        else:
-            join, group, lateral = self._join_loops(out, group, pose, router, lateral)
-            if join is not None:
-                m, at = join
-                out.add_manoeuvre(m, "transit", cutting=False)
-                ring = ring_from(group[0], at)
-            else:
-                ring = ring_from(group[0], _straight_near(group[0], pose))
-                self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
-        for k, _ in enumerate(group):
-            out.add(ring, "headland", "forward")
-            d = ring[-1] - ring[-2]
-            end = Pose(float(ring[-1, 0]), float(ring[-1, 1]), math.atan2(d[1], d[0]))  # as the loop arrives
-            if k + 1 == len(group):
-                return end
-            nxt = group[k + 1]
-            shift = shift_to_loop(end, nxt, lateral, self.r, self.ok)
-            if shift is not None:
-                m, d = shift
-                out.add_manoeuvre(m, "turn")
-                ring = ring_from(nxt, d)
-            else:
-                ring = ring_from(nxt, _straight_near(nxt, end))
-                self._transit(out, end, ring_pose(ring, 0.0)[0], router, res)
-        return ring_pose(ring, 0.0)[0]
+        route = PartRoute(router, self.ok, self.w, self.pattern, self.cover, self._cell_start)
+        pieces = route.drive(cells, list(around.values()), boundary)
+        segs = [Segment(self.frame.to_field(pc.coords), pc.kind, pc.direction, pc.cutting) for pc in pieces]
+        return PartResult(
+            segments=segs,
+            swaths=sum(1 for s in segs if s.kind == "swath"),
+            unresolved_transits=route.unresolved_transits,
+            unreachable_swaths=route.unreachable_swaths,
+            headland_passes=self.passes,
+            reangled=reangled,
+        )
 
 
-def _straight_near(ring: np.ndarray, pose) -> float:
-    """Arc length of the first point on a straight stretch of ``ring`` at or after the point nearest
-    ``pose``. A loop is started (and left) there: its curves are sampled polygon arcs built with a
-    margin on R, and a manoeuvre of radius exactly R attached to one would turn tighter than R where
-    the two meet."""
-    line = shapely.LineString(ring)
-    near = float(line.project(shapely.Point(pose[0], pose[1])))
-    stations = straight_stations(ring, near, line.length)
-    return stations[0] if stations else near
 
 
 def _signed_area(ring: np.ndarray) -> float:
     x, y = ring[:, 0], ring[:, 1]
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
-
-
-def _cell_start(cell: Cell, m: Mirror) -> Pose:
-    """Pose where the pattern would start the cell in mirror ``m`` (the first line is driven forward,
-    facing +y' unless mirrored in y')."""
-    s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
-    return Pose(s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
-
-
-def _motion(coords: np.ndarray, at_end: bool) -> float:
-    d = coords[-1] - coords[-2] if at_end else coords[1] - coords[0]
-    return math.atan2(d[1], d[0])
-
-
-def _start_pose(pc) -> Pose:
-    h = _motion(pc.coords, False) + (math.pi if pc.direction == "reverse" else 0.0)
-    return Pose(float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
-
-
-def _end_pose(pc) -> Pose:
-    h = _motion(pc.coords, True) + (math.pi if pc.direction == "reverse" else 0.0)
-    return Pose(float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
 
 
 def _duration(segments: list[Segment], p: PlanParams) -> float:
@@ -634,13 +373,8 @@ def plan_once(
         if not part.segments:
             continue
         if segments:
-            # the hop to the next part leaves the field: the plan marks it (exempt), the mower is told it
-            # may, and it is a forward path of the turning radius, not a straight line kinked at both ends
-            exempt.append(len(segments))
-            start, goal = _end_pose(segments[-1]), _start_pose(part.segments[0])
-            paths = dubins(start, goal, params.turn_radius)
-            hop = paths[0].points() if paths else np.array([start[:2], goal[:2]])
-            segments.append(Segment(hop, "transit", cutting=False))
+            exempt.append(len(segments))  # the hop to the next part leaves the field
+            segments.append(part_hop(segments, part.segments, params.turn_radius))
         segments.extend(part.segments)
         swaths += part.swaths
         unresolved += part.unresolved_transits

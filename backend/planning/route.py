@@ -1,20 +1,29 @@
-"""Routing: driving the headland loops, ordering the cells and planning transits between them.
+"""The route stage: driving the headland loops, ordering the cells and planning transits between them.
+
+:class:`PartRoute` drives one part of the field: nearest cell or obstacle loops next, each cell from the
+first corner that covers it and can be reached, backing out of corners the mower has mowed itself into,
+the boundary's headland loops last. :func:`part_hop` joins one part to the next.
 
 Transits stay inside the region the cutter centre may use (so they never leave the field nor cross an
 exclusion zone) and keep curvature radius >= R: a forward or reverse Dubins path, else one through a
-waypoint on a headland loop, which is itself a drivable road around the field and every obstacle.
+waypoint on a headland loop (:class:`Router`), which is itself a drivable road around the field and every
+obstacle.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 
 import numpy as np
 import shapely
 
+from backend.planning.decompose import Cell
 from backend.planning.geometry import straight
-from backend.planning.turns import Manoeuvre, Pose, dubins_candidates, s_curve_length
+from backend.planning.patterns import CellPath, Mirror, PathBuilder, Piece
+from backend.planning.turns import Manoeuvre, Pose, dubins, dubins_candidates, s_curve_length
+from backend.planning.types import Segment
 
 Checker = Callable[[np.ndarray], bool]
 #: lengths of the straight a transit may start with to get out of a corner (m)
@@ -183,3 +192,310 @@ def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: 
             if ok(m.points()):
                 return m, d
     return None
+
+
+#: the four corners a cell's pattern can start in
+MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
+SPLIT_UNREACHABLE = 4  # swaths
+RETRACE_PIECES = 3  # pieces back along its own path where a transit looks for room to turn
+
+
+class PartRoute:
+    """The route stage of one part, in its swath frame: the order in which its cells and the loops
+    around its obstacles are driven, the transits between them, and the headland loops last.
+
+    ``cover(cell, mirror)`` is the cell's pattern from one of its corners and ``cell_start(cell, mirror)``
+    the pose it starts at; ``ok`` tells whether sampled points stay inside the part.
+    """
+
+    def __init__(
+        self,
+        router: Router,
+        ok: Checker,
+        width: float,
+        pattern: str,
+        cover: Callable[[Cell, Mirror], CellPath],
+        cell_start: Callable[[Cell, Mirror], Pose],
+    ) -> None:
+        self.router = router
+        self.ok = ok
+        self.w, self.r = width, router.radius
+        self.pattern = pattern
+        self.cover = cover
+        self._cell_start = cell_start
+        self.unresolved_transits = 0
+        self.unreachable_swaths = 0
+        self._stuck_at: Pose | None = None  # a pose from which even escaping failed
+
+    def drive(
+        self, cells: list[Cell], obstacle_loops: list[list[np.ndarray]], boundary: list[np.ndarray]
+    ) -> list[Piece]:
+        """The part's path: nearest job next (a cell or the loops around one obstacle), starting with
+        the largest cell; the ``boundary`` loops last, innermost pass first, each S-shift stepping
+        outwards."""
+        out = PathBuilder()
+        pose = None
+        jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
+        jobs += [("loops", g) for g in obstacle_loops]
+        while jobs:
+            i, variant = self._nearest(jobs, pose)
+            kind, job = jobs.pop(i)
+            if kind == "loops":
+                pose = self._drive_loops(out, job, pose)
+                continue
+            before = pose
+            pose = self._drive_cell(out, job, variant, pose, jobs)
+            if pose != before and not self.router.can_leave(pose):
+                pose = self._back_out(out, pose)
+        if boundary:
+            pose = self._drive_loops(out, boundary[::-1], pose, lateral=-self.w)
+        return out.pieces
+
+    def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
+        """The job to drive next from ``pose``, and the mirror to start a cell in. The first job is the
+        largest cell: one in a corner could leave the mower nowhere to go but back."""
+        if pose is None:
+            cells = [(job.length, -i) for i, (kind, job) in enumerate(jobs) if kind == "cell"]
+            return (-max(cells)[1], MIRRORS[0]) if cells else (0, None)
+        best = (math.inf, 0, None)
+        for i, (kind, job) in enumerate(jobs):
+            if kind == "loops":
+                ring = job[0]
+                d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
+                cand = [(d, None)]
+            else:
+                cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
+            for d, m in cand:
+                if d < best[0] - 1e-9:
+                    best = (d, i, m)
+        return best[1], best[2]
+
+    def _approach(self, pose, start) -> float:
+        """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
+        if the mower must turn round."""
+        if pose is None:
+            return 0.0
+        turn = abs(math.remainder(start[2] - pose[2], 2 * math.pi))
+        return math.hypot(start[0] - pose[0], start[1] - pose[1]) + self.r * turn
+
+    def _transit(self, out: PathBuilder, pose, goal) -> None:
+        if pose is None:
+            return
+        if (
+            math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9
+            and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
+        ):
+            return
+        m = self.router.connect(pose, goal) or self.router.escape(pose, goal) or self._retrace(out, goal)
+        if m is None:
+            self.unresolved_transits += 1
+            m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
+        out.add_manoeuvre(m, "transit", cutting=False)
+
+    def _back_out(self, out: PathBuilder, pose) -> tuple:
+        """Out of a corner the mower has mowed its way into: back along its path to the first point
+        from which a road can be reached (``pose`` if there is none)."""
+        for back, start in self._retrace_poses(out):
+            if self.router.can_leave(start):
+                out.add_manoeuvre(Manoeuvre(back), "transit", cutting=False)
+                return start
+        return pose
+
+    def _retrace(self, out: PathBuilder, goal) -> Manoeuvre | None:
+        """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which
+        ``goal`` can be reached."""
+        for back, pose in self._retrace_poses(out):
+            m = self.router.connect(pose, goal)
+            if m is not None:
+                return Manoeuvre(back + m.pieces)
+        return None
+
+    @staticmethod
+    def _retrace_poses(out: PathBuilder):
+        """(pieces driven back, pose reached) at the ends of the last few pieces of the path, then at
+        the start of the last two transits (where the mower came into the corner it is stuck in).
+
+        Every piece of the path is drivable the other way round, so a mower that has mowed its way
+        into a corner too tight to turn in can always leave it the way it came."""
+        back: list[tuple[np.ndarray, str]] = []
+        transits = 0
+        for k, pc in enumerate(out.pieces[::-1]):
+            back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
+            transits += pc.kind == "transit"
+            if k < RETRACE_PIECES or pc.kind == "transit":
+                yield list(back), _start_pose(pc)
+            if transits >= 2:
+                return
+
+    def _enter(self, out: PathBuilder, first, pose) -> bool:
+        """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
+        then extended back to the joining point), so the approach finds room to straighten up."""
+        start = _start_pose(first)
+        if pose is None:
+            return True
+        x, y, h = start
+        motion = h + (math.pi if first.direction == "reverse" else 0.0)
+        back = 0.0
+        while back <= 8 * self.r:
+            gx, gy = x - back * math.cos(motion), y - back * math.sin(motion)
+            if back == 0.0 or self.ok(np.array([[gx, gy], [x, y]])):
+                m = self.router.direct(pose, Pose(gx, gy, h))
+                if m is not None:
+                    out.add_manoeuvre(m, "transit", cutting=False)
+                    out.add(np.array([[gx, gy], [x, y]]), first.kind, first.direction, first.cutting)
+                    return True
+            else:
+                break
+            back += 1.0
+        m = self.router.connect(pose, start)
+        if m is None and pose != self._stuck_at:
+            # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
+            m = self.router.escape(pose, start) or self._retrace(out, start)
+            self._stuck_at = pose if m is None else None
+        if m is None:
+            return False
+        out.add_manoeuvre(m, "transit", cutting=False)
+        return True
+
+    def _drive_cell(self, out, cell: Cell, mirror, pose, jobs) -> tuple:
+        """Cover ``cell`` from the first starting corner that both covers it and can be reached.
+
+        A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
+        in a narrow wedge leaves no room to line up on it. Then the other corners are tried. A cell
+        that no corner covers whole is covered as far as it goes (round trip) or split in two; so is a
+        cell of :data:`SPLIT_UNREACHABLE` swaths or more that no corner reaches (its halves start
+        elsewhere).
+        """
+        n = len(cell.swaths)
+        partial: list[tuple[Mirror, CellPath]] = []
+        for m in [mirror] + [m for m in MIRRORS if m != mirror]:
+            path = self.cover(cell, m)
+            if path.done < n:
+                partial.append((m, path))
+            elif n < SPLIT_UNREACHABLE and not self.router.can_leave(_end_pose(path.builder.pieces[-1])):
+                continue  # a small cell in a corner, ending where the mower could only go back
+            elif self._enter(out, path.builder.pieces[0], pose):
+                return self._append(out, path)
+        if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
+            self.unreachable_swaths += n  # coverable, but from nowhere the mower can get to
+            return pose
+        if self.pattern == "round_trip":
+            for m, path in sorted(partial, key=lambda mp: -mp[1].done)[:2]:
+                if path.done and self._enter(out, path.builder.pieces[0], pose):
+                    rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
+                    jobs.append(("cell", Cell(rest, cell.frame)))
+                    return self._append(out, path)
+        if n > 1:
+            jobs.append(("cell", Cell(cell.swaths[: n // 2], cell.frame)))
+            jobs.append(("cell", Cell(cell.swaths[n // 2 :], cell.frame)))
+            return pose
+        self.unreachable_swaths += n
+        return pose
+
+    @staticmethod
+    def _append(out: PathBuilder, path: CellPath) -> tuple:
+        for pc in path.builder.pieces:
+            out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
+        return _end_pose(path.builder.pieces[-1])
+
+    def _find_join(self, ring: np.ndarray, pose):
+        """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
+
+        Joins are on straight stretches, so the transit ends exactly on the loop's heading."""
+        line = shapely.LineString(ring)
+        near = float(line.project(shapely.Point(pose[0], pose[1])))
+        for at in straight_stations(ring, near, 12.0 * self.r + 20.0)[:60]:
+            m = self.router.direct(pose, ring_pose(ring, at)[0])
+            if m is not None:
+                return m, at
+        return None
+
+    def _join_loops(self, out: PathBuilder, group: list[np.ndarray], pose, lateral: float):
+        """A way onto the first loop of ``group``: from ``pose``, else after backing out along the path
+        driven so far; the loops are reversed (and the lateral shift with them) if joined the other
+        way round. Returns (join or None, group, lateral)."""
+        flipped = [g[::-1].copy() for g in group]
+        starts = itertools.chain([([], pose)], self._retrace_poses(out))
+        for back, start in starts:
+            for loops, lat in ((group, lateral), (flipped, -lateral)):
+                join = self._find_join(loops[0], start)
+                if join is not None:
+                    m, at = join
+                    return (Manoeuvre(back + m.pieces), at), loops, lat
+        return None, group, lateral
+
+    def _drive_loops(self, out, group: list[np.ndarray], pose, lateral: float | None = None):
+        """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
+        (default W to the left: away from the hole the loops surround). If the loops cannot be joined
+        in their own sense they are driven the other way round."""
+        lateral = self.w if lateral is None else lateral
+        if pose is None:
+            ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
+        else:
+            join, group, lateral = self._join_loops(out, group, pose, lateral)
+            if join is not None:
+                m, at = join
+                out.add_manoeuvre(m, "transit", cutting=False)
+                ring = ring_from(group[0], at)
+            else:
+                ring = ring_from(group[0], _straight_near(group[0], pose))
+                self._transit(out, pose, ring_pose(ring, 0.0)[0])
+        for k, _ in enumerate(group):
+            out.add(ring, "headland", "forward")
+            d = ring[-1] - ring[-2]
+            end = Pose(float(ring[-1, 0]), float(ring[-1, 1]), math.atan2(d[1], d[0]))  # as the loop arrives
+            if k + 1 == len(group):
+                return end
+            nxt = group[k + 1]
+            shift = shift_to_loop(end, nxt, lateral, self.r, self.ok)
+            if shift is not None:
+                m, d = shift
+                out.add_manoeuvre(m, "turn")
+                ring = ring_from(nxt, d)
+            else:
+                ring = ring_from(nxt, _straight_near(nxt, end))
+                self._transit(out, end, ring_pose(ring, 0.0)[0])
+        return ring_pose(ring, 0.0)[0]
+
+
+def _straight_near(ring: np.ndarray, pose) -> float:
+    """Arc length of the first point on a straight stretch of ``ring`` at or after the point nearest
+    ``pose``. A loop is started (and left) there: its curves are sampled polygon arcs built with a
+    margin on R, and a manoeuvre of radius exactly R attached to one would turn tighter than R where
+    the two meet."""
+    line = shapely.LineString(ring)
+    near = float(line.project(shapely.Point(pose[0], pose[1])))
+    stations = straight_stations(ring, near, line.length)
+    return stations[0] if stations else near
+
+
+def cell_start_pose(cell: Cell, m: Mirror) -> Pose:
+    """Pose where the pattern would start the cell in mirror ``m`` (the first line is driven forward,
+    facing +y' unless mirrored in y')."""
+    s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
+    return Pose(s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
+
+
+def _motion(coords: np.ndarray, at_end: bool) -> float:
+    d = coords[-1] - coords[-2] if at_end else coords[1] - coords[0]
+    return math.atan2(d[1], d[0])
+
+
+def _start_pose(pc) -> Pose:
+    h = _motion(pc.coords, False) + (math.pi if pc.direction == "reverse" else 0.0)
+    return Pose(float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
+
+
+def _end_pose(pc) -> Pose:
+    h = _motion(pc.coords, True) + (math.pi if pc.direction == "reverse" else 0.0)
+    return Pose(float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
+
+
+def part_hop(segments: list[Segment], nxt: list[Segment], radius: float) -> Segment:
+    """The hop from the end of ``segments`` to the start of the next part's ``nxt``. It leaves the field
+    (the plan marks it, and the mower is told it may), and is a forward path of the turning radius, not a
+    straight line kinked at both ends."""
+    start, goal = _end_pose(segments[-1]), _start_pose(nxt[0])
+    paths = dubins(start, goal, radius)
+    hop = paths[0].points() if paths else np.array([start[:2], goal[:2]])
+    return Segment(hop, "transit", cutting=False)
