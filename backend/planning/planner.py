@@ -9,7 +9,6 @@ checks (:mod:`metrics`).
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -26,6 +25,7 @@ from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
+from backend.planning.objective import GOOD_ENOUGH_MISSED, angle_score, cusps, plan_score
 from backend.planning.patterns import CellPath, Mirror, boustrophedon, round_trip
 from backend.planning.route import PartRoute, Router, cell_start_pose, part_hop
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
@@ -35,7 +35,6 @@ from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
 
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
-GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
 REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
 REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
 TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
@@ -312,21 +311,6 @@ def _signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
-def _duration(segments: list[Segment], p: PlanParams) -> float:
-    t = 0.0
-    for s in segments:
-        if s.kind == "turn":
-            v = min(p.turn_speed_mps, p.reverse_speed_mps) if s.direction == "reverse" else p.turn_speed_mps
-        else:
-            v = p.reverse_speed_mps if s.direction == "reverse" else p.speed_mps
-        t += s.length / v
-    return t + _cusps(segments) * p.cusp_time_s
-
-
-def _cusps(segments: list[Segment]) -> int:
-    return sum(1 for a, b in itertools.pairwise(segments) if a.direction != b.direction)
-
-
 def _turns(segments: list[Segment]) -> int:
     starts = [s.kind == "turn" and (i == 0 or segments[i - 1].kind != "turn") for i, s in enumerate(segments)]
     return sum(starts)
@@ -417,10 +401,10 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         if not planned:
             continue
         angle, result = min(
-            planned, key=lambda ar: _duration(ar[1].segments, params) + 1e6 * ar[1].unresolved_transits
+            planned, key=lambda ar: angle_score(ar[1].segments, ar[1].unresolved_transits, params)
         )
         cand = _candidate(pattern, angle, result, field_geom, w)
-        if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+        if best is None or _score(cand, params, field_geom) < _score(best, params, field_geom):
             best = cand
         # the cheap estimate picked this pattern first; plan the other only if this one disappoints
         if not cand.plan.unresolved_transits and cand.missed_fraction < GOOD_ENOUGH_MISSED:
@@ -431,7 +415,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         result = plan_once(field_geom, params, pattern, angle, passes_for[pattern], reangle=True)
         if result.segments:
             cand = _candidate(pattern, angle, result, field_geom, w)
-            if _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+            if _score(cand, params, field_geom) < _score(best, params, field_geom):
                 best = cand
     if best is None:
         raise PlanningError(
@@ -465,7 +449,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "cutting_length_m": sum(s.length for s in segments if s.cutting),
         "swaths": chosen.swaths,
         "turns": _turns(segments),
-        "reversals": _cusps(segments),
+        "reversals": cusps(segments),
         "transits": sum(1 for s in segments if s.kind == "transit"),
         "unresolved_transits": unresolved,
         "unreachable_swaths": unreachable,
@@ -496,11 +480,10 @@ def _candidate(pattern: str, angle: float, plan: FieldPlan, field_geom: BaseGeom
     return Candidate(pattern, angle, plan, missed, time.perf_counter() - t_sweep, left)
 
 
-def _objective(cand: Candidate, params: PlanParams, field_geom: BaseGeometry) -> float:
-    """Time to mow, plus three times what mowing the grass left uncut would take, plus a heavy price
-    for every transit that could not be planned inside the field."""
-    missed_time = cand.missed_fraction * field_geom.area / params.cut_width_m / params.speed_mps
-    return _duration(cand.plan.segments, params) + 3.0 * missed_time + 1e6 * cand.plan.unresolved_transits
+def _score(cand: Candidate, params: PlanParams, field_geom: BaseGeometry) -> float:
+    """:func:`.objective.plan_score` of a candidate."""
+    plan = cand.plan
+    return plan_score(plan.segments, plan.unresolved_transits, cand.missed_fraction, field_geom.area, params)
 
 
 __all__ = ["plan_field", "plan_once", "replace"]
