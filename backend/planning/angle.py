@@ -160,9 +160,3 @@ def shortlist(ranked: list[tuple[float, float]], region: BaseGeometry, spread: f
         if round(a, 6) in edges and abs(a - best) > 1e-6 and cost <= best_cost * (1 + spread):
             return [best, a]
     return [best]
-
-
-def search_angle(field: BaseGeometry, params: PlanParams, pattern: str, passes: int) -> tuple[float, float]:
-    """Bearing (degrees clockwise from +y) of the swaths that minimises the estimated time, and that time."""
-    cost, angle = rank_angles(field, params, [pattern], passes)[pattern][0]
-    return angle, cost

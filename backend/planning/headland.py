@@ -200,13 +200,9 @@ def inner_region(field: Polygon, cut_width: float, passes: int, overlap: float) 
     return field.buffer(-(passes * cut_width - overlap), quad_segs=quad_segs_for(passes * cut_width))
 
 
-def ring_length(coords: np.ndarray) -> float:
-    return float(np.hypot(*np.diff(coords, axis=0).T).sum())
-
-
 def safe_region(field: Polygon, cut_width: float) -> BaseGeometry:
     """Where the cutter centre may go: footprint (disc of W/2) inside the field, with 0.1 mm to spare."""
     return field.buffer(-(cut_width / 2 + 1e-4), quad_segs=quad_segs_for(cut_width, 0.05))
 
 
-__all__ = ["headland_loops", "inner_region", "loops", "math", "pass_region", "reflex_corners", "safe_region"]
+__all__ = ["headland_loops", "inner_region", "loops", "pass_region", "reflex_corners", "safe_region"]

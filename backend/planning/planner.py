@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -486,4 +486,4 @@ def _score(cand: Candidate, params: PlanParams, field_geom: BaseGeometry) -> flo
     return plan_score(plan.segments, plan.unresolved_transits, cand.missed_fraction, field_geom.area, params)
 
 
-__all__ = ["plan_field", "plan_once", "replace"]
+__all__ = ["plan_field", "plan_once"]

@@ -234,11 +234,6 @@ def dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
     return list(dubins_candidates(start, goal, radius, reverse=False))
 
 
-def reverse_dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
-    """All-reverse paths: a forward Dubins path from goal to start, driven backwards."""
-    return [Manoeuvre([(m.points()[::-1].copy(), "reverse")]) for m in dubins(goal, start, radius)]
-
-
 def k_turn(start: Pose, lateral: float, along: float, radius: float) -> Manoeuvre:
     """Three-point U-turn onto the opposite heading, ``lateral`` metres to the left (negative: right).
 
@@ -279,7 +274,6 @@ __all__ = [
     "dubins",
     "dubins_candidates",
     "k_turn",
-    "reverse_dubins",
     "s_curve",
     "s_curve_length",
 ]
