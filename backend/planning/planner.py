@@ -1,10 +1,19 @@
-"""The planning pipeline: field polygon in local metres -> ordered, drivable coverage path.
+"""The planner: runs the stages on each part of a field, and the search over patterns and angles.
 
-Stages (each a module of its own): validate -> swath angle (:mod:`angle`) -> swath frame, eq. (4)
-(:mod:`geometry`) -> headland loops (:mod:`headland`) -> swath lines, eqs. (5)-(6) (:mod:`swaths`) ->
-cells (:mod:`decompose`) -> pattern per cell (:mod:`patterns`, :mod:`turns`) -> route and transits
-(:mod:`route`) -> cleanup passes over what is left uncut (:mod:`cleanup`) -> figures and constraint
-checks (:mod:`metrics`).
+:func:`plan_field` checks the field (:mod:`.validate`) and keeps the whole vehicle inside it
+(:mod:`.footprint`) around :func:`plan_deck`, which
+
+1. ranks the candidate swath angles of each pattern by a cheap estimate (:mod:`.angle`);
+2. plans the short list in full (:func:`plan_once`; a large field's second angle in a worker,
+   :mod:`.parallel`) and sweeps the best one's coverage (:mod:`.metrics`);
+3. compares the options by :mod:`.objective`, the winner again with a swath angle per large cell;
+4. adds detours into corners and cleanup passes over what is left uncut (:mod:`.detours`,
+   :mod:`.cleanup`) and the plan's figures.
+
+One part of the field (a connected polygon, in its swath frame: eq. (4), :mod:`.geometry`) goes through
+headland loops (:mod:`.headland`) -> swath lines, eqs. (5)-(6) (:mod:`.swaths`) -> cells
+(:mod:`.decompose`), large cells of a non-convex part re-angled -> the pattern per cell
+(:mod:`.patterns`, :mod:`.turns`) -> the route: cell order and transits (:mod:`.route`).
 """
 
 from __future__ import annotations
