@@ -1,18 +1,26 @@
-"""The planning pipeline: field polygon in local metres -> ordered, drivable coverage path.
+"""The planner: runs the stages on each part of a field, and the search over patterns and angles.
 
-Stages (each a module of its own): validate -> swath angle (:mod:`angle`) -> swath frame, eq. (4)
-(:mod:`geometry`) -> headland loops (:mod:`headland`) -> swath lines, eqs. (5)-(6) (:mod:`swaths`) ->
-cells (:mod:`decompose`) -> pattern per cell (:mod:`patterns`, :mod:`turns`) -> route and transits
-(:mod:`route`) -> cleanup passes over what is left uncut (:mod:`cleanup`) -> figures and constraint
-checks (:mod:`metrics`).
+:func:`plan_field` checks the field (:mod:`.validate`) and keeps the whole vehicle inside it
+(:mod:`.footprint`) around :func:`plan_deck`, which
+
+1. ranks the candidate swath angles of each pattern by a cheap estimate (:mod:`.angle`);
+2. plans the short list in full (:func:`plan_once`; a large field's second angle in a worker,
+   :mod:`.parallel`) and sweeps the best one's coverage (:mod:`.metrics`);
+3. compares the options by :mod:`.objective`, the winner again with a swath angle per large cell;
+4. adds detours into corners and cleanup passes over what is left uncut (:mod:`.detours`,
+   :mod:`.cleanup`) and the plan's figures.
+
+One part of the field (a connected polygon, in its swath frame: eq. (4), :mod:`.geometry`) goes through
+headland loops (:mod:`.headland`) -> swath lines, eqs. (5)-(6) (:mod:`.swaths`) -> cells
+(:mod:`.decompose`), large cells of a non-convex part re-angled -> the pattern per cell
+(:mod:`.patterns`, :mod:`.turns`) -> the route: cell order and transits (:mod:`.route`).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -26,29 +34,19 @@ from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
-from backend.planning.patterns import CellPath, Mirror, PathBuilder, boustrophedon, round_trip
-from backend.planning.route import (
-    Router,
-    longest_edge_start,
-    ring_from,
-    ring_pose,
-    shift_to_loop,
-    straight_stations,
-)
+from backend.planning.objective import GOOD_ENOUGH_MISSED, angle_score, cusps, plan_score
+from backend.planning.patterns import CellPath, Mirror, boustrophedon, round_trip
+from backend.planning.route import PartRoute, Router, cell_start_pose, part_hop
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
 from backend.planning.timing import drive_seconds
-from backend.planning.turns import Manoeuvre, dubins, s_curve_length
+from backend.planning.turns import Pose, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
 
-MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
-GOOD_ENOUGH_MISSED = 0.01  # with pattern auto, a plan missing less than this is not compared further
-SPLIT_UNREACHABLE = 4  # swaths
 REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
 REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
 TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
-RETRACE_PIECES = 3  # pieces back along its own path where a transit looks for room to turn
 
 
 def auto_passes(params: PlanParams, pattern: str) -> int:
@@ -101,7 +99,6 @@ class _PartPlanner:
         shapely.prepare(self.allowed)
         self.passes = passes
         self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
-        self._stuck_at: tuple | None = None  # a pose from which even escaping failed
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
@@ -285,12 +282,13 @@ class _PartPlanner:
             c.frame = frame
         return cells or None
 
-    def _cell_start(self, cell: Cell, m: Mirror) -> tuple[float, float, float]:
-        x, y, h = _cell_start(cell, m)
+    def _cell_start(self, cell: Cell, m: Mirror) -> Pose:
+        start = cell_start_pose(cell, m)
         if cell.frame is None:
-            return x, y, h
+            return start
+        x, y, h = start
         a, b = self._to_main(cell.frame)(np.array([[x, y], [x + math.cos(h), y + math.sin(h)]]))
-        return float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0])
+        return Pose(float(a[0]), float(a[1]), math.atan2(b[1] - a[1], b[0] - a[0]))
 
     # -- assembling -------------------------------------------------------------------------------
     def run(self) -> PartResult:
@@ -302,247 +300,19 @@ class _PartPlanner:
             cells = regrouped
         roads = (boundary[-1:] if boundary else []) + [g[-1] for g in around.values()]
         router = Router(self.ok, self.r, roads, inside=self.inside)
-        out = PathBuilder()
-        res = PartResult(headland_passes=self.passes, reangled=reangled)
-        pose = None
-        jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
-        jobs += [("loops", g) for g in around.values()]
-        while jobs:
-            i, variant = self._nearest(jobs, pose)
-            kind, job = jobs.pop(i)
-            if kind == "loops":
-                pose = self._drive_loops(out, job, pose, router, res)
-                continue
-            before = pose
-            pose = self._drive_cell(out, job, variant, pose, router, res, jobs)
-            if pose != before and not router.can_leave(pose):
-                pose = self._back_out(out, pose, router)
-        if boundary:
-            # the headland last, innermost pass first, each S-shift stepping outwards
-            pose = self._drive_loops(out, boundary[::-1], pose, router, res, lateral=-self.w)
-        segs = [
-            Segment(self.frame.to_field(pc.coords), pc.kind, pc.direction, pc.cutting) for pc in out.pieces
-        ]
-        res.segments = segs
-        res.swaths = sum(1 for s in segs if s.kind == "swath")
-        return res
-
-    def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
-        """The job to drive next from ``pose``, and the mirror to start a cell in. The first job is the
-        largest cell: one in a corner could leave the mower nowhere to go but back."""
-        if pose is None:
-            cells = [(job.length, -i) for i, (kind, job) in enumerate(jobs) if kind == "cell"]
-            return (-max(cells)[1], MIRRORS[0]) if cells else (0, None)
-        best = (math.inf, 0, None)
-        for i, (kind, job) in enumerate(jobs):
-            if kind == "loops":
-                ring = job[0]
-                d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
-                cand = [(d, None)]
-            else:
-                cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
-            for d, m in cand:
-                if d < best[0] - 1e-9:
-                    best = (d, i, m)
-        return best[1], best[2]
-
-    def _approach(self, pose, start) -> float:
-        """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
-        if the mower must turn round."""
-        if pose is None:
-            return 0.0
-        turn = abs(math.remainder(start[2] - pose[2], 2 * math.pi))
-        return math.hypot(start[0] - pose[0], start[1] - pose[1]) + self.r * turn
-
-    def _transit(self, out: PathBuilder, pose, goal, router: Router, res: PartResult) -> None:
-        if pose is None:
-            return
-        if (
-            math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-9
-            and abs(math.remainder(goal[2] - pose[2], 2 * math.pi)) < 1e-9
-        ):
-            return
-        m = router.connect(pose, goal) or router.escape(pose, goal) or self._retrace(out, goal, router)
-        if m is None:
-            res.unresolved_transits += 1
-            m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
-        out.add_manoeuvre(m, "transit", cutting=False)
-
-    def _back_out(self, out: PathBuilder, pose, router: Router) -> tuple:
-        """Out of a corner the mower has mowed its way into: back along its path to the first point
-        from which a road can be reached (``pose`` if there is none)."""
-        for back, start in self._retrace_poses(out):
-            if router.can_leave(start):
-                out.add_manoeuvre(Manoeuvre(back), "transit", cutting=False)
-                return start
-        return pose
-
-    def _retrace(self, out: PathBuilder, goal, router: Router) -> Manoeuvre | None:
-        """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which
-        ``goal`` can be reached."""
-        for back, pose in self._retrace_poses(out):
-            m = router.connect(pose, goal)
-            if m is not None:
-                return Manoeuvre(back + m.pieces)
-        return None
-
-    @staticmethod
-    def _retrace_poses(out: PathBuilder):
-        """(pieces driven back, pose reached) at the ends of the last few pieces of the path, then at
-        the start of the last two transits (where the mower came into the corner it is stuck in).
-
-        Every piece of the path is drivable the other way round, so a mower that has mowed its way
-        into a corner too tight to turn in can always leave it the way it came."""
-        back: list[tuple[np.ndarray, str]] = []
-        transits = 0
-        for k, pc in enumerate(out.pieces[::-1]):
-            back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
-            transits += pc.kind == "transit"
-            if k < RETRACE_PIECES or pc.kind == "transit":
-                yield list(back), _start_pose(pc)
-            if transits >= 2:
-                return
-
-    def _enter(self, out: PathBuilder, first, pose, router: Router, res: PartResult) -> bool:
-        """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
-        then extended back to the joining point), so the approach finds room to straighten up."""
-        start = _start_pose(first)
-        if pose is None:
-            return True
-        x, y, h = start
-        motion = h + (math.pi if first.direction == "reverse" else 0.0)
-        back = 0.0
-        while back <= 8 * self.r:
-            gx, gy = x - back * math.cos(motion), y - back * math.sin(motion)
-            if back == 0.0 or self.ok(np.array([[gx, gy], [x, y]])):
-                m = router.direct(pose, (gx, gy, h))
-                if m is not None:
-                    out.add_manoeuvre(m, "transit", cutting=False)
-                    out.add(np.array([[gx, gy], [x, y]]), first.kind, first.direction, first.cutting)
-                    return True
-            else:
-                break
-            back += 1.0
-        m = router.connect(pose, start)
-        if m is None and pose != self._stuck_at:
-            # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
-            m = router.escape(pose, start) or self._retrace(out, start, router)
-            self._stuck_at = pose if m is None else None
-        if m is None:
-            return False
-        out.add_manoeuvre(m, "transit", cutting=False)
-        return True
-
-    def _drive_cell(self, out, cell: Cell, mirror, pose, router, res, jobs) -> tuple:
-        """Cover ``cell`` from the first starting corner that both covers it and can be reached.
-
-        A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
-        in a narrow wedge leaves no room to line up on it. Then the other corners are tried. A cell
-        that no corner covers whole is covered as far as it goes (round trip) or split in two; so is a
-        cell of :data:`SPLIT_UNREACHABLE` swaths or more that no corner reaches (its halves start
-        elsewhere).
-        """
-        n = len(cell.swaths)
-        partial: list[tuple[Mirror, CellPath]] = []
-        for m in [mirror] + [m for m in MIRRORS if m != mirror]:
-            path = self.cover(cell, m)
-            if path.done < n:
-                partial.append((m, path))
-            elif n < SPLIT_UNREACHABLE and not router.can_leave(_end_pose(path.builder.pieces[-1])):
-                continue  # a small cell in a corner, ending where the mower could only go back
-            elif self._enter(out, path.builder.pieces[0], pose, router, res):
-                return self._append(out, path)
-        if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
-            res.unreachable_swaths += n  # coverable, but from nowhere the mower can get to
-            return pose
-        if self.pattern == "round_trip":
-            for m, path in sorted(partial, key=lambda mp: -mp[1].done)[:2]:
-                if path.done and self._enter(out, path.builder.pieces[0], pose, router, res):
-                    rest = cell.swaths[path.done :] if m.fx > 0 else cell.swaths[: n - path.done]
-                    jobs.append(("cell", Cell(rest, cell.frame)))
-                    return self._append(out, path)
-        if n > 1:
-            jobs.append(("cell", Cell(cell.swaths[: n // 2], cell.frame)))
-            jobs.append(("cell", Cell(cell.swaths[n // 2 :], cell.frame)))
-            return pose
-        res.unreachable_swaths += n
-        return pose
-
-    @staticmethod
-    def _append(out: PathBuilder, path: CellPath) -> tuple:
-        for pc in path.builder.pieces:
-            out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
-        return _end_pose(path.builder.pieces[-1])
-
-    def _find_join(self, ring: np.ndarray, pose, router: Router):
-        """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
-
-        Joins are on straight stretches, so the transit ends exactly on the loop's heading."""
-        line = shapely.LineString(ring)
-        near = float(line.project(shapely.Point(pose[0], pose[1])))
-        for at in straight_stations(ring, near, 12.0 * self.r + 20.0)[:60]:
-            m = router.direct(pose, ring_pose(ring, at)[0])
-            if m is not None:
-                return m, at
-        return None
-
-    def _join_loops(self, out: PathBuilder, group: list[np.ndarray], pose, router: Router, lateral: float):
-        """A way onto the first loop of ``group``: from ``pose``, else after backing out along the path
-        driven so far; the loops are reversed (and the lateral shift with them) if joined the other
-        way round. Returns (join or None, group, lateral)."""
-        flipped = [g[::-1].copy() for g in group]
-        starts = itertools.chain([([], pose)], self._retrace_poses(out))
-        for back, start in starts:
-            for loops, lat in ((group, lateral), (flipped, -lateral)):
-                join = self._find_join(loops[0], start, router)
-                if join is not None:
-                    m, at = join
-                    return (Manoeuvre(back + m.pieces), at), loops, lat
-        return None, group, lateral
-
-    def _drive_loops(self, out, group: list[np.ndarray], pose, router, res, lateral: float | None = None):
-        """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
-        (default W to the left: away from the hole the loops surround). If the loops cannot be joined
-        in their own sense they are driven the other way round."""
-        lateral = self.w if lateral is None else lateral
-        if pose is None:
-            ring = ring_from(group[0], longest_edge_start(group[0]))  # middle of the longest straight
-        else:
-            join, group, lateral = self._join_loops(out, group, pose, router, lateral)
-            if join is not None:
-                m, at = join
-                out.add_manoeuvre(m, "transit", cutting=False)
-                ring = ring_from(group[0], at)
-            else:
-                ring = ring_from(group[0], _straight_near(group[0], pose))
-                self._transit(out, pose, ring_pose(ring, 0.0)[0], router, res)
-        for k, _ in enumerate(group):
-            out.add(ring, "headland", "forward")
-            d = ring[-1] - ring[-2]
-            end = (float(ring[-1, 0]), float(ring[-1, 1]), math.atan2(d[1], d[0]))  # as the loop arrives
-            if k + 1 == len(group):
-                return end
-            nxt = group[k + 1]
-            shift = shift_to_loop(end, nxt, lateral, self.r, self.ok)
-            if shift is not None:
-                m, d = shift
-                out.add_manoeuvre(m, "turn")
-                ring = ring_from(nxt, d)
-            else:
-                ring = ring_from(nxt, _straight_near(nxt, end))
-                self._transit(out, end, ring_pose(ring, 0.0)[0], router, res)
-        return ring_pose(ring, 0.0)[0]
+        route = PartRoute(router, self.ok, self.w, self.pattern, self.cover, self._cell_start)
+        pieces = route.drive(cells, list(around.values()), boundary)
+        segs = [Segment(self.frame.to_field(pc.coords), pc.kind, pc.direction, pc.cutting) for pc in pieces]
+        return PartResult(
+            segments=segs,
+            swaths=sum(1 for s in segs if s.kind == "swath"),
+            unresolved_transits=route.unresolved_transits,
+            unreachable_swaths=route.unreachable_swaths,
+            headland_passes=self.passes,
+            reangled=reangled,
+        )
 
 
-def _straight_near(ring: np.ndarray, pose) -> float:
-    """Arc length of the first point on a straight stretch of ``ring`` at or after the point nearest
-    ``pose``. A loop is started (and left) there: its curves are sampled polygon arcs built with a
-    margin on R, and a manoeuvre of radius exactly R attached to one would turn tighter than R where
-    the two meet."""
-    line = shapely.LineString(ring)
-    near = float(line.project(shapely.Point(pose[0], pose[1])))
-    stations = straight_stations(ring, near, line.length)
-    return stations[0] if stations else near
 
 
 def _signed_area(ring: np.ndarray) -> float:
@@ -550,51 +320,39 @@ def _signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
-def _cell_start(cell: Cell, m: Mirror) -> tuple[float, float, float]:
-    """Pose where the pattern would start the cell in mirror ``m`` (the first line is driven forward,
-    facing +y' unless mirrored in y')."""
-    s = cell.swaths[0] if m.fx > 0 else cell.swaths[-1]
-    return (s.x, s.a if m.fy > 0 else s.b, math.pi / 2 if m.fy > 0 else -math.pi / 2)
-
-
-def _motion(coords: np.ndarray, at_end: bool) -> float:
-    d = coords[-1] - coords[-2] if at_end else coords[1] - coords[0]
-    return math.atan2(d[1], d[0])
-
-
-def _start_pose(pc) -> tuple[float, float, float]:
-    h = _motion(pc.coords, False) + (math.pi if pc.direction == "reverse" else 0.0)
-    return (float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
-
-
-def _end_pose(pc) -> tuple[float, float, float]:
-    h = _motion(pc.coords, True) + (math.pi if pc.direction == "reverse" else 0.0)
-    return (float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
-
-
-def _duration(segments: list[Segment], p: PlanParams) -> float:
-    t = 0.0
-    for s in segments:
-        if s.kind == "turn":
-            v = min(p.turn_speed_mps, p.reverse_speed_mps) if s.direction == "reverse" else p.turn_speed_mps
-        else:
-            v = p.reverse_speed_mps if s.direction == "reverse" else p.speed_mps
-        t += s.length / v
-    return t + _cusps(segments) * p.cusp_time_s
-
-
-def _cusps(segments: list[Segment]) -> int:
-    return sum(1 for a, b in itertools.pairwise(segments) if a.direction != b.direction)
-
-
 def _turns(segments: list[Segment]) -> int:
     starts = [s.kind == "turn" and (i == 0 or segments[i - 1].kind != "turn") for i, s in enumerate(segments)]
     return sum(starts)
 
 
+@dataclass(frozen=True)
+class FieldPlan:
+    """Every part of a field planned with one pattern, angle and number of passes (:func:`plan_once`)."""
+
+    segments: list[Segment]
+    exempt: list[int]  # the hops between parts, which leave the field
+    swaths: int
+    unresolved_transits: int
+    headland_passes: int  # the fewest any part could drive
+    unreachable_swaths: int
+    reangled: bool  # some cell has (or, planned again with reangle, would have) its own angle
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A planned option with its coverage sweep, as :func:`plan_deck` compares them."""
+
+    pattern: str
+    angle: float
+    plan: FieldPlan
+    missed_fraction: float
+    sweep_seconds: float
+    uncut: BaseGeometry
+
+
 def plan_once(
     field: BaseGeometry, params: PlanParams, pattern: str, angle: float, passes: int, reangle: bool = False
-) -> tuple:
+) -> FieldPlan:
     """Plan every part of the field with one pattern, angle and number of passes (no search);
     ``reangle`` gives large cells of a non-convex part their own best angle."""
     segments: list[Segment] = []
@@ -608,19 +366,14 @@ def plan_once(
         if not part.segments:
             continue
         if segments:
-            # the hop to the next part leaves the field: the plan marks it (exempt), the mower is told it
-            # may, and it is a forward path of the turning radius, not a straight line kinked at both ends
-            exempt.append(len(segments))
-            start, goal = _end_pose(segments[-1]), _start_pose(part.segments[0])
-            paths = dubins(start, goal, params.turn_radius)
-            hop = paths[0].points() if paths else np.array([start[:2], goal[:2]])
-            segments.append(Segment(hop, "transit", cutting=False))
+            exempt.append(len(segments))  # the hop to the next part leaves the field
+            segments.append(part_hop(segments, part.segments, params.turn_radius))
         segments.extend(part.segments)
         swaths += part.swaths
         unresolved += part.unresolved_transits
         unreachable += part.unreachable_swaths
         used_passes = min(used_passes, part.headland_passes)
-    return segments, exempt, swaths, unresolved, used_passes, unreachable, reangled
+    return FieldPlan(segments, exempt, swaths, unresolved, used_passes, unreachable, reangled)
 
 
 def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
@@ -653,30 +406,34 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     for _, pattern, angles in options:
         # a short list of angles, each planned in full; the coverage sweep runs only for the winner
         planned = parallel.plan_angles(field_geom, params, pattern, angles, passes_for[pattern], plan_once)
-        planned = [(a, r) for a, r in planned if r[0]]
+        planned = [(a, r) for a, r in planned if r.segments]
         if not planned:
             continue
-        angle, result = min(planned, key=lambda ar: _duration(ar[1][0], params) + 1e6 * ar[1][3])
+        angle, result = min(
+            planned, key=lambda ar: angle_score(ar[1].segments, ar[1].unresolved_transits, params)
+        )
         cand = _candidate(pattern, angle, result, field_geom, w)
-        if best is None or _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+        if best is None or _score(cand, params, field_geom) < _score(best, params, field_geom):
             best = cand
         # the cheap estimate picked this pattern first; plan the other only if this one disappoints
-        if not cand[5] and cand[7] < GOOD_ENOUGH_MISSED:
+        if not cand.plan.unresolved_transits and cand.missed_fraction < GOOD_ENOUGH_MISSED:
             break
-    if best is not None and best[10]:
+    if best is not None and best.plan.reangled:
         # the winner again with a swath angle per large cell (L and U arms), kept if it does better
-        pattern, angle = best[0], best[1]
+        pattern, angle = best.pattern, best.angle
         result = plan_once(field_geom, params, pattern, angle, passes_for[pattern], reangle=True)
-        if result[0]:
+        if result.segments:
             cand = _candidate(pattern, angle, result, field_geom, w)
-            if _objective(cand, params, field_geom) < _objective(best, params, field_geom):
+            if _score(cand, params, field_geom) < _score(best, params, field_geom):
                 best = cand
     if best is None:
         raise PlanningError(
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, segments, exempt, swaths, unresolved, used, missed, t_sweep, unreachable, _, left = best
+    pattern, angle, chosen = best.pattern, best.angle, best.plan
+    missed, left = best.missed_fraction, best.uncut
+    segments, unresolved, unreachable = chosen.segments, chosen.unresolved_transits, chosen.unreachable_swaths
     if unresolved or (unreachable and missed > 0.5):
         raise PlanningError(
             f"field is too small or too narrow for a mower turning on {params.min_turn_radius_m:g} m: "
@@ -695,13 +452,13 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     stats = {
         "pattern": pattern,
         "angle_deg": round(float(angle) % 180.0, 6),
-        "headland_passes": used,
+        "headland_passes": chosen.headland_passes,
         "field_area_m2": float(field_geom.area),
         "path_length_m": sum(s.length for s in segments),
         "cutting_length_m": sum(s.length for s in segments if s.cutting),
-        "swaths": swaths,
+        "swaths": chosen.swaths,
         "turns": _turns(segments),
-        "reversals": _cusps(segments),
+        "reversals": cusps(segments),
         "transits": sum(1 for s in segments if s.kind == "transit"),
         "unresolved_transits": unresolved,
         "unreachable_swaths": unreachable,
@@ -711,7 +468,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "cut_width_m": w,
         "min_turn_radius_m": params.min_turn_radius_m,
         "planned_turn_radius_m": params.turn_radius,
-        "sweep_seconds": t_sweep,
+        "sweep_seconds": best.sweep_seconds,
         "cleanup_passes": cleaned.passes,
         # detours from the last headland pass into corners (their segments are driven like cleanup passes)
         "corner_detour_passes": sum(1 for i in detours if segments[i].cutting),
@@ -721,38 +478,21 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "unmowed_regions": cleaned.unmowed_regions,
     }
     stats["planning_seconds"] = time.perf_counter() - t0
-    return Plan(segments, stats, exempt=exempt, uncut=cleaned.left)
+    return Plan(segments, stats, exempt=chosen.exempt, uncut=cleaned.left)
 
 
-def _candidate(pattern: str, angle: float, result: tuple, field_geom: BaseGeometry, w: float) -> tuple:
-    """A planned option with its coverage sweep, as :func:`plan_field` compares them."""
-    segments, exempt, swaths, unresolved, used, unreachable, reangled = result
+def _candidate(pattern: str, angle: float, plan: FieldPlan, field_geom: BaseGeometry, w: float) -> Candidate:
+    """A planned option with its coverage sweep, as :func:`plan_deck` compares them."""
     t_sweep = time.perf_counter()
-    left = metrics.uncut(segments, field_geom, w)
+    left = metrics.uncut(plan.segments, field_geom, w)
     missed = left.area / field_geom.area if field_geom.area > 0 else 0.0
-    t_sweep = time.perf_counter() - t_sweep
-    return (
-        pattern,
-        angle,
-        segments,
-        exempt,
-        swaths,
-        unresolved,
-        used,
-        missed,
-        t_sweep,
-        unreachable,
-        reangled,
-        left,
-    )
+    return Candidate(pattern, angle, plan, missed, time.perf_counter() - t_sweep, left)
 
 
-def _objective(cand: tuple, params: PlanParams, field_geom: BaseGeometry) -> float:
-    """Time to mow, plus three times what mowing the grass left uncut would take, plus a heavy price
-    for every transit that could not be planned inside the field."""
-    segments, unresolved, missed = cand[2], cand[5], cand[7]
-    missed_time = missed * field_geom.area / params.cut_width_m / params.speed_mps
-    return _duration(segments, params) + 3.0 * missed_time + 1e6 * unresolved
+def _score(cand: Candidate, params: PlanParams, field_geom: BaseGeometry) -> float:
+    """:func:`.objective.plan_score` of a candidate."""
+    plan = cand.plan
+    return plan_score(plan.segments, plan.unresolved_transits, cand.missed_fraction, field_geom.area, params)
 
 
-__all__ = ["plan_field", "plan_once", "replace"]
+__all__ = ["plan_field", "plan_once"]

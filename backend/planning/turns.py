@@ -18,13 +18,21 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from backend.planning.clothoid import cc_shift_length, cc_shift_points
 from backend.planning.geometry import CURVE_STEP_M, arc, join, polyline_length, straight
 
-Pose = tuple[float, float, float]
+
+class Pose(NamedTuple):
+    """Where the mower is and which way it faces: metres in the frame at hand, heading in radians
+    counter-clockwise from +x. A tuple, so ``x, y, h = pose`` and ``pose[:2]`` work as well."""
+
+    x: float
+    y: float
+    heading: float
 
 
 @dataclass
@@ -226,11 +234,6 @@ def dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
     return list(dubins_candidates(start, goal, radius, reverse=False))
 
 
-def reverse_dubins(start: Pose, goal: Pose, radius: float) -> list[Manoeuvre]:
-    """All-reverse paths: a forward Dubins path from goal to start, driven backwards."""
-    return [Manoeuvre([(m.points()[::-1].copy(), "reverse")]) for m in dubins(goal, start, radius)]
-
-
 def k_turn(start: Pose, lateral: float, along: float, radius: float) -> Manoeuvre:
     """Three-point U-turn onto the opposite heading, ``lateral`` metres to the left (negative: right).
 
@@ -271,7 +274,6 @@ __all__ = [
     "dubins",
     "dubins_candidates",
     "k_turn",
-    "reverse_dubins",
     "s_curve",
     "s_curve_length",
 ]
