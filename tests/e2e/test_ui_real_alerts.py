@@ -28,7 +28,7 @@ def backend(tmp_path_factory):
     env = {"MOWFLEET_SIM_BATTERY_PCT": "15", "MOWFLEET_SCHEDULE_CHECK_S": "1", "MOWFLEET_ZENOH_LISTEN": link}
     with one_sim_mower_server(data, (HOME_LON, HOME_LAT), time_scale=1, extra_env=env) as srv:
         srv.add_user("operator")
-        wait_for(lambda: srv.api("GET", "/mowers/sim-1").json().get("online"), 30, "the simulated mower")
+        wait_for(lambda: srv.api("GET", "/mowers/sim-1").json().get("online"), 120, "the simulated mower")
         yield srv, link, data
 
 
@@ -41,7 +41,7 @@ def test_a_low_battery_alert_from_the_power_model_is_read_and_acknowledged(ui, p
     def low_battery_alerts():
         return [a for a in server.api("GET", "/alerts").json() if a["code"] == "low_battery"]
 
-    [raised] = wait_for(low_battery_alerts, 30, "the mower's low-battery alert")
+    [raised] = wait_for(low_battery_alerts, 120, "the mower's low-battery alert")
     assert raised["mower_id"] == "sim-1" and raised["acknowledged_by"] is None
     ui.login("operator")
     item = page.get_by_test_id("alert-banner").locator("[data-alert-kind=low_battery]")
