@@ -150,10 +150,9 @@ class AgentLink:
         with self._lock:
             self.session, self._decls, self._tel_pub, self._ev_pub = session, decls, tel, ev
         log.info("link: session open to %s", self.endpoint)
-        if self.up():
-            # the backend was heard before the event publisher was ready: what waited (an alert raised at
-            # start) goes now, not with the next event
-            threading.Thread(target=self._flush_outbox, daemon=True).start()
+        # what waited (an alert raised at start) goes as soon as the backend's subscriber is matched: the
+        # matching listener may have fired before the publisher was kept above, so try now too
+        threading.Thread(target=self._flush_outbox, daemon=True).start()
 
     def _on_matching(self, status) -> None:
         """The backend's event subscriber is known to this session (again): what waited goes out."""
@@ -188,6 +187,10 @@ class AgentLink:
     # -- up ----------------------------------------------------------------------------------------------
     def publish_telemetry(self, t: Telemetry) -> None:
         self.ring.append(t)
+        if self.outbox and self.up():
+            # an event still waiting (its subscriber was not matched when it was raised) goes with the
+            # next sample rather than with the next event, which an idle mower may never raise
+            self._flush_outbox()
         pub = self._tel_pub
         if pub is not None:
             try:
