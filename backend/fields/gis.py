@@ -47,6 +47,9 @@ warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"pyogrio\.")
 pyogrio.set_gdal_config_options({"OGR_GEOMETRY_ACCEPT_UNCLOSED_RING": "NO", "GDAL_HTTP_TIMEOUT": "1"})
 
 
+# the compression methods Python's zipfile reads (an encrypted member still fails, with its own message)
+ZIP_METHODS = frozenset({zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA})
+
 def _unzip(raw: bytes, folder: Path, suffix: str, what: str) -> list[Path]:
     """Unpack a zip into ``folder`` (one sub-folder per folder of the archive, so nothing escapes it) and
     return the members whose names end in ``suffix``."""
@@ -56,6 +59,12 @@ def _unzip(raw: bytes, folder: Path, suffix: str, what: str) -> list[Path]:
         raise GeometryError(f"file is not a valid zip archive ({exc})") from exc
     with zf:
         members = [m for m in zf.infolist() if not m.is_dir()]
+        odd = next((m for m in members if m.compress_type not in ZIP_METHODS), None)
+        if odd is not None:
+            raise GeometryError(
+                f"cannot unpack {odd.filename[:80]!r} from the zip: compression method {odd.compress_type} "
+                "(stored, deflate, bzip2 and lzma are read)"
+            )
         if sum(m.file_size for m in members) > MAX_UNZIPPED_BYTES:
             raise GeometryError(f"zip archive unpacks to more than {MAX_UNZIPPED_BYTES // 2**20} MB")
         dirs: dict[str, Path] = {}
@@ -68,7 +77,7 @@ def _unzip(raw: bytes, folder: Path, suffix: str, what: str) -> list[Path]:
             dest.parent.mkdir(exist_ok=True)
             try:
                 dest.write_bytes(zf.read(m))
-            except (zipfile.BadZipFile, NotImplementedError, RuntimeError, OSError) as exc:
+            except (zipfile.BadZipFile, RuntimeError, OSError) as exc:
                 raise GeometryError(f"cannot unpack {m.filename[:80]!r} from the zip ({exc})") from exc
             if base.lower().endswith(suffix):
                 found.append(dest)

@@ -137,6 +137,18 @@ def zipped(members: dict[str, bytes]) -> bytes:
     return buf.getvalue()
 
 
+def deflate64_zip() -> bytes:
+    """A zip whose member says it is compressed with Deflate64 (method 9), which zipfile cannot unpack."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("field.shp", b"x" * 10)
+    raw = bytearray(buf.getvalue())
+    raw[8:10] = (9).to_bytes(2, "little")  # the local header's method
+    cd = raw.index(b"PK\x01\x02")
+    raw[cd + 10 : cd + 12] = (9).to_bytes(2, "little")  # the central directory's
+    return bytes(raw)
+
+
 @pytest.mark.parametrize(
     ("content", "fmt", "message"),
     [
@@ -167,6 +179,7 @@ def zipped(members: dict[str, bytes]) -> bytes:
         (zipped({"doc.kml": VRT}), "", "KMZ file: doc.kml is not KML"),
         (zipped({"farm.shp": VRT, "farm.dbf": b""}), "", "farm.shp is not a Shapefile .shp"),
         (zipped({"notes.txt": b"x"}), "shapefile", "zip archive holds no Shapefile (.shp) (it holds notes"),
+        (deflate64_zip(), "shapefile", "cannot unpack 'field.shp' from the zip: compression method 9"),
     ],
 )
 def test_bad_files_are_named(client, admin_headers, content, fmt, message):
@@ -234,3 +247,4 @@ def test_a_loop_driven_in_bursts_with_the_mower_jittering_while_it_stands_is_a_f
     ring = boundary_from_track([FRAME.to_wgs84(x, y) for x, y in track])["coordinates"][0]
     area = Polygon(FRAME.coords_to_local(ring)).area
     assert abs(area - math.pi * r**2) / (math.pi * r**2) < 0.05
+
