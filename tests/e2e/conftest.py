@@ -194,6 +194,12 @@ class UI:
         self.page.get_by_test_id("login-submit").click()
         self.page.get_by_test_id("role-badge").wait_for()
 
+    def logout(self) -> None:
+        """Logs out and waits for the reload that follows, so that no later navigation races it."""
+        self.page.get_by_test_id("logout").click()
+        self.page.get_by_test_id("login-submit").wait_for()
+        self.page.wait_for_load_state("load")
+
     def goto(self, lat: float, lon: float) -> None:
         """Centres the map on a position at zoom 18 with the map's own 'go to' box."""
         self.page.get_by_test_id("goto-input").fill(f"{lat}, {lon}")

@@ -133,7 +133,7 @@ def test_an_admin_approves_a_mower_the_backend_has_just_heard_of(ui, page, backe
         row = page.get_by_test_id("mower-list").locator("[data-mower-id=new-1]")
         expect(row).to_contain_text("not approved")
         expect(row.get_by_test_id("approve-mower")).to_be_hidden()  # an operator cannot approve
-        page.get_by_test_id("logout").click()
+        ui.logout()
         ui.login("admin")
         row = page.get_by_test_id("mower-list").locator("[data-mower-id=new-1]")
         expect(row).to_contain_text("not approved")

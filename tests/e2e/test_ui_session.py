@@ -20,7 +20,7 @@ def test_login_shows_the_role_and_a_wrong_password_is_explained(ui, page):
 
     page.reload()  # the session survives a reload of the tab
     expect(page.get_by_test_id("role-badge")).to_have_text("admin")
-    page.get_by_test_id("logout").click()
+    ui.logout()
     expect(page.get_by_test_id("login-submit")).to_be_visible()
     assert page.evaluate("sessionStorage.getItem('mowfleet.session')") is None
 
@@ -49,7 +49,7 @@ def test_operator_has_no_user_admin_and_admin_manages_users(ui, page):
     expect(page.get_by_test_id("role-badge")).to_have_text("operator")
     expect(page.get_by_test_id("draw-field")).to_be_visible()
     expect(page.get_by_test_id("tab-users")).to_have_count(0)
-    page.get_by_test_id("logout").click()
+    ui.logout()
     expect(page.get_by_test_id("login-submit")).to_be_visible()
 
     ui.login("admin")
