@@ -12,71 +12,23 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import ValidationError
 from sqlalchemy import select
 
-from backend import audit
 from backend.api.deps import DB, Operator, Viewer
+from backend.api.field_http import field_out, get_field, validated
 from backend.api.schemas import FieldIn, FieldOut, ImportFeatureOut, ImportPreviewOut
 from backend.db.models import FieldRecord
+from backend.fields import store
 from backend.fields.formats import to_kml
 from backend.fields.imports import Candidate, candidates, choose
-from backend.fields.validation import GeometryError, ValidField, validate_field_geometry
+from backend.fields.validation import GeometryError
 
 router = APIRouter(prefix="/fields", tags=["fields"])
 
 MAX_UPLOAD_BYTES = 5 * 1024 * 1024
 
 
-def field_out(f: FieldRecord) -> FieldOut:
-    return FieldOut(
-        id=f.id,
-        name=f.name,
-        geometry=f.geometry,
-        area_m2=f.area_m2,
-        origin=(f.origin_lon, f.origin_lat),
-        created_at=f.created_at,
-        updated_at=f.updated_at,
-        created_by=f.created_by,
-    )
-
-
-def _validated(geometry) -> ValidField:
-    try:
-        return validate_field_geometry(geometry)
-    except GeometryError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"geometry: {exc}") from exc
-
-
-def get_field(db, field_id: int) -> FieldRecord:
-    f = db.get(FieldRecord, field_id)
-    if f is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no field with id {field_id}")
-    return f
-
-
-def _add(db, user: str, name: str, valid: ValidField) -> FieldRecord:
-    """A new field in the session (flushed and audited, not committed)."""
-    f = FieldRecord(
-        name=name,
-        geometry=valid.geometry,
-        origin_lon=valid.frame.lon0,
-        origin_lat=valid.frame.lat0,
-        area_m2=valid.area_m2,
-        created_by=user,
-    )
-    db.add(f)
-    db.flush()
-    audit.record(db, user, "field.create", f"field {f.id}", detail=f"{name} ({valid.area_m2:.0f} m2)")
-    return f
-
-
-def _store(db, user: str, name: str, valid: ValidField) -> FieldRecord:
-    f = _add(db, user, name, valid)
-    db.commit()
-    return f
-
-
 @router.post("", response_model=FieldOut, status_code=201)
 def create_field(body: FieldIn, db: DB, user: Operator) -> FieldOut:
-    return field_out(_store(db, user.username, body.name, _validated(body.geometry)))
+    return field_out(store.create_field(db, user.username, body.name, validated(body.geometry)))
 
 
 @router.get("", response_model=list[FieldOut])
@@ -92,23 +44,12 @@ def read_field(field_id: int, db: DB, _user: Viewer) -> FieldOut:
 @router.put("/{field_id}", response_model=FieldOut)
 def update_field(field_id: int, body: FieldIn, db: DB, user: Operator) -> FieldOut:
     f = get_field(db, field_id)
-    valid = _validated(body.geometry)
-    f.name = body.name
-    f.geometry = valid.geometry
-    f.origin_lon, f.origin_lat = valid.frame.lon0, valid.frame.lat0
-    f.area_m2 = valid.area_m2
-    audit.record(db, user.username, "field.update", f"field {f.id}", detail=body.name)
-    db.commit()
-    db.refresh(f)
-    return field_out(f)
+    return field_out(store.update_field(db, f, user.username, body.name, validated(body.geometry)))
 
 
 @router.delete("/{field_id}", status_code=204)
 def delete_field(field_id: int, db: DB, user: Operator) -> None:
-    f = get_field(db, field_id)
-    db.delete(f)
-    audit.record(db, user.username, "field.delete", f"field {field_id}", detail=f.name)
-    db.commit()
+    store.delete_field(db, get_field(db, field_id), user.username)
 
 
 async def _read_upload(file: UploadFile) -> bytes:
@@ -191,12 +132,12 @@ async def import_field(
             return own
         return prefix if len(picked) == 1 else f"{prefix} — {own}"[:200]
 
-    def store() -> list[FieldOut]:  # database work: off the event loop
-        made = [_add(db, user.username, named(c), c.valid) for c in picked if c.valid is not None]
+    def add_all() -> list[FieldOut]:  # database work: off the event loop
+        made = [store.add_field(db, user.username, named(c), c.valid) for c in picked if c.valid is not None]
         db.commit()
         return [field_out(f) for f in made]
 
-    out = await run_sync(store)
+    out = await run_sync(add_all)
     return out if take_all or len(feature or []) > 1 else out[0]
 
 

@@ -10,9 +10,10 @@ from sqlalchemy import select
 
 from backend import audit
 from backend.api.deps import DB, Admin, Operator, Viewer, get_fleet
-from backend.api.routes.fields import _store, _validated, field_out
+from backend.api.field_http import field_out, validated
 from backend.api.schemas import BoundaryStopIn, CommandOut, FieldOut, MowerCommandIn, MowerCreate, MowerOut
 from backend.db.models import MissionRecord, MowerRecord
+from backend.fields import store
 from backend.fields.formats import boundary_from_track
 from backend.fields.validation import GeometryError
 from backend.fleet.service import FleetError, FleetService
@@ -121,6 +122,6 @@ async def stop_recording(
             geometry = boundary_from_track(points)
         except GeometryError as exc:
             raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"recorded boundary: {exc}") from exc
-        return field_out(_store(db, user.username, body.name, _validated(geometry)))
+        return field_out(store.create_field(db, user.username, body.name, validated(geometry)))
 
     return await run_sync(make_field)

@@ -12,7 +12,7 @@ from sqlalchemy import select
 
 from backend import audit
 from backend.api.deps import DB, Operator, Viewer
-from backend.api.routes.fields import get_field
+from backend.api.field_http import get_field
 from backend.api.schemas import PlanFitOut, PlanIn, PlanOut
 from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
 from backend.fields.frames import frame_of, to_local_geometry
