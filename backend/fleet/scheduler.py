@@ -36,8 +36,8 @@ from backend.fleet import fit
 from backend.fleet.missions import new_mission
 from backend.fleet.plan_records import plan_record
 from backend.fleet.schedule_times import Occurrence, Timing, due
-from backend.planning import PlanningError, plan_field
-from backend.planning.vehicle import plan_params
+from backend.planning import PlanningError
+from backend.planning.requests import AUTO, plan_request, request_params
 from protocol.vehicle import VehicleProfile
 
 log = logging.getLogger("mowfleet.scheduler")
@@ -285,10 +285,10 @@ class Scheduler:
         if earlier is not None and earlier.created_at >= max(field.updated_at, profile.updated_at):
             return earlier
         vehicle = VehicleProfile.model_validate(profile.profile)
-        params = plan_params(vehicle, pattern="auto", headland_passes=None, angle_deg=None)
+        params = request_params(vehicle, pattern=AUTO)
         local = to_local_geometry(field.geometry, frame_of(field.origin_lon, field.origin_lat))
-        plan = plan_field(local, params)
-        requested = {"vehicle_profile_id": profile.id, "pattern": "auto", "schedule_id": s.id}
+        plan = plan_request(local, params)
+        requested = {"vehicle_profile_id": profile.id, "pattern": AUTO, "schedule_id": s.id}
         record = plan_record(field.id, requested, params, vehicle, plan, SCHEDULER_USER)
         db.add(record)
         db.commit()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 from typing import Any
 
-import numpy as np
 from anyio.to_thread import run_sync
 from fastapi import APIRouter, HTTPException, status
 from sqlalchemy import select
@@ -18,9 +17,9 @@ from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit
 from backend.fleet.plan_records import plan_record
-from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning import PlanningError
+from backend.planning.requests import auto_or, plan_request, request_params
 from backend.planning.types import stats_in
-from backend.planning.vehicle import plan_params
 from protocol.plan_format import reprojected
 from protocol.vehicle import VehicleProfile
 
@@ -40,36 +39,9 @@ def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
     )
 
 
-MAX_SWATHS_KM = 2000.0
-
-
 def _wgs84_converter(field):
     frame = frame_of(field.origin_lon, field.origin_lat)
     return lambda coords: [list(c) for c in frame.coords_to_wgs84(coords)]
-
-
-def _refuse_oversized(area_m2: float, cut_width_m: float) -> None:
-    """A plan is about area / W of swaths; one far beyond any day's mowing is refused before planning."""
-    swaths_km = area_m2 / cut_width_m / 1000.0
-    if swaths_km > MAX_SWATHS_KM:
-        raise HTTPException(
-            status.HTTP_422_UNPROCESSABLE_CONTENT,
-            f"cannot plan this field: a {cut_width_m:g} m cut over {area_m2 / 1e4:.1f} ha makes about "
-            f"{swaths_km:,.0f} km of swaths; a plan holds at most {MAX_SWATHS_KM:,.0f} km "
-            "(split the field or use a wider cut)",
-        )
-
-
-def _refuse_turns_that_cannot_fit(local, radius_m: float) -> None:
-    """A mower whose turning circle is wider than the field is long cannot turn anywhere in it."""
-    corners = np.asarray(local.minimum_rotated_rectangle.exterior.coords)
-    length = float(np.hypot(*np.diff(corners, axis=0).T).max())
-    if 2 * radius_m > length:
-        raise HTTPException(
-            status.HTTP_422_UNPROCESSABLE_CONTENT,
-            f"cannot plan this field: a mower turning on {radius_m:g} m needs {2 * radius_m:g} m to turn, "
-            f"and the field is {length:.1f} m long",
-        )
 
 
 def plan_vehicle(db, body: PlanIn) -> VehicleProfile | None:
@@ -110,19 +82,13 @@ async def create_plan(field_id: int, body: PlanIn, db: DB, user: Operator) -> Pl
     field, local, vehicle = await run_sync(load)
     options: dict[str, Any] = {
         "pattern": body.pattern,
-        "headland_passes": None if body.headland_passes in (None, "auto") else int(body.headland_passes),
-        "angle_deg": None if body.angle_deg in (None, "auto") else float(body.angle_deg),
+        "headland_passes": auto_or(body.headland_passes, int, "headland_passes"),
+        "angle_deg": auto_or(body.angle_deg, float, "angle_deg"),
     }
-    if vehicle is not None:
-        params = plan_params(vehicle, **options)
-    else:
-        # without a mower or a profile, PlanIn holds both numbers (its validator refuses one alone)
-        assert body.cut_width_m is not None and body.min_turn_radius_m is not None
-        params = PlanParams(cut_width_m=body.cut_width_m, min_turn_radius_m=body.min_turn_radius_m, **options)
-    _refuse_oversized(local.area, params.cut_width_m)
-    _refuse_turns_that_cannot_fit(local, params.min_turn_radius_m)
+    # without a mower or a profile, PlanIn holds both numbers (its validator refuses one alone)
+    params = request_params(vehicle, body.cut_width_m, body.min_turn_radius_m, **options)
     try:
-        plan = await asyncio.to_thread(plan_field, local, params)
+        plan = await asyncio.to_thread(plan_request, local, params)
     except PlanningError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"cannot plan this field: {exc}") from exc
     record = plan_record(field.id, body.model_dump(mode="json"), params, vehicle, plan, user.username)
