@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning.planner import plan_field
+from backend.fields.features import FileFeature
+from backend.fields.formats import parse_geojson_bytes
+from backend.fields.validation import GeometryError, validate_field_geometry
+from backend.planning.requests import RequestError, auto_or, plan_request, request_params
 from backend.planning.types import PATTERNS, PlanningError, PlanParams
-from backend.planning.vehicle import plan_params
+from protocol.plan_format import Transform
 from protocol.vehicle import ProfileError, load_vehicle
 
 
@@ -57,70 +59,39 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _geometry(doc: object) -> dict:
-    if not isinstance(doc, dict):
-        raise BadInput("GeoJSON must be an object")
-    kind = doc.get("type")
-    if kind == "FeatureCollection":
-        feats = doc.get("features") or []
-        if not feats:
-            raise BadInput("FeatureCollection has no features")
-        return _geometry(feats[0])
-    if kind == "Feature":
-        geom = doc.get("geometry")
-        if not geom:
-            raise BadInput("Feature has no geometry")
-        return geom
-    if kind in ("Polygon", "MultiPolygon"):
-        return doc
-    raise BadInput(f"expected a Polygon or MultiPolygon, got GeoJSON type {kind!r}")
-
-
-def load_field(path: str, local: bool):
-    """Read the field; returns (geometry in local metres, transform back to the file's frame or None)."""
+def _file_feature(path: str) -> FileFeature:
+    """The file's first polygon, read as a field file is read for the API (points and lines left out)."""
     try:
-        text = Path(path).read_text()
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise BadInput(f"cannot read {path}: {exc.strerror}") from exc
     try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        where = f"line {exc.lineno}, column {exc.colno}"
-        raise BadInput(f"{path} is not valid JSON: {exc.msg} at {where}") from exc
-    geom = _geometry(doc)
-    if geom.get("type") not in ("Polygon", "MultiPolygon"):
-        raise BadInput(f"expected a Polygon or MultiPolygon, got {geom.get('type')!r}")
+        features = parse_geojson_bytes(raw)
+    except GeometryError as exc:
+        raise BadInput(f"{path}: {exc}") from exc
+    if not features:
+        raise BadInput(f"{path} holds no Polygon or MultiPolygon (points and lines are not fields)")
+    return features[0]
+
+
+def load_field(path: str, local: bool) -> tuple[BaseGeometry, Transform | None]:
+    """Read the field; returns (geometry in local metres, transform back to the file's frame or None).
+
+    WGS84 fields are checked as the API checks a field, and planned in the frame it would store; a field
+    in local metres is checked by the planner's own input checks."""
+    geometry = _file_feature(path).geometry
+    if not local:
+        try:
+            valid = validate_field_geometry(geometry)
+        except GeometryError as exc:
+            raise BadInput(f"{path}: {exc} (for coordinates in metres, use --local)") from exc
+        return valid.local, valid.frame.coords_to_wgs84
+    if geometry.get("type") not in ("Polygon", "MultiPolygon"):
+        raise BadInput(f"expected a Polygon or MultiPolygon, got {str(geometry.get('type'))[:40]!r}")
     try:
-        g: BaseGeometry = shape(geom)
+        return shape(geometry), None
     except Exception as exc:  # shapely raises several types for malformed coordinates
-        raise BadInput(f"malformed {geom.get('type')} coordinates: {exc}") from exc
-    if local:
-        return g, None
-    from protocol.geo import LocalFrame
-
-    lon0, lat0 = g.exterior.coords[0] if g.geom_type == "Polygon" else g.geoms[0].exterior.coords[0]
-    if not (-180 <= lon0 <= 180 and -90 <= lat0 <= 90):
-        raise BadInput(
-            f"first vertex ({lon0:g}, {lat0:g}) is not a WGS84 lon/lat; use --local for coordinates in metres"
-        )
-    frame = LocalFrame(lon0, lat0)
-    import shapely
-
-    return shapely.transform(g, lambda xy: __import__("numpy").asarray(frame.coords_to_local(xy))), (
-        frame.coords_to_wgs84
-    )
-
-
-def _auto_or(value: str, cast, name: str):
-    if value == "auto":
-        return None
-    try:
-        out = cast(value)
-    except ValueError as exc:
-        raise BadInput(f"--{name} must be a number or auto, got {value!r}") from exc
-    if isinstance(out, float) and not math.isfinite(out):
-        raise BadInput(f"--{name} must be finite, got {value!r}")
-    return out
+        raise BadInput(f"malformed {geometry.get('type')} coordinates: {exc}") from exc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,27 +99,31 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         options = {
             "pattern": args.pattern,
-            "headland_passes": _auto_or(args.headland_passes, int, "headland-passes"),
-            "angle_deg": _auto_or(args.angle, float, "angle"),
+            "headland_passes": auto_or(args.headland_passes, int, "--headland-passes"),
+            "angle_deg": auto_or(args.angle, float, "--angle"),
             "reverse_lead_m": args.reverse_lead,
         }
         if args.vehicle is not None:
             if args.cut_width is not None or args.min_turn_radius is not None:
                 raise BadInput("give --vehicle or --cut-width and --min-turn-radius, not both")
-            params = plan_params(load_vehicle(args.vehicle), **options)
+            params = request_params(load_vehicle(args.vehicle), **options)
         elif args.cut_width is None or args.min_turn_radius is None:
             raise BadInput("--cut-width and --min-turn-radius are required (or a --vehicle profile file)")
         else:
-            params = PlanParams(
-                cut_width_m=args.cut_width,
-                min_turn_radius_m=args.min_turn_radius,
+            params = request_params(
+                None,
+                args.cut_width,
+                args.min_turn_radius,
                 reference_offset_m=args.reference_offset,
                 **options,
             )
         field, back = load_field(args.field, args.local)
-        plan = plan_field(field, params)
-    except (BadInput, PlanningError, ProfileError) as exc:
+        plan = plan_request(field, params)
+    except (BadInput, RequestError, ProfileError) as exc:
         print(f"mowfleet plan: {exc}", file=sys.stderr)
+        return 2
+    except PlanningError as exc:  # worded as the API words it
+        print(f"mowfleet plan: cannot plan this field: {exc}", file=sys.stderr)
         return 2
     if args.out:
         Path(args.out).write_text(json.dumps(plan.to_feature_collection(back)))
