@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 from anyio.to_thread import run_sync
 from fastapi import APIRouter, Depends, HTTPException, Query, Response, status
-from shapely.geometry import MultiPolygon, mapping
+from shapely.geometry.base import BaseGeometry
 from sqlalchemy import select
 
 from backend.api.deps import DB, Operator, Viewer, get_fleet
@@ -22,16 +22,13 @@ from backend.db.models import (
     MissionTransition,
     MowerRecord,
     PlanRecord,
-    TrackPoint,
 )
 from backend.fields.formats import placemarks_kml
-from backend.fields.frames import frame_of, to_local_geometry
-from backend.fleet import fit, report
-from backend.fleet.coverage import footprint
+from backend.fleet import fit, report, track_export
 from backend.fleet.missions import new_mission
 from backend.fleet.service import FleetError, FleetService
 from protocol.messages import CommandName, MissionState
-from protocol.plan_format import Direction, PlanCollection, PlanFeature, collection, plan_feature, properties
+from protocol.plan_format import PlanCollection
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
@@ -194,25 +191,6 @@ async def abort(mission_id: int, db: DB, fleet: Fleet, user: Operator) -> Missio
     return await _act(mission_id, "abort", db, fleet, user)
 
 
-def _track_rows(db, mission_id: int):
-    return db.execute(
-        select(
-            TrackPoint.lon,
-            TrackPoint.lat,
-            TrackPoint.x,
-            TrackPoint.y,
-            TrackPoint.cutting,
-            TrackPoint.speed_mps,
-            TrackPoint.t.label("at_s"),  # a Row has its own .t
-            TrackPoint.boot,
-            TrackPoint.battery_pct,
-            TrackPoint.fuel_pct,
-        )
-        .where(TrackPoint.mission_id == mission_id)
-        .order_by(TrackPoint.boot, TrackPoint.seq)
-    ).all()
-
-
 KML_MEDIA = "application/vnd.google-earth.kml+xml"
 ExportFormat = Annotated[str, Query(pattern="^(geojson|kml)$", description="geojson (default) or kml")]
 
@@ -225,11 +203,6 @@ def _kml(mission_id: int, what: str, placemarks: Sequence[tuple[str, Mapping[str
     )
 
 
-def _run_name(feature: PlanFeature, index: int) -> str:
-    seq, kind, direction, _cutting = properties(feature, index)
-    return f"{seq} {kind} {direction}"
-
-
 @router.get("/{mission_id}/track", response_model=None)
 async def track(
     mission_id: int, db: DB, fleet: Fleet, _user: Viewer, format: ExportFormat = "geojson"
@@ -237,59 +210,27 @@ async def track(
     """The track as driven, in the plan format: runs split where cutting or direction changes."""
     await run_sync(_get, db, mission_id)
     await fleet.flush()  # what has been received is in the answer
-    fc = await run_sync(_track_geojson, db, mission_id)
+    fc = await run_sync(lambda: track_export.track_collection(track_export.track_rows(db, mission_id)))
     if format == "kml":
         return _kml(
             mission_id,
             "track",
-            [(_run_name(f, i), f["geometry"]) for i, f in enumerate(fc["features"])],
+            [(track_export.run_name(f, i), f["geometry"]) for i, f in enumerate(fc["features"])],
         )
     return fc
 
 
-def _track_geojson(db, mission_id: int) -> PlanCollection:
-    rows = _track_rows(db, mission_id)
-    features: list[tuple[tuple[bool, Direction], list[list[float]]]] = []
-    run: list[list[float]] = []
-    key: tuple[bool, Direction] | None = None
-    for r in rows:
-        direction: Direction = "reverse" if r.speed_mps < -0.05 else "forward"
-        k = (bool(r.cutting), direction)
-        if key is not None and k != key:
-            if len(run) > 1:
-                features.append((key, run))
-            run = run[-1:]
-        key = k
-        run.append([r.lon, r.lat])
-    if key is not None and len(run) > 1:
-        features.append((key, run))
-    return collection(
-        [
-            plan_feature(i, "swath" if cut else "transit", d, cut, coords)
-            for i, ((cut, d), coords) in enumerate(features)
-        ],
-        {"points": len(rows)},
-    )
-
-
-async def _coverage(mission_id: int, db, fleet: FleetService):
-    """The mission, its field, its stored track, the mowed area (local frame) and it as WGS84 GeoJSON."""
+async def _coverage(
+    mission_id: int, db, fleet: FleetService
+) -> tuple[MissionRecord, track_export.MissionTrack, BaseGeometry]:
+    """The mission, its field and stored track, and the mowed area (local frame)."""
     m = await run_sync(_get, db, mission_id)
     await fleet.flush()
-
-    def load():  # database work: off the event loop, so ingest and the live map go on meanwhile
-        plan = db.get(PlanRecord, m.plan_id)
-        field = db.get(FieldRecord, plan.field_id)
-        return plan, field, _track_rows(db, mission_id)
-
-    plan, field, rows = await run_sync(load)
-    frame = frame_of(field.origin_lon, field.origin_lat)
-    local_field = to_local_geometry(field.geometry, frame)
-    width = float(plan.params["cut_width_m"])
-    located = [r for r in rows if r.x is not None]
+    # database work off the event loop, so ingest and the live map go on meanwhile
+    track = await run_sync(track_export.load_track, db, m)
     # the union of the footprint is CPU work: off the event loop too
-    mowed = await asyncio.to_thread(_mowed, located, width, local_field)
-    return m, field, frame, rows, mowed, local_field
+    mowed = await asyncio.to_thread(track_export.mowed_area, track)
+    return m, track, mowed
 
 
 CoveragePart = Annotated[
@@ -313,26 +254,19 @@ async def coverage(
 ) -> dict | Response:
     """The mowed area (the swept cutter footprint), or what of the field it missed, as a GeoJSON Feature
     in WGS84."""
-    m, field, frame, _rows, mowed, local_field = await _coverage(mission_id, db, fleet)
-    shape = mowed if part == "mowed" else await asyncio.to_thread(_missed, local_field, mowed)
-    geometry = _wgs84_geojson(shape, frame)
+    m, track, mowed = await _coverage(mission_id, db, fleet)
+    shape = (
+        mowed
+        if part == "mowed"
+        else await asyncio.to_thread(track_export.missed_area, track.local_field, mowed)
+    )
     if format == "kml":
         title = f"Mowed by mission {m.id}" if part == "mowed" else f"Missed by mission {m.id}"
+        geometry = track_export.wgs84_geometry(shape, track.frame)
         return _kml(mission_id, "coverage" if part == "mowed" else "missed", [(title, geometry)])
     live = fleet.live_coverage(m.id)
-    return {
-        "type": "Feature",
-        "properties": {
-            "mission_id": m.id,
-            "part": part,
-            "covered_fraction": live if live is not None else m.covered_fraction,
-            "mowed_area_m2": mowed.area,
-            "missed_area_m2": max(0.0, local_field.area - mowed.area),
-            "area_m2": shape.area,
-            "field_area_m2": field.area_m2,
-        },
-        "geometry": geometry,
-    }
+    covered = live if live is not None else m.covered_fraction
+    return track_export.coverage_feature(m.id, part, covered, track, mowed, shape)
 
 
 @router.get("/{mission_id}/report", response_model=None)
@@ -344,7 +278,7 @@ async def mission_report(
     format: Annotated[str, Query(pattern="^(json|csv)$", description="json (default) or csv")] = "json",
 ) -> dict | Response:
     """Time and distance mowing and not, the stops and their reasons, area mowed, missed and per hour."""
-    m, field, frame, rows, mowed, _local_field = await _coverage(mission_id, db, fleet)
+    m, track, mowed = await _coverage(mission_id, db, fleet)
 
     def load():
         transitions = list(
@@ -358,16 +292,16 @@ async def mission_report(
         return transitions, alerts
 
     transitions, alerts = await run_sync(load)
-    figures = await asyncio.to_thread(report.track_figures, rows, frame)
+    figures = await asyncio.to_thread(report.track_figures, track.rows, track.frame)
     out = report.build_report(
         m,
-        field.name,
-        field.area_m2,
+        track.field.name,
+        track.field.area_m2,
         mowed.area,
         figures,
         report.stops_of(transitions, alerts),
         alerts,
-        report.energy_of(rows),
+        report.energy_of(track.rows),
     )
     if format == "csv":
         return Response(
@@ -376,32 +310,3 @@ async def mission_report(
             headers={"Content-Disposition": f'attachment; filename="mission-{m.id}-report.csv"'},
         )
     return out
-
-
-def _mowed(rows, width: float, local_field):
-    mowed = footprint([(r.x, r.y) for r in rows], [bool(r.cutting) for r in rows], width)
-    return mowed.intersection(local_field).simplify(0.02)
-
-
-MIN_MISSED_M2 = 0.05  # slivers left between the simplified footprint and the field's edge are no miss
-
-
-def _missed(local_field, mowed):
-    left = local_field.difference(mowed)
-    parts = [
-        p for p in getattr(left, "geoms", [left]) if p.geom_type == "Polygon" and p.area >= MIN_MISSED_M2
-    ]
-    return MultiPolygon(parts).simplify(0.02) if parts else MultiPolygon()
-
-
-def _wgs84_geojson(shape, frame) -> dict:
-    def conv(obj):
-        if isinstance(obj[0], int | float):
-            return list(frame.to_wgs84(obj[0], obj[1]))
-        return [conv(o) for o in obj]
-
-    geom = mapping(shape)
-    coords = geom.get("coordinates", [])
-    if geom["type"] == "GeometryCollection" or not coords:
-        return {"type": "MultiPolygon", "coordinates": []}
-    return {"type": geom["type"], "coordinates": conv(coords)}
