@@ -41,11 +41,13 @@ import httpx
 from playwright.sync_api import sync_playwright
 
 from backend.launch import CHROMIUM, CHROMIUM_ARGS, DIST, any_free_port, serve_backend, ui_settings
+from protocol.geo import LocalFrame
 
 ROOT = Path(__file__).resolve().parent.parent
 
 PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
 HOME_LON, HOME_LAT = 8.5400, 47.3700  # the simulated mower's parking place, south-west of the field
+HOME_FRAME = LocalFrame(HOME_LON, HOME_LAT)
 CELL_M = 30.0  # each published mower circles in its own cell of a grid north-east of the field
 RADIUS_M = 10.0
 SPEED_MPS = 1.5
@@ -93,7 +95,7 @@ FRAMES = """
 
 def lonlat(x: float, y: float) -> tuple[float, float]:
     """Metres east/north of the simulated mower's home to lon/lat."""
-    return HOME_LON + x / (111_320.0 * math.cos(math.radians(HOME_LAT))), HOME_LAT + y / 110_574.0
+    return HOME_FRAME.to_wgs84(x, y)
 
 
 def publish(endpoint: str, ids: list[str], hz: float, prefill_s: float) -> None:

@@ -29,6 +29,7 @@ import httpx
 from playwright.sync_api import sync_playwright
 
 from backend.launch import CHROMIUM, CHROMIUM_ARGS, DIST, serve_backend, ui_settings
+from protocol.geo import LocalFrame
 from protocol.plan_format import plan_feature
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,8 +42,11 @@ NEXT_PAINT = (
 )
 
 
+FRAME = LocalFrame(LON0, LAT0)
+
+
 def to_lonlat(x: float, y: float) -> list[float]:
-    return [LON0 + x / (111_320.0 * math.cos(math.radians(LAT0))), LAT0 + y / 110_574.0]
+    return list(FRAME.to_wgs84(x, y))
 
 
 def synthetic_plan(side: float, cut: float, sample: float) -> list[dict]:

@@ -7,7 +7,10 @@ import math
 from pathlib import Path
 
 import pytest
+from pyproj import Transformer
 from shapely.geometry import Polygon, shape
+
+from protocol.geo import LocalFrame
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "fields"
 KML_POLYGONS = [
@@ -220,22 +223,15 @@ def _trkpts(text: str) -> list[tuple[str, str]]:
 
 
 def _local_area(geometry: dict) -> float:
-    """Planar area in an equirectangular frame at the polygon's latitude, with the ellipsoid's metres per
-    degree there (good to 0.1% over a few km)."""
-    lat0 = math.radians(sum(p[1] for p in geometry["coordinates"][0]) / len(geometry["coordinates"][0]))
-    m_lat = 111_132.954 - 559.822 * math.cos(2 * lat0) + 1.175 * math.cos(4 * lat0)
-    m_lon = 111_412.84 * math.cos(lat0) - 93.5 * math.cos(3 * lat0)
-    rings = [[(p[0] * m_lon, p[1] * m_lat) for p in ring] for ring in geometry["coordinates"]]
+    """Planar area in the local frame at the polygon's first vertex (a check of the geodesic area)."""
+    frame = LocalFrame(*geometry["coordinates"][0][0][:2])
+    rings = [frame.coords_to_local(ring) for ring in geometry["coordinates"]]
     return Polygon(rings[0], rings[1:]).area
 
 
 def _mercator_area(geometry: dict) -> float:
-    r = 6378137.0
-
-    def merc(p):
-        return (r * math.radians(p[0]), r * math.log(math.tan(math.pi / 4 + math.radians(p[1]) / 2)))
-
-    return Polygon([merc(p) for p in geometry["coordinates"][0]]).area
+    to_mercator = Transformer.from_crs("EPSG:4326", "EPSG:3857", always_xy=True)
+    return Polygon([to_mercator.transform(*p[:2]) for p in geometry["coordinates"][0]]).area
 
 
 def test_gdal_reads_kml_with_its_kml_driver_and_has_no_vrt():

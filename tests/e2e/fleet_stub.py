@@ -11,18 +11,25 @@ import json
 import math
 import re
 from dataclasses import dataclass, field
+from functools import cache
 from typing import Any
 from urllib.parse import urlsplit
 
+from protocol.geo import LocalFrame
 from protocol.plan_format import collection, plan_feature
 
 ROUTES = re.compile(r"/api/v1/(mowers|missions|alerts|plans|fields/\d+/plans)(/|$)")
 NOW = "2026-12-13T06:00:00+00:00"
 
 
+@cache
+def _frame(lon0: float, lat0: float) -> LocalFrame:
+    return LocalFrame(lon0, lat0)
+
+
 def lonlat(lon0: float, lat0: float, x: float, y: float) -> list[float]:
-    """Local metres east/north of (lon0, lat0) to lon/lat (equirectangular, fine at field scale)."""
-    return [lon0 + x / (111_320.0 * math.cos(math.radians(lat0))), lat0 + y / 110_574.0]
+    """Local metres east/north of (lon0, lat0) to lon/lat, in the frame the backend and the mower use."""
+    return list(_frame(lon0, lat0).to_wgs84(x, y))
 
 
 def stripe_plan(lon0: float, lat0: float, width_m: float, height_m: float, cut_m: float) -> list[dict]:

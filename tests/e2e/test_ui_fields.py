@@ -9,6 +9,8 @@ from pathlib import Path
 
 from playwright.sync_api import expect
 
+from protocol.geo import LocalFrame
+
 LAT, LON = 46.0, 7.0
 # corners in pixels from the map centre; at zoom 18 and 46 deg N a pixel is about 0.415 m
 RECTANGLE = [(-200, -150), (200, -150), (200, 150), (-200, 150)]
@@ -122,8 +124,7 @@ def test_exclusion_zone_drawn_inside_a_field_becomes_a_hole(ui, page, server):
 
 def _nmea_loop(lat0: float, lon0: float, width_m: float, height_m: float) -> bytes:
     """A recorded drive round a rectangle: GGA sentences with RTK fixed quality, one every metre."""
-    m_lat = 111_132.0
-    m_lon = 111_320.0 * math.cos(math.radians(lat0))
+    frame = LocalFrame(lon0, lat0)
     corners = [(0, 0), (width_m, 0), (width_m, height_m), (0, height_m), (0, 0)]
     points = []
     for (x0, y0), (x1, y1) in itertools.pairwise(corners):
@@ -132,7 +133,7 @@ def _nmea_loop(lat0: float, lon0: float, width_m: float, height_m: float) -> byt
     points.append((0.0, 0.0))
     lines = []
     for i, (x, y) in enumerate(points):
-        lat, lon = lat0 + y / m_lat, lon0 + x / m_lon
+        lon, lat = frame.to_wgs84(x, y)
         body = (
             f"GNGGA,{12 + i // 3600:02d}{i // 60 % 60:02d}{i % 60:02d}.00,"
             f"{int(lat):02d}{(lat % 1) * 60:010.7f},N,{int(lon):03d}{(lon % 1) * 60:010.7f},E,"
