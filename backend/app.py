@@ -26,6 +26,7 @@ from backend.api.routes import (
     auth,
     fields,
     fleet,
+    fleet_plans,
     live,
     missions,
     mowers,
@@ -159,7 +160,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     api = APIRouter(prefix=API_PREFIX)
     for module in (
         auth, users, audit_routes, fields, plans, vehicle_profiles, mowers, missions, schedules, alerts,
-        fleet, live, video,
+        fleet, fleet_plans, live, video,
     ):
         api.include_router(module.router)
 

@@ -1,4 +1,4 @@
-"""SQLAlchemy 2 models: users, fields, plans, audit log, fleet, missions, schedules."""
+"""SQLAlchemy 2 models: users, fields, plans, audit log, fleet, missions, schedules, fleet plans."""
 
 from __future__ import annotations
 
@@ -233,3 +233,60 @@ class ScheduleRun(Base):
     mission_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     mower_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+
+class FleetPlanRecord(Base):
+    """One field split among several mowers: a region and its plan per mower (:class:`FleetPlanPart`)."""
+
+    __tablename__ = "fleet_plans"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    field_id: Mapped[int] = mapped_column(ForeignKey("fields.id", ondelete="CASCADE"), index=True)
+    params: Mapped[dict[str, Any]] = mapped_column()  # what was asked for, and the cut lines' bearing
+    makespan_s: Mapped[float] = mapped_column(Float)
+    predicted_missed_fraction: Mapped[float] = mapped_column(Float)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    parts: Mapped[list[FleetPlanPart]] = relationship(
+        back_populates="fleet_plan", cascade="all, delete-orphan", order_by="FleetPlanPart.position"
+    )
+
+
+class FleetPlanPart(Base):
+    """One mower's region of a fleet plan (local metres, GeoJSON) and the plan made for it."""
+
+    __tablename__ = "fleet_plan_parts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    fleet_plan_id: Mapped[int] = mapped_column(ForeignKey("fleet_plans.id", ondelete="CASCADE"), index=True)
+    position: Mapped[int] = mapped_column(Integer)  # which slab across the field, 0 first
+    mower_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    vehicle_profile_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="CASCADE"), index=True)
+    est_duration_s: Mapped[float] = mapped_column(Float)
+    region_local: Mapped[dict[str, Any]] = mapped_column()
+
+    fleet_plan: Mapped[FleetPlanRecord] = relationship(back_populates="parts")
+
+
+class FleetMissionRecord(Base):
+    """The missions that carry out one fleet plan, one per mower (:class:`FleetMissionPart`)."""
+
+    __tablename__ = "fleet_missions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    fleet_plan_id: Mapped[int] = mapped_column(ForeignKey("fleet_plans.id", ondelete="RESTRICT"), index=True)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class FleetMissionPart(Base):
+    __tablename__ = "fleet_mission_parts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    fleet_mission_id: Mapped[int] = mapped_column(
+        ForeignKey("fleet_missions.id", ondelete="CASCADE"), index=True
+    )
+    position: Mapped[int] = mapped_column(Integer)
+    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"), unique=True)

@@ -4,11 +4,10 @@ drive refused before anything is stored."""
 import pytest
 from sqlalchemy import func, select
 
-from backend.db.models import MissionRecord, MowerRecord
-from protocol.geo import LocalFrame
+from backend.db.models import MissionRecord
 from protocol.vehicle import VehicleProfile, box
+from tests.support.records import announce, rect
 
-FRAME = LocalFrame(8.54, 47.37)
 VEHICLE_KEYS = {
     "cut_width_m",
     "min_turn_radius_m",
@@ -26,25 +25,6 @@ VEHICLE_KEYS = {
 def settings(settings):
     """The mowers' endpoints answer from the fleet service."""
     return settings.model_copy(update={"fleet_link": True})
-
-
-def rect(w: float, h: float) -> dict:
-    ring = FRAME.coords_to_wgs84([(0, 0), (w, 0), (w, h), (0, h), (0, 0)])
-    return {"type": "Polygon", "coordinates": [[list(p) for p in ring]]}
-
-
-def announce(app, mower_id: str, vehicle: VehicleProfile | None) -> None:
-    """What the fleet service stores when the mower's status comes in (tested over Zenoh elsewhere)."""
-    with app.state.session_factory() as db:
-        db.add(
-            MowerRecord(
-                id=mower_id,
-                name=mower_id,
-                approved=True,
-                vehicle=vehicle.api() if vehicle else None,
-            )
-        )
-        db.commit()
 
 
 def missions_stored(app) -> int:

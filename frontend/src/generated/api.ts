@@ -205,6 +205,24 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/fields/{field_id}/fleet-plans": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Fleet Plans */
+        get: operations["list_fleet_plans_api_v1_fields__field_id__fleet_plans_get"];
+        put?: never;
+        /** Create Fleet Plan */
+        post: operations["create_fleet_plan_api_v1_fields__field_id__fleet_plans_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/fields/{field_id}/plans": {
         parameters: {
             query?: never;
@@ -217,6 +235,125 @@ export interface paths {
         put?: never;
         /** Create Plan */
         post: operations["create_plan_api_v1_fields__field_id__plans_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-missions": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Create Fleet Mission */
+        post: operations["create_fleet_mission_api_v1_fleet_missions_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-missions/{fleet_mission_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Read Fleet Mission */
+        get: operations["read_fleet_mission_api_v1_fleet_missions__fleet_mission_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-missions/{fleet_mission_id}/abort": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Abort every mission of the fleet mission it applies to, or one mower's */
+        post: operations["fleet_mission_abort_api_v1_fleet_missions__fleet_mission_id__abort_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-missions/{fleet_mission_id}/dispatch": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Dispatch every mission of the fleet mission it applies to, or one mower's */
+        post: operations["fleet_mission_dispatch_api_v1_fleet_missions__fleet_mission_id__dispatch_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-missions/{fleet_mission_id}/pause": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Pause every mission of the fleet mission it applies to, or one mower's */
+        post: operations["fleet_mission_pause_api_v1_fleet_missions__fleet_mission_id__pause_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-missions/{fleet_mission_id}/resume": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Resume every mission of the fleet mission it applies to, or one mower's */
+        post: operations["fleet_mission_resume_api_v1_fleet_missions__fleet_mission_id__resume_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/fleet-plans/{fleet_plan_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Read Fleet Plan */
+        get: operations["read_fleet_plan_api_v1_fleet_plans__fleet_plan_id__get"];
+        put?: never;
+        post?: never;
         delete?: never;
         options?: never;
         head?: never;
@@ -880,6 +1017,141 @@ export interface components {
              * Format: date-time
              */
             updated_at: string;
+        };
+        /**
+         * FleetMissionIn
+         * @description One mission per region of a fleet plan; for a plan made for vehicle profiles, the mowers to drive
+         *     them (one per region, in the plan's order). ``dispatch: false`` leaves them pending.
+         */
+        FleetMissionIn: {
+            /**
+             * Dispatch
+             * @default true
+             */
+            dispatch: boolean;
+            /** Fleet Plan Id */
+            fleet_plan_id: number;
+            /** Mower Ids */
+            mower_ids?: string[] | null;
+        };
+        /** FleetMissionOut */
+        FleetMissionOut: {
+            /** Covered Fraction */
+            covered_fraction: number;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Created By */
+            created_by: string;
+            /** Errors */
+            errors?: string[];
+            /** Field Id */
+            field_id: number;
+            /** Finished */
+            finished: boolean;
+            /** Fleet Plan Id */
+            fleet_plan_id: number;
+            /** Id */
+            id: number;
+            /** Makespan S */
+            makespan_s: number | null;
+            /** Missions */
+            missions: components["schemas"]["FleetMissionPartOut"][];
+            /** Predicted Covered Fraction */
+            predicted_covered_fraction: number;
+            /** Predicted Makespan S */
+            predicted_makespan_s: number;
+        };
+        /** FleetMissionPartOut */
+        FleetMissionPartOut: {
+            /** Covered Fraction */
+            covered_fraction: number;
+            /** Ended At */
+            ended_at: string | null;
+            /** Id */
+            id: number;
+            /** Mower Id */
+            mower_id: string;
+            /** Plan Id */
+            plan_id: number;
+            /** Position */
+            position: number;
+            /** Progress */
+            progress: number;
+            /** Reason */
+            reason: string;
+            /** Started At */
+            started_at: string | null;
+            state: components["schemas"]["MissionState"];
+        };
+        /**
+         * FleetPlanIn
+         * @description The field split among mowers (their announced profiles) or among named vehicle profiles.
+         */
+        FleetPlanIn: {
+            /**
+             * Cut Bearing Deg
+             * @description compass bearing of the lines between regions; default the field's long axis
+             */
+            cut_bearing_deg?: number | null;
+            /**
+             * Margin M
+             * @description how much the decks of neighbouring regions overlap at least, metres
+             * @default 0.5
+             */
+            margin_m: number;
+            /** Mower Ids */
+            mower_ids?: string[] | null;
+            /** Vehicle Profile Ids */
+            vehicle_profile_ids?: number[] | null;
+        };
+        /** FleetPlanOut */
+        FleetPlanOut: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Created By */
+            created_by: string;
+            /** Cut Bearing Deg */
+            cut_bearing_deg: number;
+            /** Field Id */
+            field_id: number;
+            /** Id */
+            id: number;
+            /** Makespan S */
+            makespan_s: number;
+            /** Margin M */
+            margin_m: number;
+            /** Plans */
+            plans: components["schemas"]["FleetPlanPartOut"][];
+            /** Predicted Missed Fraction */
+            predicted_missed_fraction: number;
+        };
+        /** FleetPlanPartOut */
+        FleetPlanPartOut: {
+            /** Est Duration S */
+            est_duration_s: number;
+            /** Mower Id */
+            mower_id: string | null;
+            /** Plan Id */
+            plan_id: number;
+            /** Position */
+            position: number;
+            /** Region */
+            region: {
+                [key: string]: unknown;
+            };
+            /** Start */
+            start: [
+                number,
+                number
+            ];
+            /** Vehicle Profile Id */
+            vehicle_profile_id: number | null;
         };
         /**
          * Footprint
@@ -1823,6 +2095,72 @@ export interface operations {
             };
         };
     };
+    list_fleet_plans_api_v1_fields__field_id__fleet_plans_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                field_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetPlanOut"][];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    create_fleet_plan_api_v1_fields__field_id__fleet_plans_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                field_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["FleetPlanIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetPlanOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
     list_plans_api_v1_fields__field_id__plans_get: {
         parameters: {
             query?: never;
@@ -1876,6 +2214,237 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["PlanOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    create_fleet_mission_api_v1_fleet_missions_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["FleetMissionIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    read_fleet_mission_api_v1_fleet_missions__fleet_mission_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                fleet_mission_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    fleet_mission_abort_api_v1_fleet_missions__fleet_mission_id__abort_post: {
+        parameters: {
+            query?: {
+                /** @description act on this mower's mission only */
+                mower_id?: string | null;
+            };
+            header?: never;
+            path: {
+                fleet_mission_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    fleet_mission_dispatch_api_v1_fleet_missions__fleet_mission_id__dispatch_post: {
+        parameters: {
+            query?: {
+                /** @description act on this mower's mission only */
+                mower_id?: string | null;
+            };
+            header?: never;
+            path: {
+                fleet_mission_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    fleet_mission_pause_api_v1_fleet_missions__fleet_mission_id__pause_post: {
+        parameters: {
+            query?: {
+                /** @description act on this mower's mission only */
+                mower_id?: string | null;
+            };
+            header?: never;
+            path: {
+                fleet_mission_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    fleet_mission_resume_api_v1_fleet_missions__fleet_mission_id__resume_post: {
+        parameters: {
+            query?: {
+                /** @description act on this mower's mission only */
+                mower_id?: string | null;
+            };
+            header?: never;
+            path: {
+                fleet_mission_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    read_fleet_plan_api_v1_fleet_plans__fleet_plan_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                fleet_plan_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetPlanOut"];
                 };
             };
             /** @description Validation Error */

@@ -1,0 +1,118 @@
+"""Request and response bodies of /fields/{id}/fleet-plans and /fleet-missions."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from backend.planning.fleet_split import DEFAULT_MARGIN_M
+from protocol.messages import MissionState
+
+MAX_FLEET = 8
+
+
+def _no_repeats(values: list[Any] | None, what: str) -> None:
+    if values is not None and len(set(values)) != len(values):
+        raise ValueError(f"{what} must not name one twice")
+
+
+class FleetPlanIn(BaseModel):
+    """The field split among mowers (their announced profiles) or among named vehicle profiles."""
+
+    model_config = ConfigDict(extra="forbid")
+    mower_ids: list[str] | None = Field(default=None, min_length=1, max_length=MAX_FLEET)
+    vehicle_profile_ids: list[int] | None = Field(default=None, min_length=1, max_length=MAX_FLEET)
+    margin_m: float = Field(
+        default=DEFAULT_MARGIN_M,
+        ge=0,
+        le=10,
+        allow_inf_nan=False,
+        description="how much the decks of neighbouring regions overlap at least, metres",
+    )
+    cut_bearing_deg: float | None = Field(
+        default=None,
+        ge=-360,
+        le=360,
+        allow_inf_nan=False,
+        description="compass bearing of the lines between regions; default the field's long axis",
+    )
+
+    @model_validator(mode="after")
+    def _one_fleet(self) -> FleetPlanIn:
+        if (self.mower_ids is None) == (self.vehicle_profile_ids is None):
+            raise ValueError("give the mowers one way: mower_ids or vehicle_profile_ids")
+        if self.mower_ids is not None and any(not 1 <= len(m) <= 64 for m in self.mower_ids):
+            raise ValueError("mower_ids: each id is 1 to 64 characters")
+        if self.vehicle_profile_ids is not None and any(
+            not 1 <= p <= 2**31 - 1 for p in self.vehicle_profile_ids
+        ):
+            raise ValueError("vehicle_profile_ids: each id is a positive integer")
+        _no_repeats(self.mower_ids, "mower_ids")
+        return self
+
+
+class FleetPlanPartOut(BaseModel):
+    position: int  # the region's place across the field, 0 first
+    mower_id: str | None
+    vehicle_profile_id: int | None
+    plan_id: int
+    est_duration_s: float
+    region: dict[str, Any]  # GeoJSON geometry, WGS84: what this mower mows, overlaps included
+    start: tuple[float, float]  # lon, lat where its plan begins
+
+
+class FleetPlanOut(BaseModel):
+    id: int
+    field_id: int
+    plans: list[FleetPlanPartOut]
+    makespan_s: float
+    predicted_missed_fraction: float
+    margin_m: float
+    cut_bearing_deg: float
+    created_by: str
+    created_at: datetime
+
+
+class FleetMissionIn(BaseModel):
+    """One mission per region of a fleet plan; for a plan made for vehicle profiles, the mowers to drive
+    them (one per region, in the plan's order). ``dispatch: false`` leaves them pending."""
+
+    model_config = ConfigDict(extra="forbid")
+    fleet_plan_id: int = Field(ge=1, le=2**31 - 1)
+    mower_ids: list[str] | None = Field(default=None, min_length=1, max_length=MAX_FLEET)
+    dispatch: bool = True
+
+    @model_validator(mode="after")
+    def _distinct(self) -> FleetMissionIn:
+        _no_repeats(self.mower_ids, "mower_ids")
+        return self
+
+
+class FleetMissionPartOut(BaseModel):
+    id: int
+    position: int
+    mower_id: str
+    plan_id: int
+    state: MissionState
+    reason: str
+    progress: float
+    covered_fraction: float  # of the whole field, by this mission
+    started_at: datetime | None
+    ended_at: datetime | None
+
+
+class FleetMissionOut(BaseModel):
+    id: int
+    fleet_plan_id: int
+    field_id: int
+    missions: list[FleetMissionPartOut]
+    covered_fraction: float  # of the field, by all the missions together
+    predicted_covered_fraction: float
+    makespan_s: float | None  # from the first start to the last end, or to now while one goes on
+    predicted_makespan_s: float
+    finished: bool  # every mission completed, aborted or failed
+    created_by: str
+    created_at: datetime
+    errors: list[str] = Field(default_factory=list)  # what an action on all missions could not do
