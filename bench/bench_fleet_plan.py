@@ -1,5 +1,6 @@
 """Fleet plan benchmark: one field split among 1-4 mowers, the makespan against one mower's time and the
-predicted missed area of all regions together against the single-mower plan.
+predicted missed area of all regions together against the single-mower plan, and the smallest forecast
+distance between two mowers (each at its plan's pace; not yet measured on simulated missions).
 
 Run: .venv/bin/python bench/bench_fleet_plan.py [WORD ...]   (only the fields whose name holds a word)
 
@@ -56,7 +57,7 @@ def run(name: str, field: Polygon, profile: VehicleProfile) -> None:
     )
     print(
         f"{'mowers':>6s} {'makespan h':>10s} {'ratio':>6s} {'ideal':>6s} {'spread':>6s} "
-        f"{'miss %':>7s} {'d miss pt':>9s} {'plan s':>7s}"
+        f"{'miss %':>7s} {'d miss pt':>9s} {'gap m':>6s} {'plan s':>7s}"
     )
     for n in (1, 2, 3, 4):
         t0 = time.perf_counter()
@@ -65,15 +66,17 @@ def run(name: str, field: Polygon, profile: VehicleProfile) -> None:
         times = [r.est_duration_s for r in split.regions]
         spread = max(times) / min(times)
         missed = split.predicted_missed_fraction
+        gap = "-" if split.closest_approach_m is None else f"{split.closest_approach_m:.2f}"
         print(
             f"{n:6d} {split.makespan_s / 3600:10.2f} {split.makespan_s / single_s:6.3f} {1 / n:6.3f} "
-            f"{spread:6.3f} {100 * missed:7.3f} {100 * (missed - single_missed):+9.3f} {wall:7.1f}"
+            f"{spread:6.3f} {100 * missed:7.3f} {100 * (missed - single_missed):+9.3f} {gap:>6s} {wall:7.1f}"
         )
 
 
 def main() -> None:
     print("ratio: fleet makespan / one mower's planned time; spread: slowest / fastest region;")
-    print("d miss pt: predicted missed area of all regions together minus one mower's, in percentage points")
+    print("d miss pt: predicted missed area of all regions together minus one mower's, in percentage points;")
+    print("gap m: the smallest forecast distance between two mowers' body outlines, all starting at once")
     for name, (make, profile) in FIELDS.items():
         if ONLY and not any(word in name for word in ONLY):
             continue

@@ -71,6 +71,9 @@ class FleetPlanOut(BaseModel):
     predicted_missed_fraction: float
     margin_m: float
     cut_bearing_deg: float
+    #: the smallest distance between two mowers' bodies if all start at once and keep the planned pace
+    #: (metres; null for one mower); the regions are not yet ordered to keep the mowers apart
+    predicted_closest_approach_m: float | None
     created_by: str
     created_at: datetime
 

@@ -85,6 +85,8 @@ class FleetSplit:
     field_area_m2: float
     predicted_missed_fraction: float
     rounds: list[float] = field(default_factory=list)  # makespan of each split tried
+    #: the smallest forecast distance between two mowers' bodies (:func:`closest_approach`); None for one
+    closest_approach_m: float | None = None
 
     @property
     def makespan_s(self) -> float:
@@ -217,6 +219,87 @@ def _plan_regions(
     return regions
 
 
+def timeline(plan: Plan, params: PlanParams, step_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Where the cutter is and which way the body faces (radians, x east) every ``step_s`` of the plan:
+    each segment at its kind's speed (turns at the turn speed, reversing at the reverse speed), the whole
+    stretched to the plan's ``est_duration_s``, which counts the stops and the slowing down."""
+    pts, times, heads = [], [], []
+    t = 0.0
+    for seg in plan.segments:
+        c = seg.coords
+        if len(c) < 2:
+            continue
+        d = np.diff(c, axis=0)
+        lengths = np.hypot(d[:, 0], d[:, 1])
+        keep = lengths > 1e-9
+        if not keep.any():
+            continue
+        reverse = seg.direction == "reverse"
+        speed = (
+            params.reverse_speed_mps
+            if reverse
+            else params.turn_speed_mps
+            if seg.kind == "turn"
+            else params.speed_mps
+        )
+        heading = np.arctan2(d[keep, 1], d[keep, 0]) + (math.pi if reverse else 0.0)
+        seg_t = t + np.concatenate([[0.0], np.cumsum(lengths[keep])]) / speed
+        pts.append(np.vstack([c[:1], c[1:][keep]]))
+        times.append(seg_t)
+        heads.append(np.concatenate([heading[:1], heading]))
+        t = float(seg_t[-1])
+    if not pts:
+        return np.zeros((1, 2)), np.zeros(1)
+    xy, tt, hh = np.vstack(pts), np.concatenate(times), np.concatenate(heads)
+    total = float(plan.stats.get("est_duration_s") or t) or 1.0
+    tt = tt * (total / max(t, 1e-9))
+    tt, first = np.unique(tt, return_index=True)
+    xy, hh = xy[first], hh[first]
+    at = np.arange(0.0, total + step_s, step_s)
+    x, y = np.interp(at, tt, xy[:, 0]), np.interp(at, tt, xy[:, 1])
+    h = np.interp(at, tt, np.unwrap(hh))
+    return np.column_stack([x, y]), h
+
+
+def _bodies(params: PlanParams, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Body outlines (shapely polygons) at the cutter positions ``xy`` facing ``heading``."""
+    if params.footprint is not None:
+        outline = np.asarray(params.footprint, dtype=float)
+    else:  # the deck alone
+        d, h = params.reference_offset_m, params.cut_width_m / 2
+        outline = np.array([(d - 0.1, -h), (d + 0.1, -h), (d + 0.1, h), (d - 0.1, h)])
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    rear_x = xy[:, :1] - params.reference_offset_m * c
+    rear_y = xy[:, 1:] - params.reference_offset_m * s
+    wx = rear_x + outline[None, :, 0] * c - outline[None, :, 1] * s
+    wy = rear_y + outline[None, :, 0] * s + outline[None, :, 1] * c
+    return shapely.polygons(np.stack([wx, wy], axis=-1))
+
+
+def closest_approach(split: FleetSplit, members: Sequence[Member], step_s: float = 1.0) -> float:
+    """The smallest distance between two mowers' body outlines, all starting at once and each driving its
+    plan at the planned pace (``inf`` for one mower). A forecast: the real mowers keep their own pace."""
+    lines = []
+    for r in split.regions:
+        params = members[r.member].params
+        xy, h = timeline(r.plan, params, step_s)
+        lines.append((params, xy, h, body_reach(params) + params.cut_width_m / 2))
+    best = math.inf
+    for (pa, xa, ha, ra), (pb, xb, hb, rb) in itertools.combinations(lines, 2):
+        steps = np.arange(max(len(xa), len(xb)))
+        # the one that finishes first stands at its end
+        ia, ib = np.minimum(steps, len(xa) - 1), np.minimum(steps, len(xb) - 1)
+        centre = np.hypot(*(xa[ia] - xb[ib]).T)
+        lower = centre - ra - rb  # the outlines are at least this far apart
+        near = lower < min(best, float(lower.min()) + ra + rb)
+        if not near.any():
+            continue
+        a = _bodies(pa, xa[ia][near], ha[ia][near])
+        b = _bodies(pb, xb[ib][near], hb[ib][near])
+        best = min(best, float(shapely.distance(a, b).min()))
+    return best
+
+
 def union_missed_fraction(geom: BaseGeometry, plans: Sequence[tuple[Plan, float]]) -> float:
     """The share of ``geom`` that none of the plans (each with its cutting width) cuts."""
     if geom.area <= 0:
@@ -264,7 +347,7 @@ def split_field(
         rates = [max(r.est_duration_s, 1e-6) / max(r.core.area, 1e-6) for r in regions]
     assert best is not None
     missed = union_missed_fraction(field_geom, [(r.plan, members[r.member].params.cut_width_m) for r in best])
-    return FleetSplit(
+    split = FleetSplit(
         regions=best,
         cut_bearing_deg=bearing,
         margin_m=float(margin_m),
@@ -272,3 +355,6 @@ def split_field(
         predicted_missed_fraction=missed,
         rounds=makespans,
     )
+    if n > 1:
+        split.closest_approach_m = closest_approach(split, members)
+    return split

@@ -50,6 +50,7 @@ def test_a_field_is_split_into_one_planned_region_per_mower(client, admin_header
     assert [p["position"] for p in fp["plans"]] == [0, 1]
     assert fp["makespan_s"] == pytest.approx(max(p["est_duration_s"] for p in fp["plans"]))
     assert 0 <= fp["predicted_missed_fraction"] < 0.1
+    assert fp["predicted_closest_approach_m"] >= 0
     for part in fp["plans"]:
         plan = client.get(f"/api/v1/plans/{part['plan_id']}", headers=admin_headers).json()
         assert plan["field_id"] == field_id

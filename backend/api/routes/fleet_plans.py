@@ -86,6 +86,7 @@ def fleet_plan_out(db, fp: FleetPlanRecord) -> FleetPlanOut:
         predicted_missed_fraction=fp.predicted_missed_fraction,
         margin_m=float(fp.params["margin_m"]),
         cut_bearing_deg=float(fp.params["cut_bearing_deg"]),
+        predicted_closest_approach_m=fp.params.get("closest_approach_m"),
         created_by=fp.created_by,
         created_at=fp.created_at,
     )
@@ -136,7 +137,11 @@ async def create_fleet_plan(
     def store() -> FleetPlanOut:
         fp = FleetPlanRecord(
             field_id=fld.id,
-            params=body.model_dump(mode="json") | {"cut_bearing_deg": split.cut_bearing_deg},
+            params=body.model_dump(mode="json")
+            | {
+                "cut_bearing_deg": split.cut_bearing_deg,
+                "closest_approach_m": split.closest_approach_m,
+            },
             makespan_s=split.makespan_s,
             predicted_missed_fraction=split.predicted_missed_fraction,
             created_by=user.username,

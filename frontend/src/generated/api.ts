@@ -1128,6 +1128,8 @@ export interface components {
             margin_m: number;
             /** Plans */
             plans: components["schemas"]["FleetPlanPartOut"][];
+            /** Predicted Closest Approach M */
+            predicted_closest_approach_m: number | null;
             /** Predicted Missed Fraction */
             predicted_missed_fraction: number;
         };

@@ -3,12 +3,14 @@ the seams, the mowers finish at about the same time, and a wider, faster mower g
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import shapely
 from shapely.geometry import Polygon
 
 from backend.planning import PlanningError, plan_field
-from backend.planning.fleet_split import Member, body_reach, split_field
+from backend.planning.fleet_split import FleetSplit, Member, Region, body_reach, closest_approach, split_field
+from backend.planning.types import Plan, Segment
 from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
 
@@ -94,3 +96,35 @@ def test_a_field_too_narrow_to_share_says_which_region(field):
     strip = Polygon([(0, 0), (200, 0), (200, 6), (0, 6)])
     with pytest.raises(PlanningError, match="region"):
         split_field(strip, [Member(DEFAULT)] * 4, cut_bearing_deg=90.0, rounds=0)
+
+
+def _line(y: float, x0: float, x1: float) -> Plan:
+    coords = [(x, y) for x in np.linspace(x0, x1, 81)]
+    return Plan(segments=[Segment(coords, "swath")], stats={"est_duration_s": abs(x1 - x0) / 1.5})
+
+
+def test_the_forecast_distance_between_mowers_is_between_their_body_outlines():
+    box_ = shapely.box(0, 0, 1, 1)
+    members = [Member(DEFAULT), Member(DEFAULT)]
+    half = max(abs(y) for _x, y in DEFAULT.footprint)  # the body's half width
+    side_by_side = FleetSplit(
+        regions=[Region(0, box_, box_, _line(0.0, 0, 40)), Region(1, box_, box_, _line(20.0, 0, 40))],
+        cut_bearing_deg=90.0,
+        margin_m=0.5,
+        field_area_m2=1.0,
+        predicted_missed_fraction=0.0,
+    )
+    assert closest_approach(side_by_side, members) == pytest.approx(20.0 - 2 * half, abs=0.05)
+    # head on along one line: they meet when the outlines touch, whatever their speed
+    head_on = FleetSplit(
+        regions=[Region(0, box_, box_, _line(0.0, 0, 40)), Region(1, box_, box_, _line(0.0, 80, 40))],
+        cut_bearing_deg=90.0,
+        margin_m=0.5,
+        field_area_m2=1.0,
+        predicted_missed_fraction=0.0,
+    )
+    assert closest_approach(head_on, members) < 1.0
+
+
+def test_the_split_reports_how_close_its_mowers_come(two_alike):
+    assert two_alike.closest_approach_m is not None and two_alike.closest_approach_m >= 0
