@@ -103,27 +103,25 @@ def _line(y: float, x0: float, x1: float) -> Plan:
     return Plan(segments=[Segment(coords, "swath")], stats={"est_duration_s": abs(x1 - x0) / 1.5})
 
 
+def _pair(a: Plan, b: Plan) -> FleetSplit:
+    """Two mowers' plans as a split of a field that does not matter here."""
+    unit = shapely.box(0, 0, 1, 1)
+    return FleetSplit(
+        regions=[Region(0, unit, unit, a), Region(1, unit, unit, b)],
+        cut_bearing_deg=90.0,
+        margin_m=0.5,
+        field_area_m2=1.0,
+        predicted_missed_fraction=0.0,
+    )
+
+
 def test_the_forecast_distance_between_mowers_is_between_their_body_outlines():
-    box_ = shapely.box(0, 0, 1, 1)
     members = [Member(DEFAULT), Member(DEFAULT)]
     half = max(abs(y) for _x, y in DEFAULT.footprint)  # the body's half width
-    side_by_side = FleetSplit(
-        regions=[Region(0, box_, box_, _line(0.0, 0, 40)), Region(1, box_, box_, _line(20.0, 0, 40))],
-        cut_bearing_deg=90.0,
-        margin_m=0.5,
-        field_area_m2=1.0,
-        predicted_missed_fraction=0.0,
-    )
+    side_by_side = _pair(_line(0.0, 0, 40), _line(20.0, 0, 40))
     assert closest_approach(side_by_side, members) == pytest.approx(20.0 - 2 * half, abs=0.05)
     # head on along one line: they meet when the outlines touch, whatever their speed
-    head_on = FleetSplit(
-        regions=[Region(0, box_, box_, _line(0.0, 0, 40)), Region(1, box_, box_, _line(0.0, 80, 40))],
-        cut_bearing_deg=90.0,
-        margin_m=0.5,
-        field_area_m2=1.0,
-        predicted_missed_fraction=0.0,
-    )
-    assert closest_approach(head_on, members) < 1.0
+    assert closest_approach(_pair(_line(0.0, 0, 40), _line(0.0, 80, 40)), members) < 1.0
 
 
 def test_the_split_reports_how_close_its_mowers_come(two_alike):
