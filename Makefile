@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 FRONTEND_STAMP := frontend/dist/index.html
 
-.PHONY: run test lint bench venv frontend browser migrate clean
+.PHONY: run test lint bench venv frontend browser proxy migrate clean
 
 venv: $(STAMP)
 
@@ -28,6 +28,11 @@ $(FRONTEND_STAMP): $(shell find frontend -path frontend/node_modules -prune -o -
 browser:
 	@command -v chromium >/dev/null 2>&1 || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
+# Debian's nginx: the reverse proxy in front of several backends in the failover tests (never started as a
+# service here; each test runs its own on a free port).
+proxy:
+	@command -v nginx >/dev/null 2>&1 || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nginx >/dev/null; }
+
 migrate: venv
 	$(BIN)/mowfleet db upgrade
 
@@ -41,7 +46,7 @@ lint: venv
 
 # pytest's own settings (pyproject.toml) run the suite in two worker processes (pytest-xdist, `-n 2`);
 # `-n 0` runs it in one.
-test: lint frontend browser
+test: lint frontend browser proxy
 	$(BIN)/python -m pytest
 
 bench: venv frontend browser

@@ -51,6 +51,12 @@ class Settings(BaseSettings):
     zenoh_tls_cert: str = ""
     zenoh_tls_key: str = ""
 
+    # several backends on one PostgreSQL database (docs/ARCHITECTURE.md, "Scaling out"): this one's name
+    # among them (unique; empty: a single backend that owns every mower), and the mower leases' timing
+    replica_id: str = ""
+    lease_ttl_s: float = Field(default=1.5, gt=0, le=60)
+    lease_renew_s: float = Field(default=0.25, gt=0, le=30)
+
     # missions and telemetry
     dispatch_attempts: int = 3
     dispatch_timeout_s: float = 2.0  # per attempt

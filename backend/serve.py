@@ -31,7 +31,9 @@ def serve(
         if v is not None
     }
     settings = settings.model_copy(update=updates)
-    if wrong := problems(settings):
+    from backend.fleet.replica import replica_problems
+
+    if wrong := problems(settings) + replica_problems(settings):
         print(f"mowfleet serve: {wrong[0]}", file=sys.stderr)
         return 2
     from backend.app import create_app

@@ -155,7 +155,8 @@ class TrackPoint(Base):
     __tablename__ = "track_points"
     __table_args__ = (
         Index("ix_track_points_mission_seq", "mission_id", "boot", "seq"),
-        Index("ix_track_points_mower_seq", "mower_id", "boot", "seq"),
+        # one row per sample: writes are idempotent (a replay, or two backends in a failover, store it once)
+        Index("ux_track_points_mower_boot_seq", "mower_id", "boot", "seq", unique=True),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -175,6 +176,28 @@ class TrackPoint(Base):
     # the power model's state (percent of the pack and of the tank): what a mission's energy is read from
     battery_pct: Mapped[float | None] = mapped_column(Float, nullable=True)
     fuel_pct: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+class MowerLease(Base):
+    """Which backend replica owns a mower (ingest and mission control) until when: see docs/ARCHITECTURE.md,
+    "Scaling out". Times are seconds since the epoch by the database's clock, never a replica's."""
+
+    __tablename__ = "mower_leases"
+
+    mower_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    owner: Mapped[str] = mapped_column(String(128), index=True)
+    expires_at: Mapped[float] = mapped_column(Float)
+    epoch: Mapped[int] = mapped_column(Integer, default=1)  # bumped whenever the mower changes hands
+
+
+class BackendReplica(Base):
+    """A running backend replica, renewed with its leases: how many share the fleet."""
+
+    __tablename__ = "backend_replicas"
+
+    id: Mapped[str] = mapped_column(String(128), primary_key=True)
+    started_at: Mapped[float] = mapped_column(Float)
+    expires_at: Mapped[float] = mapped_column(Float)
 
 
 class Alert(Base):

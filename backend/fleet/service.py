@@ -33,6 +33,7 @@ from backend.db.models import Alert, FieldRecord, MissionRecord, MowerRecord, Pl
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet.coverage import CoverageGrid
 from backend.fleet.hub import LiveHub, telemetry_prefix, telemetry_suffix
+from backend.fleet.idempotent import copy_once
 from backend.fleet.ingest import (
     FAST_DECODE_ERRORS,
     WireTelemetry,
@@ -40,10 +41,12 @@ from backend.fleet.ingest import (
     decode_wire,
     encode_telemetry,
 )
+from backend.fleet.lease import LeaseManager
 from backend.fleet.link import FleetLink, Incoming
 from backend.fleet.missions import TERMINAL, TransitionError, can_transition, transition
+from backend.fleet.replica import Replica
 from protocol import keys
-from protocol.live import LiveAlert, LiveMessage, LiveMission, LiveMower
+from protocol.live import LiveAlert, LiveMessage, LiveMission, LiveMower, encode_live
 from protocol.messages import (
     MAX_EVENT_BYTES,
     MAX_TELEMETRY_BYTES,
@@ -130,12 +133,16 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
         raw = conn.connection.driver_connection
         assert raw is not None  # an open session's connection has its psycopg connection
         copy = f"COPY track_points ({', '.join(TRACK_COLUMNS)}) FROM STDIN"
-        try:
+
+        def copy_rows() -> None:
             with raw.cursor() as cur, cur.copy(copy) as cp:
                 cp.set_types(_TRACK_COPY_TYPES)  # each value's dumper known up front: half the cost per row
                 write = cp.write_row
                 for row in rows:
                     write(row)
+
+        try:
+            copy_once(raw, copy_rows, TRACK_COLUMNS, rows)  # a row stored already is skipped, not doubled
         except conn.dialect.loaded_dbapi.Error as exc:  # the driver's own: as SQLAlchemy would raise it
             raise DBAPIError.instance(copy, None, exc, conn.dialect.loaded_dbapi.Error) from exc
         return
@@ -143,7 +150,7 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
     mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"
     sql = (
         f"INSERT INTO track_points ({', '.join(TRACK_COLUMNS)}) "
-        f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))})"
+        f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))}) ON CONFLICT (mower_id, boot, seq) DO NOTHING"
     )
     conn.exec_driver_sql(sql, rows)
 
@@ -231,6 +238,8 @@ class FleetService:
         # dispatches and commands wait for.
         self._profile_queries = ThreadPoolExecutor(max_workers=1, thread_name_prefix="profile-query")
         self.db_ok = True
+        # one of several replicas (settings.replica_id): it stores and controls only the mowers it leases
+        self.replica: Replica | None = None
 
     # -- life cycle --------------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -248,6 +257,10 @@ class FleetService:
             s.zenoh_password,
             s.zenoh_tls(),
         )
+        if s.replica_id:
+            lease = LeaseManager(s.replica_id, self.sf, s.lease_ttl_s, s.lease_renew_s)
+            self.replica = Replica(self, lease)
+            await self.replica.start()
         self._tasks = [
             asyncio.create_task(self._ingest_loop(), name="ingest"),
             asyncio.create_task(self._flush_loop(), name="flush"),
@@ -256,6 +269,8 @@ class FleetService:
         ]
 
     async def stop(self) -> None:
+        if self.replica is not None:
+            await self.replica.stop()
         for t in self._tasks:
             t.cancel()
         for t in self._tasks:
@@ -264,10 +279,20 @@ class FleetService:
         while self._drain():
             pass
         await self.flush(all_mowers=True)
+        if self.replica is not None:
+            await self.replica.release()
         self._profile_queries.shutdown(wait=False, cancel_futures=True)
         if self.link is not None:
             await asyncio.to_thread(self.link.close)
             self.link = None
+
+    def _mine(self) -> frozenset[str] | None:
+        """The mowers this backend stores and controls now: None for every one (a single backend)."""
+        return None if self.replica is None else self.replica.lease.owned()
+
+    def _owns(self, mower_id: str) -> bool:
+        mine = self._mine()
+        return mine is None or mower_id in mine
 
     def _load_state(self) -> None:
         """Mowers and unfinished missions from the database: the starting point of reconciliation."""
@@ -357,7 +382,8 @@ class FleetService:
             m = self._mower(item.mower_id)
             m.alive = True
             self.hub.publish(LiveMower(mower_id=m.id, online=True), m.id)
-            asyncio.get_running_loop().create_task(self.reconcile(m.id))
+            if self._owns(m.id):
+                asyncio.get_running_loop().create_task(self.reconcile(m.id))
         elif item.kind == "gone":
             m = self._mower(item.mower_id)
             m.alive = False
@@ -408,6 +434,7 @@ class FleetService:
         latencies: list[float] = []
         now, mono = time.time(), time.monotonic()
         decode_fast = decode_wire  # msgspec, in C: every sample a real agent sends; else the slow path
+        mine = self._mine()  # the samples of mowers another replica owns go to the live feed only
         ingested = replayed = 0
         for mower_id, payload in samples:
             try:
@@ -442,9 +469,15 @@ class FleetService:
                 ingested += 1
                 if t.replayed:
                     replayed += 1
+                text = encode_telemetry(t).decode()
+                if mine is not None and mower_id not in mine:
+                    if t.t >= m.telemetry_t or not t.replayed:
+                        m.set_telemetry(text, t.t)
+                        m.last_seen = now
+                    messages.append((m.prefix + text + "}", m.id))
+                    continue
                 if m.profile_boot != t.boot and mono >= m.profile_next and m.alive:
                     self._schedule_profile(m, mono)  # only a mower that is there is asked (as for gaps)
-                text = encode_telemetry(t).decode()
                 newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
                 if newest:
                     m.set_telemetry(text, t.t)
@@ -553,7 +586,8 @@ class FleetService:
             self.stats["invalid"] += 1
             self._refused(item, f"it claims to be from {ev.mower_id[:64]!r}")
             return
-        self._events.put_nowait(ev)
+        if self._owns(ev.mower_id):  # the owner stores it and relays it to the other replicas' clients
+            self._events.put_nowait(ev)
 
     async def _events_worker(self) -> None:
         """Events are applied one at a time, in order, and never in the middle of a dispatch or command."""
@@ -608,8 +642,11 @@ class FleetService:
                     self._publish_mission(mission)
 
     def _publish_threadsafe(self, msg: LiveMessage, mower_id: str | None) -> None:
-        """Hands a hub message to the event loop (callers may run on worker threads)."""
+        """Hands a hub message to the event loop (callers may run on worker threads), and to the other
+        replicas' live clients."""
         self._aloop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
+        if self.replica is not None:
+            self.replica.publish(encode_live(msg), mower_id)
 
     def _publish_mission(self, mission: MissionRecord) -> None:
         am = self.active.get(mission.id)
@@ -960,7 +997,10 @@ class FleetService:
         if self.link is None:
             raise FleetError(503, "the fleet link is not running")
 
-    async def dispatch(self, mission_id: int, user: str) -> None:
+    async def dispatch(self, mission_id: int, user: str, relayed: bool = False) -> None:
+        if not relayed and await self._routed(mission_id, {"op": "dispatch", "user": user}):
+            return
+
         def prepare():
             with self.sf() as db:
                 mission = db.get(MissionRecord, mission_id)
@@ -1025,9 +1065,21 @@ class FleetService:
             raise FleetError(409, reason)
 
     async def command(
-        self, mower_id: str, name: CommandName, user: str, mission_id: int | None = None, **params: Any
+        self,
+        mower_id: str,
+        name: CommandName,
+        user: str,
+        mission_id: int | None = None,
+        relayed: bool = False,
+        **params: Any,
     ) -> Reply:
         """Sends a command and waits for the agent's acknowledgement (audited either way)."""
+        if self.replica is not None and not relayed:
+            request: dict[str, Any] = {"op": "command", "mower_id": mower_id, "name": name.value}
+            request |= {"user": user, "mission_id": mission_id, "params": params}
+            routed = await self.replica.route(mower_id, request, self.settings.command_timeout_s + 5)
+            if routed is not None:
+                return routed
         m = self.mowers.get(mower_id)
         if m is None:
             raise FleetError(404, f"no mower {mower_id}")
@@ -1061,12 +1113,36 @@ class FleetService:
         )
         return reply
 
+    async def _routed(self, mission_id: int, request: dict[str, Any]) -> bool:
+        """True when another replica owns the mission's mower and did what was asked (its errors raised as
+        FleetError); False when this backend is to do it."""
+        if self.replica is None:
+            return False
+
+        def mower_of() -> str:
+            with self.sf() as db:
+                mission = db.get(MissionRecord, mission_id)
+                if mission is None:
+                    raise FleetError(404, f"no mission with id {mission_id}")
+                return mission.mower_id
+
+        mower_id = await asyncio.to_thread(mower_of)
+        s = self.settings
+        timeout = s.dispatch_attempts * s.dispatch_timeout_s + s.command_timeout_s + 5
+        request = {**request, "mission_id": mission_id, "mower_id": mower_id}
+        return await self.replica.route(mower_id, request, timeout) is not None
+
     def _audit(self, user: str, action: str, target: str, result: str, detail: str) -> None:
         with self.sf() as db:
             audit.record(db, user, action, target, result, detail)
             db.commit()
 
-    async def mission_command(self, mission_id: int, name: CommandName, user: str) -> None:
+    async def mission_command(
+        self, mission_id: int, name: CommandName, user: str, relayed: bool = False
+    ) -> None:
+        request = {"op": "mission_command", "name": name.value, "user": user}
+        if not relayed and await self._routed(mission_id, request):
+            return
         targets = {
             CommandName.pause: MissionState.paused,
             CommandName.resume: MissionState.running,

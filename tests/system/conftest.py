@@ -5,7 +5,7 @@ import pytest
 from sqlalchemy import create_engine, make_url, text
 
 from tests.conftest import BACKENDS, PG_ADMIN_URL, _pg_database
-from tests.system.harness import System
+from tests.system.harness import System, stored_track
 from tests.system.proxy import CuttableProxy
 
 
@@ -28,13 +28,7 @@ class ProxiedDatabase:
 
     def stored_track(self, mission_id: int) -> list[tuple[str, int]]:
         """(boot, seq) of every track point of a mission, read straight from the database."""
-        engine = create_engine(self.direct_url)
-        try:
-            with engine.connect() as conn:
-                q = text("SELECT boot, seq FROM track_points WHERE mission_id = :m")
-                return [tuple(r) for r in conn.execute(q, {"m": mission_id})]
-        finally:
-            engine.dispose()
+        return stored_track(self.direct_url, mission_id)
 
 
 @pytest.fixture

@@ -44,6 +44,49 @@ def wait_for(cond, timeout=30.0, what="condition", every=0.1):
 RUNNING: weakref.WeakSet[System] = weakref.WeakSet()
 
 
+def agent_record(endpoint: str, mower_id: str) -> list:
+    """Every telemetry sample (protocol.messages.Telemetry) the agent published this boot, in seq order:
+    its own record (the ring it keeps for replay), asked for through its status and replay queryables."""
+    import zenoh
+
+    from protocol import keys
+    from protocol.messages import ReplayRequest, Status, Telemetry, decode, encode
+    from protocol.zenoh_config import session_config
+
+    s = zenoh.open(session_config("client", connect=[endpoint]))
+    try:
+        answers = [r.ok.payload.to_bytes() for r in s.get(keys.status(mower_id), timeout=10) if r.ok]
+        assert answers, f"{mower_id} did not answer its status query"
+        st = decode(Status, answers[0], 1 << 20)
+        ask = ReplayRequest(boot=st.boot, first_seq=0, last_seq=max(st.last_telemetry_seq, 0))
+        replies = s.get(
+            keys.replay(mower_id),
+            payload=encode(ask),
+            timeout=30,
+            consolidation=zenoh.ConsolidationMode.NONE,  # one reply per chunk, every one counts
+        )
+        record = []
+        for r in replies:
+            for line in r.ok.payload.to_bytes().splitlines() if r.ok else []:
+                record.append(decode(Telemetry, line, 1 << 20))
+        return sorted(record, key=lambda t: t.seq)
+    finally:
+        s.close()
+
+
+def stored_track(database_url: str, mission_id: int) -> list[tuple[str, int]]:
+    """(boot, seq) of every track point of a mission, read straight from the database."""
+    from sqlalchemy import create_engine, text
+
+    engine = create_engine(database_url)
+    try:
+        with engine.connect() as conn:
+            q = text("SELECT boot, seq FROM track_points WHERE mission_id = :m")
+            return [tuple(r) for r in conn.execute(q, {"m": mission_id})]
+    finally:
+        engine.dispose()
+
+
 class LiveClient:
     """A WebSocket client of /api/v1/live on its own thread, keeping every message."""
 
@@ -242,33 +285,7 @@ class System:
     def published(self, mower_id: str, mission_id: int) -> set[tuple[str, int]]:
         """(boot, seq) of every telemetry sample of the mission that the agent published so far: its own
         record (the ring it keeps for replay), asked for through its status and replay queryables."""
-        import zenoh
-
-        from protocol import keys
-        from protocol.messages import ReplayRequest, Status, Telemetry, decode, encode
-        from protocol.zenoh_config import session_config
-
-        s = zenoh.open(session_config("client", connect=[self.endpoint]))
-        try:
-            answers = [r.ok.payload.to_bytes() for r in s.get(keys.status(mower_id), timeout=10) if r.ok]
-            assert answers, f"{mower_id} did not answer its status query"
-            st = decode(Status, answers[0], 1 << 20)
-            ask = ReplayRequest(boot=st.boot, first_seq=0, last_seq=max(st.last_telemetry_seq, 0))
-            replies = s.get(
-                keys.replay(mower_id),
-                payload=encode(ask),
-                timeout=30,
-                consolidation=zenoh.ConsolidationMode.NONE,  # one reply per chunk, every one counts
-            )
-            sent = set()
-            for r in replies:
-                for line in r.ok.payload.to_bytes().splitlines() if r.ok else []:
-                    t = decode(Telemetry, line, 1 << 20)
-                    if t.mission_id == mission_id:
-                        sent.add((t.boot, t.seq))
-            return sent
-        finally:
-            s.close()
+        return {(t.boot, t.seq) for t in agent_record(self.endpoint, mower_id) if t.mission_id == mission_id}
 
     def sim(self, mower_id: str, **faults) -> None:
         """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""

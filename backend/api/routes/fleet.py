@@ -39,4 +39,6 @@ def stats(fleet: Annotated[FleetService, Depends(get_fleet)], _admin: Admin) -> 
         "ingest_latency_ms_p99": _percentile(lat, 0.99),
         "cpu_seconds": usage.ru_utime + usage.ru_stime,
         "pid": os.getpid(),
+        # one of several backends (MOWFLEET_REPLICA_ID): its id, the live replicas, what it owns
+        "replica": fleet.replica.describe() if fleet.replica is not None else None,
     }

@@ -1,0 +1,335 @@
+"""One backend among several replicas (``MOWFLEET_REPLICA_ID`` set): leases, hand-overs, control routed to
+the owner, and the live feed of the whole fleet on every replica.
+
+- The lease loop (:mod:`backend.fleet.lease`) runs every ``lease_renew_s``; the mowers gained and lost go
+  to the fleet service's ``take_over`` and ``hand_over``.
+- A mission or command asked of a replica that does not own the mower is sent to the owner over Zenoh
+  (``mowfleet/v1/backend/{replica}/control``, a queryable every replica declares) and answered with the
+  owner's answer, so one process at a time talks to each mower and its missions are changed in order.
+- Mission changes and alerts are written by the owner; it also publishes them on
+  ``mowfleet/v1/backend/{replica}/live/{mower}``, and every other replica hands them to its own live
+  hub. Telemetry needs no relay: every replica subscribes to all of it.
+
+The heartbeat and the ``server/alive`` token the mowers watch are each replica's own (the fleet link
+declares them whether it owns mowers or not): any live replica keeps every mower's link up.
+See docs/ARCHITECTURE.md, "Scaling out".
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import threading
+from collections.abc import Awaitable, Callable
+from typing import TYPE_CHECKING, Any
+
+import zenoh
+from sqlalchemy import select
+
+from backend.config import Settings
+from backend.db.models import MissionRecord, MowerRecord, TrackPoint
+from backend.fleet.lease import LeaseManager
+from protocol import keys
+from protocol.messages import CommandName, Reply
+from protocol.mission_states import ON_MOWER
+
+if TYPE_CHECKING:
+    from backend.fleet.service import FleetService
+
+log = logging.getLogger("mowfleet.replica")
+
+BACKEND_PREFIX = f"{keys.PREFIX}/backend"
+MAX_CONTROL_BYTES = 64 * 1024
+MAX_MISSING = 50_000  # sequence numbers awaited per mower at a take-over, as in ingest
+
+
+def control_key(replica_id: str) -> str:
+    return f"{BACKEND_PREFIX}/{replica_id}/control"
+
+
+def live_key(replica_id: str, mower_id: str | None) -> str:
+    return f"{BACKEND_PREFIX}/{replica_id}/live/{mower_id or '_'}"
+
+
+def valid_replica_id(replica_id: str) -> bool:
+    """A replica id is one key chunk, like a mower id."""
+    return keys.valid_mower_id(replica_id)
+
+
+def replica_problems(settings: Settings) -> list[str]:
+    """Why these settings cannot run as a replica (empty: they can, or they are a single backend)."""
+    if not settings.replica_id:
+        return []
+    if not valid_replica_id(settings.replica_id):
+        return [f"MOWFLEET_REPLICA_ID {settings.replica_id[:64]!r} must be letters, digits, '-', '_' or '.'"]
+    if not settings.resolved_database_url().startswith("postgresql"):
+        return ["MOWFLEET_REPLICA_ID needs a PostgreSQL database (MOWFLEET_DATABASE_URL): replicas share it"]
+    if not 0 < settings.lease_renew_s < settings.lease_ttl_s:
+        return [
+            f"MOWFLEET_LEASE_RENEW_S ({settings.lease_renew_s:g}) must be shorter than "
+            f"MOWFLEET_LEASE_TTL_S ({settings.lease_ttl_s:g})"
+        ]
+    return []
+
+
+class Replica:
+    def __init__(self, service: FleetService, lease: LeaseManager) -> None:
+        self.service = service
+        self.lease = lease
+        self.id = lease.replica_id
+        self._decls: list[Any] = []
+        self._tasks: list[asyncio.Task] = []
+        self._threads: list[threading.Thread] = []
+        self._session: zenoh.Session | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.taken_over = 0  # mowers gained since start (a share at start, then other replicas' ones)
+        self.handed_over = 0
+
+    # -- life cycle --------------------------------------------------------------------------------------
+    async def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        link = self.service.link
+        assert link is not None
+        session = link.session
+        self._session = session
+        self._decls.append(session.declare_subscriber(f"{BACKEND_PREFIX}/*/live/*", self._on_live))
+        queryable = session.declare_queryable(control_key(self.id))
+        self._decls.append(queryable)
+        t = threading.Thread(target=self._serve, args=(queryable,), name="replica-control", daemon=True)
+        t.start()
+        self._threads.append(t)
+        await self._tick()  # own a share of the fleet before the first sample is taken in
+        self._hand_over(set(self.service.mowers) - self.lease.owned())
+        self._tasks.append(asyncio.create_task(self._lease_loop(), name="lease"))
+
+    async def stop(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await t
+        self._tasks = []
+
+    async def release(self) -> None:
+        """After the last flush at a clean stop: the leases go back at once, and the publishers."""
+        await asyncio.to_thread(self.lease.release_all)
+        self._session = None
+        for d in reversed(self._decls):
+            with contextlib.suppress(Exception):
+                d.undeclare()
+        self._decls = []
+
+    def describe(self) -> dict[str, Any]:
+        """For GET /fleet/stats: this replica, the live ones, and the mowers it owns and took over."""
+        return {
+            "id": self.id,
+            "replicas": list(self.lease.replicas),
+            "owned": len(self.lease.owned()),
+            "taken_over": self.taken_over,
+            "handed_over": self.handed_over,
+        }
+
+    # -- leases ------------------------------------------------------------------------------------------
+    async def _lease_loop(self) -> None:
+        while True:
+            await asyncio.sleep(self.lease.renew_s)
+            try:
+                await self._tick()
+            except Exception:
+                log.exception("lease tick failed")
+
+    async def _tick(self) -> None:
+        change = await asyncio.to_thread(self.lease.tick, list(self.service.mowers))
+        if change.lost:
+            log.info("replica %s hands over %d mowers: %s", self.id, len(change.lost), sorted(change.lost))
+            self.handed_over += len(change.lost)
+            self._hand_over(change.lost)
+        if change.gained:
+            log.info(
+                "replica %s takes over %d mowers: %s", self.id, len(change.gained), sorted(change.gained)
+            )
+            self.taken_over += len(change.gained)
+            await self._take_over(change.gained)
+
+    def _hand_over(self, lost: set[str]) -> None:
+        """Mowers another replica owns now: their missions are its to follow, their gaps its to fill."""
+        svc = self.service
+        for mission_id, am in list(svc.active.items()):
+            if am.mower_id in lost:
+                del svc.active[mission_id]
+        for mower_id in lost:
+            m = svc.mowers.get(mower_id)
+            if m is not None:
+                m.missing = set()  # a gap filling under way stops after its current question
+                m.dirty = False
+
+    async def _take_over(self, gained: set[str]) -> None:
+        """Mowers this replica owns now: where their tracks stand in the database, their open missions (with
+        the coverage stored so far), then each mower's own word through reconciliation, which also asks
+        it for every sample the database lacks (the replay)."""
+        svc = self.service
+        async with svc._state_lock:
+            stored = await asyncio.to_thread(self._stored_state, gained)
+            for mower_id, (boot, base, have) in stored.items():
+                m = svc._mower(mower_id)
+                if m.boot is None or m.boot == boot:
+                    m.boot = boot
+                    top = max([m.seen_max, base, *have])
+                    missing = set(range(base + 1, min(top + 1, base + 1 + MAX_MISSING))) - have
+                    m.missing = missing
+                    m.seen_max = top
+                    m.contiguous = min(missing) - 1 if missing else top
+                else:  # a new boot the database has no point of yet: all of it that was heard
+                    m.missing = set(range(0, min(m.seen_max + 1, MAX_MISSING)))
+                    m.contiguous = -1
+                m.last_kept = None
+        for mower_id in gained:
+            if svc.mowers.get(mower_id) is not None and svc.mowers[mower_id].alive:
+                asyncio.get_running_loop().create_task(svc.reconcile(mower_id))
+
+    def _stored_state(self, mower_ids: set[str]) -> dict[str, tuple[str | None, int, set[int]]]:
+        """Per mower: its stored boot, the seq up to which its track is complete (the last snapshot) and
+        the seqs stored after it; its open missions are activated on the way."""
+        svc = self.service
+        out: dict[str, tuple[str | None, int, set[int]]] = {}
+        with svc.sf() as db:
+            for mower_id in mower_ids:
+                record = db.get(MowerRecord, mower_id)
+                live = svc.mowers.get(mower_id)
+                boot = live.boot if live is not None and live.boot else (record.boot if record else None)
+                base = record.last_seq if record is not None and record.boot == boot else -1
+                have: set[int] = set()
+                if boot is not None:
+                    have = set(
+                        db.scalars(
+                            select(TrackPoint.seq).where(
+                                TrackPoint.mower_id == mower_id,
+                                TrackPoint.boot == boot,
+                                TrackPoint.seq > base,
+                            )
+                        )
+                    )
+                out[mower_id] = (boot, base, have)
+                for mission in db.scalars(
+                    select(MissionRecord).where(
+                        MissionRecord.mower_id == mower_id, MissionRecord.state.in_(ON_MOWER)
+                    )
+                ):
+                    if mission.id not in svc.active:
+                        svc._activate(db, mission)
+        return out
+
+    # -- live feed of the other replicas -----------------------------------------------------------------
+    def publish(self, text: str, mower_id: str | None) -> None:
+        """A mission change or alert this replica wrote, for the other replicas' live clients (any thread
+        but a Zenoh callback)."""
+        session = self._session
+        if session is not None:
+            try:
+                session.put(live_key(self.id, mower_id), text.encode())
+            except Exception as exc:  # closing
+                log.debug("live message not relayed: %s", exc)
+
+    def _on_live(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: hand over and return
+        parts = str(sample.key_expr).split("/")
+        if len(parts) != 6 or parts[3] == self.id or self._loop is None:
+            return
+        mower_id = None if parts[5] == "_" else parts[5]
+        text = sample.payload.to_bytes().decode(errors="replace")
+        self._loop.call_soon_threadsafe(self.service.hub.publish_text, text, mower_id)
+
+    # -- control routed to the owner ---------------------------------------------------------------------
+    async def route(self, mower_id: str, request: dict[str, Any], timeout_s: float) -> Reply | None:
+        """None when this replica owns the mower (do it here); else the owner's answer to `request`, or
+        FleetError with the owner's status and message."""
+        from backend.fleet.service import FleetError
+
+        owner = await asyncio.to_thread(self.lease.owner_of, mower_id)
+        if owner == self.id:
+            await self.sync_approval(mower_id)
+            return None
+        if owner is None:
+            raise FleetError(
+                503,
+                f"mower {mower_id} is changing hands between backend replicas; try again in a few seconds",
+            )
+        link = self.service.link
+        if link is None:
+            raise FleetError(503, "the fleet link is not running")
+        answers = await asyncio.to_thread(
+            link.query, control_key(owner), json.dumps(request).encode(), timeout_s
+        )
+        if not answers:
+            raise FleetError(504, f"backend replica {owner}, which controls mower {mower_id}, did not answer")
+        answer = json.loads(answers[0])
+        if not answer.get("ok"):
+            raise FleetError(int(answer.get("status", 502)), str(answer.get("message", "")))
+        return (
+            Reply.model_validate(answer["reply"]) if answer.get("reply") is not None else Reply(accepted=True)
+        )
+
+    async def sync_approval(self, mower_id: str) -> None:
+        """The mower's approval as stored (an admin may have approved it through another replica)."""
+
+        def stored() -> bool | None:
+            with self.service.sf() as db:
+                record = db.get(MowerRecord, mower_id)
+                return None if record is None else record.approved
+
+        approved = await asyncio.to_thread(stored)
+        if approved is not None and mower_id in self.service.mowers:
+            self.service.set_approved(mower_id, approved)
+
+    def _serve(self, queryable: Any) -> None:
+        """Control requests from the other replicas, each on a thread of its own (a dispatch waits for the
+        mower), run on the event loop."""
+        while True:
+            try:
+                query = queryable.recv()
+            except Exception:
+                return  # undeclared
+            threading.Thread(target=self._answer, args=(query,), daemon=True).start()
+
+    def _answer(self, query: Any) -> None:
+        try:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            if len(payload) > MAX_CONTROL_BYTES or self._loop is None:
+                return
+            future = asyncio.run_coroutine_threadsafe(self._run(json.loads(payload)), self._loop)
+            answer = future.result()
+            query.reply(query.key_expr, json.dumps(answer).encode())
+        except Exception:
+            log.exception("answering a control request failed")
+        finally:
+            query.drop()
+
+    async def _run(self, request: dict[str, Any]) -> dict[str, Any]:
+        from backend.fleet.service import FleetError
+
+        ops: dict[str, Callable[[], Awaitable[Reply | None]]] = {
+            "dispatch": lambda: self.service.dispatch(request["mission_id"], request["user"], relayed=True),
+            "mission_command": lambda: self.service.mission_command(
+                request["mission_id"], CommandName(request["name"]), request["user"], relayed=True
+            ),
+            "command": lambda: self.service.command(
+                request["mower_id"],
+                CommandName(request["name"]),
+                request["user"],
+                request.get("mission_id"),
+                relayed=True,
+                **request.get("params", {}),
+            ),
+        }
+        mower_id = request.get("mower_id")
+        if isinstance(mower_id, str):
+            await self.sync_approval(mower_id)
+        op = ops.get(str(request.get("op")))
+        if op is None:
+            return {"ok": False, "status": 400, "message": f"unknown control request {request.get('op')!r}"}
+        try:
+            reply = await op()
+        except FleetError as exc:
+            return {"ok": False, "status": exc.status, "message": exc.message}
+        return {"ok": True, "reply": reply.model_dump(mode="json") if reply is not None else None}

@@ -1,0 +1,118 @@
+"""Mower leases between backend replicas (PostgreSQL), and track points written once."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from sqlalchemy import create_engine, select
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend.db.models import TrackPoint
+from backend.fleet.lease import LeaseManager
+from backend.fleet.replica import replica_problems
+from backend.fleet.service import _insert_track_points
+
+TTL, RENEW = 1.0, 0.1
+FLEET = [f"m{i}" for i in range(5)]
+
+
+@pytest.fixture
+def sf(settings):
+    engine = create_engine(settings.database_url)
+    yield sessionmaker(engine)
+    engine.dispose()
+
+
+@pytest.fixture
+def pg_sf(sf, settings):
+    if not settings.database_url.startswith("postgresql"):
+        pytest.skip("leases are kept in PostgreSQL")
+    return sf
+
+
+def settle(*replicas: LeaseManager, rounds: int = 4) -> None:
+    for _ in range(rounds):
+        for r in replicas:
+            r.tick(FLEET)
+
+
+def test_two_replicas_share_the_fleet_each_mower_owned_once(pg_sf):
+    a, b = LeaseManager("a", pg_sf, TTL, RENEW), LeaseManager("b", pg_sf, TTL, RENEW)
+    a.tick(FLEET)
+    assert a.owned() == set(FLEET)  # alone, a replica owns every mower
+    settle(a, b)
+    assert not a.owned() & b.owned()
+    assert a.owned() | b.owned() == set(FLEET)
+    assert {len(a.owned()), len(b.owned())} == {2, 3}
+    assert all(b.owner_of(m) == ("a" if m in a.owned() else "b") for m in FLEET)
+
+
+def test_a_dead_replicas_mowers_are_taken_over_once_its_leases_expire(pg_sf):
+    a, b = LeaseManager("a", pg_sf, TTL, RENEW), LeaseManager("b", pg_sf, TTL, RENEW)
+    settle(a, b)
+    theirs = set(b.owned())
+    # b stops renewing (killed): a takes its mowers only after b's leases ran out
+    assert not a.tick(FLEET).gained
+    deadline = time.monotonic() + 30
+    gained: set[str] = set()
+    while gained != theirs and time.monotonic() < deadline:
+        time.sleep(RENEW)
+        gained |= a.tick(FLEET).gained
+    assert gained == theirs
+    assert a.owned() == set(FLEET)
+
+
+def test_a_replica_cut_off_from_the_database_stops_owning_at_its_expiry(pg_sf):
+    a = LeaseManager("a", pg_sf, TTL, RENEW)
+    a.tick(FLEET)
+    assert a.owned() == set(FLEET)
+
+    def unreachable() -> Session:
+        raise OperationalError("connect", {}, Exception("connection refused"))
+
+    a.sf = unreachable  # type: ignore[assignment]
+    a.tick(FLEET)  # fails: nothing renewed
+    time.sleep(TTL + 0.1)
+    assert a.owned() == frozenset()
+    assert a.tick(FLEET).lost == set()  # nothing left to lose; no error escapes
+
+
+def test_a_clean_stop_hands_the_mowers_over_at_once(pg_sf):
+    a, b = LeaseManager("a", pg_sf, TTL, RENEW), LeaseManager("b", pg_sf, TTL, RENEW)
+    settle(a, b)
+    theirs = set(a.owned())
+    a.release_all()
+    assert a.owned() == frozenset()
+    assert b.tick(FLEET).gained == theirs  # no wait for an expiry
+
+
+def test_replica_settings_are_checked(settings):
+    assert replica_problems(settings) == []  # a single backend
+    bad = settings.model_copy(update={"replica_id": "r/1"})
+    assert "MOWFLEET_REPLICA_ID" in replica_problems(bad)[0]
+    sqlite = settings.model_copy(update={"replica_id": "r1", "database_url": "sqlite:///x.db"})
+    assert "PostgreSQL" in replica_problems(sqlite)[0]
+    slow = settings.model_copy(
+        update={"replica_id": "r1", "database_url": "postgresql+psycopg://x/y", "lease_renew_s": 2.0}
+    )
+    assert "MOWFLEET_LEASE_RENEW_S" in replica_problems(slow)[0]
+
+
+def _row(seq: int) -> tuple:
+    return ("m1", None, "b1", seq, float(seq), 8.5, 47.3, 0.0, 0.0, 0.0, 0.0, 4, True, 80.0, None)
+
+
+def test_a_track_point_written_twice_is_stored_once(sf):
+    """A replay of what was stored already, or a batch written again by a new owner, doubles nothing and
+    does not refuse the rows that are new."""
+    with sf() as db:
+        _insert_track_points(db, [_row(s) for s in range(5)])
+        db.commit()
+    with sf() as db:
+        _insert_track_points(db, [_row(s) for s in range(3, 8)])
+        db.commit()
+    with sf() as db:
+        stored = list(db.scalars(select(TrackPoint.seq).where(TrackPoint.mower_id == "m1")))
+    assert sorted(stored) == list(range(8))

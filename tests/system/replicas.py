@@ -1,0 +1,197 @@
+"""Several backend replicas as real processes: `mowfleet serve` x N on one PostgreSQL database, each a
+client of a zenoh-python router, behind Debian's nginx; simulated agents connect to the router. The
+:class:`~tests.system.harness.System` API helpers then talk to the proxy."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import secrets
+import shutil
+import signal
+import subprocess
+import threading
+from pathlib import Path
+
+import httpx
+import websockets
+import zenoh
+from sqlalchemy import create_engine, text
+
+from backend.launch import BackendProcess, start_backend
+from protocol.zenoh_config import session_config
+from tests.support.ports import free_port
+from tests.system.harness import ADMIN_PASSWORD, System, wait_for
+
+NGINX = shutil.which("nginx") or "/usr/sbin/nginx"
+
+NGINX_CONF = """
+worker_processes 1;
+{user}
+pid {root}/nginx.pid;
+error_log {root}/nginx-error.log warn;
+events {{ worker_connections 1024; }}
+http {{
+  access_log off;
+  client_body_temp_path {root}/nginx-tmp/body;
+  proxy_temp_path {root}/nginx-tmp/proxy;
+  fastcgi_temp_path {root}/nginx-tmp/fastcgi;
+  uwsgi_temp_path {root}/nginx-tmp/uwsgi;
+  scgi_temp_path {root}/nginx-tmp/scgi;
+  map $http_upgrade $connection_upgrade {{ default upgrade; '' close; }}
+  upstream backends {{
+{servers}
+  }}
+  server {{
+    listen 127.0.0.1:{port};
+    client_max_body_size 10m;
+    location / {{
+      proxy_pass http://backends;
+      proxy_http_version 1.1;
+      proxy_set_header Upgrade $http_upgrade;
+      proxy_set_header Connection $connection_upgrade;
+      proxy_set_header Host $host;
+      proxy_connect_timeout 2s;
+      proxy_read_timeout 3600s;
+      proxy_next_upstream error timeout http_502;
+    }}
+  }}
+}}
+"""
+
+
+class Nginx:
+    def __init__(self, root: Path, ports: list[int]) -> None:
+        self.port = free_port()
+        (root / "nginx-tmp").mkdir(parents=True, exist_ok=True)
+        servers = "\n".join(f"    server 127.0.0.1:{p} max_fails=1 fail_timeout=2s;" for p in ports)
+        user = "user root;" if os.geteuid() == 0 else ""
+        conf = root / "nginx.conf"
+        conf.write_text(NGINX_CONF.format(user=user, root=root, servers=servers, port=self.port))
+        log = (root / "nginx.log").open("ab")
+        self.process = subprocess.Popen(
+            [NGINX, "-c", str(conf), "-p", str(root), "-g", "daemon off;"], stdout=log, stderr=log
+        )
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGQUIT)
+            try:
+                self.process.wait(10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+
+
+class Cluster(System):
+    """N replicas, a router and nginx; the System helpers (API, agents, live) go through nginx and the
+    router."""
+
+    def __init__(self, root: Path, database_url: str, replicas: int = 2, time_scale: float = 5.0) -> None:
+        super().__init__(root, database_url=database_url, time_scale=time_scale)
+        self.router = zenoh.open(session_config("router", listen=[self.endpoint]))
+        self.replica_ports = {f"r{i + 1}": free_port() for i in range(replicas)}
+        self.replicas: dict[str, BackendProcess] = {}
+        self.secret_key = secrets.token_urlsafe(48)  # one signing key: a token works on every replica
+        self.env = {
+            "MOWFLEET_ADMIN_PASSWORD": ADMIN_PASSWORD,
+            "MOWFLEET_SECRET_KEY": self.secret_key,
+            "MOWFLEET_DATABASE_URL": database_url,
+            "MOWFLEET_ZENOH_MODE": "client",
+            "MOWFLEET_ZENOH_CONNECT": self.endpoint,
+            "MOWFLEET_SIM_MOWERS": "0",
+            "MOWFLEET_STATIC_DIR": str(root / "no-ui"),
+            "MOWFLEET_ARGON2_TIME_COST": "1",
+            "MOWFLEET_ARGON2_MEMORY_KIB": "1024",
+            "MOWFLEET_DISPATCH_TIMEOUT_S": "20",
+            "MOWFLEET_COMMAND_TIMEOUT_S": "20",
+            "MOWFLEET_TRACK_RESOLUTION_M": "0",  # every sample stored: counted against what was sent
+            "MOWFLEET_TRACK_MAX_INTERVAL_S": "0",
+        }
+        # one at a time: the first migrates the database, the next find it migrated
+        for name in self.replica_ports:
+            self.start_replica(name)
+        self.nginx = Nginx(root, list(self.replica_ports.values()))
+        self.port = self.nginx.port
+        self.base = f"http://127.0.0.1:{self.port}"
+        wait_for(lambda: httpx.get(f"{self.base}/api/v1/health", timeout=1).status_code == 200, 60, "nginx")
+        self.token = httpx.post(
+            f"{self.base}/api/v1/auth/token",
+            data={"username": "admin", "password": ADMIN_PASSWORD},
+            timeout=60,
+        ).json()["access_token"]
+
+    def start_replica(self, name: str) -> None:
+        env = {**self.env, "MOWFLEET_REPLICA_ID": name}
+        b = start_backend(
+            self.root / name, env, port=self.replica_ports[name], log_path=self.root / f"{name}.log"
+        )
+        b.wait_healthy(120)
+        self.replicas[name] = b
+
+    def kill_replica(self, name: str) -> None:
+        p = self.replicas.pop(name).process
+        p.send_signal(signal.SIGKILL)
+        p.wait(10)
+
+    def owner(self, mower_id: str) -> str | None:
+        """The replica whose unexpired lease holds the mower, by the database."""
+        rows = self.query(
+            "SELECT owner FROM mower_leases WHERE mower_id = :m "
+            "AND expires_at > extract(epoch from clock_timestamp())",
+            m=mower_id,
+        )
+        return rows[0][0] if rows else None
+
+    def query(self, sql: str, **params) -> list[tuple]:
+        engine = create_engine(self.database_url or "")
+        try:
+            with engine.connect() as conn:
+                return [tuple(r) for r in conn.execute(text(sql), params)]
+        finally:
+            engine.dispose()
+
+    def stop(self) -> None:
+        super().stop()
+        for b in self.replicas.values():
+            b.stop()
+        self.nginx.stop()
+        self.router.close()
+
+
+class ReconnectingLive:
+    """A client of /api/v1/live that connects again whenever its socket closes (its replica died)."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self.messages: list[dict] = []
+        self.connects = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
+        self._thread.start()
+        wait_for(lambda: self.connects > 0, 60, "the live WebSocket")
+
+    async def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                async with websockets.connect(self.url, max_size=None) as ws:
+                    self.connects += 1
+                    while not self._stop.is_set():
+                        try:
+                            frame = await asyncio.wait_for(ws.recv(), timeout=0.2)
+                        except TimeoutError:
+                            continue
+                        self.messages.append(json.loads(frame))
+            except (OSError, websockets.WebSocketException):
+                await asyncio.sleep(0.2)
+
+    def telemetry_of(self, mower_id: str) -> list[dict]:
+        return [
+            m["telemetry"]
+            for m in list(self.messages)
+            if m.get("type") == "telemetry" and m.get("mower_id") == mower_id
+        ]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
