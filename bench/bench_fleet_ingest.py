@@ -1,7 +1,7 @@
 """Telemetry ingest benchmark: N mowers at F Hz into one backend process, watched over the WebSocket.
 
     .venv/bin/python bench/bench_fleet_ingest.py [--mowers 1000] [--hz 5] [--seconds 30] [--database URL]
-        [--api-clients 100] [--baseline-seconds 5] [--json OUT]
+        [--api-clients 100] [--baseline-seconds 5] [--json OUT] [--replicas N]
 
 Runs the real backend (`mowfleet serve`) as its own process, a load generator publishing telemetry for many
 mower ids over Zenoh TCP on 127.0.0.1, a raw Zenoh subscriber (the receive rate Zenoh itself delivers) and a
@@ -18,6 +18,13 @@ on what else runs on the machine, the CPU time per sample far less.
 
 With a PostgreSQL --database URL the run gets a database of its own on that server, made for it and
 dropped after it, so every run starts from the same empty schema.
+
+With --replicas N (N > 1, PostgreSQL only) the fleet's ingest is split across N backend replicas
+(MOWFLEET_REPLICA_ID), each a client of a Zenoh router that the benchmark runs, as in a scaled-out
+deployment: the mowers are registered before the replicas start, the run begins once their leases are
+shared out, and the table adds a row per replica with the mowers it owns, the samples it stored and
+those it only passed to its live clients, and its CPU per sample. The WebSocket client watches the first
+replica, which sees the whole fleet.
 """
 
 from __future__ import annotations
@@ -182,6 +189,30 @@ def api_process(base: str, headers: dict, n: int, seconds: float, timeout_s: flo
     results.put(asyncio.run(api_clients(base, headers, n, seconds, timeout_s)) if n > 0 else {})
 
 
+def replica_rows(each0, each1, cpus0, cpus1, seconds: float) -> list[tuple[str, object]]:
+    """A row per replica when there are several: its share of the fleet and what that costs it."""
+    if len(each0) < 2:
+        return []
+    out: list[tuple[str, object]] = []
+    total = 0.0
+    for a, b, c0, c1 in zip(each0, each1, cpus0, cpus1, strict=True):
+        owned = b["ingested"] - a["ingested"]
+        live = b.get("live_only", 0) - a.get("live_only", 0)
+        cpu = c1 - c0
+        total += cpu
+        out.append(
+            (
+                f"replica {b['replica']['id']}: mowers owned / samples stored / live only / CPU per "
+                "stored sample (us) / per sample heard (us) / core share",
+                f"{b['replica']['owned']} / {b['stored'] - a['stored']} / {live} / "
+                f"{cpu / max(owned, 1) * 1e6:.1f} / {cpu / max(owned + live, 1) * 1e6:.1f} / "
+                f"{cpu / seconds:.2f}",
+            )
+        )
+    out.append(("replicas' CPU together (core share during the run)", f"{total / seconds:.2f}"))
+    return out
+
+
 def pct(values: list[float], q: float) -> float:
     v = sorted(values)
     return v[min(len(v) - 1, int(q * len(v)))] if v else float("nan")
@@ -214,16 +245,54 @@ def stored_samples(url: str, boot: str) -> list[tuple[str, int]]:
     return [(m, s) for m, s in rows]
 
 
-def wait_stored(base: str, headers: dict, before: int, expected: int, quiet_s: float = 30.0) -> None:
-    """Until the backend has stored `expected` more points, or stored nothing new for quiet_s."""
+def fleet_stats(bases: list[str], headers: dict) -> list[dict]:
+    return [httpx.get(f"{b}/api/v1/fleet/stats", headers=headers, timeout=60).json() for b in bases]
+
+
+def wait_stored(bases: list[str], headers: dict, before: int, expected: int, quiet_s: float = 30.0) -> None:
+    """Until the backends have stored `expected` more points, or stored nothing new for quiet_s."""
     last, since = -1, time.monotonic()
     while time.monotonic() - since < quiet_s:
-        stored = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()["stored"]
+        stored = sum(st["stored"] for st in fleet_stats(bases, headers))
         if stored - before >= expected:
             return
         if stored != last:
             last, since = stored, time.monotonic()
         time.sleep(0.5)
+
+
+def register_load_mowers(db_url: str, n: int) -> None:
+    """The generator's mower ids in the migrated database, before the replicas start: each replica knows
+    the fleet at once and the leases are shared out before the first sample."""
+    from sqlalchemy.orm import Session
+
+    from backend.db.migrate import upgrade
+    from backend.db.models import MowerRecord
+
+    upgrade(db_url)
+    engine = create_engine(db_url)
+    with Session(engine) as db:
+        db.add_all(MowerRecord(id=f"load-{i:04d}", name=f"load-{i:04d}", approved=True) for i in range(n))
+        db.commit()
+    engine.dispose()
+
+
+def start_replicas(tmp: Path, env: dict[str, str], n: int, endpoint: str) -> tuple[list, zenoh.Session]:
+    """A Zenoh router on `endpoint` and n replicas as its clients, started one after the other."""
+    router = zenoh.open(session_config("router", listen=[endpoint]))
+    shared = {
+        **env,
+        "MOWFLEET_ZENOH_MODE": "client",
+        "MOWFLEET_ZENOH_CONNECT": endpoint,
+        "MOWFLEET_SECRET_KEY": secrets.token_urlsafe(48),  # a token from one replica works on all
+    }
+    servers = []
+    for i in range(n):
+        (tmp / f"r{i + 1}").mkdir()
+        server = start_backend(tmp / f"r{i + 1}", {**shared, "MOWFLEET_REPLICA_ID": f"r{i + 1}"})
+        server.wait_healthy()
+        servers.append(server)
+    return servers, router
 
 
 def main() -> int:
@@ -243,7 +312,13 @@ def main() -> int:
         help="seconds a REST client waits for an answer before it counts the request as an error",
     )
     ap.add_argument("--json", default="", help="also write the counts and latencies to this file")
+    ap.add_argument(
+        "--replicas", type=int, default=1, help="backend replicas sharing the fleet (PostgreSQL only)"
+    )
     args = ap.parse_args()
+    if args.replicas > 1 and not args.database.startswith("postgresql"):
+        print("bench_fleet_ingest: --replicas needs a PostgreSQL --database URL", file=sys.stderr)
+        return 2
 
     load_before = os.getloadavg()[0]  # latency depends on what else runs on the machine; CPU time hardly
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
@@ -258,8 +333,15 @@ def main() -> int:
     fresh = fresh_database(args.database) if args.database.startswith("postgresql") else None
     db_url = fresh[0] if fresh else (args.database or f"sqlite:///{tmp / 'mowfleet.db'}")
     env["MOWFLEET_DATABASE_URL"] = db_url
-    server = start_backend(tmp, env)
+    router = None
+    if args.replicas > 1:
+        register_load_mowers(db_url, args.mowers)
+        servers, router = start_replicas(tmp, env, args.replicas, endpoint)
+    else:
+        servers = [start_backend(tmp, env)]
+    server = servers[0]
     base = server.base
+    bases = [s.base for s in servers]
     baseline: dict = {}
     api_out: dict = {}
     try:
@@ -271,6 +353,14 @@ def main() -> int:
         ).json()["access_token"]
         headers = {"Authorization": f"Bearer {token}"}
         ctx = multiprocessing.get_context("spawn")
+        if args.replicas > 1:  # the run starts with the fleet shared out
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                owned = [st["replica"]["owned"] for st in fleet_stats(bases, headers)]
+                if sum(owned) == args.mowers and max(owned) - min(owned) <= 1:
+                    break
+                time.sleep(0.5)
+            print(f"the fleet shared out: mowers owned per replica {owned}", file=sys.stderr)
 
         baseline_cpu = 0.0
         if args.api_clients and args.baseline_seconds > 0:  # the REST clients alone: what load costs
@@ -304,12 +394,14 @@ def main() -> int:
             time.sleep(0.05)
 
         stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
+        each0 = fleet_stats(bases, headers)
         api_result = (
             run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0, args.api_timeout)
             if args.api_clients
             else dict
         )
         cpu0, threads0 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
+        cpus0 = [cpu_seconds(s.pid) for s in servers]
         if os.environ.get("BENCH_PROFILE"):  # py-spy's raw stacks of the backend during the run
             spy = [BIN / "py-spy", "record", "-d", str(int(args.seconds)), "-o", os.environ["BENCH_PROFILE"]]
             subprocess.Popen([*spy, "-f", "raw", "-p", str(server.pid), "-t"])
@@ -327,16 +419,21 @@ def main() -> int:
         )
         generated = json.loads(gen.stdout.strip().splitlines()[-1])
         api_out = api_result()
-        wait_stored(base, headers, stats0["stored"], generated["sent"])
+        wait_stored(bases, headers, sum(st["stored"] for st in each0), generated["sent"])
         cpu1, threads1 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
+        cpus1 = [cpu_seconds(s.pid) for s in servers]
         stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
+        each1 = fleet_stats(bases, headers)
         stop.set()
         ws_thread.join(30)
         raw_sub.undeclare()
         sub_session.close()
         rows_back = stored_samples(db_url, generated["boot"])
     finally:
-        server.stop(30)
+        for s in servers:
+            s.stop(30)
+        if router is not None:
+            router.close()
         if fresh:
             fresh[1]()
 
@@ -346,6 +443,8 @@ def main() -> int:
     stored_set = set(rows_back)
     lost_db = len(published - stored_set)
     ingested = stats1["ingested"] - stats0["ingested"]
+    if args.replicas > 1:  # the first replica's share only; the fleet's is the sum
+        ingested = sum(b["ingested"] - a["ingested"] for a, b in zip(each0, each1, strict=True))
     counts = ws_out.get("counts", {})
     ws_set = {(m, k) for m, seqs in counts.items() for k in seqs}
     lost_ws = len(published - ws_set)
@@ -353,6 +452,8 @@ def main() -> int:
     raw_rate = raw["n"] / (raw["last"] - raw["first"]) if raw["n"] > 1 else float("nan")
     ingest_rate = ingested / generated["seconds"]
     cpu = cpu1 - cpu0
+    if args.replicas > 1:  # the fleet's cost: every replica's CPU over every sample stored
+        cpu = sum(cpus1) - sum(cpus0)
     rows = [
         ("database", make_url(db_url).get_backend_name()),
         ("mowers x rate", f"{args.mowers} x {args.hz:g} Hz for {args.seconds:g} s"),
@@ -381,6 +482,7 @@ def main() -> int:
         ("backend ingest rate (samples/s)", f"{ingest_rate:.0f}"),
         ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}"),
         ("backend CPU per sample (us)", f"{cpu / max(ingested, 1) * 1e6:.1f}"),
+        *replica_rows(each0, each1, cpus0, cpus1, generated["seconds"]),
         ("backend CPU (core share during the run)", f"{cpu / generated['seconds']:.2f}"),
         (
             "backend CPU by thread (us per sample)",

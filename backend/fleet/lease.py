@@ -39,15 +39,17 @@ _REPLICA = text(
 )
 _LIVE_REPLICAS = text(f"SELECT id FROM backend_replicas WHERE expires_at > {_NOW}")
 _RENEW = text(f"UPDATE mower_leases SET expires_at = {_NOW} + :ttl WHERE owner = :me RETURNING mower_id")
+_TAKEN = text(f"SELECT mower_id FROM mower_leases WHERE owner <> :me AND expires_at > {_NOW}")
+# many mowers in one statement each: a tick costs a handful of round trips whatever the fleet's size
 _CLAIM = text(
     "INSERT INTO mower_leases (mower_id, owner, expires_at, epoch) "
-    f"VALUES (:mower, :me, {_NOW} + :ttl, 1) "
+    f"SELECT m, :me, {_NOW} + :ttl, 1 FROM unnest(CAST(:mowers AS text[])) AS m "
     "ON CONFLICT (mower_id) DO UPDATE SET owner = excluded.owner, expires_at = excluded.expires_at, "
     "epoch = mower_leases.epoch + 1 "
     f"WHERE mower_leases.expires_at < {_NOW} OR mower_leases.owner = excluded.owner "
     "RETURNING mower_id"
 )
-_RELEASE = text("DELETE FROM mower_leases WHERE mower_id = :mower AND owner = :me")
+_RELEASE = text("DELETE FROM mower_leases WHERE owner = :me AND mower_id = ANY(CAST(:mowers AS text[]))")
 _RELEASE_ALL = text("DELETE FROM mower_leases WHERE owner = :me")
 _FORGET_REPLICA = text("DELETE FROM backend_replicas WHERE id = :me")
 _OWNER = text(f"SELECT owner FROM mower_leases WHERE mower_id = :mower AND expires_at > {_NOW}")
@@ -115,23 +117,21 @@ class LeaseManager:
                     db.execute(_PURGE_REPLICAS)
                 replicas = sorted(db.execute(_LIVE_REPLICAS).scalars())
                 mine = set(db.execute(_RENEW, {"me": me, "ttl": ttl}).scalars())
-                wanted = sorted(set(candidates), key=lambda m: -preference(me, m))
-                share = math.ceil(len(wanted) / max(1, len(replicas)))
-                for mower in wanted:
-                    if len(mine) >= share:
-                        break
-                    if mower not in mine:
-                        got = db.execute(_CLAIM, {"mower": mower, "me": me, "ttl": ttl}).scalar()
-                        if got is not None:
-                            mine.add(got)
-                surplus = len(mine) - share
-                if surplus > 0:
+                known = set(candidates)
+                share = math.ceil(len(known) / max(1, len(replicas)))
+                if len(mine) < share:
+                    taken = set(db.execute(_TAKEN, {"me": me}).scalars())
+                    free = sorted(known - taken - mine, key=lambda m: -preference(me, m))
+                    claim = sorted(free[: share - len(mine)])  # in key order: no two ticks deadlock
+                    if claim:
+                        mine |= set(db.execute(_CLAIM, {"mowers": claim, "me": me, "ttl": ttl}).scalars())
+                elif len(mine) > share:
                     # hand back first what another replica prefers most
                     others = [r for r in replicas if r != me]
                     ranked = sorted(mine, key=lambda m: max((preference(r, m) for r in others), default=0))
-                    for mower in ranked[-surplus:]:
-                        db.execute(_RELEASE, {"mower": mower, "me": me})
-                        mine.discard(mower)
+                    surplus = sorted(ranked[share:])
+                    db.execute(_RELEASE, {"mowers": surplus, "me": me})
+                    mine -= set(surplus)
                 db.commit()
         except Exception as exc:
             log.warning("lease renewal failed (the leases run out at their expiry): %s", exc)

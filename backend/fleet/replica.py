@@ -26,10 +26,10 @@ from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING, Any
 
 import zenoh
-from sqlalchemy import select
+from sqlalchemy import select, text
 
 from backend.config import Settings
-from backend.db.models import MissionRecord, MowerRecord, TrackPoint
+from backend.db.models import MissionRecord, MowerRecord
 from backend.fleet.lease import LeaseManager
 from protocol import keys
 from protocol.messages import CommandName, Reply
@@ -43,6 +43,14 @@ log = logging.getLogger("mowfleet.replica")
 BACKEND_PREFIX = f"{keys.PREFIX}/backend"
 MAX_CONTROL_BYTES = 64 * 1024
 MAX_MISSING = 50_000  # sequence numbers awaited per mower at a take-over, as in ingest
+TAKE_OVER_CHUNK = 1000  # mowers whose stored state is read in one statement
+# the seqs stored of each (mower, boot) after its last snapshot's seq (PostgreSQL: replicas need it)
+_STORED_AFTER = text(
+    "SELECT t.mower_id, t.seq FROM track_points t "
+    "JOIN unnest(CAST(:ids AS text[]), CAST(:boots AS text[]), CAST(:bases AS int[])) "
+    "AS w(mower_id, boot, base) "
+    "ON t.mower_id = w.mower_id AND t.boot = w.boot AND t.seq > w.base"
+)
 
 
 def control_key(replica_id: str) -> str:
@@ -84,6 +92,8 @@ class Replica:
         self._threads: list[threading.Thread] = []
         self._session: zenoh.Session | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._takeovers: set[asyncio.Task] = set()
+        self._taking_over = asyncio.Lock()
         self.taken_over = 0  # mowers gained since start (a share at start, then other replicas' ones)
         self.handed_over = 0
 
@@ -105,9 +115,9 @@ class Replica:
         self._tasks.append(asyncio.create_task(self._lease_loop(), name="lease"))
 
     async def stop(self) -> None:
-        for t in self._tasks:
+        for t in [*self._tasks, *self._takeovers]:
             t.cancel()
-        for t in self._tasks:
+        for t in [*self._tasks, *self._takeovers]:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
         self._tasks = []
@@ -151,7 +161,14 @@ class Replica:
                 "replica %s takes over %d mowers: %s", self.id, len(change.gained), sorted(change.gained)
             )
             self.taken_over += len(change.gained)
-            await self._take_over(change.gained)
+            task = asyncio.create_task(self._take_over(change.gained), name="take-over")
+            self._takeovers.add(task)
+            task.add_done_callback(self._took_over)
+
+    def _took_over(self, task: asyncio.Task) -> None:
+        self._takeovers.discard(task)
+        if not task.cancelled() and task.exception() is not None:
+            log.error("taking mowers over failed", exc_info=task.exception())
 
     def _hand_over(self, lost: set[str]) -> None:
         """Mowers another replica owns now: their missions are its to follow, their gaps its to fill."""
@@ -168,53 +185,58 @@ class Replica:
     async def _take_over(self, gained: set[str]) -> None:
         """Mowers this replica owns now: where their tracks stand in the database, their open missions (with
         the coverage stored so far), then each mower's own word through reconciliation, which also asks
-        it for every sample the database lacks (the replay)."""
+        it for every sample the database lacks (the replay). Runs beside the lease loop (never holding up
+        a renewal), one take-over at a time."""
         svc = self.service
-        async with svc._state_lock:
+        async with self._taking_over, svc._state_lock:
+            gained = gained & self.lease.owned()  # what was handed on again meanwhile is not ours to fill
             stored = await asyncio.to_thread(self._stored_state, gained)
             for mower_id, (boot, base, have) in stored.items():
                 m = svc._mower(mower_id)
-                if m.boot is None or m.boot == boot:
-                    m.boot = boot
-                    top = max([m.seen_max, base, *have])
-                    missing = set(range(base + 1, min(top + 1, base + 1 + MAX_MISSING))) - have
-                    m.missing = missing
-                    m.seen_max = top
-                    m.contiguous = min(missing) - 1 if missing else top
-                else:  # a new boot the database has no point of yet: all of it that was heard
-                    m.missing = set(range(0, min(m.seen_max + 1, MAX_MISSING)))
-                    m.contiguous = -1
+                m.boot = boot
+                top = max([m.seen_max, base, *have])
+                m.missing = set(range(base + 1, min(top + 1, base + 1 + MAX_MISSING))) - have
+                m.seen_max = top
+                m.contiguous = min(m.missing) - 1 if m.missing else top
                 m.last_kept = None
         for mower_id in gained:
-            if svc.mowers.get(mower_id) is not None and svc.mowers[mower_id].alive:
+            heard = svc.mowers.get(mower_id)
+            if heard is not None and heard.alive:
                 asyncio.get_running_loop().create_task(svc.reconcile(mower_id))
 
     def _stored_state(self, mower_ids: set[str]) -> dict[str, tuple[str | None, int, set[int]]]:
-        """Per mower: its stored boot, the seq up to which its track is complete (the last snapshot) and
-        the seqs stored after it; its open missions are activated on the way."""
+        """Per mower: the boot it is on (as heard, else as stored), the seq up to which its track of that
+        boot is complete (its last snapshot) and the seqs stored after it, in a few statements for the
+        lot; its open missions are activated on the way."""
         svc = self.service
         out: dict[str, tuple[str | None, int, set[int]]] = {}
+        ids = sorted(mower_ids)
         with svc.sf() as db:
-            for mower_id in mower_ids:
-                record = db.get(MowerRecord, mower_id)
-                live = svc.mowers.get(mower_id)
-                boot = live.boot if live is not None and live.boot else (record.boot if record else None)
-                base = record.last_seq if record is not None and record.boot == boot else -1
-                have: set[int] = set()
-                if boot is not None:
-                    have = set(
-                        db.scalars(
-                            select(TrackPoint.seq).where(
-                                TrackPoint.mower_id == mower_id,
-                                TrackPoint.boot == boot,
-                                TrackPoint.seq > base,
-                            )
-                        )
+            for i in range(0, len(ids), TAKE_OVER_CHUNK):
+                chunk = ids[i : i + TAKE_OVER_CHUNK]
+                records = {r.id: r for r in db.scalars(select(MowerRecord).where(MowerRecord.id.in_(chunk)))}
+                wanted: list[tuple[str, str, int]] = []
+                for mower_id in chunk:
+                    record, live = records.get(mower_id), svc.mowers.get(mower_id)
+                    boot = live.boot if live is not None and live.boot else (record.boot if record else None)
+                    base = record.last_seq if record is not None and record.boot == boot else -1
+                    out[mower_id] = (boot, base, set())
+                    if boot is not None:
+                        wanted.append((mower_id, boot, base))
+                if wanted:
+                    rows = db.execute(
+                        _STORED_AFTER,
+                        {
+                            "ids": [w[0] for w in wanted],
+                            "boots": [w[1] for w in wanted],
+                            "bases": [w[2] for w in wanted],
+                        },
                     )
-                out[mower_id] = (boot, base, have)
+                    for mower_id, seq in rows:
+                        out[mower_id][2].add(seq)
                 for mission in db.scalars(
                     select(MissionRecord).where(
-                        MissionRecord.mower_id == mower_id, MissionRecord.state.in_(ON_MOWER)
+                        MissionRecord.mower_id.in_(chunk), MissionRecord.state.in_(ON_MOWER)
                     )
                 ):
                     if mission.id not in svc.active:

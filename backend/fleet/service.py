@@ -230,6 +230,7 @@ class FleetService:
         self.stats = {"received": 0, "ingested": 0, "duplicates": 0, "invalid": 0, "replayed": 0, "stored": 0}
         self.stats["refused_unknown"] = 0
         self.stats["dropped"] = 0  # track points dropped because the buffer was full
+        self.stats["live_only"] = 0  # samples of mowers another replica owns: for the live feed only
         self.latency_ms: deque[float] = deque(maxlen=100_000)
         self._tasks: list[asyncio.Task] = []
         self._flush_lock = asyncio.Lock()
@@ -435,7 +436,7 @@ class FleetService:
         now, mono = time.time(), time.monotonic()
         decode_fast = decode_wire  # msgspec, in C: every sample a real agent sends; else the slow path
         mine = self._mine()  # the samples of mowers another replica owns go to the live feed only
-        ingested = replayed = 0
+        ingested = replayed = live_only = 0
         for mower_id, payload in samples:
             try:
                 t = decode_fast(payload) if len(payload) <= MAX_TELEMETRY_BYTES else None
@@ -466,16 +467,17 @@ class FleetService:
                 elif not self._accept_seq(m, t.boot, seq):
                     stats["duplicates"] += 1
                     continue
-                ingested += 1
-                if t.replayed:
-                    replayed += 1
                 text = encode_telemetry(t).decode()
                 if mine is not None and mower_id not in mine:
+                    live_only += 1
                     if t.t >= m.telemetry_t or not t.replayed:
                         m.set_telemetry(text, t.t)
                         m.last_seen = now
                     messages.append((m.prefix + text + "}", m.id))
                     continue
+                ingested += 1
+                if t.replayed:
+                    replayed += 1
                 if m.profile_boot != t.boot and mono >= m.profile_next and m.alive:
                     self._schedule_profile(m, mono)  # only a mower that is there is asked (as for gaps)
                 newest = m.telemetry_json is None or t.t >= m.telemetry_t or not t.replayed
@@ -507,6 +509,7 @@ class FleetService:
                 log.exception("could not handle a telemetry sample from %s", mower_id)
         stats["ingested"] += ingested
         stats["replayed"] += replayed
+        stats["live_only"] += live_only
         self.latency_ms.extend(latencies)
         if kept:
             self.rows.extend(kept)
