@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 
+import httpx
 import pytest
 
 from tests.conftest import _pg_database
@@ -35,6 +36,8 @@ def cluster(tmp_path, pg_url):
         c.stop()
 
 
+# two backends, two mowers and their missions on a shared machine: many minutes when it is loaded
+@pytest.mark.timeout(1200)
 def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster, pg_url):
     c = cluster
     for mid in MOWERS:
@@ -48,10 +51,24 @@ def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster
         for mid in MOWERS:
             plan = field_and_plan(c, *SMALL, params=PLAN, mower_id=mid)
             m = c.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mid})
-            c.ok("POST", f"/missions/{m['id']}/dispatch")  # through the proxy: either replica
+            # asked of the replica that does not own the mower: it has the owner dispatch it
+            other = next(r for r in c.replicas if r != c.owner(mid))
+            r = httpx.post(
+                f"{c.replicas[other].base}/api/v1/missions/{m['id']}/dispatch", headers=c.headers, timeout=120
+            )
+            assert r.status_code == 200, r.text
             missions[mid] = m["id"]
         for mission_id in missions.values():
             c.wait_state(mission_id, "running", 60)
+        # mission changes reach a live client whichever replica wrote them (one of the two is the other's)
+        for mission_id in missions.values():
+            wait_for(
+                lambda mission_id=mission_id: any(
+                    x.get("type") == "mission" and x["mission_id"] == mission_id for x in list(live.messages)
+                ),
+                60,
+                f"mission {mission_id} on the live feed",
+            )
         wait_for(lambda: c.mission(missions["m1"])["progress"] > 0.15, 120, "progress")
 
         victim = c.owner("m1")
