@@ -63,6 +63,7 @@ http {{
 
 class Nginx:
     def __init__(self, root: Path, ports: list[int]) -> None:
+        assert Path(NGINX).exists(), "nginx is not installed: `make proxy` installs Debian's"
         self.port = free_port()
         (root / "nginx-tmp").mkdir(parents=True, exist_ok=True)
         servers = "\n".join(f"    server 127.0.0.1:{p} max_fails=1 fail_timeout=2s;" for p in ports)
