@@ -204,6 +204,9 @@ class Alert(Base):
     """An alert raised by a mower; operators acknowledge it."""
 
     __tablename__ = "alerts"
+    # the event that raised it, once: a new owner of the mower applying the events it heard while the mower
+    # changed hands stores none twice (NULLs, alerts from before, never clash)
+    __table_args__ = (Index("ux_alerts_mower_event", "mower_id", "event_boot", "event_seq", unique=True),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     mower_id: Mapped[str] = mapped_column(String(64), index=True)
@@ -213,6 +216,8 @@ class Alert(Base):
     at: Mapped[datetime] = mapped_column(default=utcnow)
     acknowledged_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
     acknowledged_at: Mapped[datetime | None] = mapped_column(nullable=True)
+    event_boot: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    event_seq: Mapped[int | None] = mapped_column(Integer, nullable=True)
 
 
 class ScheduleRecord(Base):

@@ -22,6 +22,8 @@ import contextlib
 import json
 import logging
 import threading
+import time
+from collections import deque
 from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING, Any
 
@@ -32,7 +34,7 @@ from backend.config import Settings
 from backend.db.models import MissionRecord, MowerRecord
 from backend.fleet.lease import LeaseManager
 from protocol import keys
-from protocol.messages import CommandName, Reply
+from protocol.messages import CommandName, Event, Reply
 from protocol.mission_states import ON_MOWER
 
 if TYPE_CHECKING:
@@ -43,6 +45,7 @@ log = logging.getLogger("mowfleet.replica")
 BACKEND_PREFIX = f"{keys.PREFIX}/backend"
 MAX_CONTROL_BYTES = 64 * 1024
 MAX_MISSING = 50_000  # sequence numbers awaited per mower at a take-over, as in ingest
+HEARD_EVENTS = 64  # events kept per mower another replica owns
 TAKE_OVER_CHUNK = 1000  # mowers whose stored state is read in one statement
 # the seqs stored of each (mower, boot) after its last snapshot's seq (PostgreSQL: replicas need it)
 _STORED_AFTER = text(
@@ -93,6 +96,10 @@ class Replica:
         self._session: zenoh.Session | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._takeovers: set[asyncio.Task] = set()
+        # events of mowers another replica owns, as heard lately (time.monotonic(), event): what a mower
+        # raised while it changed hands is applied by its new owner
+        self._heard: dict[str, deque[tuple[float, Event]]] = {}
+        self._heard_s = lease.ttl_s + 2 * lease.renew_s + 1.0
         self._taking_over = asyncio.Lock()
         self.taken_over = 0  # mowers gained since start (a share at start, then other replicas' ones)
         self.handed_over = 0
@@ -165,6 +172,14 @@ class Replica:
             self._takeovers.add(task)
             task.add_done_callback(self._took_over)
 
+    def heard(self, ev: Event) -> None:
+        """An event of a mower this replica does not own (the event loop)."""
+        now = time.monotonic()
+        kept = self._heard.setdefault(ev.mower_id, deque(maxlen=HEARD_EVENTS))
+        while kept and now - kept[0][0] > self._heard_s:
+            kept.popleft()
+        kept.append((now, ev))
+
     def _took_over(self, task: asyncio.Task) -> None:
         self._takeovers.discard(task)
         if not task.cancelled() and task.exception() is not None:
@@ -199,6 +214,16 @@ class Replica:
                 m.seen_max = top
                 m.contiguous = min(m.missing) - 1 if m.missing else top
                 m.last_kept = None
+            # what the mowers raised while nobody owned them, in order, before their status is asked for
+            # (an alert its previous owner stored already is not stored again)
+            now = time.monotonic()
+            for mower_id in sorted(gained):
+                for at, ev in self._heard.pop(mower_id, ()):
+                    if now - at <= self._heard_s:
+                        try:
+                            await asyncio.to_thread(svc._apply_event, ev)
+                        except Exception:
+                            log.exception("applying event %s of %s at a take-over failed", ev.code, mower_id)
         for mower_id in gained:
             heard = svc.mowers.get(mower_id)
             if heard is not None and heard.alive:

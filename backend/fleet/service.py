@@ -591,6 +591,8 @@ class FleetService:
             return
         if self._owns(ev.mower_id):  # the owner stores it and relays it to the other replicas' clients
             self._events.put_nowait(ev)
+        elif self.replica is not None:
+            self.replica.heard(ev)  # kept a while: applied if this replica takes the mower over
 
     async def _events_worker(self) -> None:
         """Events are applied one at a time, in order, and never in the middle of a dispatch or command."""
@@ -604,9 +606,14 @@ class FleetService:
 
     def _apply_event(self, ev: Event) -> None:
         with self.sf() as db:
-            if ev.kind == EventKind.alert:
+            if ev.kind == EventKind.alert and not self._alert_stored(db, ev):
                 alert = Alert(
-                    mower_id=ev.mower_id, mission_id=ev.mission_id, code=ev.code, message=ev.message
+                    mower_id=ev.mower_id,
+                    mission_id=ev.mission_id,
+                    code=ev.code,
+                    message=ev.message,
+                    event_boot=ev.boot,
+                    event_seq=ev.seq,
                 )
                 db.add(alert)
                 db.commit()
@@ -643,6 +650,16 @@ class FleetService:
                     self._finish_if_terminal(mission)
                     db.commit()
                     self._publish_mission(mission)
+
+    @staticmethod
+    def _alert_stored(db: Session, ev: Event) -> bool:
+        """An alert of this very event is stored already (applied by the mower's previous owner)."""
+        found = db.scalar(
+            select(Alert.id).where(
+                Alert.mower_id == ev.mower_id, Alert.event_boot == ev.boot, Alert.event_seq == ev.seq
+            )
+        )
+        return found is not None
 
     def _publish_threadsafe(self, msg: LiveMessage, mower_id: str | None) -> None:
         """Hands a hub message to the event loop (callers may run on worker threads), and to the other

@@ -1,4 +1,4 @@
-"""mower leases for several backend replicas; one track point per (mower, boot, seq)
+"""mower leases for several backend replicas; one track point per (mower, boot, seq); one alert per event
 
 Revision ID: 0008
 Revises: 0006
@@ -41,9 +41,17 @@ def upgrade() -> None:
     with op.batch_alter_table("track_points", schema=None) as batch_op:
         batch_op.drop_index("ix_track_points_mower_seq")
         batch_op.create_index("ux_track_points_mower_boot_seq", ["mower_id", "boot", "seq"], unique=True)
+    with op.batch_alter_table("alerts", schema=None) as batch_op:
+        batch_op.add_column(sa.Column("event_boot", sa.String(length=64), nullable=True))
+        batch_op.add_column(sa.Column("event_seq", sa.Integer(), nullable=True))
+        batch_op.create_index("ux_alerts_mower_event", ["mower_id", "event_boot", "event_seq"], unique=True)
 
 
 def downgrade() -> None:
+    with op.batch_alter_table("alerts", schema=None) as batch_op:
+        batch_op.drop_index("ux_alerts_mower_event")
+        batch_op.drop_column("event_seq")
+        batch_op.drop_column("event_boot")
     with op.batch_alter_table("track_points", schema=None) as batch_op:
         batch_op.drop_index("ux_track_points_mower_boot_seq")
         batch_op.create_index("ix_track_points_mower_seq", ["mower_id", "boot", "seq"], unique=False)

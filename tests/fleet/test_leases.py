@@ -116,3 +116,37 @@ def test_a_track_point_written_twice_is_stored_once(sf):
     with sf() as db:
         stored = list(db.scalars(select(TrackPoint.seq).where(TrackPoint.mower_id == "m1")))
     assert sorted(stored) == list(range(8))
+
+
+def test_an_alert_applied_twice_is_stored_once(settings, sf):
+    """The new owner of a mower applies the events it heard while the mower changed hands: an alert the
+    previous owner stored already is not stored again, and a new one is."""
+    import asyncio
+
+    from backend.db.models import Alert
+    from backend.fleet.hub import LiveHub
+    from backend.fleet.service import FleetService
+    from protocol.messages import Event, EventKind
+
+    fleet = FleetService(settings, sf, LiveHub())
+
+    def alert(seq: int) -> Event:
+        return Event(
+            mower_id="m1",
+            boot="b1",
+            seq=seq,
+            t=float(seq),
+            kind=EventKind.alert,
+            code="obstacle",
+            message="x",
+        )
+
+    async def scenario() -> None:
+        fleet._aloop = asyncio.get_running_loop()
+        for ev in (alert(1), alert(1), alert(2)):
+            await asyncio.to_thread(fleet._apply_event, ev)
+
+    asyncio.run(scenario())
+    with sf() as db:
+        stored = sorted(db.scalars(select(Alert.event_seq).where(Alert.mower_id == "m1")))
+    assert stored == [1, 2]
