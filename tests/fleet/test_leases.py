@@ -27,9 +27,12 @@ def sf(settings):
 
 @pytest.fixture
 def pg_sf(sf, settings):
-    if not settings.database_url.startswith("postgresql"):
-        pytest.skip("leases are kept in PostgreSQL")
+    assert settings.database_url.startswith("postgresql"), "leases are kept in PostgreSQL"
     return sf
+
+
+# Leases are kept in PostgreSQL only (a replica refuses SQLite): these run on it alone.
+on_postgresql = pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
 
 
 def settle(*replicas: LeaseManager, rounds: int = 4) -> None:
@@ -38,6 +41,7 @@ def settle(*replicas: LeaseManager, rounds: int = 4) -> None:
             r.tick(FLEET)
 
 
+@on_postgresql
 def test_two_replicas_share_the_fleet_each_mower_owned_once(pg_sf):
     a, b = LeaseManager("a", pg_sf, TTL, RENEW), LeaseManager("b", pg_sf, TTL, RENEW)
     a.tick(FLEET)
@@ -49,6 +53,7 @@ def test_two_replicas_share_the_fleet_each_mower_owned_once(pg_sf):
     assert all(b.owner_of(m) == ("a" if m in a.owned() else "b") for m in FLEET)
 
 
+@on_postgresql
 def test_a_dead_replicas_mowers_are_taken_over_once_its_leases_expire(pg_sf):
     a, b = LeaseManager("a", pg_sf, TTL, RENEW), LeaseManager("b", pg_sf, TTL, RENEW)
     settle(a, b)
@@ -64,6 +69,7 @@ def test_a_dead_replicas_mowers_are_taken_over_once_its_leases_expire(pg_sf):
     assert a.owned() == set(FLEET)
 
 
+@on_postgresql
 def test_a_replica_cut_off_from_the_database_stops_owning_at_its_expiry(pg_sf):
     a = LeaseManager("a", pg_sf, TTL, RENEW)
     a.tick(FLEET)
@@ -79,6 +85,7 @@ def test_a_replica_cut_off_from_the_database_stops_owning_at_its_expiry(pg_sf):
     assert a.tick(FLEET).lost == set()  # nothing left to lose; no error escapes
 
 
+@on_postgresql
 def test_a_clean_stop_hands_the_mowers_over_at_once(pg_sf):
     a, b = LeaseManager("a", pg_sf, TTL, RENEW), LeaseManager("b", pg_sf, TTL, RENEW)
     settle(a, b)
