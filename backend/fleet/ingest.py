@@ -6,6 +6,10 @@ sends) is decoded and checked in one pass by msgspec into a `WireTelemetry`, abo
 the pydantic model, and re-encoded for the live clients just as cheaply. Anything msgspec refuses takes
 the slow path through the pydantic model, which says what is wrong, or accepts what only its lax
 coercion takes (a number in a string, say); so the wire contract stays the pydantic model's.
+
+The decoded structs hold only numbers, strings and a struct of numbers, so they can never be part of a
+reference cycle: they are kept out of the garbage collector's sight (``gc=False``), which spares every
+sample the collector's bookkeeping and a full collection the walk over the fleet's newest samples.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ Share = Annotated[float, msgspec.Meta(ge=0, le=100)]
 Int32 = Annotated[int, msgspec.Meta(ge=0, le=INT32_MAX)]
 
 
-class WirePower(msgspec.Struct):
+class WirePower(msgspec.Struct, gc=False):
     engine_on: bool = False
     engine_rpm: Finite = 0.0
     fuel_pct: Share = 100.0
@@ -38,7 +42,7 @@ class WirePower(msgspec.Struct):
     battery_v: Finite = 0.0
 
 
-class WireTelemetry(msgspec.Struct):
+class WireTelemetry(msgspec.Struct, gc=False):
     """protocol.messages.Telemetry, field for field and bound for bound (tests hold the two together)."""
 
     v: Literal[1]
