@@ -182,6 +182,11 @@ def api_process(base: str, headers: dict, n: int, seconds: float, timeout_s: flo
     results.put(asyncio.run(api_clients(base, headers, n, seconds, timeout_s)) if n > 0 else {})
 
 
+def _ms(value: float | None) -> str:
+    """A latency the backend reports, or '-' when it has none (no sample was ingested)."""
+    return "-" if value is None else f"{value:.1f}"
+
+
 def pct(values: list[float], q: float) -> float:
     v = sorted(values)
     return v[min(len(v) - 1, int(q * len(v)))] if v else float("nan")
@@ -375,11 +380,11 @@ def main() -> int:
         ),
         (
             "publish -> backend ingest latency p50 / p99 (ms, backend's own)",
-            f"{stats1['ingest_latency_ms_p50']:.1f} / {stats1['ingest_latency_ms_p99']:.1f}",
+            f"{_ms(stats1['ingest_latency_ms_p50'])} / {_ms(stats1['ingest_latency_ms_p99'])}",
         ),
         ("raw Zenoh receive rate (samples/s)", f"{raw_rate:.0f}"),
         ("backend ingest rate (samples/s)", f"{ingest_rate:.0f}"),
-        ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}"),
+        ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}" if raw["n"] > 1 else "-"),
         ("backend CPU per sample (us)", f"{cpu / max(ingested, 1) * 1e6:.1f}"),
         ("backend CPU (core share during the run)", f"{cpu / generated['seconds']:.2f}"),
         (
