@@ -75,3 +75,28 @@ def test_a_crowd_of_concurrent_requests_is_served(tmp_path, database_url):
         codes = asyncio.run(crowd())
     _empty_all_tables(database_url)
     assert codes == [200] * 200
+
+
+def test_the_live_socket_is_compressed_when_the_client_asks(tmp_path):
+    """A browser offers permessage-deflate; the served live socket takes it and its messages arrive whole."""
+    import asyncio
+    import json
+
+    import websockets
+    from websockets.extensions.permessage_deflate import PerMessageDeflate
+
+    password = secrets.token_urlsafe(18)
+    db = f"sqlite:///{tmp_path / 'mowfleet.db'}"
+    with serve_backend(tmp_path, database_url=db, admin_password=password, sim_mowers="0") as base:
+        token = httpx.post(
+            f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}
+        ).json()["access_token"]
+
+        async def first_message() -> tuple[dict, list]:
+            url = f"{base.replace('http', 'ws', 1)}/api/v1/live?token={token}"
+            async with websockets.connect(url, compression="deflate") as ws:
+                return json.loads(await asyncio.wait_for(ws.recv(), 60)), ws.protocol.extensions
+
+        hello, extensions = asyncio.run(first_message())
+    assert hello["type"] == "hello" and hello["user"] == "admin"
+    assert any(isinstance(e, PerMessageDeflate) for e in extensions)

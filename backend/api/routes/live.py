@@ -5,7 +5,9 @@ backend/api/live_auth.py); a socket whose token stops being good is closed with 
 
 Each frame is one JSON message. With ``?batch=1`` a frame may instead hold a JSON array of the messages
 that queued up for the client while it was being served (up to MAX_BATCH): fewer, larger frames cost the
-server far less per message when a whole fleet is streaming.
+server far less per message when a whole fleet is streaming. Such a client gets at most one frame per
+FRAME_INTERVAL_S: a message that comes sooner after the last frame waits for the rest of the interval, with
+whatever else comes meanwhile (a message after a quiet spell goes at once).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
@@ -23,6 +26,10 @@ from protocol.live import LiveHello, encode_live
 
 router = APIRouter(tags=["live"])
 MAX_BATCH = 500
+# 20 frames a second at most for a batch client: each frame costs the server its own trip through the ASGI
+# stack, the WebSocket framing, a compressor flush and a send; at a thousand mowers' telemetry, frames as
+# often as ingest turns (about 100 a second) cost more than the messages in them.
+FRAME_INTERVAL_S = 0.05
 
 
 @router.websocket("/live")
@@ -48,8 +55,15 @@ async def live(ws: WebSocket) -> None:
     batch = ws.query_params.get("batch") == "1"
 
     async def pump() -> None:
+        loop = asyncio.get_running_loop()
+        sent_at, q = -math.inf, client.queue
         while True:
-            text = await client.queue.get()
+            text = await q.get()
+            # what comes during the rest of the interval goes in the same frame (a backlog of a full
+            # frame goes at once)
+            wait = sent_at + FRAME_INTERVAL_S - loop.time()
+            if batch and wait > 0 and q.qsize() < MAX_BATCH:
+                await asyncio.sleep(wait)
             if client.overflowed:
                 await ws.close(code=1013, reason="client too slow; reconnect")
                 return
@@ -60,6 +74,7 @@ async def live(ws: WebSocket) -> None:
                     texts.append(client.queue.get_nowait())
                 text = "[" + ",".join(texts) + "]"
             await ws.send_text(text)
+            sent_at = loop.time()
 
     async def listen() -> None:
         while True:

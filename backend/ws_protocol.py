@@ -1,0 +1,35 @@
+"""The server's WebSocket protocol: uvicorn's own (websockets' sans-I/O implementation), with the
+permessage-deflate compression done at zlib level 1 instead of the default level 6.
+
+A live client of a whole fleet gets every telemetry message (about 600 bytes of JSON each, 5000 a second
+for a thousand mowers). At level 6, compressing them cost the backend about 2.5 µs of CPU per message and
+client, a tenth of its whole budget per sample; level 1 costs a third of that, and the stream stays a
+few percent of its raw size (bench/bench_fleet_ingest.py measures both sides).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from uvicorn.protocols.websockets.websockets_sansio_impl import WebSocketsSansIOProtocol
+from websockets.extensions.permessage_deflate import ServerPerMessageDeflateFactory
+from websockets.server import ServerProtocol
+
+DEFLATE_LEVEL = 1
+
+
+class LiveSocketProtocol(WebSocketsSansIOProtocol):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self.config.ws_per_message_deflate:  # as uvicorn sets it up, but for the level
+            deflate = ServerPerMessageDeflateFactory(
+                server_max_window_bits=12,
+                client_max_window_bits=12,
+                compress_settings={"memLevel": 5, "level": DEFLATE_LEVEL},
+            )
+            self.conn = ServerProtocol(
+                extensions=[deflate],
+                max_size=self.config.ws_max_size,
+                logger=logging.getLogger("uvicorn.error"),
+            )
