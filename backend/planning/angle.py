@@ -10,8 +10,10 @@ obliquely) cause at each line change. The exact plan and the coverage sweep run 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning.headland import inner_region, polygons_of
@@ -20,6 +22,8 @@ from backend.planning.turns import s_curve_length
 from backend.planning.types import PlanParams
 
 MAX_LINES = 120
+#: what :func:`angle_figures` measures: straight length, interval count, line ends, line step
+Figures = tuple[float, int, NDArray[np.float64], int]
 
 
 MAX_EDGE_CANDIDATES = 24
@@ -34,7 +38,9 @@ def edge_bearings(field: BaseGeometry) -> np.ndarray:
     d = edges[:, 2:] - edges[:, :2]
     length = np.hypot(d[:, 0], d[:, 1])
     longest = np.argsort(-length, kind="stable")[:MAX_EDGE_CANDIDATES]
-    return np.round(np.degrees(np.arctan2(d[longest, 0], d[longest, 1])) % 180.0, 6) % 180.0
+    degrees = np.degrees(np.arctan2(d[longest, 0], d[longest, 1]))
+    bearings: NDArray[np.float64] = np.round(degrees % 180.0, 6) % 180.0
+    return bearings
 
 
 def candidate_angles(field: BaseGeometry, step_deg: float = 5.0) -> np.ndarray:
@@ -53,7 +59,7 @@ def line_change_seconds(params: PlanParams, pattern: str) -> float:
     return (math.pi * r + max(0.0, 2 * r)) / params.turn_speed_mps
 
 
-def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) -> tuple:
+def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) -> Figures:
     """Straight length, interval count, line ends and line step of the swath lines at one angle."""
     g = math.radians(angle_deg)
     c, s = math.cos(g), math.sin(g)
@@ -80,7 +86,7 @@ def angle_figures(edges_xy: np.ndarray, angle_deg: float, params: PlanParams) ->
     return straight, changes, ends, step
 
 
-def pattern_cost(figures: tuple, params: PlanParams, pattern: str) -> float:
+def pattern_cost(figures: Figures, params: PlanParams, pattern: str) -> float:
     """Estimated seconds of ``pattern`` from :func:`angle_figures`."""
     straight, changes, ends, step = figures
     if not math.isfinite(straight):
@@ -129,7 +135,7 @@ def estimate(field: BaseGeometry, params: PlanParams, pattern: str, passes: int,
 
 
 def rank_angles(
-    field: BaseGeometry, params: PlanParams, patterns: list[str], passes: int
+    field: BaseGeometry, params: PlanParams, patterns: Sequence[str], passes: int
 ) -> dict[str, list[tuple[float, float]]]:
     """For each pattern, (estimated seconds, bearing) of every candidate angle, best first.
 

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import substring
@@ -25,10 +27,11 @@ from shapely.ops import substring
 from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
 from backend.planning.metrics import swept, uncut
-from backend.planning.route import Router, ring_from, ring_pose, straight_stations
+from backend.planning.route import Router, Start, Way, ring_from, ring_pose, straight_stations
 from backend.planning.swaths import boundary_edges, interval_arrays
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import Segment
+from protocol.plan_format import Direction
 
 #: pieces of grass smaller than this are not worth a pass (and are not listed)
 MIN_PIECE_M2 = 0.5
@@ -66,12 +69,19 @@ REASON_THIN = "slivers too thin to be worth a pass"
 REASON_LIMIT = "too many pieces"
 REASON_NOT_WORTH = "too small for the drive to it"
 
+#: a way onto a pass: (pieces, lead-in start, direction the pass is driven in)
+Entry = tuple[Way, NDArray[np.float64], Direction]
+#: a straight pass over a piece: (start, end, area mowed, room behind the start, room beyond the end)
+Pass = tuple[NDArray[np.float64], NDArray[np.float64], float, float, float]
+#: a way onto a pass and the pass: (pieces, lead-in start, direction, start, end)
+WayIn = tuple[Way, NDArray[np.float64], Direction, NDArray[np.float64], NDArray[np.float64]]
+
 
 @dataclass
 class Cleanup:
     segments: list[Segment]
     passes: int
-    unmowed_regions: list[dict]
+    unmowed_regions: list[dict[str, Any]]
     #: the field's area the path with its cleanup passes leaves uncut
     missed_area_m2: float = 0.0
     #: what of the field the path with its cleanup passes leaves uncut
@@ -148,7 +158,7 @@ class _Cleaner:
             e = e[box]
         if len(e):
             segs = shapely.linestrings(np.stack([e[:, :2], e[:, 2:]], axis=1))
-            lens = shapely.length(shapely.intersection(segs, near))
+            lens = np.asarray(shapely.length(shapely.intersection(segs, near)))
             for i in np.argsort(-lens, kind="stable")[:8]:
                 if lens[i] < 0.2:
                     break
@@ -172,7 +182,7 @@ class _Cleaner:
 
     def _passes(
         self, target: BaseGeometry, window: BaseGeometry, heading: float, hugs: list[np.ndarray]
-    ) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
+    ) -> list[Pass]:
         """Straight passes at ``heading`` over ``target``: (start, end, area mowed, room behind the start,
         room beyond the end), the cutter centre inside the field, each from the first to the last point
         of ``target`` it can cut. Lines are laid across the target every quarter of W, and at W/2 from
@@ -205,7 +215,8 @@ class _Cleaner:
         if not len(k):
             return []
         base = offs[k, None] * n
-        runs = shapely.linestrings(np.stack([base + ya[:, None] * d, base + yb[:, None] * d], axis=1))
+        bars = np.stack([base + ya[:, None] * d, base + yb[:, None] * d], axis=1)
+        runs = np.asarray(shapely.linestrings(bars))
         shapely.prepare(target)
         runs = runs[shapely.dwithin(target, runs, half)]  # the bar of a run farther off cuts nothing
         if not len(runs):
@@ -228,7 +239,7 @@ class _Cleaner:
             out.append((origin + s0 * d, origin + s1 * d, float(area), s0 - lo, hi - s1))
         return out
 
-    def candidates(self, target: BaseGeometry) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
+    def candidates(self, target: BaseGeometry) -> list[Pass]:
         """Every pass over ``target`` (see :meth:`_passes`) at the directions worth one, the one that mows
         most first."""
         x0, y0, x1, y1 = target.bounds
@@ -239,7 +250,7 @@ class _Cleaner:
         return cands
 
     # -- driving ----------------------------------------------------------------------------------
-    def _direct(self, starts: list[tuple[list, Pose]], p0: np.ndarray, p1: np.ndarray, room: float):
+    def _direct(self, starts: list[Start], p0: np.ndarray, p1: np.ndarray, room: float) -> Entry | None:
         """A Dubins path from one of ``starts`` ((pieces backed out, pose)) onto the pass p0 -> p1, driven
         forward or in reverse facing back, joining its line up to ``room`` metres before p0:
         (pieces, lead-in start, direction) or None."""
@@ -248,8 +259,9 @@ class _Cleaner:
         h = math.atan2(d[1], d[0]) if length > 1e-9 else starts[0][1][2]
         u = np.array([math.cos(h), math.sin(h)])
         leads = [b for b in (0.0, 2.0, 8.0, LEAD_IN_R * self.r) if b <= room + 1e-9]
+        ways: tuple[tuple[Direction, float], ...] = (("forward", h), ("reverse", h + math.pi))
         for back_pieces, pose in starts:
-            for direction, body in (("forward", h), ("reverse", h + math.pi)):
+            for direction, body in ways:
                 for back in leads:
                     g = p0 - back * u
                     m = self._dubins(pose, Pose(float(g[0]), float(g[1]), body))
@@ -257,9 +269,9 @@ class _Cleaner:
                         return back_pieces + m.pieces, g, direction
         return None
 
-    def _backed_out(self, pose: Pose) -> list[tuple[list, Pose]]:
+    def _backed_out(self, pose: Pose) -> list[Start]:
         """Starts one and two turning radii straight back from ``pose``, where they are inside."""
-        out = []
+        out: list[Start] = []
         for k in (1.0, 2.0)[:BACK_OUT_STARTS]:
             x, y, h = pose
             line = straight(x, y, h, -k * self.r)
@@ -274,7 +286,7 @@ class _Cleaner:
             return None
         return self.router.direct(p, q)
 
-    def _via_road(self, pose: Pose, goal: Pose) -> list | None:
+    def _via_road(self, pose: Pose, goal: Pose) -> Way | None:
         """Along a road (a headland loop, driven either way round) from near ``pose`` to near ``goal``:
         onto it and off it by Dubins paths, joined at straight stretches of the loop."""
         for ring in self.roads:
@@ -308,15 +320,16 @@ class _Cleaner:
                 return pieces + list(off[1].pieces)
         return None
 
-    def _routed(self, starts: list[tuple[list, Pose]], p0: np.ndarray, p1: np.ndarray, room: float):
+    def _routed(self, starts: list[Start], p0: np.ndarray, p1: np.ndarray, room: float) -> Entry | None:
         """Through a road waypoint, or after a straight out of a corner, onto the pass p0 -> p1 (joining
         its line as far back as ``room`` allows, or at p0)."""
         d = p1 - p0
         h = math.atan2(d[1], d[0]) if float(np.hypot(*d)) > 1e-9 else starts[0][1][2]
         u = np.array([math.cos(h), math.sin(h)])
         backs = sorted({min(room, LEAD_IN_R * self.r), 0.0}, reverse=True)
+        ways: tuple[tuple[Direction, float], ...] = (("forward", h), ("reverse", h + math.pi))
         for back_pieces, pose in starts[:2]:
-            for direction, body in (("forward", h), ("reverse", h + math.pi)):
+            for direction, body in ways:
                 for back in backs:
                     g = p0 - back * u
                     goal = Pose(float(g[0]), float(g[1]), body)
@@ -328,13 +341,15 @@ class _Cleaner:
                         return back_pieces + road, g, direction
         return None
 
-    def _way_in(self, starts, cands):
+    def _way_in(
+        self, starts: list[Start], cands: list[Pass]
+    ) -> WayIn | None:
         """The first of the best passes that can be reached: (pieces, lead start, direction, a, b)."""
         top = cands[:4]
         # the best pass: the shortest way in from where the mower is or straight back from there (a
         # corner is left by backing out straight and turning onto the next edge, not by a loop round);
         # else the first way in from further back along the path
-        found = []
+        found: list[tuple[float, WayIn]] = []
         p0, p1, _, room0, room1 = top[0]
         near = starts[: 1 + BACK_OUT_STARTS]  # where it is, and straight back from there
         for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
@@ -363,9 +378,9 @@ class _Cleaner:
             return Cleanup(out, 0, [])
         pose = _end_pose(last)
         # the path driven so far, which the mower can always drive back along out of a corner
-        trail: list[tuple[np.ndarray, str]] = [(sg.coords, sg.direction) for sg in out[-RETREAT_PIECES:]]
+        trail: Way = [(sg.coords, sg.direction) for sg in out[-RETREAT_PIECES:]]
         todo = list(pieces)
-        regions: list[dict] = []
+        regions: list[dict[str, Any]] = []
         passes = 0
         while todo:
             here = shapely.Point(pose[0], pose[1])
@@ -400,6 +415,7 @@ class _Cleaner:
             for pts, dirn in pieces_in:
                 out.append(Segment(pts, "transit", dirn, cutting=False))
                 trail.append((pts, dirn))
+            line: NDArray[np.float64] | None  # None: a pass of no length
             line = np.vstack([lead, b]) if np.hypot(*(lead - a)) > 1e-9 else np.vstack([a, b])
             if np.hypot(*(line[-1] - line[0])) < 1e-6:
                 # a pass of no length: the cutter reaches the piece where the approach ends
@@ -419,7 +435,7 @@ class _Cleaner:
         return Cleanup(out, passes, regions)
 
 
-    def _worth(self, piece: Polygon, way: list, lead: np.ndarray, end: np.ndarray) -> bool:
+    def _worth(self, piece: Polygon, way: Way, lead: np.ndarray, end: np.ndarray) -> bool:
         """Whether the way in and the pass from ``lead`` to ``end`` are short for what the pass mows."""
         drive = sum(polyline_length(pts) for pts, _ in way) + float(np.hypot(*(end - lead)))
         bar = LineString([lead, end]).buffer(self.w / 2, cap_style="flat") if drive > 0 else None
@@ -441,11 +457,11 @@ def _split_large(piece: Polygon, todo: list[Polygon]) -> bool:
     return True
 
 
-def _retreats(trail: list[tuple[np.ndarray, str]]):
+def _retreats(trail: Way) -> list[Start]:
     """(pieces driven back, pose reached) at the starts of the last pieces of ``trail``, newest first:
     every piece is drivable the other way round, so the way back is always clear."""
-    back: list[tuple[np.ndarray, str]] = []
-    out = []
+    back: Way = []
+    out: list[Start] = []
     for pts, direction in trail[::-1]:
         if len(pts) < 2:
             continue
@@ -462,7 +478,7 @@ def _end_pose(seg: Segment) -> Pose:
     return Pose(float(c[-1, 0]), float(c[-1, 1]), h + (math.pi if seg.direction == "reverse" else 0.0))
 
 
-def _region(piece: BaseGeometry, reason: str) -> dict:
+def _region(piece: BaseGeometry, reason: str) -> dict[str, Any]:
     p = piece.representative_point()
     return {"area_m2": round(float(piece.area), 3), "reason": reason, "at": [float(p.x), float(p.y)]}
 

@@ -6,15 +6,20 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, NoReturn, TypeVar
 
-from shapely.geometry import shape
+from shapely.geometry import MultiPolygon, Polygon, shape
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning.planner import plan_field
 from backend.planning.types import PATTERNS, PlanningError, PlanParams
 from backend.planning.vehicle import plan_params
+from protocol.plan_format import Transform
 from protocol.vehicle import ProfileError, load_vehicle
+
+T = TypeVar("T", int, float)
 
 
 class BadInput(Exception):
@@ -22,7 +27,7 @@ class BadInput(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line on stderr, exit 2
+    def error(self, message: str) -> NoReturn:  # one line on stderr, exit 2
         raise BadInput(message)
 
 
@@ -57,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _geometry(doc: object) -> dict:
+def _geometry(doc: object) -> dict[str, Any]:
     if not isinstance(doc, dict):
         raise BadInput("GeoJSON must be an object")
     kind = doc.get("type")
@@ -70,13 +75,15 @@ def _geometry(doc: object) -> dict:
         geom = doc.get("geometry")
         if not geom:
             raise BadInput("Feature has no geometry")
+        if not isinstance(geom, dict):
+            raise BadInput("a Feature's geometry must be an object")
         return geom
     if kind in ("Polygon", "MultiPolygon"):
         return doc
     raise BadInput(f"expected a Polygon or MultiPolygon, got GeoJSON type {kind!r}")
 
 
-def load_field(path: str, local: bool):
+def load_field(path: str, local: bool) -> tuple[BaseGeometry, Transform | None]:
     """Read the field; returns (geometry in local metres, transform back to the file's frame or None)."""
     try:
         text = Path(path).read_text()
@@ -94,11 +101,12 @@ def load_field(path: str, local: bool):
         g: BaseGeometry = shape(geom)
     except Exception as exc:  # shapely raises several types for malformed coordinates
         raise BadInput(f"malformed {geom.get('type')} coordinates: {exc}") from exc
+    assert isinstance(g, Polygon | MultiPolygon)  # the two types checked above
     if local:
         return g, None
     from protocol.geo import LocalFrame
 
-    lon0, lat0 = g.exterior.coords[0] if g.geom_type == "Polygon" else g.geoms[0].exterior.coords[0]
+    lon0, lat0 = g.exterior.coords[0] if isinstance(g, Polygon) else g.geoms[0].exterior.coords[0]
     if not (-180 <= lon0 <= 180 and -90 <= lat0 <= 90):
         raise BadInput(
             f"first vertex ({lon0:g}, {lat0:g}) is not a WGS84 lon/lat; use --local for coordinates in metres"
@@ -111,7 +119,7 @@ def load_field(path: str, local: bool):
     )
 
 
-def _auto_or(value: str, cast, name: str):
+def _auto_or(value: str, cast: Callable[[str], T], name: str) -> T | None:
     if value == "auto":
         return None
     try:

@@ -14,15 +14,17 @@ import math
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Polygon
+from numpy.typing import NDArray
+from shapely.geometry import LineString
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import substring
 
 from backend.planning.cleanup import MUST_MOW_M2, _Cleaner, _pieces
 from backend.planning.geometry import polyline_length
-from backend.planning.route import ring_pose, straight_stations
+from backend.planning.route import Start, Way, ring_pose, straight_stations
 from backend.planning.turns import Pose
 from backend.planning.types import Segment
+from protocol.plan_format import Direction
 
 #: how far before a piece (along the pass) the mower may leave it, and how far behind that it may rejoin
 LEAVE_BEFORE_M = 25.0
@@ -36,6 +38,10 @@ MORE_PASSES = 2
 NEAR_R = 2.0
 #: pieces closer together than this are mowed on one detour (m)
 GROUP_M = 6.0
+#: one pass of a detour: (way in, the pass, the direction it is driven in)
+DetourPass = tuple[Way, NDArray[np.float64], Direction]
+#: (leave station, rejoin station, passes, way back)
+Detour = tuple[float, float, list[DetourPass], Way]
 
 
 def with_detours(
@@ -105,7 +111,9 @@ def _along(line: LineString, a: float, b: float) -> np.ndarray:
     return np.asarray(substring(line, a, b).coords)
 
 
-def _detour(cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float, piece: Polygon):
+def _detour(
+    cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float, piece: BaseGeometry
+) -> Detour | None:
     """(leave station, rejoin station, way in, pass, its direction, way back) for the cheapest detour
     over ``piece`` within :data:`MAX_DETOUR_M`, or None."""
     first = max(_pieces(piece), key=lambda g: g.area, default=None)
@@ -121,7 +129,7 @@ def _detour(cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float,
     near = float(line.project(shapely.Point(*target.representative_point().coords[0])))
     ahead = straight_stations(ring, near - LEAVE_BEFORE_M, LEAVE_BEFORE_M, STATION_STEP_M)
     leaves = [s for s in ahead if s <= near]
-    best = None
+    best: tuple[float, Detour] | None = None
     for leave in leaves[::-1]:  # the latest first: the fewest metres driven twice
         pose = ring_pose(ring, leave)[0]
         cleaner.checks = 0
@@ -135,7 +143,7 @@ def _detour(cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float,
                 continue
             h = math.atan2(b[1] - lead[1], b[0] - lead[0]) + (math.pi if direction == "reverse" else 0.0)
             end = Pose(float(b[0]), float(b[1]), h)
-            passes = [(pieces_in, pass_line, direction)]
+            passes: list[DetourPass] = [(pieces_in, pass_line, direction)]
             rest = piece.difference(LineString(pass_line).buffer(cleaner.w / 2, cap_style="flat"))
             for _ in range(MORE_PASSES):
                 more = _next_pass(cleaner, rest, end)
@@ -159,7 +167,9 @@ def _detour(cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float,
     return None if best is None else best[1]
 
 
-def _next_pass(cleaner: _Cleaner, rest: BaseGeometry, pose):
+def _next_pass(
+    cleaner: _Cleaner, rest: BaseGeometry, pose: Pose
+) -> tuple[DetourPass, Pose, BaseGeometry] | None:
     """From ``pose`` (the end of a detour's pass), the next pass over what is left of its piece, if that
     is at least half of :data:`cleanup.MUST_MOW_M2`: ((way in, pass, direction), end pose, ground mowed)."""
     left = [p for p in _pieces(rest) if p.area >= MUST_MOW_M2 / 2]
@@ -171,7 +181,7 @@ def _next_pass(cleaner: _Cleaner, rest: BaseGeometry, pose):
         return None
     p0, p1, _, room0, room1 = cands[0]
     cleaner.checks = 0
-    starts = [([], pose), *cleaner._backed_out(pose)]
+    starts: list[Start] = [([], pose), *cleaner._backed_out(pose)]
     for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
         way = cleaner._direct(starts, a, b, room)
         if way is None or float(np.hypot(*(b - way[1]))) < 1e-6:
@@ -185,7 +195,7 @@ def _next_pass(cleaner: _Cleaner, rest: BaseGeometry, pose):
     return None
 
 
-def _way_back(cleaner: _Cleaner, ring: np.ndarray, leave: float, end) -> tuple[float, list] | None:
+def _way_back(cleaner: _Cleaner, ring: np.ndarray, leave: float, end: Pose) -> tuple[float, Way] | None:
     """A Dubins path from ``end`` onto the pass at a straight station at most :data:`REJOIN_BEHIND_M`
     behind ``leave`` (the nearest behind first): (station, pieces)."""
     stations = straight_stations(ring, leave - REJOIN_BEHIND_M, REJOIN_BEHIND_M, STATION_STEP_M)

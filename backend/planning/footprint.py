@@ -31,6 +31,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -244,7 +245,7 @@ def _boundary_edges(geom: BaseGeometry) -> np.ndarray:
         rings.extend(np.asarray(h.coords) for h in poly.interiors)
     starts = np.vstack([r[:-1] for r in rings])
     ends = np.vstack([r[1:] for r in rings])
-    return shapely.linestrings(np.stack([starts, ends], axis=1))
+    return np.asarray(shapely.linestrings(np.stack([starts, ends], axis=1)))
 
 
 def unmowed_regions(
@@ -252,9 +253,9 @@ def unmowed_regions(
     whole: BaseGeometry,
     params: PlanParams,
     room: Region,
-    known: list[dict] | None = None,
+    known: list[dict[str, Any]] | None = None,
     left: BaseGeometry | None = None,
-) -> tuple[float, list[dict]]:
+) -> tuple[float, list[dict[str, Any]]]:
     """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason: the
     body's (behind a narrow gap, along the edge), else the one the planner's cleanup stage gave a piece of
     ``known`` (its ``unmowed_regions``) inside it. ``left``: what of ``room`` the segments leave uncut,
@@ -329,7 +330,9 @@ def fitted(
     return plan
 
 
-def finish(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, result: Sweep) -> dict:
+def finish(
+    plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, result: Sweep
+) -> dict[str, Any]:
     """The sweep's figures, the hard constraints and the missed area of the whole field, as stats."""
     constraints = metrics.check_constraints(
         plan.segments, room.geom, params.cut_width_m, params.turn_radius, plan.exempt

@@ -7,13 +7,18 @@ in; the planner works in the swath frame of eq. (4), where swaths run along +y'.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TypeVar
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 from shapely.geometry.base import BaseGeometry
 
 #: Spacing of sampled points on curves (the contract asks for 0.25 m or finer).
 CURVE_STEP_M = 0.2
+
+G = TypeVar("G", bound=BaseGeometry)
 
 
 class SwathFrame:
@@ -24,7 +29,7 @@ class SwathFrame:
     swaths run along the compass bearing g.
     """
 
-    def __init__(self, origin: tuple[float, float], angle_deg: float) -> None:
+    def __init__(self, origin: Sequence[float] | np.ndarray, angle_deg: float) -> None:
         self.x0, self.y0 = float(origin[0]), float(origin[1])
         self.angle_deg = float(angle_deg)
         g = math.radians(angle_deg)
@@ -42,10 +47,10 @@ class SwathFrame:
         xp, yp = xy[..., 0], xy[..., 1]
         return np.stack([self.c * xp + self.s * yp + self.x0, -self.s * xp + self.c * yp + self.y0], axis=-1)
 
-    def geom_to_local(self, geom: BaseGeometry) -> BaseGeometry:
+    def geom_to_local(self, geom: G) -> G:
         return shapely.transform(geom, self.to_local)
 
-    def geom_to_field(self, geom: BaseGeometry) -> BaseGeometry:
+    def geom_to_field(self, geom: G) -> G:
         return shapely.transform(geom, self.to_field)
 
 
@@ -54,7 +59,9 @@ def quad_segs_for(radius: float, step: float = CURVE_STEP_M) -> int:
     return max(8, math.ceil(radius * math.pi / 2 / step))
 
 
-def arc(x: float, y: float, heading: float, radius: float, sweep: float, step: float = CURVE_STEP_M):
+def arc(
+    x: float, y: float, heading: float, radius: float, sweep: float, step: float = CURVE_STEP_M
+) -> tuple[NDArray[np.float64], float]:
     """Points of a circular arc starting at pose (x, y, heading); ``sweep`` > 0 turns left.
 
     Returns (points, end_heading); points include both ends and are at most ``step`` apart.

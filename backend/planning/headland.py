@@ -78,7 +78,7 @@ def pass_region(field: Polygon, offset: float, radius: float) -> BaseGeometry:
     """Region whose boundary is the drivable loop at ``offset`` from the field's edges (see module doc)."""
     radius = radius * RADIUS_MARGIN
     q = quad_segs_for(max(radius, offset), step=0.12)
-    region = field.buffer(-offset, quad_segs=q)
+    region: BaseGeometry = field.buffer(-offset, quad_segs=q)
     if region.is_empty:
         return region
     if offset < radius:
@@ -193,14 +193,14 @@ def headland_loops(field: Polygon, cut_width: float, radius: float, passes: int)
     return result
 
 
-def inner_region(field: Polygon, cut_width: float, passes: int, overlap: float) -> BaseGeometry:
+def inner_region(field: BaseGeometry, cut_width: float, passes: int, overlap: float) -> BaseGeometry:
     """What the swaths must cover: the field less the band mowed by ``passes`` headland passes."""
     if passes == 0:
         return field
     return field.buffer(-(passes * cut_width - overlap), quad_segs=quad_segs_for(passes * cut_width))
 
 
-def safe_region(field: Polygon, cut_width: float) -> BaseGeometry:
+def safe_region(field: BaseGeometry, cut_width: float) -> BaseGeometry:
     """Where the cutter centre may go: footprint (disc of W/2) inside the field, with 0.1 mm to spare."""
     return field.buffer(-(cut_width / 2 + 1e-4), quad_segs=quad_segs_for(cut_width, 0.05))
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import shapely
@@ -185,7 +186,7 @@ def check_constraints(
     cut_width: float,
     radius: float,
     exempt: Sequence[int] = (),
-) -> dict:
+) -> dict[str, Any]:
     """All hard constraints at once; ``ok`` is True when every one holds. ``exempt`` lists transits
     between separate parts of a multi-part field, which cannot stay inside it."""
     # curvature within each stretch driven in one direction (at a cusp the mower stops and may steer

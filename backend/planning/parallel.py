@@ -65,13 +65,13 @@ def plan_angles(
     pool = _executor() if len(angles) > 1 and field.area >= PARALLEL_MIN_AREA_M2 else None
     if pool is None:
         return [(a, plan_once(field, params, pattern, a, passes)) for a in angles]
-    futures: list[Future | None] = [None]
+    futures: list[Future[FieldPlan]] = []
     try:
         futures += [pool.submit(_plan_in_worker, field, params, pattern, a, passes) for a in angles[1:]]
     except RuntimeError:  # the pool was shut down (interpreter exit): plan here
         return [(a, plan_once(field, params, pattern, a, passes)) for a in angles]
     out = [(angles[0], plan_once(field, params, pattern, angles[0], passes))]
-    for a, fut in zip(angles[1:], futures[1:], strict=True):
+    for a, fut in zip(angles[1:], futures, strict=True):
         try:
             out.append((a, fut.result()))
         except Exception:  # a worker that died (killed, out of memory): the plan is made here instead

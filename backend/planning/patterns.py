@@ -12,9 +12,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from backend.planning.decompose import Swath
 from backend.planning.turns import Manoeuvre, Pose, dubins_candidates, k_turn, s_curve, s_curve_length
+from protocol.plan_format import Direction, Kind
 
 Checker = Callable[[np.ndarray], bool]
 UP, DOWN = math.pi / 2, -math.pi / 2
@@ -30,8 +32,8 @@ REACH = 0.5
 @dataclass
 class Piece:
     coords: np.ndarray
-    kind: str
-    direction: str
+    kind: Kind
+    direction: Direction
     cutting: bool = True
 
 
@@ -39,7 +41,7 @@ class Piece:
 class PathBuilder:
     pieces: list[Piece] = field(default_factory=list)
 
-    def add(self, coords: np.ndarray, kind: str, direction: str, cutting: bool = True) -> None:
+    def add(self, coords: np.ndarray, kind: Kind, direction: Direction, cutting: bool = True) -> None:
         coords = np.asarray(coords, dtype=float)
         if len(coords) < 2 or (np.hypot(*(coords[-1] - coords[0])) < 1e-9 and len(coords) == 2):
             return
@@ -51,11 +53,11 @@ class PathBuilder:
         else:
             self.pieces.append(Piece(coords, kind, direction, cutting))
 
-    def add_manoeuvre(self, m: Manoeuvre, kind: str, cutting: bool = True) -> None:
+    def add_manoeuvre(self, m: Manoeuvre, kind: Kind, cutting: bool = True) -> None:
         for pts, direction in m.pieces:
             self.add(pts, kind, direction, cutting)
 
-    def line(self, x: float, y0: float, y1: float, kind: str, direction: str) -> None:
+    def line(self, x: float, y0: float, y1: float, kind: Kind, direction: Direction) -> None:
         if abs(y1 - y0) > 1e-9:
             self.add(np.array([[x, y0], [x, y1]]), kind, direction)
 
@@ -67,8 +69,9 @@ class Mirror:
     fx: float = 1.0
     fy: float = 1.0
 
-    def points(self, pts: np.ndarray) -> np.ndarray:
-        return np.asarray(pts) * np.array([self.fx, self.fy])
+    def points(self, pts: np.ndarray) -> NDArray[np.float64]:
+        mirrored: NDArray[np.float64] = np.asarray(pts) * np.array([self.fx, self.fy])
+        return mirrored
 
     def swath(self, s: Swath) -> Swath:
         a, b, lo, hi = (s.a, s.b, s.lo, s.hi) if self.fy > 0 else (-s.b, -s.a, -s.hi, -s.lo)
@@ -133,13 +136,14 @@ def round_trip(
             cand = [t for t in cand if t - ls >= n.lo - 1e-9 and t >= s.lo - 1e-9]
             shift, t = None, None
             for t in cand:
-                m = s_curve((s.x, t, UP), lat, radius, "reverse", sharpness)
+                m = s_curve(Pose(s.x, t, UP), lat, radius, "reverse", sharpness)
                 if check(m.points()):
                     shift = m
                     break
             if shift is None:
                 out.line(s.x, y, max(s.b, y), "swath", "forward")
                 return CellPath(_unmirror(out, mirror), k + 1)
+            assert t is not None  # the shift was found at ``t``
             end = max(end, t + lead)
             out.line(s.x, y, end, "swath", "forward")
             out.line(s.x, end, t, "turn", "reverse")
@@ -152,13 +156,14 @@ def round_trip(
             cand = [t for t in cand if t + ls <= n.hi + 1e-9 and t <= s.hi + 1e-9]
             shift, t = None, None
             for t in cand:
-                m = s_curve((s.x, t, UP), -lat, radius, "forward", sharpness)
+                m = s_curve(Pose(s.x, t, UP), -lat, radius, "forward", sharpness)
                 if check(m.points()):
                     shift = m
                     break
             if shift is None:
                 out.line(s.x, y, min(s.a, y), "swath", "reverse")
                 return CellPath(_unmirror(out, mirror), k + 1)
+            assert t is not None  # the shift was found at ``t``
             end = min(end, t)
             out.line(s.x, y, end, "swath", "reverse")
             out.line(s.x, end, t, "turn", "forward")
@@ -186,7 +191,7 @@ def skip_order(count: int, skip: int) -> list[int]:
     return order
 
 
-def u_turn(end: Pose, goal: Pose, radius: float, ok: Checker):
+def u_turn(end: Pose, goal: Pose, radius: float, ok: Checker) -> Manoeuvre | None:
     """Shortest drivable U-turn between two line ends: a Dubins path, else a three-point turn."""
     for m in dubins_candidates(end, goal, radius, reverse=False):
         if ok(m.points()):
@@ -227,11 +232,11 @@ def boustrophedon(swaths: list[Swath], radius: float, ok: Checker, mirror: Mirro
         sign = 1.0 if up else -1.0
         turn = None
         for back in np.arange(0.0, 6.0 * radius + 1e-9, 0.5):
-            e = end - sign * back
-            g = (n.b if up else n.a) - sign * back
+            e = float(end - sign * back)
+            g = float((n.b if up else n.a) - sign * back)
             if (e - y) * sign < 0 or ((n.a if up else n.b) - g) * sign > 0:
                 break  # slid back past the start of this line or past the far end of the next one
-            turn = u_turn((s.x, e, UP if up else DOWN), (n.x, g, DOWN if up else UP), radius, check)
+            turn = u_turn(Pose(s.x, e, UP if up else DOWN), Pose(n.x, g, DOWN if up else UP), radius, check)
             if turn is not None:
                 break
         if turn is None:

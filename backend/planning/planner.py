@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,7 +36,7 @@ from backend.planning.detours import with_detours
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.objective import GOOD_ENOUGH_MISSED, angle_score, cusps, plan_score
-from backend.planning.patterns import CellPath, Mirror, boustrophedon, round_trip
+from backend.planning.patterns import CellPath, Checker, Mirror, boustrophedon, round_trip
 from backend.planning.route import PartRoute, Router, cell_start_pose, part_hop
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
 from backend.planning.timing import drive_seconds
@@ -149,7 +150,7 @@ class _PartPlanner:
         away and leave a ring of grass, while straight swaths can pass it at W/2."""
         return math.sqrt(hole.area / math.pi) < self.r
 
-    def cells(self, rings: list[np.ndarray] = ()) -> list[Cell]:
+    def cells(self, rings: Sequence[np.ndarray] = ()) -> list[Cell]:
         if self.passes > 0:
             large = [h for h, small in zip(self.field.interiors, self.small, strict=True) if not small]
             body = Polygon(self.field.exterior, large)
@@ -168,7 +169,9 @@ class _PartPlanner:
         lines = [clip_to_safe(x, n, s) for x, n, s in zip(xs, need, safe, strict=True)]
         return build_cells(lines, s_curve_length(self.w, self.r, self.p.shift_sharpness))
 
-    def _missed_by_loops(self, body: Polygon, inner: BaseGeometry, rings: list[np.ndarray]) -> BaseGeometry:
+    def _missed_by_loops(
+        self, body: Polygon, inner: BaseGeometry, rings: Sequence[np.ndarray]
+    ) -> BaseGeometry:
         """What neither the headland loops nor the swath region reach: a wedge or a spike narrower than
         the loops' turning circle, which the loops cut off at its mouth. Slivers narrower than 2 W (the
         grass left in the loops' rounded corners) are left out: swaths there would be a few metres long
@@ -183,6 +186,7 @@ class _PartPlanner:
 
     def cover(self, cell: Cell, mirror: Mirror) -> CellPath:
         """The cell's pattern in mirror ``mirror``, in the part's frame."""
+        fn: Callable[[list[Swath], Checker], CellPath]
         if self.pattern == "round_trip":
             lead, sharp = self.p.reverse_lead_m, self.p.shift_sharpness
             fn = lambda sw, ok: round_trip(sw, self.r, ok, mirror, lead, sharp)  # noqa: E731
@@ -196,7 +200,7 @@ class _PartPlanner:
             pc.coords = to_main(pc.coords)
         return path
 
-    def _to_main(self, frame: SwathFrame):
+    def _to_main(self, frame: SwathFrame) -> Callable[[np.ndarray], np.ndarray]:
         return lambda pts: self.frame.to_local(frame.to_field(np.asarray(pts)))
 
     # -- a swath angle per cell -----------------------------------------------------------------------

@@ -14,18 +14,24 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from backend.planning.decompose import Cell
 from backend.planning.geometry import straight
 from backend.planning.patterns import CellPath, Mirror, PathBuilder, Piece
 from backend.planning.turns import Manoeuvre, Pose, dubins, dubins_candidates, s_curve_length
 from backend.planning.types import Segment
+from protocol.plan_format import Direction
 
 Checker = Callable[[np.ndarray], bool]
+#: pieces of constant driving direction, driven one after the other
+Way = list[tuple[NDArray[np.float64], Direction]]
+#: where a transit may start: (pieces driven back along the path to get there, pose reached)
+Start = tuple[Way, Pose]
 #: lengths of the straight a transit may start with to get out of a corner (m)
 BACK_OUT_M = (2.0, 4.0, 8.0, 16.0)
 
@@ -53,7 +59,8 @@ def ring_from(coords: np.ndarray, dist: float) -> np.ndarray:
     body = np.vstack([coords[i + 1 : -1], coords[: i + 1]])
     pts = np.vstack([[x, y], body, [x, y]])
     keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9])
-    return pts[keep]
+    ring: NDArray[np.float64] = pts[keep]
+    return ring
 
 
 def straight_stations(ring: np.ndarray, start: float, reach: float, step: float = 1.0) -> list[float]:
@@ -111,7 +118,7 @@ class Router:
         for ring in roads:
             length = float(np.hypot(*np.diff(ring, axis=0).T).sum())
             for d in np.arange(0.0, length, spacing):
-                (x, y, h), _ = ring_pose(ring, d)
+                (x, y, h), _ = ring_pose(ring, float(d))
                 poses.append(Pose(x, y, h))
                 poses.append(Pose(x, y, h + math.pi))
         self.waypoints = np.array(poses) if poses else np.empty((0, 3))
@@ -136,8 +143,9 @@ class Router:
         a corner it has just mowed its way into, where the line it came along is clear and a few
         metres along it there is room for a curve of radius R."""
         x, y, h = p
+        ways: tuple[tuple[Direction, float], ...] = (("reverse", -1.0), ("forward", 1.0))
         for d in BACK_OUT_M:
-            for direction, sign in (("reverse", -1.0), ("forward", 1.0)):
+            for direction, sign in ways:
                 line = straight(x, y, h, sign * d)
                 if not self.ok(line):
                     continue
@@ -170,7 +178,9 @@ class Router:
         return best
 
 
-def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: Checker):
+def shift_to_loop(
+    p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: Checker
+) -> tuple[Manoeuvre, float] | None:
     """S-shift from pose ``p`` onto a neighbouring loop ``lateral`` metres to the left.
 
     The shift ends on a straight stretch of ``ring`` (so it meets the loop on its exact heading), as
@@ -198,6 +208,8 @@ def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: 
 MIRRORS = (Mirror(1, 1), Mirror(1, -1), Mirror(-1, 1), Mirror(-1, -1))
 SPLIT_UNREACHABLE = 4  # swaths
 RETRACE_PIECES = 3  # pieces back along its own path where a transit looks for room to turn
+#: a job of the route stage: ("cell", a cell) or ("loops", the nested loops around one obstacle)
+Job = tuple[str, Cell | list[NDArray[np.float64]]]
 
 
 class PartRoute:
@@ -234,43 +246,48 @@ class PartRoute:
         the largest cell; the ``boundary`` loops last, innermost pass first, each S-shift stepping
         outwards."""
         out = PathBuilder()
-        pose = None
-        jobs: list[tuple[str, object]] = [("cell", c) for c in cells]
+        pose: Pose | None = None
+        jobs: list[Job] = [("cell", c) for c in cells]
         jobs += [("loops", g) for g in obstacle_loops]
         while jobs:
             i, variant = self._nearest(jobs, pose)
             kind, job = jobs.pop(i)
             if kind == "loops":
+                assert isinstance(job, list)
                 pose = self._drive_loops(out, job, pose)
                 continue
+            assert isinstance(job, Cell) and variant is not None  # a cell always has a starting corner
             before = pose
             pose = self._drive_cell(out, job, variant, pose, jobs)
-            if pose != before and not self.router.can_leave(pose):
+            if pose is not None and pose != before and not self.router.can_leave(pose):
                 pose = self._back_out(out, pose)
         if boundary:
             pose = self._drive_loops(out, boundary[::-1], pose, lateral=-self.w)
         return out.pieces
 
-    def _nearest(self, jobs: list, pose) -> tuple[int, Mirror | None]:
+    def _nearest(self, jobs: list[Job], pose: Pose | None) -> tuple[int, Mirror | None]:
         """The job to drive next from ``pose``, and the mirror to start a cell in. The first job is the
         largest cell: one in a corner could leave the mower nowhere to go but back."""
         if pose is None:
-            cells = [(job.length, -i) for i, (kind, job) in enumerate(jobs) if kind == "cell"]
+            cells = [(job.length, -i) for i, (_, job) in enumerate(jobs) if isinstance(job, Cell)]
             return (-max(cells)[1], MIRRORS[0]) if cells else (0, None)
-        best = (math.inf, 0, None)
+        best: tuple[float, int, Mirror | None] = (math.inf, 0, None)
         for i, (kind, job) in enumerate(jobs):
+            cand: list[tuple[float, Mirror | None]]
             if kind == "loops":
+                assert isinstance(job, list)
                 ring = job[0]
                 d = 0.0 if pose is None else float(np.hypot(*(ring - np.array(pose[:2])).T).min())
                 cand = [(d, None)]
             else:
+                assert isinstance(job, Cell)
                 cand = [(self._approach(pose, self._cell_start(job, m)), m) for m in MIRRORS]
             for d, m in cand:
                 if d < best[0] - 1e-9:
                     best = (d, i, m)
         return best[1], best[2]
 
-    def _approach(self, pose, start) -> float:
+    def _approach(self, pose: Pose | None, start: Pose) -> float:
         """Rough cost of getting from ``pose`` to ``start``: distance, plus a half circle of radius R
         if the mower must turn round."""
         if pose is None:
@@ -278,7 +295,7 @@ class PartRoute:
         turn = abs(math.remainder(start[2] - pose[2], 2 * math.pi))
         return math.hypot(start[0] - pose[0], start[1] - pose[1]) + self.r * turn
 
-    def _transit(self, out: PathBuilder, pose, goal) -> None:
+    def _transit(self, out: PathBuilder, pose: Pose | None, goal: Pose) -> None:
         if pose is None:
             return
         if (
@@ -292,7 +309,7 @@ class PartRoute:
             m = Manoeuvre([(np.array([pose[:2], goal[:2]]), "forward")])
         out.add_manoeuvre(m, "transit", cutting=False)
 
-    def _back_out(self, out: PathBuilder, pose) -> tuple:
+    def _back_out(self, out: PathBuilder, pose: Pose) -> Pose:
         """Out of a corner the mower has mowed its way into: back along its path to the first point
         from which a road can be reached (``pose`` if there is none)."""
         for back, start in self._retrace_poses(out):
@@ -301,7 +318,7 @@ class PartRoute:
                 return start
         return pose
 
-    def _retrace(self, out: PathBuilder, goal) -> Manoeuvre | None:
+    def _retrace(self, out: PathBuilder, goal: Pose) -> Manoeuvre | None:
         """Back along the path driven so far (see :meth:`_retrace_poses`) to a point from which
         ``goal`` can be reached."""
         for back, pose in self._retrace_poses(out):
@@ -311,13 +328,13 @@ class PartRoute:
         return None
 
     @staticmethod
-    def _retrace_poses(out: PathBuilder):
+    def _retrace_poses(out: PathBuilder) -> Iterator[Start]:
         """(pieces driven back, pose reached) at the ends of the last few pieces of the path, then at
         the start of the last two transits (where the mower came into the corner it is stuck in).
 
         Every piece of the path is drivable the other way round, so a mower that has mowed its way
         into a corner too tight to turn in can always leave it the way it came."""
-        back: list[tuple[np.ndarray, str]] = []
+        back: Way = []
         transits = 0
         for k, pc in enumerate(out.pieces[::-1]):
             back.append((pc.coords[::-1].copy(), "forward" if pc.direction == "reverse" else "reverse"))
@@ -327,7 +344,7 @@ class PartRoute:
             if transits >= 2:
                 return
 
-    def _enter(self, out: PathBuilder, first, pose) -> bool:
+    def _enter(self, out: PathBuilder, first: Piece, pose: Pose | None) -> bool:
         """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
         then extended back to the joining point), so the approach finds room to straighten up."""
         start = _start_pose(first)
@@ -357,7 +374,9 @@ class PartRoute:
         out.add_manoeuvre(m, "transit", cutting=False)
         return True
 
-    def _drive_cell(self, out, cell: Cell, mirror, pose, jobs) -> tuple:
+    def _drive_cell(
+        self, out: PathBuilder, cell: Cell, mirror: Mirror, pose: Pose | None, jobs: list[Job]
+    ) -> Pose | None:
         """Cover ``cell`` from the first starting corner that both covers it and can be reached.
 
         A corner can be coverable but out of reach: a swath that ends at the rounded tip of a slit or
@@ -393,12 +412,12 @@ class PartRoute:
         return pose
 
     @staticmethod
-    def _append(out: PathBuilder, path: CellPath) -> tuple:
+    def _append(out: PathBuilder, path: CellPath) -> Pose:
         for pc in path.builder.pieces:
             out.add(pc.coords, pc.kind, pc.direction, pc.cutting)
         return _end_pose(path.builder.pieces[-1])
 
-    def _find_join(self, ring: np.ndarray, pose):
+    def _find_join(self, ring: np.ndarray, pose: Pose) -> tuple[Manoeuvre, float] | None:
         """Where on ``ring`` the mower can join it from ``pose``: (manoeuvre, arc length) or None.
 
         Joins are on straight stretches, so the transit ends exactly on the loop's heading."""
@@ -410,12 +429,15 @@ class PartRoute:
                 return m, at
         return None
 
-    def _join_loops(self, out: PathBuilder, group: list[np.ndarray], pose, lateral: float):
+    def _join_loops(
+        self, out: PathBuilder, group: list[np.ndarray], pose: Pose, lateral: float
+    ) -> tuple[tuple[Manoeuvre, float] | None, list[np.ndarray], float]:
         """A way onto the first loop of ``group``: from ``pose``, else after backing out along the path
         driven so far; the loops are reversed (and the lateral shift with them) if joined the other
         way round. Returns (join or None, group, lateral)."""
         flipped = [g[::-1].copy() for g in group]
-        starts = itertools.chain([([], pose)], self._retrace_poses(out))
+        here: list[Start] = [([], pose)]
+        starts = itertools.chain(here, self._retrace_poses(out))
         for back, start in starts:
             for loops, lat in ((group, lateral), (flipped, -lateral)):
                 join = self._find_join(loops[0], start)
@@ -424,7 +446,9 @@ class PartRoute:
                     return (Manoeuvre(back + m.pieces), at), loops, lat
         return None, group, lateral
 
-    def _drive_loops(self, out, group: list[np.ndarray], pose, lateral: float | None = None):
+    def _drive_loops(
+        self, out: PathBuilder, group: list[np.ndarray], pose: Pose | None, lateral: float | None = None
+    ) -> Pose:
         """Drive nested loops one after the other, each joined to the next by an S-shift of ``lateral``
         (default W to the left: away from the hole the loops surround). If the loops cannot be joined
         in their own sense they are driven the other way round."""
@@ -458,7 +482,7 @@ class PartRoute:
         return ring_pose(ring, 0.0)[0]
 
 
-def _straight_near(ring: np.ndarray, pose) -> float:
+def _straight_near(ring: np.ndarray, pose: Pose) -> float:
     """Arc length of the first point on a straight stretch of ``ring`` at or after the point nearest
     ``pose``. A loop is started (and left) there: its curves are sampled polygon arcs built with a
     margin on R, and a manoeuvre of radius exactly R attached to one would turn tighter than R where
@@ -481,12 +505,12 @@ def _motion(coords: np.ndarray, at_end: bool) -> float:
     return math.atan2(d[1], d[0])
 
 
-def _start_pose(pc) -> Pose:
+def _start_pose(pc: Piece | Segment) -> Pose:
     h = _motion(pc.coords, False) + (math.pi if pc.direction == "reverse" else 0.0)
     return Pose(float(pc.coords[0, 0]), float(pc.coords[0, 1]), h)
 
 
-def _end_pose(pc) -> Pose:
+def _end_pose(pc: Piece | Segment) -> Pose:
     h = _motion(pc.coords, True) + (math.pi if pc.direction == "reverse" else 0.0)
     return Pose(float(pc.coords[-1, 0]), float(pc.coords[-1, 1]), h)
 

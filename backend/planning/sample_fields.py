@@ -15,6 +15,7 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 from shapely.geometry import Point, Polygon, box
 
 # The seed paper's field (Fig. 11): its corners in metres, the first edge on the y axis as eq. (4) puts it.
@@ -93,7 +94,9 @@ def fairway(
         a = np.linspace(0.0, math.pi, n_end + 2)[1:-1]
         r = 0.5 * (wl[i] + wr[i])
         mid = c[i] + nrm[i] * (wl[i] - wr[i]) / 2
-        return mid + np.outer(np.cos(a), -nrm[i] * r * sign) + np.outer(np.sin(a), d * 0.6 * r)
+        end: NDArray[np.float64] = mid + np.outer(np.cos(a), -nrm[i] * r * sign)
+        end += np.outer(np.sin(a), d * 0.6 * r)
+        return end
 
     ring = np.vstack([side_r, cap(-1, 1.0), side_l[::-1], cap(0, -1.0)])
     outer = Polygon(ring)

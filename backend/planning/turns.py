@@ -16,7 +16,7 @@ Every function returns a :class:`Manoeuvre`: pieces of constant driving directio
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -24,6 +24,7 @@ import numpy as np
 
 from backend.planning.clothoid import cc_shift_length, cc_shift_points
 from backend.planning.geometry import CURVE_STEP_M, arc, join, polyline_length, straight
+from protocol.plan_format import Direction
 
 
 class Pose(NamedTuple):
@@ -37,7 +38,7 @@ class Pose(NamedTuple):
 
 @dataclass
 class Manoeuvre:
-    pieces: list[tuple[np.ndarray, str]]
+    pieces: list[tuple[np.ndarray, Direction]]
 
     @property
     def length(self) -> float:
@@ -64,7 +65,11 @@ def s_curve_length(lateral: float, radius: float, sharpness: float | None = None
 
 
 def s_curve(
-    pose: Pose, lateral: float, radius: float, direction: str = "forward", sharpness: float | None = None
+    pose: Pose,
+    lateral: float,
+    radius: float,
+    direction: Direction = "forward",
+    sharpness: float | None = None,
 ) -> Manoeuvre:
     """S-shift from ``pose`` to the parallel line ``lateral`` metres to the left of the motion direction.
 
@@ -93,9 +98,9 @@ def s_curve(
         pts = join([a1, a2])
     else:
         a1, h1 = arc(x, y, motion, radius, sigma * math.pi / 2)
-        s = straight(a1[-1, 0], a1[-1, 1], h1, lat - 2 * radius)
-        a2, _ = arc(s[-1, 0], s[-1, 1], h1, radius, -sigma * math.pi / 2)
-        pts = join([a1, s, a2])
+        mid = straight(a1[-1, 0], a1[-1, 1], h1, lat - 2 * radius)
+        a2, _ = arc(mid[-1, 0], mid[-1, 1], h1, radius, -sigma * math.pi / 2)
+        pts = join([a1, mid, a2])
     return Manoeuvre([(pts, direction)])
 
 
@@ -179,7 +184,9 @@ def key_points(start: Pose, word: str, params: tuple[float, float, float], radiu
     return np.array(out) if out else np.array([[x, y]])
 
 
-def dubins_words(start: Pose, goal: Pose, radius: float) -> list[tuple[float, str, tuple]]:
+def dubins_words(
+    start: Pose, goal: Pose, radius: float
+) -> list[tuple[float, str, tuple[float, float, float]]]:
     """(length, word, parameters) of every Dubins word from ``start`` to ``goal``, shortest first."""
     dx, dy = goal[0] - start[0], goal[1] - start[1]
     d = math.hypot(dx, dy) / radius
@@ -189,7 +196,9 @@ def dubins_words(start: Pose, goal: Pose, radius: float) -> list[tuple[float, st
     return sorted(words, key=lambda t: (t[0], t[1]))
 
 
-def trace_word(start: Pose, goal: Pose, word: str, params: tuple, radius: float) -> np.ndarray | None:
+def trace_word(
+    start: Pose, goal: Pose, word: str, params: tuple[float, float, float], radius: float
+) -> np.ndarray | None:
     """Sample a Dubins word; None if it does not end at ``goal`` (a degenerate solution)."""
     pts = _trace(start, word, params, radius)
     d = math.hypot(goal[0] - start[0], goal[1] - start[1]) / radius
@@ -205,7 +214,7 @@ def dubins_candidates(
     radius: float,
     reverse: bool = True,
     inside: Callable[[np.ndarray], bool] | None = None,
-):
+) -> Iterator[Manoeuvre]:
     """Forward (and all-reverse) Dubins paths from ``start`` to ``goal``, shortest first, sampled lazily.
 
     A reverse path is a forward path from goal to start driven backwards, so the body keeps the
@@ -243,7 +252,7 @@ def k_turn(start: Pose, lateral: float, along: float, radius: float) -> Manoeuvr
     """
     x, y, h = start
     sigma = 1.0 if lateral >= 0 else -1.0
-    pieces: list[tuple[np.ndarray, str]] = []
+    pieces: list[tuple[np.ndarray, Direction]] = []
     if along > 1e-9:
         s = straight(x, y, h, along)
         x, y = s[-1]
