@@ -8,6 +8,7 @@ each command with a :class:`~protocol.messages.Reply` saying what was done, or w
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -32,41 +33,51 @@ class ManualDrive:
 
 
 def execute_command(agent: MowerAgent, cmd: Command) -> Reply:
-    m = agent.mission
-    name = cmd.command
-    if name == CommandName.estop:
-        agent.safety.emergency_stop(f"remote e-stop by {cmd.issued_by or 'operator'}")
-        return Reply(accepted=True, reason="emergency stop latched")
-    if name == CommandName.estop_reset:
-        ok = agent.safety.reset_estop(estop_pressed=False)
-        if ok:
-            agent.motors.reset_faults()  # the drives were quick-stopped
-        return Reply(accepted=ok, reason="" if ok else "the e-stop input is still pressed")
-    if name == CommandName.deck_height:
-        return _deck_height(agent, cmd)
-    if name in (CommandName.pause, CommandName.resume, CommandName.abort):
-        return _mission_command(agent, cmd)
-    if name == CommandName.return_to_start:
-        return return_to_start(agent)
-    if name == CommandName.record_boundary_start:
-        if m is not None and m.state == MissionState.running:
-            return Reply(accepted=False, reason="pause or finish the mission before recording a boundary")
-        agent.recording = []
-        return Reply(accepted=True, reason="recording RTK-fixed positions")
-    if name == CommandName.record_boundary_stop:
-        if agent.recording is None:
-            return Reply(accepted=False, reason="no boundary recording in progress")
-        points, agent.recording = agent.recording, None
-        return Reply(accepted=True, data={"points": [list(p) for p in points]})
-    if name == CommandName.manual_drive:
-        if m is not None and m.state == MissionState.running:
-            return Reply(accepted=False, reason="pause the mission before driving by hand")
-        if cmd.speed_mps is None or cmd.steering_deg is None:
-            return Reply(accepted=False, reason="manual_drive needs speed_mps and steering_deg")
-        hold = min(cmd.duration_s or 0.5, MANUAL_HOLD_MAX_S)
-        agent.manual = ManualDrive(cmd.speed_mps, math.radians(cmd.steering_deg), agent.t + hold)
-        return Reply(accepted=True, reason=f"driving for {hold:g} s unless repeated")
-    return Reply(accepted=False, reason=f"unknown command {name}")
+    """Carry out one operator command: the handler of its name (:data:`_HANDLERS`), or a refusal."""
+    handler = _HANDLERS.get(cmd.command)
+    if handler is None:
+        return Reply(accepted=False, reason=f"unknown command {cmd.command}")
+    return handler(agent, cmd)
+
+
+def _estop(agent: MowerAgent, cmd: Command) -> Reply:
+    agent.safety.emergency_stop(f"remote e-stop by {cmd.issued_by or 'operator'}")
+    return Reply(accepted=True, reason="emergency stop latched")
+
+
+def _estop_reset(agent: MowerAgent, cmd: Command) -> Reply:
+    ok = agent.safety.reset_estop(estop_pressed=False)
+    if ok:
+        agent.motors.reset_faults()  # the drives were quick-stopped
+    return Reply(accepted=ok, reason="" if ok else "the e-stop input is still pressed")
+
+
+def _running(agent: MowerAgent) -> bool:
+    return agent.mission is not None and agent.mission.state == MissionState.running
+
+
+def _record_boundary_start(agent: MowerAgent, cmd: Command) -> Reply:
+    if _running(agent):
+        return Reply(accepted=False, reason="pause or finish the mission before recording a boundary")
+    agent.recording = []
+    return Reply(accepted=True, reason="recording RTK-fixed positions")
+
+
+def _record_boundary_stop(agent: MowerAgent, cmd: Command) -> Reply:
+    if agent.recording is None:
+        return Reply(accepted=False, reason="no boundary recording in progress")
+    points, agent.recording = agent.recording, None
+    return Reply(accepted=True, data={"points": [list(p) for p in points]})
+
+
+def _manual_drive(agent: MowerAgent, cmd: Command) -> Reply:
+    if _running(agent):
+        return Reply(accepted=False, reason="pause the mission before driving by hand")
+    if cmd.speed_mps is None or cmd.steering_deg is None:
+        return Reply(accepted=False, reason="manual_drive needs speed_mps and steering_deg")
+    hold = min(cmd.duration_s or 0.5, MANUAL_HOLD_MAX_S)
+    agent.manual = ManualDrive(cmd.speed_mps, math.radians(cmd.steering_deg), agent.t + hold)
+    return Reply(accepted=True, reason=f"driving for {hold:g} s unless repeated")
 
 
 def _deck_height(agent: MowerAgent, cmd: Command) -> Reply:
@@ -120,3 +131,17 @@ def return_to_start(agent: MowerAgent) -> Reply:
             accepted=False, reason="the straight way back leaves the field or crosses an exclusion zone"
         )
     return Reply(accepted=False, reason="returning to start needs a planned transit; drive it by hand")
+
+
+_HANDLERS: dict[CommandName, Callable[[MowerAgent, Command], Reply]] = {
+    CommandName.estop: _estop,
+    CommandName.estop_reset: _estop_reset,
+    CommandName.deck_height: _deck_height,
+    CommandName.pause: _mission_command,
+    CommandName.resume: _mission_command,
+    CommandName.abort: _mission_command,
+    CommandName.return_to_start: lambda agent, cmd: return_to_start(agent),
+    CommandName.record_boundary_start: _record_boundary_start,
+    CommandName.record_boundary_stop: _record_boundary_stop,
+    CommandName.manual_drive: _manual_drive,
+}

@@ -456,17 +456,30 @@ class SafetySupervisor:
         }.get(reason, 0.0)
 
     def _conditions(self, now: float, inputs: SafetyInputs) -> dict[Reason, str]:
-        c = self.config
-        found: dict[Reason, str] = {}
+        """Every condition that holds this period, with its message, in the order they are reported."""
+        return {
+            **self._stop_conditions(inputs),
+            **self._watchdog_conditions(now, inputs),
+            **self._position_fix_conditions(now, inputs),
+            **self._obstacle_conditions(now, inputs),
+            **self._path_conditions(inputs),
+        }
 
+    def _stop_conditions(self, inputs: SafetyInputs) -> dict[Reason, str]:
+        """The e-stop (pressed or requested) and faulted motor drives."""
+        found: dict[Reason, str] = {}
         if inputs.estop or self._estop_requested is not None:
             found[Reason.EMERGENCY_STOP] = (
                 "emergency stop pressed" if inputs.estop else f"emergency stop ({self._estop_requested})"
             )
-
         if inputs.drive_faults:
             found[Reason.DRIVE_FAULT] = "motor drives: " + "; ".join(inputs.drive_faults)
+        return found
 
+    def _watchdog_conditions(self, now: float, inputs: SafetyInputs) -> dict[Reason, str]:
+        """The remote link and the control loop, each silent for longer than it may be."""
+        c = self.config
+        found: dict[Reason, str] = {}
         self._link_watch = _fed(self._link_watch, c.link_timeout_s, now, inputs.last_link_time)
         if self._link_watch.expired(now):
             found[Reason.LINK_LOST] = f"no message from the remote link for {self._link_watch.age(now):.1f} s"
@@ -478,7 +491,12 @@ class SafetySupervisor:
             found[Reason.LOOP_OVERRUN] = (
                 f"control loop overrun: no tick for {age * 1000:.0f} ms ({age / c.loop_period_s:.1f} periods)"
             )
+        return found
 
+    def _position_fix_conditions(self, now: float, inputs: SafetyInputs) -> dict[Reason, str]:
+        """The GNSS fix: not RTK fixed, or too old."""
+        c = self.config
+        found: dict[Reason, str] = {}
         if inputs.fix_quality != c.required_fix_quality:
             found[Reason.NO_RTK_FIX] = (
                 f"GNSS fix quality {inputs.fix_quality}, need {c.required_fix_quality} (RTK fixed)"
@@ -486,7 +504,12 @@ class SafetySupervisor:
         self._fix_watch = _fed(self._fix_watch, c.fix_stale_s, now, inputs.last_fix_time)
         if self._fix_watch.expired(now):
             found[Reason.STALE_POSITION] = f"position is stale: last fix {self._fix_watch.age(now):.2f} s ago"
+        return found
 
+    def _obstacle_conditions(self, now: float, inputs: SafetyInputs) -> dict[Reason, str]:
+        """The radar: silent for too long, or an obstacle close enough to slow down or stop for."""
+        c = self.config
+        found: dict[Reason, str] = {}
         if c.radar_timeout_s is not None:
             self._radar_watch = _fed(self._radar_watch, c.radar_timeout_s, now, inputs.last_radar_time)
             if self._radar_watch.expired(now):
@@ -505,7 +528,12 @@ class SafetySupervisor:
                 found[Reason.OBSTACLE_NEAR] = (
                     f"obstacle at {d:.1f} m, slowing down (below {c.obstacle_slow_m:.1f} m)"
                 )
+        return found
 
+    def _path_conditions(self, inputs: SafetyInputs) -> dict[Reason, str]:
+        """The vehicle (or its braking path) outside the field or in an exclusion zone, and the cutter
+        off the plan."""
+        found: dict[Reason, str] = {}
         if self._allowed_area is not None and inputs.position is not None:
             outside = self._outside_field(inputs)
             if outside is not None:

@@ -104,21 +104,10 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     x, y, yaw = cfg.start_pose or initial_pose(driven)
     veh = VehicleSim(x=x, y=y, yaw=yaw, params=cfg.vehicle, cutter_offset=cfg.cutter_offset)
     gnss = GnssSim(cfg.gnss, frame, rng)
-    stack = TrackingStack(
-        driven,
-        controller,
-        frame=frame,
-        speed=cfg.speed,
-        params=cfg.vehicle,
-        latency_s=cfg.gnss.latency_s,
-        antenna_offset=cfg.gnss.antenna_offset,
-        antenna_height=cfg.antenna_height,
-        fix_gain=cfg.fix_gain,
-        gnss_rate_hz=cfg.gnss.rate_hz,
-    )
+    stack = _tracking_stack(driven, controller, frame, cfg)
     follower = stack.follower
     schedule = FaultSchedule(sorted(cfg.faults, key=lambda f: f.at_s))
-    jitter_rng = np.random.default_rng([cfg.seed, 1])  # its own stream: the noise stays that of the seed
+    nmea = _NmeaLink(gnss, cfg.gnss.latency_s, cfg.seed)
     watch = PathWatch(plan, cfg.cutter_offset, wheelbase=cfg.vehicle.wheelbase)
     supervisor = (
         None
@@ -126,9 +115,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         else SafetySupervisor(cfg.safety, field_polygon=cfg.geofence_field, body_outline=cfg.body_outline)
     )
     halted: tuple[str, str] | None = None
-    truth_paths = [LegPath(leg) for leg in plan.legs()]  # same legs as the driven plan, cutter coordinates
-    truth_hint: int | None = None
-    truth_leg = -1
+    truth = _Truth(plan)
 
     n_ctrl = max(1, round(cfg.control_dt / cfg.physics_dt))
     n_gnss = max(1, round(1.0 / (cfg.gnss.rate_hz * cfg.physics_dt)))
@@ -136,10 +123,7 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
     max_time = cfg.max_time_s or (120.0 + 3.0 * follower.plan_length / cfg.speed + 30.0 * len(follower.paths))
     n_max = int(max_time / cfg.physics_dt)
 
-    pending: deque[tuple[float, bytes]] = deque()
     cmd = Command(0.0, 0.0)
-    keys = ("t", "x", "y", "rx", "ry", "e", "seg", "dir", "since", "d", "auto")
-    rec: dict[str, list] = {k: [] for k in keys}
     cusp_t = 0.0
     cusps = 0
     dist = 0.0
@@ -150,11 +134,8 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         t = step * cfg.physics_dt
         schedule.due(t, veh, gnss)
         if step % n_gnss == 0:
-            jitter = gnss.config.latency_jitter_s
-            delay = cfg.gnss.latency_s + (jitter_rng.uniform(-jitter, jitter) if jitter > 0 else 0.0)
-            pending.append((t + max(delay, 0.0), gnss.measure(t, veh)))
-        while pending and pending[0][0] <= t + 1e-9:
-            stack.feed_nmea(pending.popleft()[1], t)
+            nmea.measure(t, veh)
+        nmea.deliver(t, stack)
         if step % n_ctrl == 0:
             if halted is None:
                 cmd = stack.step(t, cfg.control_dt)
@@ -167,27 +148,12 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
             if (follower.done or halted is not None) and abs(veh.v) < 1e-3:
                 break
         if step % n_track == 0:
-            if follower.leg != truth_leg:
-                truth_leg, truth_hint = follower.leg, 0 if follower.leg > 0 else None
-            cx, cy = veh.cutter()
-            truth = truth_paths[follower.leg]
-            p = truth.project(cx, cy, truth_hint)  # true cross-track: the cutter against the plan
-            truth_hint = p.edge
-            rec["t"].append(t)
-            rec["x"].append(cx)
-            rec["y"].append(cy)
-            rec["rx"].append(veh.x)
-            rec["ry"].append(veh.y)
-            rec["e"].append(p.e)
-            rec["seg"].append(truth.segment_of_edge(p.edge))
-            rec["dir"].append(follower.path.direction)
-            rec["since"].append(t - cusp_t)
-            rec["d"].append(dist)
-            rec["auto"].append(stack.autonomous(t))
+            truth.sample(t, veh, stack, t - cusp_t, dist)
         veh.step(cmd.steer, cmd.speed, cfg.physics_dt)
         dist += math.hypot(veh.x - last_rx, veh.y - last_ry)
         last_rx, last_ry = veh.x, veh.y
     wall = time.perf_counter() - wall0
+    rec = truth.rec
     return SimRun(
         t=np.asarray(rec["t"]),
         xy=np.column_stack([rec["x"], rec["y"]]),
@@ -206,6 +172,81 @@ def simulate(plan: Plan, controller: Controller, config: SimConfig | None = None
         halted_reason=halted[0] if halted else None,
         halted_message=halted[1] if halted else None,
     )
+
+
+def _tracking_stack(driven: Plan, controller: Controller, frame: LocalFrame, cfg: SimConfig) -> TrackingStack:
+    """The agent's tracking stack for the rear-axle plan ``driven``, told what the run's config says."""
+    return TrackingStack(
+        driven,
+        controller,
+        frame=frame,
+        speed=cfg.speed,
+        params=cfg.vehicle,
+        latency_s=cfg.gnss.latency_s,
+        antenna_offset=cfg.gnss.antenna_offset,
+        antenna_height=cfg.antenna_height,
+        fix_gain=cfg.fix_gain,
+        gnss_rate_hz=cfg.gnss.rate_hz,
+    )
+
+
+class _NmeaLink:
+    """The receiver's NMEA on its way to the agent: an epoch measured every GNSS period arrives
+    ``latency_s`` later, give or take the receiver's present latency jitter."""
+
+    def __init__(self, gnss: GnssSim, latency_s: float, seed: int) -> None:
+        self.gnss = gnss
+        self.latency_s = latency_s
+        self.rng = np.random.default_rng([seed, 1])  # its own stream: the noise stays that of the seed
+        self.pending: deque[tuple[float, bytes]] = deque()
+
+    def measure(self, t: float, veh: VehicleSim) -> None:
+        jitter = self.gnss.config.latency_jitter_s
+        delay = self.latency_s + (self.rng.uniform(-jitter, jitter) if jitter > 0 else 0.0)
+        self.pending.append((t + max(delay, 0.0), self.gnss.measure(t, veh)))
+
+    def deliver(self, t: float, stack: TrackingStack) -> None:
+        """What has arrived by ``t`` goes to the agent's receiver."""
+        while self.pending and self.pending[0][0] <= t + 1e-9:
+            stack.feed_nmea(self.pending.popleft()[1], t)
+
+
+class _Truth:
+    """Ground truth sampled every track period: the cutter centre and its true cross-track error
+    against the plan (same legs as the driven plan, in cutter coordinates), the rear axle, and what the
+    tracker was doing."""
+
+    KEYS = ("t", "x", "y", "rx", "ry", "e", "seg", "dir", "since", "d", "auto")
+
+    def __init__(self, plan: Plan) -> None:
+        self.paths = [LegPath(leg) for leg in plan.legs()]
+        self.hint: int | None = None
+        self.leg = -1
+        self.rec: dict[str, list] = {k: [] for k in self.KEYS}
+
+    def sample(self, t: float, veh: VehicleSim, stack: TrackingStack, since_cusp: float, dist: float) -> None:
+        follower = stack.follower
+        if follower.leg != self.leg:
+            self.leg, self.hint = follower.leg, 0 if follower.leg > 0 else None
+        cx, cy = veh.cutter()
+        truth = self.paths[follower.leg]
+        p = truth.project(cx, cy, self.hint)  # true cross-track: the cutter against the plan
+        self.hint = p.edge
+        row = (
+            t,
+            cx,
+            cy,
+            veh.x,
+            veh.y,
+            p.e,
+            truth.segment_of_edge(p.edge),
+            follower.path.direction,
+            since_cusp,
+            dist,
+            stack.autonomous(t),
+        )
+        for key, value in zip(self.KEYS, row, strict=True):
+            self.rec[key].append(value)
 
 
 def _supervise(
