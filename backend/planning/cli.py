@@ -6,8 +6,9 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import NoReturn
 
-from shapely.geometry import shape
+from shapely.geometry import MultiPolygon, Polygon, shape
 from shapely.geometry.base import BaseGeometry
 
 from backend.fields.features import FileFeature
@@ -24,7 +25,7 @@ class BadInput(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line on stderr, exit 2
+    def error(self, message: str) -> NoReturn:  # one line on stderr, exit 2
         raise BadInput(message)
 
 
@@ -74,12 +75,14 @@ def _file_feature(path: str) -> FileFeature:
     return features[0]
 
 
-def load_field(path: str, local: bool) -> tuple[BaseGeometry, Transform | None]:
+def load_field(path: str, local: bool) -> tuple[Polygon | MultiPolygon, Transform | None]:
     """Read the field; returns (geometry in local metres, transform back to the file's frame or None).
 
     WGS84 fields are checked as the API checks a field, and planned in the frame it would store; a field
     in local metres is checked by the planner's own input checks."""
     geometry = _file_feature(path).geometry
+    if geometry is None:
+        raise BadInput(f"{path}: the feature has no geometry")
     if not local:
         try:
             valid = validate_field_geometry(geometry)
@@ -89,9 +92,11 @@ def load_field(path: str, local: bool) -> tuple[BaseGeometry, Transform | None]:
     if geometry.get("type") not in ("Polygon", "MultiPolygon"):
         raise BadInput(f"expected a Polygon or MultiPolygon, got {str(geometry.get('type'))[:40]!r}")
     try:
-        return shape(geometry), None
+        field: BaseGeometry = shape(geometry)
     except Exception as exc:  # shapely raises several types for malformed coordinates
         raise BadInput(f"malformed {geometry.get('type')} coordinates: {exc}") from exc
+    assert isinstance(field, Polygon | MultiPolygon)  # the two types checked above
+    return field, None
 
 
 def main(argv: list[str] | None = None) -> int:

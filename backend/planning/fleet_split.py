@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,7 +98,9 @@ class FleetSplit:
 
 def long_axis_bearing(geom: BaseGeometry) -> float:
     """Compass bearing (degrees in [0, 180)) of the long side of the field's minimum rotated rectangle."""
-    ring = np.asarray(geom.minimum_rotated_rectangle.exterior.coords)
+    rectangle = geom.minimum_rotated_rectangle
+    assert isinstance(rectangle, Polygon)  # a field has an area, so its rectangle is one
+    ring = np.asarray(rectangle.exterior.coords)
     edges = np.diff(ring[:3], axis=0)
     dx, dy = max(edges, key=lambda e: float(np.hypot(*e)))
     return math.degrees(math.atan2(dx, dy)) % 180.0
@@ -184,7 +186,7 @@ def _order(slabs: _Slabs, members: Sequence[Member]) -> list[int]:
     pieces = [slabs.slab(bounds[k], bounds[k + 1]) for k in range(n)]
     positions = [Point(m.position) for m in members if m.position is not None]
 
-    def cost(order: tuple[int, ...]) -> float:
+    def cost(order: Iterable[int]) -> float:
         return sum(pieces[k].distance(positions[i]) for k, i in enumerate(order))
 
     return list(min(itertools.permutations(range(n)), key=cost))
@@ -273,7 +275,8 @@ def _bodies(params: PlanParams, xy: np.ndarray, heading: np.ndarray) -> np.ndarr
     rear_y = xy[:, 1:] - params.reference_offset_m * s
     wx = rear_x + outline[None, :, 0] * c - outline[None, :, 1] * s
     wy = rear_y + outline[None, :, 0] * s + outline[None, :, 1] * c
-    return shapely.polygons(np.stack([wx, wy], axis=-1))
+    bodies: np.ndarray = shapely.polygons(np.stack([wx, wy], axis=-1))
+    return bodies
 
 
 def closest_approach(split: FleetSplit, members: Sequence[Member], step_s: float = 1.0) -> float:
