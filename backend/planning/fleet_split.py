@@ -275,8 +275,7 @@ def _bodies(params: PlanParams, xy: np.ndarray, heading: np.ndarray) -> np.ndarr
     rear_y = xy[:, 1:] - params.reference_offset_m * s
     wx = rear_x + outline[None, :, 0] * c - outline[None, :, 1] * s
     wy = rear_y + outline[None, :, 0] * s + outline[None, :, 1] * c
-    bodies: np.ndarray = shapely.polygons(np.stack([wx, wy], axis=-1))
-    return bodies
+    return np.asarray(shapely.polygons(np.stack([wx, wy], axis=-1)))
 
 
 def closest_approach(split: FleetSplit, members: Sequence[Member], step_s: float = 1.0) -> float:
