@@ -15,6 +15,13 @@ POOL_TIMEOUT_S = 10  # a request waits at most this long for a free connection, 
 # not leave requests and ingest waiting on a socket for ever: libpq gives up on a connection attempt after
 # connect_timeout, and on an established connection when sent data stays unacknowledged (tcp_user_timeout)
 # or an idle link stops answering keepalives. A URL's own values for these win.
+#
+# The server needs the same care for the backend's end: a session whose client vanished in the middle of a
+# transaction keeps that transaction's row locks until the server notices, and every later write of those
+# rows (the track writer's mission progress) waits behind it. The server probes an idle client with
+# keepalives like the client's, and ends a session left in an open transaction for longer than any the
+# backend keeps open (the longest waits on a mower: dispatch_attempts x dispatch_timeout_s, seconds).
+IDLE_IN_TRANSACTION_TIMEOUT_S = 300
 POSTGRES_CONNECT_ARGS = {
     "connect_timeout": 5,
     "tcp_user_timeout": 10_000,  # ms
@@ -22,6 +29,15 @@ POSTGRES_CONNECT_ARGS = {
     "keepalives_idle": 10,
     "keepalives_interval": 5,
     "keepalives_count": 3,
+    "options": " ".join(
+        f"-c {k}={v}"
+        for k, v in {
+            "idle_in_transaction_session_timeout": f"{IDLE_IN_TRANSACTION_TIMEOUT_S}s",
+            "tcp_keepalives_idle": 10,
+            "tcp_keepalives_interval": 5,
+            "tcp_keepalives_count": 3,
+        }.items()
+    ),
 }
 
 

@@ -28,3 +28,25 @@ def test_a_urls_own_timeout_wins():
     assert params["connect_timeout"] == "2"
     assert params["tcp_user_timeout"] == "3000"
     assert params["keepalives_idle"] == str(POSTGRES_CONNECT_ARGS["keepalives_idle"])
+
+
+def test_the_server_ends_a_session_whose_client_left_it_in_a_transaction():
+    """A backend that vanished mid-transaction (a lost host, a cut link) does not hold its row locks
+    for ever: the server probes the client and ends a session idle in its transaction."""
+    from sqlalchemy import text
+
+    from backend.db.session import IDLE_IN_TRANSACTION_TIMEOUT_S
+
+    engine = make_engine(PG_ADMIN_URL)
+    try:
+        with engine.connect() as conn:
+            show = {
+                n: conn.execute(text(f"SHOW {n}")).scalar()
+                for n in ("idle_in_transaction_session_timeout", "tcp_keepalives_idle")
+            }
+    finally:
+        engine.dispose()
+    assert show == {
+        "idle_in_transaction_session_timeout": f"{IDLE_IN_TRANSACTION_TIMEOUT_S // 60}min",
+        "tcp_keepalives_idle": "10",
+    }

@@ -55,9 +55,13 @@ class CuttableProxy:
         except OSError:
             pass
         finally:
+            # shut down before closing: the other direction's thread, blocked reading, wakes and lets go of
+            # its socket, so both ends see the connection end (a close alone leaves the far end's socket
+            # open while that thread waits, and PostgreSQL's session with it, in its transaction, locks held)
             for s in (src, dst):
                 with contextlib.suppress(OSError):
-                    s.close()
+                    s.shutdown(socket.SHUT_RDWR)
+                s.close()
 
     def cut(self) -> None:
         """Drops every open connection and refuses new ones."""
