@@ -20,7 +20,7 @@ from schemathesis import GenerationMode
 from schemathesis.checks import not_a_server_error
 
 from tests.conftest import _pg_database
-from tests.support.serve import serve_backend
+from tests.support.serve import HTTP_TIMEOUT_S, serve_backend
 
 EXAMPLES = int(os.environ.get("MOWFLEET_FUZZ_EXAMPLES", "15"))
 PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
@@ -37,7 +37,11 @@ class Server:
 
     def headers(self) -> dict[str, str]:
         if not self._token:
-            r = httpx.post(f"{self.base}/api/v1/auth/token", data={"username": "admin", "password": PASSWORD})
+            r = httpx.post(
+                f"{self.base}/api/v1/auth/token",
+                data={"username": "admin", "password": PASSWORD},
+                timeout=HTTP_TIMEOUT_S,
+            )
             assert r.status_code == 200, r.text
             self._token = r.json()["access_token"]
         return {"Authorization": f"Bearer {self._token}"}
@@ -72,16 +76,22 @@ def _seed(srv: Server) -> None:
         f"{srv.base}/api/v1/fields",
         json={"name": "fuzz field", "geometry": {"type": "Polygon", "coordinates": [ring]}},
         headers=h,
+        timeout=HTTP_TIMEOUT_S,
     ).json()
     plan = httpx.post(
         f"{srv.base}/api/v1/fields/{field['id']}/plans",
         json={"cut_width_m": 1.2, "min_turn_radius_m": 2.77},
         headers=h,
-        timeout=30,
+        timeout=HTTP_TIMEOUT_S,
     ).json()
     assert "id" in plan, plan
-    mower = httpx.get(f"{srv.base}/api/v1/mowers", headers=h).json()[0]["id"]
-    httpx.post(f"{srv.base}/api/v1/missions", json={"plan_id": plan["id"], "mower_id": mower}, headers=h)
+    mower = httpx.get(f"{srv.base}/api/v1/mowers", headers=h, timeout=HTTP_TIMEOUT_S).json()[0]["id"]
+    httpx.post(
+        f"{srv.base}/api/v1/missions",
+        json={"plan_id": plan["id"], "mower_id": mower},
+        headers=h,
+        timeout=HTTP_TIMEOUT_S,
+    )
 
 
 def _schema() -> schemathesis.BaseSchema:

@@ -10,7 +10,7 @@ import httpx
 import pytest
 
 from tests.conftest import _empty_all_tables
-from tests.support.serve import serve_backend
+from tests.support.serve import HTTP_TIMEOUT_S, serve_backend
 
 BIN = Path(sys.executable).parent
 
@@ -24,22 +24,27 @@ def server(tmp_path, database_url):
 
 def test_served_system_with_a_generated_admin_password(server):
     base, log_path = server
-    assert "mowfleet" in httpx.get(f"{base}/").text
-    assert httpx.get(f"{base}/docs").status_code == 200
-    assert "/api/v1/fields" in httpx.get(f"{base}/openapi.json").json()["paths"]
+    assert "mowfleet" in httpx.get(f"{base}/", timeout=HTTP_TIMEOUT_S).text
+    assert httpx.get(f"{base}/docs", timeout=HTTP_TIMEOUT_S).status_code == 200
+    assert "/api/v1/fields" in httpx.get(f"{base}/openapi.json", timeout=HTTP_TIMEOUT_S).json()["paths"]
 
     line = next(li for li in log_path.read_text().splitlines() if "created user 'admin' with password" in li)
     password = line.rsplit(": ", 1)[1].strip()
-    token = httpx.post(f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}).json()
+    token = httpx.post(
+        f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}, timeout=HTTP_TIMEOUT_S
+    ).json()
     headers = {"Authorization": f"Bearer {token['access_token']}"}
     ring = [[7.0, 46.0], [7.001, 46.0], [7.001, 46.001], [7.0, 46.001], [7.0, 46.0]]
     created = httpx.post(
         f"{base}/api/v1/fields",
         json={"name": "curl field", "geometry": {"type": "Polygon", "coordinates": [ring]}},
         headers=headers,
+        timeout=HTTP_TIMEOUT_S,
     )
     assert created.status_code == 201
-    got = httpx.get(f"{base}/api/v1/fields/{created.json()['id']}", headers=headers).json()
+    got = httpx.get(
+        f"{base}/api/v1/fields/{created.json()['id']}", headers=headers, timeout=HTTP_TIMEOUT_S
+    ).json()
     assert got["geometry"]["coordinates"][0] == ring
 
 
@@ -62,7 +67,9 @@ def test_a_crowd_of_concurrent_requests_is_served(tmp_path, database_url):
     password = secrets.token_urlsafe(18)
     with serve_backend(tmp_path, database_url=database_url, admin_password=password, sim_mowers="0") as base:
         token = httpx.post(
-            f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}
+            f"{base}/api/v1/auth/token",
+            data={"username": "admin", "password": password},
+            timeout=HTTP_TIMEOUT_S,
         ).json()["access_token"]
 
         async def crowd() -> list[int]:

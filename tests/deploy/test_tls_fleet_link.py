@@ -14,7 +14,7 @@ import pytest
 
 from tests.deploy.zenoh_router import credentials, first_run, open_router
 from tests.support.ports import free_port
-from tests.support.serve import serve_backend
+from tests.support.serve import HTTP_TIMEOUT_S, serve_backend
 from tests.system.harness import wait_for
 
 BIN = Path(sys.executable).parent
@@ -76,12 +76,14 @@ def test_backend_and_mower_meet_through_the_tls_router(deployment, tmp_path):
         )
         try:
             token = httpx.post(
-                f"{base}/api/v1/auth/token", data={"username": "admin", "password": password}
+                f"{base}/api/v1/auth/token",
+                data={"username": "admin", "password": password},
+                timeout=HTTP_TIMEOUT_S,
             ).json()["access_token"]
             headers = {"Authorization": f"Bearer {token}"}
 
             def online() -> bool:
-                r = httpx.get(f"{base}/api/v1/mowers/sim-1", headers=headers, timeout=5)
+                r = httpx.get(f"{base}/api/v1/mowers/sim-1", headers=headers, timeout=HTTP_TIMEOUT_S)
                 return r.status_code == 200 and r.json()["online"]
 
             assert wait_for(online, timeout=60, what="sim-1 online over TLS")

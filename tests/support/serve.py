@@ -11,6 +11,10 @@ import pytest
 from backend.launch import BackendFailed, BackendProcess, start_backend
 from tests.support.ports import free_port
 
+# A request to a served backend waits this long for its answer: a loaded machine answers late, never
+# wrongly (httpx's own default, 5 s, is shorter than a login's password hash on a busy CI machine).
+HTTP_TIMEOUT_S = 60.0
+
 
 def env_settings(**settings: str) -> dict[str, str]:
     """MOWFLEET_* variables for settings named as in backend/config.py (database_url, sim_mowers, ...)."""
