@@ -174,8 +174,9 @@ def test_link_cut_halts_after_the_timeout_and_resumes_only_on_command(every_samp
         stopped_at = during[last_moving + 1][0]
         halt_after = stopped_at - cut_at
         # the 3 s link timeout runs from the last heartbeat (every 0.5 s) before the cut: never before it;
-        # after it, as soon as the agent's loop gets the CPU (seconds on a loaded machine, not the cut's end)
-        assert 3.0 - 0.5 <= halt_after <= 3.0 + 5.0, halt_after
+        # after it, as soon as the agent's loop gets the CPU: however late a loaded machine makes that, while
+        # the link is still cut, not because it came back
+        assert 3.0 - 0.5 <= halt_after < restored_at - cut_at, halt_after
         time.sleep(2.0)
         assert telemetry(system)["speed_mps"] == 0.0  # link back, still halted: only a command resumes
         system.ok("POST", f"/missions/{m['id']}/resume")

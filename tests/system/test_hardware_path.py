@@ -20,6 +20,9 @@ from tests.system.harness import wait_for
 from tests.system.test_fleet_missions import FRAME, field_and_plan
 
 GENEROUS_DRIVES = ("--handshake-timeout-ms", "2000", "--drive-heartbeat-ms", "1000")
+# The link's policy is the fault tests' business: here a backend that a loaded machine leaves unheard for
+# the 3 s link timeout must not halt the mower until an operator resumes (the mission would never end).
+MOW_ON = ("--link-loss", "continue")
 PLAN = {"pattern": "round_trip", "headland_passes": 0, "angle_deg": 90}  # swaths along the 10 m side
 
 
@@ -45,7 +48,7 @@ def test_a_mission_on_the_hardware_path_stops_for_an_obstacle_and_runs_to_comple
     system.register("hw1")
     # the drives tolerate a controller silent for 2 s, and are missed after 3 s (on the mower 0.2 s and
     # 0.3 s): a loaded test machine may stall a process for longer than the machine's own timings
-    system.start_agent("hw1", *rig.agent_args(), *GENEROUS_DRIVES, sim=False)
+    system.start_agent("hw1", *rig.agent_args(), *GENEROUS_DRIVES, *MOW_ON, sim=False)
     plan = field_and_plan(system, 10, 5, params=PLAN, mower_id="hw1")  # about 36 m of driving
     x0, y0 = bring_to_start(system, rig, "hw1", plan)
     # the agent reads where it now stands from the receiver's NMEA
@@ -73,7 +76,14 @@ def test_a_mission_on_the_hardware_path_stops_for_an_obstacle_and_runs_to_comple
     assert system.mission(m["id"])["state"] == "running"  # halted in place, not given up
 
     rig.command(radar={"sensor": 0, "objects": []})  # the way is clear again
-    done = system.wait_state(m["id"], "completed", 600)
+    try:
+        done = system.wait_state(m["id"], "completed", 600)
+    except AssertionError as exc:  # say what holds the mower: a halt that waits for an operator, or slowness
+        t = telemetry(system, "hw1")
+        raise AssertionError(
+            f"{exc}; the mower reports {t.get('mission_state')}, progress {t.get('progress')}, speed "
+            f"{t.get('speed_mps')} m/s, safety {t.get('safety')!r}; alerts {sorted(alerts())}"
+        ) from None
     states = [t["to_state"] for t in done["transitions"]]
     assert states == ["pending", "dispatched", "running", "completed"], states
     assert done["progress"] == 1.0
