@@ -19,7 +19,11 @@ import pytest
 from tests.system.harness import wait_for
 from tests.system.test_fleet_missions import FRAME, field_and_plan
 
-GENEROUS_DRIVES = ("--handshake-timeout-ms", "2000", "--drive-heartbeat-ms", "1000")
+# The drives tolerate a controller silent for 15 s, and are missed after 6 s (on the mower 0.2 s and 0.3 s):
+# on a loaded test machine the agent, the rig and the CAN hub between them are processes that may all wait
+# for the CPU for seconds (a 2 s tolerance tripped once at a load of 27 on two cores, and a tripped drive
+# waits for an operator: the mission would never end). The handshake itself is the drive tests' business.
+GENEROUS_DRIVES = ("--handshake-timeout-ms", "15000", "--drive-heartbeat-ms", "2000")
 # The link's policy is the fault tests' business: here a backend that a loaded machine leaves unheard for
 # the 3 s link timeout must not halt the mower until an operator resumes (the mission would never end).
 MOW_ON = ("--link-loss", "continue")
@@ -46,8 +50,6 @@ def test_a_mission_on_the_hardware_path_stops_for_an_obstacle_and_runs_to_comple
     system = sqlite_system  # the hardware path is the mower's business: one database is enough
     rig = system.start_rig((FRAME.lon0, FRAME.lat0))  # the mower waits at the simulated home
     system.register("hw1")
-    # the drives tolerate a controller silent for 2 s, and are missed after 3 s (on the mower 0.2 s and
-    # 0.3 s): a loaded test machine may stall a process for longer than the machine's own timings
     system.start_agent("hw1", *rig.agent_args(), *GENEROUS_DRIVES, *MOW_ON, sim=False)
     plan = field_and_plan(system, 10, 5, params=PLAN, mower_id="hw1")  # about 36 m of driving
     x0, y0 = bring_to_start(system, rig, "hw1", plan)
