@@ -21,13 +21,19 @@ def env_settings(**settings: str) -> dict[str, str]:
     return {f"MOWFLEET_{name.upper()}": str(value) for name, value in settings.items()}
 
 
+# Cheap password hashes, as in the in-process tests, unless a test sets its own: the strong default costs
+# half a second of CPU at every login and user created (seconds of wall-clock time on a loaded machine),
+# and these tests are about what the served backend does, not about the cost of its hashes.
+CHEAP_HASHES = env_settings(argon2_time_cost="1", argon2_memory_kib="1024")
+
+
 def start(
     root: Path, env: Mapping[str, str] | None = None, port: int | None = None, **settings: str
 ) -> BackendProcess:
     """The backend process with MOWFLEET_* ``env`` and ``settings``, started, not yet waited for; its
     output is appended to root/server.log."""
     zenoh = {"MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}"}
-    full = {**zenoh, **(env or {}), **env_settings(**settings)}
+    full = {**zenoh, **CHEAP_HASHES, **(env or {}), **env_settings(**settings)}
     return start_backend(root, full, port=port or free_port())
 
 
