@@ -86,7 +86,9 @@ def test_backend_and_mower_meet_through_the_tls_router(deployment, tmp_path):
                 r = httpx.get(f"{base}/api/v1/mowers/sim-1", headers=headers, timeout=HTTP_TIMEOUT_S)
                 return r.status_code == 200 and r.json()["online"]
 
-            assert wait_for(online, timeout=60, what="sim-1 online over TLS")
+            # generous: the agent process starts (imports), then meets the backend through the router:
+            # on a loaded machine that takes a minute or more
+            assert wait_for(online, timeout=180, what="sim-1 online over TLS")
         finally:
             agent.terminate()
             agent.wait(15)

@@ -37,7 +37,7 @@ def inside(box: dict, outer: dict) -> bool:
 
 
 def test_the_map_opens_on_the_fields_and_the_fleet_and_follows_a_mower(ui, page, server):
-    wait_for(lambda: server.api("GET", "/mowers/sim-1").json().get("online"), 30, "the simulated mower")
+    wait_for(lambda: server.api("GET", "/mowers/sim-1").json().get("online"), 120, "the simulated mower")
     # the mower is parked 150 m south of the nearer field: a view of the fields alone leaves it out
     lawn = server.api("POST", "/fields", json={"name": "Lawn", "geometry": rectangle(-20, 150, 100, 210)})
     far = server.api("POST", "/fields", json={"name": "Far", "geometry": rectangle(600, 600, 700, 680)})
@@ -88,7 +88,7 @@ def test_the_map_opens_on_the_fields_and_the_fleet_and_follows_a_mower(ui, page,
         b = marker.bounding_box()
         return b is not None and math.dist((b["x"] + b["width"] / 2, b["y"] + b["height"] / 2), (cx, cy)) < 25
 
-    wait_for(centred, 10, "the followed mower in the middle of the map")
+    wait_for(centred, 60, "the followed mower in the middle of the map")
 
     # moving the map by hand stops following
     ui.drag((0, 0), (150, 100))

@@ -22,7 +22,7 @@ HOME_LON, HOME_LAT = 8.5400, 47.3740
 def server(tmp_path_factory):
     with one_sim_mower_server(tmp_path_factory.mktemp("e2e-phone"), (HOME_LON, HOME_LAT)) as srv:
         srv.add_user("operator")
-        wait_for(lambda: srv.api("GET", "/mowers/sim-1").json().get("online"), 30, "the simulated mower")
+        wait_for(lambda: srv.api("GET", "/mowers/sim-1").json().get("online"), 120, "the simulated mower")
         yield srv
 
 

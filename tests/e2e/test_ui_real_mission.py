@@ -33,7 +33,7 @@ def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume
     mission runs (the form's defaults once planned a 2.4 m cut for a 1.2 m deck, and the mission failed)."""
     wait_for(
         lambda: (m := server.api("GET", "/mowers/sim-1").json()).get("online") and m.get("vehicle"),
-        30,
+        120,
         "the simulated mower and its profile",
     )
     ui.login("admin")

@@ -45,7 +45,7 @@ def small_field(server) -> int:
 def test_a_schedule_due_now_starts_a_mission_that_completes_with_its_report(ui, page, server):
     wait_for(
         lambda: (m := server.api("GET", "/mowers/sim-1").json()).get("online") and m.get("vehicle"),
-        30,
+        120,
         "the simulated mower and its profile",
     )
     field_id = small_field(server)

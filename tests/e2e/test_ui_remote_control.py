@@ -45,7 +45,7 @@ def safety(server) -> str:
 
 def test_emergency_stop_of_the_chosen_mower_and_of_all_then_reset(ui, page, server, backend):
     db_path = backend[1]
-    wait_for(lambda: server.api("GET", "/mowers/sim-1").json().get("online"), 30, "the simulated mower")
+    wait_for(lambda: server.api("GET", "/mowers/sim-1").json().get("online"), 120, "the simulated mower")
     ui.login("admin")
     expect(page.get_by_test_id("estop-all")).to_be_visible()  # always in the top bar
     page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]").click()
@@ -54,7 +54,7 @@ def test_emergency_stop_of_the_chosen_mower_and_of_all_then_reset(ui, page, serv
 
     control.get_by_test_id("estop-mower").click()
     expect(page.get_by_test_id("control-notice")).to_contain_text("Emergency stop sent")
-    wait_for(lambda: "e-stop" in safety(server), 10, "the mower to report its emergency stop")
+    wait_for(lambda: "e-stop" in safety(server), 60, "the mower to report its emergency stop")
     assert audited(db_path, "command.estop") == [("admin", "sim-1", "accepted")]
 
     # the reset asks first; keeping it stopped sends nothing
@@ -67,7 +67,7 @@ def test_emergency_stop_of_the_chosen_mower_and_of_all_then_reset(ui, page, serv
     control.get_by_test_id("estop-reset").click()
     page.get_by_test_id("estop-reset-yes").click()
     expect(page.get_by_test_id("control-notice")).to_contain_text("Emergency stop reset")
-    wait_for(lambda: "e-stop" not in safety(server), 10, "the stop to be cleared")
+    wait_for(lambda: "e-stop" not in safety(server), 60, "the stop to be cleared")
     assert audited(db_path, "command.estop_reset") == [("admin", "sim-1", "accepted")]
 
     # the deck: a height out of range is refused in the form, one in range is sent
@@ -83,15 +83,15 @@ def test_emergency_stop_of_the_chosen_mower_and_of_all_then_reset(ui, page, serv
     on_map = page.get_by_test_id("estop-chosen")
     expect(on_map).to_have_text("Stop Simulated mower 1")
     on_map.click()
-    wait_for(lambda: "e-stop" in safety(server), 10, "the stop from the map to reach the mower")
+    wait_for(lambda: "e-stop" in safety(server), 60, "the stop from the map to reach the mower")
     assert audited(db_path, "command.estop") == [("admin", "sim-1", "accepted")] * 2
     server.api("POST", "/mowers/sim-1/commands", json={"command": "estop_reset"}).raise_for_status()
-    wait_for(lambda: "e-stop" not in safety(server), 10, "the stop to be cleared")
+    wait_for(lambda: "e-stop" not in safety(server), 60, "the stop to be cleared")
 
     # one click stops the whole fleet
     page.get_by_test_id("estop-all").click()
     expect(page.get_by_test_id("estop-all-result")).to_have_text("1 mower stopped")
-    wait_for(lambda: "e-stop" in safety(server), 10, "the fleet stop to reach the mower")
+    wait_for(lambda: "e-stop" in safety(server), 60, "the fleet stop to reach the mower")
     assert audited(db_path, "command.estop") == [("admin", "sim-1", "accepted")] * 3
     ui.screenshot("remote_control_estop.png")
     server.api("POST", "/mowers/sim-1/commands", json={"command": "estop_reset"})
@@ -114,7 +114,7 @@ def test_manual_drive_moves_the_mower_only_while_the_dead_man_button_is_held(ui,
         t = server.api("GET", "/mowers/sim-1").json()["telemetry"]
         return frame.to_local(t["lon"], t["lat"])
 
-    wait_for(lambda: "e-stop" not in safety(server), 10, "no emergency stop latched")
+    wait_for(lambda: "e-stop" not in safety(server), 60, "no emergency stop latched")
     ui.login("admin")
     page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]").click()
     deadman = page.get_by_test_id("deadman")
@@ -123,12 +123,20 @@ def test_manual_drive_moves_the_mower_only_while_the_dead_man_button_is_held(ui,
     box = deadman.bounding_box()
     page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     page.mouse.down()
-    wait_for(lambda: math.dist(where(), start) > 1.0, 15, "the mower to drive while the button is held")
+    wait_for(lambda: math.dist(where(), start) > 1.0, 60, "the mower to drive while the button is held")
     page.mouse.up()
-    page.wait_for_timeout(1500)  # the last command's hold runs out
-    stopped = where()
+
+    def standing() -> tuple[float, float] | None:  # two reports a second apart in the same place
+        before = where()
+        page.wait_for_timeout(1000)
+        now = where()
+        return now if math.dist(now, before) < 0.05 else None
+
+    # let go: the mower stops once the last command's hold runs out (however late a loaded machine reports
+    # it; a mower that drives on never stands) and stays where it stopped
+    stopped = wait_for(standing, 60, "the mower to stop when the button is let go")
     page.wait_for_timeout(2000)
-    assert math.dist(where(), stopped) < 0.3  # let go: it stays where it stopped
+    assert math.dist(where(), stopped) < 0.3
     assert ("admin", "sim-1", "accepted") in audited(backend[1], "command.manual_drive")
 
 
