@@ -43,7 +43,8 @@ def body_outlines(plan, vehicle: VehicleProfile, step: float = 0.1) -> list[Poly
             continue
         line = LineString(seg.coords)
         n = max(2, math.ceil(line.length / step) + 1)
-        cutter = np.array([line.interpolate(t, normalized=True).coords[0] for t in np.linspace(0, 1, n)])
+        stations = shapely.line_interpolate_point(line, np.linspace(0, 1, n), normalized=True)
+        cutter = shapely.get_coordinates(stations)
         if d > 0:
             fwd = seg.direction == "forward"
             c = cutter if fwd else cutter[::-1]
@@ -56,9 +57,11 @@ def body_outlines(plan, vehicle: VehicleProfile, step: float = 0.1) -> list[Poly
             heading = np.vstack([np.diff(cutter, axis=0), cutter[-1:] - cutter[-2:-1]])
             heading *= 1 if seg.direction == "forward" else -1
         yaw = np.arctan2(heading[:, 1], heading[:, 0])
-        for (x, y), a in zip(rear, yaw, strict=True):
-            ca, sa = math.cos(a), math.sin(a)
-            out.append(Polygon([(x + ca * px - sa * py, y + sa * px + ca * py) for px, py in pts]))
+        # the outline at every pose at once: rotated by the yaw, moved to the rear axle (one shapely call)
+        ca, sa = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        px, py = np.asarray(pts, dtype=float).T
+        ring = np.stack([rear[:, :1] + ca * px - sa * py, rear[:, 1:] + sa * px + ca * py], axis=-1)
+        out.extend(shapely.polygons(ring))
     return out
 
 
@@ -79,9 +82,9 @@ def test_random_fields_keep_the_whole_body_inside(field, vehicle):
     allowed = field.buffer(0.05)
     shapely.prepare(allowed)
     bodies = body_outlines(plan, vehicle)
-    outside = [b for b in bodies if not allowed.contains(b)]
+    outside = [b for b, inside in zip(bodies, shapely.contains(allowed, bodies), strict=True) if not inside]
     assert not outside, f"{len(outside)} body poses leave the field, e.g. at {outside[0].centroid}"
-    clearance = min(field.boundary.distance(b) for b in bodies)
+    clearance = shapely.distance(field.boundary, bodies).min()
     assert plan.stats["body_clearance_m"] >= 0 and abs(plan.stats["body_clearance_m"] - clearance) < 0.1
     regions = plan.stats["unmowed_regions"]
     assert all(r["area_m2"] > 0 and r["reason"] for r in regions)
@@ -96,7 +99,7 @@ def test_a_pocket_behind_a_gap_narrower_than_the_body_is_left_unmowed_and_named(
     plan = plan_field(lawn, plan_params(vehicle))
     pocket = box(66, 12, 86, 27)
     bodies = body_outlines(plan, vehicle)
-    assert all(b.intersection(pocket).area < 1e-6 for b in bodies)
+    assert (shapely.area(shapely.intersection(bodies, pocket)) < 1e-6).all()
     gap = [r for r in plan.stats["unmowed_regions"] if "gap narrower than the mower" in r["reason"]]
     assert gap and gap[0]["area_m2"] > 0.9 * pocket.area
 
