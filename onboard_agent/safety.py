@@ -599,7 +599,10 @@ def body_polygon(outline: BodyOutline | None, config: SafetyConfig) -> Polygon:
 def place_body(body: Polygon, pose: tuple[float, float, float]) -> Polygon:
     """The body outline at a pose ``(x, y, yaw)`` of the rear axle, in the field's local metres."""
     x, y, yaw = pose
-    return affinity.translate(affinity.rotate(body, yaw, origin=(0.0, 0.0), use_radians=True), x, y)
+    c, s = math.cos(yaw), math.sin(yaw)
+    # rotated about the rear axle, then moved to the pose: one affine transform (it runs several times in
+    # every control period, for each pose of the braking path)
+    return affinity.affine_transform(body, (c, -s, s, c, x, y))
 
 
 def braking_distance(speed_mps: float, config: SafetyConfig) -> float:
