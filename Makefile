@@ -39,7 +39,7 @@ lint: venv
 	$(BIN)/ruff check backend onboard_agent protocol tests bench migrations
 	$(BIN)/mypy
 
-# pytest's own settings (pyproject.toml) run the suite in two worker processes (pytest-xdist, `-n 2`);
+# pytest's own settings (pyproject.toml) run the suite in three worker processes (pytest-xdist, `-n 3`);
 # `-n 0` runs it in one.
 test: lint frontend browser
 	$(BIN)/python -m pytest

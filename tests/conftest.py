@@ -25,8 +25,8 @@ BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgre
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared"
 
 
-# Under pytest-xdist (`-n 2`, as pyproject.toml sets) the longest tests go out first, so that no worker is
-# left with one of them at the end while the other has finished; tests that share a module's or the
+# Under pytest-xdist (`-n 3`, as pyproject.toml sets) the longest tests go out first, so that no worker is
+# left with one of them at the end while the others have finished; tests that share a module's or the
 # browser session's server stay together on one worker, so that the server starts once.
 LONGEST_FIRST = (
     "tests/system/",
