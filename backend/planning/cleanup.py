@@ -20,12 +20,11 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import substring
 
 from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
 from backend.planning.metrics import swept, uncut
-from backend.planning.route import Router, ring_from, ring_pose, straight_stations
+from backend.planning.route import Router
 from backend.planning.swaths import boundary_edges, interval_arrays
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import Segment
@@ -57,8 +56,6 @@ CHECKS_PER_PIECE = 400
 BACK_OUT_STARTS = 2
 #: pieces wider than this are mowed in squares of this size (m)
 CHUNK_M = 16.0
-#: road stations tried for getting onto and off a road
-ROAD_TRIES = 8
 
 REASON_NARROW = "narrower than the cutter"
 REASON_NO_WAY = "no way in with the turning radius"
@@ -275,38 +272,8 @@ class _Cleaner:
         return self.router.direct(p, q)
 
     def _via_road(self, pose: Pose, goal: Pose) -> list | None:
-        """Along a road (a headland loop, driven either way round) from near ``pose`` to near ``goal``:
-        onto it and off it by Dubins paths, joined at straight stretches of the loop."""
-        for ring in self.roads:
-            for loop in (ring, ring[::-1].copy()):
-                line = LineString(loop)
-                total = line.length
-                stations = np.array(straight_stations(loop, 0.0, total, step=2.0))
-                if not len(stations):
-                    continue
-                pts = shapely.get_coordinates(shapely.line_interpolate_point(line, stations))
-                near_p = np.argsort(np.hypot(*(pts - np.array(pose[:2])).T), kind="stable")[:ROAD_TRIES]
-                near_q = np.argsort(np.hypot(*(pts - np.array(goal[:2])).T), kind="stable")[:ROAD_TRIES]
-                on = next(
-                    ((i, m) for i in near_p if (m := self._dubins(pose, ring_pose(loop, stations[i])[0]))),
-                    None,
-                )
-                if on is None:
-                    continue
-                off = next(
-                    ((j, m) for j in near_q if (m := self._dubins(ring_pose(loop, stations[j])[0], goal))),
-                    None,
-                )
-                if off is None:
-                    continue
-                a, b = float(stations[on[0]]), float(stations[off[0]])
-                along = substring(LineString(ring_from(loop, a)), 0.0, (b - a) % total)
-                road = np.asarray(along.coords)
-                pieces = list(on[1].pieces)
-                if len(road) >= 2 and along.length > 1e-6:
-                    pieces.append((road, "forward"))
-                return pieces + list(off[1].pieces)
-        return None
+        """:meth:`Router.via_road`, its ways on and off checked as :meth:`_dubins` checks them."""
+        return self.router.via_road(pose, goal, self._dubins)
 
     def _routed(self, starts: list[tuple[list, Pose]], p0: np.ndarray, p1: np.ndarray, room: float):
         """Through a road waypoint, or after a straight out of a corner, onto the pass p0 -> p1 (joining

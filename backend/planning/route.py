@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 import shapely
+from shapely.ops import substring
 
 from backend.planning.decompose import Cell
 from backend.planning.geometry import straight
@@ -28,6 +29,11 @@ from backend.planning.types import Segment
 Checker = Callable[[np.ndarray], bool]
 #: lengths of the straight a transit may start with to get out of a corner (m)
 BACK_OUT_M = (2.0, 4.0, 8.0, 16.0)
+#: the longest transit driven in reverse as one Dubins path (m): backing out of a corner and lining up
+#: on the next edge, not a drive across the field backwards (docs/ARCHITECTURE.md, the plan stage)
+MAX_REVERSE_M = 16.0
+#: road stations tried for getting onto and off a road (:meth:`Router.via_road`)
+ROAD_TRIES = 8
 
 
 def ring_pose(coords: np.ndarray, dist: float) -> tuple[Pose, int]:
@@ -101,12 +107,18 @@ class Router:
         roads: list[np.ndarray],
         spacing: float = 6.0,
         inside: Checker | None = None,
+        max_reverse: float = MAX_REVERSE_M,
     ) -> None:
         """``ok``: whether a sampled path stays inside; ``inside``, if given: whether some points all lie
-        inside (a quick test that rules out paths before they are sampled)."""
+        inside (a quick test that rules out paths before they are sampled); ``max_reverse``: the longest
+        reverse path :meth:`direct` offers."""
         self.ok = ok
         self.inside = inside
+        self.max_reverse = max_reverse
+        # the last goal :meth:`connect` was asked for, with the legs from road waypoints to it
+        self._legs_to: tuple[Pose | None, dict[int, Manoeuvre | None]] = (None, {})
         self.radius = radius
+        self.roads = roads
         poses = []
         for ring in roads:
             length = float(np.hypot(*np.diff(ring, axis=0).T).sum())
@@ -117,8 +129,9 @@ class Router:
         self.waypoints = np.array(poses) if poses else np.empty((0, 3))
 
     def direct(self, p: Pose, q: Pose) -> Manoeuvre | None:
-        """Shortest forward or reverse Dubins path from p to q that stays inside."""
-        for m in dubins_candidates(p, q, self.radius, inside=self.inside):
+        """Shortest forward or (up to :attr:`max_reverse` m) reverse Dubins path from p to q that stays
+        inside."""
+        for m in dubins_candidates(p, q, self.radius, inside=self.inside, max_reverse=self.max_reverse):
             if self.ok(m.points()):
                 return m
         return None
@@ -152,22 +165,68 @@ class Router:
         if m is not None or not len(self.waypoints):
             return m
         w = self.waypoints
+        if self._legs_to[0] != q:
+            self._legs_to = (q, {})
+        legs = self._legs_to[1]
         cost = np.hypot(w[:, 0] - p[0], w[:, 1] - p[1]) + np.hypot(w[:, 0] - q[0], w[:, 1] - q[1])
         best = None
         for i in np.argsort(cost, kind="stable")[:tries]:
             if best is not None and cost[i] >= best.length:
                 break  # the straight distance through this waypoint and all later ones is no shorter
             wp = Pose(*map(float, w[i]))
+            # the leg onto the goal first: it is the one that fails where the goal lies in a corner,
+            # and the one an escape or a retrace asks for again from its next start
+            if i not in legs:
+                legs[i] = self.direct(wp, q)
+            b = legs[i]
+            if b is None:
+                continue
             a = self.direct(p, wp)
             if a is None:
-                continue
-            b = self.direct(wp, q)
-            if b is None:
                 continue
             cand = Manoeuvre(a.pieces + b.pieces)
             if best is None or cand.length < best.length:
                 best = cand
         return best
+
+
+    def via_road(
+        self, pose: Pose, goal: Pose, direct: Callable[[Pose, Pose], Manoeuvre | None] | None = None
+    ) -> list[tuple[np.ndarray, str]] | None:
+        """Along a road (a headland loop, driven either way round) from near ``pose`` to near ``goal``:
+        onto it and off it by ``direct`` paths (default :meth:`direct`), joined at straight stretches
+        of the loop, the road itself driven forward. Pieces of the way, or None."""
+        direct = direct or self.direct
+        for ring in self.roads:
+            for loop in (ring, ring[::-1].copy()):
+                line = shapely.LineString(loop)
+                total = line.length
+                stations = np.array(straight_stations(loop, 0.0, total, step=2.0))
+                if not len(stations):
+                    continue
+                pts = shapely.get_coordinates(shapely.line_interpolate_point(line, stations))
+                near_p = np.argsort(np.hypot(*(pts - np.array(pose[:2])).T), kind="stable")[:ROAD_TRIES]
+                near_q = np.argsort(np.hypot(*(pts - np.array(goal[:2])).T), kind="stable")[:ROAD_TRIES]
+                on = next(
+                    ((i, m) for i in near_p if (m := direct(pose, ring_pose(loop, stations[i])[0]))),
+                    None,
+                )
+                if on is None:
+                    continue
+                off = next(
+                    ((j, m) for j in near_q if (m := direct(ring_pose(loop, stations[j])[0], goal))),
+                    None,
+                )
+                if off is None:
+                    continue
+                a, b = float(stations[on[0]]), float(stations[off[0]])
+                along = substring(shapely.LineString(ring_from(loop, a)), 0.0, (b - a) % total)
+                road = np.asarray(along.coords)
+                pieces = list(on[1].pieces)
+                if len(road) >= 2 and along.length > 1e-6:
+                    pieces.append((road, "forward"))
+                return pieces + list(off[1].pieces)
+        return None
 
 
 def shift_to_loop(p: Pose, ring: np.ndarray, lateral: float, radius: float, ok: Checker):
@@ -327,9 +386,10 @@ class PartRoute:
             if transits >= 2:
                 return
 
-    def _enter(self, out: PathBuilder, first, pose) -> bool:
+    def _enter(self, out: PathBuilder, first, pose, retrace: bool = True) -> bool:
         """Transit to the first swath, joining its line anywhere before the swath's start (the swath is
-        then extended back to the joining point), so the approach finds room to straighten up."""
+        then extended back to the joining point), so the approach finds room to straighten up; with
+        ``retrace``, if need be after driving back along the path out of a corner."""
         start = _start_pose(first)
         if pose is None:
             return True
@@ -350,8 +410,14 @@ class PartRoute:
         m = self.router.connect(pose, start)
         if m is None and pose != self._stuck_at:
             # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
-            m = self.router.escape(pose, start) or self._retrace(out, start)
-            self._stuck_at = pose if m is None else None
+            m = self.router.escape(pose, start)
+            if m is None:
+                road = self.router.via_road(pose, start)
+                m = Manoeuvre(road) if road is not None else None
+            if m is None and retrace:
+                m = self._retrace(out, start)
+            if retrace:
+                self._stuck_at = pose if m is None else None
         if m is None:
             return False
         out.add_manoeuvre(m, "transit", cutting=False)
@@ -368,13 +434,21 @@ class PartRoute:
         """
         n = len(cell.swaths)
         partial: list[tuple[Mirror, CellPath]] = []
+        whole: list[CellPath] = []
         for m in [mirror] + [m for m in MIRRORS if m != mirror]:
             path = self.cover(cell, m)
             if path.done < n:
                 partial.append((m, path))
             elif n < SPLIT_UNREACHABLE and not self.router.can_leave(_end_pose(path.builder.pieces[-1])):
                 continue  # a small cell in a corner, ending where the mower could only go back
-            elif self._enter(out, path.builder.pieces[0], pose):
+            elif self._enter(out, path.builder.pieces[0], pose, retrace=False):
+                return self._append(out, path)
+            else:
+                whole.append(path)
+        # no corner is reached from here: drive back along the path to where one is (the whole cell
+        # just mowed, perhaps, so only once no other corner can be reached without it)
+        for path in whole:
+            if self._enter(out, path.builder.pieces[0], pose):
                 return self._append(out, path)
         if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
             self.unreachable_swaths += n  # coverable, but from nowhere the mower can get to

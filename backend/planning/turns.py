@@ -205,16 +205,21 @@ def dubins_candidates(
     radius: float,
     reverse: bool = True,
     inside: Callable[[np.ndarray], bool] | None = None,
+    max_reverse: float = math.inf,
 ):
     """Forward (and all-reverse) Dubins paths from ``start`` to ``goal``, shortest first, sampled lazily.
 
     A reverse path is a forward path from goal to start driven backwards, so the body keeps the
-    headings of both poses. With ``inside`` (whether all of some points lie in the allowed region), a
-    word whose :func:`key_points` do not is skipped without being sampled.
+    headings of both poses; one longer than ``max_reverse`` metres is not offered (reversing is for
+    short manoeuvres: the mower backs up slowly and sees least behind it). With ``inside`` (whether all
+    of some points lie in the allowed region), a word whose :func:`key_points` do not is skipped
+    without being sampled.
     """
     cands = [(length, 0, w, p) for length, w, p in dubins_words(start, goal, radius)]
     if reverse:
-        cands += [(length, 1, w, p) for length, w, p in dubins_words(goal, start, radius)]
+        cands += [
+            (length, 1, w, p) for length, w, p in dubins_words(goal, start, radius) if length <= max_reverse
+        ]
     cands.sort(key=lambda c: (c[0], c[1], c[2]))
     for _, backwards, word, params in cands:
         if inside is not None and not inside(key_points(goal if backwards else start, word, params, radius)):

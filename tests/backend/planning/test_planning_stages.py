@@ -15,7 +15,8 @@ from backend.planning.headland import headland_loops, pass_region, reflex_corner
 from backend.planning.metrics import covered_area, min_turn_radius
 from backend.planning.patterns import skip_order
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions
-from backend.planning.turns import dubins, k_turn, s_curve, s_curve_length
+from backend.planning.route import MAX_REVERSE_M, Router
+from backend.planning.turns import Pose, dubins, k_turn, s_curve, s_curve_length
 from backend.planning.types import Segment
 from backend.planning.validate import check_field
 
@@ -176,6 +177,20 @@ def test_dubins_reaches_the_goal_with_radius_r(goal):
     assert pts[-1] == pytest.approx(goal[:2], abs=1e-6)
     assert min_turn_radius([Segment(pts, "turn")]) >= R * 0.999
     assert all(a.length <= b.length for a, b in itertools.pairwise(paths))
+
+
+def test_a_goal_far_behind_is_reached_forward_not_by_reversing_all_the_way():
+    start, goal = Pose(0.0, 0.0, 0.0), Pose(-60.0, 0.0, 0.0)  # 60 m straight behind, facing the same way
+
+    def anywhere(pts):
+        return True
+
+    backwards = Router(anywhere, R, [], max_reverse=math.inf).direct(start, goal)
+    assert backwards is not None and backwards.pieces[0][1] == "reverse"  # the shortest path
+    m = Router(anywhere, R, []).direct(start, goal)
+    assert m is not None and all(d == "forward" for _, d in m.pieces)
+    near = Router(anywhere, R, []).direct(start, Pose(-6.0, 0.0, 0.0))  # a short back-up is still fine
+    assert near is not None and near.pieces[0][1] == "reverse" and near.length <= MAX_REVERSE_M
 
 
 def test_k_turn_reaches_the_neighbouring_line_reversed():
