@@ -10,7 +10,7 @@ import resource
 import sys
 import time
 
-from field_shapes import FAIRWAYS, LAWNS, REAL
+from field_shapes import FAIRWAYS, LAWNS, REAL, SEAMS
 from shapely.geometry import Point, Polygon, box
 
 from backend.planning import PlanningError, PlanParams, plan_field
@@ -82,6 +82,15 @@ FIELDS = {
 ONLY = sys.argv[1:]
 
 
+def longest_reverse_transit(segments) -> float:
+    """Metres of the longest run of segments driven in reverse with the cutter off."""
+    longest = run = 0.0
+    for seg in segments:
+        run = run + seg.length if seg.direction == "reverse" and not seg.cutting else 0.0
+        longest = max(longest, run)
+    return longest
+
+
 def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     """One table row; planning time is the median of ``repeat`` runs (the plan itself is deterministic)."""
     if ONLY and not any(word in name for word in ONLY):
@@ -103,20 +112,22 @@ def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     ratio = s["path_length_m"] * params.cut_width_m / s["field_area_m2"]
     status = "ok" if c["ok"] else f"BROKEN {c}"
     biggest = max((r["area_m2"] for r in s.get("unmowed_regions", [])), default=0.0)
+    back = longest_reverse_transit(plan.segments)
     print(
         f"{name:40s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
         f"{100 * s['predicted_missed_fraction']:8.3f} {ratio:7.3f} {s['planning_seconds']:7.3f} "
-        f"{s['sweep_seconds']:6.3f} {wall:7.3f} {cpu:6.3f} {biggest:6.1f}  {status}"
+        f"{s['sweep_seconds']:6.3f} {wall:7.3f} {cpu:6.3f} {biggest:6.1f} {back:6.1f}  {status}"
     )
 
 
 def main() -> None:
     print(f"W = {W} m (100 ha field: 2.4 m), R = {R} m, curves at the cutter 0.8 m ahead of the rear axle")
     print("cpu s: this process's CPU time, which a loaded machine stretches less than the wall time;")
-    print("left: the largest piece left uncut (m2) that stats.unmowed_regions names")
+    print("left: the largest piece left uncut (m2) that stats.unmowed_regions names;")
+    print("back: the longest drive in reverse without cutting (m), consecutive segments together")
     print(
         f"{'field':40s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
-        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s} {'cpu s':>6s} {'left':>6s}  constraints"
+        f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s} {'cpu s':>6s} {'left':>6s} {'back':>6s}  constraints"
     )
     plan_field(paper(), PlanParams(W, R))  # warm-up: imports and first-call set-up are not planning
     for name, (make, kw) in FIELDS.items():
@@ -124,6 +135,7 @@ def main() -> None:
     for title, group in (
         ("fairway-like fields", FAIRWAYS),
         ("small lawns", LAWNS),
+        ("seams between cells at two angles", SEAMS),
         ("Fields2Cover's test parcels", REAL),
     ):
         print(f"\n{title}:")

@@ -11,10 +11,10 @@ from shapely import wkt
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning.sample_fields import FAIRWAYS, LAWNS
+from backend.planning.sample_fields import FAIRWAYS, LAWNS, SEAMS
 from protocol.geo import LocalFrame
 
-__all__ = ["FAIRWAYS", "LAWNS", "REAL"]
+__all__ = ["FAIRWAYS", "LAWNS", "REAL", "SEAMS"]
 
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "fields"
 

@@ -44,6 +44,7 @@ from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
 
 SWATH_OVERLAP = 0.1  # of W, between the swaths' ends and the innermost headland pass
+SEAM_OVERLAP = 0.25  # of W: how far a re-angled cell's swaths reach over its seam with the next cell
 REANGLE_SHARE = 0.15  # cells with at least this share of the swath length may get their own angle
 REANGLE_GAIN = 0.03  # ... when the estimate saves at least this much
 TRANSIT_ESTIMATE_S = 30.0  # what the estimate charges for one more cell (a transit)
@@ -99,6 +100,7 @@ class _PartPlanner:
         shapely.prepare(self.allowed)
         self.passes = passes
         self.small = [self._is_small(Polygon(h)) for h in self.field.interiors]
+        self.inner: BaseGeometry = self.field  # the swaths' region (:meth:`cells`)
 
     def ok(self, pts: np.ndarray) -> bool:
         return bool(self.allowed.contains(shapely.linestrings(pts)))
@@ -161,6 +163,7 @@ class _PartPlanner:
         else:
             inner = self.field
             xs = line_positions(self.safe.buffer(self.w / 2), self.w)
+        self.inner = inner
         sxmin, _, sxmax, _ = self.safe.bounds
         xs = np.clip(xs, sxmin + 1e-3, sxmax - 1e-3)
         need = need_intervals(boundary_edges(inner), xs, self.w)
@@ -267,8 +270,14 @@ class _PartPlanner:
         return self.frame.geom_to_field(shapely.union_all(boxes).buffer(0))
 
     def _cells_at(self, poly: BaseGeometry, angle: float) -> list[Cell] | None:
-        """Cells covering ``poly`` (field frame) with swaths at ``angle``."""
+        """Cells covering ``poly`` (field frame) with swaths at ``angle``, reaching
+        :data:`SEAM_OVERLAP` beyond its seams with the cells next to it: swath ends laid at another
+        angle along a shared edge would otherwise meet it only to the millimetre, and the strip between
+        the two patterns be left uncut wherever they miss."""
         frame = SwathFrame(self.frame.to_field(np.asarray(self.field.exterior.coords[0])), angle)
+        # grown over the seams only: not out of the swaths' region, where one more line could fit
+        grown = poly.buffer(SEAM_OVERLAP * self.w, quad_segs=2, join_style="mitre")
+        poly = grown.intersection(self.frame.geom_to_field(self.inner.buffer(1e-6)))
         local = frame.geom_to_local(poly)
         safe = frame.geom_to_local(self.frame.geom_to_field(self.safe))
         xs = line_positions(local, self.w)

@@ -4,7 +4,9 @@ is measured and tested on (bench/bench_planner.py, tests/backend/planning):
 - the seed paper's field (its Fig. 11 polygon, 13 500 m2), :data:`PAPER_FIELD`;
 - fairway-like fields: a curved centre line with a width that swells into lobes on either side, rounded
   ends, 100-300 vertices, bunkers (exclusion zones) cut out, two of them 3 m apart, 1-3 ha;
-- small lawns: the 40 x 25 m rectangle with and without a 3 x 3 m obstacle, a kidney-shaped park lawn.
+- small lawns: the 40 x 25 m rectangle with and without a 3 x 3 m obstacle, a kidney-shaped park lawn;
+- seam fields: two long arms at an angle, each mowed at its own swath angle, so that the two patterns
+  meet along a seam between cells.
 
 Every shape is deterministic (no random numbers), so figures are comparable between runs.
 """
@@ -15,6 +17,7 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from shapely import affinity
 from shapely.geometry import Point, Polygon, box
 
 # The seed paper's field (Fig. 11): its corners in metres, the first edge on the y axis as eq. (4) puts it.
@@ -176,6 +179,18 @@ def park_lawn() -> Polygon:
     return Polygon(outer.exterior.coords, [tree.exterior.coords, bench.exterior.coords])
 
 
+def seam_field(bend_deg: float = 70.0, arm_m: float = 200.0, width_m: float = 45.0) -> Polygon:
+    """Two arms ``arm_m`` long and ``width_m`` wide, the second turned ``bend_deg`` from the first at
+    their joint (1.7 ha as given): a long arm each way, so each gets its own swath angle and the two
+    meet along a seam."""
+    first = box(0, 0, arm_m, width_m)
+    second = affinity.rotate(box(arm_m, 0, 2 * arm_m, width_m), bend_deg, origin=(arm_m, 0))
+    out = first.union(second)
+    if not isinstance(out, Polygon):
+        raise ValueError("the two arms do not make one field")
+    return out
+
+
 FAIRWAYS: dict[str, Callable[[], Polygon]] = {
     "fairway 1.9 ha dogleg, lobe, 1 bunker": fairway_dogleg_lobe,
     "fairway 0.9 ha, 3 bunkers (2 at 3 m)": fairway_three_bunkers,
@@ -185,4 +200,7 @@ LAWNS: dict[str, Callable[[], Polygon]] = {
     "lawn 40 x 25 m": lawn,
     "lawn 40 x 25 m, 3 x 3 m obstacle": lawn_obstacle,
     "park lawn 0.35 ha, tree, bench": park_lawn,
+}
+SEAMS: dict[str, Callable[[], Polygon]] = {
+    "seam field 1.7 ha, arms at 70 deg": seam_field,
 }

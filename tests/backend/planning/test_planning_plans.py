@@ -17,6 +17,8 @@ from shapely.geometry import box as shp_box
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.cli import main
 from backend.planning.metrics import check_constraints
+from backend.planning.route import MAX_REVERSE_M
+from backend.planning.sample_fields import seam_field
 
 W, R = 1.2, 2.77
 
@@ -410,17 +412,41 @@ def test_the_arms_of_an_l_get_their_own_swath_angle(l_field):
     one = plan_field(l_field, PlanParams(W, R, per_cell_angles=False))
     own = plan_field(l_field, PlanParams(W, R))
 
-    def bearings(plan):
-        out = set()
-        for s in plan.segments[: plan.stats["cleanup_from_seq"]]:  # the pattern's swaths, not the cleanup's
-            if s.kind == "swath" and s.length > 10:
-                d = s.coords[-1] - s.coords[0]
-                out.add(round(math.degrees(math.atan2(d[0], d[1])) % 180.0))
-        return out
-
-    assert len(bearings(one)) == 1 and len(bearings(own)) == 2
+    assert len(_bearings(one)) == 1 and len(_bearings(own)) == 2
     assert_drivable(own, l_field)
     assert own.stats["predicted_missed_fraction"] < one.stats["predicted_missed_fraction"]
+
+
+def _bearings(plan, min_length: float = 10.0) -> dict[int, int]:
+    """Swaths of the pattern (not the cleanup's, nor the corner detours') per compass bearing, in whole
+    degrees."""
+    out: dict[int, int] = {}
+    detours = set(plan.stats["corner_detour_seqs"])
+    for i, s in enumerate(plan.segments[: plan.stats["cleanup_from_seq"]]):
+        if s.kind == "swath" and s.length > min_length and i not in detours:
+            d = s.coords[-1] - s.coords[0]
+            b = round(math.degrees(math.atan2(d[0], d[1])) % 180.0) % 180
+            out[b] = out.get(b, 0) + 1
+    return out
+
+
+def test_the_seam_between_two_arms_at_their_own_angles_is_mowed():
+    field = seam_field()
+    plan = plan_field(field, PlanParams(W, R))
+    long_runs = {b: n for b, n in _bearings(plan, 30.0).items() if n >= 15}
+    assert len(long_runs) == 2, long_runs  # each arm at its own angle: the patterns meet at a seam
+    assert_drivable(plan, field)
+    assert plan.stats["predicted_missed_fraction"] <= 0.003
+    assert all(r["area_m2"] <= 1.0 for r in plan.stats["unmowed_regions"])
+
+
+def test_transits_across_the_field_are_driven_forward(paper_field):
+    plan = plan_field(paper_field, PlanParams(W, R))
+    # the cleanup drives from the end of the last headland pass to the corners it left: forward, with
+    # reversing kept to backing out of a corner and lining up on the next edge
+    start = plan.stats["cleanup_from_seq"] or len(plan.segments)
+    back = [s.length for s in plan.segments[start:] if s.direction == "reverse" and not s.cutting]
+    assert max(back, default=0.0) <= MAX_REVERSE_M + 1e-6
 
 
 @st.composite
