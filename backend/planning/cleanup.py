@@ -24,7 +24,7 @@ from shapely.geometry.base import BaseGeometry
 from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
 from backend.planning.metrics import swept, uncut
-from backend.planning.route import Router
+from backend.planning.route import MAX_REVERSE_M, Router
 from backend.planning.swaths import boundary_edges, interval_arrays
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import Segment
@@ -410,12 +410,18 @@ def _split_large(piece: Polygon, todo: list[Polygon]) -> bool:
 
 def _retreats(trail: list[tuple[np.ndarray, str]]):
     """(pieces driven back, pose reached) at the starts of the last pieces of ``trail``, newest first:
-    every piece is drivable the other way round, so the way back is always clear."""
+    every piece is drivable the other way round, so the way back is always clear. No further back than
+    :data:`route.MAX_REVERSE_M` of driving in reverse: a retreat is a short manoeuvre too."""
     back: list[tuple[np.ndarray, str]] = []
     out = []
+    backwards = 0.0
     for pts, direction in trail[::-1]:
         if len(pts) < 2:
             continue
+        if direction != "reverse":
+            backwards += polyline_length(pts)
+            if backwards > MAX_REVERSE_M:
+                break
         back.append((pts[::-1].copy(), "forward" if direction == "reverse" else "reverse"))
         h = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
         h += math.pi if direction == "reverse" else 0.0

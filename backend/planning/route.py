@@ -31,7 +31,7 @@ Checker = Callable[[np.ndarray], bool]
 BACK_OUT_M = (2.0, 4.0, 8.0, 16.0)
 #: the longest transit driven in reverse as one Dubins path (m): backing out of a corner and lining up
 #: on the next edge, not a drive across the field backwards (docs/ARCHITECTURE.md, the plan stage)
-MAX_REVERSE_M = 16.0
+MAX_REVERSE_M = 25.0
 #: road stations tried for getting onto and off a road (:meth:`Router.via_road`)
 ROAD_TRIES = 8
 
@@ -393,6 +393,23 @@ class PartRoute:
         start = _start_pose(first)
         if pose is None:
             return True
+        if self._ways_in(out, first, pose, start):
+            return True
+        return retrace and self._enter_by_retrace(out, start, pose)
+
+    def _enter_by_retrace(self, out: PathBuilder, start: Pose, pose) -> bool:
+        """Back along the path out of the corner the mower is in, then to ``start`` (once per pose)."""
+        if pose == self._stuck_at:
+            return False
+        m = self._retrace(out, start)
+        self._stuck_at = pose if m is None else None
+        if m is None:
+            return False
+        out.add_manoeuvre(m, "transit", cutting=False)
+        return True
+
+    def _ways_in(self, out: PathBuilder, first, pose, start: Pose) -> bool:
+        """:meth:`_enter` without driving back along the path."""
         x, y, h = start
         motion = h + (math.pi if first.direction == "reverse" else 0.0)
         back = 0.0
@@ -409,15 +426,11 @@ class PartRoute:
             back += 1.0
         m = self.router.connect(pose, start)
         if m is None and pose != self._stuck_at:
-            # perhaps the mower has mowed its way into a corner: get out of it (once per pose)
+            # perhaps the mower has mowed its way into a corner: get out of it, else along a road
             m = self.router.escape(pose, start)
             if m is None:
                 road = self.router.via_road(pose, start)
                 m = Manoeuvre(road) if road is not None else None
-            if m is None and retrace:
-                m = self._retrace(out, start)
-            if retrace:
-                self._stuck_at = pose if m is None else None
         if m is None:
             return False
         out.add_manoeuvre(m, "transit", cutting=False)
@@ -448,7 +461,7 @@ class PartRoute:
         # no corner is reached from here: drive back along the path to where one is (the whole cell
         # just mowed, perhaps, so only once no other corner can be reached without it)
         for path in whole:
-            if self._enter(out, path.builder.pieces[0], pose):
+            if self._enter_by_retrace(out, _start_pose(path.builder.pieces[0]), pose):
                 return self._append(out, path)
         if len(partial) < len(MIRRORS) and n < SPLIT_UNREACHABLE:
             self.unreachable_swaths += n  # coverable, but from nowhere the mower can get to
