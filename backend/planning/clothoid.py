@@ -141,7 +141,14 @@ def cc_shift_length(lateral: float, radius: float, sigma: float) -> float:
     """Distance along the line that a continuous-curvature S-shift of ``lateral`` metres takes."""
     if abs(lateral) < 1e-9:
         return 0.0
-    u, _ = _solve(round(abs(lateral), 12), radius, sigma)
+    return _shift_length(round(abs(lateral), 12), radius, sigma)
+
+
+@functools.lru_cache(maxsize=1024)
+def _shift_length(lateral: float, radius: float, sigma: float) -> float:
+    """:func:`cc_shift_length` of a positive ``lateral``: a plan asks for the same few shifts (one W, the
+    loops' spacing) thousands of times."""
+    u, _ = _solve(lateral, radius, sigma)
     _, _, xy = _integrate(_half_profile(u, sigma, 1.0 / radius))
     return float(2 * xy[-1, 0])
 
