@@ -31,7 +31,7 @@ Checker = Callable[[np.ndarray], bool]
 BACK_OUT_M = (2.0, 4.0, 8.0, 16.0)
 #: the longest transit driven in reverse as one Dubins path (m): backing out of a corner and lining up
 #: on the next edge, not a drive across the field backwards (docs/ARCHITECTURE.md, the plan stage)
-MAX_REVERSE_M = 25.0
+MAX_REVERSE_M = 16.0
 #: road stations tried for getting onto and off a road (:meth:`Router.via_road`)
 ROAD_TRIES = 8
 
