@@ -14,8 +14,8 @@ from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, pass_region, reflex_corners
 from backend.planning.metrics import covered_area, min_turn_radius
 from backend.planning.patterns import skip_order
-from backend.planning.swaths import boundary_edges, line_intervals, line_positions
 from backend.planning.route import MAX_REVERSE_M, Router
+from backend.planning.swaths import boundary_edges, line_intervals, line_positions
 from backend.planning.turns import Pose, dubins, k_turn, s_curve, s_curve_length
 from backend.planning.types import Segment
 from backend.planning.validate import check_field
