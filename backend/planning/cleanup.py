@@ -47,6 +47,9 @@ MUST_MOW_M2 = 1.0
 #: uncut against time driving
 WORTH_DRIVE_W = 3.0
 
+#: the longest reverse path the cleanup drives into or out of a corner (m): a little longer than the route's
+#: :data:`route.MAX_REVERSE_M`, since in a small lawn the forward way round to a corner is long
+MAX_REVERSE_IN_M = 25.0
 #: pieces of the path remembered for backing out of a corner, and how many poses back along it are tried
 RETREAT_PIECES = 6
 RETREAT_STARTS = 3
@@ -101,7 +104,7 @@ class _Cleaner:
         # what a cutter centred in that region can reach at all (its lateral half width around it)
         self.reach = self.centre.buffer(cut_width / 2 - 2e-3, quad_segs=16)
         self.checks = 0
-        self.router = Router(self.ok, radius, roads, inside=self.inside)
+        self.router = Router(self.ok, radius, roads, inside=self.inside, max_reverse=MAX_REVERSE_IN_M)
         self.roads = roads
         self.field_p = field
         shapely.prepare(self.field_p)

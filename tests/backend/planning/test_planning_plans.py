@@ -15,9 +15,9 @@ from shapely.geometry import Polygon
 from shapely.geometry import box as shp_box
 
 from backend.planning import PlanningError, PlanParams, plan_field
+from backend.planning.cleanup import MAX_REVERSE_IN_M
 from backend.planning.cli import main
 from backend.planning.metrics import check_constraints
-from backend.planning.route import MAX_REVERSE_M
 from backend.planning.sample_fields import seam_field
 
 W, R = 1.2, 2.77
@@ -446,7 +446,7 @@ def test_transits_across_the_field_are_driven_forward(paper_field):
     # reversing kept to backing out of a corner and lining up on the next edge
     start = plan.stats["cleanup_from_seq"] or len(plan.segments)
     back = [s.length for s in plan.segments[start:] if s.direction == "reverse" and not s.cutting]
-    assert max(back, default=0.0) <= MAX_REVERSE_M + 1e-6
+    assert max(back, default=0.0) <= MAX_REVERSE_IN_M + 1e-6
 
 
 @st.composite
