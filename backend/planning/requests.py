@@ -73,7 +73,9 @@ def refuse_oversized(area_m2: float, cut_width_m: float) -> None:
 
 def refuse_turns_that_cannot_fit(local: Polygon | MultiPolygon, radius_m: float) -> None:
     """A mower whose turning circle is wider than the field is long cannot turn anywhere in it."""
-    corners = np.asarray(local.minimum_rotated_rectangle.exterior.coords)
+    rectangle = local.minimum_rotated_rectangle
+    assert isinstance(rectangle, Polygon)  # a field has an area, so its rectangle is one
+    corners = np.asarray(rectangle.exterior.coords)
     length = float(np.hypot(*np.diff(corners, axis=0).T).max())
     if 2 * radius_m > length:
         raise PlanningError(
