@@ -22,12 +22,11 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import substring
 
 from backend.planning.geometry import polyline_length, straight
 from backend.planning.headland import polygons_of
 from backend.planning.metrics import swept, uncut
-from backend.planning.route import Router, Start, Way, ring_from, ring_pose, straight_stations
+from backend.planning.route import MAX_REVERSE_M, Router, Start, Way
 from backend.planning.swaths import boundary_edges, interval_arrays
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import Segment
@@ -51,6 +50,9 @@ MUST_MOW_M2 = 1.0
 #: uncut against time driving
 WORTH_DRIVE_W = 3.0
 
+#: the longest reverse path the cleanup drives into or out of a corner (m): a little longer than the route's
+#: :data:`route.MAX_REVERSE_M`, since in a small lawn the forward way round to a corner is long
+MAX_REVERSE_IN_M = 25.0
 #: pieces of the path remembered for backing out of a corner, and how many poses back along it are tried
 RETREAT_PIECES = 6
 RETREAT_STARTS = 3
@@ -60,8 +62,6 @@ CHECKS_PER_PIECE = 400
 BACK_OUT_STARTS = 2
 #: pieces wider than this are mowed in squares of this size (m)
 CHUNK_M = 16.0
-#: road stations tried for getting onto and off a road
-ROAD_TRIES = 8
 
 REASON_NARROW = "narrower than the cutter"
 REASON_NO_WAY = "no way in with the turning radius"
@@ -114,7 +114,7 @@ class _Cleaner:
         # what a cutter centred in that region can reach at all (its lateral half width around it)
         self.reach = self.centre.buffer(cut_width / 2 - 2e-3, quad_segs=16)
         self.checks = 0
-        self.router = Router(self.ok, radius, roads, inside=self.inside)
+        self.router = Router(self.ok, radius, roads, inside=self.inside, max_reverse=MAX_REVERSE_IN_M)
         self.roads = roads
         self.field_p = field
         shapely.prepare(self.field_p)
@@ -287,38 +287,8 @@ class _Cleaner:
         return self.router.direct(p, q)
 
     def _via_road(self, pose: Pose, goal: Pose) -> Way | None:
-        """Along a road (a headland loop, driven either way round) from near ``pose`` to near ``goal``:
-        onto it and off it by Dubins paths, joined at straight stretches of the loop."""
-        for ring in self.roads:
-            for loop in (ring, ring[::-1].copy()):
-                line = LineString(loop)
-                total = line.length
-                stations = np.array(straight_stations(loop, 0.0, total, step=2.0))
-                if not len(stations):
-                    continue
-                pts = shapely.get_coordinates(shapely.line_interpolate_point(line, stations))
-                near_p = np.argsort(np.hypot(*(pts - np.array(pose[:2])).T), kind="stable")[:ROAD_TRIES]
-                near_q = np.argsort(np.hypot(*(pts - np.array(goal[:2])).T), kind="stable")[:ROAD_TRIES]
-                on = next(
-                    ((i, m) for i in near_p if (m := self._dubins(pose, ring_pose(loop, stations[i])[0]))),
-                    None,
-                )
-                if on is None:
-                    continue
-                off = next(
-                    ((j, m) for j in near_q if (m := self._dubins(ring_pose(loop, stations[j])[0], goal))),
-                    None,
-                )
-                if off is None:
-                    continue
-                a, b = float(stations[on[0]]), float(stations[off[0]])
-                along = substring(LineString(ring_from(loop, a)), 0.0, (b - a) % total)
-                road = np.asarray(along.coords)
-                pieces = list(on[1].pieces)
-                if len(road) >= 2 and along.length > 1e-6:
-                    pieces.append((road, "forward"))
-                return pieces + list(off[1].pieces)
-        return None
+        """:meth:`Router.via_road`, its ways on and off checked as :meth:`_dubins` checks them."""
+        return self.router.via_road(pose, goal, self._dubins)
 
     def _routed(self, starts: list[Start], p0: np.ndarray, p1: np.ndarray, room: float) -> Entry | None:
         """Through a road waypoint, or after a straight out of a corner, onto the pass p0 -> p1 (joining
@@ -459,12 +429,18 @@ def _split_large(piece: Polygon, todo: list[Polygon]) -> bool:
 
 def _retreats(trail: Way) -> list[Start]:
     """(pieces driven back, pose reached) at the starts of the last pieces of ``trail``, newest first:
-    every piece is drivable the other way round, so the way back is always clear."""
+    every piece is drivable the other way round, so the way back is always clear. No further back than
+    :data:`route.MAX_REVERSE_M` of driving in reverse: a retreat is a short manoeuvre too."""
     back: Way = []
     out: list[Start] = []
+    backwards = 0.0
     for pts, direction in trail[::-1]:
         if len(pts) < 2:
             continue
+        if direction != "reverse":
+            backwards += polyline_length(pts)
+            if backwards > MAX_REVERSE_M:
+                break
         back.append((pts[::-1].copy(), "forward" if direction == "reverse" else "reverse"))
         h = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
         h += math.pi if direction == "reverse" else 0.0
