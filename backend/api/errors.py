@@ -1,4 +1,8 @@
-"""Errors an endpoint raises on purpose, and the handlers that turn every error into a clear 4xx or 503."""
+"""Errors an endpoint raises on purpose, and the handlers that turn every error into a clear 4xx or 5xx.
+
+The domain's errors carry no HTTP status: the one place that says which status each kind is answered with
+is here (docs/ARCHITECTURE.md).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,8 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from backend.fleet.errors import BadAnswer, Conflict, FleetError, LinkDown, NoAnswer, NotFound, Refused
 
 
 def _loc(loc) -> str:
@@ -27,6 +33,22 @@ def _validation_message(exc: RequestValidationError) -> str:
     return "; ".join(msgs) or "invalid request"
 
 
+# the status each kind of fleet error is answered with (a kind not listed: its nearest listed base class)
+FLEET_STATUS: dict[type[FleetError], int] = {
+    NotFound: 404,
+    Conflict: 409,
+    Refused: 409,
+    BadAnswer: 502,
+    LinkDown: 503,
+    NoAnswer: 504,
+    FleetError: 409,
+}
+
+
+def fleet_status(exc: FleetError) -> int:
+    return next(FLEET_STATUS[cls] for cls in type(exc).__mro__ if cls in FLEET_STATUS)
+
+
 DB_DOWN = "database unavailable; try again shortly"
 
 
@@ -42,6 +64,10 @@ def install_error_handlers(app: FastAPI) -> None:
             for e in exc.errors()[:20]
         ]
         return JSONResponse(status_code=422, content={"detail": _validation_message(exc), "errors": errors})
+
+    @app.exception_handler(FleetError)
+    async def _fleet(_req: Request, exc: FleetError) -> JSONResponse:
+        return JSONResponse(status_code=fleet_status(exc), content={"detail": exc.message})
 
     @app.exception_handler(OperationalError)
     async def _db_down(_req: Request, exc: OperationalError) -> JSONResponse:

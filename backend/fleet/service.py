@@ -32,6 +32,7 @@ from backend.config import Settings
 from backend.db.models import Alert, FieldRecord, MissionRecord, MowerRecord, PlanRecord, TrackPoint
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet.coverage import CoverageGrid
+from backend.fleet.errors import BadAnswer, Conflict, FleetError, LinkDown, NoAnswer, NotFound, Refused
 from backend.fleet.hub import LiveHub, telemetry_prefix, telemetry_suffix
 from backend.fleet.ingest import (
     FAST_DECODE_ERRORS,
@@ -64,6 +65,8 @@ from protocol.messages import (
 from protocol.mission_states import ON_MOWER
 from protocol.plan_format import PlanCollection
 from protocol.vehicle import VehicleProfile
+
+__all__ = ["FleetError", "FleetService", "MowerLive"]
 
 log = logging.getLogger("mowfleet.fleet")
 
@@ -146,15 +149,6 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
         f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))})"
     )
     conn.exec_driver_sql(sql, rows)
-
-
-class FleetError(Exception):
-    """A fleet operation that cannot be done; ``status`` is the HTTP status to answer with."""
-
-    def __init__(self, status: int, message: str) -> None:
-        super().__init__(message)
-        self.status = status
-        self.message = message
 
 
 @dataclass
@@ -954,21 +948,21 @@ class FleetService:
     def _require_ready(self, mower_id: str) -> None:
         m = self.mowers.get(mower_id)
         if m is None or not m.approved:
-            raise FleetError(409, f"mower {mower_id} is not approved; an admin must approve it first")
+            raise Conflict(f"mower {mower_id} is not approved; an admin must approve it first")
         if not self.is_online(mower_id):
-            raise FleetError(409, f"mower {mower_id} is offline")
+            raise Conflict(f"mower {mower_id} is offline")
         if self.link is None:
-            raise FleetError(503, "the fleet link is not running")
+            raise LinkDown("the fleet link is not running")
 
     async def dispatch(self, mission_id: int, user: str) -> None:
         def prepare():
             with self.sf() as db:
                 mission = db.get(MissionRecord, mission_id)
                 if mission is None:
-                    raise FleetError(404, f"no mission with id {mission_id}")
+                    raise NotFound(f"no mission with id {mission_id}")
                 if mission.state != MissionState.pending.value:
-                    raise FleetError(
-                        409, f"mission {mission_id} is {mission.state}; only a pending one is dispatched"
+                    raise Conflict(
+                        f"mission {mission_id} is {mission.state}; only a pending one is dispatched"
                     )
                 return mission.mower_id, encode(self._order(db, mission))
 
@@ -1020,9 +1014,9 @@ class FleetService:
 
         await asyncio.to_thread(record)
         if reply is None:
-            raise FleetError(504, reason)
+            raise NoAnswer(reason)
         if reason:
-            raise FleetError(409, reason)
+            raise Refused(reason)
 
     async def command(
         self, mower_id: str, name: CommandName, user: str, mission_id: int | None = None, **params: Any
@@ -1030,14 +1024,14 @@ class FleetService:
         """Sends a command and waits for the agent's acknowledgement (audited either way)."""
         m = self.mowers.get(mower_id)
         if m is None:
-            raise FleetError(404, f"no mower {mower_id}")
+            raise NotFound(f"no mower {mower_id}")
         if not m.approved:
-            raise FleetError(409, f"mower {mower_id} is not approved")
+            raise Conflict(f"mower {mower_id} is not approved")
         if not self.is_online(mower_id):
             await asyncio.to_thread(
                 self._audit, user, f"command.{name.value}", mower_id, "refused", "offline"
             )
-            raise FleetError(409, f"mower {mower_id} is offline; the command was not sent")
+            raise Conflict(f"mower {mower_id} is offline; the command was not sent")
         cmd = Command(
             command=name, command_id=uuid.uuid4().hex, issued_by=user, mission_id=mission_id, **params
         )
@@ -1046,11 +1040,11 @@ class FleetService:
         )
         if not answers:
             await asyncio.to_thread(self._audit, user, f"command.{name.value}", mower_id, "timeout", "")
-            raise FleetError(504, f"mower {mower_id} did not acknowledge {name.value} in time")
+            raise NoAnswer(f"mower {mower_id} did not acknowledge {name.value} in time")
         try:
             reply = decode(Reply, answers[0], 16 * 1024 * 1024)
         except ProtocolError as exc:
-            raise FleetError(502, f"mower {mower_id} answered unreadably: {exc}") from exc
+            raise BadAnswer(f"mower {mower_id} answered unreadably: {exc}") from exc
         await asyncio.to_thread(
             self._audit,
             user,
@@ -1077,12 +1071,12 @@ class FleetService:
             with self.sf() as db:
                 mission = db.get(MissionRecord, mission_id)
                 if mission is None:
-                    raise FleetError(404, f"no mission with id {mission_id}")
+                    raise NotFound(f"no mission with id {mission_id}")
                 target = targets[name]
                 # resuming a running mission clears what halted the mower (a lost link, leaving the field)
                 halted_running = name == CommandName.resume and mission.state == MissionState.running.value
                 if not halted_running and not can_transition(MissionState(mission.state), target):
-                    raise FleetError(409, f"mission {mission_id} is {mission.state}; it cannot {name.value}")
+                    raise Conflict(f"mission {mission_id} is {mission.state}; it cannot {name.value}")
                 return mission.mower_id, mission.state
 
         async with self._state_lock:
@@ -1097,7 +1091,7 @@ class FleetService:
             return
         reply = await self.command(mower_id, name, user, mission_id=mission_id)
         if not reply.accepted:
-            raise FleetError(409, f"mower {mower_id} refused to {name.value}: {reply.reason}")
+            raise Refused(f"mower {mower_id} refused to {name.value}: {reply.reason}")
         await asyncio.to_thread(self._set_state, mission_id, targets[name], user, f"{name.value} by {user}")
 
     def _set_state(self, mission_id: int, target: MissionState, user: str, reason: str) -> None:

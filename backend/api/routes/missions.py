@@ -13,7 +13,6 @@ from shapely.geometry import MultiPolygon, mapping
 from sqlalchemy import select
 
 from backend.api.deps import DB, Operator, Viewer, get_fleet
-from backend.api.routes.mowers import fleet_error
 from backend.api.schemas import MissionIn, MissionOut, TransitionOut
 from backend.db.models import (
     Alert,
@@ -29,7 +28,7 @@ from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit, report
 from backend.fleet.coverage import footprint
 from backend.fleet.missions import new_mission
-from backend.fleet.service import FleetError, FleetService
+from backend.fleet.service import FleetService
 from protocol.messages import CommandName, MissionState
 from protocol.plan_format import Direction, PlanCollection, PlanFeature, collection, plan_feature, properties
 
@@ -159,13 +158,10 @@ def read_mission(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> Missio
 async def _act(mission_id: int, action: str, db, fleet: FleetService, user) -> MissionOut:
     """A mission action; the database is used off the event loop (which ingest and the live map share)."""
     await run_sync(_get, db, mission_id)
-    try:
-        if action == "dispatch":
-            await fleet.dispatch(mission_id, user.username)
-        else:
-            await fleet.mission_command(mission_id, CommandName(action), user.username)
-    except FleetError as exc:
-        raise fleet_error(exc) from exc
+    if action == "dispatch":  # a FleetError is answered as backend/api/errors.py says
+        await fleet.dispatch(mission_id, user.username)
+    else:
+        await fleet.mission_command(mission_id, CommandName(action), user.username)
 
     def reread() -> MissionOut:
         db.expire_all()

@@ -15,15 +15,12 @@ from backend.api.schemas import BoundaryStopIn, CommandOut, FieldOut, MowerComma
 from backend.db.models import MissionRecord, MowerRecord
 from backend.fields.formats import boundary_from_track
 from backend.fields.validation import GeometryError
-from backend.fleet.service import FleetError, FleetService
+from backend.fleet.service import FleetService
 from protocol.messages import CommandName
 from protocol.mission_states import ON_MOWER
 
 router = APIRouter(prefix="/mowers", tags=["mowers"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
-
-def fleet_error(exc: FleetError) -> HTTPException:
-    return HTTPException(exc.status, exc.message)
 
 
 def mower_out(db, m: MowerRecord, fleet: FleetService | None) -> MowerOut:
@@ -91,10 +88,7 @@ async def command_mower(
 ) -> CommandOut:
     await run_sync(_get, db, mower_id)  # the database off the event loop (ingest and the live map run there)
     params = body.model_dump(exclude={"command"}, exclude_none=True)
-    try:
-        reply = await fleet.command(mower_id, CommandName(body.command), user.username, **params)
-    except FleetError as exc:
-        raise fleet_error(exc) from exc
+    reply = await fleet.command(mower_id, CommandName(body.command), user.username, **params)
     if not reply.accepted:
         raise HTTPException(
             status.HTTP_409_CONFLICT, f"mower {mower_id} refused {body.command}: {reply.reason}"
@@ -108,10 +102,7 @@ async def stop_recording(
 ) -> FieldOut:
     """Stops boundary recording on the mower and makes a field of the loop it drove."""
     await run_sync(_get, db, mower_id)  # the database off the event loop (ingest and the live map run there)
-    try:
-        reply = await fleet.command(mower_id, CommandName.record_boundary_stop, user.username)
-    except FleetError as exc:
-        raise fleet_error(exc) from exc
+    reply = await fleet.command(mower_id, CommandName.record_boundary_stop, user.username)
     if not reply.accepted:
         raise HTTPException(status.HTTP_409_CONFLICT, f"mower {mower_id} refused: {reply.reason}")
     points = [tuple(p) for p in reply.data.get("points", [])]
