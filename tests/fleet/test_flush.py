@@ -9,7 +9,7 @@ from sqlalchemy import create_engine, select
 from sqlalchemy.orm import sessionmaker
 
 from backend.db.models import TrackPoint
-from backend.fleet import service
+from backend.fleet import track_store
 from backend.fleet.hub import LiveHub
 from backend.fleet.service import FleetService, MowerLive
 from protocol.messages import Telemetry
@@ -24,12 +24,12 @@ def test_points_dropped_for_room_during_a_slow_write_are_the_unwritten_ones_and_
 ):
     """The buffer fills up while a batch is being written: the batch is written whole, the points the
     full buffer drops are counted as dropped, and every other point is written at the next flush."""
-    monkeypatch.setattr(service, "MAX_BUFFERED_ROWS", 10)
+    monkeypatch.setattr(track_store, "MAX_BUFFERED_ROWS", 10)
     engine = create_engine(settings.database_url)
     every_sample = settings.model_copy(update={"track_resolution_m": 0.0})
     fleet = FleetService(every_sample, sessionmaker(engine), LiveHub())
     mower = MowerLive(id="m1")
-    write = fleet._write
+    write = fleet.tracks.write
     writing, release = threading.Event(), threading.Event()
 
     def slow_write(*args):
@@ -37,18 +37,18 @@ def test_points_dropped_for_room_during_a_slow_write_are_the_unwritten_ones_and_
         assert release.wait(10)
         write(*args)
 
-    fleet._write = slow_write
+    fleet.tracks.write = slow_write
 
     async def scenario() -> None:
         for seq in range(8):
-            fleet._keep_track_point(mower, _telemetry(seq))
+            fleet.tracks.keep(mower, _telemetry(seq))
         first = asyncio.create_task(fleet.flush())
         await asyncio.to_thread(writing.wait, 10)
         for seq in range(8, 13):  # 8 being written + 5 new > 10: room is made
-            fleet._keep_track_point(mower, _telemetry(seq))
+            fleet.tracks.keep(mower, _telemetry(seq))
         release.set()
         await first
-        fleet._write = write
+        fleet.tracks.write = write
         await fleet.flush()
 
     asyncio.run(scenario())
@@ -66,7 +66,7 @@ def test_points_dropped_for_room_during_a_slow_write_are_the_unwritten_ones_and_
 def test_a_batch_larger_than_the_room_left_keeps_the_newest_points_and_counts_the_rest(settings, monkeypatch):
     """Ingest hands a whole batch to the buffer at once: when it does not fit, the oldest points go, the
     batch's own first ones included, just as if they had come one by one."""
-    monkeypatch.setattr(service, "MAX_BUFFERED_ROWS", 10)
+    monkeypatch.setattr(track_store, "MAX_BUFFERED_ROWS", 10)
     every_sample = settings.model_copy(update={"track_resolution_m": 0.0})
     fleet = FleetService(every_sample, session_factory=None, hub=LiveHub())
 
@@ -74,8 +74,8 @@ def test_a_batch_larger_than_the_room_left_keeps_the_newest_points_and_counts_th
         return [("m1", _telemetry(seq).model_dump_json().encode()) for seq in seqs]
 
     async def scenario() -> None:
-        fleet._ingest_batch(batch(range(6)))
-        fleet._ingest_batch(batch(range(6, 21)))  # 6 buffered + 15 new > 10
+        fleet.intake.ingest_batch(batch(range(6)))
+        fleet.intake.ingest_batch(batch(range(6, 21)))  # 6 buffered + 15 new > 10
 
     asyncio.run(scenario())
     assert [row[3] for row in fleet.rows] == list(range(11, 21))

@@ -6,7 +6,7 @@ import asyncio
 import itertools
 
 from backend.config import Settings
-from backend.fleet import service
+from backend.fleet import intake, profile_questions
 from backend.fleet.hub import LiveHub
 from backend.fleet.service import FleetService
 
@@ -23,19 +23,19 @@ def _questions(monkeypatch, script) -> list[tuple[float, str]]:
     The mower never answers: each question ends unanswered when the next turn of the loop comes."""
     fleet = FleetService(Settings(), session_factory=None, hub=LiveHub())
     clock = [100.0]
-    monkeypatch.setattr(service.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(intake.time, "monotonic", lambda: clock[0])
     asked: list[tuple[float, str]] = []
 
     async def query_profile(mower_id: str) -> None:
         asked.append((clock[0], mower_id))
 
-    fleet._query_profile = query_profile
+    fleet.profiles.query = query_profile
 
     async def run() -> None:
         async def ingest(at: float, mower_id: str, boot: str, seq: int, alive: bool = True) -> None:
             clock[0] = at
-            fleet._mower(mower_id).alive = alive
-            fleet._ingest_batch([(mower_id, _payload(mower_id, boot, seq))])
+            fleet.state.mower(mower_id).alive = alive
+            fleet.intake.ingest_batch([(mower_id, _payload(mower_id, boot, seq))])
             for _ in range(3):
                 await asyncio.sleep(0)  # the question's task runs and ends
 
@@ -64,7 +64,7 @@ def test_the_wait_between_questions_stops_growing_at_a_minute(monkeypatch):
     asked = [t for t, _ in _questions(monkeypatch, script)]
     waits = [b - a for a, b in itertools.pairwise(asked)]
     assert waits[:4] == [5.0, 10.0, 20.0, 40.0]
-    assert set(waits[4:]) == {service.PROFILE_RETRY_MAX_S}
+    assert set(waits[4:]) == {profile_questions.PROFILE_RETRY_MAX_S}
 
 
 def test_a_mower_that_is_not_there_is_not_asked_until_it_is(monkeypatch):
@@ -79,7 +79,7 @@ def test_a_mower_that_is_not_there_is_not_asked_until_it_is(monkeypatch):
 def test_one_question_at_a_time(monkeypatch):
     fleet = FleetService(Settings(), session_factory=None, hub=LiveHub())
     clock = [100.0]
-    monkeypatch.setattr(service.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(intake.time, "monotonic", lambda: clock[0])
     asked: list[float] = []
 
     async def run() -> None:
@@ -89,11 +89,11 @@ def test_one_question_at_a_time(monkeypatch):
             asked.append(clock[0])
             await release.wait()  # a question still on its way (a slow mower, a long time-out)
 
-        fleet._query_profile = query_profile
-        fleet._mower("m1").alive = True
+        fleet.profiles.query = query_profile
+        fleet.state.mower("m1").alive = True
         for k in range(100):  # 20 s of telemetry while the first question is unanswered
             clock[0] = 100.0 + 0.25 * k
-            fleet._ingest_batch([("m1", _payload("m1", "boot-a", k))])
+            fleet.intake.ingest_batch([("m1", _payload("m1", "boot-a", k))])
             await asyncio.sleep(0)
         release.set()
         await asyncio.sleep(0)

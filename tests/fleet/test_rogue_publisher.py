@@ -87,12 +87,12 @@ def test_rogue_payloads_are_refused_and_ingest_goes_on(client, admin_headers, mo
 
 
 def test_made_up_mower_ids_cannot_grow_the_fleet_without_bound(client, admin_headers, mower, settings, app):
-    from backend.fleet import service as fleet_service
+    from backend.fleet import live_state
 
     fleet = app.state.fleet
     cap = 30
-    original = fleet_service.MAX_UNAPPROVED_MOWERS
-    fleet_service.MAX_UNAPPROVED_MOWERS = fleet.unapproved + cap
+    original = live_state.MAX_UNAPPROVED_MOWERS
+    live_state.MAX_UNAPPROVED_MOWERS = fleet.unapproved + cap
     rogue = _rogue_session(settings.zenoh_listen)
     try:
         t = time.time()
@@ -111,7 +111,7 @@ def test_made_up_mower_ids_cannot_grow_the_fleet_without_bound(client, admin_hea
             what="the real mower's telemetry",
         )
     finally:
-        fleet_service.MAX_UNAPPROVED_MOWERS = original
+        live_state.MAX_UNAPPROVED_MOWERS = original
         rogue.close()
 
 

@@ -9,13 +9,13 @@ from backend.fleet.service import FleetService, MowerLive
 
 def test_each_mower_is_written_once_per_period_and_the_writes_are_spread():
     fleet = FleetService(Settings(mower_snapshot_s=5.0), session_factory=None, hub=LiveHub())
-    fleet.mowers = {f"m{i}": MowerLive(id=f"m{i}") for i in range(1000)}
+    fleet.state.mowers = {f"m{i}": MowerLive(id=f"m{i}") for i in range(1000)}
     written: Counter[str] = Counter()
     per_flush = []
     for k in range(100):  # 50 s of flushes every 0.5 s, every mower with new telemetry each time
         for m in fleet.mowers.values():
             m.dirty = True
-        due = fleet._snapshots_due(1000.0 + 0.5 * k, all_mowers=False)
+        due = fleet.tracks.snapshots_due(1000.0 + 0.5 * k, all_mowers=False)
         for m in due:
             m.dirty = False
             written[m.id] += 1
@@ -26,6 +26,6 @@ def test_each_mower_is_written_once_per_period_and_the_writes_are_spread():
 
 def test_stopping_writes_every_dirty_mower_at_once():
     fleet = FleetService(Settings(mower_snapshot_s=5.0), session_factory=None, hub=LiveHub())
-    fleet.mowers = {f"m{i}": MowerLive(id=f"m{i}", dirty=i % 2 == 0) for i in range(100)}
-    due = fleet._snapshots_due(1000.0, all_mowers=True)
+    fleet.state.mowers = {f"m{i}": MowerLive(id=f"m{i}", dirty=i % 2 == 0) for i in range(100)}
+    due = fleet.tracks.snapshots_due(1000.0, all_mowers=True)
     assert sorted(m.id for m in due) == sorted(f"m{i}" for i in range(0, 100, 2))
