@@ -131,8 +131,8 @@ def _explain(geom, frame: LocalFrame) -> str:
     return text
 
 
-def validate_field_geometry(geometry: Any) -> ValidField:
-    """Check a GeoJSON geometry and return it normalised, with its local frame and geodesic area."""
+def _polygons_of(geometry: Any) -> tuple[str, list[list[list[tuple[float, float]]]]]:
+    """The geometry's type and its polygons' rings of (lon, lat), each ring checked on its own."""
     if not isinstance(geometry, dict):
         raise GeometryError("geometry must be a GeoJSON object with 'type' and 'coordinates'")
     gtype = geometry.get("type")
@@ -142,11 +142,40 @@ def validate_field_geometry(geometry: Any) -> ValidField:
         raise GeometryError(f"geometry type must be Polygon or MultiPolygon, got {str(gtype)[:40]!r}")
     coords = geometry.get("coordinates")
     if gtype == "Polygon":
-        polys_ll = [_rings_of_polygon(coords, "polygon")]
-    else:
-        if not isinstance(coords, list) or not coords:
-            raise GeometryError("MultiPolygon coordinates must be a non-empty list of polygons")
-        polys_ll = [_rings_of_polygon(c, f"polygon {i + 1}") for i, c in enumerate(coords)]
+        return gtype, [_rings_of_polygon(coords, "polygon")]
+    if not isinstance(coords, list) or not coords:
+        raise GeometryError("MultiPolygon coordinates must be a non-empty list of polygons")
+    return gtype, [_rings_of_polygon(c, f"polygon {i + 1}") for i, c in enumerate(coords)]
+
+
+def _check_apart(local_polys: list[Polygon], frame: LocalFrame) -> None:
+    """The parts of a field neither overlap nor touch."""
+    for i in range(len(local_polys)):
+        for j in range(i + 1, len(local_polys)):
+            if local_polys[i].intersects(local_polys[j]):
+                p = local_polys[i].intersection(local_polys[j]).representative_point()
+                raise GeometryError(
+                    f"polygons {i + 1} and {j + 1} overlap or touch at {_fmt(*frame.to_wgs84(p.x, p.y))}"
+                )
+
+
+def _checked_area(polys_ll: list[list[list[tuple[float, float]]]]) -> float:
+    """The field's geodesic area in m2, refused outside MIN_AREA_M2..MAX_AREA_M2."""
+    area = 0.0
+    for rings in polys_ll:
+        area += geodesic_polygon_area_m2(rings)
+    if area < MIN_AREA_M2:
+        raise GeometryError(f"field area is {area:.3g} m2; at least {MIN_AREA_M2:g} m2 is needed")
+    if area > MAX_AREA_M2:
+        raise GeometryError(
+            f"field area is {area / 1e6:.1f} km2; at most {MAX_AREA_M2 / 1e6:g} km2 is accepted"
+        )
+    return area
+
+
+def validate_field_geometry(geometry: Any) -> ValidField:
+    """Check a GeoJSON geometry and return it normalised, with its local frame and geodesic area."""
+    gtype, polys_ll = _polygons_of(geometry)
 
     n_vertices = sum(len(r) for rings in polys_ll for r in rings)
     if n_vertices > MAX_VERTICES:
@@ -164,22 +193,8 @@ def validate_field_geometry(geometry: Any) -> ValidField:
     for i, rings in enumerate(polys_ll):
         rings_xy = [frame.coords_to_local(r) for r in rings]
         local_polys.append(_check_polygon(rings_xy, frame, label.format(i + 1)))
-    for i in range(len(local_polys)):
-        for j in range(i + 1, len(local_polys)):
-            if local_polys[i].intersects(local_polys[j]):
-                p = local_polys[i].intersection(local_polys[j]).representative_point()
-                raise GeometryError(
-                    f"polygons {i + 1} and {j + 1} overlap or touch at {_fmt(*frame.to_wgs84(p.x, p.y))}"
-                )
-    area = 0.0
-    for rings in polys_ll:
-        area += geodesic_polygon_area_m2(rings)
-    if area < MIN_AREA_M2:
-        raise GeometryError(f"field area is {area:.3g} m2; at least {MIN_AREA_M2:g} m2 is needed")
-    if area > MAX_AREA_M2:
-        raise GeometryError(
-            f"field area is {area / 1e6:.1f} km2; at most {MAX_AREA_M2 / 1e6:g} km2 is accepted"
-        )
+    _check_apart(local_polys, frame)
+    area = _checked_area(polys_ll)
 
     local: Polygon | MultiPolygon = local_polys[0] if gtype == "Polygon" else MultiPolygon(local_polys)
 

@@ -18,7 +18,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.live_auth import accepted_protocol, close_when_ended
 from backend.api.socket_auth import authenticate
-from backend.fleet.hub import telemetry_message
+from backend.fleet.hub import Client, telemetry_message
 from protocol.live import LiveHello, encode_live
 
 router = APIRouter(tags=["live"])
@@ -45,34 +45,11 @@ async def live(ws: WebSocket) -> None:
         if m.telemetry_json is not None and (client.mowers is None or m.id in client.mowers):
             await ws.send_text(telemetry_message(m.id, m.telemetry_json))
 
-    batch = ws.query_params.get("batch") == "1"
-
-    async def pump() -> None:
-        while True:
-            text = await client.queue.get()
-            if client.overflowed:
-                await ws.close(code=1013, reason="client too slow; reconnect")
-                return
-            if batch and not client.queue.empty():
-                # what queued up while this client waited goes out in one frame, as a JSON array
-                texts = [text]
-                while len(texts) < MAX_BATCH and not client.queue.empty():
-                    texts.append(client.queue.get_nowait())
-                text = "[" + ",".join(texts) + "]"
-            await ws.send_text(text)
-
-    async def listen() -> None:
-        while True:
-            msg = await ws.receive_text()
-            with contextlib.suppress(ValueError, TypeError):
-                data = json.loads(msg)
-                if isinstance(data, dict) and isinstance(data.get("mowers"), list):
-                    client.mowers = {str(x) for x in data["mowers"]} or None
-
     # from here on the token is checked again every second (a change since the check above included)
     guard = app.state.live_guard
     watched = guard.watch(claims, user.role)
-    tasks = [asyncio.create_task(pump()), asyncio.create_task(listen())]
+    batch = ws.query_params.get("batch") == "1"
+    tasks = [asyncio.create_task(_pump(ws, client, batch)), asyncio.create_task(_listen(ws, client))]
     tasks.append(asyncio.create_task(close_when_ended(ws, watched)))
     try:
         await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -83,3 +60,29 @@ async def live(ws: WebSocket) -> None:
             t.cancel()
         guard.unwatch(watched)
         fleet.hub.disconnect(client)
+
+
+async def _pump(ws: WebSocket, client: Client, batch: bool) -> None:
+    """The client's queued messages to its socket, one per frame or (batch) what queued up in one."""
+    while True:
+        text = await client.queue.get()
+        if client.overflowed:
+            await ws.close(code=1013, reason="client too slow; reconnect")
+            return
+        if batch and not client.queue.empty():
+            # what queued up while this client waited goes out in one frame, as a JSON array
+            texts = [text]
+            while len(texts) < MAX_BATCH and not client.queue.empty():
+                texts.append(client.queue.get_nowait())
+            text = "[" + ",".join(texts) + "]"
+        await ws.send_text(text)
+
+
+async def _listen(ws: WebSocket, client: Client) -> None:
+    """The client may narrow (or widen) the mowers it hears of: ``{"mowers": [...]}``."""
+    while True:
+        msg = await ws.receive_text()
+        with contextlib.suppress(ValueError, TypeError):
+            data = json.loads(msg)
+            if isinstance(data, dict) and isinstance(data.get("mowers"), list):
+                client.mowers = {str(x) for x in data["mowers"]} or None
