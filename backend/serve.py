@@ -11,6 +11,7 @@ import uvicorn
 from backend.config import get_settings
 from backend.log_redaction import uvicorn_log_config
 from backend.secret_policy import problems
+from backend.ws_protocol import LiveSocketProtocol
 
 
 def serve(
@@ -31,7 +32,9 @@ def serve(
         if v is not None
     }
     settings = settings.model_copy(update=updates)
-    if wrong := problems(settings):
+    from backend.fleet.replica import replica_problems
+
+    if wrong := problems(settings) + replica_problems(settings):
         print(f"mowfleet serve: {wrong[0]}", file=sys.stderr)
         return 2
     from backend.app import create_app
@@ -54,5 +57,6 @@ def serve(
         log_level="info",
         log_config=uvicorn_log_config(),
         timeout_keep_alive=30,
+        ws=LiveSocketProtocol,  # live telemetry compressed at a third of the CPU (backend/ws_protocol.py)
     )
     return 0

@@ -13,7 +13,16 @@ from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.fleet.errors import BadAnswer, Conflict, FleetError, LinkDown, NoAnswer, NotFound, Refused
+from backend.fleet.errors import (
+    BadAnswer,
+    ChangingHands,
+    Conflict,
+    FleetError,
+    LinkDown,
+    NoAnswer,
+    NotFound,
+    Refused,
+)
 
 
 def _loc(loc) -> str:
@@ -40,6 +49,7 @@ FLEET_STATUS: dict[type[FleetError], int] = {
     Refused: 409,
     BadAnswer: 502,
     LinkDown: 503,
+    ChangingHands: 503,
     NoAnswer: 504,
     FleetError: 409,
 }

@@ -1,4 +1,4 @@
-"""SQLAlchemy 2 models: users, fields, plans, audit log, fleet, missions, schedules."""
+"""SQLAlchemy 2 models: users, fields, plans, audit log, fleet, missions, schedules, fleet plans."""
 
 from __future__ import annotations
 
@@ -155,7 +155,8 @@ class TrackPoint(Base):
     __tablename__ = "track_points"
     __table_args__ = (
         Index("ix_track_points_mission_seq", "mission_id", "boot", "seq"),
-        Index("ix_track_points_mower_seq", "mower_id", "boot", "seq"),
+        # one row per sample: writes are idempotent (a replay, or two backends in a failover, store it once)
+        Index("ux_track_points_mower_boot_seq", "mower_id", "boot", "seq", unique=True),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -177,10 +178,35 @@ class TrackPoint(Base):
     fuel_pct: Mapped[float | None] = mapped_column(Float, nullable=True)
 
 
+class MowerLease(Base):
+    """Which backend replica owns a mower (ingest and mission control) until when: see docs/ARCHITECTURE.md,
+    "Scaling out". Times are seconds since the epoch by the database's clock, never a replica's."""
+
+    __tablename__ = "mower_leases"
+
+    mower_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    owner: Mapped[str] = mapped_column(String(128), index=True)
+    expires_at: Mapped[float] = mapped_column(Float)
+    epoch: Mapped[int] = mapped_column(Integer, default=1)  # bumped whenever the mower changes hands
+
+
+class BackendReplica(Base):
+    """A running backend replica, renewed with its leases: how many share the fleet."""
+
+    __tablename__ = "backend_replicas"
+
+    id: Mapped[str] = mapped_column(String(128), primary_key=True)
+    started_at: Mapped[float] = mapped_column(Float)
+    expires_at: Mapped[float] = mapped_column(Float)
+
+
 class Alert(Base):
     """An alert raised by a mower; operators acknowledge it."""
 
     __tablename__ = "alerts"
+    # the event that raised it, once: a new owner of the mower applying the events it heard while the mower
+    # changed hands stores none twice (NULLs, alerts from before, never clash)
+    __table_args__ = (Index("ux_alerts_mower_event", "mower_id", "event_boot", "event_seq", unique=True),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     mower_id: Mapped[str] = mapped_column(String(64), index=True)
@@ -190,6 +216,8 @@ class Alert(Base):
     at: Mapped[datetime] = mapped_column(default=utcnow)
     acknowledged_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
     acknowledged_at: Mapped[datetime | None] = mapped_column(nullable=True)
+    event_boot: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    event_seq: Mapped[int | None] = mapped_column(Integer, nullable=True)
 
 
 class ScheduleRecord(Base):
@@ -233,3 +261,60 @@ class ScheduleRun(Base):
     mission_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     mower_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+
+class FleetPlanRecord(Base):
+    """One field split among several mowers: a region and its plan per mower (:class:`FleetPlanPart`)."""
+
+    __tablename__ = "fleet_plans"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    field_id: Mapped[int] = mapped_column(ForeignKey("fields.id", ondelete="CASCADE"), index=True)
+    params: Mapped[dict[str, Any]] = mapped_column()  # what was asked for, and the cut lines' bearing
+    makespan_s: Mapped[float] = mapped_column(Float)
+    predicted_missed_fraction: Mapped[float] = mapped_column(Float)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    parts: Mapped[list[FleetPlanPart]] = relationship(
+        back_populates="fleet_plan", cascade="all, delete-orphan", order_by="FleetPlanPart.position"
+    )
+
+
+class FleetPlanPart(Base):
+    """One mower's region of a fleet plan (local metres, GeoJSON) and the plan made for it."""
+
+    __tablename__ = "fleet_plan_parts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    fleet_plan_id: Mapped[int] = mapped_column(ForeignKey("fleet_plans.id", ondelete="CASCADE"), index=True)
+    position: Mapped[int] = mapped_column(Integer)  # which slab across the field, 0 first
+    mower_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    vehicle_profile_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="CASCADE"), index=True)
+    est_duration_s: Mapped[float] = mapped_column(Float)
+    region_local: Mapped[dict[str, Any]] = mapped_column()
+
+    fleet_plan: Mapped[FleetPlanRecord] = relationship(back_populates="parts")
+
+
+class FleetMissionRecord(Base):
+    """The missions that carry out one fleet plan, one per mower (:class:`FleetMissionPart`)."""
+
+    __tablename__ = "fleet_missions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    fleet_plan_id: Mapped[int] = mapped_column(ForeignKey("fleet_plans.id", ondelete="RESTRICT"), index=True)
+    created_by: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class FleetMissionPart(Base):
+    __tablename__ = "fleet_mission_parts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    fleet_mission_id: Mapped[int] = mapped_column(
+        ForeignKey("fleet_missions.id", ondelete="CASCADE"), index=True
+    )
+    position: Mapped[int] = mapped_column(Integer)
+    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"), unique=True)

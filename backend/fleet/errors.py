@@ -37,3 +37,24 @@ class BadAnswer(FleetError):
 
 class LinkDown(FleetError):
     """The fleet link is not running."""
+
+
+class ChangingHands(FleetError):
+    """The mower is between two backend replicas (one's lease lapsed, the next has not taken it yet)."""
+
+
+# the kinds by name, as one replica tells another why the mower's owner refused (backend/fleet/replica.py)
+KINDS: dict[str, type[FleetError]] = {
+    cls.__name__: cls
+    for cls in (FleetError, NotFound, Conflict, Refused, NoAnswer, BadAnswer, LinkDown, ChangingHands)
+}
+
+
+def kind_name(exc: FleetError) -> str:
+    """The name of the kind `exc` is (a kind not listed in KINDS: its nearest listed base class)."""
+    return next(c.__name__ for c in type(exc).__mro__ if KINDS.get(c.__name__) is c)
+
+
+def from_kind(kind: str, message: str) -> FleetError:
+    """The error another replica named; a kind it named that is not known here: a bad answer."""
+    return KINDS.get(kind, BadAnswer)(message)

@@ -4,6 +4,10 @@ Each turn of the ingest loop drains the link's queue: events are checked and que
 liveliness changes update presence, and a batch of telemetry is decoded (`backend/fleet/ingest.py`),
 checked against each mower's sequence numbers, applied to its live state, stamped into the live coverage
 of its mission, kept as track points and fanned out to the live hub in one pass.
+
+One of several replicas takes in every mower's samples, but stores, reconciles and follows only the mowers
+it owns (`FleetState.mine`): another replica's mower updates the live state and the live feed alone, and
+its events are kept by the replica for a take-over (docs/ARCHITECTURE.md, "Scaling out").
 """
 
 from __future__ import annotations
@@ -96,7 +100,8 @@ class Intake:
             self._on_event(item)
         elif item.kind == "alive":
             token_changed(self.state, item.mower_id, True)
-            self.on_alive(item.mower_id)
+            if self.state.owns(item.mower_id):  # another replica's mower is reconciled by its owner
+                self.on_alive(item.mower_id)
         elif item.kind == "gone":
             token_changed(self.state, item.mower_id, False)
 
@@ -111,7 +116,10 @@ class Intake:
             self.state.stats["invalid"] += 1
             self._refused(item, f"it claims to be from {ev.mower_id[:64]!r}")
             return
-        self.events.put_nowait(ev)
+        if self.state.owns(ev.mower_id):  # the owner stores it and relays it to the other replicas' clients
+            self.events.put_nowait(ev)
+        elif self.state.replica is not None:
+            self.state.replica.heard(ev)  # kept a while: applied if this replica takes the mower over
 
     # -- telemetry ------------------------------------------------------------------------------------
     def ingest_batch(self, samples: list[tuple[str, bytes]]) -> None:
@@ -123,12 +131,17 @@ class Intake:
         stats = self.state.stats
         stats["received"] += len(samples)
         batch = _Batch(time.time(), time.monotonic())
-        ingested = replayed = 0
+        mine = self.state.mine()  # the samples of mowers another replica owns go to the live feed only
+        ingested = replayed = live_only = 0
         for mower_id, payload in samples:
             try:
                 t = self._decode(mower_id, payload, batch.now)
                 m = self._admit(mower_id, t) if t is not None else None
                 if t is None or m is None:
+                    continue
+                if mine is not None and mower_id not in mine:
+                    live_only += 1
+                    _show(m, t, batch)
                     continue
                 ingested += 1
                 replayed += t.replayed
@@ -138,6 +151,7 @@ class Intake:
                 log.exception("could not handle a telemetry sample from %s", mower_id)
         stats["ingested"] += ingested
         stats["replayed"] += replayed
+        stats["live_only"] += live_only
         self.state.latency_ms.extend(batch.latencies)
         self.tracks.extend(batch.kept)
         self.state.hub.publish_batch(batch.messages)
@@ -227,6 +241,16 @@ class _Batch:
         self.messages: list[tuple[str, str | None]] = []
         self.kept: list[tuple] = []
         self.latencies: list[float] = []
+
+
+def _show(m: MowerLive, t: WireTelemetry, batch: _Batch) -> None:
+    """A sample of a mower another replica owns: its live state and its live message, nothing stored (its
+    owner stores it, follows its mission and fills its gaps)."""
+    text = encode_telemetry(t).decode()
+    if t.t >= m.telemetry_t or not t.replayed:
+        m.set_telemetry(text, t.t)
+        m.last_seen = batch.now
+    batch.messages.append((m.prefix + text + "}", m.id))
 
 
 def _stamp(am: ActiveMission, t: WireTelemetry, x: float, y: float, newest: bool) -> None:

@@ -9,7 +9,7 @@ import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -19,7 +19,10 @@ from backend.fleet.errors import LinkDown
 from backend.fleet.hub import LiveHub, telemetry_prefix
 from backend.fleet.link import FleetLink
 from backend.fleet.profile_questions import PROFILE_RETRY_S
-from protocol.live import LiveMessage
+from protocol.live import LiveMessage, encode_live
+
+if TYPE_CHECKING:
+    from backend.fleet.replica import Replica
 
 MAX_UNAPPROVED_MOWERS = 5_000  # ids heard but not approved; samples from further new ids are refused
 
@@ -95,7 +98,18 @@ class FleetState:
         self.stats = {"received": 0, "ingested": 0, "duplicates": 0, "invalid": 0, "replayed": 0, "stored": 0}
         self.stats["refused_unknown"] = 0
         self.stats["dropped"] = 0  # track points dropped because the buffer was full
+        self.stats["live_only"] = 0  # samples of mowers another replica owns: for the live feed only
         self.latency_ms: deque[float] = deque(maxlen=100_000)
+        # one of several replicas (settings.replica_id): it stores and controls only the mowers it leases
+        self.replica: Replica | None = None
+
+    def mine(self) -> frozenset[str] | None:
+        """The mowers this backend stores and controls now: None for every one (a single backend)."""
+        return None if self.replica is None else self.replica.lease.owned()
+
+    def owns(self, mower_id: str) -> bool:
+        mine = self.mine()
+        return mine is None or mower_id in mine
 
     def mower(self, mower_id: str) -> MowerLive:
         """The mower's live state, made (and noted as new and unapproved) when it is first heard of."""
@@ -134,6 +148,9 @@ class FleetState:
         return self.link
 
     def publish_threadsafe(self, msg: LiveMessage, mower_id: str | None) -> None:
-        """Hands a hub message to the event loop (callers may run on worker threads)."""
+        """Hands a hub message to the event loop (callers may run on worker threads), and to the other
+        replicas' live clients."""
         assert self.loop is not None, "the fleet service is not started"
         self.loop.call_soon_threadsafe(self.hub.publish, msg, mower_id)
+        if self.replica is not None:
+            self.replica.publish(encode_live(msg), mower_id)

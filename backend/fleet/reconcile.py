@@ -68,13 +68,20 @@ class Reconciler:
 
     def apply_event(self, ev: Event) -> None:
         with self.state.sf() as db:
-            if ev.kind == EventKind.alert:
+            if ev.kind == EventKind.alert and not _alert_stored(db, ev):
                 self._raise_alert(db, ev)
             if ev.mission_id is not None and ev.mission_state is not None:
                 self._follow_mission(db, ev, ev.mission_id, MissionState(ev.mission_state))
 
     def _raise_alert(self, db: Session, ev: Event) -> None:
-        alert = Alert(mower_id=ev.mower_id, mission_id=ev.mission_id, code=ev.code, message=ev.message)
+        alert = Alert(
+            mower_id=ev.mower_id,
+            mission_id=ev.mission_id,
+            code=ev.code,
+            message=ev.message,
+            event_boot=ev.boot,
+            event_seq=ev.seq,
+        )
         db.add(alert)
         db.commit()
         live = LiveAlert(
@@ -148,6 +155,16 @@ class Reconciler:
                 self.missions.finish_if_terminal(mission)
                 db.commit()
                 self.missions.publish(mission)
+
+
+def _alert_stored(db: Session, ev: Event) -> bool:
+    """An alert of this very event is stored already (applied by the mower's previous owner)."""
+    found = db.scalar(
+        select(Alert.id).where(
+            Alert.mower_id == ev.mower_id, Alert.event_boot == ev.boot, Alert.event_seq == ev.seq
+        )
+    )
+    return found is not None
 
 
 def _settle(db: Session, mission: MissionRecord, mower_id: str, st: Status) -> None:

@@ -13,6 +13,10 @@ concern lives"):
 - `dispatch`: mission orders and commands, acknowledged and audited;
 - `presence`: online and offline as live clients see it;
 - `profile_questions`: asking a mower for its vehicle profile.
+
+With ``MOWFLEET_REPLICA_ID`` set it is one of several replicas (`backend/fleet/replica.py`, leases in
+`backend/fleet/lease.py`): the parts store and control only the mowers it leases (`FleetState.mine`), and
+dispatch and commands for another replica's mower are routed to that replica.
 """
 
 from __future__ import annotations
@@ -31,11 +35,13 @@ from backend.fleet.dispatch import Dispatcher
 from backend.fleet.errors import FleetError
 from backend.fleet.hub import LiveHub
 from backend.fleet.intake import Intake
+from backend.fleet.lease import LeaseManager
 from backend.fleet.link import FleetLink
 from backend.fleet.live_state import FleetState, MowerLive
 from backend.fleet.presence import presence_loop
 from backend.fleet.profile_questions import ProfileQuestions
 from backend.fleet.reconcile import Reconciler
+from backend.fleet.replica import Replica
 from backend.fleet.sequences import GapFiller
 from backend.fleet.track_store import TrackStore
 from protocol.messages import CommandName, Event, Reply
@@ -59,8 +65,8 @@ class FleetService:
             self.state,
             self.tracks,
             self._events,
-            on_alive=lambda mower_id: self._spawn(self.reconcile(mower_id)),
-            on_gap=lambda mower_id: self._spawn(self.gaps.fill(mower_id)),
+            on_alive=lambda mower_id: self.spawn(self.reconcile(mower_id)),
+            on_gap=lambda mower_id: self.spawn(self.gaps.fill(mower_id)),
             on_profile=self._ask_profile,
         )
         self.gaps = GapFiller(self.state, self.intake.ingest_batch)
@@ -83,6 +89,10 @@ class FleetService:
             s.zenoh_password,
             s.zenoh_tls(),
         )
+        if s.replica_id:
+            lease = LeaseManager(s.replica_id, self.state.sf, s.lease_ttl_s, s.lease_renew_s)
+            self.state.replica = Replica(self, lease)
+            await self.state.replica.start()  # owns a share of the fleet before the first sample is taken in
         self._tasks = [
             asyncio.create_task(self.intake.loop(), name="ingest"),
             asyncio.create_task(self.tracks.flush_loop(), name="flush"),
@@ -91,6 +101,8 @@ class FleetService:
         ]
 
     async def stop(self) -> None:
+        if self.replica is not None:
+            await self.replica.stop()
         tasks = [*self._tasks, *self._background]
         for t in tasks:
             t.cancel()
@@ -100,12 +112,14 @@ class FleetService:
         while self.intake.drain():
             pass
         await self.flush(all_mowers=True)
+        if self.replica is not None:
+            await self.replica.release()  # the leases go back at once, after the last flush
         self.profiles.close()
         if self.state.link is not None:
             await asyncio.to_thread(self.state.link.close)
             self.state.link = None
 
-    def _spawn(self, coro: Coroutine[Any, Any, None]) -> None:
+    def spawn(self, coro: Coroutine[Any, Any, None]) -> None:
         """Runs `coro` as a task of the service's (kept until it ends; cancelled at stop)."""
         task = asyncio.get_running_loop().create_task(coro)
         self._background.add(task)
@@ -113,24 +127,48 @@ class FleetService:
 
     def _ask_profile(self, m: MowerLive, mono: float) -> None:
         if self.profiles.take_turn(m, mono):
-            self._spawn(self.profiles.ask(m.id))
+            self.spawn(self.profiles.ask(m.id))
 
     # -- what the API and the scheduler use -----------------------------------------------------------
-    async def dispatch(self, mission_id: int, user: str) -> None:
+    # `relayed`: asked by the replica that does not own the mower (backend/fleet/replica.py), so done here
+    async def dispatch(self, mission_id: int, user: str, relayed: bool = False) -> None:
         """Sends a pending mission to its mower (FleetError when it cannot be done)."""
+        if await self._routed(mission_id, {"op": "dispatch", "user": user}, relayed):
+            return
         async with self._state_lock:
             await self.dispatcher.dispatch(mission_id, user)
 
-    async def mission_command(self, mission_id: int, name: CommandName, user: str) -> None:
+    async def mission_command(
+        self, mission_id: int, name: CommandName, user: str, relayed: bool = False
+    ) -> None:
         """Pauses, resumes or aborts a mission (FleetError when it cannot be done)."""
+        request = {"op": "mission_command", "name": name.value, "user": user}
+        if await self._routed(mission_id, request, relayed):
+            return
         async with self._state_lock:
             await self.dispatcher.mission_command(mission_id, name, user)
 
     async def command(
-        self, mower_id: str, name: CommandName, user: str, mission_id: int | None = None, **params: Any
+        self,
+        mower_id: str,
+        name: CommandName,
+        user: str,
+        mission_id: int | None = None,
+        relayed: bool = False,
+        **params: Any,
     ) -> Reply:
         """Sends a command and waits for the agent's acknowledgement (audited either way)."""
+        if self.replica is not None and not relayed:
+            routed = await self.replica.route_command(mower_id, name, user, mission_id, params)
+            if routed is not None:
+                return routed
         return await self.dispatcher.command(mower_id, name, user, mission_id=mission_id, **params)
+
+    async def _routed(self, mission_id: int, request: dict[str, Any], relayed: bool) -> bool:
+        """True when another replica owns the mission's mower and did what was asked."""
+        if self.replica is None or relayed:
+            return False
+        return await self.replica.route_mission(mission_id, request)
 
     async def reconcile(self, mower_id: str) -> None:
         await self.reconciler.reconcile(mower_id)
@@ -152,6 +190,11 @@ class FleetService:
         return m.telemetry if m else None
 
     # -- counters and state, for monitoring -----------------------------------------------------------
+    @property
+    def replica(self) -> Replica | None:
+        """This backend as one of several replicas (None: the only backend)."""
+        return self.state.replica
+
     @property
     def link(self) -> FleetLink | None:
         return self.state.link

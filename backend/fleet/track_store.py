@@ -2,7 +2,9 @@
 
 Kept track points wait in a bounded buffer; a flush writes them (COPY on PostgreSQL) with the mission
 progress and, every mower_snapshot_s, each mower's telemetry snapshot, from a worker thread. Database
-trouble does not lose samples: the batch stays buffered and is written when the database is back.
+trouble does not lose samples: the batch stays buffered and is written when the database is back. A track
+point is stored once per (mower, boot, seq): a replay or a batch written again after a failover doubles
+nothing (`backend/fleet/idempotent.py`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from sqlalchemy.orm import Session
 
 from backend import audit
 from backend.db.models import MissionRecord, MowerRecord
+from backend.fleet.idempotent import copy_once
 from backend.fleet.ingest import WireTelemetry
 from backend.fleet.live_state import ActiveMission, FleetState, MowerLive
 from backend.fleet.missions import TERMINAL
@@ -78,12 +81,16 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
         raw = conn.connection.driver_connection
         assert raw is not None  # an open session's connection has its psycopg connection
         copy = f"COPY track_points ({', '.join(TRACK_COLUMNS)}) FROM STDIN"
-        try:
+
+        def copy_rows() -> None:
             with raw.cursor() as cur, cur.copy(copy) as cp:
                 cp.set_types(_TRACK_COPY_TYPES)  # each value's dumper known up front: half the cost per row
                 write = cp.write_row
                 for row in rows:
                     write(row)
+
+        try:
+            copy_once(raw, copy_rows, TRACK_COLUMNS, rows)  # a row stored already is skipped, not doubled
         except conn.dialect.loaded_dbapi.Error as exc:  # the driver's own: as SQLAlchemy would raise it
             raise DBAPIError.instance(copy, None, exc, conn.dialect.loaded_dbapi.Error) from exc
         return
@@ -91,7 +98,7 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
     mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"
     sql = (
         f"INSERT INTO track_points ({', '.join(TRACK_COLUMNS)}) "
-        f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))})"
+        f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))}) ON CONFLICT (mower_id, boot, seq) DO NOTHING"
     )
     conn.exec_driver_sql(sql, rows)
 
