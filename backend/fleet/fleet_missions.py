@@ -23,8 +23,9 @@ from backend.db.models import (
 from backend.db.types import utcnow
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet.coverage import footprint
+from backend.fleet.errors import FleetError
 from backend.fleet.missions import can_transition
-from backend.fleet.service import FleetError, FleetService
+from backend.fleet.service import FleetService
 from protocol.messages import CommandName, MissionState
 from protocol.mission_states import TERMINAL
 

@@ -32,6 +32,7 @@ from sqlalchemy import select, text
 
 from backend.config import Settings
 from backend.db.models import MissionRecord, MowerRecord
+from backend.fleet.errors import ChangingHands, FleetError, LinkDown, NoAnswer, NotFound, from_kind, kind_name
 from backend.fleet.lease import LeaseManager
 from protocol import keys
 from protocol.messages import CommandName, Event, Reply
@@ -188,9 +189,10 @@ class Replica:
     def _hand_over(self, lost: set[str]) -> None:
         """Mowers another replica owns now: their missions are its to follow, their gaps its to fill."""
         svc = self.service
-        for mission_id, am in list(svc.active.items()):
+        active = svc.state.active
+        for mission_id, am in list(active.items()):
             if am.mower_id in lost:
-                del svc.active[mission_id]
+                del active[mission_id]
         for mower_id in lost:
             m = svc.mowers.get(mower_id)
             if m is not None:
@@ -207,7 +209,7 @@ class Replica:
             gained = gained & self.lease.owned()  # what was handed on again meanwhile is not ours to fill
             stored = await asyncio.to_thread(self._stored_state, gained)
             for mower_id, (boot, base, have) in stored.items():
-                m = svc._mower(mower_id)
+                m = svc.state.mower(mower_id)
                 m.boot = boot
                 top = max([m.seen_max, base, *have])
                 m.missing = set(range(base + 1, min(top + 1, base + 1 + MAX_MISSING))) - have
@@ -221,13 +223,13 @@ class Replica:
                 for at, ev in self._heard.pop(mower_id, ()):
                     if now - at <= self._heard_s:
                         try:
-                            await asyncio.to_thread(svc._apply_event, ev)
+                            await asyncio.to_thread(svc.reconciler.apply_event, ev)
                         except Exception:
                             log.exception("applying event %s of %s at a take-over failed", ev.code, mower_id)
         for mower_id in gained:
             heard = svc.mowers.get(mower_id)
             if heard is not None and heard.alive:
-                asyncio.get_running_loop().create_task(svc.reconcile(mower_id))
+                svc.spawn(svc.reconcile(mower_id))
 
     def _stored_state(self, mower_ids: set[str]) -> dict[str, tuple[str | None, int, set[int]]]:
         """Per mower: the boot it is on (as heard, else as stored), the seq up to which its track of that
@@ -236,7 +238,7 @@ class Replica:
         svc = self.service
         out: dict[str, tuple[str | None, int, set[int]]] = {}
         ids = sorted(mower_ids)
-        with svc.sf() as db:
+        with svc.state.sf() as db:
             for i in range(0, len(ids), TAKE_OVER_CHUNK):
                 chunk = ids[i : i + TAKE_OVER_CHUNK]
                 records = {r.id: r for r in db.scalars(select(MowerRecord).where(MowerRecord.id.in_(chunk)))}
@@ -264,8 +266,8 @@ class Replica:
                         MissionRecord.mower_id.in_(chunk), MissionRecord.state.in_(ON_MOWER)
                     )
                 ):
-                    if mission.id not in svc.active:
-                        svc._activate(db, mission)
+                    if mission.id not in svc.state.active:
+                        svc.missions.activate(db, mission)
         return out
 
     # -- live feed of the other replicas -----------------------------------------------------------------
@@ -290,38 +292,60 @@ class Replica:
     # -- control routed to the owner ---------------------------------------------------------------------
     async def route(self, mower_id: str, request: dict[str, Any], timeout_s: float) -> Reply | None:
         """None when this replica owns the mower (do it here); else the owner's answer to `request`, or
-        FleetError with the owner's status and message."""
-        from backend.fleet.service import FleetError
-
+        FleetError of the owner's kind and with its message."""
         owner = await asyncio.to_thread(self.lease.owner_of, mower_id)
         if owner == self.id:
             await self.sync_approval(mower_id)
             return None
         if owner is None:
-            raise FleetError(
-                503,
+            raise ChangingHands(
                 f"mower {mower_id} is changing hands between backend replicas; try again in a few seconds",
             )
         link = self.service.link
         if link is None:
-            raise FleetError(503, "the fleet link is not running")
+            raise LinkDown("the fleet link is not running")
         answers = await asyncio.to_thread(
             link.query, control_key(owner), json.dumps(request).encode(), timeout_s
         )
         if not answers:
-            raise FleetError(504, f"backend replica {owner}, which controls mower {mower_id}, did not answer")
+            raise NoAnswer(f"backend replica {owner}, which controls mower {mower_id}, did not answer")
         answer = json.loads(answers[0])
         if not answer.get("ok"):
-            raise FleetError(int(answer.get("status", 502)), str(answer.get("message", "")))
+            raise from_kind(str(answer.get("kind", "")), str(answer.get("message", "")))
         return (
             Reply.model_validate(answer["reply"]) if answer.get("reply") is not None else Reply(accepted=True)
         )
+
+    async def route_mission(self, mission_id: int, request: dict[str, Any]) -> bool:
+        """True when another replica owns the mission's mower and did what was asked (its errors raised as
+        FleetError); False when this replica is to do it."""
+
+        def mower_of() -> str:
+            with self.service.state.sf() as db:
+                mission = db.get(MissionRecord, mission_id)
+                if mission is None:
+                    raise NotFound(f"no mission with id {mission_id}")
+                return mission.mower_id
+
+        mower_id = await asyncio.to_thread(mower_of)
+        s = self.service.settings
+        timeout = s.dispatch_attempts * s.dispatch_timeout_s + s.command_timeout_s + 5
+        request = {**request, "mission_id": mission_id, "mower_id": mower_id}
+        return await self.route(mower_id, request, timeout) is not None
+
+    async def route_command(
+        self, mower_id: str, name: CommandName, user: str, mission_id: int | None, params: dict[str, Any]
+    ) -> Reply | None:
+        """The owner's reply to a mower command when another replica owns the mower; None: do it here."""
+        request: dict[str, Any] = {"op": "command", "mower_id": mower_id, "name": name.value}
+        request |= {"user": user, "mission_id": mission_id, "params": params}
+        return await self.route(mower_id, request, self.service.settings.command_timeout_s + 5)
 
     async def sync_approval(self, mower_id: str) -> None:
         """The mower's approval as stored (an admin may have approved it through another replica)."""
 
         def stored() -> bool | None:
-            with self.service.sf() as db:
+            with self.service.state.sf() as db:
                 record = db.get(MowerRecord, mower_id)
                 return None if record is None else record.approved
 
@@ -353,8 +377,6 @@ class Replica:
             query.drop()
 
     async def _run(self, request: dict[str, Any]) -> dict[str, Any]:
-        from backend.fleet.service import FleetError
-
         ops: dict[str, Callable[[], Awaitable[Reply | None]]] = {
             "dispatch": lambda: self.service.dispatch(request["mission_id"], request["user"], relayed=True),
             "mission_command": lambda: self.service.mission_command(
@@ -374,9 +396,10 @@ class Replica:
             await self.sync_approval(mower_id)
         op = ops.get(str(request.get("op")))
         if op is None:
-            return {"ok": False, "status": 400, "message": f"unknown control request {request.get('op')!r}"}
+            message = f"unknown control request {request.get('op')!r}"
+            return {"ok": False, "kind": "BadAnswer", "message": message}
         try:
             reply = await op()
         except FleetError as exc:
-            return {"ok": False, "status": exc.status, "message": exc.message}
+            return {"ok": False, "kind": kind_name(exc), "message": exc.message}
         return {"ok": True, "reply": reply.model_dump(mode="json") if reply is not None else None}

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from backend.db.models import TrackPoint
 from backend.fleet.lease import LeaseManager
 from backend.fleet.replica import replica_problems
-from backend.fleet.service import _insert_track_points
+from backend.fleet.track_store import _insert_track_points
 
 TTL, RENEW = 1.0, 0.1
 FLEET = [f"m{i}" for i in range(5)]
@@ -149,9 +149,9 @@ def test_an_alert_applied_twice_is_stored_once(settings, sf):
         )
 
     async def scenario() -> None:
-        fleet._aloop = asyncio.get_running_loop()
+        fleet.state.loop = asyncio.get_running_loop()
         for ev in (alert(1), alert(1), alert(2)):
-            await asyncio.to_thread(fleet._apply_event, ev)
+            await asyncio.to_thread(fleet.reconciler.apply_event, ev)
 
     asyncio.run(scenario())
     with sf() as db:
