@@ -18,6 +18,8 @@ from backend.planning.metrics import check_constraints
 from backend.planning.sample_fields import paper_field
 
 W, R = 1.2, 2.77
+
+
 def paper() -> Polygon:
     """The seed paper's field."""
     return paper_field()

@@ -50,6 +50,7 @@ pyogrio.set_gdal_config_options({"OGR_GEOMETRY_ACCEPT_UNCLOSED_RING": "NO", "GDA
 # the compression methods Python's zipfile reads (an encrypted member still fails, with its own message)
 ZIP_METHODS = frozenset({zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA})
 
+
 def _unzip(raw: bytes, folder: Path, suffix: str, what: str) -> list[Path]:
     """Unpack a zip into ``folder`` (one sub-folder per folder of the archive, so nothing escapes it) and
     return the members whose names end in ``suffix``."""

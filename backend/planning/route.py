@@ -197,7 +197,6 @@ class Router:
                 best = cand
         return best
 
-
     def via_road(
         self, pose: Pose, goal: Pose, direct: Callable[[Pose, Pose], Manoeuvre | None] | None = None
     ) -> Way | None:

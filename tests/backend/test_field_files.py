@@ -247,4 +247,3 @@ def test_a_loop_driven_in_bursts_with_the_mower_jittering_while_it_stands_is_a_f
     ring = boundary_from_track([FRAME.to_wgs84(x, y) for x, y in track])["coordinates"][0]
     area = Polygon(FRAME.coords_to_local(ring)).area
     assert abs(area - math.pi * r**2) / (math.pi * r**2) < 0.05
-

@@ -120,7 +120,7 @@ def test_jittered_polygons_anywhere_are_a_field_or_a_clear_refusal(geometry):
 @FUZZ
 @given(
     st.binary(max_size=600),
-    st.sampled_from(["geojson", "kml", "kmz", "shapefile", "gpkg", "gpx", "nmea", None])
+    st.sampled_from(["geojson", "kml", "kmz", "shapefile", "gpkg", "gpx", "nmea", None]),
 )
 def test_random_upload_bytes_are_refused_clearly(raw, fmt):
     try:

@@ -111,6 +111,7 @@ def test_only_the_backend_sends_missions_and_commands(router):
 
     m1.declare_queryable(keys.cmd("sim-1"), answer)
     answers: list[bytes] = []
+
     # the backend's query is answered once the queryable has reached the router
     def ask() -> None:
         answers.extend(r.ok.payload.to_bytes() for r in backend.get(keys.cmd("sim-1"), timeout=2) if r.ok)

@@ -50,9 +50,11 @@ def test_the_map_opens_on_the_fields_and_the_fleet_and_follows_a_mower(ui, page,
     expect(labels).to_have_count(2)
     # not the world at zoom 2: both fields and the mower are on screen
     wait_for(
-        lambda: all(inside(labels.nth(k).bounding_box(), mapbox) for k in range(2))
-        and marker.bounding_box() is not None
-        and inside(marker.bounding_box(), mapbox),
+        lambda: (
+            all(inside(labels.nth(k).bounding_box(), mapbox) for k in range(2))
+            and marker.bounding_box() is not None
+            and inside(marker.bounding_box(), mapbox)
+        ),
         15,
         "the fields and the mower in view after login",
     )

@@ -57,4 +57,3 @@ def test_video_of_a_mower_that_does_not_answer_shows_no_video(ui, page, server):
     expect(no_video).to_be_visible(timeout=30_000)
     expect(no_video).to_contain_text("no video")
     expect(no_video).to_contain_text("does not answer")
-

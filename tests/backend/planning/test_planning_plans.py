@@ -459,7 +459,7 @@ def lobed_fields(draw):
     lobe = st.tuples(st.floats(0, 2 * math.pi), st.floats(0.15, 0.45))
     lobes = draw(st.lists(lobe, min_size=2, max_size=3))
     t = np.linspace(0, 2 * math.pi, n, endpoint=False)
-    r = r0 * (1 + sum(h * np.exp(-((np.angle(np.exp(1j * (t - c)))) / 0.45) ** 2) for c, h in lobes))
+    r = r0 * (1 + sum(h * np.exp(-(((np.angle(np.exp(1j * (t - c)))) / 0.45) ** 2)) for c, h in lobes))
     poly = Polygon([_mm(xy) for xy in zip(r * np.cos(t), r * np.sin(t), strict=True)])
     assume(poly.is_valid)
     a, b = draw(st.floats(2.0, 4.0)), draw(st.floats(1.5, 2.5))
