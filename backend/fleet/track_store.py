@@ -29,6 +29,7 @@ from backend.fleet.idempotent import copy_once
 from backend.fleet.ingest import WireTelemetry
 from backend.fleet.live_state import ActiveMission, FleetState, MowerLive
 from backend.fleet.missions import TERMINAL
+from protocol.geo import geodesic_distance_m
 from protocol.messages import MissionState
 
 log = logging.getLogger("mowfleet.fleet")
@@ -123,6 +124,13 @@ def _mission_rows(missions: list[ActiveMission]) -> list[dict[str, Any]]:
     ]
 
 
+def _moved_m(here: tuple, last: tuple, local: bool) -> float:
+    """How far the mower is from the last kept point: in its field frame, or geodesic from lon/lat."""
+    if local:
+        return math.dist(here, last[:2])
+    return geodesic_distance_m(last[0], last[1], here[0], here[1])
+
+
 class TrackStore:
     def __init__(self, state: FleetState) -> None:
         self.state = state
@@ -135,17 +143,17 @@ class TrackStore:
     def row(self, m: MowerLive, t: WireTelemetry) -> tuple | None:
         """The sample as a track point (TRACK_COLUMNS), or None when it is too close to the last one kept."""
         s = self.state.settings
-        x = t.x if t.x is not None else t.lon * 111_320.0 * math.cos(math.radians(t.lat))
-        y = t.y if t.y is not None else t.lat * 110_540.0
+        local = t.x is not None and t.y is not None
+        here = (t.x, t.y) if t.x is not None and t.y is not None else (t.lon, t.lat)
         last = m.last_kept
         if (
             last is not None
             and not t.replayed
-            and math.dist((x, y), last[:2]) < s.track_resolution_m
             and t.t - last[2] < s.track_max_interval_s
+            and _moved_m(here, last, local) < s.track_resolution_m
         ):
             return None
-        m.last_kept = (x, y, t.t)
+        m.last_kept = (here[0], here[1], t.t)
         return (
             m.id,
             t.mission_id,
