@@ -357,53 +357,59 @@ class _Cleaner:
             piece = todo.pop(int(np.argmin(shapely.distance(np.array(todo, dtype=object), here))))
             if _split_large(piece, todo):
                 continue
-            target = piece.intersection(self.reach)
-            if target.area < MIN_PIECE_M2:
-                regions.append(_region(piece, REASON_NARROW))
+            way = self._way_to(piece, here, pose, trail, passes)
+            if isinstance(way, str):
+                regions.append(_region(piece, way))  # why the piece stays uncut
                 continue
-            if passes >= MAX_PASSES:
-                regions.append(_region(piece, REASON_LIMIT))
-                continue
-            cands = self.candidates(target)
-            if not cands:
-                regions.append(_region(piece, REASON_THIN))
-                continue
-            worth = WORTH_DRIVE_W * cands[0][2] / self.w  # metres the best pass over it is worth
-            if piece.area < MUST_MOW_M2 and float(target.distance(here)) > worth:
-                regions.append(_region(piece, REASON_NOT_WORTH))  # farther off than that
-                continue
-            starts = [([], pose), *self._backed_out(pose), *_retreats(trail)]
-            self.checks = 0
-            way = self._way_in(starts, cands)
-            if way is None:
-                regions.append(_region(piece, REASON_NO_WAY))
-                continue
-            pieces_in, lead, direction, a, b = way
-            if piece.area < MUST_MOW_M2 and not self._worth(piece, pieces_in, lead, b):
-                regions.append(_region(piece, REASON_NOT_WORTH))
-                continue
-            for pts, dirn in pieces_in:
-                out.append(Segment(pts, "transit", dirn, cutting=False))
-                trail.append((pts, dirn))
-            line: NDArray[np.float64] | None  # None: a pass of no length
-            line = np.vstack([lead, b]) if np.hypot(*(lead - a)) > 1e-9 else np.vstack([a, b])
-            if np.hypot(*(line[-1] - line[0])) < 1e-6:
-                # a pass of no length: the cutter reaches the piece where the approach ends
-                line = None
-            else:
-                out.append(Segment(line, "swath", direction, cutting=True))
-                passes += 1
+            mowed, drove_pass = self._drive(way, out, trail)
+            passes += drove_pass
             pose = _end_pose(out[-1])
-            if line is not None:
-                trail.append((line, direction))
-                mowed = LineString(line).buffer(self.w / 2, cap_style="flat")
-            else:
-                mowed = shapely.Point(lead).buffer(self.w / 2)
             del trail[:-RETREAT_PIECES]
             rest = piece.difference(mowed)
             todo.extend(p for p in polygons_of(rest) if p.area > MIN_PIECE_M2)
         return Cleanup(out, passes, regions)
 
+
+    def _way_to(
+        self, piece: Polygon, here: shapely.Point, pose: Pose, trail: Way, passes: int
+    ) -> WayIn | str:
+        """The way in to the best pass over ``piece`` from ``pose``, or the reason it is left uncut."""
+        target = piece.intersection(self.reach)
+        if target.area < MIN_PIECE_M2:
+            return REASON_NARROW
+        if passes >= MAX_PASSES:
+            return REASON_LIMIT
+        cands = self.candidates(target)
+        if not cands:
+            return REASON_THIN
+        worth = WORTH_DRIVE_W * cands[0][2] / self.w  # metres the best pass over it is worth
+        if piece.area < MUST_MOW_M2 and float(target.distance(here)) > worth:
+            return REASON_NOT_WORTH  # farther off than that
+        starts = [([], pose), *self._backed_out(pose), *_retreats(trail)]
+        self.checks = 0
+        way = self._way_in(starts, cands)
+        if way is None:
+            return REASON_NO_WAY
+        pieces_in, lead, _, _, b = way
+        if piece.area < MUST_MOW_M2 and not self._worth(piece, pieces_in, lead, b):
+            return REASON_NOT_WORTH
+        return way
+
+    def _drive(self, way: WayIn, out: list[Segment], trail: Way) -> tuple[BaseGeometry, int]:
+        """Drive ``way`` in and its pass: appended to ``out`` and ``trail``. Returns what it mows and
+        whether there was a pass to count (1) or none of any length (0)."""
+        pieces_in, lead, direction, a, b = way
+        for pts, dirn in pieces_in:
+            out.append(Segment(pts, "transit", dirn, cutting=False))
+            trail.append((pts, dirn))
+        line: NDArray[np.float64] | None  # None: a pass of no length
+        line = np.vstack([lead, b]) if np.hypot(*(lead - a)) > 1e-9 else np.vstack([a, b])
+        if np.hypot(*(line[-1] - line[0])) < 1e-6:
+            # a pass of no length: the cutter reaches the piece where the approach ends
+            return shapely.Point(lead).buffer(self.w / 2), 0
+        out.append(Segment(line, "swath", direction, cutting=True))
+        trail.append((line, direction))
+        return LineString(line).buffer(self.w / 2, cap_style="flat"), 1
 
     def _worth(self, piece: Polygon, way: Way, lead: np.ndarray, end: np.ndarray) -> bool:
         """Whether the way in and the pass from ``lead`` to ``end`` are short for what the pass mows."""

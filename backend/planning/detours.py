@@ -11,6 +11,7 @@ drive to the corner from wherever the path ended (a hundred metres and more on t
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import shapely
@@ -51,17 +52,35 @@ def with_detours(
     cleanup stage for the field), what is still uncut, and the
     indices of the detours' segments (ways in and out, passes) in the new list. The plan is returned
     unchanged when it does not end with a closed headland loop."""
-    if not segments or segments[-1].kind != "headland":
-        return segments, left, []
-    ring = segments[-1].coords
-    if len(ring) < 4 or float(np.hypot(*(ring[-1] - ring[0]))) > 1e-6:
+    ring = _closing_loop(segments)
+    if ring is None:
         return segments, left, []
     pieces = [p for p in _pieces(left) if p.area >= MUST_MOW_M2]
     if not pieces:
         return segments, left, []
-    cut_width = cleaner.w
     line = LineString(ring)
     total = line.length
+    chosen = _non_overlapping(_detours_over(cleaner, ring, line, total, pieces))
+    if not chosen:
+        return segments, left, []
+    out, mowed, on_detour = _spliced(segments[:-1], chosen, line, total, cleaner.w)
+    return out, left.difference(shapely.union_all(mowed)), on_detour
+
+
+def _closing_loop(segments: list[Segment]) -> np.ndarray | None:
+    """The coordinates of the closed headland loop that ends ``segments``, or None if they end otherwise."""
+    if not segments or segments[-1].kind != "headland":
+        return None
+    ring = segments[-1].coords
+    if len(ring) < 4 or float(np.hypot(*(ring[-1] - ring[0]))) > 1e-6:
+        return None
+    return ring
+
+
+def _detours_over(
+    cleaner: _Cleaner, ring: np.ndarray, line: LineString, total: float, pieces: Sequence[BaseGeometry]
+) -> list[Detour]:
+    """The detours found over the pieces near the pass, pieces close together on one detour."""
     found = []
     done: set[int] = set()
     for i, piece in enumerate(pieces):
@@ -73,19 +92,30 @@ def with_detours(
         detour = _detour(cleaner, ring, line, total, shapely.union_all([pieces[j] for j in group]))
         if detour is not None:
             found.append(detour)
-    # non-overlapping, in the order the pass meets them: each rejoins after the previous one left
+    return found
+
+
+def _non_overlapping(found: list[Detour]) -> list[Detour]:
+    """Detours that do not overlap, in the order the pass meets them: each rejoins after the previous
+    one left."""
     found.sort(key=lambda d: d[0])
     chosen, last_leave = [], 0.0
     for d in found:
         if d[1] > last_leave + 1e-6:  # rejoins after the previous detour left (and after the start)
             chosen.append(d)
             last_leave = d[0]
-    if not chosen:
-        return segments, left, []
-    out = list(segments[:-1])
+    return chosen
+
+
+def _spliced(
+    before: list[Segment], chosen: list[Detour], line: LineString, total: float, cut_width: float
+) -> tuple[list[Segment], list[BaseGeometry], list[int]]:
+    """``before`` followed by the final pass along ``line`` with the ``chosen`` detours spliced in: the
+    segments, the ground the detours' passes mow and the indices of the detours' segments."""
+    out = list(before)
     on_detour: list[int] = []
     at = 0.0
-    mowed = []
+    mowed: list[BaseGeometry] = []
 
     def add(seg: Segment, detour: bool) -> None:
         if len(seg.coords) >= 2:
@@ -104,7 +134,7 @@ def with_detours(
             add(Segment(pts, "transit", dirn, cutting=False), True)
         at = rejoin
     add(Segment(_along(line, at, total), "headland"), False)
-    return out, left.difference(shapely.union_all(mowed)), on_detour
+    return out, mowed, on_detour
 
 
 def _along(line: LineString, a: float, b: float) -> np.ndarray:
@@ -134,37 +164,53 @@ def _detour(
         pose = ring_pose(ring, leave)[0]
         cleaner.checks = 0
         for a, b, room in ((p0, p1, room0), (p1, p0, room1)):
-            way = cleaner._direct([([], pose)], a, b, room)
-            if way is None:
-                continue
-            pieces_in, lead, direction = way
-            pass_line = np.vstack([lead, b])
-            if float(np.hypot(*(b - lead))) < 1e-6:
-                continue
-            h = math.atan2(b[1] - lead[1], b[0] - lead[0]) + (math.pi if direction == "reverse" else 0.0)
-            end = Pose(float(b[0]), float(b[1]), h)
-            passes: list[DetourPass] = [(pieces_in, pass_line, direction)]
-            rest = piece.difference(LineString(pass_line).buffer(cleaner.w / 2, cap_style="flat"))
-            for _ in range(MORE_PASSES):
-                more = _next_pass(cleaner, rest, end)
-                if more is None:
-                    break
-                passes.append(more[0])
-                end, rest = more[1], rest.difference(more[2])
-            back = _way_back(cleaner, ring, leave, end)
-            if back is None:
-                continue
-            rejoin, pieces_out = back
-            cost = (
-                sum(polyline_length(p) for w, line, _ in passes for p, _ in [*w, (line, "")])
-                + sum(polyline_length(p) for p, _ in pieces_out)
-                + (leave - rejoin)
-            )
-            if cost <= MAX_DETOUR_M and (best is None or cost < best[0]):
-                best = (cost, (leave, rejoin, passes, pieces_out))
+            costed = _detour_from(cleaner, ring, piece, leave, pose, (a, b, room))
+            if costed is not None and costed[0] <= MAX_DETOUR_M and (best is None or costed[0] < best[0]):
+                best = costed
         if best is not None:
             break
     return None if best is None else best[1]
+
+
+def _detour_from(
+    cleaner: _Cleaner,
+    ring: np.ndarray,
+    piece: BaseGeometry,
+    leave: float,
+    pose: Pose,
+    first: tuple[NDArray[np.float64], NDArray[np.float64], float],
+) -> tuple[float, Detour] | None:
+    """The detour that leaves the pass at station ``leave`` (``pose``) onto the ``first`` pass (from a to
+    b, with its room), drives up to :data:`MORE_PASSES` more over what is left of ``piece`` and rejoins
+    the pass: (metres it costs, the detour), or None where there is no way in or back."""
+    a, b, room = first
+    way = cleaner._direct([([], pose)], a, b, room)
+    if way is None:
+        return None
+    pieces_in, lead, direction = way
+    pass_line = np.vstack([lead, b])
+    if float(np.hypot(*(b - lead))) < 1e-6:
+        return None
+    h = math.atan2(b[1] - lead[1], b[0] - lead[0]) + (math.pi if direction == "reverse" else 0.0)
+    end = Pose(float(b[0]), float(b[1]), h)
+    passes: list[DetourPass] = [(pieces_in, pass_line, direction)]
+    rest = piece.difference(LineString(pass_line).buffer(cleaner.w / 2, cap_style="flat"))
+    for _ in range(MORE_PASSES):
+        more = _next_pass(cleaner, rest, end)
+        if more is None:
+            break
+        passes.append(more[0])
+        end, rest = more[1], rest.difference(more[2])
+    back = _way_back(cleaner, ring, leave, end)
+    if back is None:
+        return None
+    rejoin, pieces_out = back
+    cost = (
+        sum(polyline_length(p) for w, line, _ in passes for p, _ in [*w, (line, "")])
+        + sum(polyline_length(p) for p, _ in pieces_out)
+        + (leave - rejoin)
+    )
+    return cost, (leave, rejoin, passes, pieces_out)
 
 
 def _next_pass(

@@ -22,6 +22,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -408,43 +409,15 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         p: params.headland_passes if params.headland_passes is not None else auto_passes(params, p)
         for p in patterns
     }
-    if params.angle_deg is None:
-        ranked = rank_angles(field_geom, params, patterns, min(passes_for.values()))
-        region = max(polygons_of(field_geom), key=lambda g: g.area)
-        options = sorted((ranked[p][0][0], p, shortlist(ranked[p], region)) for p in patterns)
-    else:
-        est = {p: estimate(field_geom, params, p, passes_for[p], params.angle_deg) for p in patterns}
-        options = sorted((est[p], p, [params.angle_deg]) for p in patterns)
-    best = None
-    for _, pattern, angles in options:
-        # a short list of angles, each planned in full; the coverage sweep runs only for the winner
-        planned = parallel.plan_angles(field_geom, params, pattern, angles, passes_for[pattern], plan_once)
-        planned = [(a, r) for a, r in planned if r.segments]
-        if not planned:
-            continue
-        angle, result = min(
-            planned, key=lambda ar: angle_score(ar[1].segments, ar[1].unresolved_transits, params)
-        )
-        cand = _candidate(pattern, angle, result, field_geom, w)
-        if best is None or _score(cand, params, field_geom) < _score(best, params, field_geom):
-            best = cand
-        # the cheap estimate picked this pattern first; plan the other only if this one disappoints
-        if not cand.plan.unresolved_transits and cand.missed_fraction < GOOD_ENOUGH_MISSED:
-            break
+    best = _best_candidate(field_geom, params, _options(field_geom, params, patterns, passes_for), passes_for)
     if best is not None and best.plan.reangled:
-        # the winner again with a swath angle per large cell (L and U arms), kept if it does better
-        pattern, angle = best.pattern, best.angle
-        result = plan_once(field_geom, params, pattern, angle, passes_for[pattern], reangle=True)
-        if result.segments:
-            cand = _candidate(pattern, angle, result, field_geom, w)
-            if _score(cand, params, field_geom) < _score(best, params, field_geom):
-                best = cand
+        best = _with_cell_angles(best, field_geom, params, passes_for[best.pattern])
     if best is None:
         raise PlanningError(
             f"field ({field_geom.area:.1f} m2) is too small to mow with a {w:g} m cutter and a "
             f"{params.min_turn_radius_m:g} m turning radius"
         )
-    pattern, angle, chosen = best.pattern, best.angle, best.plan
+    chosen = best.plan
     missed, left = best.missed_fraction, best.uncut
     segments, unresolved, unreachable = chosen.segments, chosen.unresolved_transits, chosen.unreachable_swaths
     if unresolved or (unreachable and missed > 0.5):
@@ -462,9 +435,82 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         segments = cleaned.segments
         missed = cleaned.missed_area_m2 / field_geom.area
     t_clean = time.perf_counter() - t_clean
-    stats = {
-        "pattern": pattern,
-        "angle_deg": round(float(angle) % 180.0, 6),
+    stats = _stats(best, segments, missed, field_geom, params)
+    stats.update(
+        {
+            "cleanup_passes": cleaned.passes,
+            # detours from the last headland pass into corners (their segments are driven like cleanup passes)
+            "corner_detour_passes": sum(1 for i in detours if segments[i].cutting),
+            "corner_detour_seqs": detours,
+            "cleanup_from_seq": cleanup_from,
+            "cleanup_seconds": t_clean,
+            "unmowed_regions": cleaned.unmowed_regions,
+        }
+    )
+    stats["planning_seconds"] = time.perf_counter() - t0
+    return Plan(segments, stats, exempt=chosen.exempt, uncut=cleaned.left)
+
+
+def _options(
+    field_geom: BaseGeometry, params: PlanParams, patterns: Sequence[str], passes_for: dict[str, int]
+) -> list[tuple[float, str, list[float]]]:
+    """(estimated score, pattern, angles to plan in full) for each pattern, the most promising first: the
+    given angle, or a short list of the best-ranked ones when the planner searches for it."""
+    if params.angle_deg is None:
+        ranked = rank_angles(field_geom, params, patterns, min(passes_for.values()))
+        region = max(polygons_of(field_geom), key=lambda g: g.area)
+        return sorted((ranked[p][0][0], p, shortlist(ranked[p], region)) for p in patterns)
+    est = {p: estimate(field_geom, params, p, passes_for[p], params.angle_deg) for p in patterns}
+    return sorted((est[p], p, [params.angle_deg]) for p in patterns)
+
+
+def _best_candidate(
+    field_geom: BaseGeometry,
+    params: PlanParams,
+    options: list[tuple[float, str, list[float]]],
+    passes_for: dict[str, int],
+) -> Candidate | None:
+    """The best-scoring plan over the options' patterns and angles (``None`` if none plans at all)."""
+    best = None
+    for _, pattern, angles in options:
+        # a short list of angles, each planned in full; the coverage sweep runs only for the winner
+        planned = parallel.plan_angles(field_geom, params, pattern, angles, passes_for[pattern], plan_once)
+        planned = [(a, r) for a, r in planned if r.segments]
+        if not planned:
+            continue
+        angle, result = min(
+            planned, key=lambda ar: angle_score(ar[1].segments, ar[1].unresolved_transits, params)
+        )
+        cand = _candidate(pattern, angle, result, field_geom, params.cut_width_m)
+        if best is None or _score(cand, params, field_geom) < _score(best, params, field_geom):
+            best = cand
+        # the cheap estimate picked this pattern first; plan the other only if this one disappoints
+        if not cand.plan.unresolved_transits and cand.missed_fraction < GOOD_ENOUGH_MISSED:
+            break
+    return best
+
+
+def _with_cell_angles(
+    best: Candidate, field_geom: BaseGeometry, params: PlanParams, passes: int
+) -> Candidate:
+    """The winner again with a swath angle per large cell (L and U arms), kept if it does better."""
+    pattern, angle = best.pattern, best.angle
+    result = plan_once(field_geom, params, pattern, angle, passes, reangle=True)
+    if result.segments:
+        cand = _candidate(pattern, angle, result, field_geom, params.cut_width_m)
+        if _score(cand, params, field_geom) < _score(best, params, field_geom):
+            return cand
+    return best
+
+
+def _stats(
+    best: Candidate, segments: list[Segment], missed: float, field_geom: BaseGeometry, params: PlanParams
+) -> dict[str, Any]:
+    """The figures of the chosen plan whose path is ``segments`` (before its cleanup figures)."""
+    chosen = best.plan
+    return {
+        "pattern": best.pattern,
+        "angle_deg": round(float(best.angle) % 180.0, 6),
         "headland_passes": chosen.headland_passes,
         "field_area_m2": float(field_geom.area),
         "path_length_m": sum(s.length for s in segments),
@@ -473,25 +519,16 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         "turns": _turns(segments),
         "reversals": cusps(segments),
         "transits": sum(1 for s in segments if s.kind == "transit"),
-        "unresolved_transits": unresolved,
-        "unreachable_swaths": unreachable,
+        "unresolved_transits": chosen.unresolved_transits,
+        "unreachable_swaths": chosen.unreachable_swaths,
         "est_duration_s": drive_seconds(segments, params.speed_mps, params.reverse_speed_mps),
         "predicted_missed_fraction": missed,
         "missed_area_m2": missed * field_geom.area,
-        "cut_width_m": w,
+        "cut_width_m": params.cut_width_m,
         "min_turn_radius_m": params.min_turn_radius_m,
         "planned_turn_radius_m": params.turn_radius,
         "sweep_seconds": best.sweep_seconds,
-        "cleanup_passes": cleaned.passes,
-        # detours from the last headland pass into corners (their segments are driven like cleanup passes)
-        "corner_detour_passes": sum(1 for i in detours if segments[i].cutting),
-        "corner_detour_seqs": detours,
-        "cleanup_from_seq": cleanup_from,
-        "cleanup_seconds": t_clean,
-        "unmowed_regions": cleaned.unmowed_regions,
     }
-    stats["planning_seconds"] = time.perf_counter() - t0
-    return Plan(segments, stats, exempt=chosen.exempt, uncut=cleaned.left)
 
 
 def _candidate(pattern: str, angle: float, plan: FieldPlan, field_geom: BaseGeometry, w: float) -> Candidate:

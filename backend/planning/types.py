@@ -20,6 +20,22 @@ class PlanningError(ValueError):
     """The field or the vehicle makes a plan impossible; the message says why, in words a user understands."""
 
 
+# The numeric parameters of :class:`PlanParams`: (name in messages, attribute, unit, whether zero is
+# allowed), in the order their ranges are checked. Whether each is finite is checked first, in the same
+# order but with the shift sharpness last.
+_NUMBERS: tuple[tuple[str, str, str, bool], ...] = (
+    ("cut width", "cut_width_m", "m", False),
+    ("minimum turning radius", "min_turn_radius_m", "m", True),
+    ("speed", "speed_mps", "m/s", False),
+    ("reverse speed", "reverse_speed_mps", "m/s", False),
+    ("turn speed", "turn_speed_mps", "m/s", False),
+    ("shift sharpness", "shift_sharpness", "1/m2", False),
+    ("cusp time", "cusp_time_s", "s", True),
+    ("reference offset", "reference_offset_m", "m", True),
+    ("reverse lead", "reverse_lead_m", "m", True),
+)
+
+
 @dataclass(frozen=True)
 class PlanParams:
     """Vehicle and pattern parameters.
@@ -60,35 +76,29 @@ class PlanParams:
     footprint: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
-        checks = {
-            "cut width": self.cut_width_m,
-            "minimum turning radius": self.min_turn_radius_m,
-            "speed": self.speed_mps,
-            "reverse speed": self.reverse_speed_mps,
-            "turn speed": self.turn_speed_mps,
-            "cusp time": self.cusp_time_s,
-            "reference offset": self.reference_offset_m,
-            "reverse lead": self.reverse_lead_m,
-            "shift sharpness": 1.0 if self.shift_sharpness is None else self.shift_sharpness,
-        }
-        for name, value in checks.items():
+        self._check_numbers()
+        self._check_choices()
+
+    def _check_numbers(self) -> None:
+        """Every number is finite (all checked before any range), then within its range (:data:`_NUMBERS`)."""
+        values = {name: self._number(attr) for name, attr, _, _ in _NUMBERS}
+        for name, _, _, _ in sorted(_NUMBERS, key=lambda row: row[0] == "shift sharpness"):
+            value = values[name]
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise PlanningError(f"{name} must be a finite number, got {value!r}")
-        if self.cut_width_m <= 0:
-            raise PlanningError(f"cut width must be positive, got {self.cut_width_m} m")
-        if self.min_turn_radius_m < 0:
-            raise PlanningError(
-                f"minimum turning radius must not be negative, got {self.min_turn_radius_m} m"
-            )
-        for name in ("speed", "reverse speed", "turn speed"):
-            if checks[name] <= 0:
-                raise PlanningError(f"{name} must be positive, got {checks[name]} m/s")
-        if self.shift_sharpness is not None and self.shift_sharpness <= 0:
-            raise PlanningError(f"shift sharpness must be positive, got {self.shift_sharpness} 1/m2")
-        for name in ("cusp time", "reference offset", "reverse lead"):
-            if checks[name] < 0:
-                unit = "s" if name == "cusp time" else "m"
-                raise PlanningError(f"{name} must not be negative, got {checks[name]} {unit}")
+        for name, _, unit, zero_ok in _NUMBERS:
+            value = values[name]
+            if value < 0 or (value == 0 and not zero_ok):
+                limit = "not be negative" if zero_ok else "be positive"
+                raise PlanningError(f"{name} must {limit}, got {value} {unit}")
+
+    def _number(self, attr: str) -> Any:
+        """The parameter ``attr`` as it is range-checked: no shift sharpness (``None``) passes as 1."""
+        value = getattr(self, attr)
+        return 1.0 if attr == "shift_sharpness" and value is None else value
+
+    def _check_choices(self) -> None:
+        """The footprint, the pattern, the number of headland passes and the angle."""
         if self.footprint is not None:
             pts = np.asarray(self.footprint, dtype=float)
             if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3 or not np.isfinite(pts).all():
