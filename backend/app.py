@@ -15,7 +15,8 @@ from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy import select, text
-from sqlalchemy.orm import Session
+from sqlalchemy.engine import Engine
+from sqlalchemy.orm import Session, sessionmaker
 
 from backend import audit
 from backend.api.body_limit import BodySizeLimit
@@ -92,23 +93,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             generated = ensure_first_admin(db, settings)
         if generated:
             print(f"mowfleet: created user 'admin' with password: {generated}", file=sys.stderr, flush=True)
-        sims = None
-        scheduler = None
-        if settings.fleet_link:
-            fleet = FleetService(settings, make_session_factory(fleet_engine), LiveHub())
-            await fleet.start()
-            app.state.fleet = fleet
-            scheduler = Scheduler(
-                make_session_factory(fleet_engine), fleet, check_s=settings.schedule_check_s
-            )
-            scheduler.start()
-            if settings.sim_mowers:
-                ids = sim_ids(settings.sim_mowers)
-                await asyncio.to_thread(register, session_factory, ids)
-                for mid in ids:
-                    fleet.set_approved(mid, True)
-                sims = SimFleet(settings)
-                sims.start()
+        scheduler, sims = await _start_fleet(app, settings, session_factory, fleet_engine)
         if app.state.freeze_gc:
             # What start-up made lives as long as the process: out of the collector's sight, a full
             # collection no longer walks it (one took ~50 ms every few seconds under a fleet's telemetry).
@@ -117,14 +102,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
-            await app.state.live_guard.stop()
-            if scheduler is not None:
-                await scheduler.stop()
-            if sims is not None:
-                await asyncio.to_thread(sims.stop)
-            if app.state.fleet is not None:
-                await app.state.fleet.stop()
-                app.state.fleet = None
+            await _stop_fleet(app, scheduler, sims)
             engine.dispose()
             fleet_engine.dispose()
 
@@ -134,6 +112,53 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Plans, dispatches and watches the work of large autonomous GPS-RTK mowers.",
         lifespan=lifespan,
     )
+    _init_state(app, settings, engine, session_factory)
+    install_error_handlers(app)
+    _add_middleware(app, settings)
+    app.include_router(_api_router(app, settings, engine))
+    _mount_ui(app, settings)
+    return app
+
+
+async def _start_fleet(
+    app: FastAPI, settings: Settings, session_factory: sessionmaker[Session], fleet_engine: Engine
+) -> tuple[Scheduler | None, SimFleet | None]:
+    """With the fleet link on: the fleet service (``app.state.fleet``), the scheduler and any simulated
+    mowers, registered and approved. Returns the scheduler and the simulated fleet to stop."""
+    if not settings.fleet_link:
+        return None, None
+    fleet = FleetService(settings, make_session_factory(fleet_engine), LiveHub())
+    await fleet.start()
+    app.state.fleet = fleet
+    scheduler = Scheduler(make_session_factory(fleet_engine), fleet, check_s=settings.schedule_check_s)
+    scheduler.start()
+    sims = None
+    if settings.sim_mowers:
+        ids = sim_ids(settings.sim_mowers)
+        await asyncio.to_thread(register, session_factory, ids)
+        for mid in ids:
+            fleet.set_approved(mid, True)
+        sims = SimFleet(settings)
+        sims.start()
+    return scheduler, sims
+
+
+async def _stop_fleet(app: FastAPI, scheduler: Scheduler | None, sims: SimFleet | None) -> None:
+    """Stops the live guard, then what :func:`_start_fleet` started."""
+    await app.state.live_guard.stop()
+    if scheduler is not None:
+        await scheduler.stop()
+    if sims is not None:
+        await asyncio.to_thread(sims.stop)
+    if app.state.fleet is not None:
+        await app.state.fleet.stop()
+        app.state.fleet = None
+
+
+def _init_state(
+    app: FastAPI, settings: Settings, engine: Engine, session_factory: sessionmaker[Session]
+) -> None:
+    """What the routes find on ``app.state``: settings, database sessions, secrets, caches and guards."""
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = session_factory
@@ -147,7 +172,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.login_limiter = LoginRateLimiter(settings.login_attempts_per_minute)
     app.state.fleet = None
 
-    install_error_handlers(app)
+
+def _add_middleware(app: FastAPI, settings: Settings) -> None:
+    """CORS for the configured origins, and the request body size limit."""
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,
@@ -157,6 +184,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
+
+def _api_router(app: FastAPI, settings: Settings, engine: Engine) -> APIRouter:
+    """Every route under :data:`API_PREFIX`, with the health check and the UI's configuration."""
     api = APIRouter(prefix=API_PREFIX)
     for module in (
         auth, users, audit_routes, fields, plans, vehicle_profiles, mowers, missions, schedules, alerts,
@@ -189,8 +219,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         """What the map UI needs to know about this deployment (no secrets)."""
         return {"tile_url": settings.tile_url, "version": app.version}
 
-    app.include_router(api)
+    return api
 
+
+def _mount_ui(app: FastAPI, settings: Settings) -> None:
+    """The built UI at ``/``, or a placeholder page saying how to build it."""
     index = settings.static_dir / "index.html"
     if index.exists():
         app.mount("/", StaticFiles(directory=settings.static_dir, html=True), name="ui")
@@ -199,5 +232,3 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         @app.get("/", response_class=HTMLResponse, include_in_schema=False)
         def placeholder() -> str:
             return PLACEHOLDER
-
-    return app
