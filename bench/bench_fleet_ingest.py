@@ -41,6 +41,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import httpx
@@ -300,7 +301,7 @@ def start_replicas(tmp: Path, env: dict[str, str], n: int, endpoint: str) -> tup
     return servers, router
 
 
-def main() -> int:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser()
     ap.add_argument("--mowers", type=int, default=1000)
     ap.add_argument("--hz", type=float, default=5.0)
@@ -320,11 +321,46 @@ def main() -> int:
     ap.add_argument(
         "--replicas", type=int, default=1, help="backend replicas sharing the fleet (PostgreSQL only)"
     )
-    args = ap.parse_args()
+    return ap.parse_args()
+
+
+@dataclass
+class Run:
+    """What one run measured: before (0) and after (1) the telemetry, per replica (``each``, ``cpus``)."""
+
+    db_url: str
+    load_before: float
+    load_after: float = 0.0
+    baseline: dict = field(default_factory=dict)  # the REST clients alone
+    baseline_cpu: float = 0.0
+    api_out: dict = field(default_factory=dict)  # the REST clients under the telemetry
+    raw: dict = field(default_factory=dict)  # the raw Zenoh subscriber's count and first and last times
+    ws_out: dict = field(default_factory=dict)  # what the WebSocket client received
+    generated: dict = field(default_factory=dict)  # what the load generator sent
+    stats0: dict = field(default_factory=dict)
+    stats1: dict = field(default_factory=dict)
+    each0: list = field(default_factory=list)
+    each1: list = field(default_factory=list)
+    cpu0: float = 0.0
+    cpu1: float = 0.0
+    cpus0: list = field(default_factory=list)
+    cpus1: list = field(default_factory=list)
+    threads0: dict = field(default_factory=dict)
+    threads1: dict = field(default_factory=dict)
+    rows_back: list = field(default_factory=list)  # (mower, seq) of every row read back from the database
+
+
+def main() -> int:
+    args = parse_args()
     if args.replicas > 1 and not args.database.startswith("postgresql"):
         print("bench_fleet_ingest: --replicas needs a PostgreSQL --database URL", file=sys.stderr)
         return 2
+    report(args, measure(args))
+    return 0
 
+
+def measure(args: argparse.Namespace) -> Run:
+    """Starts the backend (or its replicas), runs the load and the clients, and stops them all."""
     load_before = os.getloadavg()[0]  # latency depends on what else runs on the machine; CPU time hardly
     tmp = Path(tempfile.mkdtemp(prefix="mowfleet-bench-"))
     endpoint = f"tcp/127.0.0.1:{any_free_port()}"
@@ -344,96 +380,9 @@ def main() -> int:
         servers, router = start_replicas(tmp, env, args.replicas, endpoint)
     else:
         servers = [start_backend(tmp, env)]
-    server = servers[0]
-    base = server.base
-    bases = [s.base for s in servers]
-    baseline: dict = {}
-    api_out: dict = {}
+    run = Run(db_url, load_before)
     try:
-        server.wait_healthy()
-        token = httpx.post(
-            f"{base}/api/v1/auth/token",
-            data={"username": "admin", "password": ADMIN_PASSWORD},
-            timeout=60,
-        ).json()["access_token"]
-        headers = {"Authorization": f"Bearer {token}"}
-        ctx = multiprocessing.get_context("spawn")
-        if args.replicas > 1:  # the run starts with the fleet shared out
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:
-                owned = [st["replica"]["owned"] for st in fleet_stats(bases, headers)]
-                if sum(owned) == args.mowers and max(owned) - min(owned) <= 1:
-                    break
-                time.sleep(0.5)
-            print(f"the fleet shared out: mowers owned per replica {owned}", file=sys.stderr)
-
-        baseline_cpu = 0.0
-        if args.api_clients and args.baseline_seconds > 0:  # the REST clients alone: what load costs
-            c0 = cpu_seconds(server.pid)
-            baseline = run_api_clients(
-                ctx, base, headers, args.api_clients, args.baseline_seconds, args.api_timeout
-            )()
-            baseline_cpu = cpu_seconds(server.pid) - c0
-
-        raw = {"n": 0, "first": None, "last": None}
-
-        def on_raw(_s):
-            t = time.time()
-            raw["n"] += 1
-            raw["first"] = raw["first"] or t
-            raw["last"] = t
-
-        sub_session = zenoh.open(session_config("client", connect=[endpoint]))
-        raw_sub = sub_session.declare_subscriber(keys.ALL_TELEMETRY, on_raw)
-
-        stop = threading.Event()
-        ws_out: dict = {}
-        ws_thread = threading.Thread(
-            target=lambda: asyncio.run(
-                ws_client(f"{base.replace('http', 'ws', 1)}/api/v1/live?batch=1&token={token}", stop, ws_out)
-            ),
-            daemon=True,
-        )
-        ws_thread.start()
-        while not ws_out.get("connected"):
-            time.sleep(0.05)
-
-        stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
-        each0 = fleet_stats(bases, headers)
-        api_result = (
-            run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0, args.api_timeout)
-            if args.api_clients
-            else dict
-        )
-        cpu0, threads0 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
-        cpus0 = [cpu_seconds(s.pid) for s in servers]
-        if os.environ.get("BENCH_PROFILE"):  # py-spy's raw stacks of the backend during the run
-            spy = [BIN / "py-spy", "record", "-d", str(int(args.seconds)), "-o", os.environ["BENCH_PROFILE"]]
-            subprocess.Popen([*spy, "-f", "raw", "-p", str(server.pid), "-t"])
-        gen = subprocess.run(
-            [
-                sys.executable,
-                "-c",
-                GENERATOR,
-                endpoint,
-                *map(str, (args.mowers, args.hz, args.seconds)),
-            ],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        generated = json.loads(gen.stdout.strip().splitlines()[-1])
-        api_out = api_result()
-        wait_stored(bases, headers, sum(st["stored"] for st in each0), generated["sent"])
-        cpu1, threads1 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
-        cpus1 = [cpu_seconds(s.pid) for s in servers]
-        stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
-        each1 = fleet_stats(bases, headers)
-        stop.set()
-        ws_thread.join(30)
-        raw_sub.undeclare()
-        sub_session.close()
-        rows_back = stored_samples(db_url, generated["boot"])
+        measure_servers(args, run, servers, endpoint)
     finally:
         for s in servers:
             s.stop(30)
@@ -441,30 +390,137 @@ def main() -> int:
             router.close()
         if fresh:
             fresh[1]()
+    run.load_after = os.getloadavg()[0]
+    return run
 
-    load_after = os.getloadavg()[0]
+
+def wait_shared_out(bases: list[str], headers: dict, mowers: int) -> None:
+    """Waits (at most a minute) until the replicas own the fleet between them, evenly."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        owned = [st["replica"]["owned"] for st in fleet_stats(bases, headers)]
+        if sum(owned) == mowers and max(owned) - min(owned) <= 1:
+            break
+        time.sleep(0.5)
+    print(f"the fleet shared out: mowers owned per replica {owned}", file=sys.stderr)
+
+
+def measure_servers(args: argparse.Namespace, run: Run, servers: list, endpoint: str) -> None:
+    """The run against started servers: the REST clients alone, then the telemetry with the REST
+    clients, the raw Zenoh subscriber and the WebSocket client watching; the figures go into ``run``."""
+    server = servers[0]
+    base = server.base
+    bases = [s.base for s in servers]
+    server.wait_healthy()
+    token = httpx.post(
+        f"{base}/api/v1/auth/token",
+        data={"username": "admin", "password": ADMIN_PASSWORD},
+        timeout=60,
+    ).json()["access_token"]
+    headers = {"Authorization": f"Bearer {token}"}
+    ctx = multiprocessing.get_context("spawn")
+    if args.replicas > 1:  # the run starts with the fleet shared out
+        wait_shared_out(bases, headers, args.mowers)
+
+    if args.api_clients and args.baseline_seconds > 0:  # the REST clients alone: what load costs
+        c0 = cpu_seconds(server.pid)
+        run.baseline = run_api_clients(
+            ctx, base, headers, args.api_clients, args.baseline_seconds, args.api_timeout
+        )()
+        run.baseline_cpu = cpu_seconds(server.pid) - c0
+
+    raw = run.raw = {"n": 0, "first": None, "last": None}
+
+    def on_raw(_s):
+        t = time.time()
+        raw["n"] += 1
+        raw["first"] = raw["first"] or t
+        raw["last"] = t
+
+    sub_session = zenoh.open(session_config("client", connect=[endpoint]))
+    raw_sub = sub_session.declare_subscriber(keys.ALL_TELEMETRY, on_raw)
+
+    stop = threading.Event()
+    ws_out = run.ws_out
+    ws_thread = threading.Thread(
+        target=lambda: asyncio.run(
+            ws_client(f"{base.replace('http', 'ws', 1)}/api/v1/live?batch=1&token={token}", stop, ws_out)
+        ),
+        daemon=True,
+    )
+    ws_thread.start()
+    while not ws_out.get("connected"):
+        time.sleep(0.05)
+
+    run.stats0 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
+    run.each0 = fleet_stats(bases, headers)
+    api_result = (
+        run_api_clients(ctx, base, headers, args.api_clients, args.seconds + 1.0, args.api_timeout)
+        if args.api_clients
+        else dict
+    )
+    run.cpu0, run.threads0 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
+    run.cpus0 = [cpu_seconds(s.pid) for s in servers]
+    run.generated = generate(args, endpoint, server.pid)
+    run.api_out = api_result()
+    wait_stored(bases, headers, sum(st["stored"] for st in run.each0), run.generated["sent"])
+    run.cpu1, run.threads1 = cpu_seconds(server.pid), thread_cpu_seconds(server.pid)
+    run.cpus1 = [cpu_seconds(s.pid) for s in servers]
+    run.stats1 = httpx.get(f"{base}/api/v1/fleet/stats", headers=headers, timeout=60).json()
+    run.each1 = fleet_stats(bases, headers)
+    stop.set()
+    ws_thread.join(30)
+    raw_sub.undeclare()
+    sub_session.close()
+    run.rows_back = stored_samples(run.db_url, run.generated["boot"])
+
+
+def generate(args: argparse.Namespace, endpoint: str, pid: int) -> dict:
+    """Runs the load generator (and, with BENCH_PROFILE, py-spy on the backend ``pid``); what it sent."""
+    if os.environ.get("BENCH_PROFILE"):  # py-spy's raw stacks of the backend during the run
+        spy = [BIN / "py-spy", "record", "-d", str(int(args.seconds)), "-o", os.environ["BENCH_PROFILE"]]
+        subprocess.Popen([*spy, "-f", "raw", "-p", str(pid), "-t"])
+    gen = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            GENERATOR,
+            endpoint,
+            *map(str, (args.mowers, args.hz, args.seconds)),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(gen.stdout.strip().splitlines()[-1])
+
+
+def report(args: argparse.Namespace, run: Run) -> None:
+    """Prints the table (and with --json writes the counts and latencies)."""
+    generated, stats0, stats1, each0, each1 = run.generated, run.stats0, run.stats1, run.each0, run.each1
+    raw, baseline, api_out = run.raw, run.baseline, run.api_out
     sent = generated["sent"]
     published = {(f"load-{i:04d}", k) for i in range(args.mowers) for k in range(generated["per_mower"])}
-    stored_set = set(rows_back)
+    stored_set = set(run.rows_back)
     lost_db = len(published - stored_set)
     ingested = stats1["ingested"] - stats0["ingested"]
     if args.replicas > 1:  # the first replica's share only; the fleet's is the sum
         ingested = sum(b["ingested"] - a["ingested"] for a, b in zip(each0, each1, strict=True))
-    counts = ws_out.get("counts", {})
+    counts = run.ws_out.get("counts", {})
     ws_set = {(m, k) for m, seqs in counts.items() for k in seqs}
     lost_ws = len(published - ws_set)
-    lat = ws_out.get("latency_ms", [])
+    lat = run.ws_out.get("latency_ms", [])
     raw_rate = raw["n"] / (raw["last"] - raw["first"]) if raw["n"] > 1 else float("nan")
     ingest_rate = ingested / generated["seconds"]
-    cpu = cpu1 - cpu0
+    cpu = run.cpu1 - run.cpu0
     if args.replicas > 1:  # the fleet's cost: every replica's CPU over every sample stored
-        cpu = sum(cpus1) - sum(cpus0)
+        cpu = sum(run.cpus1) - sum(run.cpus0)
     rows = [
-        ("database", make_url(db_url).get_backend_name()),
+        ("database", make_url(run.db_url).get_backend_name()),
         ("mowers x rate", f"{args.mowers} x {args.hz:g} Hz for {args.seconds:g} s"),
         (
             f"machine load average, 1 min, before / after ({os.cpu_count()} cores)",
-            f"{load_before:.2f} / {load_after:.2f}",
+            f"{run.load_before:.2f} / {run.load_after:.2f}",
         ),
         ("samples published", sent),
         ("raw Zenoh subscriber received", raw["n"]),
@@ -472,7 +528,7 @@ def main() -> int:
         ("samples lost in the database (published, not read back)", lost_db),
         (
             "rows read back: not published / stored twice",
-            f"{len(stored_set - published)} / {len(rows_back) - len(stored_set)}",
+            f"{len(stored_set - published)} / {len(run.rows_back) - len(stored_set)}",
         ),
         ("samples lost on the WebSocket (published, not received)", lost_ws),
         (
@@ -487,14 +543,15 @@ def main() -> int:
         ("backend ingest rate (samples/s)", f"{ingest_rate:.0f}"),
         ("ingest rate / raw Zenoh receive rate", f"{ingest_rate / raw_rate:.3f}" if raw["n"] > 1 else "-"),
         ("backend CPU per sample (us)", f"{cpu / max(ingested, 1) * 1e6:.1f}"),
-        *replica_rows(each0, each1, cpus0, cpus1, generated["seconds"]),
+        *replica_rows(each0, each1, run.cpus0, run.cpus1, generated["seconds"]),
         ("backend CPU (core share during the run)", f"{cpu / generated['seconds']:.2f}"),
         (
             "backend CPU by thread (us per sample)",
             ", ".join(
                 f"{name} {used / max(ingested, 1) * 1e6:.1f}"
                 for name, used in sorted(
-                    ((n, threads1[n] - threads0.get(n, 0.0)) for n in threads1), key=lambda x: -x[1]
+                    ((n, run.threads1[n] - run.threads0.get(n, 0.0)) for n in run.threads1),
+                    key=lambda x: -x[1],
                 )[:6]
             ),
         ),
@@ -503,38 +560,14 @@ def main() -> int:
             f"{stats1['invalid'] - stats0['invalid']} / {stats1['duplicates'] - stats0['duplicates']}",
         ),
     ]
-
-    def rest_rows(name: str, out: dict, cpu_s: float | None) -> list[tuple[str, object]]:
-        a = out.get("latency_ms", [])
-        got = [
-            (
-                f"REST {name}: requests / errors / clients answered",
-                f"{out.get('requests', 0)} / {out.get('errors', 0)} / {out.get('answered', 0)} of "
-                f"{args.api_clients}",
-            ),
-            (
-                f"REST {name}: latency p50 / p99 / max (ms)",
-                f"{pct(a, 0.5):.1f} / {pct(a, 0.99):.1f} / {pct(a, 1.0):.1f}",
-            ),
-        ]
-        if out.get("error_kinds"):
-            got.append((f"REST {name}: errors by kind", out["error_kinds"]))
-        if cpu_s is not None:
-            got.append(
-                (
-                    f"REST {name}: backend CPU per request (ms)",
-                    f"{cpu_s / max(out.get('requests', 0), 1) * 1e3:.2f}",
-                )
-            )
-        return got
-
     if baseline:
-        rows += rest_rows(f"alone ({args.baseline_seconds:g} s, no telemetry)", baseline, baseline_cpu)
+        label = f"alone ({args.baseline_seconds:g} s, no telemetry)"
+        rows += rest_rows(label, baseline, run.baseline_cpu, args.api_clients)
     if args.api_clients:
-        rows += rest_rows("under the fleet's telemetry", api_out, None)
+        rows += rest_rows("under the fleet's telemetry", api_out, None, args.api_clients)
     if baseline and baseline.get("requests"):
         # an estimate: the REST clients' CPU at its unloaded cost per request, taken out of the total
-        rest_cpu = baseline_cpu / baseline["requests"] * api_out.get("requests", 0)
+        rest_cpu = run.baseline_cpu / baseline["requests"] * api_out.get("requests", 0)
         rows.append(
             (
                 "backend CPU per sample, the REST requests' share taken out (us, estimate)",
@@ -548,7 +581,7 @@ def main() -> int:
             "stored": stats1["stored"] - stats0["stored"],
             "lost_in_database": lost_db,
             "not_published_but_stored": len(stored_set - published),
-            "stored_twice": len(rows_back) - len(stored_set),
+            "stored_twice": len(run.rows_back) - len(stored_set),
             "websocket_received": len(ws_set),
             "lost_on_websocket": lost_ws,
             "invalid": stats1["invalid"] - stats0["invalid"],
@@ -558,14 +591,38 @@ def main() -> int:
             "api_errors": api_out.get("errors", 0),
             "api_latency_ms_p99": pct(api_out.get("latency_ms", []), 0.99),
             "cpu_us_per_sample": cpu / max(ingested, 1) * 1e6,
-            "load_average_1min": [load_before, load_after],
+            "load_average_1min": [run.load_before, run.load_after],
         }
         Path(args.json).write_text(json.dumps(result))
     width = max(len(r[0]) for r in rows)
     print("telemetry ingest benchmark")
     for name, value in rows:
         print(f"  {name:<{width}}  {value}")
-    return 0
+
+
+def rest_rows(name: str, out: dict, cpu_s: float | None, clients: int) -> list[tuple[str, object]]:
+    """The table's rows of the REST clients' requests, errors and latency (and CPU, where measured)."""
+    a = out.get("latency_ms", [])
+    got = [
+        (
+            f"REST {name}: requests / errors / clients answered",
+            f"{out.get('requests', 0)} / {out.get('errors', 0)} / {out.get('answered', 0)} of {clients}",
+        ),
+        (
+            f"REST {name}: latency p50 / p99 / max (ms)",
+            f"{pct(a, 0.5):.1f} / {pct(a, 0.99):.1f} / {pct(a, 1.0):.1f}",
+        ),
+    ]
+    if out.get("error_kinds"):
+        got.append((f"REST {name}: errors by kind", out["error_kinds"]))
+    if cpu_s is not None:
+        got.append(
+            (
+                f"REST {name}: backend CPU per request (ms)",
+                f"{cpu_s / max(out.get('requests', 0), 1) * 1e3:.2f}",
+            )
+        )
+    return got
 
 
 if __name__ == "__main__":
