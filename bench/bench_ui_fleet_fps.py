@@ -181,7 +181,7 @@ def frame_figures(stamps: list[float]) -> dict:
     }
 
 
-def main() -> int:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mowers", type=int, default=50, help="mowers in all, the simulated one included")
     ap.add_argument("--hz", type=float, default=5.0)
@@ -195,7 +195,11 @@ def main() -> int:
     ap.add_argument("--warmup", type=float, default=5.0, help="real-time telemetry before the window")
     ap.add_argument("--ui", type=Path, default=DIST, help="the built UI to serve (to compare builds)")
     ap.add_argument("--publish", nargs=2, metavar=("ENDPOINT", "PREFILL"), help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    return ap.parse_args()
+
+
+def main() -> int:
+    args = parse_args()
     ids = [f"load-{i:02d}" for i in range(1, args.mowers)]
     if args.publish:
         publish(args.publish[0], ids, args.hz, float(args.publish[1]))
@@ -218,119 +222,144 @@ def main() -> int:
         sync_playwright() as pw,
     ):
         base = backend.base
-        token = httpx.post(
-            f"{base}/api/v1/auth/token", data={"username": "admin", "password": PASSWORD}
-        ).json()["access_token"]
-        api = httpx.Client(
-            base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=30
-        )
-        for k, mid in enumerate(ids, start=1):
-            api.post(
-                "/mowers", json={"id": mid, "name": f"Mower {k:02d}", "approved": True}
-            ).raise_for_status()
-        ring = [list(lonlat(x, y)) for x, y in [(-5, -5), (45, -5), (45, 35), (-5, 35), (-5, -5)]]
-        field = {"name": "Bench lawn", "geometry": {"type": "Polygon", "coordinates": [ring]}}
-        field_id = api.post("/fields", json=field).raise_for_status().json()["id"]
-        params = {"cut_width_m": 1.2, "min_turn_radius_m": 2.8, "pattern": "round_trip", "headland_passes": 0}
-        plan_id = api.post(f"/fields/{field_id}/plans", json=params).raise_for_status().json()["id"]
-        deadline = time.monotonic() + 30
-        while not api.get("/mowers/sim-1").json().get("online"):
-            if time.monotonic() > deadline:
-                raise SystemExit("the simulated mower did not come online")
-            time.sleep(0.2)
-
+        api, plan_id = seed_fleet(base, ids)
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         blank = browser.new_page(viewport={"width": 1400, "height": 900})
         baseline = frame_figures(blank.evaluate(FRAMES, 5000)["stamps"])
         blank.close()
-
-        page = browser.new_page(viewport={"width": 1400, "height": 900}, base_url=base)
-        page.add_init_script(PAGE_PROBE)
-        page.goto("/")
-        page.get_by_test_id("login-user").fill("admin")
-        page.get_by_test_id("login-password").fill(PASSWORD)
-        page.get_by_test_id("login-submit").click()
-        page.get_by_test_id("tab-fleet").click()
-        lon, lat = lonlat(130.0, 110.0)  # the middle of the fleet, all of it in view at zoom 18
-        page.get_by_test_id("goto-input").fill(f"{lat:.7f}, {lon:.7f}")
-        page.get_by_test_id("goto-submit").click()
+        page = open_fleet_map(browser, base)
 
         publisher_args = ["--mowers", str(args.mowers), "--hz", str(args.hz)]
         publisher_args += ["--publish", zenoh_endpoint, str(args.prefill)]
         publisher = subprocess.Popen([sys.executable, __file__, *publisher_args])
         prefilled = time.monotonic() + args.prefill / FAST_FORWARD
         try:
-            rows = page.get_by_test_id("mower-list").locator("li.mower")
-            deadline = time.monotonic() + 30
-            while rows.count() < args.mowers or page.locator(".mf-mower").count() < args.mowers:
-                if time.monotonic() > deadline:
-                    raise SystemExit(f"the page shows {rows.count()} mowers, not {args.mowers}")
-                page.wait_for_timeout(200)
-
-            mission = api.post("/missions", json={"plan_id": plan_id, "mower_id": "sim-1"}).raise_for_status()
-            api.post(f"/missions/{mission.json()['id']}/dispatch").raise_for_status()
-            page.get_by_test_id("mission-state").filter(has_text="running").wait_for(timeout=30_000)
-            time.sleep(max(0.0, prefilled - time.monotonic()))
-            caught_up = catch_up(page, args.mowers * args.hz)
-            time.sleep(args.warmup)
-
-            cdp = page.context.new_cdp_session(page)
-            cdp.send("Performance.enable")
-            before = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
-            load = (round(os.getloadavg()[0], 2),)
-            run = page.evaluate(FRAMES, args.seconds * 1000)
-            after = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
-            mowed = page.locator("path[fill='#22c55e']").count()
-            page.screenshot(path=str(SCREENSHOT))
-            online = sum(m["online"] for m in api.get("/mowers").json())
+            measured = measure_map(page, api, args, plan_id, prefilled)
             browser.close()
         finally:
             publisher.terminate()
             publisher.wait(10)
+    print(json.dumps(result(args, baseline, measured), indent=2))
+    return 0
 
+
+def seed_fleet(base: str, ids: list[str]) -> tuple[httpx.Client, str]:
+    """Registers the published mowers, a field and its plan, and waits for the simulated mower to come
+    online; returns the API client (logged in as admin) and the plan's id."""
+    token = httpx.post(
+        f"{base}/api/v1/auth/token", data={"username": "admin", "password": PASSWORD}
+    ).json()["access_token"]
+    api = httpx.Client(
+        base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=30
+    )
+    for k, mid in enumerate(ids, start=1):
+        api.post(
+            "/mowers", json={"id": mid, "name": f"Mower {k:02d}", "approved": True}
+        ).raise_for_status()
+    ring = [list(lonlat(x, y)) for x, y in [(-5, -5), (45, -5), (45, 35), (-5, 35), (-5, -5)]]
+    field = {"name": "Bench lawn", "geometry": {"type": "Polygon", "coordinates": [ring]}}
+    field_id = api.post("/fields", json=field).raise_for_status().json()["id"]
+    params = {"cut_width_m": 1.2, "min_turn_radius_m": 2.8, "pattern": "round_trip", "headland_passes": 0}
+    plan_id = api.post(f"/fields/{field_id}/plans", json=params).raise_for_status().json()["id"]
+    deadline = time.monotonic() + 30
+    while not api.get("/mowers/sim-1").json().get("online"):
+        if time.monotonic() > deadline:
+            raise SystemExit("the simulated mower did not come online")
+        time.sleep(0.2)
+    return api, plan_id
+
+
+def open_fleet_map(browser, base: str):
+    """A page logged in on the fleet tab, the map centred on the middle of the fleet."""
+    page = browser.new_page(viewport={"width": 1400, "height": 900}, base_url=base)
+    page.add_init_script(PAGE_PROBE)
+    page.goto("/")
+    page.get_by_test_id("login-user").fill("admin")
+    page.get_by_test_id("login-password").fill(PASSWORD)
+    page.get_by_test_id("login-submit").click()
+    page.get_by_test_id("tab-fleet").click()
+    lon, lat = lonlat(130.0, 110.0)  # the middle of the fleet, all of it in view at zoom 18
+    page.get_by_test_id("goto-input").fill(f"{lat:.7f}, {lon:.7f}")
+    page.get_by_test_id("goto-submit").click()
+    return page
+
+
+def measure_map(page, api: httpx.Client, args: argparse.Namespace, plan_id: str, prefilled: float) -> dict:
+    """Once the page shows every mower and the simulated one runs its mission, and the prefill is drained:
+    the frames and the main thread's metrics over the window, and what the page and the fleet show."""
+    rows = page.get_by_test_id("mower-list").locator("li.mower")
+    deadline = time.monotonic() + 30
+    while rows.count() < args.mowers or page.locator(".mf-mower").count() < args.mowers:
+        if time.monotonic() > deadline:
+            raise SystemExit(f"the page shows {rows.count()} mowers, not {args.mowers}")
+        page.wait_for_timeout(200)
+
+    mission = api.post("/missions", json={"plan_id": plan_id, "mower_id": "sim-1"}).raise_for_status()
+    api.post(f"/missions/{mission.json()['id']}/dispatch").raise_for_status()
+    page.get_by_test_id("mission-state").filter(has_text="running").wait_for(timeout=30_000)
+    time.sleep(max(0.0, prefilled - time.monotonic()))
+    caught_up = catch_up(page, args.mowers * args.hz)
+    time.sleep(args.warmup)
+
+    cdp = page.context.new_cdp_session(page)
+    cdp.send("Performance.enable")
+    before = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+    load = (round(os.getloadavg()[0], 2),)
+    run = page.evaluate(FRAMES, args.seconds * 1000)
+    after = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+    mowed = page.locator("path[fill='#22c55e']").count()
+    page.screenshot(path=str(SCREENSHOT))
+    online = sum(m["online"] for m in api.get("/mowers").json())
+    return {
+        "caught_up": caught_up,
+        "before": before,
+        "after": after,
+        "load": load,
+        "run": run,
+        "mowed": mowed,
+        "online": online,
+    }
+
+
+def result(args: argparse.Namespace, baseline: dict, measured: dict) -> dict:
+    """The figures printed: the feed, the frame rates of a blank page and the fleet map, and the main
+    thread's time per telemetry message."""
+    run, before, after = measured["run"], measured["before"], measured["after"]
     telemetry = run["end"]["telemetry"] - run["start"]["telemetry"]
     span_s = (run["stamps"][-1] - run["stamps"][0]) / 1000.0
     per_msg = {
         key: round(1000.0 * (after[key] - before[key]) / max(telemetry, 1), 3)
         for key in ("TaskDuration", "ScriptDuration", "LayoutDuration", "RecalcStyleDuration")
     }
-    print(
-        json.dumps(
-            {
-                "feed": (
-                    f"{args.mowers - 1} mowers published over Zenoh by one process + 1 simulated mower "
-                    "(agent process) on a mission; Zenoh -> backend -> live hub -> WebSocket -> page; "
-                    f"trails prefilled with {args.prefill:g} s of driving sent {FAST_FORWARD:g}x faster"
-                ),
-                "mowers_online": online,
-                "telemetry_hz_per_mower": args.hz,
-                "prefill_backlog_drained_after_s": caught_up,
-                "window_s": round(span_s, 1),
-                "telemetry_messages": telemetry,
-                "telemetry_per_s": round(telemetry / span_s, 1),
-                "chromium_args": CHROMIUM_ARGS,
-                "load_average_1min": {"before": load[0], "after": round(os.getloadavg()[0], 2)},
-                "cpus": os.cpu_count(),
-                "baseline_blank_page": baseline,
-                "fleet_map": frame_figures(run["stamps"]),
-                "main_thread_ms_per_telemetry": {
-                    "ws_handler": round(
-                        (run["end"]["handlerMs"] - run["start"]["handlerMs"]) / max(telemetry, 1), 3
-                    ),
-                    "all_tasks": per_msg["TaskDuration"],
-                    "script": per_msg["ScriptDuration"],
-                    "layout": per_msg["LayoutDuration"],
-                    "style": per_msg["RecalcStyleDuration"],
-                },
-                "main_thread_busy_share": round((after["TaskDuration"] - before["TaskDuration"]) / span_s, 3),
-                "mowed_area_paths": mowed,
-                "telemetry_messages_since_login": run["end"]["telemetry"],
-                "screenshot": str(SCREENSHOT.relative_to(ROOT)),
-            },
-            indent=2,
-        )
-    )
-    return 0
+    return {
+        "feed": (
+            f"{args.mowers - 1} mowers published over Zenoh by one process + 1 simulated mower "
+            "(agent process) on a mission; Zenoh -> backend -> live hub -> WebSocket -> page; "
+            f"trails prefilled with {args.prefill:g} s of driving sent {FAST_FORWARD:g}x faster"
+        ),
+        "mowers_online": measured["online"],
+        "telemetry_hz_per_mower": args.hz,
+        "prefill_backlog_drained_after_s": measured["caught_up"],
+        "window_s": round(span_s, 1),
+        "telemetry_messages": telemetry,
+        "telemetry_per_s": round(telemetry / span_s, 1),
+        "chromium_args": CHROMIUM_ARGS,
+        "load_average_1min": {"before": measured["load"][0], "after": round(os.getloadavg()[0], 2)},
+        "cpus": os.cpu_count(),
+        "baseline_blank_page": baseline,
+        "fleet_map": frame_figures(run["stamps"]),
+        "main_thread_ms_per_telemetry": {
+            "ws_handler": round((run["end"]["handlerMs"] - run["start"]["handlerMs"]) / max(telemetry, 1), 3),
+            "all_tasks": per_msg["TaskDuration"],
+            "script": per_msg["ScriptDuration"],
+            "layout": per_msg["LayoutDuration"],
+            "style": per_msg["RecalcStyleDuration"],
+        },
+        "main_thread_busy_share": round((after["TaskDuration"] - before["TaskDuration"]) / span_s, 3),
+        "mowed_area_paths": measured["mowed"],
+        "telemetry_messages_since_login": run["end"]["telemetry"],
+        "screenshot": str(SCREENSHOT.relative_to(ROOT)),
+    }
 
 
 if __name__ == "__main__":
