@@ -39,8 +39,9 @@ migrate: venv
 run: venv frontend
 	$(BIN)/mowfleet serve
 
-# ruff on everything; mypy on backend, onboard_agent and protocol (settings in pyproject.toml's [tool.mypy])
+# ruff's formatting and rules on everything; mypy on backend, onboard_agent and protocol (settings in pyproject.toml's [tool.mypy])
 lint: venv
+	$(BIN)/ruff format --check backend onboard_agent protocol tests bench migrations
 	$(BIN)/ruff check backend onboard_agent protocol tests bench migrations
 	$(BIN)/mypy
 
