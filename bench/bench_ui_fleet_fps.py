@@ -255,13 +255,14 @@ def seed_fleet(base: str, ids: list[str]) -> tuple[httpx.Client, str]:
     ring = [list(lonlat(x, y)) for x, y in [(-5, -5), (45, -5), (45, 35), (-5, 35), (-5, -5)]]
     field = {"name": "Bench lawn", "geometry": {"type": "Polygon", "coordinates": [ring]}}
     field_id = api.post("/fields", json=field).raise_for_status().json()["id"]
-    params = {"cut_width_m": 1.2, "min_turn_radius_m": 2.8, "pattern": "round_trip", "headland_passes": 0}
-    plan_id = api.post(f"/fields/{field_id}/plans", json=params).raise_for_status().json()["id"]
     deadline = time.monotonic() + 30
     while not api.get("/mowers/sim-1").json().get("online"):
         if time.monotonic() > deadline:
             raise SystemExit("the simulated mower did not come online")
         time.sleep(0.2)
+    # planned for the simulated mower's own profile, which it announced on coming online
+    params = {"mower_id": "sim-1", "pattern": "round_trip", "headland_passes": 0}
+    plan_id = api.post(f"/fields/{field_id}/plans", json=params).raise_for_status().json()["id"]
     return api, plan_id
 
 
