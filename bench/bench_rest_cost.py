@@ -25,7 +25,7 @@ from pathlib import Path
 
 import httpx
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# a sibling script: `python bench/bench_rest_cost.py` puts bench/ first on the import path
 from bench_fleet_ingest import API_PATHS, cpu_seconds, fresh_database
 
 from backend.launch import any_free_port, start_backend

@@ -33,12 +33,9 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from tests.e2e.browser_env import CHROMIUM, CHROMIUM_ARGS, DIST  # noqa: E402
-from tests.system.harness import ADMIN_PASSWORD, System  # noqa: E402
-from tests.system.socket_thread import SocketThread  # noqa: E402
+from backend.launch import CHROMIUM, CHROMIUM_ARGS, DIST
+from backend.launch_system import ADMIN_PASSWORD, System
+from backend.live_client import SocketThread
 
 MOWERS = ("bench-tel", "bench-cam1", "bench-cam2")  # every one sends telemetry; the last two are watched
 
@@ -60,9 +57,9 @@ class TelemetryProbe(SocketThread):
 
     def __init__(self, url: str, token: str) -> None:
         self.latencies: list[tuple[float, float]] = []  # (arrival, latency)
-        super().__init__(url, token)
+        super().__init__(url, token, self._record)
 
-    def on_message(self, msg: str | bytes) -> None:
+    def _record(self, msg: str | bytes) -> None:
         now = time.time()
         data = json.loads(msg)
         if data.get("type") == "telemetry" and not data["telemetry"].get("replayed"):

@@ -9,11 +9,11 @@ import time
 import httpx
 import zenoh
 
+from backend.live_client import SocketThread
 from protocol import keys
 from protocol.video import unpack_header
 from protocol.zenoh_config import session_config
 from tests.system.harness import System, wait_for
-from tests.system.socket_thread import SocketThread
 
 
 class VideoViewer(SocketThread):

@@ -1,5 +1,6 @@
 """A WebSocket client of the backend on its own thread (the token in the subprotocol header, as the UI
-sends it): each message goes to the given handler; the close code is kept."""
+sends it): each message goes to the given handler; the close code is kept. The video tests and the video
+benchmark watch the backend's sockets with it."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import threading
 from collections.abc import Callable
 
 import websockets
+from websockets.typing import Subprotocol
 
 
 class SocketThread:
@@ -20,7 +22,7 @@ class SocketThread:
         self._thread.start()
 
     async def _run(self) -> None:
-        protocols = ["mowfleet.v1", f"bearer.{self.token}"]
+        protocols = [Subprotocol("mowfleet.v1"), Subprotocol(f"bearer.{self.token}")]
         async with websockets.connect(self.url, subprotocols=protocols, max_size=None) as ws:
             try:
                 while not self._stop.is_set():
