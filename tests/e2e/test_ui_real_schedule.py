@@ -95,7 +95,7 @@ def test_a_schedule_due_now_starts_a_mission_that_completes_with_its_report(ui, 
     expect(report).to_contain_text(f"mission {mission_id} (completed)")
     expect(report.get_by_test_id("report-energy")).to_contain_text("fuel", timeout=15_000)
     expect(report.get_by_test_id("report-energy")).to_contain_text("% of the tank")
-    figures = server.api("GET", f"/missions/{mission_id}/report").json()
+    figures = settled_report(server, mission_id)
     energy = figures["energy"]
     assert energy["fuel_used_pct"] > 0 and energy["fuel_end_pct"] < energy["fuel_start_pct"]
     # the map: mowed in green, and what of the field the mission left, in its own layer
@@ -114,3 +114,16 @@ def test_a_schedule_due_now_starts_a_mission_that_completes_with_its_report(ui, 
         report.get_by_test_id("export-track-kml").click()
     assert dl.value.suggested_filename == f"mission-{mission_id}-track.kml"
     assert "<LineString>" in Path(dl.value.path()).read_text()
+
+
+def settled_report(server, mission_id: int) -> dict:
+    """The report once the mission's track stops growing: the last samples, and any gap the backend asked
+    the mower to replay, are stored a moment after the mission ends; the report holds what is stored."""
+    seen: list[dict] = []
+
+    def same_twice() -> dict | None:
+        seen.append(server.api("GET", f"/missions/{mission_id}/report").json())
+        settled = len(seen) >= 2 and seen[-1]["track_points"] == seen[-2]["track_points"]
+        return seen[-1] if settled else None
+
+    return wait_for(same_twice, 120, "the mission's track to be stored to its end", every=3.0)
