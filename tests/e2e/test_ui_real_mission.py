@@ -28,6 +28,8 @@ def _field_id(server) -> int:
     return server.api("GET", "/fields").json()[0]["id"]
 
 
+# the mission runs on the wall clock: its own waits bound it, not the suite's 300 s default
+@pytest.mark.timeout(900)
 def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume_abort(ui, page, server):
     """The new user's path: draw, plan with the form's defaults, dispatch to the simulated mower, and the
     mission runs (the form's defaults once planned a 2.4 m cut for a 1.2 m deck, and the mission failed)."""
@@ -96,7 +98,7 @@ def test_a_new_users_first_mission_with_the_form_defaults_runs_then_pause_resume
     assert int(progress.get_attribute("aria-valuenow")) <= paused_at + 1
     page.get_by_test_id("mission-resume").click()
     expect(state).to_have_text("running", timeout=60_000)
-    wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) > paused_at + 2, 60, "progress again")
+    wait_for(lambda: int(progress.get_attribute("aria-valuenow") or 0) > paused_at + 2, 180, "progress again")
 
     page.get_by_test_id("mission-abort").click()
     expect(state).to_have_text("aborted", timeout=60_000)

@@ -42,6 +42,8 @@ def small_field(server) -> int:
     return r.json()["id"]
 
 
+# the mission is mown on the wall clock: its own waits (up to 600 s) bound it, not the suite's 300 s default
+@pytest.mark.timeout(1200)
 def test_a_schedule_due_now_starts_a_mission_that_completes_with_its_report(ui, page, server):
     wait_for(
         lambda: (m := server.api("GET", "/mowers/sim-1").json()).get("online") and m.get("vehicle"),
