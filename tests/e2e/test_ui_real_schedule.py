@@ -111,7 +111,9 @@ def test_a_schedule_due_now_starts_a_mission_that_completes_with_its_report(ui, 
         report.get_by_test_id("export-report-csv").click()
     rows = list(csv.reader(io.StringIO(Path(dl.value.path()).read_text())))
     energy_rows = {name: value for section, name, value, _ in rows if section == "energy"}
-    assert float(energy_rows["fuel_used_pct"]) == pytest.approx(energy["fuel_used_pct"], abs=0.01)
+    # the CSV holds the report's figures: the report as the backend has it once the file is down
+    now = server.api("GET", f"/missions/{mission_id}/report").json()["energy"]
+    assert float(energy_rows["fuel_used_pct"]) == pytest.approx(now["fuel_used_pct"], abs=0.01)
     with page.expect_download() as dl:
         report.get_by_test_id("export-track-kml").click()
     assert dl.value.suggested_filename == f"mission-{mission_id}-track.kml"
@@ -125,7 +127,9 @@ def settled_report(server, mission_id: int) -> dict:
 
     def same_twice() -> dict | None:
         seen.append(server.api("GET", f"/missions/{mission_id}/report").json())
-        settled = len(seen) >= 2 and seen[-1]["track_points"] == seen[-2]["track_points"]
+        settled = len(seen) >= 2 and all(
+            seen[-1][k] == seen[-2][k] for k in ("track_points", "energy", "mowing_distance_m")
+        )
         return seen[-1] if settled else None
 
     return wait_for(same_twice, 120, "the mission's track to be stored to its end", every=3.0)
