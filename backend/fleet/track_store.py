@@ -124,6 +124,13 @@ def _mission_rows(missions: list[ActiveMission]) -> list[dict[str, Any]]:
     ]
 
 
+def _position(t: WireTelemetry) -> tuple[tuple[float, float], bool]:
+    """Where the sample is: its field coordinates when it has them (True), else its lon/lat (False)."""
+    if t.x is not None and t.y is not None:
+        return (t.x, t.y), True
+    return (t.lon, t.lat), False
+
+
 def _moved_m(here: tuple, last: tuple, local: bool) -> float:
     """How far the mower is from the last kept point: in its field frame, or geodesic from lon/lat."""
     if local:
@@ -143,8 +150,7 @@ class TrackStore:
     def row(self, m: MowerLive, t: WireTelemetry) -> tuple | None:
         """The sample as a track point (TRACK_COLUMNS), or None when it is too close to the last one kept."""
         s = self.state.settings
-        local = t.x is not None and t.y is not None
-        here = (t.x, t.y) if t.x is not None and t.y is not None else (t.lon, t.lat)
+        here, local = _position(t)
         last = m.last_kept
         if (
             last is not None
