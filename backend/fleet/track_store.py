@@ -138,6 +138,13 @@ def _moved_m(here: tuple, last: tuple, local: bool) -> float:
     return geodesic_distance_m(last[0], last[1], here[0], here[1])
 
 
+def mission_of(t: WireTelemetry) -> int | None:
+    """The mission a sample is a track point of: the one it reports while that mission is not over. A
+    mower goes on naming its finished mission while it stands, its engine running; those samples are the
+    mower's track, not the mission's, whose report, energy and coverage stay as they were at its end."""
+    return t.mission_id if t.mission_state not in TERMINAL else None
+
+
 class TrackStore:
     def __init__(self, state: FleetState) -> None:
         self.state = state
@@ -162,7 +169,7 @@ class TrackStore:
         m.last_kept = (here[0], here[1], t.t)
         return (
             m.id,
-            t.mission_id,
+            mission_of(t),
             t.boot,
             t.seq,
             t.t,

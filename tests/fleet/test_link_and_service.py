@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import time
 
+from sqlalchemy import func, select
+
+from backend.db.models import TrackPoint
 from onboard_agent.link import AgentLink
 from protocol.messages import (
     CommandName,
@@ -187,3 +190,57 @@ def test_telemetry_published_during_an_outage_is_filled_in(client, admin_headers
     m = fleet.mowers["m1"]
     assert m.contiguous == m.seen_max
     assert fleet.stats["replayed"] >= 10
+
+
+def test_samples_after_a_mission_ended_are_kept_but_are_not_its_track(
+    client, admin_headers, mower, fleet_app, app
+):
+    """A mower goes on reporting its finished mission while it stands (and its engine runs); those samples
+    are the mower's track, not the mission's: its report, energy and coverage stay as they were at its end."""
+    core, link, seq = mower
+    _, plan_id = fleet_app
+    m = client.post(
+        "/api/v1/missions", json={"plan_id": plan_id, "mower_id": "m1"}, headers=admin_headers
+    ).json()
+    assert client.post(f"/api/v1/missions/{m['id']}/dispatch", headers=admin_headers).status_code == 200
+    wait_for(
+        lambda: (
+            client.get(f"/api/v1/missions/{m['id']}/track", headers=admin_headers).json()["stats"]["points"]
+            > 3
+        ),
+        what="track points",
+    )
+    core.state = MissionState.completed  # from here on the samples say the mission is over
+    ended_at_seq = seq[0]
+    link.publish_event(
+        Event(
+            mower_id="m1",
+            boot=core.boot,
+            seq=1,
+            t=time.time(),
+            kind=EventKind.state,
+            code="completed",
+            mission_id=m["id"],
+            mission_state=MissionState.completed,
+        )
+    )
+    wait_for(
+        lambda: (
+            client.get(f"/api/v1/missions/{m['id']}", headers=admin_headers).json()["state"] == "completed"
+        ),
+        what="completed",
+    )
+
+    def stored_after_the_end() -> list[tuple]:
+        with app.state.session_factory() as db:
+            return db.execute(
+                select(TrackPoint.seq, TrackPoint.mission_id).where(
+                    TrackPoint.mower_id == "m1", TrackPoint.seq > ended_at_seq + 20
+                )
+            ).all()
+
+    later = wait_for(lambda: stored_after_the_end() or None, what="samples stored after the mission's end")
+    assert all(mission_id is None for _, mission_id in later)
+    with app.state.session_factory() as db:
+        last = db.scalar(select(func.max(TrackPoint.seq)).where(TrackPoint.mission_id == m["id"]))
+    assert last is not None and last <= ended_at_seq
