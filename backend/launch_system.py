@@ -296,9 +296,16 @@ class System:
         )
 
     def published(self, mower_id: str, mission_id: int) -> set[tuple[str, int]]:
-        """(boot, seq) of every telemetry sample of the mission that the agent published so far: its own
-        record (the ring it keeps for replay), asked for through its status and replay queryables."""
-        return {(t.boot, t.seq) for t in agent_record(self.endpoint, mower_id) if t.mission_id == mission_id}
+        """(boot, seq) of every telemetry sample of the mission (up to its end) that the agent published so
+        far: its own record (the ring it keeps for replay), asked for through its status and replay
+        queryables."""
+        from protocol.mission_states import track_of
+
+        return {
+            (t.boot, t.seq)
+            for t in agent_record(self.endpoint, mower_id)
+            if track_of(t.mission_id, t.mission_state) == mission_id
+        }
 
     def sim(self, mower_id: str, **faults) -> None:
         """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""

@@ -23,3 +23,10 @@ def on_mower(state: str | MissionState | None) -> bool:
 def is_terminal(state: str | MissionState | None) -> bool:
     """Whether a mission in ``state`` has ended (completed, aborted or failed)."""
     return state in TERMINAL
+
+
+def track_of(mission_id: int | None, state: str | MissionState | None) -> int | None:
+    """The mission a telemetry sample is a track point of: the one it names while that mission has not
+    ended. A mower goes on naming its finished mission while it stands (its engine may run); those samples
+    are the mower's own, not the mission's, whose track, report and energy stay as they were at its end."""
+    return None if is_terminal(state) else mission_id

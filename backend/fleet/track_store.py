@@ -31,6 +31,7 @@ from backend.fleet.live_state import ActiveMission, FleetState, MowerLive
 from backend.fleet.missions import TERMINAL
 from protocol.geo import geodesic_distance_m
 from protocol.messages import MissionState
+from protocol.mission_states import track_of
 
 log = logging.getLogger("mowfleet.fleet")
 
@@ -138,13 +139,6 @@ def _moved_m(here: tuple, last: tuple, local: bool) -> float:
     return geodesic_distance_m(last[0], last[1], here[0], here[1])
 
 
-def mission_of(t: WireTelemetry) -> int | None:
-    """The mission a sample is a track point of: the one it reports while that mission is not over. A
-    mower goes on naming its finished mission while it stands, its engine running; those samples are the
-    mower's track, not the mission's, whose report, energy and coverage stay as they were at its end."""
-    return t.mission_id if t.mission_state not in TERMINAL else None
-
-
 class TrackStore:
     def __init__(self, state: FleetState) -> None:
         self.state = state
@@ -169,7 +163,7 @@ class TrackStore:
         m.last_kept = (here[0], here[1], t.t)
         return (
             m.id,
-            mission_of(t),
+            track_of(t.mission_id, t.mission_state),
             t.boot,
             t.seq,
             t.t,
