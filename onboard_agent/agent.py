@@ -104,6 +104,9 @@ class AgentConfig:
     antenna_height_m: float = 0.0
     """The GNSS antenna's height above the ground: with a receiver that reports roll and pitch (PASHR) each
     fix is tilt-compensated (:class:`~onboard_agent.control.stack.TrackingStack`); 0 turns it off."""
+    manual_speed_mps: float = 1.0
+    """The fastest a manual drive command (the operator's dead-man button) may move the mower, forward or in
+    reverse; a faster one is refused with this limit named."""
     body_outline: BodyOutline | None = None
     """The body in the vehicle frame (x forward from the rear axle, y left, metres), what the geofence keeps
     in the field and out of every exclusion zone; default :func:`default_body_outline`."""

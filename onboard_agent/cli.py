@@ -154,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the GNSS antenna's height above the ground (m): with a receiver that reports roll and pitch "
         "(PASHR), each fix is taken back from the antenna's lean on a slope (default 0: off)",
     )
+    run.add_argument(
+        "--manual-speed",
+        type=_positive,
+        default=1.0,
+        help="the fastest a manual drive command (the operator's dead-man button) may move the mower, "
+        "m/s (default 1.0); a faster one is refused",
+    )
     run.add_argument("--seed", type=int, default=0)
     run.add_argument(
         "--link-loss",
@@ -378,6 +385,7 @@ def run_main(args: argparse.Namespace) -> int:
             motors=MotorConfig(**timing),
             battery_pct=args.battery_pct,
             antenna_height_m=args.antenna_height,
+            manual_speed_mps=args.manual_speed,
             camera=camera,
         )
     )

@@ -75,6 +75,9 @@ def _manual_drive(agent: MowerAgent, cmd: Command) -> Reply:
         return Reply(accepted=False, reason="pause the mission before driving by hand")
     if cmd.speed_mps is None or cmd.steering_deg is None:
         return Reply(accepted=False, reason="manual_drive needs speed_mps and steering_deg")
+    limit = agent.config.manual_speed_mps
+    if abs(cmd.speed_mps) > limit:
+        return Reply(accepted=False, reason=f"this mower drives by hand at most {limit:g} m/s")
     hold = min(cmd.duration_s or 0.5, MANUAL_HOLD_MAX_S)
     agent.manual = ManualDrive(cmd.speed_mps, math.radians(cmd.steering_deg), agent.t + hold)
     return Reply(accepted=True, reason=f"driving for {hold:g} s unless repeated")

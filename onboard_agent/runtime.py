@@ -45,6 +45,7 @@ class RunOptions:
     motors: MotorConfig | None = None  # the drives (default MotorConfig(): the machine's timings)
     battery_pct: float | None = None  # simulation: the battery's charge at start (default the model's)
     antenna_height_m: float = 0.0  # the GNSS antenna above the ground, for tilt compensation (0: off)
+    manual_speed_mps: float = 1.0  # the fastest a manual drive command may move the mower
     camera: CameraOptions | None = None  # the camera (default: simulated with sim, else none)
 
 
@@ -58,6 +59,7 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink, VideoStreamer]:
         radar="none" if opts.radar == "none" else "required",
         battery_pct=opts.battery_pct if opts.sim else None,
         antenna_height_m=opts.antenna_height_m,
+        manual_speed_mps=opts.manual_speed_mps,
     )
     radar = None
     if opts.radar not in (None, "none"):

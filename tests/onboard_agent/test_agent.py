@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import pytest
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, mapping
@@ -237,6 +238,26 @@ def test_boundary_recording_and_manual_drive_with_dead_man_timeout():
     r = agent.on_command(cmd(CommandName.record_boundary_stop))
     assert r.accepted and len(r.data["points"]) > 50
     assert not agent.on_command(cmd(CommandName.record_boundary_stop)).accepted
+
+
+def test_a_manual_drive_faster_than_the_configured_speed_is_refused_and_the_mower_stays():
+    agent, _ = make_agent()
+    run(agent, 2)
+    too_fast = agent.on_command(cmd(CommandName.manual_drive, speed_mps=1.5, steering_deg=0.0))
+    assert not too_fast.accepted and too_fast.reason == "this mower drives by hand at most 1 m/s"
+    backing_too_fast = agent.on_command(cmd(CommandName.manual_drive, speed_mps=-1.2, steering_deg=0.0))
+    assert not backing_too_fast.accepted
+    run(agent, 1.0)
+    assert _speed(agent) == 0.0
+    # at the limit it drives, no faster than the limit
+    for _ in range(4):
+        assert agent.on_command(cmd(CommandName.manual_drive, speed_mps=1.0, steering_deg=0.0)).accepted
+        run(agent, 0.25)
+    assert 0.5 < _speed(agent) <= 1.0 + 1e-6
+    # a mower configured slower refuses what the default allows
+    agent.config = replace(agent.config, manual_speed_mps=0.4)
+    slower = agent.on_command(cmd(CommandName.manual_drive, speed_mps=0.5, steering_deg=0.0))
+    assert not slower.accepted and "at most 0.4 m/s" in slower.reason
 
 
 def test_a_steering_bias_stops_the_mower_off_the_path_with_an_alert_until_resumed():
