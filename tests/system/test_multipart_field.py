@@ -7,6 +7,7 @@ hop is driven without an ``outside_field`` halt.
 
 from __future__ import annotations
 
+import pytest
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 
 from tests.system.test_fleet_missions import FRAME
@@ -30,6 +31,9 @@ def local(coords) -> list[tuple[float, float]]:
     return [FRAME.to_local(lon, lat) for lon, lat in coords]
 
 
+# bounded by its own waits (600 s for the mission), not the suite's 300 s default: at a load of 48 on two
+# cores the simulated mower was still mowing when the default ended the test
+@pytest.mark.timeout(900)
 def test_a_two_part_field_is_mown_to_the_end_through_the_marked_hop(sqlite_system):
     system = sqlite_system  # the hop is the mower's business: one database is enough
     system.register("m1")

@@ -28,8 +28,8 @@ from backend.api.fleet_plan_schemas import (
     FleetPlanOut,
     FleetPlanPartOut,
 )
-from backend.api.routes.plans import plan_vehicle
 from backend.api.schemas import PlanIn
+from backend.api.vehicle_http import plan_vehicle
 from backend.db.models import (
     FleetMissionPart,
     FleetMissionRecord,

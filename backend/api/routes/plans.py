@@ -13,7 +13,8 @@ from backend import audit
 from backend.api.deps import DB, Operator, Viewer
 from backend.api.field_http import get_field
 from backend.api.schemas import PlanFitOut, PlanIn, PlanOut
-from backend.db.models import MowerRecord, PlanRecord, VehicleProfileRecord
+from backend.api.vehicle_http import plan_vehicle
+from backend.db.models import MowerRecord, PlanRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit
 from backend.fleet.plan_records import plan_record
@@ -21,7 +22,6 @@ from backend.planning import PlanningError
 from backend.planning.requests import auto_or, plan_request, request_params
 from backend.planning.types import stats_in
 from protocol.plan_format import reprojected
-from protocol.vehicle import VehicleProfile
 
 router = APIRouter(tags=["plans"])
 
@@ -42,32 +42,6 @@ def plan_out(p: PlanRecord, to_wgs84) -> PlanOut:
 def _wgs84_converter(field):
     frame = frame_of(field.origin_lon, field.origin_lat)
     return lambda coords: [list(c) for c in frame.coords_to_wgs84(coords)]
-
-
-def plan_vehicle(db, body: PlanIn) -> VehicleProfile | None:
-    """The profile a plan is asked for: a mower's announced one or a named one; None for numbers."""
-    if body.mower_id is not None:
-        mower = db.get(MowerRecord, body.mower_id)
-        if mower is None:
-            raise HTTPException(
-                status.HTTP_422_UNPROCESSABLE_CONTENT, f"mower_id: no mower {body.mower_id!r}"
-            )
-        if mower.vehicle is None:
-            raise HTTPException(
-                status.HTTP_409_CONFLICT,
-                f"mower {body.mower_id} has not announced its vehicle profile yet (it does when it comes "
-                "online); plan for a vehicle_profile_id or with explicit numbers",
-            )
-        return VehicleProfile.model_validate(mower.vehicle)
-    if body.vehicle_profile_id is not None:
-        record = db.get(VehicleProfileRecord, body.vehicle_profile_id)
-        if record is None:
-            raise HTTPException(
-                status.HTTP_422_UNPROCESSABLE_CONTENT,
-                f"vehicle_profile_id: no vehicle profile with id {body.vehicle_profile_id}",
-            )
-        return VehicleProfile.model_validate(record.profile)
-    return None
 
 
 @router.post("/fields/{field_id}/plans", response_model=PlanOut, status_code=201)
