@@ -32,7 +32,6 @@ def test_no_router_imports_another_router():
     routers = sorted(p for p in ROUTES.glob("*.py") if p.name != "__init__.py")
     assert len(routers) > 5  # the package is where this test thinks it is
     crossings = {
-        p.name: sorted(m for m in imported_modules(p) if m.startswith("backend.api.routes"))
-        for p in routers
+        p.name: sorted(m for m in imported_modules(p) if m.startswith("backend.api.routes")) for p in routers
     }
     assert {name: mods for name, mods in crossings.items() if mods} == {}
