@@ -41,7 +41,7 @@ from backend.api.routes import audit as audit_routes
 from backend.api.token_cache import TokenCache
 from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
-from backend.db.migrate import upgrade
+from backend.db.migrate import take_schema_lock, upgrade
 from backend.db.models import User
 from backend.db.session import POOL_CONNECTIONS, is_memory_sqlite, make_engine, make_session_factory
 from backend.fleet.hub import LiveHub
@@ -59,7 +59,9 @@ The API is at <a href="/docs">/docs</a>.</p></body></html>"""
 
 
 def ensure_first_admin(db: Session, settings: Settings) -> str | None:
-    """Creates user `admin` when no admin exists; returns the generated password if one was made."""
+    """Creates user `admin` when no admin exists; returns the generated password if one was made. Replicas
+    starting together take turns (the schema lock), so the second finds the first's admin."""
+    take_schema_lock(db.connection())
     if db.scalar(select(User).where(User.role == Role.admin.value)) is not None:
         return None
     password = settings.admin_password or secrets.token_urlsafe(12)
