@@ -1,6 +1,7 @@
-# A real deployment of mowfleet: PostgreSQL, a Zenoh router (TLS with client certificates, user/password
-# authentication, access control), the backend, and simulated mowers that connect through the router
-# like real ones.
+# A real deployment of mowfleet: PostgreSQL, two Zenoh routers in a mesh (each with TLS and client
+# certificates, user/password authentication, access control), two backend replicas behind nginx, and
+# simulated mowers that connect through the routers like real ones. Losing a router or a replica halts no
+# mower: each client knows both routers, and the surviving replica takes over the other's mowers.
 #   deploy/first-run.sh         once: makes .env (passwords, signing key) and deploy/secrets/ (Zenoh
 #                               passwords, a private CA and certificates); prints the admin password
 #   docker compose up -d        then open http://localhost:8000 (user admin)
@@ -24,29 +25,51 @@ services:
       timeout: 3s
       retries: 20
 
-  zenoh:
+  # the routers: zenoh-1 as configured, zenoh-2 the same configuration joined to zenoh-1 (a mesh)
+  zenoh-1:
     image: eclipse/zenoh:1.10.2
     command: ["-c", "/etc/zenoh/router.json5"]
-    volumes:
+    volumes: &router-volumes
       - ./deploy/zenoh:/etc/zenoh:ro
       - ./deploy/secrets:/etc/zenoh/secrets:ro
     ports:
       - "7447:7447"
 
-  backend:
+  zenoh-2:
+    image: eclipse/zenoh:1.10.2
+    command:
+      - "-c"
+      - "/etc/zenoh/router.json5"
+      - "--cfg"
+      - 'connect/endpoints:["tls/zenoh-1:7447"]'
+      - "--cfg"
+      - 'transport/auth/usrpwd/user:"router"'
+      - "--cfg"
+      - 'transport/auth/usrpwd/password:"${ZENOH_ROUTER_PASSWORD:?run deploy/first-run.sh first}"'
+    depends_on:
+      - zenoh-1
+    volumes: *router-volumes
+    ports:
+      - "7448:7447"
+
+  # the replicas: the same backend with a name of its own; each starts on another router, knows both
+  backend-1: &backend
     build: .
     command: ["mowfleet", "serve", "--host", "0.0.0.0", "--port", "8000", "--sim-mowers", "0"]
     depends_on:
       db:
         condition: service_healthy
-      zenoh:
+      zenoh-1:
         condition: service_started
-    environment:
+      zenoh-2:
+        condition: service_started
+    environment: &backend-env
+      MOWFLEET_REPLICA_ID: backend-1
       MOWFLEET_DATABASE_URL: postgresql+psycopg://mowfleet:${POSTGRES_PASSWORD:?run deploy/first-run.sh first}@db:5432/mowfleet
       MOWFLEET_ADMIN_PASSWORD: ${MOWFLEET_ADMIN_PASSWORD:?run deploy/first-run.sh first}
       MOWFLEET_SECRET_KEY: ${MOWFLEET_SECRET_KEY:?run deploy/first-run.sh first}
       MOWFLEET_ZENOH_MODE: client
-      MOWFLEET_ZENOH_CONNECT: tls/zenoh:7447
+      MOWFLEET_ZENOH_CONNECT: tls/zenoh-1:7447,tls/zenoh-2:7447
       MOWFLEET_ZENOH_USER: backend
       MOWFLEET_ZENOH_PASSWORD: ${ZENOH_BACKEND_PASSWORD:?run deploy/first-run.sh first}
       MOWFLEET_ZENOH_TLS_ROOT_CA: /run/mowfleet/tls/ca.pem
@@ -54,17 +77,33 @@ services:
       MOWFLEET_ZENOH_TLS_KEY: /run/mowfleet/tls/backend-key.pem
       MOWFLEET_TILE_URL: ${MOWFLEET_TILE_URL:-}
       MOWFLEET_CORS_ORIGINS: '[]'
-    ports:
-      - "8000:8000"
     volumes:
       - backenddata:/data
       - ./deploy/secrets/tls:/run/mowfleet/tls:ro
 
+  backend-2:
+    <<: *backend
+    environment:
+      <<: *backend-env
+      MOWFLEET_REPLICA_ID: backend-2
+      MOWFLEET_ZENOH_CONNECT: tls/zenoh-2:7447,tls/zenoh-1:7447
+
+  proxy:
+    image: nginx:1.27
+    depends_on:
+      - backend-1
+      - backend-2
+    volumes:
+      - ./deploy/nginx/nginx.conf:/etc/nginx/nginx.conf:ro
+    ports:
+      - "8000:8000"
+
   mower-sim-1:
     build: .
-    command: ["mower-agent", "run", "--id", "sim-1", "--sim", "--zenoh", "tls/zenoh:7447"]
+    command: ["mower-agent", "run", "--id", "sim-1", "--sim", "--zenoh", "tls/zenoh-1:7447,tls/zenoh-2:7447"]
     depends_on:
-      - zenoh
+      - zenoh-1
+      - zenoh-2
     environment:
       <<: *mower-tls
       MOWER_ZENOH_USER: sim-1
@@ -76,9 +115,10 @@ services:
 
   mower-sim-2:
     build: .
-    command: ["mower-agent", "run", "--id", "sim-2", "--sim", "--zenoh", "tls/zenoh:7447"]
+    command: ["mower-agent", "run", "--id", "sim-2", "--sim", "--zenoh", "tls/zenoh-1:7447,tls/zenoh-2:7447"]
     depends_on:
-      - zenoh
+      - zenoh-1
+      - zenoh-2
     environment:
       <<: *mower-tls
       MOWER_ZENOH_USER: sim-2

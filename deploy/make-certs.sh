@@ -56,7 +56,8 @@ for n in $names; do
   esac
   san="${san:+$san,}$entry"
 done
-sign router "$san" serverAuth
+# serverAuth for its clients, clientAuth for the router it joins in a mesh (mutual TLS there too)
+sign router "$san" serverAuth,clientAuth
 for c in $clients; do
   case $c in
     *[!A-Za-z0-9_.-]*|router|ca) echo "make-certs: bad client name $c" >&2; exit 2 ;;

@@ -3,6 +3,7 @@ and against the secrets deploy/first-run.sh makes."""
 
 import json
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -29,41 +30,130 @@ def _json5_to_json(text: str) -> dict:
 ROUTER = _json5_to_json((ROOT / "deploy/zenoh/router.json5").read_text())
 
 
-def test_the_deployment_has_its_four_parts():
-    assert {"db", "zenoh", "backend"} <= SERVICES.keys()
+REPLICAS = sorted(n for n, s in SERVICES.items() if (s.get("command") or [None])[:2] == ["mowfleet", "serve"])
+ROUTERS = ["zenoh-1", "zenoh-2"]
+NGINX_CONF = ROOT / "deploy/nginx/nginx.conf"
+
+
+def test_the_deployment_has_its_parts():
+    assert {"db", "proxy", *ROUTERS} <= SERVICES.keys()
+    assert REPLICAS == ["backend-1", "backend-2"]
     assert any(s.get("command", [None])[0] == "mower-agent" for s in SERVICES.values())
+
+
+def _router_endpoints(spec: str) -> list[tuple[str, str]]:
+    """(router service, port) of each tls/ endpoint of a comma-separated list."""
+    out = []
+    for ep in spec.split(","):
+        assert ep.startswith("tls/"), ep  # the fleet link is encrypted
+        host, port = ep.removeprefix("tls/").split(":")
+        out.append((host, port))
+    return out
 
 
 def test_backend_environment_names_are_real_settings():
     known = {f"MOWFLEET_{name.upper()}" for name in Settings.model_fields}
-    env = SERVICES["backend"]["environment"]
-    assert set(env) <= known, set(env) - known
-    assert env["MOWFLEET_DATABASE_URL"].startswith("postgresql+psycopg://")
-    assert "@db:5432/" in env["MOWFLEET_DATABASE_URL"]
-    assert env["MOWFLEET_ZENOH_MODE"] == "client"
-    # the backend connects to the router service on the port the router listens on
-    assert env["MOWFLEET_ZENOH_CONNECT"].startswith("tls/")  # the fleet link is encrypted
-    host_port = env["MOWFLEET_ZENOH_CONNECT"].removeprefix("tls/")
-    host, port = host_port.split(":")
-    assert host == "zenoh"
-    assert [e for e in ROUTER["listen"]["endpoints"] if e.endswith(f":{port}")] == [f"tls/0.0.0.0:{port}"]
+    firsts = set()
+    for name in REPLICAS:
+        env = SERVICES[name]["environment"]
+        assert set(env) <= known, set(env) - known
+        assert env["MOWFLEET_DATABASE_URL"].startswith("postgresql+psycopg://")
+        assert "@db:5432/" in env["MOWFLEET_DATABASE_URL"]
+        assert env["MOWFLEET_ZENOH_MODE"] == "client"
+        assert env["MOWFLEET_REPLICA_ID"] == name
+        # each replica knows both routers, on the port they listen on
+        routers = _router_endpoints(env["MOWFLEET_ZENOH_CONNECT"])
+        assert sorted(h for h, _ in routers) == ROUTERS
+        for _, port in routers:
+            assert [e for e in ROUTER["listen"]["endpoints"] if e.endswith(f":{port}")] == [
+                f"tls/0.0.0.0:{port}"
+            ]
+        firsts.add(routers[0][0])
+    assert firsts == set(ROUTERS)  # each starts on another router: the mesh carries their traffic
+    # one signing key and one admin for all: a token from one replica works on the other
+    for key in ("MOWFLEET_SECRET_KEY", "MOWFLEET_ADMIN_PASSWORD", "MOWFLEET_DATABASE_URL"):
+        assert len({SERVICES[n]["environment"][key] for n in REPLICAS}) == 1, key
+
+
+def test_the_second_router_runs_the_same_configuration_joined_to_the_first():
+    first, second = SERVICES["zenoh-1"], SERVICES["zenoh-2"]
+    assert first["image"] == second["image"] and first["volumes"] == second["volumes"]
+    assert second["command"][:2] == first["command"] == ["-c", "/etc/zenoh/router.json5"]
+    cmd = second["command"]
+    pairs = dict(cmd[i + 1].split(":", 1) for i, a in enumerate(cmd) if a == "--cfg")
+    assert json.loads(pairs["connect/endpoints"]) == ["tls/zenoh-1:7447"]
+    assert json.loads(pairs["transport/auth/usrpwd/user"]) == "router"
+    assert "ZENOH_ROUTER_PASSWORD" in pairs["transport/auth/usrpwd/password"]
+    assert set(pairs) == {"connect/endpoints", "transport/auth/usrpwd/user", "transport/auth/usrpwd/password"}
 
 
 def test_database_credentials_match():
     db_env = SERVICES["db"]["environment"]
-    url = SERVICES["backend"]["environment"]["MOWFLEET_DATABASE_URL"]
-    user, rest = url.removeprefix("postgresql+psycopg://").split(":", 1)
-    assert user == db_env["POSTGRES_USER"]
-    assert url.endswith("/" + db_env["POSTGRES_DB"])
-    assert rest.split("@")[0] == db_env["POSTGRES_PASSWORD"]
+    for name in REPLICAS:
+        url = SERVICES[name]["environment"]["MOWFLEET_DATABASE_URL"]
+        user, rest = url.removeprefix("postgresql+psycopg://").split(":", 1)
+        assert user == db_env["POSTGRES_USER"]
+        assert url.endswith("/" + db_env["POSTGRES_DB"])
+        assert rest.split("@")[0] == db_env["POSTGRES_PASSWORD"]
 
 
-def test_backend_port_is_published_and_served():
-    backend = SERVICES["backend"]
-    assert "8000:8000" in backend["ports"]
-    cmd = backend["command"]
-    assert cmd[:2] == ["mowfleet", "serve"] and cmd[cmd.index("--port") + 1] == "8000"
-    assert cmd[cmd.index("--host") + 1] == "0.0.0.0"
+def _nginx_blocks() -> tuple[list[str], list[str]]:
+    """The upstream servers and the listen addresses of the proxy's configuration."""
+    text = re.sub(r"#[^\n]*", "", NGINX_CONF.read_text())
+    upstream = re.search(r"upstream\s+backends\s*\{([^}]*)\}", text)
+    assert upstream, "no upstream backends in the nginx configuration"
+    servers = re.findall(r"server\s+([^\s;]+)", upstream.group(1))
+    return servers, re.findall(r"listen\s+([^\s;]+)", text)
+
+
+def test_the_proxy_serves_every_replica_on_the_published_port():
+    proxy = SERVICES["proxy"]
+    assert "./deploy/nginx/nginx.conf:/etc/nginx/nginx.conf:ro" in proxy["volumes"]
+    assert set(proxy["depends_on"]) == set(REPLICAS)
+    servers, listens = _nginx_blocks()
+    wanted = []
+    for name in REPLICAS:
+        backend = SERVICES[name]
+        assert "ports" not in backend  # reached through the proxy only
+        cmd = backend["command"]
+        assert cmd[:2] == ["mowfleet", "serve"] and cmd[cmd.index("--host") + 1] == "0.0.0.0"
+        wanted.append(f"{name}:{cmd[cmd.index('--port') + 1]}")
+    assert sorted(servers) == sorted(wanted)
+    assert listens == ["8000"] and "8000:8000" in proxy["ports"]
+    text = NGINX_CONF.read_text()
+    for line in (
+        "proxy_set_header Upgrade $http_upgrade;",
+        "proxy_set_header Connection $connection_upgrade;",
+    ):
+        assert line in text  # the live WebSocket goes through
+
+
+def test_the_proxy_configuration_is_valid_for_nginx(tmp_path):
+    """Debian's nginx (`make proxy`) checks the committed file, with the replicas' names as addresses here."""
+    nginx = shutil.which("nginx") or "/usr/sbin/nginx"
+    assert Path(nginx).exists(), "nginx is not installed: `make proxy` installs Debian's"
+    text = NGINX_CONF.read_text()
+    for name in REPLICAS:
+        text = text.replace(f"server {name}:", "server 127.0.0.1:")
+    text = text.replace("listen 8000;", "listen 127.0.0.1:8000;")
+    conf = tmp_path / "nginx.conf"
+    conf.write_text(text)
+    r = subprocess.run(
+        [
+            nginx,
+            "-t",
+            "-c",
+            str(conf),
+            "-p",
+            str(tmp_path),
+            "-g",
+            f"pid {tmp_path}/nginx.pid; error_log stderr;",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "test is successful" in r.stderr
 
 
 VAR = re.compile(r"\$\{(\w+)(:[?-])([^}]*)\}")
@@ -111,14 +201,15 @@ def test_nothing_secret_has_a_default():
 def test_the_generated_secrets_fit_together_and_would_start_the_server(checkout, monkeypatch):
     env = env_file(checkout)
     creds = credentials(checkout / "deploy/secrets")
-    backend = environment("backend", env)
+    backend = environment("backend-1", env)
+    assert backend["MOWFLEET_ZENOH_PASSWORD"] == environment("backend-2", env)["MOWFLEET_ZENOH_PASSWORD"]
     db = environment("db", env)
     url = backend["MOWFLEET_DATABASE_URL"]
     assert url.split("://", 1)[1].split("@")[0] == f"{db['POSTGRES_USER']}:{db['POSTGRES_PASSWORD']}"
     assert backend["MOWFLEET_ZENOH_PASSWORD"] == creds[backend["MOWFLEET_ZENOH_USER"]]
     for key, value in backend.items():
         if "_TLS_" in key:  # the container's path of a mounted file, on this machine
-            value = str(_host_path("backend", value, checkout))
+            value = str(_host_path("backend-1", value, checkout))
         monkeypatch.setenv(key, value)
     assert problems(Settings()) == []
     for name, svc in SERVICES.items():
@@ -145,7 +236,8 @@ def test_every_tls_file_named_in_the_deployment_is_made_by_first_run(checkout):
     for path in tls.values():
         if isinstance(path, str):
             assert path.startswith(MOUNTED_SECRETS)
-            assert _host_path("zenoh", path, checkout).is_file(), path
+            for router in ROUTERS:
+                assert _host_path(router, path, checkout).is_file(), path
     for name, svc in SERVICES.items():
         for key, value in svc.get("environment", {}).items():
             if "_TLS_" in key:
@@ -161,12 +253,18 @@ def test_router_authenticates_every_user_and_denies_by_default(checkout):
     acl = ROUTER["access_control"]
     assert acl["enabled"] is True and acl["default_permission"] == "deny"
     assert ROUTER["scouting"]["multicast"]["enabled"] is False
-    usernames = {u for s in acl["subjects"] for u in s["usernames"]}
+    usernames = {u for s in acl["subjects"] for u in s.get("usernames", [])}
     assert usernames <= creds.keys()
-    assert SERVICES["backend"]["environment"]["MOWFLEET_ZENOH_USER"] in usernames
-    # each subject is one user known by both its password and its certificate
+    for name in REPLICAS:
+        assert SERVICES[name]["environment"]["MOWFLEET_ZENOH_USER"] in usernames
+    # each subject is one user known by both its password and its certificate; the other router of the
+    # mesh by the routers' certificate (the one it joins has no password to show)
     for subject in acl["subjects"]:
-        assert subject["usernames"] == subject["cert_common_names"] == [subject["id"]]
+        if subject["id"] == "router":
+            assert subject == {"id": "router", "cert_common_names": ["router"]}
+        else:
+            assert subject["usernames"] == subject["cert_common_names"] == [subject["id"]]
+    assert "router" in creds  # zenoh-2 logs in to zenoh-1 as user router
 
 
 def test_each_simulated_mower_may_only_use_its_own_prefix():
@@ -179,7 +277,7 @@ def test_each_simulated_mower_may_only_use_its_own_prefix():
             continue
         mower_id = cmd[cmd.index("--id") + 1]
         assert svc["environment"]["MOWER_ZENOH_USER"] == mower_id, name
-        assert cmd[cmd.index("--zenoh") + 1] == "tls/zenoh:7447"
+        assert cmd[cmd.index("--zenoh") + 1] == "tls/zenoh-1:7447,tls/zenoh-2:7447"  # both routers
         policy = policies[mower_id]
         publish_rules = [
             rules[r]

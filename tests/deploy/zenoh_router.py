@@ -40,10 +40,21 @@ def client_tls(secrets: Path, name: str | None) -> TlsFiles:
     return TlsFiles(str(tls / "ca.pem"), str(tls / f"{name}.pem"), str(tls / f"{name}-key.pem"))
 
 
-def open_router(port: int, secrets: Path) -> zenoh.Session:
-    """The committed configuration, with only its listen address and secrets path moved for the test."""
+def open_router(port: int, secrets: Path, overrides: list[tuple[str, str]] = ()) -> zenoh.Session:
+    """The committed configuration, with only its listen address and secrets path moved for the test;
+    `overrides`: (key, JSON5 value) as zenohd's `--cfg KEY:VALUE` gives them (docker-compose.yml's
+    second router)."""
     text = CONFIG.read_text()
     assert "tls/0.0.0.0:7447" in text and MOUNTED_SECRETS in text
     text = text.replace("tls/0.0.0.0:7447", f"tls/127.0.0.1:{port}")
     text = text.replace(MOUNTED_SECRETS, str(secrets))
-    return zenoh.open(zenoh.Config.from_json5(text))
+    cfg = zenoh.Config.from_json5(text)
+    for key, value in overrides:
+        cfg.insert_json5(key, value)
+    return zenoh.open(cfg)
+
+
+def cfg_overrides(command: list[str]) -> list[tuple[str, str]]:
+    """The `--cfg KEY:VALUE` pairs of a zenohd command line."""
+    pairs = [command[i + 1] for i, arg in enumerate(command) if arg == "--cfg"]
+    return [(p.split(":", 1)[0], p.split(":", 1)[1]) for p in pairs]
