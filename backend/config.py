@@ -42,7 +42,8 @@ class Settings(BaseSettings):
     # "peer": an embedded endpoint listening on zenoh_listen; "client": connect to a router at zenoh_connect
     zenoh_mode: str = "peer"
     zenoh_listen: str = "tcp/127.0.0.1:7447"
-    zenoh_connect: str = ""  # router endpoint in client mode, e.g. tcp/zenoh:7447
+    # router endpoint in client mode, e.g. tcp/zenoh:7447; a mesh's routers separated by commas
+    zenoh_connect: str = ""
     zenoh_user: str = ""
     zenoh_password: str = ""
     # TLS on the fleet link (tls/ endpoints): the CA that signed the router's certificate, and for mutual

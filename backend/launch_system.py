@@ -55,9 +55,9 @@ def agent_record(endpoint: str, mower_id: str) -> list[Any]:
 
     from protocol import keys
     from protocol.messages import ReplayRequest, Status, Telemetry, decode, encode
-    from protocol.zenoh_config import session_config
+    from protocol.zenoh_config import endpoints, session_config
 
-    s = zenoh.open(session_config("client", connect=[endpoint]))
+    s = zenoh.open(session_config("client", connect=endpoints(endpoint)))
     try:
         answers = [r.ok.payload.to_bytes() for r in s.get(keys.status(mower_id), timeout=10) if r.ok]
         assert answers, f"{mower_id} did not answer its status query"
@@ -297,16 +297,23 @@ class System:
 
     def published(self, mower_id: str, mission_id: int) -> set[tuple[str, int]]:
         """(boot, seq) of every telemetry sample of the mission that the agent published so far: its own
-        record (the ring it keeps for replay), asked for through its status and replay queryables."""
-        return {(t.boot, t.seq) for t in agent_record(self.endpoint, mower_id) if t.mission_id == mission_id}
+        record (the ring it keeps for replay), asked for through its status and replay queryables. A sample
+        that names the mission once it is over (the mower standing, its engine running) is the mower's
+        track, not the mission's (`backend.fleet.track_store.mission_of`): not counted."""
+        from protocol.mission_states import TERMINAL
+
+        record = agent_record(self.endpoint, mower_id)
+        return {
+            (t.boot, t.seq) for t in record if t.mission_id == mission_id and t.mission_state not in TERMINAL
+        }
 
     def sim(self, mower_id: str, **faults) -> None:
         """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""
         import zenoh
 
-        from protocol.zenoh_config import session_config
+        from protocol.zenoh_config import endpoints, session_config
 
-        s = zenoh.open(session_config("client", connect=[self.endpoint]))
+        s = zenoh.open(session_config("client", connect=endpoints(self.endpoint)))
         try:
             replies = list(
                 s.get(f"mowfleet/v1/mower/{mower_id}/sim", payload=json.dumps(faults).encode(), timeout=5)

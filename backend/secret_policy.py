@@ -13,6 +13,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from backend.config import REPO_ROOT, Settings
+from protocol.zenoh_config import endpoints
 
 MIN_SECRET_KEY_BYTES = 32
 MIN_ADMIN_PASSWORD_CHARS = 12
@@ -89,7 +90,7 @@ def tls_problems(settings: Settings) -> list[str]:
     except ValueError as exc:
         return [f"{exc} (MOWFLEET_ZENOH_TLS_ROOT_CA, _CERT, _KEY)"]
     endpoint = settings.zenoh_connect if settings.zenoh_mode == "client" else settings.zenoh_listen
-    if endpoint.startswith("tls/") and tls is None:
+    if any(e.startswith("tls/") for e in endpoints(endpoint)) and tls is None:
         return [f"zenoh endpoint {endpoint} needs MOWFLEET_ZENOH_TLS_ROOT_CA (the router's CA certificate)"]
     if settings.zenoh_mode == "peer" and endpoint.startswith("tls/") and tls is not None and not tls.cert:
         return [f"listening on {endpoint} needs MOWFLEET_ZENOH_TLS_CERT and MOWFLEET_ZENOH_TLS_KEY"]

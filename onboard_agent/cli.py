@@ -95,7 +95,11 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="the real agent (needs the fleet link)")
     run.add_argument("--id", required=True)
     run.add_argument("--sim", action="store_true")
-    run.add_argument("--zenoh", default="tcp/127.0.0.1:7447")
+    run.add_argument(
+        "--zenoh",
+        default="tcp/127.0.0.1:7447",
+        help="the router's endpoint, or the routers' separated by commas (the next one when one is lost)",
+    )
     run.add_argument("--gps", help="NMEA source: tcp://HOST:PORT or a serial device[@baud]")
     run.add_argument(
         "--can",
@@ -313,12 +317,16 @@ def rig_main(args: argparse.Namespace) -> int:
 def run_main(args: argparse.Namespace) -> int:
     from onboard_agent.runtime import RunOptions, run
     from protocol.keys import valid_mower_id
+    from protocol.zenoh_config import endpoints
 
     if not valid_mower_id(args.id):
         return _fail(f"--id {args.id!r}: use letters, digits, '-', '_' or '.' (at most 64)")
-    if not args.zenoh.startswith(("tcp/", "tls/")):
-        return _fail(f"--zenoh {args.zenoh!r}: expected tcp/HOST:PORT or tls/HOST:PORT")
-    if args.zenoh.startswith("tls/") and not os.environ.get("MOWER_ZENOH_TLS_ROOT_CA"):
+    routers = endpoints(args.zenoh)
+    if not routers or not all(e.startswith(("tcp/", "tls/")) for e in routers):
+        return _fail(
+            f"--zenoh {args.zenoh!r}: expected tcp/HOST:PORT or tls/HOST:PORT, or several with commas"
+        )
+    if any(e.startswith("tls/") for e in routers) and not os.environ.get("MOWER_ZENOH_TLS_ROOT_CA"):
         return _fail(
             f"--zenoh {args.zenoh!r}: TLS needs MOWER_ZENOH_TLS_ROOT_CA (the router's CA certificate)"
         )

@@ -39,7 +39,7 @@ from protocol.messages import (
     decode,
     encode,
 )
-from protocol.zenoh_config import TlsFiles, session_config
+from protocol.zenoh_config import TlsFiles, endpoints, session_config
 
 log = logging.getLogger("mower.link")
 
@@ -114,7 +114,7 @@ class AgentLink:
 
     def _open(self) -> None:
         cfg = session_config(
-            "client", connect=[self.endpoint], user=self.user, password=self.password, tls=self.tls
+            "client", connect=endpoints(self.endpoint), user=self.user, password=self.password, tls=self.tls
         )
         session = zenoh.open(cfg)
         mid = self.mower_id

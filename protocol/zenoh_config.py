@@ -32,6 +32,12 @@ class TlsFiles:
                 raise ValueError(f"zenoh TLS: {what} {path!r} is not a readable file")
 
 
+def endpoints(spec: str) -> list[str]:
+    """The endpoints of a setting or option: one, or several separated by commas (a client connects to the
+    first it reaches and, when that one is lost, to the next: the routers of a mesh)."""
+    return [e.strip() for e in spec.split(",") if e.strip()]
+
+
 def tls_files(root_ca: str = "", cert: str = "", key: str = "") -> TlsFiles | None:
     """TlsFiles from settings or environment variables: None when no CA is configured."""
     if not root_ca:

@@ -245,12 +245,17 @@ class _Batch:
 
 def _show(m: MowerLive, t: WireTelemetry, batch: _Batch) -> None:
     """A sample of a mower another replica owns: its live state and its live message, nothing stored (its
-    owner stores it, follows its mission and fills its gaps)."""
+    owner stores it, follows its mission and fills its gaps); the message has its mission's covered fraction
+    as the owner last relayed it."""
     text = encode_telemetry(t).decode()
     if t.t >= m.telemetry_t or not t.replayed:
         m.set_telemetry(text, t.t)
         m.last_seen = batch.now
-    batch.messages.append((m.prefix + text + "}", m.id))
+    covered = m.covered
+    if covered is not None and covered[0] == t.mission_id:
+        batch.messages.append((m.prefix + text + telemetry_suffix(covered[1]), m.id))
+    else:
+        batch.messages.append((m.prefix + text + "}", m.id))
 
 
 def _stamp(am: ActiveMission, t: WireTelemetry, x: float, y: float, newest: bool) -> None:

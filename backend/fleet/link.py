@@ -19,7 +19,7 @@ import zenoh
 
 from protocol import keys
 from protocol.messages import MAX_EVENT_BYTES, MAX_TELEMETRY_BYTES, Heartbeat, encode
-from protocol.zenoh_config import TlsFiles, session_config
+from protocol.zenoh_config import TlsFiles, endpoints, session_config
 
 log = logging.getLogger("mowfleet.link")
 
@@ -56,7 +56,7 @@ class FleetLink:
         cfg = session_config(
             mode,
             listen=[listen] if mode == "peer" and listen else [],
-            connect=[connect] if connect else [],
+            connect=endpoints(connect),
             user=user,
             password=password,
             tls=tls,

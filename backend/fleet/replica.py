@@ -8,7 +8,9 @@ the owner, and the live feed of the whole fleet on every replica.
   owner's answer, so one process at a time talks to each mower and its missions are changed in order.
 - Mission changes and alerts are written by the owner; it also publishes them on
   ``mowfleet/v1/backend/{replica}/live/{mower}``, and every other replica hands them to its own live
-  hub. Telemetry needs no relay: every replica subscribes to all of it.
+  hub. Telemetry needs no relay: every replica subscribes to all of it. The covered fraction of each
+  mission, which only the owner computes, is put every ``COVERAGE_RELAY_S`` (when it changed) on
+  ``mowfleet/v1/backend/{replica}/coverage``; the others add it to the mower's live telemetry messages.
 
 The heartbeat and the ``server/alive`` token the mowers watch are each replica's own (the fleet link
 declares them whether it owns mowers or not): any live replica keeps every mower's link up.
@@ -48,6 +50,8 @@ MAX_CONTROL_BYTES = 64 * 1024
 MAX_MISSING = 50_000  # sequence numbers awaited per mower at a take-over, as in ingest
 HEARD_EVENTS = 64  # events kept per mower another replica owns
 TAKE_OVER_CHUNK = 1000  # mowers whose stored state is read in one statement
+COVERAGE_RELAY_S = 0.5  # how often the owner relays its missions' covered fractions (those that changed)
+MAX_COVERAGE_BYTES = 4 * 1024 * 1024
 # the seqs stored of each (mower, boot) after its last snapshot's seq (PostgreSQL: replicas need it)
 _STORED_AFTER = text(
     "SELECT t.mower_id, t.seq FROM track_points t "
@@ -59,6 +63,10 @@ _STORED_AFTER = text(
 
 def control_key(replica_id: str) -> str:
     return f"{BACKEND_PREFIX}/{replica_id}/control"
+
+
+def coverage_key(replica_id: str) -> str:
+    return f"{BACKEND_PREFIX}/{replica_id}/coverage"
 
 
 def live_key(replica_id: str, mower_id: str | None) -> str:
@@ -102,6 +110,7 @@ class Replica:
         self._heard: dict[str, deque[tuple[float, Event]]] = {}
         self._heard_s = lease.ttl_s + 2 * lease.renew_s + 1.0
         self._taking_over = asyncio.Lock()
+        self._relayed: dict[int, float] = {}  # mission id -> covered fraction last relayed
         self.taken_over = 0  # mowers gained since start (a share at start, then other replicas' ones)
         self.handed_over = 0
 
@@ -113,6 +122,7 @@ class Replica:
         session = link.session
         self._session = session
         self._decls.append(session.declare_subscriber(f"{BACKEND_PREFIX}/*/live/*", self._on_live))
+        self._decls.append(session.declare_subscriber(f"{BACKEND_PREFIX}/*/coverage", self._on_coverage))
         queryable = session.declare_queryable(control_key(self.id))
         self._decls.append(queryable)
         t = threading.Thread(target=self._serve, args=(queryable,), name="replica-control", daemon=True)
@@ -121,6 +131,7 @@ class Replica:
         await self._tick()  # own a share of the fleet before the first sample is taken in
         self._hand_over(set(self.service.mowers) - self.lease.owned())
         self._tasks.append(asyncio.create_task(self._lease_loop(), name="lease"))
+        self._tasks.append(asyncio.create_task(self._coverage_loop(), name="coverage-relay"))
 
     async def stop(self) -> None:
         for t in [*self._tasks, *self._takeovers]:
@@ -193,6 +204,10 @@ class Replica:
         for mission_id, am in list(active.items()):
             if am.mower_id in lost:
                 del active[mission_id]
+                self._relayed.pop(mission_id, None)
+                m = svc.mowers.get(am.mower_id)
+                if m is not None:  # shown as it stood until the new owner relays it
+                    m.covered = (mission_id, am.coverage.fraction)
         for mower_id in lost:
             m = svc.mowers.get(mower_id)
             if m is not None:
@@ -280,6 +295,61 @@ class Replica:
                 session.put(live_key(self.id, mower_id), text.encode())
             except Exception as exc:  # closing
                 log.debug("live message not relayed: %s", exc)
+
+    async def _coverage_loop(self) -> None:
+        while True:
+            await asyncio.sleep(COVERAGE_RELAY_S)
+            try:
+                self.relay_coverage()
+            except Exception:
+                log.exception("relaying coverage failed")
+
+    def relay_coverage(self) -> None:
+        """The covered fractions of this replica's missions that changed since they were last relayed."""
+        session = self._session
+        if session is None:
+            return
+        mine = self.lease.owned()
+        changed: dict[str, list[float]] = {}
+        active = self.service.state.active
+        for mission_id, am in active.items():
+            fraction = am.coverage.fraction
+            if am.mower_id in mine and self._relayed.get(mission_id) != fraction:
+                changed[am.mower_id] = [mission_id, fraction]
+                self._relayed[mission_id] = fraction
+        for mission_id in [k for k in self._relayed if k not in active]:
+            del self._relayed[mission_id]
+        if changed:
+            try:
+                session.put(coverage_key(self.id), json.dumps(changed).encode())
+            except Exception as exc:  # closing
+                log.debug("coverage not relayed: %s", exc)
+
+    def _on_coverage(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: parse, hand over, return
+        parts = str(sample.key_expr).split("/")
+        payload = sample.payload.to_bytes()
+        if len(parts) != 5 or parts[3] == self.id or self._loop is None or len(payload) > MAX_COVERAGE_BYTES:
+            return
+        try:
+            data = json.loads(payload)
+            covered = {
+                str(mower_id): (int(v[0]), float(v[1]))
+                for mower_id, v in data.items()
+                if isinstance(v, list) and len(v) == 2
+            }
+        except (ValueError, TypeError, AttributeError):
+            log.warning("a malformed coverage relay from replica %s", parts[3][:64])
+            return
+        self._loop.call_soon_threadsafe(self._apply_coverage, covered)
+
+    def _apply_coverage(self, covered: dict[str, tuple[int, float]]) -> None:
+        """Relayed fractions of mowers another replica owns (the event loop)."""
+        mine = self.lease.owned()
+        mowers = self.service.mowers
+        for mower_id, value in covered.items():
+            m = mowers.get(mower_id)
+            if m is not None and mower_id not in mine:
+                m.covered = value
 
     def _on_live(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: hand over and return
         parts = str(sample.key_expr).split("/")

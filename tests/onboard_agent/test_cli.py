@@ -70,6 +70,11 @@ def test_run_refuses_bad_arguments_clearly(capsys):
     assert "--id" in capsys.readouterr().err
     assert main(["run", "--id", "m1", "--sim", "--zenoh", "udp/1.2.3.4:7447"]) == 2
     assert "tcp/HOST:PORT" in capsys.readouterr().err
+    # several routers: every one must be a TCP or TLS endpoint, and TLS anywhere needs the CA
+    assert main(["run", "--id", "m1", "--sim", "--zenoh", "tcp/127.0.0.1:7447,udp/1.2.3.4:7447"]) == 2
+    assert "tcp/HOST:PORT" in capsys.readouterr().err
+    assert main(["run", "--id", "m1", "--sim", "--zenoh", "tcp/127.0.0.1:7447,tls/zenoh-2:7447"]) == 2
+    assert "MOWER_ZENOH_TLS_ROOT_CA" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

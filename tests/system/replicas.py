@@ -1,5 +1,6 @@
 """Several backend replicas as real processes: `mowfleet serve` x N on one PostgreSQL database, each a
-client of a zenoh-python router, behind Debian's nginx; simulated agents connect to the router. The
+client of a zenoh-python router (or of a mesh of router processes), behind Debian's nginx; simulated agents
+connect to the router(s). The
 :class:`~tests.system.harness.System` API helpers then talk to the proxy."""
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import httpx
@@ -23,6 +25,7 @@ from backend.launch import BackendProcess, start_backend
 from protocol.zenoh_config import session_config
 from tests.support.ports import free_port
 from tests.system.harness import ADMIN_PASSWORD, System, wait_for
+from tests.system.routers import RouterProcess
 
 NGINX = shutil.which("nginx") or "/usr/sbin/nginx"
 
@@ -88,9 +91,25 @@ class Cluster(System):
     """N replicas, a router and nginx; the System helpers (API, agents, live) go through nginx and the
     router."""
 
-    def __init__(self, root: Path, database_url: str, replicas: int = 2, time_scale: float = 5.0) -> None:
+    def __init__(
+        self, root: Path, database_url: str, replicas: int = 2, time_scale: float = 5.0, routers: int = 1
+    ) -> None:
         super().__init__(root, database_url=database_url, time_scale=time_scale)
-        self.router = zenoh.open(session_config("router", listen=[self.endpoint]))
+        self.router: zenoh.Session | None = None
+        self.routers: list[RouterProcess] = []
+        if routers == 1:
+            self.router = zenoh.open(session_config("router", listen=[self.endpoint]))
+            self.router_endpoints = [self.endpoint]
+        else:
+            # a mesh: each router process joins the first; every mower and helper knows them all, first to
+            # last, and each replica starts from another one (so the mesh carries their traffic)
+            self.router_endpoints = [self.endpoint] + [
+                f"tcp/127.0.0.1:{free_port()}" for _ in range(routers - 1)
+            ]
+            first = self.router_endpoints[0]
+            for i, ep in enumerate(self.router_endpoints):
+                self.routers.append(RouterProcess(root / f"router{i + 1}.log", ep, [first] if i else []))
+            self.endpoint = ",".join(self.router_endpoints)
         self.replica_ports = {f"r{i + 1}": free_port() for i in range(replicas)}
         self.replicas: dict[str, BackendProcess] = {}
         self.secret_key = secrets.token_urlsafe(48)  # one signing key: a token works on every replica
@@ -123,7 +142,9 @@ class Cluster(System):
         ).json()["access_token"]
 
     def start_replica(self, name: str) -> None:
-        env = {**self.env, "MOWFLEET_REPLICA_ID": name}
+        i = list(self.replica_ports).index(name) % len(self.router_endpoints)
+        routers = self.router_endpoints[i:] + self.router_endpoints[:i]
+        env = {**self.env, "MOWFLEET_REPLICA_ID": name, "MOWFLEET_ZENOH_CONNECT": ",".join(routers)}
         b = start_backend(
             self.root / name, env, port=self.replica_ports[name], log_path=self.root / f"{name}.log"
         )
@@ -157,7 +178,10 @@ class Cluster(System):
         for b in self.replicas.values():
             b.stop()
         self.nginx.stop()
-        self.router.close()
+        if self.router is not None:
+            self.router.close()
+        for r in self.routers:
+            r.stop()
 
 
 class ReconnectingLive:
@@ -166,6 +190,7 @@ class ReconnectingLive:
     def __init__(self, url: str) -> None:
         self.url = url
         self.messages: list[dict] = []
+        self.received_at: list[float] = []  # time.time() each message came, as messages
         self.connects = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
@@ -182,6 +207,7 @@ class ReconnectingLive:
                             frame = await asyncio.wait_for(ws.recv(), timeout=0.2)
                         except TimeoutError:
                             continue
+                        self.received_at.append(time.time())
                         self.messages.append(json.loads(frame))
             except (OSError, websockets.WebSocketException):
                 await asyncio.sleep(0.2)
@@ -190,6 +216,15 @@ class ReconnectingLive:
         return [
             m["telemetry"]
             for m in list(self.messages)
+            if m.get("type") == "telemetry" and m.get("mower_id") == mower_id
+        ]
+
+    def arrivals_of(self, mower_id: str) -> list[float]:
+        """When each live telemetry message of the mower came (time.time())."""
+        n = len(self.messages)  # each message's time is noted before it
+        return [
+            at
+            for at, m in zip(self.received_at[:n], self.messages[:n], strict=True)
             if m.get("type") == "telemetry" and m.get("mower_id") == mower_id
         ]
 

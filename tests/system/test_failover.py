@@ -6,6 +6,7 @@ whole fleet's telemetry."""
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import httpx
@@ -111,3 +112,129 @@ def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster
         assert live.connects <= 2
     finally:
         live.close()
+
+
+def _start_missions(c: Cluster) -> dict[str, int]:
+    """A mission for each mower, dispatched through the proxy; returns mower id -> mission id, running."""
+    missions = {}
+    for mid in MOWERS:
+        plan = field_and_plan(c, *SMALL, params=PLAN, mower_id=mid)
+        m = c.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mid})
+        c.ok("POST", f"/missions/{m['id']}/dispatch")
+        missions[mid] = m["id"]
+    for mission_id in missions.values():
+        c.wait_state(mission_id, "running", 60)
+    return missions
+
+
+def _largest_gap(arrivals: list[float], start: float, end: float) -> float:
+    """The longest time between two live messages of a mower within [start, end]."""
+    inside = [start, *[a for a in arrivals if start <= a <= end], end]
+    return max(b - a for a, b in itertools.pairwise(inside))
+
+
+@pytest.fixture
+def mesh(tmp_path, pg_url):
+    """Two replicas, each first a client of another router of a two-router mesh; the mowers know both
+    routers, the first first."""
+    c = Cluster(tmp_path, pg_url, replicas=2, routers=2)
+    try:
+        yield c
+    finally:
+        c.stop()
+
+
+@pytest.mark.timeout(1200)
+def test_failover_router_killed_mid_mission_no_mower_halts_nothing_lost(mesh, pg_url):
+    c = mesh
+    for mid in MOWERS:
+        c.register(mid)
+        c.start_agent(mid)  # --zenoh with both routers
+    wait_for(lambda: {c.owner(m) for m in MOWERS} == set(c.replicas), 60, "one mower leased per replica")
+    live = ReconnectingLive(f"ws://127.0.0.1:{c.port}/api/v1/live?token={c.token}")
+    try:
+        missions = _start_missions(c)
+        wait_for(lambda: c.mission(missions["m1"])["progress"] > 0.15, 120, "progress")
+        owners = {m: c.owner(m) for m in MOWERS}
+
+        # the first router dies like its host: the mowers and the replica that were its clients go on
+        # through the second, which the other replica was on all along
+        seq_at_kill = {m: live.telemetry_of(m)[-1]["seq"] for m in MOWERS}
+        killed_at = time.time()
+        c.routers[0].kill()
+        back = {}
+        for mid in MOWERS:
+            after = wait_for(
+                lambda mid=mid: [a for a in live.arrivals_of(mid) if a > killed_at], 60, f"{mid} live again"
+            )
+            back[mid] = after[0] - killed_at
+        for mission_id in missions.values():
+            c.wait_state(mission_id, "completed", 600)
+        gaps = {mid: _largest_gap(live.arrivals_of(mid), killed_at - 5, killed_at + 30) for mid in MOWERS}
+
+        # no mower halted: no sample of either mission has a safety stop, no link-loss alert was raised
+        for mid, mission_id in missions.items():
+            record = [t for t in agent_record(c.endpoint, mid) if t.mission_id == mission_id]
+            assert record, f"{mid} published nothing for its mission"
+            stops = [(t.seq, t.safety) for t in record if t.safety]
+            assert not stops, f"{mid} halted: {stops[:5]}"
+        alerts = c.query("SELECT mower_id, code FROM alerts WHERE code = 'link_lost'")
+        assert not alerts, alerts
+
+        for name, b in c.replicas.items():
+            stats = httpx.get(f"{b.base}/api/v1/fleet/stats", headers=c.headers, timeout=30).json()
+            print(f"router failover: {name} stats {stats}")
+        print(f"router failover: seq at the kill {seq_at_kill}, owners {owners}")
+        # nothing lost, nothing doubled: every sample published for each mission is stored once
+        for mid, mission_id in missions.items():
+            n = assert_every_published_sample_stored(
+                c, mission_id, lambda mission_id=mission_id: stored_track(pg_url, mission_id), mower_id=mid
+            )
+            print(f"router failover: {mid} {n} samples stored once each")
+        # no replica died, so no mower changed hands, and the live client stayed connected (or reconnected
+        # once)
+        assert {m: c.owner(m) for m in MOWERS} == owners
+        assert live.connects <= 2
+        for mid in MOWERS:
+            print(
+                f"router failover: {mid} live again {back[mid]:.2f} s after the kill, "
+                f"longest live gap {gaps[mid]:.2f} s"
+            )
+    finally:
+        live.close()
+
+
+@pytest.mark.timeout(900)
+def test_failover_live_client_on_the_other_replica_sees_the_covered_fraction(cluster):
+    """Only the owner of a mower keeps its mission's coverage; a client of the other replica sees it too."""
+    c = cluster
+    for mid in MOWERS:
+        c.register(mid)
+        c.start_agent(mid)
+    wait_for(lambda: {c.owner(m) for m in MOWERS} == set(c.replicas), 60, "one mower leased per replica")
+    owner = c.owner("m1")
+    other = next(r for r in c.replicas if r != owner)
+    token = c.token
+    on_owner = ReconnectingLive(f"ws://127.0.0.1:{c.replica_ports[owner]}/api/v1/live?token={token}")
+    on_other = ReconnectingLive(f"ws://127.0.0.1:{c.replica_ports[other]}/api/v1/live?token={token}")
+    try:
+        missions = _start_missions(c)
+
+        def covered(live: ReconnectingLive) -> list[float]:
+            return [
+                m["covered_fraction"]
+                for m in list(live.messages)
+                if m.get("type") == "telemetry" and m.get("mower_id") == "m1" and "covered_fraction" in m
+            ]
+
+        wait_for(lambda: [f for f in covered(on_other) if f > 0.05], 180, f"m1's covered fraction on {other}")
+        seen = covered(on_other)
+        assert all(0.0 <= f <= 1.0 for f in seen)
+        assert seen == sorted(seen), "the relayed covered fraction went back"
+        # it is the owner's figure, a moment late: never ahead of what the owner showed by then
+        assert max(seen) <= max(covered(on_owner)) + 1e-9
+        stored = c.mission(missions["m1"])["covered_fraction"]
+        print(f"relayed coverage: m1 {max(seen):.3f} on {other}, {stored:.3f} by the API")
+    finally:
+        on_owner.close()
+        on_other.close()
