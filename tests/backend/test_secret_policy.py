@@ -90,6 +90,10 @@ def test_a_copy_without_git_is_checked_by_reading_its_files(tmp_path):
 def test_serve_names_a_tls_fleet_link_set_up_by_halves(tmp_path):
     done = serve(tmp_path, MOWFLEET_ZENOH_MODE="client", MOWFLEET_ZENOH_CONNECT="tls/127.0.0.1:7447")
     assert done.returncode == 2 and "MOWFLEET_ZENOH_TLS_ROOT_CA" in done.stderr
+    # a mesh's routers: TLS to any of them needs the CA as well
+    routers = "tcp/127.0.0.1:7447,tls/127.0.0.1:7448"
+    done = serve(tmp_path, MOWFLEET_ZENOH_MODE="client", MOWFLEET_ZENOH_CONNECT=routers)
+    assert done.returncode == 2 and "MOWFLEET_ZENOH_TLS_ROOT_CA" in done.stderr
     done = serve(tmp_path, MOWFLEET_ZENOH_TLS_ROOT_CA=str(tmp_path / "missing-ca.pem"))
     assert done.returncode == 2 and "is not a readable file" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1

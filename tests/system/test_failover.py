@@ -183,7 +183,7 @@ def test_failover_router_killed_mid_mission_no_mower_halts_nothing_lost(mesh, pg
 
         for name, b in c.replicas.items():
             stats = httpx.get(f"{b.base}/api/v1/fleet/stats", headers=c.headers, timeout=30).json()
-            print(f"router failover: {name} stats {stats}")
+            print(f"router failover: {name} owns {stats['replica']['owned']}, replayed {stats['replayed']}")
         print(f"router failover: seq at the kill {seq_at_kill}, owners {owners}")
         # nothing lost, nothing doubled: every sample published for each mission is stored once
         for mid, mission_id in missions.items():
