@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -29,39 +30,30 @@ from tests.system.routers import RouterProcess
 
 NGINX = shutil.which("nginx") or "/usr/sbin/nginx"
 
-NGINX_CONF = """
-worker_processes 1;
-{user}
-pid {root}/nginx.pid;
-error_log {root}/nginx-error.log warn;
-events {{ worker_connections 1024; }}
-http {{
-  access_log off;
-  client_body_temp_path {root}/nginx-tmp/body;
-  proxy_temp_path {root}/nginx-tmp/proxy;
-  fastcgi_temp_path {root}/nginx-tmp/fastcgi;
-  uwsgi_temp_path {root}/nginx-tmp/uwsgi;
-  scgi_temp_path {root}/nginx-tmp/scgi;
-  map $http_upgrade $connection_upgrade {{ default upgrade; '' close; }}
-  upstream backends {{
-{servers}
-  }}
-  server {{
-    listen 127.0.0.1:{port};
-    client_max_body_size 10m;
-    location / {{
-      proxy_pass http://backends;
-      proxy_http_version 1.1;
-      proxy_set_header Upgrade $http_upgrade;
-      proxy_set_header Connection $connection_upgrade;
-      proxy_set_header Host $host;
-      proxy_connect_timeout 2s;
-      proxy_read_timeout 3600s;
-      proxy_next_upstream error timeout http_502;
-    }}
-  }}
-}}
-"""
+# the deployment's proxy configuration (docker-compose.yml mounts it), with this run's replicas, port and
+# files of its own
+DEPLOY_NGINX = Path(__file__).resolve().parents[2] / "deploy/nginx/nginx.conf"
+
+
+def _replaced(text: str, old: str, new: str) -> str:
+    assert old in text, f"{DEPLOY_NGINX} has no {old!r}"
+    return text.replace(old, new, 1)
+
+
+def nginx_conf(root: Path, ports: list[int], port: int) -> str:
+    text = DEPLOY_NGINX.read_text()
+    servers = "\n".join(f"    server 127.0.0.1:{p} max_fails=1 fail_timeout=2s;" for p in ports)
+    text, n = re.subn(r"upstream backends \{[^}]*\}", f"upstream backends {{\n{servers}\n  }}", text)
+    assert n == 1, f"{DEPLOY_NGINX} has no upstream backends"
+    text = _replaced(text, "listen 8000;", f"listen 127.0.0.1:{port};")
+    user = "user root;" if os.geteuid() == 0 else ""
+    own = f"{user}\npid {root}/nginx.pid;\nerror_log {root}/nginx-error.log warn;\n"
+    text = _replaced(text, "worker_processes auto;", "worker_processes 1;\n" + own)
+    temp = "".join(
+        f"  {k}_temp_path {root}/nginx-tmp/{k};\n"
+        for k in ("client_body", "proxy", "fastcgi", "uwsgi", "scgi")
+    )
+    return _replaced(text, "http {\n", "http {\n" + temp)
 
 
 class Nginx:
@@ -69,10 +61,8 @@ class Nginx:
         assert Path(NGINX).exists(), "nginx is not installed: `make proxy` installs Debian's"
         self.port = free_port()
         (root / "nginx-tmp").mkdir(parents=True, exist_ok=True)
-        servers = "\n".join(f"    server 127.0.0.1:{p} max_fails=1 fail_timeout=2s;" for p in ports)
-        user = "user root;" if os.geteuid() == 0 else ""
         conf = root / "nginx.conf"
-        conf.write_text(NGINX_CONF.format(user=user, root=root, servers=servers, port=self.port))
+        conf.write_text(nginx_conf(root, ports, self.port))
         log = (root / "nginx.log").open("ab")
         self.process = subprocess.Popen(
             [NGINX, "-c", str(conf), "-p", str(root), "-g", "daemon off;"], stdout=log, stderr=log
