@@ -55,9 +55,9 @@ def agent_record(endpoint: str, mower_id: str) -> list[Any]:
 
     from protocol import keys
     from protocol.messages import ReplayRequest, Status, Telemetry, decode, encode
-    from protocol.zenoh_config import session_config
+    from protocol.zenoh_config import endpoints, session_config
 
-    s = zenoh.open(session_config("client", connect=[endpoint]))
+    s = zenoh.open(session_config("client", connect=endpoints(endpoint)))
     try:
         answers = [r.ok.payload.to_bytes() for r in s.get(keys.status(mower_id), timeout=10) if r.ok]
         assert answers, f"{mower_id} did not answer its status query"
@@ -311,9 +311,9 @@ class System:
         """Injects a fault into a simulated mower's world (through its Zenoh 'sim' queryable)."""
         import zenoh
 
-        from protocol.zenoh_config import session_config
+        from protocol.zenoh_config import endpoints, session_config
 
-        s = zenoh.open(session_config("client", connect=[self.endpoint]))
+        s = zenoh.open(session_config("client", connect=endpoints(self.endpoint)))
         try:
             replies = list(
                 s.get(f"mowfleet/v1/mower/{mower_id}/sim", payload=json.dumps(faults).encode(), timeout=5)

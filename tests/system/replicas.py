@@ -1,5 +1,6 @@
 """Several backend replicas as real processes: `mowfleet serve` x N on one PostgreSQL database, each a
-client of a zenoh-python router, behind Debian's nginx; simulated agents connect to the router. The
+client of a zenoh-python router (or of a mesh of router processes), behind Debian's nginx; simulated agents
+connect to the router(s). The
 :class:`~tests.system.harness.System` API helpers then talk to the proxy."""
 
 from __future__ import annotations
@@ -7,11 +8,13 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import httpx
@@ -23,42 +26,34 @@ from backend.launch import BackendProcess, start_backend
 from protocol.zenoh_config import session_config
 from tests.support.ports import free_port
 from tests.system.harness import ADMIN_PASSWORD, System, wait_for
+from tests.system.routers import RouterProcess
 
 NGINX = shutil.which("nginx") or "/usr/sbin/nginx"
 
-NGINX_CONF = """
-worker_processes 1;
-{user}
-pid {root}/nginx.pid;
-error_log {root}/nginx-error.log warn;
-events {{ worker_connections 1024; }}
-http {{
-  access_log off;
-  client_body_temp_path {root}/nginx-tmp/body;
-  proxy_temp_path {root}/nginx-tmp/proxy;
-  fastcgi_temp_path {root}/nginx-tmp/fastcgi;
-  uwsgi_temp_path {root}/nginx-tmp/uwsgi;
-  scgi_temp_path {root}/nginx-tmp/scgi;
-  map $http_upgrade $connection_upgrade {{ default upgrade; '' close; }}
-  upstream backends {{
-{servers}
-  }}
-  server {{
-    listen 127.0.0.1:{port};
-    client_max_body_size 10m;
-    location / {{
-      proxy_pass http://backends;
-      proxy_http_version 1.1;
-      proxy_set_header Upgrade $http_upgrade;
-      proxy_set_header Connection $connection_upgrade;
-      proxy_set_header Host $host;
-      proxy_connect_timeout 2s;
-      proxy_read_timeout 3600s;
-      proxy_next_upstream error timeout http_502;
-    }}
-  }}
-}}
-"""
+# the deployment's proxy configuration (docker-compose.yml mounts it), with this run's replicas, port and
+# files of its own
+DEPLOY_NGINX = Path(__file__).resolve().parents[2] / "deploy/nginx/nginx.conf"
+
+
+def _replaced(text: str, old: str, new: str) -> str:
+    assert old in text, f"{DEPLOY_NGINX} has no {old!r}"
+    return text.replace(old, new, 1)
+
+
+def nginx_conf(root: Path, ports: list[int], port: int) -> str:
+    text = DEPLOY_NGINX.read_text()
+    servers = "\n".join(f"    server 127.0.0.1:{p} max_fails=1 fail_timeout=2s;" for p in ports)
+    text, n = re.subn(r"upstream backends \{[^}]*\}", f"upstream backends {{\n{servers}\n  }}", text)
+    assert n == 1, f"{DEPLOY_NGINX} has no upstream backends"
+    text = _replaced(text, "listen 8000;", f"listen 127.0.0.1:{port};")
+    user = "user root;" if os.geteuid() == 0 else ""
+    own = f"{user}\npid {root}/nginx.pid;\nerror_log {root}/nginx-error.log warn;\n"
+    text = _replaced(text, "worker_processes auto;", "worker_processes 1;\n" + own)
+    temp = "".join(
+        f"  {k}_temp_path {root}/nginx-tmp/{k};\n"
+        for k in ("client_body", "proxy", "fastcgi", "uwsgi", "scgi")
+    )
+    return _replaced(text, "http {\n", "http {\n" + temp)
 
 
 class Nginx:
@@ -66,10 +61,8 @@ class Nginx:
         assert Path(NGINX).exists(), "nginx is not installed: `make proxy` installs Debian's"
         self.port = free_port()
         (root / "nginx-tmp").mkdir(parents=True, exist_ok=True)
-        servers = "\n".join(f"    server 127.0.0.1:{p} max_fails=1 fail_timeout=2s;" for p in ports)
-        user = "user root;" if os.geteuid() == 0 else ""
         conf = root / "nginx.conf"
-        conf.write_text(NGINX_CONF.format(user=user, root=root, servers=servers, port=self.port))
+        conf.write_text(nginx_conf(root, ports, self.port))
         log = (root / "nginx.log").open("ab")
         self.process = subprocess.Popen(
             [NGINX, "-c", str(conf), "-p", str(root), "-g", "daemon off;"], stdout=log, stderr=log
@@ -88,9 +81,25 @@ class Cluster(System):
     """N replicas, a router and nginx; the System helpers (API, agents, live) go through nginx and the
     router."""
 
-    def __init__(self, root: Path, database_url: str, replicas: int = 2, time_scale: float = 5.0) -> None:
+    def __init__(
+        self, root: Path, database_url: str, replicas: int = 2, time_scale: float = 5.0, routers: int = 1
+    ) -> None:
         super().__init__(root, database_url=database_url, time_scale=time_scale)
-        self.router = zenoh.open(session_config("router", listen=[self.endpoint]))
+        self.router: zenoh.Session | None = None
+        self.routers: list[RouterProcess] = []
+        if routers == 1:
+            self.router = zenoh.open(session_config("router", listen=[self.endpoint]))
+            self.router_endpoints = [self.endpoint]
+        else:
+            # a mesh: each router process joins the first; every mower and helper knows them all, first to
+            # last, and each replica starts from another one (so the mesh carries their traffic)
+            self.router_endpoints = [self.endpoint] + [
+                f"tcp/127.0.0.1:{free_port()}" for _ in range(routers - 1)
+            ]
+            first = self.router_endpoints[0]
+            for i, ep in enumerate(self.router_endpoints):
+                self.routers.append(RouterProcess(root / f"router{i + 1}.log", ep, [first] if i else []))
+            self.endpoint = ",".join(self.router_endpoints)
         self.replica_ports = {f"r{i + 1}": free_port() for i in range(replicas)}
         self.replicas: dict[str, BackendProcess] = {}
         self.secret_key = secrets.token_urlsafe(48)  # one signing key: a token works on every replica
@@ -123,7 +132,9 @@ class Cluster(System):
         ).json()["access_token"]
 
     def start_replica(self, name: str) -> None:
-        env = {**self.env, "MOWFLEET_REPLICA_ID": name}
+        i = list(self.replica_ports).index(name) % len(self.router_endpoints)
+        routers = self.router_endpoints[i:] + self.router_endpoints[:i]
+        env = {**self.env, "MOWFLEET_REPLICA_ID": name, "MOWFLEET_ZENOH_CONNECT": ",".join(routers)}
         b = start_backend(
             self.root / name, env, port=self.replica_ports[name], log_path=self.root / f"{name}.log"
         )
@@ -157,7 +168,10 @@ class Cluster(System):
         for b in self.replicas.values():
             b.stop()
         self.nginx.stop()
-        self.router.close()
+        if self.router is not None:
+            self.router.close()
+        for r in self.routers:
+            r.stop()
 
 
 class ReconnectingLive:
@@ -166,6 +180,7 @@ class ReconnectingLive:
     def __init__(self, url: str) -> None:
         self.url = url
         self.messages: list[dict] = []
+        self.received_at: list[float] = []  # time.time() each message came, as messages
         self.connects = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
@@ -182,6 +197,7 @@ class ReconnectingLive:
                             frame = await asyncio.wait_for(ws.recv(), timeout=0.2)
                         except TimeoutError:
                             continue
+                        self.received_at.append(time.time())
                         self.messages.append(json.loads(frame))
             except (OSError, websockets.WebSocketException):
                 await asyncio.sleep(0.2)
@@ -190,6 +206,15 @@ class ReconnectingLive:
         return [
             m["telemetry"]
             for m in list(self.messages)
+            if m.get("type") == "telemetry" and m.get("mower_id") == mower_id
+        ]
+
+    def arrivals_of(self, mower_id: str) -> list[float]:
+        """When each live telemetry message of the mower came (time.time())."""
+        n = len(self.messages)  # each message's time is noted before it
+        return [
+            at
+            for at, m in zip(self.received_at[:n], self.messages[:n], strict=True)
             if m.get("type") == "telemetry" and m.get("mower_id") == mower_id
         ]
 
