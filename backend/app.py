@@ -115,7 +115,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _init_state(app, settings, engine, session_factory)
     install_error_handlers(app)
     _add_middleware(app, settings)
-    app.include_router(_api_router(app, settings, engine))
+    for router in _api_routers(app, settings, engine):
+        # each straight into the app: a router in a router is one more level that every request's
+        # route lookup walks through
+        app.include_router(router, prefix=API_PREFIX)
     _mount_ui(app, settings)
     return app
 
@@ -162,8 +165,13 @@ def _init_state(
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = session_factory
-    reads = engine.execution_options(isolation_level="AUTOCOMMIT")
-    app.state.read_session_factory = make_session_factory(reads)
+    # A read needs no transaction (backend/api/deps.py). SQLite's driver opens none for a SELECT anyway,
+    # and there AUTOCOMMIT would cost each read a PRAGMA to set the connection back when it is returned.
+    if engine.dialect.name == "sqlite":
+        app.state.read_session_factory = session_factory
+    else:
+        reads = engine.execution_options(isolation_level="AUTOCOMMIT")
+        app.state.read_session_factory = make_session_factory(reads)
     app.state.db_slots = asyncio.Semaphore(min(POOL_CONNECTIONS, settings.api_threads + 2))
     app.state.secret_key = load_or_create_secret(settings.secret_key, settings.data_dir)
     app.state.token_cache = TokenCache()
@@ -185,26 +193,29 @@ def _add_middleware(app: FastAPI, settings: Settings) -> None:
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
 
-def _api_router(app: FastAPI, settings: Settings, engine: Engine) -> APIRouter:
-    """Every route under :data:`API_PREFIX`, with the health check and the UI's configuration."""
-    api = APIRouter(prefix=API_PREFIX)
-    for module in (
-        auth,
-        users,
-        audit_routes,
-        fields,
-        plans,
-        vehicle_profiles,
-        mowers,
-        missions,
-        schedules,
-        alerts,
-        fleet,
-        fleet_plans,
-        live,
-        video,
-    ):
-        api.include_router(module.router)
+def _api_routers(app: FastAPI, settings: Settings, engine: Engine) -> list[APIRouter]:
+    """The routers of every route under :data:`API_PREFIX`, the health check and the UI's configuration
+    last."""
+    routers = [
+        module.router
+        for module in (
+            auth,
+            users,
+            audit_routes,
+            fields,
+            plans,
+            vehicle_profiles,
+            mowers,
+            missions,
+            schedules,
+            alerts,
+            fleet,
+            fleet_plans,
+            live,
+            video,
+        )
+    ]
+    api = APIRouter()
 
     def ping() -> None:
         with engine.connect() as conn:
@@ -231,7 +242,7 @@ def _api_router(app: FastAPI, settings: Settings, engine: Engine) -> APIRouter:
         """What the map UI needs to know about this deployment (no secrets)."""
         return {"tile_url": settings.tile_url, "version": app.version}
 
-    return api
+    return [*routers, api]
 
 
 def _mount_ui(app: FastAPI, settings: Settings) -> None:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, TypeVar
 
 import anyio.to_thread
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
 from backend.api.token_cache import TokenCache
 from backend.auth import Role, TokenClaims, TokenError, decode_token
@@ -33,8 +33,7 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
     async with request.app.state.db_slots:
         # A read needs no transaction: in autocommit, PostgreSQL is spared the BEGIN and ROLLBACK round
         # trips that would otherwise be most of a small GET's time with the database.
-        state = request.app.state
-        db = (state.read_session_factory if request.method in READS else state.session_factory)()
+        db = _session_factory(request)()
         try:
             yield db
         finally:
@@ -42,6 +41,30 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
 
 
 DB = Annotated[Session, Depends(get_db)]
+
+T = TypeVar("T")
+
+
+def _session_factory(request: Request) -> sessionmaker[Session]:
+    state = request.app.state
+    return state.read_session_factory if request.method in READS else state.session_factory
+
+
+def _in_session(factory: sessionmaker[Session], work: Callable[[Session], T]) -> T:
+    with factory() as db:
+        return work(db)
+
+
+async def in_session(request: Request, work: Callable[[Session], T]) -> T:
+    """`work(db)` on a worker thread with a session of its own, opened and closed there: the whole of a
+    request's database work in one hop off the event loop.
+
+    The cheaper way for an ``async def`` endpoint than the ``DB`` dependency, with which a sync endpoint
+    pays for a hop to run, another to check its answer, and its session's close on the event loop. Like
+    ``DB``, it waits for a connection slot on the event loop first (see :func:`get_db`).
+    """
+    async with request.app.state.db_slots:
+        return await anyio.to_thread.run_sync(_in_session, _session_factory(request), work)
 
 
 @dataclass(frozen=True)
@@ -84,16 +107,27 @@ def authenticate_token(db: Session, secret: str, token: str | None) -> CurrentUs
     return user_of(db, token_claims(secret, token))
 
 
+def _look_up(factory: sessionmaker[Session], claims: TokenClaims) -> CurrentUser:
+    with factory() as db:
+        return user_of(db, claims)
+
+
 async def get_current_user(
-    request: Request, db: DB, token: Annotated[str | None, Depends(oauth2_scheme)]
+    request: Request, token: Annotated[str | None, Depends(oauth2_scheme)]
 ) -> CurrentUser:
-    """The token's user: from the token cache when it was checked moments ago, else from the database."""
+    """The token's user: from the token cache when it was checked moments ago, else from the database.
+
+    A check the cache cannot answer reads through a session of its own, opened and closed on one worker
+    thread, and takes no connection slot: it never holds a connection while it waits for anything else,
+    and there are at most as many at once as worker threads, so the slots (and the pool's connections)
+    are never all taken by requests waiting for each other. A request that is refused never waits for a
+    slot."""
     cache: TokenCache[CurrentUser] = request.app.state.token_cache
     if token and (user := cache.get(token)) is not None:
         return user
     claims = token_claims(request.app.state.secret_key, token)
     epoch = cache.epoch(claims.username)
-    user = await anyio.to_thread.run_sync(user_of, db, claims)
+    user = await anyio.to_thread.run_sync(_look_up, request.app.state.read_session_factory, claims)
     if token:  # always: token_claims refused a missing one
         cache.put(token, user, claims.expires_at.timestamp(), epoch)
     return user
@@ -121,7 +155,8 @@ Operator = Annotated[CurrentUser, Depends(require(Role.operator))]
 Admin = Annotated[CurrentUser, Depends(require(Role.admin))]
 
 
-def get_fleet(request: Request):
+async def get_fleet(request: Request):
+    # async: FastAPI runs a plain def dependency on a worker thread, a hop that costs more than this does
     fleet = getattr(request.app.state, "fleet", None)
     if fleet is None or fleet.link is None:
         raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "the fleet link is not running")

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Request, status
 from sqlalchemy import select
 
 from backend import audit
-from backend.api.deps import DB, Operator, Viewer
+from backend.api.deps import DB, Operator, Viewer, in_session
 from backend.api.schemas import AlertOut
 from backend.db.models import Alert
 from backend.db.types import utcnow
@@ -28,15 +28,15 @@ def alert_out(a: Alert) -> AlertOut:
 
 
 @router.get("", response_model=list[AlertOut])
-def list_alerts(
-    db: DB, _user: Viewer, unacknowledged: bool = False, mower_id: str | None = None
+async def list_alerts(
+    request: Request, _user: Viewer, unacknowledged: bool = False, mower_id: str | None = None
 ) -> list[AlertOut]:
     q = select(Alert).order_by(Alert.id.desc()).limit(500)
     if unacknowledged:
         q = q.where(Alert.acknowledged_at.is_(None))
     if mower_id:
         q = q.where(Alert.mower_id == mower_id)
-    return [alert_out(a) for a in db.scalars(q)]
+    return await in_session(request, lambda db: [alert_out(a) for a in db.scalars(q)])
 
 
 @router.post("/{alert_id}/acknowledge", response_model=AlertOut)

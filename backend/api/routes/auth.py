@@ -8,9 +8,10 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request, status
 from fastapi.security import OAuth2PasswordRequestForm
 from sqlalchemy import delete, select
+from sqlalchemy.orm import Session
 
 from backend import audit
-from backend.api.deps import DB, CurrentUser, forget_tokens, get_current_user
+from backend.api.deps import DB, CurrentUser, forget_tokens, get_current_user, in_session
 from backend.api.schemas import Token, UserOut
 from backend.auth import Role, create_token, decode_token, verify_password, verify_unknown_user
 from backend.db.models import RevokedToken, User
@@ -53,9 +54,12 @@ def login(request: Request, db: DB, form: Annotated[OAuth2PasswordRequestForm, D
 
 
 @router.get("/me", response_model=UserOut)
-def me(db: DB, user: Annotated[CurrentUser, Depends(get_current_user)]) -> UserOut:
-    row = db.scalars(select(User).where(User.username == user.username)).one()
-    return UserOut(username=row.username, role=Role(row.role), created_at=row.created_at)
+async def me(request: Request, user: Annotated[CurrentUser, Depends(get_current_user)]) -> UserOut:
+    def read(db: Session) -> UserOut:
+        row = db.scalars(select(User).where(User.username == user.username)).one()
+        return UserOut(username=row.username, role=Role(row.role), created_at=row.created_at)
+
+    return await in_session(request, read)
 
 
 @router.post("/logout", status_code=204)

@@ -6,13 +6,14 @@ from __future__ import annotations
 from typing import Annotated
 
 from anyio.to_thread import run_sync
-from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile, status
+from fastapi import APIRouter, File, Form, HTTPException, Query, Request, UploadFile, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 from pydantic import ValidationError
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
-from backend.api.deps import DB, Operator, Viewer
+from backend.api.deps import DB, Operator, Viewer, in_session
 from backend.api.field_http import field_out, get_field, validated
 from backend.api.schemas import FieldIn, FieldOut, ImportFeatureOut, ImportPreviewOut
 from backend.db.models import FieldRecord
@@ -31,14 +32,18 @@ def create_field(body: FieldIn, db: DB, user: Operator) -> FieldOut:
     return field_out(store.create_field(db, user.username, body.name, validated(body.geometry)))
 
 
-@router.get("", response_model=list[FieldOut])
-def list_fields(db: DB, _user: Viewer) -> list[FieldOut]:
+def _fields(db: Session) -> list[FieldOut]:
     return [field_out(f) for f in db.scalars(select(FieldRecord).order_by(FieldRecord.id))]
 
 
+@router.get("", response_model=list[FieldOut])
+async def list_fields(request: Request, _user: Viewer) -> list[FieldOut]:
+    return await in_session(request, _fields)
+
+
 @router.get("/{field_id}", response_model=FieldOut)
-def read_field(field_id: int, db: DB, _user: Viewer) -> FieldOut:
-    return field_out(get_field(db, field_id))
+async def read_field(request: Request, field_id: int, _user: Viewer) -> FieldOut:
+    return await in_session(request, lambda db: field_out(get_field(db, field_id)))
 
 
 @router.put("/{field_id}", response_model=FieldOut)

@@ -8,11 +8,12 @@ from datetime import UTC, datetime
 from typing import Annotated, Any
 
 from anyio.to_thread import run_sync
-from fastapi import APIRouter, Depends, HTTPException, Query, Response, status
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response, status
 from shapely.geometry.base import BaseGeometry
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
-from backend.api.deps import DB, Operator, Viewer, get_fleet
+from backend.api.deps import DB, Operator, Viewer, get_fleet, in_session
 from backend.api.schemas import MissionIn, MissionOut, TransitionOut
 from backend.db.models import (
     Alert,
@@ -112,8 +113,8 @@ def _utc(value: datetime | None) -> datetime | None:
 
 
 @router.get("", response_model=list[MissionOut])
-def list_missions(
-    db: DB,
+async def list_missions(
+    request: Request,
     fleet: Fleet,
     _user: Viewer,
     mower_id: str | None = None,
@@ -129,10 +130,6 @@ def list_missions(
             status.HTTP_422_UNPROCESSABLE_CONTENT,
             f"since ({since.isoformat()}) must be before until ({until.isoformat()})",
         )
-    if field_id is not None and db.get(FieldRecord, field_id) is None:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"field_id: no field with id {field_id}")
-    if mower_id and db.get(MowerRecord, mower_id) is None:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"mower_id: no mower {mower_id!r}")
     q = select(MissionRecord).order_by(MissionRecord.id.desc()).limit(limit)
     if mower_id:
         q = q.where(MissionRecord.mower_id == mower_id)
@@ -144,12 +141,22 @@ def list_missions(
         q = q.where(MissionRecord.created_at >= since)
     if until is not None:
         q = q.where(MissionRecord.created_at < until)
-    return [mission_out(db, m, fleet, with_transitions=False) for m in db.scalars(q)]
+
+    def read(db: Session) -> list[MissionOut]:
+        if field_id is not None and db.get(FieldRecord, field_id) is None:
+            raise HTTPException(
+                status.HTTP_422_UNPROCESSABLE_CONTENT, f"field_id: no field with id {field_id}"
+            )
+        if mower_id and db.get(MowerRecord, mower_id) is None:
+            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"mower_id: no mower {mower_id!r}")
+        return [mission_out(db, m, fleet, with_transitions=False) for m in db.scalars(q)]
+
+    return await in_session(request, read)
 
 
 @router.get("/{mission_id}", response_model=MissionOut)
-def read_mission(mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> MissionOut:
-    return mission_out(db, _get(db, mission_id), fleet)
+async def read_mission(request: Request, mission_id: int, fleet: Fleet, _user: Viewer) -> MissionOut:
+    return await in_session(request, lambda db: mission_out(db, _get(db, mission_id), fleet))
 
 
 async def _act(mission_id: int, action: str, db, fleet: FleetService, user) -> MissionOut:

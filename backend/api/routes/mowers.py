@@ -5,11 +5,12 @@ from __future__ import annotations
 from typing import Annotated
 
 from anyio.to_thread import run_sync
-from fastapi import APIRouter, Depends, HTTPException, status
+from fastapi import APIRouter, Depends, HTTPException, Request, status
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from backend import audit
-from backend.api.deps import DB, Admin, Operator, Viewer, get_fleet
+from backend.api.deps import DB, Admin, Operator, Viewer, get_fleet, in_session
 from backend.api.field_http import field_out, validated
 from backend.api.schemas import BoundaryStopIn, CommandOut, FieldOut, MowerCommandIn, MowerCreate, MowerOut
 from backend.db.models import MissionRecord, MowerRecord
@@ -52,13 +53,16 @@ def _get(db, mower_id: str) -> MowerRecord:
 
 
 @router.get("", response_model=list[MowerOut])
-def list_mowers(db: DB, fleet: Fleet, _user: Viewer) -> list[MowerOut]:
-    return [mower_out(db, m, fleet) for m in db.scalars(select(MowerRecord).order_by(MowerRecord.id))]
+async def list_mowers(request: Request, fleet: Fleet, _user: Viewer) -> list[MowerOut]:
+    def read(db: Session) -> list[MowerOut]:
+        return [mower_out(db, m, fleet) for m in db.scalars(select(MowerRecord).order_by(MowerRecord.id))]
+
+    return await in_session(request, read)
 
 
 @router.get("/{mower_id}", response_model=MowerOut)
-def read_mower(mower_id: str, db: DB, fleet: Fleet, _user: Viewer) -> MowerOut:
-    return mower_out(db, _get(db, mower_id), fleet)
+async def read_mower(request: Request, mower_id: str, fleet: Fleet, _user: Viewer) -> MowerOut:
+    return await in_session(request, lambda db: mower_out(db, _get(db, mower_id), fleet))
 
 
 @router.post("", response_model=MowerOut, status_code=201)
