@@ -111,6 +111,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         description="Plans, dispatches and watches the work of large autonomous GPS-RTK mowers.",
         lifespan=lifespan,
+        # FastAPI's OpenTelemetry instrumentation runs only while a tracer, meter or logger provider is
+        # configured, but it takes the logs API's placeholder (moved in opentelemetry-api 1.46) for a
+        # configured one, and so wrapped every request in it for nothing. Tracing and metrics still turn
+        # on as soon as a provider is set up.
+        telemetry={"logs": False},
     )
     _init_state(app, settings, engine, session_factory)
     install_error_handlers(app)

@@ -16,7 +16,8 @@ from backend.api.token_cache import TokenCache
 from backend.auth import Role, TokenClaims, TokenError, decode_token
 from backend.db.models import RevokedToken, User
 
-oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
+TOKEN_URL = "/api/v1/auth/token"
+oauth2_scheme = OAuth2PasswordBearer(tokenUrl=TOKEN_URL, auto_error=False)
 
 
 READS = frozenset({"GET", "HEAD"})
@@ -115,6 +116,11 @@ def _look_up(factory: sessionmaker[Session], claims: TokenClaims) -> CurrentUser
 async def get_current_user(
     request: Request, token: Annotated[str | None, Depends(oauth2_scheme)]
 ) -> CurrentUser:
+    """The token's user (see :func:`current_user`)."""
+    return await current_user(request, token)
+
+
+async def current_user(request: Request, token: str | None) -> CurrentUser:
     """The token's user: from the token cache when it was checked moments ago, else from the database.
 
     A check the cache cannot answer reads through a session of its own, opened and closed on one worker
@@ -139,15 +145,28 @@ def forget_tokens(request: Request, username: str) -> None:
     request.app.state.live_guard.wake()  # open live sockets of the user are checked now
 
 
-def require(role: Role) -> Callable[..., Awaitable[CurrentUser]]:
-    async def checker(user: Annotated[CurrentUser, Depends(get_current_user)]) -> CurrentUser:
-        if not user.role.allows(role):
+class RoleBearer(OAuth2PasswordBearer):
+    """The bearer token's user, when their role allows `role` (else 401 or 403).
+
+    One dependency where a role check over :func:`get_current_user` over :data:`oauth2_scheme` would be
+    three, each solved by FastAPI on every request; to OpenAPI it is the same OAuth2 password scheme.
+    """
+
+    def __init__(self, role: Role) -> None:
+        super().__init__(tokenUrl=TOKEN_URL, scheme_name=oauth2_scheme.scheme_name, auto_error=False)
+        self.role = role
+
+    async def __call__(self, request: Request) -> CurrentUser:  # type: ignore[override]
+        user = await current_user(request, await super().__call__(request))
+        if not user.role.allows(self.role):
             raise HTTPException(
-                status.HTTP_403_FORBIDDEN, f"this needs the {role.value} role; you are {user.role}"
+                status.HTTP_403_FORBIDDEN, f"this needs the {self.role.value} role; you are {user.role}"
             )
         return user
 
-    return checker
+
+def require(role: Role) -> Callable[..., Awaitable[CurrentUser]]:
+    return RoleBearer(role)
 
 
 Viewer = Annotated[CurrentUser, Depends(require(Role.viewer))]
