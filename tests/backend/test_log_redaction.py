@@ -26,3 +26,27 @@ def test_an_access_log_record_keeps_its_arguments_shape():
 def test_every_uvicorn_handler_redacts():
     config = uvicorn_log_config()
     assert all("redact_tokens" in h["filters"] for h in config["handlers"].values())
+
+
+def test_the_access_lines_are_uvicorns_own():
+    """The server's cheaper access formatter writes exactly the line uvicorn's would."""
+    from uvicorn.logging import AccessFormatter
+
+    from backend.log_redaction import ACCESS_FORMAT, AccessLines
+
+    ours, theirs = (
+        AccessLines(ACCESS_FORMAT, use_colors=False),
+        AccessFormatter(ACCESS_FORMAT, use_colors=False),
+    )
+    for args in [
+        ("127.0.0.1:5000", "GET", "/api/v1/fields", "1.1", 200),
+        ("[::1]:41000", "POST", "/api/v1/missions?x=1", "1.1", 422),
+        ("10.0.0.2:1", "DELETE", "/api/v1/users/bob", "2", 204),
+        ("10.0.0.2:1", "GET", "/api/v1/x", "1.1", 599),  # a status without a phrase
+    ]:
+        for level in (logging.INFO, logging.WARNING):
+            record = logging.LogRecord(
+                "uvicorn.access", level, __file__, 1, '%s - "%s %s HTTP/%s" %d', args, None
+            )
+            assert ours.format(record) == theirs.format(record)
+    assert uvicorn_log_config()["formatters"]["access"]["()"] == "backend.log_redaction.AccessLines"
