@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import os
 import stat
+import threading
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -166,3 +167,29 @@ def test_health_waits_for_a_free_connection_a_bounded_time(client, app):
         for _ in range(taken):
             slots.release()
     assert client.get("/api/v1/health").status_code == 200
+
+
+def test_a_request_without_a_good_token_is_refused_while_every_connection_slot_is_taken(client, app):
+    """Checking a token takes no database connection slot: with the slots all busy, a request with no
+    token or a bad one is answered 401 at once instead of queueing behind the busy requests."""
+    slots: asyncio.Semaphore = app.state.db_slots
+    taken = 0
+    while not slots.locked():
+        client.portal.call(slots.acquire)  # on the app's own event loop
+        taken += 1
+    try:
+        for headers in ({}, {"Authorization": "Bearer not-a-token"}):
+            answer: dict[str, int] = {}
+            # in a thread of its own: were the request to wait for a slot, the test fails, it does not hang
+            asker = threading.Thread(
+                target=lambda h=headers, a=answer: a.update(
+                    code=client.get("/api/v1/fields", headers=h).status_code
+                ),
+                daemon=True,
+            )
+            asker.start()
+            asker.join(60)
+            assert answer.get("code") == 401
+    finally:
+        for _ in range(taken):
+            slots.release()
