@@ -7,6 +7,8 @@ import asyncio
 import os
 import stat
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -151,33 +153,35 @@ def test_revoked_tokens_are_purged_once_expired(client, app):
     assert "long-gone" not in left and "still-alive" in left and len(left) == 2
 
 
-def test_health_waits_for_a_free_connection_a_bounded_time(client, app):
-    """With every connection slot taken, /health answers 503 instead of opening one more or queueing."""
+@contextmanager
+def every_slot_taken(client, app) -> Iterator[None]:
+    """Every database connection slot of the app taken (as by as many busy requests) while inside."""
     slots: asyncio.Semaphore = app.state.db_slots
     taken = 0
     while not slots.locked():
         client.portal.call(slots.acquire)  # on the app's own event loop
         taken += 1
     try:
+        yield
+    finally:
+        for _ in range(taken):
+            slots.release()
+
+
+def test_health_waits_for_a_free_connection_a_bounded_time(client, app):
+    """With every connection slot taken, /health answers 503 instead of opening one more or queueing."""
+    with every_slot_taken(client, app):
         before = app.state.engine.pool.checkedout()
         r = client.get("/api/v1/health")
         assert r.status_code == 503 and "busy" in r.json()["detail"]
         assert app.state.engine.pool.checkedout() == before
-    finally:
-        for _ in range(taken):
-            slots.release()
     assert client.get("/api/v1/health").status_code == 200
 
 
 def test_a_request_without_a_good_token_is_refused_while_every_connection_slot_is_taken(client, app):
     """Checking a token takes no database connection slot: with the slots all busy, a request with no
     token or a bad one is answered 401 at once instead of queueing behind the busy requests."""
-    slots: asyncio.Semaphore = app.state.db_slots
-    taken = 0
-    while not slots.locked():
-        client.portal.call(slots.acquire)  # on the app's own event loop
-        taken += 1
-    try:
+    with every_slot_taken(client, app):
         for headers in ({}, {"Authorization": "Bearer not-a-token"}):
             answer: dict[str, int] = {}
             # in a thread of its own: were the request to wait for a slot, the test fails, it does not hang
@@ -190,6 +194,3 @@ def test_a_request_without_a_good_token_is_refused_while_every_connection_slot_i
             asker.start()
             asker.join(60)
             assert answer.get("code") == 401
-    finally:
-        for _ in range(taken):
-            slots.release()
