@@ -17,6 +17,7 @@ class SocketThread:
         self.url, self.token = url, token
         self.on_message = on_message
         self.close_code: int | None = None
+        self.extensions: str | None = None  # the Sec-WebSocket-Extensions the server agreed to (None: none)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
         self._thread.start()
@@ -24,6 +25,8 @@ class SocketThread:
     async def _run(self) -> None:
         protocols = [Subprotocol("mowfleet.v1"), Subprotocol(f"bearer.{self.token}")]
         async with websockets.connect(self.url, subprotocols=protocols, max_size=None) as ws:
+            if ws.response is not None:
+                self.extensions = ws.response.headers.get("Sec-WebSocket-Extensions")
             try:
                 while not self._stop.is_set():
                     try:

@@ -77,6 +77,45 @@ def measure(system: System, probe: TelemetryProbe, seconds: float) -> tuple[floa
     return start, 100 * (cpu1 - cpu0) / (end - start), probe.window(start, end)
 
 
+def descendants(pid: int) -> list[int]:
+    """The processes below this one (children, their children...), from /proc."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
+
+def renice_browser(nice: int) -> int:
+    """Playwright's driver and the Chromium it runs (every thread of every process below the driver) at
+    this nice value; returns how many threads. In a deployment the browser is on the operator's machine;
+    here it shares the cores with the backend and the mowers it measures, and must not take their CPU."""
+    n = 0
+    for pid in descendants(os.getpid()):
+        try:
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"run-driver" not in cmdline:
+            continue
+        for proc in [pid, *descendants(pid)]:
+            for task in Path(f"/proc/{proc}/task").glob("[0-9]*"):
+                try:
+                    os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
+                    n += 1
+                except OSError:
+                    pass
+    return n
+
+
 def login_page(browser, base: str):
     page = browser.new_page(base_url=base, viewport={"width": 1280, "height": 900})
     page.goto("/")
@@ -101,11 +140,14 @@ def close_camera(page) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--warmup", type=float, default=5.0)
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--fps", type=float, default=10.0)
-    ap.add_argument("--rounds", type=int, default=2, help="no-stream / two-stream phases, alternated")
+    ap.add_argument("--rounds", type=int, default=3, help="no-stream / two-stream phases, alternated")
+    ap.add_argument(
+        "--browser-nice", type=int, default=10, help="the browser's nice value (0: as the system it measures)"
+    )
     args = ap.parse_args()
     if not (DIST / "index.html").exists():
         print("the UI is not built: run `make frontend`", file=sys.stderr)
@@ -124,21 +166,26 @@ def main() -> int:
             tel_idle: list[float] = []
             tel_streams: list[float] = []
             g2g: list[float] = []
+            per_round: list[tuple[str, list[float]]] = []
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
                 # the same pages in both phases (logged in, the map and fleet drawn): only the cameras differ
+                renice_browser(args.browser_nice)
                 pages = [login_page(browser, system.base) for _ in MOWERS[1:]]
-                for _ in range(args.rounds):
+                renice_browser(args.browser_nice)  # the pages' renderers too
+                for r in range(args.rounds):
                     time.sleep(args.warmup)
                     _, cpu, tel = measure(system, probe, args.seconds)
                     cpu_idle += cpu / args.rounds
                     tel_idle += tel
+                    per_round.append((f"round {r + 1}, no stream", tel))
                     for page, m in zip(pages, MOWERS[1:], strict=True):
                         open_camera(page, m)
                     time.sleep(args.warmup)
                     start1, cpu, tel = measure(system, probe, args.seconds)
                     cpu_streams += cpu / args.rounds
                     tel_streams += tel
+                    per_round.append((f"round {r + 1}, two streams", tel))
                     for page in pages:
                         drawn = page.evaluate("() => window.mowfleetVideoDrawn")
                         g2g += [1000 * (d["drawn"] - d["captured"]) for d in drawn if start1 <= d["drawn"]]
@@ -176,6 +223,7 @@ def main() -> int:
             "no_stream": round(statistics.fmean(t0), 1) if t0 else None,
             "two_streams": round(statistics.fmean(t2), 1) if t2 else None,
         },
+        "browser_nice": args.browser_nice,
         "loadavg": os.getloadavg(),
     }
     g, c, t = out["glass_to_glass_ms"], out["backend_cpu_pct_of_one_core"], out["telemetry_latency_ms"]
@@ -189,7 +237,11 @@ def main() -> int:
         ("telemetry latency p50 / p99, two streams (ms)", f"{t2p['p50']} / {t2p['p99']}"),
         ("telemetry latency change p50 / p99 (%)", f"{t['p50_change_pct']} / {t['p99_change_pct']}  (<= 10)"),
         ("load average", " ".join(f"{v:.2f}" for v in out["loadavg"])),
+        ("browser's nice value", str(args.browser_nice)),
     ]
+    for name, tel in per_round:
+        ms = [1000 * v for v in tel]
+        rows.append((f"  telemetry p50 / p99, {name} (ms)", f"{pct(ms, 50):.1f} / {pct(ms, 99):.1f}"))
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")

@@ -355,7 +355,7 @@ def run_main(args: argparse.Namespace) -> int:
         if not 10 <= ms <= 60000:
             return _fail(f"--{name.replace('_', '-')} {ms}: expected 10 to 60000 ms")
     try:
-        camera = camera_options(args)
+        camera = camera_options(args, args.config)
     except ValueError as exc:
         return _fail(str(exc))
     state_dir = args.state_dir or Path("data") / "agent"

@@ -42,6 +42,7 @@ from protocol.messages import (
 from protocol.zenoh_config import TlsFiles, session_config
 
 log = logging.getLogger("mower.link")
+SEND_BUFFER_BYTES = 32768  # the link's TCP send buffer (see _open)
 
 REPLAY_CHUNK = 250  # samples per reply
 
@@ -116,6 +117,10 @@ class AgentLink:
         cfg = session_config(
             "client", connect=[self.endpoint], user=self.user, password=self.password, tls=self.tls
         )
+        # on a weak radio link what does not fit waits in Zenoh's queues, which send by priority (telemetry
+        # and events before camera frames, which are dropped there when their queue is full), rather than in
+        # a deep kernel buffer, first come first served, seconds long
+        cfg.insert_json5("transport/link/tcp/so_sndbuf", str(SEND_BUFFER_BYTES))
         session = zenoh.open(cfg)
         mid = self.mower_id
         decls = [

@@ -4,8 +4,13 @@ A mower streams only while the backend holds ``mowfleet/v1/server/video-watch/{i
 token): the relay declares it, with a subscriber on the mower's ``.../video/frame``, when the first viewer
 of that mower joins, and undeclares both when the last one leaves.
 
-Frames are not decoded: the Zenoh callback checks the header, keeps the bytes as each viewer's newest
-frame (a slow viewer skips frames instead of queueing stale ones) and wakes the viewers on the event loop.
+Frames are not decoded, and no Python runs on Zenoh's threads for them: the subscriber hands them to a
+small ring inside Zenoh (RingChannel, the oldest dropped when it is full), so the thread that reads a
+mower's link never waits for the GIL behind a video frame, and that mower's telemetry on the same link
+never waits behind it either. Every POLL_S the event loop takes what the ring holds, checks each header,
+counts the frames and keeps the newest as each viewer's next frame (a slow viewer skips frames instead of
+queueing stale ones). A frame the ring dropped counts as lost in the receive report, as it should: the
+backend did not keep up.
 Twice a second the relay tells the mower how many frames arrived (``.../video/ack``); the mower lowers
 its frame rate and quality when frames go missing.
 """
@@ -27,6 +32,8 @@ from protocol.video import MAX_FRAME_BYTES, MAX_INFO_BYTES, VideoAck, VideoInfo,
 log = logging.getLogger("mowfleet.video")
 
 ACK_PERIOD_S = 0.5
+POLL_S = 0.01  # how often the event loop takes the frames waiting in a stream's ring
+RING_FRAMES = 8  # frames a stream's ring holds (at 10 fps and POLL_S, one or two are ever there)
 
 
 @dataclass(eq=False)
@@ -46,7 +53,7 @@ class Viewer:
 class Stream:
     viewers: set[Viewer]
     decls: list
-    ack_task: asyncio.Task | None = None
+    tasks: list[asyncio.Task] = field(default_factory=list)
     last_seq: int = -1
     received: int = 0  # since the last report
     frames: int = 0  # since the stream started
@@ -57,7 +64,6 @@ class VideoRelay:
         self.session = session
         self.streams: dict[str, Stream] = {}
         self.rejected = 0  # samples on a frame key that were not frames
-        self._loop: asyncio.AbstractEventLoop | None = None
 
     async def info(self, mower_id: str, timeout_s: float = 3.0) -> VideoInfo | None:
         """The mower's camera as it describes it, or None when it does not answer."""
@@ -73,14 +79,13 @@ class VideoRelay:
 
     def join(self, mower_id: str) -> Viewer:
         """On the event loop: a new viewer of this mower (the first one starts the mower's stream)."""
-        self._loop = asyncio.get_running_loop()
         viewer = Viewer(mower_id)
         stream = self.streams.get(mower_id)
         if stream is None:
             stream = Stream(viewers=set(), decls=[])
             self.streams[mower_id] = stream
             sub = self.session.declare_subscriber(
-                keys.video_frame(mower_id), lambda s: self._on_frame(mower_id, s)
+                keys.video_frame(mower_id), zenoh.handlers.RingChannel(RING_FRAMES)
             )
             ack = self.session.declare_publisher(
                 keys.video_ack(mower_id),
@@ -89,7 +94,10 @@ class VideoRelay:
             )
             token = self.session.liveliness().declare_token(keys.video_watch(mower_id))
             stream.decls = [sub, ack, token]
-            stream.ack_task = asyncio.create_task(self._report(stream, ack), name=f"video-ack-{mower_id}")
+            stream.tasks = [
+                asyncio.create_task(self._take(stream, sub), name=f"video-{mower_id}"),
+                asyncio.create_task(self._report(stream, ack), name=f"video-ack-{mower_id}"),
+            ]
             log.info("video: watching %s", mower_id)
         stream.viewers.add(viewer)
         return viewer
@@ -103,8 +111,8 @@ class VideoRelay:
         if stream.viewers:
             return
         del self.streams[viewer.mower_id]
-        if stream.ack_task is not None:
-            stream.ack_task.cancel()
+        for task in stream.tasks:
+            task.cancel()
         for d in reversed(stream.decls):
             with contextlib.suppress(Exception):
                 d.undeclare()
@@ -115,33 +123,29 @@ class VideoRelay:
             for v in list(stream.viewers):
                 self.leave(v)
 
-    # -- Zenoh's thread: check, hand over, return ----------------------------------------------------------
-    def _on_frame(self, mower_id: str, sample: zenoh.Sample) -> None:
-        if len(sample.payload) > MAX_FRAME_BYTES:
-            self.rejected += 1  # refused before it is copied
-            return
-        frame = sample.payload.to_bytes()
-        try:
-            header = unpack_header(frame)
-        except ValueError:
-            self.rejected += 1
-            return
-        loop = self._loop
-        if loop is not None and not loop.is_closed():
-            with contextlib.suppress(RuntimeError):
-                loop.call_soon_threadsafe(self._deliver, mower_id, header.seq, frame)
-
     # -- the event loop ----------------------------------------------------------------------------------
-    def _deliver(self, mower_id: str, seq: int, frame: bytes) -> None:
-        stream = self.streams.get(mower_id)
-        if stream is None:
-            return
-        stream.last_seq = seq  # in order: one publisher, one subscriber
-        stream.received += 1
-        stream.frames += 1
-        for v in stream.viewers:
-            v.frame = frame
-            v.ready.set()
+    async def _take(self, stream: Stream, sub: zenoh.Subscriber) -> None:
+        while True:
+            await asyncio.sleep(POLL_S)
+            newest: bytes | None = None
+            while (sample := sub.try_recv()) is not None:
+                if len(sample.payload) > MAX_FRAME_BYTES:
+                    self.rejected += 1  # refused before it is copied
+                    continue
+                frame = sample.payload.to_bytes()
+                try:
+                    header = unpack_header(frame)
+                except ValueError:
+                    self.rejected += 1
+                    continue
+                stream.last_seq = header.seq  # in order: one publisher, one subscriber
+                stream.received += 1
+                stream.frames += 1
+                newest = frame
+            if newest is not None:
+                for v in stream.viewers:
+                    v.frame = newest
+                    v.ready.set()
 
     async def _report(self, stream: Stream, ack: zenoh.Publisher) -> None:
         while True:

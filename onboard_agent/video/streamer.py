@@ -3,8 +3,9 @@
 - On demand only: the backend holds the liveliness token ``mowfleet/v1/server/video-watch/{id}`` while at
   least one person has the mower's camera open; the streamer takes pictures only while it sees the token
   (and stops when it goes, also when the backend dies or the link drops).
-- Its own thread, at nice 10: capture and JPEG encoding never run on the control loop or the link's
-  threads, and get the CPU only after them.
+- Its own process for capture and encoding (worker.py: off the agent's GIL, at nice 10), and its own
+  thread, at nice 10, that asks it for each frame and publishes it: no picture is drawn or encoded on the
+  control loop or the link's threads, nor in their interpreter.
 - Below telemetry: the publisher has Zenoh priority DATA_LOW (telemetry and events have DATA) and
   CongestionControl.DROP, so a full queue drops a frame rather than blocking or delaying anything.
 - Newest wins: each frame is taken when it is due and sent at once (express); none waits in a queue of
@@ -35,6 +36,7 @@ log = logging.getLogger("mower.video")
 REPORT_SILENCE_S = 2.0  # no receive report for this long while streaming: back off as if congested
 MAX_LAG_S = 1.0  # the backend's newest frame is this far behind what we sent: back off
 VIDEO_NICE = 10  # the streaming thread's nice value
+INFO_WAIT_S = 2.0  # how long a camera query waits for the camera to open at start-up
 
 
 class VideoStreamer:
@@ -59,10 +61,17 @@ class VideoStreamer:
         self._pub: zenoh.Publisher | None = None
         self._ack: VideoAck | None = None
         self._ack_lock = threading.Lock()
+        self._opened = threading.Event()  # the camera's process has said whether the camera opened
         self._thread: threading.Thread | None = None
+        if camera is None:
+            self._opened.set()
+        else:
+            self._thread = threading.Thread(target=self._run, name="video", daemon=True)
+            self._thread.start()
 
     # -- what the backend asks -------------------------------------------------------------------------
     def info(self) -> VideoInfo:
+        self._opened.wait(INFO_WAIT_S)  # just after start-up: whether the camera opens, or why not
         if self.camera is None:
             return VideoInfo(camera="none", reason=self.no_camera_reason)
         c = self.camera
@@ -82,9 +91,6 @@ class VideoStreamer:
         )
         watch = session.liveliness().declare_subscriber(keys.video_watch(mid), self._on_watch, history=True)
         ack = session.declare_subscriber(keys.video_ack(mid), self._on_ack)
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="video", daemon=True)
-            self._thread.start()
         return [watch, ack, self._pub]
 
     def _on_watch(self, sample: zenoh.Sample) -> None:
@@ -115,6 +121,10 @@ class VideoStreamer:
         # when nothing more urgent wants it (Linux gives each thread its own nice value)
         with contextlib.suppress(OSError, AttributeError):
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), VIDEO_NICE)
+        opened = self._open_camera()
+        self._opened.set()
+        if not opened:
+            return
         while not self._stop.is_set():
             if not self.watched.wait(0.5):
                 continue
@@ -123,6 +133,23 @@ class VideoStreamer:
             log.info("video: streaming (someone watches)")
             self._stream()
             log.info("video: stopped (nobody watches)")
+
+    def _open_camera(self) -> bool:
+        """Waits for a camera in its own process (worker.py) to open; without it the mower has no video and
+        says why."""
+        wait = getattr(self.camera, "wait_ready", None)
+        if wait is None:
+            return True
+        try:
+            wait()
+        except OSError as exc:
+            self.no_camera_reason = f"the camera could not be opened: {exc}"
+            log.error("video: %s; the mower runs without video", self.no_camera_reason)
+            camera, self.camera = self.camera, None
+            if camera is not None:
+                camera.close()
+            return False
+        return True
 
     def _stream(self) -> None:
         assert self.camera is not None

@@ -1,11 +1,21 @@
-"""A V4L2 camera (``/dev/video0``) through OpenCV, which is imported only when a camera is configured."""
+"""A V4L2 camera (``/dev/video0``) through OpenCV (opencv-python-headless, pinned in pyproject.toml), which is
+imported only when a camera is configured. It runs inside the camera's process (worker.py)."""
 
 from __future__ import annotations
 
+import os
+import stat
 import time
 from collections.abc import Callable
 
 from onboard_agent.video.source import CameraKind, Capture
+
+
+def _device_mode(device: str) -> int | None:
+    try:
+        return os.stat(device).st_mode
+    except FileNotFoundError:
+        return None
 
 
 class V4l2Camera:
@@ -14,6 +24,11 @@ class V4l2Camera:
     def __init__(
         self, device: str, width: int, height: int, fps: float, clock: Callable[[], float] = time.time
     ) -> None:
+        mode = _device_mode(device)
+        if mode is None:
+            raise OSError(f"no camera at {device}: no such device (is it connected?)")
+        if not stat.S_ISCHR(mode):
+            raise OSError(f"no camera at {device}: it is not a device")
         import cv2  # opencv-python-headless: only on a mower with a camera
 
         self._cv2 = cv2

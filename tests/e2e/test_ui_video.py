@@ -5,7 +5,10 @@ mower's clock is this machine's), then closes it; a mower that does not answer s
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from playwright.sync_api import expect
@@ -16,9 +19,14 @@ from tests.system.harness import wait_for
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
+def zenoh_endpoint() -> str:
+    return f"tcp/127.0.0.1:{free_port()}"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory, zenoh_endpoint):
     data = tmp_path_factory.mktemp("e2e-camera")
-    env = {"MOWFLEET_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_port()}"}
+    env = {"MOWFLEET_ZENOH_LISTEN": zenoh_endpoint}
     with one_sim_mower_server(data, (8.5400, 47.3700), extra_env=env) as srv:
         srv.add_user("viewer")
         wait_for(lambda: srv.api("GET", "/mowers/sim-1").json().get("online"), 60, "the simulated mower")
@@ -57,3 +65,28 @@ def test_video_of_a_mower_that_does_not_answer_shows_no_video(ui, page, server):
     expect(no_video).to_be_visible(timeout=30_000)
     expect(no_video).to_contain_text("no video")
     expect(no_video).to_contain_text("does not answer")
+
+
+def test_video_a_mower_whose_camera_device_is_missing_says_so(ui, page, server, zenoh_endpoint, tmp_path):
+    """A mower configured with a V4L2 camera that is not there (unplugged, or never fitted) drives on; its
+    camera panel says there is no camera, and why."""
+    r = server.api("POST", "/mowers", json={"id": "nocam-1", "name": "No camera"})
+    assert r.status_code in (201, 409), r.text
+    cmd = [Path(sys.executable).parent / "mower-agent", "run", "--id", "nocam-1", "--sim", "--zenoh"]
+    cmd += [zenoh_endpoint, "--state-dir", str(tmp_path), "--camera", "/dev/video-absent"]
+    with (tmp_path / "agent.log").open("ab") as log:
+        agent = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        wait_for(lambda: server.api("GET", "/mowers/nocam-1").json().get("online"), 120, "the mower online")
+        ui.login("viewer")
+        row = page.get_by_test_id("mower-list").locator("[data-mower-id=nocam-1]")
+        row.click()
+        row.get_by_test_id("mower-camera").click()
+        no_video = page.get_by_test_id("camera-no-video")
+        expect(no_video).to_be_visible(timeout=30_000)
+        expect(no_video).to_contain_text("no video: the camera could not be opened")
+        expect(no_video).to_contain_text("no camera at /dev/video-absent")
+        expect(page.get_by_test_id("camera-panel")).not_to_have_attribute("data-captured-at", re.compile("."))
+    finally:
+        agent.terminate()
+        agent.wait(60)

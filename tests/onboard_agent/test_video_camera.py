@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import io
+import os
+import signal
+import time
 
 import pytest
 from PIL import Image
 
+from onboard_agent.video.options import CameraOptions, add_camera_arguments, build_streamer, camera_options
 from onboard_agent.video.rate import MIN_FPS, AdaptiveRate
 from onboard_agent.video.sim_camera import SimCamera
 from onboard_agent.video.source import parse_size
+from onboard_agent.video.worker import CameraProcess, CameraSpec
 from protocol.messages import Telemetry
 from protocol.video import FrameHeader, pack_frame, unpack_header
+from tests.system.harness import wait_for
 
 
 def test_video_a_simulated_frame_is_a_jpeg_of_the_asked_size_and_carries_its_capture_time():
@@ -49,3 +56,70 @@ def test_video_rate_and_quality_drop_when_frames_go_missing_and_climb_back_when_
 def test_video_a_bad_camera_size_says_what_is_wrong(text):
     with pytest.raises(ValueError, match="camera size"):
         parse_size(text)
+
+
+def _run_args(*argv: str) -> argparse.Namespace:
+    ap = argparse.ArgumentParser()
+    add_camera_arguments(ap)
+    return ap.parse_args(argv)
+
+
+def test_video_the_camera_device_and_size_come_from_the_config_file_and_the_command_line_wins(tmp_path):
+    config = tmp_path / "mower.toml"
+    config.write_text('[vehicle]\n[camera]\ndevice = "/dev/video2"\nsize = "1280x720"\nfps = 5\n')
+    opts = camera_options(_run_args(), config)
+    assert opts == CameraOptions("/dev/video2", 1280, 720, 5.0, 75)
+    opts = camera_options(_run_args("--camera", "none", "--camera-size", "320x240"), config)
+    assert (opts.device, opts.width, opts.height, opts.fps) == ("none", 320, 240, 5.0)
+    assert camera_options(_run_args(), None) == CameraOptions(None, 640, 480, 10.0, 75)
+
+
+@pytest.mark.parametrize(
+    ("table", "error"),
+    [
+        ('device = "video0"', r"\[camera\] device 'video0': expected a device such as /dev/video0"),
+        ('size = "big"', "camera size 'big'"),
+        ("fps = 500", r"\[camera\] fps 500: expected 0.2 to 60"),
+        ("quality = 3", r"\[camera\] quality 3: expected a JPEG quality"),
+        ('resolution = "640x480"', r"unknown keys \['resolution'\]"),
+    ],
+)
+def test_video_a_bad_camera_setting_in_the_config_file_says_where_and_what(tmp_path, table, error):
+    config = tmp_path / "mower.toml"
+    config.write_text(f"[vehicle]\n[camera]\n{table}\n")
+    with pytest.raises(ValueError, match=error):
+        camera_options(_run_args(), config)
+
+
+def test_video_the_simulated_camera_draws_and_encodes_in_a_process_of_its_own():
+    tel = Telemetry(mower_id="m1", boot="b", seq=1, t=0.0, lon=8.54, lat=47.37, heading_deg=90)
+    cam = CameraProcess(CameraSpec("sim", "m1", 320, 240, 10), lambda: tel)
+    try:
+        cam.wait_ready()
+        assert cam.pid is not None and cam.pid != os.getpid()
+        before = time.time()
+        high, low = cam.capture(90), cam.capture(30)
+        for cap in (high, low):
+            assert Image.open(io.BytesIO(cap.jpeg)).size == (320, 240)
+            assert before - 1 <= cap.captured_at <= time.time()
+        assert len(low.jpeg) < len(high.jpeg)
+        os.kill(cam.pid, signal.SIGKILL)  # the camera's process dies: the next picture starts it again
+        wait_for(lambda: cam._proc is not None and cam._proc.poll() is not None, 30, "the process to end")
+        assert Image.open(io.BytesIO(cam.capture(75).jpeg)).size == (320, 240)
+    finally:
+        cam.close()
+
+
+@pytest.mark.parametrize(
+    ("device", "reason"),
+    [("/dev/video-absent", "no camera at /dev/video-absent: no such device"), ("/dev/null", "cannot open")],
+)
+def test_video_a_camera_device_that_is_not_there_leaves_the_mower_without_video_saying_why(device, reason):
+    streamer = build_streamer(CameraOptions(device), "m1", sim=False, pose=lambda: None)
+    try:
+        wait_for(lambda: streamer.info().camera == "none", 60, "the camera to be found missing")
+        info = streamer.info()
+        assert info.reason is not None and info.reason.startswith("the camera could not be opened: ")
+        assert reason in info.reason
+    finally:
+        streamer.close()
