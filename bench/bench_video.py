@@ -1,6 +1,7 @@
 """Video link benchmark: glass-to-glass latency, the backend's CPU per stream, and telemetry beside it.
 
-    .venv/bin/python bench/bench_video.py [--seconds 30] [--warmup 5] [--size 640x480] [--fps 10]
+    .venv/bin/python bench/bench_video.py [--seconds 20] [--warmup 5] [--rounds 3] [--size 640x480] [--fps 10]
+                                          [--browser-nice 10]
 
 Runs the real backend (`mowfleet serve`, temp SQLite, the built UI from frontend/dist) and three simulated
 mowers (`mower-agent run --sim`, real time) over Zenoh TCP on 127.0.0.1, and Debian's Chromium headless
@@ -13,11 +14,16 @@ with two pages of the real UI logged in. Phases of --seconds each, alternated --
    each frame drawn on its canvas, the capture time from the frame's header and the time drawImage
    returned. Glass-to-glass = drawn - captured. Telemetry latency and backend CPU are measured again.
 
+The browser (Playwright's driver and Chromium, every thread) runs at --browser-nice: in a deployment it is
+on the operator's machine, here it shares the cores with the backend and the mowers whose telemetry is
+measured. The mowers' camera processes run at nice 10 as they do on a mower.
+
 Prints a table, then the same figures as one JSON object:
 glass-to-glass p50/p99/max (ms) and frames drawn, the backend's CPU (percent of
 one core, from its process time) with no stream and with two and the difference per stream, telemetry
-latency p50/p99 (ms) in both phases and the change of p50 and p99, and the load average (other processes
-share the cores: the figures move with it).
+latency p50/p99 (ms) in both phases and the change of p50 and p99 (over all rounds, and each round against
+its own baseline with the median over the rounds), and the load average (other processes share the cores:
+the figures move with it).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from playwright.sync_api import sync_playwright
@@ -36,6 +43,7 @@ from playwright.sync_api import sync_playwright
 from backend.launch import CHROMIUM, CHROMIUM_ARGS, DIST
 from backend.launch_system import ADMIN_PASSWORD, System
 from backend.live_client import SocketThread
+from protocol.video import unpack_header
 
 MOWERS = ("bench-tel", "bench-cam1", "bench-cam2")  # every one sends telemetry; the last two are watched
 
@@ -138,20 +146,83 @@ def close_camera(page) -> None:
     page.get_by_test_id("camera-close").click()
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--warmup", type=float, default=5.0)
-    ap.add_argument("--size", default="640x480")
-    ap.add_argument("--fps", type=float, default=10.0)
-    ap.add_argument("--rounds", type=int, default=3, help="no-stream / two-stream phases, alternated")
-    ap.add_argument(
-        "--browser-nice", type=int, default=10, help="the browser's nice value (0: as the system it measures)"
-    )
-    args = ap.parse_args()
-    if not (DIST / "index.html").exists():
-        print("the UI is not built: run `make frontend`", file=sys.stderr)
-        return 2
+@dataclass
+class Results:
+    cpu_idle: float = 0.0  # the backend's CPU, % of a core, mean over the rounds
+    cpu_streams: float = 0.0
+    tel_idle: list[float] = field(default_factory=list)  # telemetry latencies (s), all rounds
+    tel_streams: list[float] = field(default_factory=list)
+    g2g: list[float] = field(default_factory=list)  # glass-to-glass (ms)
+    rounds: list[tuple[list[float], list[float]]] = field(default_factory=list)  # (no stream, two) each
+
+
+class BrowserViewers:
+    """The two streams shown in the camera panels of two pages of the real UI: glass-to-glass."""
+
+    def __init__(self, pages: list) -> None:
+        self.pages = pages
+
+    def open(self) -> None:
+        for page, m in zip(self.pages, MOWERS[1:], strict=True):
+            open_camera(page, m)
+
+    def close(self, since: float) -> list[float]:
+        out: list[float] = []
+        for page in self.pages:
+            drawn = page.evaluate("() => window.mowfleetVideoDrawn")
+            out += [1000 * (d["drawn"] - d["captured"]) for d in drawn if since <= d["drawn"]]
+            close_camera(page)
+        return out
+
+
+class SocketViewers:
+    """The two streams taken by WebSocket clients of /api/v1/mowers/{id}/video (no browser): capture to
+    arrival at the client, and no browser's CPU beside what is measured."""
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.clients: list[SocketThread] = []
+        self.arrivals: list[tuple[float, float]] = []  # (arrival, capture time)
+
+    def _frame(self, msg: str | bytes) -> None:
+        if isinstance(msg, bytes):
+            self.arrivals.append((time.time(), unpack_header(msg).captured_at))
+
+    def open(self) -> None:
+        base = self.system.base.replace("http", "ws")
+        for m in MOWERS[1:]:
+            url = f"{base}/api/v1/mowers/{m}/video"
+            self.clients.append(SocketThread(url, self.system.token, self._frame))
+
+    def close(self, since: float) -> list[float]:
+        for c in self.clients:
+            c.close()
+        self.clients = []
+        out = [1000 * (a - c) for a, c in self.arrivals if since <= a]
+        self.arrivals = []
+        return out
+
+
+def run_rounds(
+    system: System, probe: TelemetryProbe, viewers: BrowserViewers | SocketViewers, args: argparse.Namespace
+) -> Results:
+    res = Results()
+    for _ in range(args.rounds):
+        time.sleep(args.warmup)
+        _, cpu, idle = measure(system, probe, args.seconds)
+        res.cpu_idle += cpu / args.rounds
+        viewers.open()
+        time.sleep(args.warmup)
+        start1, cpu, streams = measure(system, probe, args.seconds)
+        res.cpu_streams += cpu / args.rounds
+        res.tel_idle += idle
+        res.tel_streams += streams
+        res.rounds.append((idle, streams))
+        res.g2g += viewers.close(start1)
+    return res
+
+
+def run(args: argparse.Namespace) -> Results:
     with tempfile.TemporaryDirectory(prefix="bench-video-") as tmp:
         system = System(Path(tmp), time_scale=1.0)
         try:
@@ -162,41 +233,36 @@ def main() -> int:
             for m in MOWERS:
                 system.wait_online(m, 120)
             probe = TelemetryProbe(system.base.replace("http", "ws") + "/api/v1/live", system.token)
-            cpu_idle = cpu_streams = 0.0
-            tel_idle: list[float] = []
-            tel_streams: list[float] = []
-            g2g: list[float] = []
-            per_round: list[tuple[str, list[float]]] = []
-            with sync_playwright() as pw:
-                browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-                # the same pages in both phases (logged in, the map and fleet drawn): only the cameras differ
-                renice_browser(args.browser_nice)
-                pages = [login_page(browser, system.base) for _ in MOWERS[1:]]
-                renice_browser(args.browser_nice)  # the pages' renderers too
-                for r in range(args.rounds):
-                    time.sleep(args.warmup)
-                    _, cpu, tel = measure(system, probe, args.seconds)
-                    cpu_idle += cpu / args.rounds
-                    tel_idle += tel
-                    per_round.append((f"round {r + 1}, no stream", tel))
-                    for page, m in zip(pages, MOWERS[1:], strict=True):
-                        open_camera(page, m)
-                    time.sleep(args.warmup)
-                    start1, cpu, tel = measure(system, probe, args.seconds)
-                    cpu_streams += cpu / args.rounds
-                    tel_streams += tel
-                    per_round.append((f"round {r + 1}, two streams", tel))
-                    for page in pages:
-                        drawn = page.evaluate("() => window.mowfleetVideoDrawn")
-                        g2g += [1000 * (d["drawn"] - d["captured"]) for d in drawn if start1 <= d["drawn"]]
-                        close_camera(page)
-                browser.close()
+            if args.viewers == "sockets":
+                res = run_rounds(system, probe, SocketViewers(system), args)
+            else:
+                with sync_playwright() as pw:
+                    browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+                    # the same pages in both phases (logged in, the map and fleet drawn): only the cameras
+                    # differ
+                    renice_browser(args.browser_nice)
+                    pages = [login_page(browser, system.base) for _ in MOWERS[1:]]
+                    renice_browser(args.browser_nice)  # the pages' renderers too
+                    res = run_rounds(system, probe, BrowserViewers(pages), args)
+                    browser.close()
             probe.close()
         finally:
             system.stop()
-    t0 = [1000 * v for v in tel_idle]
-    t2 = [1000 * v for v in tel_streams]
-    out = {
+    return res
+
+
+def change_pct(before: list[float], after: list[float], p: float) -> float | None:
+    if not before or not after:
+        return None
+    return round(100 * (pct(after, p) / pct(before, p) - 1), 1)
+
+
+def summary(res: Results, args: argparse.Namespace) -> dict:
+    t0 = [1000 * v for v in res.tel_idle]
+    t2 = [1000 * v for v in res.tel_streams]
+    paired = [(change_pct(a, b, 50), change_pct(a, b, 99)) for a, b in res.rounds]
+    g2g = res.g2g
+    return {
         "size": args.size,
         "fps": args.fps,
         "seconds": args.seconds,
@@ -209,42 +275,96 @@ def main() -> int:
             "fps_per_stream": round(len(g2g) / 2 / args.seconds / args.rounds, 2),
         },
         "backend_cpu_pct_of_one_core": {
-            "no_stream": round(cpu_idle, 1),
-            "two_streams": round(cpu_streams, 1),
-            "per_stream": round((cpu_streams - cpu_idle) / 2, 1),
+            "no_stream": round(res.cpu_idle, 1),
+            "two_streams": round(res.cpu_streams, 1),
+            "per_stream": round((res.cpu_streams - res.cpu_idle) / 2, 1),
         },
         "telemetry_latency_ms": {
             "no_stream": {"p50": round(pct(t0, 50), 1), "p99": round(pct(t0, 99), 1), "samples": len(t0)},
             "two_streams": {"p50": round(pct(t2, 50), 1), "p99": round(pct(t2, 99), 1), "samples": len(t2)},
-            "p50_change_pct": round(100 * (pct(t2, 50) / pct(t0, 50) - 1), 1) if t0 and t2 else None,
-            "p99_change_pct": round(100 * (pct(t2, 99) / pct(t0, 99) - 1), 1) if t0 and t2 else None,
+            "p50_change_pct": change_pct(t0, t2, 50),
+            "p99_change_pct": change_pct(t0, t2, 99),
+            # each round's two-stream phase against its own no-stream phase just before it, then the median
+            # over the rounds: the load of other processes drifts between rounds more than within one
+            "per_round_change_pct": [{"p50": a, "p99": b} for a, b in paired],
+            "median_round_p50_change_pct": _median([a for a, _ in paired]),
+            "median_round_p99_change_pct": _median([b for _, b in paired]),
         },
         "mean_telemetry_latency_ms": {
             "no_stream": round(statistics.fmean(t0), 1) if t0 else None,
             "two_streams": round(statistics.fmean(t2), 1) if t2 else None,
         },
+        "viewers": args.viewers,
         "browser_nice": args.browser_nice,
         "loadavg": os.getloadavg(),
     }
+
+
+def _median(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return round(statistics.median(known), 1) if known else None
+
+
+def print_table(out: dict, res: Results) -> None:
     g, c, t = out["glass_to_glass_ms"], out["backend_cpu_pct_of_one_core"], out["telemetry_latency_ms"]
     t0p, t2p = t["no_stream"], t["two_streams"]
+    latency = (
+        "glass-to-glass latency p50 / p99 (ms)"
+        if out["viewers"] == "browser"
+        else "capture to WebSocket client latency p50 / p99 (ms)"
+    )
     rows = [
-        ("glass-to-glass latency p50 / p99 (ms)", f"{g['p50']} / {g['p99']}  (target p99 <= 300)"),
+        (latency, f"{g['p50']} / {g['p99']}  (target p99 <= 300)"),
         ("frames drawn (per stream fps)", f"{g['frames_drawn']} ({g['fps_per_stream']})"),
         ("backend CPU, no stream / two streams (% of a core)", f"{c['no_stream']} / {c['two_streams']}"),
         ("backend CPU per stream (% of a core)", f"{c['per_stream']}"),
         ("telemetry latency p50 / p99, no stream (ms)", f"{t0p['p50']} / {t0p['p99']}"),
         ("telemetry latency p50 / p99, two streams (ms)", f"{t2p['p50']} / {t2p['p99']}"),
         ("telemetry latency change p50 / p99 (%)", f"{t['p50_change_pct']} / {t['p99_change_pct']}  (<= 10)"),
-        ("load average", " ".join(f"{v:.2f}" for v in out["loadavg"])),
-        ("browser's nice value", str(args.browser_nice)),
+        (
+            "telemetry latency change, median of rounds p50 / p99 (%)",
+            f"{t['median_round_p50_change_pct']} / {t['median_round_p99_change_pct']}  (<= 10)",
+        ),
     ]
-    for name, tel in per_round:
-        ms = [1000 * v for v in tel]
-        rows.append((f"  telemetry p50 / p99, {name} (ms)", f"{pct(ms, 50):.1f} / {pct(ms, 99):.1f}"))
+    for i, (idle, streams) in enumerate(res.rounds, 1):
+        a, b = [1000 * v for v in idle], [1000 * v for v in streams]
+        rows.append(
+            (
+                f"  round {i}: telemetry p50 / p99, no stream | two streams (ms)",
+                f"{pct(a, 50):.1f} / {pct(a, 99):.1f} | {pct(b, 50):.1f} / {pct(b, 99):.1f}",
+            )
+        )
+    rows.append(("load average", " ".join(f"{v:.2f}" for v in out["loadavg"])))
+    rows.append(("browser's nice value", str(out["browser_nice"])))
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--warmup", type=float, default=5.0)
+    ap.add_argument("--size", default="640x480")
+    ap.add_argument("--fps", type=float, default=10.0)
+    ap.add_argument("--rounds", type=int, default=3, help="no-stream / two-stream phases, alternated")
+    ap.add_argument(
+        "--viewers",
+        choices=["browser", "sockets"],
+        default="browser",
+        help="who watches the two streams: the UI in headless Chromium (glass-to-glass), or WebSocket "
+        "clients (capture to arrival, no browser beside the system)",
+    )
+    ap.add_argument(
+        "--browser-nice", type=int, default=10, help="the browser's nice value (0: as the system it measures)"
+    )
+    args = ap.parse_args()
+    if not (DIST / "index.html").exists():
+        print("the UI is not built: run `make frontend`", file=sys.stderr)
+        return 2
+    res = run(args)
+    out = summary(res, args)
+    print_table(out, res)
     print(json.dumps(out))
     return 0
 

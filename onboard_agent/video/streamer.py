@@ -4,8 +4,10 @@
   least one person has the mower's camera open; the streamer takes pictures only while it sees the token
   (and stops when it goes, also when the backend dies or the link drops).
 - Its own process for capture and encoding (worker.py: off the agent's GIL, at nice 10), and its own
-  thread, at nice 10, that asks it for each frame and publishes it: no picture is drawn or encoded on the
-  control loop or the link's threads, nor in their interpreter.
+  thread that asks it for each frame and publishes it: no picture is drawn or encoded on the control loop
+  or the link's threads, nor in their interpreter. That thread is not niced: it holds the agent's GIL
+  for a moment per frame, and a niced thread the kernel keeps waiting while it holds the GIL would keep
+  the control loop waiting with it.
 - Below telemetry: the publisher has Zenoh priority DATA_LOW (telemetry and events have DATA) and
   CongestionControl.DROP, so a full queue drops a frame rather than blocking or delaying anything.
 - Newest wins: each frame is taken when it is due and sent at once (express); none waits in a queue of
@@ -16,9 +18,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import os
 import threading
 import time
 from collections.abc import Callable
@@ -35,7 +35,6 @@ log = logging.getLogger("mower.video")
 
 REPORT_SILENCE_S = 2.0  # no receive report for this long while streaming: back off as if congested
 MAX_LAG_S = 1.0  # the backend's newest frame is this far behind what we sent: back off
-VIDEO_NICE = 10  # the streaming thread's nice value
 INFO_WAIT_S = 2.0  # how long a camera query waits for the camera to open at start-up
 
 
@@ -117,10 +116,9 @@ class VideoStreamer:
 
     # -- the streaming thread ----------------------------------------------------------------------------
     def _run(self) -> None:
-        # below the control loop and the link for the kernel too: capture and encoding take CPU only
-        # when nothing more urgent wants it (Linux gives each thread its own nice value)
-        with contextlib.suppress(OSError, AttributeError):
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), VIDEO_NICE)
+        # not niced: this thread takes the agent's GIL (briefly, per frame), and a thread the kernel keeps
+        # waiting while it holds the GIL would keep the control loop waiting too; the CPU-heavy part,
+        # capture and encoding, runs niced in the camera's own process
         opened = self._open_camera()
         self._opened.set()
         if not opened:
