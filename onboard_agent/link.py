@@ -121,6 +121,9 @@ class AgentLink:
         # and events before camera frames, which are dropped there when their queue is full), rather than in
         # a deep kernel buffer, first come first served, seconds long
         cfg.insert_json5("transport/link/tcp/so_sndbuf", str(SEND_BUFFER_BYTES))
+        # everything goes over the link, as on the mower's radio, also when a simulated mower shares the
+        # backend's machine (Zenoh would otherwise pass large messages, camera frames, through shared memory)
+        cfg.insert_json5("transport/shared_memory/enabled", "false")
         session = zenoh.open(cfg)
         mid = self.mower_id
         decls = [

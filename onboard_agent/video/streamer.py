@@ -104,6 +104,13 @@ class VideoStreamer:
         except ProtocolError:
             return
         with self._ack_lock:
+            prev = self._ack
+            if prev is not None:
+                # reports that came while no frame was due (at a low frame rate, several a frame): their
+                # counts add up, or the frames they counted would look lost and the rate never climb back
+                ack = VideoAck(
+                    last_seq=max(prev.last_seq, ack.last_seq), received=prev.received + ack.received, t=ack.t
+                )
             self._ack = ack
 
     def close(self) -> None:

@@ -8,6 +8,7 @@ import statistics
 import time
 
 import httpx
+import pytest
 import zenoh
 
 from backend.live_client import SocketThread
@@ -122,13 +123,25 @@ def test_video_stream_ends_when_the_viewer_token_is_revoked(system):
     viewer.close()
 
 
-def test_video_on_a_congested_link_quality_drops_and_the_newest_frame_wins(sqlite_system):
+@pytest.fixture
+def real_time_system(tmp_path):
+    """The backend on SQLite, its mowers on the wall clock: telemetry at its real rate (5 a second, a few kB)
+    rather than ten times that, which alone would fill a weak link."""
+    s = System(tmp_path, time_scale=1.0)
+    s.start_backend()
+    try:
+        yield s
+    finally:
+        s.stop()
+
+
+def test_video_on_a_congested_link_quality_drops_and_the_newest_frame_wins(real_time_system):
     """The mower's link to the backend goes through a proxy that carries 20 kB a second towards the backend
     (a weak radio link; a 640 x 480 frame at full quality is 10 to 15 kB, ten of them a second). The mower
-    lowers the JPEG quality, so its frames get smaller; what the viewer gets stays a frame taken moments ago
-    rather than one that waited behind a queue of older ones; telemetry keeps coming; and when the link is
-    free again the quality climbs back."""
-    system = sqlite_system
+    lowers the JPEG quality, so its frames get smaller; what the viewer gets is again a frame taken moments
+    ago rather than one that waited behind a queue of older ones; telemetry keeps coming; and when the link
+    is free again the quality climbs back."""
+    system = real_time_system
     proxy = ThrottleProxy(system.zport)
     try:
         system.register("slow1")
@@ -162,10 +175,17 @@ def test_video_on_a_congested_link_quality_drops_and_the_newest_frame_wins(sqlit
         assert statistics.median(h.quality for _, h in congested) < 75
         seqs = [h.seq for _, h in congested]
         assert seqs == sorted(seqs), "frames came out of order"
-        # no stale queue: a frame that had waited behind others would arrive many seconds after it was taken
-        # (what the mower sent in the first second alone takes the link six seconds); these are recent
-        ages = [arrival - h.captured_at for arrival, h in congested[-5:]]
-        assert max(ages) < 5.0, ages
+
+        # no stale queue: once the stream has come down to what the link carries, what waited drains and
+        # frames arrive moments after they were taken again (a queue of all that was offered would hold each
+        # later frame longer than the one before); and none ever waited long
+        def recent() -> bool:
+            later = viewer.frames[first_low + 5 :]
+            return any(arrival - h.captured_at < 2.0 for arrival, h in later)
+
+        wait_for(recent, 180, "a recent frame over the congested link")
+        ages = [arrival - h.captured_at for arrival, h in viewer.frames[first_low:]]
+        assert max(ages) < 20.0, ages
         # telemetry goes on beside the video, above it in priority
         t_before = system.api("GET", "/mowers/slow1").json()["telemetry"]["t"]
         wait_for(
