@@ -13,6 +13,7 @@ from sqlalchemy import create_engine, text
 
 from backend.db.models import Base
 from tests.support.ports import free_port
+from tests.support.schedule import longest_first
 
 # The suite's fuzzers draw the same examples every run, so a red run is one anyone can repeat;
 # HYPOTHESIS_PROFILE=explore draws fresh ones (and the planner's own HYPOTHESIS_PROFILE=wide a thousand).
@@ -25,30 +26,17 @@ BACKENDS = [b for b in os.environ.get("MOWFLEET_TEST_DATABASES", "sqlite,postgre
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared"
 
 
-# Under pytest-xdist (`-n 3`, as pyproject.toml sets) the longest tests go out first, so that no worker is
-# left with one of them at the end while the others have finished; tests that share a module's or the
-# browser session's server stay together on one worker, so that the server starts once.
-LONGEST_FIRST = (
-    "tests/system/",
-    "tests/e2e/test_ui_real_mission.py",
-    "tests/onboard_agent/test_hardware_path.py",
-    "tests/onboard_agent/test_agent.py",
-    "tests/backend/planning/",
-)
-
-
-def _longest_first(item: pytest.Item) -> int:
-    path = item.nodeid.split("::", 1)[0]
-    return next((i for i, prefix in enumerate(LONGEST_FIRST) if path.startswith(prefix)), len(LONGEST_FIRST))
-
-
+# Under pytest-xdist (`-n 3`, as pyproject.toml sets) the longest work goes out first (tests/support/
+# schedule.py), so that no worker is left with a long test at the end while the others have finished; the
+# tests that share a module's or the browser session's server stay together on one worker, so that the
+# server starts once.
 def _shares_a_server(item: pytest.Item) -> str | None:
     """The xdist group of a test whose module or session fixture is worth starting once."""
     path = item.nodeid.split("::", 1)[0]
-    if path.startswith("tests/e2e/") and path != "tests/e2e/test_ui_real_mission.py":
-        return "e2e-browser"  # one Chromium and one session server for the browser tests
+    if path.startswith("tests/e2e/") and _fixture_scope(item, "server") == "session":
+        return "e2e-browser"  # the browser tests' session server (tests/e2e/conftest.py)
     if any(d.scope == "module" for d in _fixture_defs(item)):
-        return path
+        return path  # a module's own server (a browser module's) or other module fixture
     return None
 
 
@@ -59,13 +47,21 @@ def _fixture_defs(item: pytest.Item) -> list:
     return [d for name in info.names_closure for d in info.name2fixturedefs.get(name, ())]
 
 
+def _fixture_scope(item: pytest.Item, name: str) -> str | None:
+    """The scope of the fixture ``name`` as the test sees it (a module's own overrides the conftest's)."""
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs.get(name, ()) if info is not None and name in info.names_closure else ()
+    return defs[-1].scope if defs else None
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return  # one process: the tests run in the order they are written
-    items.sort(key=_longest_first)  # stable: within a module the order stays
+    groups = {item.nodeid: _shares_a_server(item) for item in items}
     for item in items:
-        if group := _shares_a_server(item):
+        if group := groups[item.nodeid]:
             item.add_marker(pytest.mark.xdist_group(group))
+    items[:] = longest_first(items, lambda i: i.nodeid, lambda i: groups[i.nodeid] or i.nodeid)
 
 
 def _pg_database() -> Iterator[str]:

@@ -38,9 +38,11 @@ def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_st
         (x0, y0), (x1, y1) = order.plan["features"][0]["geometry"]["coordinates"][:2]
         yaw = math.atan2(y1 - y0, x1 - x0)
         rig.place(frame, x0 - 0.8 * math.cos(yaw), y0 - 0.8 * math.sin(yaw), yaw)
-        # the drives' handshake at 2 s, not 200 ms: the loop on the wall clock of a loaded machine is late,
-        # and the handshake's own trip is the drives' tests' (tests/onboard_agent/motors)
-        motors = CanDrives(rig.can, MotorConfig(handshake_timeout_ms=2000))
+        # the drives tolerate a controller silent for 15 s and are missed after 6 s (on the mower 0.2 s and
+        # 0.3 s): the loop, the emulated drives and the CAN hub run on the wall clock of a loaded machine and
+        # may all wait for the CPU for seconds (a drive heartbeat missed for 0.3 s faulted the mission); the
+        # handshake's and the heartbeat's own trips are the drives' tests' (tests/onboard_agent/motors)
+        motors = CanDrives(rig.can, MotorConfig(handshake_timeout_ms=15000, drive_heartbeat_ms=2000))
         motors.start()
         radar = RadarDriver(rig.radar_can)
         radar.start()
