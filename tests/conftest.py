@@ -8,6 +8,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from _pytest.nodeid import NodeId
 from hypothesis import settings
 from sqlalchemy import create_engine, text
 
@@ -54,14 +55,29 @@ def _fixture_scope(item: pytest.Item, name: str) -> str | None:
     return defs[-1].scope if defs else None
 
 
+def _name_the_group(item: pytest.Item, group: str) -> None:
+    """The group in the node id, as `--dist loadgroup`'s scheduler reads it (`path::test@group`).
+
+    pytest-xdist 3.8 writes it to `item._nodeid`, which pytest 9.2 no longer reads (the node id is made from
+    `item._id`): without this every test would be a work unit of its own, and a module's server would start
+    on every worker that runs one of its tests."""
+    if not item.nodeid.endswith(f"@{group}"):
+        item._id = NodeId.parse(f"{item.nodeid}@{group}")
+
+
+# first: the groups are in the node ids before any other hook of the worker reads them (pytest-xdist's own
+# hook, registered after this conftest, would otherwise run before it)
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return  # one process: the tests run in the order they are written
-    groups = {item.nodeid: _shares_a_server(item) for item in items}
+    groups = {id(item): _shares_a_server(item) for item in items}
+    units = {id(item): groups[id(item)] or item.nodeid for item in items}
     for item in items:
-        if group := groups[item.nodeid]:
+        if group := groups[id(item)]:
             item.add_marker(pytest.mark.xdist_group(group))
-    items[:] = longest_first(items, lambda i: i.nodeid, lambda i: groups[i.nodeid] or i.nodeid)
+            _name_the_group(item, group)
+    items[:] = longest_first(items, lambda i: i.nodeid.split("@", 1)[0], lambda i: units[id(i)])
 
 
 def _pg_database() -> Iterator[str]:
