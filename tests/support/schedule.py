@@ -20,7 +20,7 @@ T = TypeVar("T")
 # unloaded one's); only their order matters.
 SECONDS: dict[str, float] = {
     # whole missions of processes over Zenoh
-    "tests/system/test_failover.py": 120,
+    "tests/system/test_failover.py": 150,
     "tests/system/test_fleet_plan_two_mowers.py": 100,
     "tests/system/test_fleet_missions.py::test_plan_dispatch_watch_pause_resume_complete": 70,
     "tests/system/test_fleet_missions.py::test_boundary_recorded_by_driving_becomes_a_field": 30,
@@ -31,6 +31,7 @@ SECONDS: dict[str, float] = {
     "tests/system/test_faults.py::test_link_cut": 35,
     "tests/system/test_faults.py": 22,
     "tests/system/test_db_stall.py": 20,
+    "tests/system/test_video.py::test_video_on_a_congested_link": 60,
     "tests/system/test_video.py": 16,
     "tests/system/": 10,
     # browser tests: a module's own server and mower, or the session's server
