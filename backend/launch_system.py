@@ -21,7 +21,7 @@ from typing import Any
 import httpx
 import websockets
 
-from backend.launch import any_free_port, start_backend
+from backend.launch import any_free_port, start_backend, stop_process
 
 BIN = Path(sys.executable).parent
 ADMIN_PASSWORD = secrets.token_urlsafe(18)  # per run: `mowfleet serve` refuses committed passwords
@@ -226,12 +226,8 @@ class System:
                 p.kill()
         if getattr(self, "rig", None) is not None:
             self.rig.stop()
-        if self.backend is not None and self.backend.poll() is None:
-            self.backend.terminate()
-            try:
-                self.backend.wait(15)
-            except subprocess.TimeoutExpired:
-                self.backend.kill()
+        if self.backend is not None:
+            stop_process(self.backend, 15)
 
     def dump_stacks(self) -> None:
         """Has every live process write its threads' stacks to its log (SIGUSR1): what a hang waits on."""
@@ -372,9 +368,4 @@ class Rig:
         return json.loads(line)
 
     def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
+        stop_process(self.process)

@@ -10,6 +10,7 @@ import sys
 import threading
 from pathlib import Path
 
+from backend.launch import stop_process
 from protocol.zenoh_config import session_config
 
 READY = "router ready"
@@ -36,12 +37,7 @@ class RouterProcess:
         self.process.wait(10)
 
     def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
+        stop_process(self.process)
         self.log.close()
 
 
