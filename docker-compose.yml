@@ -77,6 +77,8 @@ services:
       MOWFLEET_ZENOH_TLS_KEY: /run/mowfleet/tls/backend-key.pem
       MOWFLEET_TILE_URL: ${MOWFLEET_TILE_URL:-}
       MOWFLEET_CORS_ORIGINS: '[]'
+      # only the proxy's X-Forwarded-For names a client (the login limit and the audit log count by it)
+      MOWFLEET_FORWARDED_ALLOW_IPS: 172.30.0.10
     volumes:
       - backenddata:/data
       - ./deploy/secrets/tls:/run/mowfleet/tls:ro
@@ -97,6 +99,9 @@ services:
       - ./deploy/nginx/nginx.conf:/etc/nginx/nginx.conf:ro
     ports:
       - "8000:8000"
+    networks:
+      default:
+        ipv4_address: 172.30.0.10  # the backends' MOWFLEET_FORWARDED_ALLOW_IPS
 
   mower-sim-1:
     build: .
@@ -127,6 +132,13 @@ services:
       MOWER_ZENOH_TLS_KEY: /run/mowfleet/tls/sim-2-key.pem
     volumes:
       - ./deploy/secrets/tls:/run/mowfleet/tls:ro
+
+networks:
+  default:
+    ipam:
+      config:
+        - subnet: 172.30.0.0/24
+          ip_range: 172.30.0.128/25  # addresses given out to containers; the proxy's fixed one is outside
 
 volumes:
   pgdata:

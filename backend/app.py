@@ -39,7 +39,7 @@ from backend.api.routes import (
 )
 from backend.api.routes import audit as audit_routes
 from backend.api.token_cache import TokenCache
-from backend.auth import LoginRateLimiter, Role, configure_hashing, hash_password, load_or_create_secret
+from backend.auth import Role, configure_hashing, hash_password, load_or_create_secret
 from backend.config import Settings, get_settings
 from backend.db.migrate import take_schema_lock, upgrade
 from backend.db.models import User
@@ -47,6 +47,7 @@ from backend.db.session import POOL_CONNECTIONS, is_memory_sqlite, make_engine, 
 from backend.fleet.hub import LiveHub
 from backend.fleet.scheduler import Scheduler
 from backend.fleet.service import FleetService
+from backend.login_limit import LoginRateLimiter
 from backend.sim_fleet import SimFleet, register, sim_ids
 
 log = logging.getLogger("mowfleet")

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import os
 import secrets
-import threading
-import time
 import uuid
-from collections import deque
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from enum import StrEnum
@@ -130,43 +127,3 @@ def load_or_create_secret(configured: str, data_dir: Path) -> str:
         f.write(key)
     tmp.replace(path)
     return key
-
-
-class LoginRateLimiter:
-    """Refused logins in a sliding minute: at most ``per_minute`` per (username, client) and
-    ``per_client`` per client, whatever the name.
-
-    Only failures count, so a user who logs in often is never held back, and a name is limited per
-    client: someone guessing `admin`'s password from one address does not lock `admin` out elsewhere.
-    """
-
-    def __init__(self, per_minute: int, per_client: int | None = None, clock=time.monotonic) -> None:
-        self.per_minute = per_minute
-        self.per_client = per_client if per_client is not None else 5 * per_minute
-        self.clock = clock
-        self._fails: dict[tuple[str, str], deque[float]] = {}
-        self._lock = threading.Lock()
-
-    def _keys(self, username: str, client: str) -> tuple[tuple[tuple[str, str], int], ...]:
-        return (((username, client), self.per_minute), (("", client), self.per_client))
-
-    def allow(self, username: str, client: str) -> bool:
-        """Whether a login attempt of `username` from `client` may be checked now."""
-        now = self.clock()
-        with self._lock:
-            for key, limit in self._keys(username, client):
-                q = self._fails.get(key)
-                while q and now - q[0] > 60.0:
-                    q.popleft()
-                if q is not None and len(q) >= limit:
-                    return False
-            return True
-
-    def failed(self, username: str, client: str) -> None:
-        now = self.clock()
-        with self._lock:
-            for key, _ in self._keys(username, client):
-                self._fails.setdefault(key, deque()).append(now)
-            if len(self._fails) > 10_000:  # forget idle keys
-                for key in [k for k, q in self._fails.items() if not q or now - q[-1] > 60.0]:
-                    del self._fails[key]

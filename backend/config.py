@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import ipaddress
 from functools import lru_cache
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from protocol.zenoh_config import TlsFiles, tls_files
@@ -34,6 +35,10 @@ class Settings(BaseSettings):
     secret_key: str = ""  # token signing key; generated and kept under data_dir when empty
     token_expire_minutes: int = 12 * 60
     login_attempts_per_minute: int = 10
+    # the reverse proxies in front of this backend whose X-Forwarded-For header names the client
+    # (comma-separated addresses or networks, e.g. "172.30.0.10" or "10.0.0.0/8"); empty: none, and the
+    # connection's own address is the client (a header sent by anyone else is ignored)
+    forwarded_allow_ips: str = ""
     argon2_time_cost: int = Field(default=3, ge=1, le=10)
     argon2_memory_kib: int = Field(default=65536, ge=1024, le=1048576)
 
@@ -76,6 +81,19 @@ class Settings(BaseSettings):
     sim_time_scale: float = Field(default=1.0, gt=0, le=100)
     sim_home: tuple[float, float] = (8.5400, 47.3700)  # lon, lat where simulated mowers are parked
     sim_battery_pct: float | None = Field(default=None, ge=0, le=100)  # their battery at start (default 80)
+
+    @field_validator("forwarded_allow_ips")
+    @classmethod
+    def _proxy_addresses(cls, value: str) -> str:
+        for item in filter(None, (v.strip() for v in value.split(","))):
+            try:
+                ipaddress.ip_network(item, strict=False)
+            except ValueError:
+                raise ValueError(
+                    f"{item!r} is not an IP address or network (MOWFLEET_FORWARDED_ALLOW_IPS lists the "
+                    "reverse proxies' addresses, comma-separated)"
+                ) from None
+        return value
 
     def zenoh_tls(self) -> TlsFiles | None:
         return tls_files(self.zenoh_tls_root_ca, self.zenoh_tls_cert, self.zenoh_tls_key)

@@ -57,6 +57,10 @@ def serve(
         log_level="info",
         log_config=uvicorn_log_config(),
         timeout_keep_alive=30,
+        # a client's address (the login limiter's key, the audit log's "from") is the connection's own unless
+        # it comes from a configured reverse proxy; uvicorn's default would believe anyone on 127.0.0.1
+        proxy_headers=bool(settings.forwarded_allow_ips),
+        forwarded_allow_ips=settings.forwarded_allow_ips or None,
         ws=LiveSocketProtocol,  # live telemetry compressed at a third of the CPU (backend/ws_protocol.py)
     )
     return 0

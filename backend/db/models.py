@@ -38,6 +38,19 @@ class RevokedToken(Base):
     expires_at: Mapped[datetime] = mapped_column(index=True)  # purged once past: the token is dead anyway
 
 
+class LoginFailure(Base):
+    """A refused login, counted by every backend replica on the database: a limit that holds whichever
+    replica the reverse proxy sends the next attempt to. Rows older than the limiter's window are purged."""
+
+    __tablename__ = "login_failures"
+    __table_args__ = (Index("ix_login_failures_client_at", "client", "at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    username: Mapped[str] = mapped_column(String(64))
+    client: Mapped[str] = mapped_column(String(64))
+    at: Mapped[float] = mapped_column(Float)  # seconds since the epoch
+
+
 class FieldRecord(Base):
     """A mowing field: a WGS84 polygon or multipolygon (holes are exclusion zones) and its local frame."""
 

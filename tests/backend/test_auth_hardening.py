@@ -12,12 +12,17 @@ from contextlib import contextmanager
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
+import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import select
+from pydantic import ValidationError
+from sqlalchemy import func, select
 
 from backend import auth
-from backend.auth import LoginRateLimiter, load_or_create_secret
-from backend.db.models import RevokedToken
+from backend.app import create_app
+from backend.auth import load_or_create_secret
+from backend.config import Settings
+from backend.db.models import LoginFailure, RevokedToken
+from backend.login_limit import LoginRateLimiter
 from tests.conftest import login
 
 
@@ -89,16 +94,41 @@ def test_guessing_from_one_client_does_not_lock_the_user_out_elsewhere(app):
             assert r.status_code == 200
 
 
-def test_one_client_is_limited_across_usernames_too():
-    now = [0.0]
+def test_one_client_is_limited_across_usernames_too(client, app):
+    now = [1000.0]
     limiter = LoginRateLimiter(per_minute=3, per_client=5, clock=lambda: now[0])
-    for i in range(5):
-        assert limiter.allow(f"user{i}", "10.0.0.1")
-        limiter.failed(f"user{i}", "10.0.0.1")
-    assert not limiter.allow("someone-else", "10.0.0.1")
-    assert limiter.allow("someone-else", "10.0.0.2")
-    now[0] = 61.0  # a minute later the client may try again
-    assert limiter.allow("someone-else", "10.0.0.1")
+    with app.state.session_factory() as db:
+        for i in range(5):
+            assert limiter.allow(db, f"user{i}", "10.0.0.1")
+            limiter.failed(db, f"user{i}", "10.0.0.1")
+        db.commit()
+        assert not limiter.allow(db, "someone-else", "10.0.0.1")
+        assert limiter.allow(db, "someone-else", "10.0.0.2")
+        now[0] += 61.0  # a minute later the client may try again
+        assert limiter.allow(db, "someone-else", "10.0.0.1")
+        limiter.failed(db, "someone-else", "10.0.0.1")  # and what left the window is dropped
+        db.commit()
+        assert db.scalar(select(func.count()).select_from(LoginFailure)) == 1
+
+
+def test_the_limit_holds_across_backend_replicas_on_one_database(settings):
+    """Two backends on one database, as behind a reverse proxy that alternates between them: the guesses
+    sent to either count against one limit, and a backend started afterwards still knows them."""
+    replicas = [create_app(settings), create_app(settings)]
+    with (
+        TestClient(replicas[0], client=("203.0.113.9", 4000)) as a,
+        TestClient(replicas[1], client=("203.0.113.9", 4000)) as b,
+    ):
+        codes = [
+            (a, b)[i % 2]
+            .post("/api/v1/auth/token", data={"username": "admin", "password": f"guess{i}"})
+            .status_code
+            for i in range(12)
+        ]
+    assert codes[:10] == [401] * 10 and codes[10:] == [429, 429], codes
+    with TestClient(create_app(settings), client=("203.0.113.9", 4000)) as restarted:
+        r = restarted.post("/api/v1/auth/token", data={"username": "admin", "password": "admin-pass-1"})
+        assert r.status_code == 429
 
 
 def test_the_secret_key_file_is_created_owner_only(tmp_path: Path, monkeypatch):
@@ -194,3 +224,9 @@ def test_a_request_without_a_good_token_is_refused_while_every_connection_slot_i
             asker.start()
             asker.join(60)
             assert answer.get("code") == 401
+
+
+def test_a_proxy_address_that_is_not_an_address_is_refused_with_its_name():
+    with pytest.raises(ValidationError, match=r"'proxy\.local' is not an IP address or network"):
+        Settings(forwarded_allow_ips="10.0.0.1, proxy.local")
+    assert Settings(forwarded_allow_ips="10.0.0.1, 172.30.0.0/24").forwarded_allow_ips

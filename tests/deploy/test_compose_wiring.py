@@ -1,6 +1,7 @@
 """docker-compose.yml cannot run here (no Docker engine), so its wiring is checked against the code,
 and against the secrets deploy/first-run.sh makes."""
 
+import ipaddress
 import json
 import re
 import shutil
@@ -126,6 +127,19 @@ def test_the_proxy_serves_every_replica_on_the_published_port():
         "proxy_set_header Connection $connection_upgrade;",
     ):
         assert line in text  # the live WebSocket goes through
+
+
+def test_the_backends_believe_only_the_proxy_about_who_the_client_is():
+    """The login limit and the audit log count by the client's address: the replicas take it from the
+    proxy's X-Forwarded-For (which nginx appends to), and from nobody else on the network."""
+    proxy_ip = ipaddress.ip_address(SERVICES["proxy"]["networks"]["default"]["ipv4_address"])
+    (pool,) = COMPOSE["networks"]["default"]["ipam"]["config"]
+    assert proxy_ip in ipaddress.ip_network(pool["subnet"])
+    assert proxy_ip not in ipaddress.ip_network(pool["ip_range"])  # never given to another container
+    for name in REPLICAS:
+        trusted = SERVICES[name]["environment"]["MOWFLEET_FORWARDED_ALLOW_IPS"]
+        assert Settings(forwarded_allow_ips=trusted).forwarded_allow_ips == str(proxy_ip)
+    assert "proxy_set_header X-Forwarded-For $proxy_add_x_forwarded_for;" in NGINX_CONF.read_text()
 
 
 def test_the_proxy_configuration_is_valid_for_nginx(tmp_path):

@@ -23,7 +23,7 @@ router = APIRouter(prefix="/auth", tags=["auth"])
 def login(request: Request, db: DB, form: Annotated[OAuth2PasswordRequestForm, Depends()]) -> Token:
     client = request.client.host if request.client else "unknown"
     limiter = request.app.state.login_limiter
-    if not limiter.allow(form.username, client):
+    if not limiter.allow(db, form.username, client):
         raise HTTPException(
             status.HTTP_429_TOO_MANY_REQUESTS,
             "too many login attempts; wait a minute and try again",
@@ -33,7 +33,7 @@ def login(request: Request, db: DB, form: Annotated[OAuth2PasswordRequestForm, D
     if user is None:
         verify_unknown_user(form.password)
     if user is None or not verify_password(form.password, user.password_hash):
-        limiter.failed(form.username, client)
+        limiter.failed(db, form.username, client)
         audit.record(db, form.username[:64], "login", "auth", "refused", f"from {client}")
         db.commit()
         raise HTTPException(
