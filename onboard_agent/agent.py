@@ -68,6 +68,9 @@ from protocol.vehicle import DEFAULT_PROFILE, VehicleProfile
 log = logging.getLogger("mower.agent")
 
 DECK_HALF_DEPTH_M = 0.3
+WAY_BACK_START_TOLERANCE_M = 1.5
+"""How far from a way back's first point the mower may stand when it gets it (it was planned from where
+the mower stood a moment before; the tracking controller takes up the rest)."""
 POWER_ALERT_HOLD_S = 5.0
 
 
@@ -325,11 +328,16 @@ class MowerAgent:
                 return Reply(accepted=False, reason="; ".join(refusals))
             if run is None:
                 return Reply(accepted=False, reason=f"plan cannot be driven: {problem}")
+            if order.purpose == "way_back":
+                away = self._away_from_start(run)
+                if away is not None:
+                    return Reply(accepted=False, reason=away)
             # the old mission is kept until here: only an accepted mission replaces it
             self.mission = run
             self.manual = None
             self.safety.set_field(run.field, run.corridors, run.body)
-            self._bring_to_start(run)
+            if order.purpose == "mow":
+                self._bring_to_start(run)
             self._save()
         self._event(EventKind.state, "accepted", f"mission {order.mission_id} accepted", run)
         return Reply(accepted=True)
@@ -344,6 +352,38 @@ class MowerAgent:
         h = math.cos(yaw), math.sin(yaw)
         self.vehicle.bring_to(run.frame, float(x0) - off * h[0], float(y0) - off * h[1], yaw)
 
+    def _away_from_start(self, run: MissionRun) -> str | None:
+        """Why a way back cannot start here: it starts where the mower stood when it was planned, so a
+        mower that has moved since (or has no position) refuses it. None: it stands at its start."""
+        here = self.standing_pose()
+        if here is None:
+            return "no RTK-fixed position and heading to start the way back from"
+        x, y = run.frame.to_local(here[0], here[1])
+        x0, y0 = run.full.segments[0].points[0]
+        off = math.hypot(x - float(x0), y - float(y0))
+        if off > WAY_BACK_START_TOLERANCE_M:
+            return f"the mower stands {off:.1f} m from where the way back starts; it has moved, ask again"
+        return None
+
+    def standing_pose(self) -> tuple[float, float, float] | None:
+        """The cutter centre (lon, lat) and the body's yaw (rad, counter-clockwise from east) from an
+        RTK-fixed position and a heading, or None: where a way back is planned from. The antenna is taken
+        at the rear axle, as the tracking stack takes it."""
+        m = self.mission
+        pose = self._pose_local(m) if m is not None else None
+        if m is not None and pose is not None:
+            lon, lat = m.frame.to_wgs84(pose[0], pose[1])
+            return lon, lat, pose[2]
+        fix = self.receiver.fix
+        if fix is None or fix.quality != 4 or not math.isfinite(fix.lat):
+            return None
+        heading = self.receiver.heading.yaw(self.t, 1)
+        if heading is None:
+            return None
+        yaw, off = heading[0], self.config.cutter_offset_m
+        lon, lat = LocalFrame(fix.lon, fix.lat).to_wgs84(off * math.cos(yaw), off * math.sin(yaw))
+        return lon, lat, yaw
+
     def on_command(self, cmd: Command) -> Reply:
         with self.lock:
             reply = execute_command(self, cmd)
@@ -353,6 +393,7 @@ class MowerAgent:
     def status(self) -> Status:
         with self.lock:
             m = self.mission or self.finished
+            pose = self.standing_pose()
             return Status(
                 mower_id=self.config.mower_id,
                 boot=self.boot,
@@ -365,6 +406,12 @@ class MowerAgent:
                 safety=self._safety_text(),
                 recording=self.recording is not None,
                 vehicle=self.profile,
+                home=self.config.home,
+                cutter=pose[:2] if pose else None,
+                heading_deg=(90.0 - math.degrees(pose[2])) % 360.0 if pose else None,
+                estop=self.safety.estop_latched,
+                moving=self.manual is not None
+                or abs(sum(self.motors.status().wheel_speeds_mps[2:]) / 2) > 0.05,
             )
 
     # -- the loop ----------------------------------------------------------------------------------------
@@ -449,8 +496,9 @@ class MowerAgent:
         if m is not None and m.state == MissionState.running and decision.autonomy_allowed:
             cmd = m.stack.step(t, dt)
             cutting = m.cutting and decision.blade_allowed and self.power.reading().blade_available
+            cutting = cutting and m.order.purpose == "mow"  # the cutter stays off on a way back
             if m.stack.done:
-                self._set_state(m, MissionState.completed, "plan completed")
+                self._set_state(m, MissionState.completed, self._completion(m))
                 self.finished, self.mission = m, None
                 self.safety.set_field(None)
                 self._save()
@@ -464,6 +512,17 @@ class MowerAgent:
                 self.manual = None
         self._command = cmd
         return cmd, cutting
+
+    def _completion(self, m: MissionRun) -> str:
+        """Why the mission ended: its plan completed; after a way back, how near the target it stands."""
+        if m.order.purpose != "way_back":
+            return "plan completed"
+        pose = self._pose_local(m)
+        end = m.full.segments[-1].points[-1]
+        if pose is None:
+            return "way back driven to its end"
+        off = math.hypot(pose[0] - float(end[0]), pose[1] - float(end[1]))
+        return f"arrived: standing {off:.2f} m from the target"
 
     def _actuate(self, t: float, cmd: DriveCommand, cutting: bool, decision: Decision):
         """The drives: Ackermann geometry of eqs. (1)-(3), limited by the supervisor; the handshake; power."""

@@ -1,5 +1,5 @@
 """The operator's commands to the agent: e-stop and its reset, deck height, pause / resume / abort of the
-mission, return to start, boundary recording and driving by hand.
+mission, boundary recording and driving by hand.
 
 :func:`execute_command` is called with the agent's loop lock held (``MowerAgent.on_command``) and answers
 each command with a :class:`~protocol.messages.Reply` saying what was done, or why not.
@@ -11,8 +11,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
-
-from shapely.geometry import LineString
 
 from protocol.messages import Command, CommandName, MissionState, Reply
 from protocol.mission_states import on_mower
@@ -120,20 +118,14 @@ def _mission_command(agent: MowerAgent, cmd: Command) -> Reply:
     return Reply(accepted=True)
 
 
-def return_to_start(agent: MowerAgent) -> Reply:
-    m = agent.mission or agent.finished
-    if m is None:
-        return Reply(accepted=False, reason="no mission whose start to return to")
-    pose = agent._pose_local(m)
-    start = m.full.segments[0].points[0]
-    if pose is None:
-        return Reply(accepted=False, reason="no position fix")
-    line = LineString([pose[:2], tuple(start)])
-    if not m.field.buffer(0.5).contains(line):
-        return Reply(
-            accepted=False, reason="the straight way back leaves the field or crosses an exclusion zone"
-        )
-    return Reply(accepted=False, reason="returning to start needs a planned transit; drive it by hand")
+def _return_to_start(agent: MowerAgent, cmd: Command) -> Reply:
+    """The way back is planned by the backend, which holds the field and its zones, and sent as a mission
+    order of purpose ``way_back`` (``POST /api/v1/mowers/{id}/commands``); the command itself, from a
+    backend that does not plan it, is answered with that."""
+    return Reply(
+        accepted=False,
+        reason="this mower drives a way back the backend plans and sends as a mission; it plans none itself",
+    )
 
 
 _HANDLERS: dict[CommandName, Callable[[MowerAgent, Command], Reply]] = {
@@ -143,7 +135,7 @@ _HANDLERS: dict[CommandName, Callable[[MowerAgent, Command], Reply]] = {
     CommandName.pause: _mission_command,
     CommandName.resume: _mission_command,
     CommandName.abort: _mission_command,
-    CommandName.return_to_start: lambda agent, cmd: return_to_start(agent),
+    CommandName.return_to_start: _return_to_start,
     CommandName.record_boundary_start: _record_boundary_start,
     CommandName.record_boundary_stop: _record_boundary_stop,
     CommandName.manual_drive: _manual_drive,

@@ -377,6 +377,11 @@ class SafetySupervisor:
         """Latch an emergency stop from software (a remote e-stop command); it acts on the next update."""
         self._estop_requested = source
 
+    @property
+    def estop_latched(self) -> bool:
+        """Whether an emergency stop holds the mower (asked for, or latched until :meth:`reset_estop`)."""
+        return self._estop_requested is not None or Reason.EMERGENCY_STOP in self._active
+
     def reset_estop(self, *, estop_pressed: bool) -> bool:
         """Clear a latched emergency stop, if the e-stop button is released. True if none remains."""
         if estop_pressed:

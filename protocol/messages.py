@@ -142,6 +142,9 @@ class MissionOrder(_Msg):
     start_segment: int = Field(default=0, ge=0, le=INT32_MAX)  # resume from here
     plan_hash: str  # sha256 of the canonical plan JSON
     vehicle: VehicleProfile | None = None  # the body and cutter offset the plan was checked for
+    # mow: a coverage plan; way_back: a transit the backend planned to take the mower to the start of its
+    # mission or to a home point (the cutter stays off, and the mower starts it where it stands)
+    purpose: Literal["mow", "way_back"] = "mow"
 
     @field_validator("origin")
     @classmethod
@@ -195,6 +198,13 @@ class Status(_Msg):
     recording: bool = False
     last_telemetry_seq: int = Field(default=-1, ge=-1, le=INT32_MAX)
     vehicle: VehicleProfile | None = None  # the mower's profile: the backend stores what it announces
+    home: tuple[float, float] | None = None  # lon, lat of the mower's configured home (--home)
+    # where the cutter centre stands (lon, lat) and the body's compass heading, from an RTK-fixed position;
+    # None without one: what a way back is planned from
+    cutter: tuple[float, float] | None = None
+    heading_deg: float | None = None
+    estop: bool = False  # the emergency stop is latched
+    moving: bool = False
 
 
 class ReplayRequest(_Msg):

@@ -174,12 +174,32 @@ class VehicleProfileOut(BaseModel):
 class MowerCommandIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     command: Literal[
-        "estop", "estop_reset", "deck_height", "return_to_start", "record_boundary_start", "manual_drive"
+        "estop",
+        "estop_reset",
+        "deck_height",
+        "return_to_start",
+        "return_home",
+        "record_boundary_start",
+        "manual_drive",
     ]
+    # return_home: the home point (lon, lat); without it, the home the mower announces (--home)
+    point: (
+        tuple[
+            Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)],
+            Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)],
+        ]
+        | None
+    ) = None
     deck_height_cm: float | None = Field(default=None, ge=8, le=30, allow_inf_nan=False)
     speed_mps: float | None = Field(default=None, ge=-2, le=2, allow_inf_nan=False)
     steering_deg: float | None = Field(default=None, ge=-45, le=45, allow_inf_nan=False)
     duration_s: float | None = Field(default=None, gt=0, le=2, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _point_for_home(self) -> MowerCommandIn:
+        if self.point is not None and self.command != "return_home":
+            raise ValueError("point (lon, lat) goes with return_home only")
+        return self
 
 
 class BoundaryStopIn(BaseModel):
@@ -228,6 +248,9 @@ class MissionOut(BaseModel):
     mowed_area_m2: float
     field_area_m2: float
     transitions: list[TransitionOut] = Field(default_factory=list)
+    # mow: a coverage plan; way_back: the way back to a mission's start or a home point (its plan's `to`)
+    purpose: Literal["mow", "way_back"] = "mow"
+    way_back_to: str | None = None
 
 
 class AlertOut(BaseModel):

@@ -14,9 +14,10 @@ from backend import audit
 from backend.db.models import FieldRecord, MissionRecord, MowerRecord, PlanRecord
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet.active_missions import ActiveMissions
-from backend.fleet.errors import BadAnswer, Conflict, NoAnswer, NotFound, Refused
+from backend.fleet.errors import BadAnswer, Conflict, NoAnswer, NotFound, Offline, Refused
 from backend.fleet.live_state import FleetState
 from backend.fleet.missions import TransitionError, can_transition, transition
+from backend.fleet.way_back import is_way_back
 from protocol import keys
 from protocol.messages import (
     MAX_EVENT_BYTES,
@@ -122,14 +123,11 @@ class Dispatcher:
     ) -> Reply:
         """Sends a command and waits for the agent's acknowledgement (audited either way)."""
         action = f"command.{name.value}"
-        m = self.state.mowers.get(mower_id)
-        if m is None:
-            raise NotFound(f"no mower {mower_id}")
-        if not m.approved:
-            raise Conflict(f"mower {mower_id} is not approved")
-        if not self.state.is_online(mower_id):
+        try:
+            self.state.require_commandable(mower_id)
+        except Offline:
             await asyncio.to_thread(self._audit, user, action, mower_id, "refused", "offline")
-            raise Conflict(f"mower {mower_id} is offline; the command was not sent")
+            raise
         cmd = Command(
             command=name, command_id=uuid.uuid4().hex, issued_by=user, mission_id=mission_id, **params
         )
@@ -211,6 +209,7 @@ def _order(db: Session, mission: MissionRecord, start_segment: int = 0) -> Missi
         start_segment=start_segment,
         plan_hash=plan_hash(plan.geojson_local),
         vehicle=_checked_vehicle(db, mission, plan),
+        purpose="way_back" if is_way_back(plan) else "mow",
     )
 
 

@@ -23,6 +23,10 @@ class Conflict(FleetError):
     """The mission's or the mower's state does not allow it now (not pending, not approved, offline)."""
 
 
+class Offline(Conflict):
+    """The mower is not online: nothing was sent to it."""
+
+
 class Refused(FleetError):
     """The mower answered, and said no."""
 

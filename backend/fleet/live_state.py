@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from backend.config import Settings
 from backend.fleet.coverage import CoverageGrid
-from backend.fleet.errors import LinkDown
+from backend.fleet.errors import Conflict, LinkDown, NotFound, Offline
 from backend.fleet.hub import LiveHub, telemetry_prefix
 from backend.fleet.link import FleetLink
 from backend.fleet.profile_questions import PROFILE_RETRY_S
@@ -138,6 +138,16 @@ class FleetState:
     def is_online(self, mower_id: str) -> bool:
         m = self.mowers.get(mower_id)
         return m is not None and m.online(time.time(), self.settings.mower_stale_s)
+
+    def require_commandable(self, mower_id: str) -> None:
+        """NotFound, Conflict (not approved) or Offline when nothing can be sent to the mower now."""
+        m = self.mowers.get(mower_id)
+        if m is None:
+            raise NotFound(f"no mower {mower_id}")
+        if not m.approved:
+            raise Conflict(f"mower {mower_id} is not approved")
+        if not self.is_online(mower_id):
+            raise Offline(f"mower {mower_id} is offline; the command was not sent")
 
     def set_approved(self, mower_id: str, approved: bool) -> None:
         m = self.mower(mower_id)

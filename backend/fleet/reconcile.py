@@ -10,16 +10,18 @@ import logging
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.db.models import Alert, MissionRecord, MowerRecord, TrackPoint
+from backend import audit
+from backend.db.models import Alert, MissionRecord, MowerRecord, PlanRecord, TrackPoint
 from backend.fleet.active_missions import ActiveMissions
 from backend.fleet.live_state import FleetState, MowerLive
 from backend.fleet.missions import can_transition, transition
 from backend.fleet.profile_questions import ProfileQuestions
 from backend.fleet.sequences import GapFiller, heard_up_to
+from backend.fleet.way_back import is_way_back
 from protocol import keys
 from protocol.live import LiveAlert
 from protocol.messages import MAX_EVENT_BYTES, Event, EventKind, MissionState, ProtocolError, Status, decode
-from protocol.mission_states import ON_MOWER
+from protocol.mission_states import ON_MOWER, TERMINAL
 
 log = logging.getLogger("mowfleet.fleet")
 
@@ -107,6 +109,12 @@ class Reconciler:
             if ev.progress is not None:
                 mission.progress = ev.progress
             self.missions.finish_if_terminal(mission)
+            if target in TERMINAL and is_way_back(db.get_one(PlanRecord, mission.plan_id)):
+                # the way back's end is audited as the command that started it was
+                result = "arrived" if target == MissionState.completed else target.value
+                audit.record(
+                    db, by, "mower.way_back", ev.mower_id, result, f"mission {mission_id}: {ev.message}"
+                )
             db.commit()
             self.missions.publish(mission)
 

@@ -11,6 +11,7 @@ concern lives"):
 - `reconcile`: the agents' events applied in order, and a mower's status reconciled when it appears;
 - `active_missions`: live coverage of the missions on a mower;
 - `dispatch`: mission orders and commands, acknowledged and audited;
+- `way_back`: a standing mower sent back to its mission's start or a home point, as a planned mission;
 - `presence`: online and offline as live clients see it;
 - `profile_questions`: asking a mower for its vehicle profile.
 
@@ -44,6 +45,7 @@ from backend.fleet.reconcile import Reconciler
 from backend.fleet.replica import Replica
 from backend.fleet.sequences import GapFiller
 from backend.fleet.track_store import TrackStore
+from backend.fleet.way_back import WayBack
 from protocol.messages import CommandName, Event, Reply
 
 __all__ = ["FleetError", "FleetService", "MowerLive"]
@@ -74,6 +76,11 @@ class FleetService:
             self.state, self.missions, self.profiles, self.gaps, self._state_lock, self._events
         )
         self.dispatcher = Dispatcher(self.state, self.missions)
+        self.way_back = WayBack(
+            self.state,
+            dispatch=self.dispatch,
+            abort=lambda mission_id, user: self.mission_command(mission_id, CommandName.abort, user),
+        )
 
     # -- life cycle -----------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -163,6 +170,13 @@ class FleetService:
             if routed is not None:
                 return routed
         return await self.dispatcher.command(mower_id, name, user, mission_id=mission_id, **params)
+
+    async def return_to(
+        self, mower_id: str, target: str, user: str, point: tuple[float, float] | None = None
+    ) -> Reply:
+        """Sends a standing mower back to its mission's start (``target`` = start) or a home point (home):
+        the way planned inside the field, driven as a mission of its own (`backend/fleet/way_back.py`)."""
+        return await self.way_back.send(mower_id, target, user, point)
 
     async def _routed(self, mission_id: int, request: dict[str, Any], relayed: bool) -> bool:
         """True when another replica owns the mission's mower and did what was asked."""

@@ -69,7 +69,7 @@ def allowed_region(field: BaseGeometry) -> BaseGeometry:
     every zone grown by :data:`ZONE_CLEARANCE_M` and cut out."""
     parts = []
     for part in polygons_of(field):
-        outer = Polygon(part.exterior).buffer(FIELD_SLACK_M, quad_segs=16)
+        outer: BaseGeometry = Polygon(part.exterior).buffer(FIELD_SLACK_M, quad_segs=16)
         for hole in part.interiors:
             outer = outer.difference(Polygon(hole).buffer(ZONE_CLEARANCE_M, quad_segs=16))
         parts.extend(polygons_of(outer))

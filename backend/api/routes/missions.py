@@ -27,6 +27,7 @@ from backend.fields.formats import placemarks_kml
 from backend.fleet import fit, report, track_export
 from backend.fleet.missions import new_mission
 from backend.fleet.service import FleetService
+from backend.fleet.way_back import is_way_back
 from protocol.messages import CommandName, MissionState
 from protocol.plan_format import PlanCollection
 
@@ -78,6 +79,8 @@ def mission_out(
         ended_at=m.ended_at,
         duration_s=(end - m.started_at).total_seconds() if m.started_at and end else None,
         mowed_area_m2=covered * field.area_m2,
+        purpose="way_back" if is_way_back(plan) else "mow",
+        way_back_to=plan.params.get("to") if is_way_back(plan) else None,
         field_area_m2=field.area_m2,
         transitions=transitions,
     )

@@ -23,6 +23,7 @@ from protocol.mission_states import ON_MOWER
 
 router = APIRouter(prefix="/mowers", tags=["mowers"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
+RETURNS = {"return_to_start": "start", "return_home": "home"}  # the way-back commands and their target
 
 
 def mower_out(db, m: MowerRecord, fleet: FleetService | None) -> MowerOut:
@@ -92,7 +93,10 @@ async def command_mower(
     mower_id: str, body: MowerCommandIn, db: DB, fleet: Fleet, user: Operator
 ) -> CommandOut:
     await run_sync(_get, db, mower_id)  # the database off the event loop (ingest and the live map run there)
-    params = body.model_dump(exclude={"command"}, exclude_none=True)
+    if body.command in RETURNS:  # planned here and sent as a mission (backend/fleet/way_back.py)
+        reply = await fleet.return_to(mower_id, RETURNS[body.command], user.username, body.point)
+        return CommandOut(accepted=True, reason=reply.reason, data=reply.data)
+    params = body.model_dump(exclude={"command", "point"}, exclude_none=True)
     reply = await fleet.command(mower_id, CommandName(body.command), user.username, **params)
     if not reply.accepted:
         raise HTTPException(

@@ -18,6 +18,7 @@ from backend.db.models import MowerRecord, PlanRecord
 from backend.fields.frames import frame_of, to_local_geometry
 from backend.fleet import fit
 from backend.fleet.plan_records import plan_record
+from backend.fleet.way_back import is_way_back
 from backend.planning import PlanningError
 from backend.planning.requests import auto_or, plan_request, request_params
 from backend.planning.types import stats_in
@@ -82,7 +83,8 @@ def list_plans(field_id: int, db: DB, _user: Viewer) -> list[PlanOut]:
     field = get_field(db, field_id)
     conv = _wgs84_converter(field)
     rows = db.scalars(select(PlanRecord).where(PlanRecord.field_id == field_id).order_by(PlanRecord.id))
-    return [plan_out(p, conv) for p in rows]
+    # the ways back to a start or a home are plans of the field too, but not ones to mow it with
+    return [plan_out(p, conv) for p in rows if not is_way_back(p)]
 
 
 @router.get("/plans/{plan_id}/mowers", response_model=list[PlanFitOut])
