@@ -160,6 +160,7 @@ class MowerOut(BaseModel):
     telemetry: dict[str, Any] | None
     mission_id: int | None
     vehicle: dict[str, Any] | None = None  # the profile the mower announced (protocol.vehicle)
+    home: tuple[float, float] | None = None  # lon, lat of its announced home: where return_home goes
 
 
 class VehicleProfileOut(BaseModel):

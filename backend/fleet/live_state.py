@@ -48,6 +48,7 @@ class MowerLive:
     profile_next: float = -math.inf  # time.monotonic() from which its status may be asked again
     profile_wait: float = PROFILE_RETRY_S  # how long after the next question the one after it may come
     profile_asking: bool = False  # a status query for its profile is on its way
+    home: tuple[float, float] | None = None  # lon, lat of the home its status announces (--home)
     # (mission id, covered fraction) of its mission as its owner last relayed it: a mower another replica
     # owns (that replica keeps the coverage; this one only shows it)
     covered: tuple[int, float] | None = None

@@ -1,4 +1,4 @@
-"""Asking a mower's status for its vehicle profile, and storing what it announces.
+"""Asking a mower's status for its vehicle profile, and storing what it announces (and its home point).
 
 A mower whose profile is not stored yet is asked again after PROFILE_RETRY_S, then after twice as long each
 time it leaves the question unanswered, up to PROFILE_RETRY_MAX_S; a new boot starts over.
@@ -86,6 +86,7 @@ class ProfileQuestions:
                 db.commit()
             if record is not None and mower_id in self.state.mowers:
                 self.state.mowers[mower_id].profile_boot = st.boot
+                self.state.mowers[mower_id].home = st.home
 
     def close(self) -> None:
         self._executor.shutdown(wait=False, cancel_futures=True)

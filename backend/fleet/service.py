@@ -199,6 +199,11 @@ class FleetService:
     def live_coverage(self, mission_id: int) -> float | None:
         return self.missions.coverage(mission_id)
 
+    def home_of(self, mower_id: str) -> tuple[float, float] | None:
+        """The home point (lon, lat) the mower announces, where ``return_home`` takes it by default."""
+        m = self.state.mowers.get(mower_id)
+        return m.home if m else None
+
     def telemetry_of(self, mower_id: str) -> dict[str, Any] | None:
         m = self.state.mowers.get(mower_id)
         return m.telemetry if m else None

@@ -12,8 +12,9 @@ Where it goes:
 
 - ``return_to_start``: the first point of the mower's last mowing mission, facing along its first pass;
 - ``return_home``: the ``point`` given with the command (lon, lat), else the home the mower announces in its
-  status (``mower-agent run --home``). The way is planned in the field of the mower's last mission if that
-  holds both ends, else in a stored field that does.
+  status (``mower-agent run --home``); the mower ends with its rear axle (where its antenna is, and where an
+  idle mower's position is reported) on it, in whichever heading has the shortest way. The way is planned
+  in the field of the mower's last mission if that holds both ends, else in a stored field that does.
 
 A mower on a running mission is refused (pause it first); a paused mission is aborted before the mower
 leaves, as the operator is told in the command's answer (dispatch it again to mow the field).
@@ -64,6 +65,7 @@ class Trip:
     local: BaseGeometry
     target: tuple[float, float]  # local metres
     heading: float | None  # the body's yaw at the target, if one is wanted
+    behind: float  # how far behind the cutter the target is (0: the cutter; home: the rear axle)
     label: str  # "the start of mission 12", "home"
     paused_mission: int | None
 
@@ -99,9 +101,10 @@ class WayBack:
         trip = await asyncio.to_thread(self._trip, mower_id, target, st, point)
         vehicle = await asyncio.to_thread(self._vehicle, mower_id, st)
         pose = Pose(*trip.frame.to_local(*start[:2]), start[2])
+        params = plan_params(vehicle)
         try:
             way = await asyncio.to_thread(
-                plan_way_back, trip.local, plan_params(vehicle), pose, trip.target, trip.heading
+                plan_way_back, trip.local, params, pose, trip.target, trip.heading, trip.behind
             )
         except PlanningError as exc:
             raise Refused(f"no way back to {trip.label}: {exc}") from None
@@ -153,7 +156,8 @@ class WayBack:
                     heading += math.pi
                 local = to_local_geometry(fld.geometry, frame)
                 db.expunge(fld)
-                return Trip(fld, frame, local, (x0, y0), heading, f"the start of mission {last.id}", paused)
+                label = f"the start of mission {last.id}"
+                return Trip(fld, frame, local, (x0, y0), heading, 0.0, label, paused)
             home = point or st.home
             if home is None:
                 raise Conflict(
@@ -167,7 +171,12 @@ class WayBack:
                     "back is planned inside a field only"
                 )
             db.expunge(found[0])
-            return Trip(found[0], found[1], found[2], found[1].to_local(*home), None, "home", paused)
+            at = found[1].to_local(*home)
+            return Trip(found[0], found[1], found[2], at, None, self._offset(mower_id, st), "home", paused)
+
+    def _offset(self, mower_id: str, st: Status) -> float:
+        """The home is where the mower waits: its antenna, at the rear axle, the cutter ahead of it."""
+        return self._vehicle(mower_id, st).cutter_offset_m
 
     def _vehicle(self, mower_id: str, st: Status) -> VehicleProfile:
         if st.vehicle is not None:

@@ -185,11 +185,15 @@ def plan_way_back(
     start: Pose,
     target: Sequence[float],
     heading: float | None = None,
+    behind: float = 0.0,
 ) -> WayBack:
     """The way from ``start`` (cutter centre and body heading of the standing mower) to the cutter centre
     ``target``, ending in ``heading`` if the field allows it (else in another one: the first of
-    :func:`headings_to_try` that has a way; without a heading, the shortest of them). Raises
-    :class:`PlanningError` saying why when there is none."""
+    :func:`headings_to_try` that has a way; without a heading, the shortest of them). With ``behind`` the
+    target is the point that far behind the cutter on the body's axis (the rear axle, ``behind`` = the
+    cutter offset: where a mower's antenna stands and an idle mower's position is reported), so the cutter
+    ends that far ahead of it in whichever heading. Raises :class:`PlanningError` saying why when there is
+    none."""
     t0 = time.perf_counter()
     planner = WayPlanner(field, params)
     if not planner.pose_fits(start):
@@ -200,7 +204,7 @@ def plan_way_back(
     tx, ty = float(target[0]), float(target[1])
     if math.hypot(tx - start.x, ty - start.y) < 0.3:
         raise PlanningError("the mower already stands at the target")
-    goals = [Pose(tx, ty, h) for h in headings_to_try(heading)]
+    goals = [Pose(tx + behind * math.cos(h), ty + behind * math.sin(h), h) for h in headings_to_try(heading)]
     goals = [g for g in goals if planner.pose_fits(g)]
     if not goals:
         raise PlanningError(

@@ -58,7 +58,8 @@ export interface FieldInput {
 
 /** A remote command to one mower (POST /mowers/{id}/commands). */
 export interface MowerCommand {
-  command: "estop" | "estop_reset" | "deck_height" | "return_to_start" | "record_boundary_start" | "manual_drive";
+  command: "estop" | "estop_reset" | "deck_height" | "return_to_start" | "return_home" | "record_boundary_start" | "manual_drive";
+  point?: [number, number]; // return_home: lon, lat (else the mower's own home)
   deck_height_cm?: number;
   speed_mps?: number;
   steering_deg?: number;

@@ -101,7 +101,8 @@ def test_a_viewer_sees_no_remote_control(ui, page, server):
     ui.login("viewer")
     expect(page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]")).to_be_visible()
     page.get_by_test_id("mower-list").locator("[data-mower-id=sim-1]").click()
-    for testid in ("estop-all", "estop-chosen", "control-panel", "estop-mower", "deadman", "record-start"):
+    controls = ("estop-all", "estop-chosen", "control-panel", "estop-mower", "deadman", "record-start")
+    for testid in (*controls, "return-start", "return-home"):
         expect(page.get_by_test_id(testid)).to_have_count(0)
 
 

@@ -43,6 +43,7 @@ def mower_out(db, m: MowerRecord, fleet: FleetService | None) -> MowerOut:
         telemetry=live if live is not None else m.last_telemetry,
         mission_id=mission_id,
         vehicle=m.vehicle,
+        home=fleet.home_of(m.id) if fleet else None,
     )
 
 

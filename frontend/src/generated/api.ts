@@ -1247,6 +1247,12 @@ export interface components {
             predicted_covered_fraction: number | null;
             /** Progress */
             progress: number;
+            /**
+             * Purpose
+             * @default mow
+             * @enum {string}
+             */
+            purpose: "mow" | "way_back";
             /** Reason */
             reason: string;
             /** Started At */
@@ -1259,6 +1265,8 @@ export interface components {
              * Format: date-time
              */
             updated_at: string;
+            /** Way Back To */
+            way_back_to?: string | null;
         };
         /**
          * MissionState
@@ -1271,11 +1279,16 @@ export interface components {
              * Command
              * @enum {string}
              */
-            command: "estop" | "estop_reset" | "deck_height" | "return_to_start" | "record_boundary_start" | "manual_drive";
+            command: "estop" | "estop_reset" | "deck_height" | "return_to_start" | "return_home" | "record_boundary_start" | "manual_drive";
             /** Deck Height Cm */
             deck_height_cm?: number | null;
             /** Duration S */
             duration_s?: number | null;
+            /** Point */
+            point?: [
+                number,
+                number
+            ] | null;
             /** Speed Mps */
             speed_mps?: number | null;
             /** Steering Deg */
@@ -1300,6 +1313,11 @@ export interface components {
         MowerOut: {
             /** Approved */
             approved: boolean;
+            /** Home */
+            home?: [
+                number,
+                number
+            ] | null;
             /** Id */
             id: string;
             /** Last Seen */

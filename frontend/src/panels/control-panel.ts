@@ -1,5 +1,6 @@
 // Remote control of the chosen mower, for operators (a viewer sees none of it): emergency stop and its reset,
-// deck height, return to the mission's start, manual drive with a dead-man button, boundary recording.
+// deck height, return to the mission's start or home (a way the server plans inside the field and the mower
+// drives as a mission of its own, its cutter off), manual drive with a dead-man button, boundary recording.
 // Every command goes through the server, which audits it. The stop for the whole fleet is in the top bar.
 
 import { messageOf } from "../api";
@@ -21,6 +22,10 @@ export class ControlPanel {
   private readonly result = h("div", { class: "notice", testid: "control-notice", role: "status", hidden: true });
   private readonly error = h("div", { class: "error", testid: "control-error", role: "alert", hidden: true });
   private readonly resetConfirm: HTMLElement;
+  private readonly returnConfirm: HTMLElement;
+  private readonly returnQuestion = h("span", {});
+  private returnTo: "return_to_start" | "return_home" = "return_to_start";
+  private readonly returnHome = h("button", { testid: "return-home", hidden: true, onclick: () => this.askReturn("return_home") }, "Return home");
   private readonly deck = h("input", {
     type: "number",
     testid: "deck-height",
@@ -45,6 +50,13 @@ export class ControlPanel {
       h("span", {}, "Is the mower clear to move again?"),
       h("button", { class: "danger", testid: "estop-reset-yes", onclick: () => void this.resetStop() }, "Reset the stop"),
       h("button", { onclick: () => (this.resetConfirm.hidden = true) }, "Keep stopped"),
+    );
+    this.returnConfirm = h(
+      "div",
+      { class: "confirm", testid: "return-confirm", hidden: true },
+      this.returnQuestion,
+      h("button", { testid: "return-yes", onclick: () => void this.sendBack() }, "Drive back"),
+      h("button", { onclick: () => (this.returnConfirm.hidden = true) }, "Stay"),
     );
     const deadman = h(
       "button",
@@ -76,8 +88,10 @@ export class ControlPanel {
       h(
         "div",
         { class: "toolbar" },
-        h("button", { testid: "return-start", onclick: () => void this.send({ command: "return_to_start" }, "Returning to the mission's start.") }, "Return to start"),
+        h("button", { testid: "return-start", onclick: () => this.askReturn("return_to_start") }, "Return to start"),
+        this.returnHome,
       ),
+      this.returnConfirm,
       h("h4", {}, "Manual drive"),
       h("label", {}, `Speed (m/s, at most ${MANUAL_MAX_MPS}; negative backs up)`, this.speed),
       h("label", {}, "Steering (°, positive turns left)", this.steer),
@@ -104,12 +118,15 @@ export class ControlPanel {
     if (id !== this.mowerId) this.stopDriving();
     this.mowerId = id;
     this.resetConfirm.hidden = true;
+    this.returnConfirm.hidden = true;
     this.body.hidden = false;
     this.clear();
     this.renderTitle();
   }
 
   private renderTitle(): void {
+    const mower = this.ctx.state.mowers.find((m) => m.id === this.mowerId);
+    this.returnHome.hidden = !mower?.home; // only a mower with a home point can be sent home
     this.title.textContent = this.mowerId ? this.ctx.state.mowerName(this.mowerId) : "No mower chosen: pick one in the fleet list or on the map";
   }
 
@@ -129,6 +146,19 @@ export class ControlPanel {
       showError(this.error, messageOf(err));
       return false;
     }
+  }
+
+  private askReturn(to: "return_to_start" | "return_home"): void {
+    this.returnTo = to;
+    const where = to === "return_home" ? "to its home point" : "to the start of its last mission";
+    this.returnQuestion.textContent = `Drive back ${where}, cutter off, on a way planned inside the field? A paused mission ends.`;
+    this.returnConfirm.hidden = false;
+  }
+
+  private async sendBack(): Promise<void> {
+    this.returnConfirm.hidden = true;
+    const where = this.returnTo === "return_home" ? "home" : "the mission's start";
+    await this.send({ command: this.returnTo }, `Driving back to ${where}.`);
   }
 
   private async resetStop(): Promise<void> {
