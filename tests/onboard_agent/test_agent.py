@@ -470,3 +470,46 @@ def test_a_plan_checked_for_the_mowers_body_is_watched_with_the_whole_body():
     assert agent.on_mission(deck_only).accepted
     assert run(agent, 400, until=lambda: agent.mission is None)
     assert agent.finished.state == MissionState.completed
+
+
+def way_back_order(agent, target, mission_id=7, start=None) -> MissionOrder:
+    """A way back as the backend plans it (backend/planning/way_back.py), from where the mower stands."""
+    from backend.planning.turns import Pose
+    from backend.planning.vehicle import plan_params
+    from backend.planning.way_back import plan_way_back
+
+    frame = LocalFrame(*ORIGIN)
+    lon, lat, yaw = agent.standing_pose()
+    here = start or frame.to_local(lon, lat)
+    field = Polygon([(-30, -30), (30, -30), (30, 30), (-30, 30)])
+    way = plan_way_back(field, plan_params(agent.profile), Pose(*here, yaw), target)
+    return MissionOrder(
+        mission_id=mission_id,
+        origin=ORIGIN,
+        field=mapping(field),
+        plan=way.plan,
+        cut_width_m=agent.profile.cut_width_m,
+        min_turn_radius_m=agent.profile.min_turn_radius_m,
+        plan_hash=plan_hash(way.plan),
+        vehicle=agent.profile,
+        purpose="way_back",
+    )
+
+
+def test_a_way_back_is_driven_from_where_the_mower_stands_with_the_cutter_off():
+    agent, rec = make_agent()
+    assert run(agent, 10, until=lambda: agent.standing_pose() is not None)
+    far = way_back_order(agent, (10.0, 10.0), start=(5.0, 0.0))  # planned from a place it is not at
+    r = agent.on_mission(far)
+    assert not r.accepted and "from where the way back starts; it has moved" in r.reason
+    order = way_back_order(agent, (10.0, 10.0))
+    assert agent.on_mission(order).accepted
+    assert run(agent, 120, until=lambda: agent.mission is None)
+    assert agent.finished.state == MissionState.completed
+    done = [e for e in rec.events if e.kind == EventKind.state and e.code == "completed"][-1]
+    assert done.message.startswith("arrived: standing")
+    assert float(done.message.split()[2]) < 0.3
+    driven = [t for t in rec.telemetry if t.mission_id == 7]
+    assert driven and not any(t.cutting or t.blade_on for t in driven)
+    x, y = LocalFrame(*ORIGIN).to_local(*agent.standing_pose()[:2])
+    assert Point(x, y).distance(Point(10.0, 10.0)) < 0.3

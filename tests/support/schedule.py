@@ -39,6 +39,7 @@ SECONDS: dict[str, float] = {
     "tests/e2e/test_ui_real_schedule.py": 75,
     "tests/e2e/test_ui_real_mission.py": 65,
     "tests/e2e/test_ui_real_alerts.py": 20,
+    "tests/e2e/test_ui_return_home.py": 45,
     "tests/e2e/test_ui_phone.py": 15,
     "tests/e2e/test_ui_remote_control.py": 15,
     "tests/e2e/test_ui_video.py": 18,
