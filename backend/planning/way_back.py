@@ -13,7 +13,9 @@ tighter than R, the same rule as :class:`~backend.planning.types.PlanParams`), s
 
 1. straight from the mower's pose to the target, if the body swept along it stays inside;
 2. else through one waypoint (:meth:`~backend.planning.route.Router.connect`);
-3. else through two waypoints, cheapest straight-line detour first.
+3. else either of these after backing up straight 1, 2, 4 or 8 m (a mower that stopped facing the
+   boundary or a zone has no room to turn ahead of it), the reverse checked as driven in reverse;
+4. else through two waypoints, cheapest straight-line detour first, from the pose or after backing up.
 
 Waypoints lie on rings inside the field and around every exclusion zone, far enough from both that the
 body fits there whatever its heading, with both headings along the ring. Every candidate is checked by the
@@ -21,7 +23,7 @@ planner's exact body sweep (:func:`~backend.planning.footprint.sweep`: the rear 
 the cutter path, the outline's swept hulls), against the field grown by :data:`FIELD_SLACK_M` with every
 zone grown by :data:`ZONE_CLEARANCE_M`: half of the geofence's 0.5 m margin is kept for the tracking error,
 and the body keeps that much from every zone, which the geofence cuts out whole. Only forward paths are
-used: backing up is for short manoeuvres, and the mower sees least behind it.
+used besides that straight reverse: backing up is for short manoeuvres, and the mower sees least behind it.
 """
 
 from __future__ import annotations
@@ -38,10 +40,11 @@ from shapely.geometry.base import BaseGeometry
 
 from backend.planning.footprint import outline, sweep
 from backend.planning.headland import polygons_of
+from backend.planning.geometry import straight
 from backend.planning.route import Router
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import PlanningError, PlanParams, Segment
-from protocol.plan_format import PlanCollection, write_plan
+from protocol.plan_format import Direction, PlanCollection, write_plan
 
 FIELD_SLACK_M = 0.25
 """How far beyond the field's boundary the body may reach on the way back (the geofence allows 0.5 m)."""
@@ -50,6 +53,8 @@ ZONE_CLEARANCE_M = 0.25
 WAYPOINT_SPACING_M = 4.0
 MAX_PAIR_TRIES = 300
 """Pairs of waypoints tried for a way through two of them, the shortest straight-line detour first."""
+BACK_OUT_M = (1.0, 2.0, 4.0, 8.0)
+"""Lengths of the straight reverse a way may start with (the mower backs up slowly and sees least behind)."""
 SPEED_MPS = 1.0
 """The speed the duration is estimated at (the mower drives the way at most at its mission speed)."""
 
@@ -134,9 +139,34 @@ class WayPlanner:
         return bool(self.allowed.buffer(1e-3).contains(Polygon(body)))
 
     def way(self, start: Pose, goal: Pose) -> Manoeuvre | None:
-        """The way from ``start`` to ``goal`` (direct, one waypoint, two waypoints), or None."""
-        m = self.router.connect(start, goal, tries=60)
-        return m if m is not None else self._two_waypoints(start, goal)
+        """The way from ``start`` to ``goal``: direct or through one waypoint, from where the mower stands
+        or after backing up straight a few metres; else the same through two waypoints. None: no way."""
+        outs = [(None, start), *self._backing_out(start)]
+        for search in (
+            lambda p: self.router.connect(p, goal, tries=60),
+            lambda p: self._two_waypoints(p, goal),
+        ):
+            for back, pose in outs:
+                m = search(pose)
+                if m is not None:
+                    return m if back is None else Manoeuvre([back, *m.pieces])
+        return None
+
+    def _backing_out(self, start: Pose) -> list[tuple[tuple[np.ndarray, Direction], Pose]]:
+        """Straight reverses that fit, from ``start``: how a mower that stopped facing the boundary or a
+        zone, with no room to turn ahead of it, gets out (the body keeps its heading)."""
+        x, y, h = start
+        outs: list[tuple[tuple[np.ndarray, Direction], Pose]] = []
+        for d in BACK_OUT_M:
+            line = straight(x, y, h, -d)
+            if not self._inside(line):
+                break
+            if sweep(
+                [Segment(line, "transit", "reverse", False)], self.allowed, self.params, set()
+            ).violations:
+                break
+            outs.append(((line, "reverse"), Pose(float(line[-1, 0]), float(line[-1, 1]), h)))
+        return outs
 
     def _two_waypoints(self, start: Pose, goal: Pose) -> Manoeuvre | None:
         w = self.router.waypoints

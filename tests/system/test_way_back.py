@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import math
 
-from protocol.geo import LocalFrame
+from shapely.geometry import LineString, Point, Polygon
+
 from tests.system.harness import wait_for
 from tests.system.test_fleet_missions import AUTO, FRAME, ON_SQLITE
 
@@ -30,6 +31,13 @@ def cutter_of(tel: dict) -> tuple[float, float]:
     x, y = FRAME.to_local(tel["lon"], tel["lat"])
     h = math.radians(tel["heading_deg"])
     return x + CUTTER_OFFSET_M * math.sin(h), y + CUTTER_OFFSET_M * math.cos(h)
+
+
+POND = Polygon([(33, 28), (37, 28), (37, 32), (33, 32)])
+
+
+def in_pond(x: float, y: float) -> bool:
+    return bool(POND.contains(Point(x, y)))
 
 
 def standing(system) -> bool:
@@ -83,17 +91,15 @@ def test_a_paused_mower_drives_back_round_the_pond_to_its_mission_start(system):
         assert len(driven) > 20
         assert not any(t["cutting"] or t["blade_on"] for t in driven)
         assert max(t["speed_mps"] for t in driven) > 0.3
-        pond = LocalFrame(FRAME.lon0, FRAME.lat0)
-        assert all(
-            not (33 <= px <= 37 and 28 <= py <= 32)
-            for px, py in (pond.to_local(t["lon"], t["lat"]) for t in driven)
-        )
+        assert not any(in_pond(*FRAME.to_local(t["lon"], t["lat"])) for t in driven)
         audit = system.ok("GET", "/audit", params={"action": "mower.way_back"})["entries"]
         assert audit and audit[0]["result"] == "arrived" and f"mission {back_id}" in audit[0]["detail"]
         sent = system.ok("GET", "/audit", params={"action": "command.return_to_start"})["entries"]
         assert [e["result"] for e in sent] == ["accepted", "refused"]
         # the way back is no plan to mow the field with
         assert [p["id"] for p in system.ok("GET", f"/fields/{field['id']}/plans")] == [plan["id"]]
+
+        send_across_the_pond(system, live, (tx, ty))
     finally:
         live.close()
 
@@ -120,3 +126,31 @@ def test_a_way_back_is_refused_with_the_reason(system):
     refused = system.ok("GET", "/audit", params={"action": "command.return_home"})["entries"]
     assert [e["result"] for e in refused] == ["refused", "refused"]
     assert "emergency-stopped" in refused[0]["detail"]
+
+
+def send_across_the_pond(system, live, start: tuple[float, float]) -> None:
+    """From the start to a point given with return_home, across the pond: the straight way crosses it."""
+    tx, ty = start
+    ux, uy = 35 - tx, 30 - ty
+    far = math.hypot(ux, uy)
+    px = min(46.0, max(24.0, 35 + 8 * ux / far))
+    py = min(36.0, max(24.0, 30 + 8 * uy / far))
+    assert LineString([start, (px, py)]).intersects(POND)
+    point = list(FRAME.to_wgs84(px, py))
+    out = system.ok("POST", "/mowers/m1/commands", json={"command": "return_home", "point": point})
+    across = system.wait_state(out["data"]["mission_id"], "completed", 300)
+    assert across["way_back_to"] == "home"
+    wait_for(lambda: standing(system), 60, "standstill across the pond")
+    tel = system.ok("GET", "/mowers/m1")["telemetry"]
+    miss = math.dist(FRAME.to_local(tel["lon"], tel["lat"]), (px, py))  # its rear axle on the point
+    print(
+        f"across the pond: {out['data']['length_m']} m planned in {out['data']['planning_seconds']} s; "
+        f"stands {miss:.2f} m from the point"
+    )
+    assert miss < TOLERANCE_M
+    driven = [
+        x["telemetry"]
+        for x in live.of_type("telemetry")
+        if x["telemetry"]["mission_id"] == out["data"]["mission_id"]
+    ]
+    assert not any(in_pond(*FRAME.to_local(t["lon"], t["lat"])) for t in driven)

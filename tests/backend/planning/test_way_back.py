@@ -24,8 +24,10 @@ POND = Polygon([(15, 10), (25, 10), (25, 20), (15, 20)])
 FIELD = Polygon([(0, 0), (40, 0), (40, 30), (0, 30)], [POND.exterior.coords])
 
 
-def way_points(plan) -> np.ndarray:
-    pts = np.vstack([np.asarray(f["geometry"]["coordinates"], dtype=float) for f in plan["features"]])
+def way_points(plan, direction: str | None = None) -> np.ndarray:
+    """The way's points, or those of its pieces driven in ``direction``."""
+    feats = [f for f in plan["features"] if direction in (None, f["properties"]["direction"])]
+    pts = np.vstack([np.asarray(f["geometry"]["coordinates"], dtype=float) for f in feats])
     keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9))
     return pts[keep]
 
@@ -63,6 +65,25 @@ def test_the_way_round_a_pond_keeps_the_body_in_the_field_and_the_turning_radius
     assert sweep(segments, FIELD.buffer(0.5), PARAMS, set()).violations == 0
     assert way.length_m == pytest.approx(LineString(pts).length, rel=1e-6)
     assert way.plan["stats"]["path_length_m"] == pytest.approx(way.length_m, abs=1e-3)
+
+
+def test_a_mower_facing_the_boundary_backs_up_before_it_turns():
+    start = Pose(37.5, 27.5, 0.0)  # 2.5 m from the east edge and the north edge, facing east: no room ahead
+    way = plan_way_back(FIELD, PARAMS, start, (5.0, 15.0), heading=-math.pi / 2)
+    features = read_plan(way.plan)["features"]
+    first = features[0]
+    assert first["properties"]["direction"] == "reverse"
+    assert all(f["properties"]["direction"] == "forward" for f in features[1:])
+    # straight back along its heading, then forward on the turning radius
+    back = np.asarray(first["geometry"]["coordinates"])
+    assert np.allclose(back[:, 1], 27.5) and back[-1, 0] < 37.5
+    # the forward pieces, from the cusp on (at the cusp the mower stands and the direction changes)
+    assert max_curvature(way_points(way.plan, "forward")) <= 1.0 / PARAMS.turn_radius * 1.01
+    segments = [
+        Segment(np.asarray(f["geometry"]["coordinates"]), "transit", f["properties"]["direction"], False)
+        for f in features
+    ]
+    assert sweep(segments, allowed_region(FIELD), PARAMS, set()).violations == 0
 
 
 def test_without_a_heading_the_shortest_way_to_the_point_is_taken():
