@@ -39,8 +39,8 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from backend.planning.footprint import outline, sweep
-from backend.planning.headland import polygons_of
 from backend.planning.geometry import straight
+from backend.planning.headland import polygons_of
 from backend.planning.route import Router
 from backend.planning.turns import Manoeuvre, Pose
 from backend.planning.types import PlanningError, PlanParams, Segment
@@ -141,13 +141,11 @@ class WayPlanner:
     def way(self, start: Pose, goal: Pose) -> Manoeuvre | None:
         """The way from ``start`` to ``goal``: direct or through one waypoint, from where the mower stands
         or after backing up straight a few metres; else the same through two waypoints. None: no way."""
-        outs = [(None, start), *self._backing_out(start)]
-        for search in (
-            lambda p: self.router.connect(p, goal, tries=60),
-            lambda p: self._two_waypoints(p, goal),
-        ):
+        outs: list[tuple[tuple[np.ndarray, Direction] | None, Pose]] = [(None, start)]
+        outs += self._backing_out(start)
+        for two in (False, True):
             for back, pose in outs:
-                m = search(pose)
+                m = self._two_waypoints(pose, goal) if two else self.router.connect(pose, goal, tries=60)
                 if m is not None:
                     return m if back is None else Manoeuvre([back, *m.pieces])
         return None
@@ -201,11 +199,13 @@ class WayPlanner:
         return None
 
 
-def headings_to_try(preferred: float | None) -> list[float]:
+def headings_to_try(preferred: float | None, arrival: float) -> list[float]:
     """The body headings a way may end in: the preferred one first (the first swath's), then the others;
-    without a preference, eight compass directions."""
+    without a preference, eight compass directions, those nearest ``arrival`` (the bearing from the mower
+    to the target, along which the way is shortest) first."""
     if preferred is None:
-        return [k * math.pi / 4 for k in range(8)]
+        eight = [k * math.pi / 4 for k in range(8)]
+        return sorted(eight, key=lambda h: abs(math.remainder(h - arrival, 2 * math.pi)))
     return [preferred + k * math.pi / 2 for k in (0, 1, -1, 2)]
 
 
@@ -219,7 +219,8 @@ def plan_way_back(
 ) -> WayBack:
     """The way from ``start`` (cutter centre and body heading of the standing mower) to the cutter centre
     ``target``, ending in ``heading`` if the field allows it (else in another one: the first of
-    :func:`headings_to_try` that has a way; without a heading, the shortest of them). With ``behind`` the
+    :func:`headings_to_try` that has a way; without a heading, the first of them, nearest the bearing
+    from the mower to the target, that has one). With ``behind`` the
     target is the point that far behind the cutter on the body's axis (the rear axle, ``behind`` = the
     cutter offset: where a mower's antenna stands and an idle mower's position is reported), so the cutter
     ends that far ahead of it in whichever heading. Raises :class:`PlanningError` saying why when there is
@@ -234,19 +235,17 @@ def plan_way_back(
     tx, ty = float(target[0]), float(target[1])
     if math.hypot(tx - start.x, ty - start.y) < 0.3:
         raise PlanningError("the mower already stands at the target")
-    goals = [Pose(tx + behind * math.cos(h), ty + behind * math.sin(h), h) for h in headings_to_try(heading)]
+    arrival = math.atan2(ty - start.y, tx - start.x)
+    goals = [
+        Pose(tx + behind * math.cos(h), ty + behind * math.sin(h), h)
+        for h in headings_to_try(heading, arrival)
+    ]
     goals = [g for g in goals if planner.pose_fits(g)]
     if not goals:
         raise PlanningError(
             f"the mower's body does not fit inside the field at the target ({tx:.1f}, {ty:.1f}) m"
         )
-    best: tuple[Manoeuvre, Pose] | None = None
-    for goal in goals:
-        m = planner.way(start, goal)
-        if m is not None and (best is None or m.length < best[0].length):
-            best = (m, goal)
-            if heading is not None:
-                break  # the preferred heading, or the first that has a way
+    best = next(((m, goal) for goal in goals if (m := planner.way(start, goal)) is not None), None)
     if best is None:
         raise PlanningError(
             "no way inside the field from where the mower stands to the target: the field, its exclusion "
