@@ -31,7 +31,7 @@ SECONDS: dict[str, float] = {
     "tests/system/test_faults.py::test_link_cut": 35,
     "tests/system/test_faults.py": 22,
     "tests/system/test_db_stall.py": 20,
-    "tests/system/test_way_back.py::test_a_paused_mower_drives_back_round_the_pond_to_its_mission_start": 55,
+    "tests/system/test_way_back.py::test_a_paused_mower_drives_back_round_the_pond_to_its_mission_start": 75,
     "tests/system/test_video.py::test_video_on_a_congested_link": 60,
     "tests/system/test_video.py": 16,
     "tests/system/": 10,

@@ -368,7 +368,7 @@ export class MissionsPanel {
         h(
           "li",
           { class: "item", "data-mission-id": m.id, onclick: () => this.showReport(this.ctx.state.missions.get(m.id) ?? m) },
-          h("span", { class: "item-name" }, `Mission ${m.id}`),
+          h("span", { class: "item-name" }, m.purpose === "way_back" ? `Mission ${m.id} · way back to ${m.way_back_to ?? "a point"}` : `Mission ${m.id}`),
           h("span", { class: `state state-${m.state}` }, m.state),
           h("span", { class: "item-meta" }, `${this.ctx.state.mowerName(m.mower_id)} · ${formatTime(m.started_at ?? m.created_at)}`),
         ),
