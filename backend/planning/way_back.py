@@ -55,6 +55,9 @@ MAX_PAIR_TRIES = 300
 """Pairs of waypoints tried for a way through two of them, the shortest straight-line detour first."""
 BACK_OUT_M = (1.0, 2.0, 4.0, 8.0)
 """Lengths of the straight reverse a way may start with (the mower backs up slowly and sees least behind)."""
+SEARCH_S = 15.0
+"""How long the search for a way may take before it gives up (a way that exists is found in about a
+second; one that does not can take long to rule out)."""
 SPEED_MPS = 1.0
 """The speed the duration is estimated at (the mower drives the way at most at its mission speed)."""
 
@@ -84,8 +87,9 @@ def allowed_region(field: BaseGeometry) -> BaseGeometry:
 class WayPlanner:
     """Plans ways inside one field for one vehicle (``params``: its radius, cutter offset, body)."""
 
-    def __init__(self, field: BaseGeometry, params: PlanParams) -> None:
+    def __init__(self, field: BaseGeometry, params: PlanParams, search_s: float = SEARCH_S) -> None:
         self.params = params
+        self.deadline = time.monotonic() + search_s
         self.radius = params.turn_radius
         self.allowed = allowed_region(field)
         shapely.prepare(self.allowed)
@@ -145,6 +149,8 @@ class WayPlanner:
         outs += self._backing_out(start)
         for two in (False, True):
             for back, pose in outs:
+                if time.monotonic() > self.deadline:
+                    return None
                 m = self._two_waypoints(pose, goal) if two else self.router.connect(pose, goal, tries=60)
                 if m is not None:
                     return m if back is None else Manoeuvre([back, *m.pieces])
@@ -185,7 +191,7 @@ class WayPlanner:
         wp = [Pose(*map(float, row)) for row in w]
         order = np.argsort(cost, axis=None, kind="stable")[:MAX_PAIR_TRIES]
         for i, j in (divmod(int(k), len(w)) for k in order):
-            if not math.isfinite(cost[i, j]):
+            if not math.isfinite(cost[i, j]) or time.monotonic() > self.deadline:
                 break
             last = leg(j, -2, wp[j], goal)
             if last is None:
@@ -250,6 +256,7 @@ def plan_way_back(
         raise PlanningError(
             "no way inside the field from where the mower stands to the target: the field, its exclusion "
             f"zones and the turning radius of {planner.radius:.2f} m leave no room"
+            + (f" (searched for {SEARCH_S:g} s)" if time.monotonic() > planner.deadline else "")
         )
     way, goal = best
     segments = [Segment(pts, "transit", direction, False) for pts, direction in way.pieces]
