@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from backend.config import Settings
 from backend.fleet.coverage import CoverageGrid
-from backend.fleet.errors import LinkDown
+from backend.fleet.errors import Conflict, LinkDown, NotFound, Offline
 from backend.fleet.hub import LiveHub, telemetry_prefix
 from backend.fleet.link import FleetLink
 from backend.fleet.profile_questions import PROFILE_RETRY_S
@@ -48,6 +48,7 @@ class MowerLive:
     profile_next: float = -math.inf  # time.monotonic() from which its status may be asked again
     profile_wait: float = PROFILE_RETRY_S  # how long after the next question the one after it may come
     profile_asking: bool = False  # a status query for its profile is on its way
+    home: tuple[float, float] | None = None  # lon, lat of the home its status announces (--home)
     # (mission id, covered fraction) of its mission as its owner last relayed it: a mower another replica
     # owns (that replica keeps the coverage; this one only shows it)
     covered: tuple[int, float] | None = None
@@ -138,6 +139,16 @@ class FleetState:
     def is_online(self, mower_id: str) -> bool:
         m = self.mowers.get(mower_id)
         return m is not None and m.online(time.time(), self.settings.mower_stale_s)
+
+    def require_commandable(self, mower_id: str) -> None:
+        """NotFound, Conflict (not approved) or Offline when nothing can be sent to the mower now."""
+        m = self.mowers.get(mower_id)
+        if m is None:
+            raise NotFound(f"no mower {mower_id}")
+        if not m.approved:
+            raise Conflict(f"mower {mower_id} is not approved")
+        if not self.is_online(mower_id):
+            raise Offline(f"mower {mower_id} is offline; the command was not sent")
 
     def set_approved(self, mower_id: str, approved: bool) -> None:
         m = self.mower(mower_id)
