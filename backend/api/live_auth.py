@@ -132,8 +132,10 @@ class LiveGuard:
         slots: asyncio.Semaphore | None = None,
         interval_s: float = CHECK_INTERVAL_S,
         check: Check = read_token_state,
+        clock: Callable[[], float] = time.time,
     ) -> None:
         self.session_factory = session_factory
+        self.clock = clock  # the wall clock (seconds since the epoch) that token expiries are read against
         self.slots = slots
         self.interval_s = interval_s
         self.check = check
@@ -200,7 +202,7 @@ class LiveGuard:
             log.warning("live: cannot check the tokens of open sockets (%s)", type(exc).__name__)
             users, revoked = None, set()
         self.checks += 1
-        now = time.time()
+        now = self.clock()
         for w in sockets:
             if users is None:
                 if w.claims.expires_at.timestamp() <= now:

@@ -31,23 +31,33 @@ def bearer(headers: dict[str, str]) -> str:
     return headers["Authorization"].removeprefix("Bearer ")
 
 
-def close_code(ws, patience_s: float = PATIENCE_S) -> int | None:
-    """Reads the socket until the server closes it; its close code, or None if it stayed open."""
-    result: list[int] = []
+class CloseWatch:
+    """Reads a socket on a thread until the server closes it, keeping the close code."""
 
-    def read() -> None:
+    def __init__(self, ws) -> None:
+        self.codes: list[int] = []
+        self._thread = threading.Thread(target=self._read, args=(ws,), daemon=True)
+        self._thread.start()
+
+    def _read(self, ws) -> None:
         try:
             while True:
                 ws.receive_text()
         except WebSocketDisconnect as exc:
-            result.append(exc.code)
+            self.codes.append(exc.code)
         except Exception:  # the test ended and closed the client under this reader
             pass
 
-    t = threading.Thread(target=read, daemon=True)
-    t.start()
-    t.join(patience_s)
-    return result[0] if result else None
+    def code(self, patience_s: float = PATIENCE_S) -> int | None:
+        """The close code, once the server has closed the socket; None if it is still open after
+        ``patience_s``."""
+        self._thread.join(patience_s)
+        return self.codes[0] if self.codes else None
+
+
+def close_code(ws, patience_s: float = PATIENCE_S) -> int | None:
+    """Reads the socket until the server closes it; its close code, or None if it stayed open."""
+    return CloseWatch(ws).code(patience_s)
 
 
 def open_live(client: TestClient, token: str):
@@ -136,14 +146,19 @@ def test_an_ending_made_by_another_backend_process_closes_the_socket(
 
 
 def test_a_socket_is_closed_when_its_token_expires(client, app, make_user, live):
+    """The token is good for an hour when the socket opens (however slow the machine); then the guard's
+    clock is moved past its expiry, as if the hour had gone by: the socket is closed at the next check."""
     make_user("vera", "viewer")
     with app.state.session_factory() as db:
         uid, generation = db.execute(
             select(User.uid, User.token_generation).where(User.username == "vera")
         ).one()
-    token, _ = create_token(app.state.secret_key, uid, "vera", Role.viewer, generation, minutes=2 / 60)
+    token, expires = create_token(app.state.secret_key, uid, "vera", Role.viewer, generation, minutes=60)
     ws = live(token)
-    assert close_code(ws) == 4401
+    watch = CloseWatch(ws)
+    assert watch.code(patience_s=2.5) is None  # good until it expires (the guard checks every second)
+    app.state.live_guard.clock = lambda: expires.timestamp() + 1.0
+    assert watch.code() == 4401
 
 
 def test_one_check_serves_every_open_socket(client, app, admin_headers, make_user, live):
