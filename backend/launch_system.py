@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import secrets
 import select
+import shutil
 import signal
 import subprocess
 import sys
@@ -46,6 +48,20 @@ def wait_for(
 
 
 RUNNING: weakref.WeakSet[System] = weakref.WeakSet()
+
+# The niceness of the processes that run on the wall clock against each other: the hardware rig and the
+# real agent it feeds (on the mower they have the machine to themselves). On a machine shared with other
+# CPU-heavy work, a process at the default priority waits for the CPU for seconds, and then its peer sees a
+# stale receiver or radar, or drives that keep going on its last command: a halt that no fault caused.
+WALL_CLOCK_NICENESS = -10
+
+
+def at_wall_clock_priority(argv: list[str | Path]) -> list[str | Path]:
+    """``argv`` run by nice(1) at :data:`WALL_CLOCK_NICENESS` where the system has it (a user without the
+    right to raise a priority gets a warning from nice and the default priority, never a failure)."""
+    if os.name != "posix" or shutil.which("nice") is None:
+        return argv
+    return ["nice", "-n", str(WALL_CLOCK_NICENESS), *argv]
 
 
 def agent_record(endpoint: str, mower_id: str) -> list[Any]:
@@ -189,19 +205,20 @@ class System:
         (``args`` then give its ``--gps``, ``--can`` and ``--radar``; it runs on the wall clock)."""
         log = (self.root / f"{mower_id}.log").open("ab")
         simulated = ["--sim", "--time-scale", f"{self.time_scale:g}"] if sim else []
+        argv: list[str | Path] = [
+            BIN / "mower-agent",
+            "run",
+            "--id",
+            mower_id,
+            *simulated,
+            "--zenoh",
+            zenoh or self.endpoint,
+            "--state-dir",
+            str(self.root / "agents"),
+            *args,
+        ]
         self.agents[mower_id] = subprocess.Popen(
-            [
-                BIN / "mower-agent",
-                "run",
-                "--id",
-                mower_id,
-                *simulated,
-                "--zenoh",
-                zenoh or self.endpoint,
-                "--state-dir",
-                str(self.root / "agents"),
-                *args,
-            ],
+            argv if sim else at_wall_clock_priority(argv),  # the simulated one keeps its own time
             stdout=log,
             stderr=subprocess.STDOUT,
         )
@@ -328,16 +345,18 @@ class Rig:
     ) -> None:
         log = (root / "rig.log").open("ab")
         self.process = subprocess.Popen(
-            [
-                BIN / "mower-agent",
-                "rig",
-                "--home",
-                f"{home[0]},{home[1]}",
-                "--hub-port",
-                str(ports()),
-                "--gps-port",
-                str(ports()),
-            ],
+            at_wall_clock_priority(
+                [
+                    BIN / "mower-agent",
+                    "rig",
+                    "--home",
+                    f"{home[0]},{home[1]}",
+                    "--hub-port",
+                    str(ports()),
+                    "--gps-port",
+                    str(ports()),
+                ]
+            ),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=log,

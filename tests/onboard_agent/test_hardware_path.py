@@ -19,6 +19,7 @@ from onboard_agent.safety import Reason
 from onboard_agent.sim.rig import HardwareRig
 from protocol.geo import LocalFrame
 from protocol.messages import EventKind, MissionState
+from tests.support.priority import wall_clock_priority
 
 
 def wait_for(predicate, timeout_s: float) -> bool:
@@ -33,7 +34,8 @@ def wait_for(predicate, timeout_s: float) -> bool:
 def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_stops_it():
     frame = LocalFrame(*ORIGIN)
     order = make_order(lines=2, length=12.0)
-    with HardwareRig(frame, can="hw-path", radar_can="hw-path-radar", seed=4) as rig:
+    # the rig's threads and the agent's loop at a raised priority (tests/support/priority.py)
+    with wall_clock_priority(), HardwareRig(frame, can="hw-path", radar_can="hw-path-radar", seed=4) as rig:
         # the operator has driven the mower to the plan's start: its cutter on the first point
         (x0, y0), (x1, y1) = order.plan["features"][0]["geometry"]["coordinates"][:2]
         yaw = math.atan2(y1 - y0, x1 - x0)
