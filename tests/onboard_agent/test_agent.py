@@ -332,8 +332,10 @@ def run_wall(agent, seconds, until):
 
 
 def test_a_two_part_field_is_driven_to_the_end_through_the_marked_hop_between_its_parts():
+    # two 8 x 6 m parts 6 m apart: every stage of a two-part mission (swaths, turns, the hop out of the
+    # first part and into the second) in 150 m of driving
     field = MultiPolygon(
-        [Polygon([(0, 0), (14, 0), (14, 10), (0, 10)]), Polygon([(20, 0), (32, 0), (32, 10), (20, 10)])]
+        [Polygon([(0, 0), (8, 0), (8, 6), (0, 6)]), Polygon([(14, 0), (22, 0), (22, 6), (14, 6)])]
     )
     doc = plan_field(field, PlanParams(cut_width_m=1.2, min_turn_radius_m=2.77)).to_feature_collection()
     hops = [f for f in doc["features"] if f["properties"].get("leaves_field")]
@@ -354,7 +356,7 @@ def test_a_two_part_field_is_driven_to_the_end_through_the_marked_hop_between_it
     assert not [e.code for e in rec.events if e.kind == EventKind.alert and e.code != "battery_only"]
     # the corridor is exactly the hop's: beside it, outside both parts, the mower would be stopped
     hop = LineString(hops[0]["geometry"]["coordinates"])
-    beside = Point(17.0, -3.0)
+    beside = Point(11.0, -3.0)
     assert hop.distance(beside) > 2.0 and not field.buffer(0.5).contains(beside)
     (corridor,) = MissionRun(order, agent.config).corridors
     assert corridor.contains(hop.buffer(1.0)) and not corridor.contains(beside)
