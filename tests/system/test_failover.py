@@ -15,10 +15,13 @@ import pytest
 from tests.conftest import _pg_database
 from tests.system.harness import agent_record, stored_track, wait_for
 from tests.system.replicas import Cluster, ReconnectingLive
-from tests.system.test_faults import PLAN, SMALL, assert_every_published_sample_stored
+from tests.system.test_faults import PLAN, assert_every_published_sample_stored
 from tests.system.test_fleet_missions import field_and_plan
 
 MOWERS = ("m1", "m2")
+# 16 x 10 m: about 300 m of driving, 40 s of the wall clock at the cluster's five times real time, of which
+# a replica or a router dies at 15 % and the rest is driven through the survivor
+FIELD = (16, 10)
 
 
 @pytest.fixture
@@ -50,7 +53,7 @@ def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster
     try:
         missions = {}
         for mid in MOWERS:
-            plan = field_and_plan(c, *SMALL, params=PLAN, mower_id=mid)
+            plan = field_and_plan(c, *FIELD, params=PLAN, mower_id=mid)
             m = c.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mid})
             # asked of the replica that does not own the mower: it has the owner dispatch it
             other = next(r for r in c.replicas if r != c.owner(mid))
@@ -118,7 +121,7 @@ def _start_missions(c: Cluster) -> dict[str, int]:
     """A mission for each mower, dispatched through the proxy; returns mower id -> mission id, running."""
     missions = {}
     for mid in MOWERS:
-        plan = field_and_plan(c, *SMALL, params=PLAN, mower_id=mid)
+        plan = field_and_plan(c, *FIELD, params=PLAN, mower_id=mid)
         m = c.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": mid})
         c.ok("POST", f"/missions/{m['id']}/dispatch")
         missions[mid] = m["id"]
