@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, Protocol, TypeVar
 
@@ -30,13 +31,19 @@ MAX_ENTRIES = 10_000
 @dataclass(frozen=True)
 class _Entry(Generic[U]):
     user: U
-    until: float  # time.monotonic() after which the answer is asked for again
+    until: float  # the cache's clock (time.monotonic()) after which the answer is asked for again
     expires: float  # time.time() when the token itself expires
 
 
 class TokenCache(Generic[U]):
-    def __init__(self, ttl_s: float = TTL_S, max_entries: int = MAX_ENTRIES) -> None:
+    def __init__(
+        self,
+        ttl_s: float = TTL_S,
+        max_entries: int = MAX_ENTRIES,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.ttl_s = ttl_s
+        self.clock = clock  # what an answer's ttl_s is counted on (monotonic seconds)
         self.max_entries = max_entries
         self._entries: dict[str, _Entry[U]] = {}
         self._epochs: dict[str, int] = {}
@@ -46,7 +53,7 @@ class TokenCache(Generic[U]):
         e = self._entries.get(token)
         if e is None:
             return None
-        if time.monotonic() >= e.until or time.time() >= e.expires:
+        if self.clock() >= e.until or time.time() >= e.expires:
             self._entries.pop(token, None)
             return None
         return e.user
@@ -61,7 +68,7 @@ class TokenCache(Generic[U]):
                 return
             if len(self._entries) >= self.max_entries:
                 self._entries.clear()  # a flood of distinct tokens: start over rather than grow
-            self._entries[token] = _Entry(user, time.monotonic() + self.ttl_s, expires)
+            self._entries[token] = _Entry(user, self.clock() + self.ttl_s, expires)
 
     def forget_user(self, username: str) -> None:
         with self._lock:

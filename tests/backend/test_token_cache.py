@@ -29,12 +29,14 @@ def test_revoking_forgets_every_cached_token_of_the_user_and_only_theirs():
 
 
 def test_an_answer_lasts_no_longer_than_the_ttl_or_the_token():
-    cache = TokenCache(ttl_s=1.0)  # a second: no pause of a loaded machine between put and get is that long
+    now = [100.0]  # the cache's clock, moved by the test: no pause of a loaded machine counts
+    cache = TokenCache(ttl_s=1.0, clock=lambda: now[0])
     cache.put("t1", OTTO, time.time() + 60, 0)
     cache.put("t2", OTTO, time.time() - 1, 0)  # the token has expired
+    now[0] += 0.95
     assert cache.get("t1") == OTTO
     assert cache.get("t2") is None
-    time.sleep(1.05)
+    now[0] += 0.1
     assert cache.get("t1") is None
 
 

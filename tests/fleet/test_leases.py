@@ -14,7 +14,9 @@ from backend.fleet.lease import LeaseManager
 from backend.fleet.replica import replica_problems
 from backend.fleet.track_store import _insert_track_points
 
-TTL, RENEW = 1.0, 0.1
+# A lease lasts 5 s: longer than any pause a loaded machine makes between two ticks of a test (a 1 s one
+# could run out between a replica's tick and the assert on what it owns); the expiry tests wait it out.
+TTL, RENEW = 5.0, 0.1
 FLEET = [f"m{i}" for i in range(5)]
 
 
