@@ -107,6 +107,11 @@ class AgentConfig:
     manual_speed_mps: float = 1.0
     """The fastest a manual drive command (the operator's dead-man button) may move the mower, forward or in
     reverse; a faster one is refused with this limit named."""
+    fix_stale_s: float = SafetyConfig.fix_stale_s
+    """How long the position may go without a fresh RTK fix before the mower halts (the receiver's rate
+    and its link decide what is safe; the default suits a 5 Hz receiver on a serial line)."""
+    radar_timeout_s: float = 0.5
+    """How long a radar may be silent before the mower halts as blind (with ``radar="required"``)."""
     body_outline: BodyOutline | None = None
     """The body in the vehicle frame (x forward from the rear axle, y left, metres), what the geofence keeps
     in the field and out of every exclusion zone; default :func:`default_body_outline`."""
@@ -234,7 +239,8 @@ class MowerAgent:
             SafetyConfig(
                 link_timeout_s=c.link_timeout_s,
                 loop_period_s=1.0 / c.control_hz,
-                radar_timeout_s=None if c.radar == "none" else SafetyConfig.radar_timeout_s,
+                fix_stale_s=c.fix_stale_s,
+                radar_timeout_s=None if c.radar == "none" else c.radar_timeout_s,
             ),
             body_outline=c.body_outline if c.body_outline is not None else default_body_outline(c),
         )

@@ -121,6 +121,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="each drive's heartbeat period; a drive silent for 3 periods is a drive fault (default 100 ms)",
     )
     run.add_argument(
+        "--fix-stale-ms",
+        type=int,
+        default=None,
+        help="how long the position may go without a fresh RTK fix before the mower halts (default 500 ms)",
+    )
+    run.add_argument(
+        "--radar-timeout-ms",
+        type=int,
+        default=None,
+        help="how long a radar may be silent before the mower halts as blind (default 500 ms)",
+    )
+    run.add_argument(
         "--radar",
         help="CAN channel of the ARS408 radars (e.g. socketcan:can1 or socketcand:can1@HOST:PORT), or 'none' "
         "for a mower without radar (reported in telemetry); without it the real agent halts on radar_stale",
@@ -321,6 +333,25 @@ def rig_main(args: argparse.Namespace) -> int:
         return _fail(f"cannot serve the rig: {exc}")
 
 
+# the millisecond options of `run` and the range each must lie in: the drives' timings, and how stale the
+# receiver and the radars may be (at most 10 s: longer is no safety limit)
+MILLISECOND_RANGES = {
+    "handshake_timeout_ms": (10, 60000),
+    "drive_heartbeat_ms": (10, 60000),
+    "fix_stale_ms": (10, 10000),
+    "radar_timeout_ms": (10, 10000),
+}
+
+
+def _milliseconds_out_of_range(args: argparse.Namespace) -> str | None:
+    """What is wrong with the first millisecond option given outside its range, or None."""
+    for name, (low, high) in MILLISECOND_RANGES.items():
+        ms = getattr(args, name)
+        if ms is not None and not low <= ms <= high:
+            return f"--{name.replace('_', '-')} {ms}: expected {low} to {high} ms"
+    return None
+
+
 def run_main(args: argparse.Namespace) -> int:
     from onboard_agent.runtime import RunOptions, run
     from protocol.keys import valid_mower_id
@@ -366,9 +397,8 @@ def run_main(args: argparse.Namespace) -> int:
         )
         if v is not None
     }
-    for name, ms in timing.items():
-        if not 10 <= ms <= 60000:
-            return _fail(f"--{name.replace('_', '-')} {ms}: expected 10 to 60000 ms")
+    if (wrong := _milliseconds_out_of_range(args)) is not None:
+        return _fail(wrong)
     try:
         camera = camera_options(args, args.config)
     except ValueError as exc:
@@ -391,6 +421,8 @@ def run_main(args: argparse.Namespace) -> int:
             link_loss_policy=args.link_loss,
             radar=args.radar,
             motors=MotorConfig(**timing),
+            fix_stale_s=None if args.fix_stale_ms is None else args.fix_stale_ms / 1000,
+            radar_timeout_s=None if args.radar_timeout_ms is None else args.radar_timeout_ms / 1000,
             battery_pct=args.battery_pct,
             antenna_height_m=args.antenna_height,
             manual_speed_mps=args.manual_speed,

@@ -43,6 +43,8 @@ class RunOptions:
     link_loss_policy: str = "halt"
     radar: str | None = None  # CAN channel of the ARS408 radars, or "none" for a mower without radar
     motors: MotorConfig | None = None  # the drives (default MotorConfig(): the machine's timings)
+    fix_stale_s: float | None = None  # how old the last RTK fix may be (default the supervisor's)
+    radar_timeout_s: float | None = None  # how long a radar may be silent (default the supervisor's)
     battery_pct: float | None = None  # simulation: the battery's charge at start (default the model's)
     antenna_height_m: float = 0.0  # the GNSS antenna above the ground, for tilt compensation (0: off)
     manual_speed_mps: float = 1.0  # the fastest a manual drive command may move the mower
@@ -60,6 +62,8 @@ def build(opts: RunOptions) -> tuple[MowerAgent, AgentLink, VideoStreamer]:
         battery_pct=opts.battery_pct if opts.sim else None,
         antenna_height_m=opts.antenna_height_m,
         manual_speed_mps=opts.manual_speed_mps,
+        fix_stale_s=AgentConfig.fix_stale_s if opts.fix_stale_s is None else opts.fix_stale_s,
+        radar_timeout_s=AgentConfig.radar_timeout_s if opts.radar_timeout_s is None else opts.radar_timeout_s,
     )
     radar = None
     if opts.radar not in (None, "none"):

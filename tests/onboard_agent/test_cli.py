@@ -157,6 +157,8 @@ def test_run_refuses_a_radar_channel_it_cannot_read(capsys):
         (["--can", "socketcand:can0@127.0.0.1:99999"], "--can: a socketcand channel"),
         (["--handshake-timeout-ms", "0"], "--handshake-timeout-ms 0: expected 10 to 60000 ms"),
         (["--drive-heartbeat-ms", "70000"], "--drive-heartbeat-ms 70000: expected 10 to 60000 ms"),
+        (["--fix-stale-ms", "5"], "--fix-stale-ms 5: expected 10 to 10000 ms"),
+        (["--radar-timeout-ms", "20000"], "--radar-timeout-ms 20000: expected 10 to 10000 ms"),
     ],
 )
 def test_run_refuses_drive_settings_it_cannot_use(capsys, args, words):

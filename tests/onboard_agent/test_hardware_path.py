@@ -51,7 +51,10 @@ def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_st
         radar.start()
         events, telemetry = [], []
         agent = MowerAgent(
-            AgentConfig(mower_id="hw1", home=ORIGIN),
+            # the receiver and the radars are stale after 3 s, not the mower's 0.5 s: their bytes and frames
+            # come from threads that a loaded machine may make late, and each staleness halt stops and
+            # restarts the mower (those halts are test_safety's and test_agent's business)
+            AgentConfig(mower_id="hw1", home=ORIGIN, fix_stale_s=3.0, radar_timeout_s=3.0),
             motors=motors,
             nmea_source=open_source(rig.gps),
             radar=radar,

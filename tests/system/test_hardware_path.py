@@ -24,6 +24,12 @@ from tests.system.test_fleet_missions import FRAME, field_and_plan
 # for the CPU for seconds (a 2 s tolerance tripped once at a load of 27 on two cores, and a tripped drive
 # waits for an operator: the mission would never end). The handshake itself is the drive tests' business.
 GENEROUS_DRIVES = ("--handshake-timeout-ms", "15000", "--drive-heartbeat-ms", "2000")
+# The receiver's NMEA and the radars' frames cross the rig's TCP sockets: on a loaded machine one comes
+# 0.5 s late (the mower's limits for a serial receiver and a CAN radar), and each such halt stops and
+# restarts the mower, once at the field's edge, where the geofence then held it for an operator. Here a
+# sensor is stale after 3 s; the staleness halts themselves are the safety tests' business
+# (tests/onboard_agent/test_safety.py, test_agent.py).
+GENEROUS_SENSORS = ("--fix-stale-ms", "3000", "--radar-timeout-ms", "3000")
 # The link's policy is the fault tests' business: here a backend that a loaded machine leaves unheard for
 # the 3 s link timeout must not halt the mower until an operator resumes (the mission would never end).
 MOW_ON = ("--link-loss", "continue")
@@ -50,7 +56,7 @@ def test_a_mission_on_the_hardware_path_stops_for_an_obstacle_and_runs_to_comple
     system = sqlite_system  # the hardware path is the mower's business: one database is enough
     rig = system.start_rig((FRAME.lon0, FRAME.lat0))  # the mower waits at the simulated home
     system.register("hw1")
-    system.start_agent("hw1", *rig.agent_args(), *GENEROUS_DRIVES, *MOW_ON, sim=False)
+    system.start_agent("hw1", *rig.agent_args(), *GENEROUS_DRIVES, *GENEROUS_SENSORS, *MOW_ON, sim=False)
     plan = field_and_plan(system, 10, 5, params=PLAN, mower_id="hw1")  # about 36 m of driving
     x0, y0 = bring_to_start(system, rig, "hw1", plan)
     # the agent reads where it now stands from the receiver's NMEA
