@@ -132,4 +132,4 @@ def settled_report(server, mission_id: int) -> dict:
         )
         return seen[-1] if settled else None
 
-    return wait_for(same_twice, 120, "the mission's track to be stored to its end", every=3.0)
+    return wait_for(same_twice, 120, "the mission's track to be stored to its end", every=1.0)
