@@ -39,7 +39,9 @@ def test_a_two_part_field_is_mown_to_the_end_through_the_marked_hop(sqlite_syste
     system.register("m1")
     system.start_agent("m1")
     system.wait_online("m1")
-    lawns = two_parts(16.0, 12.0, 6.0)
+    # two 12 x 8 m lawns 6 m apart: swaths and turns on each and the hop between them, in half the driving of
+    # two 16 x 12 m ones (two 10 x 6 m lawns are too narrow for the mower's body to turn in)
+    lawns = two_parts(12.0, 8.0, 6.0)
     field = system.ok("POST", "/fields", json={"name": "two lawns", "geometry": to_wgs84(lawns)})
     plan = system.ok("POST", f"/fields/{field['id']}/plans", json={**PLAN, "mower_id": "m1"})
     hops = [f for f in plan["geojson"]["features"] if f["properties"].get("leaves_field")]
