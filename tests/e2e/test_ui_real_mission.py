@@ -14,7 +14,10 @@ from tests.e2e.conftest import one_sim_mower_server
 from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5400, 47.3700  # where the simulated mower is parked
-FIELD = [(-160, -100), (160, -100), (160, 100), (-160, 100)]  # pixels around the map centre, zoom 18
+# pixels from the map centre at zoom 18: a 65 x 40 m lawn whose south edge is a few metres north of the
+# parked mower (the planner and the percentages of progress the test waits for are quicker on it than on a
+# 130 x 80 m one)
+FIELD = [(-80, 0), (80, 0), (80, 100), (-80, 100)]
 
 
 @pytest.fixture(scope="module")
