@@ -20,14 +20,16 @@ T = TypeVar("T")
 # unloaded one's); only their order matters.
 SECONDS: dict[str, float] = {
     # whole missions of processes over Zenoh
-    "tests/system/test_failover.py": 150,
+    "tests/system/test_failover.py": 95,
+    "tests/system/test_failover.py::test_failover_router_killed": 95,
+    "tests/system/test_failover.py::test_failover_live_client": 40,
     "tests/system/test_fleet_plan_two_mowers.py": 100,
     "tests/system/test_fleet_missions.py::test_plan_dispatch_watch_pause_resume_complete": 70,
     "tests/system/test_fleet_missions.py::test_boundary_recorded_by_driving_becomes_a_field": 30,
     "tests/system/test_fleet_missions.py": 10,
-    "tests/system/test_hardware_path.py": 70,
+    "tests/system/test_hardware_path.py": 80,
     "tests/system/test_load.py": 60,
-    "tests/system/test_multipart_field.py": 60,
+    "tests/system/test_multipart_field.py": 45,
     "tests/system/test_faults.py::test_link_cut": 35,
     "tests/system/test_faults.py": 22,
     "tests/system/test_db_stall.py": 20,
@@ -36,7 +38,7 @@ SECONDS: dict[str, float] = {
     "tests/system/": 10,
     # browser tests: a module's own server and mower, or the session's server
     "tests/e2e/test_ui_real_schedule.py": 75,
-    "tests/e2e/test_ui_real_mission.py": 65,
+    "tests/e2e/test_ui_real_mission.py": 40,
     "tests/e2e/test_ui_real_alerts.py": 20,
     "tests/e2e/test_ui_phone.py": 15,
     "tests/e2e/test_ui_remote_control.py": 15,
@@ -44,10 +46,10 @@ SECONDS: dict[str, float] = {
     "tests/e2e/test_ui_map_view.py": 20,
     "tests/e2e/": 5,
     # the agent's missions in one process, on the simulated or the wall clock
-    "tests/onboard_agent/test_agent.py::test_a_two_part_field": 85,
+    "tests/onboard_agent/test_agent.py::test_a_two_part_field": 9,
     "tests/onboard_agent/test_agent.py::test_a_plan_checked_for_the_mowers_body": 20,
     "tests/onboard_agent/test_agent.py": 3,
-    "tests/onboard_agent/test_hardware_path.py": 50,
+    "tests/onboard_agent/test_hardware_path.py": 40,
     # the planner on real fields
     "tests/backend/planning/test_planning_plans.py::test_multipolygon_plans_every_part": 55,
     "tests/backend/planning/test_planning_plans.py::test_l_field_and_pond_field": 18,
