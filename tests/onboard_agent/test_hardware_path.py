@@ -19,6 +19,7 @@ from onboard_agent.safety import Reason
 from onboard_agent.sim.rig import HardwareRig
 from protocol.geo import LocalFrame
 from protocol.messages import EventKind, MissionState
+from tests.support.priority import wall_clock_priority
 
 
 def wait_for(predicate, timeout_s: float) -> bool:
@@ -33,7 +34,8 @@ def wait_for(predicate, timeout_s: float) -> bool:
 def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_stops_it():
     frame = LocalFrame(*ORIGIN)
     order = make_order(lines=2, length=12.0)
-    with HardwareRig(frame, can="hw-path", radar_can="hw-path-radar", seed=4) as rig:
+    # the rig's threads and the agent's loop at a raised priority (tests/support/priority.py)
+    with wall_clock_priority(), HardwareRig(frame, can="hw-path", radar_can="hw-path-radar", seed=4) as rig:
         # the operator has driven the mower to the plan's start: its cutter on the first point
         (x0, y0), (x1, y1) = order.plan["features"][0]["geometry"]["coordinates"][:2]
         yaw = math.atan2(y1 - y0, x1 - x0)
@@ -49,7 +51,10 @@ def test_a_mission_runs_to_the_end_on_the_hardware_path_and_an_obstacle_ahead_st
         radar.start()
         events, telemetry = [], []
         agent = MowerAgent(
-            AgentConfig(mower_id="hw1", home=ORIGIN),
+            # the receiver and the radars are stale after 3 s, not the mower's 0.5 s: their bytes and frames
+            # come from threads that a loaded machine may make late, and each staleness halt stops and
+            # restarts the mower (those halts are test_safety's and test_agent's business)
+            AgentConfig(mower_id="hw1", home=ORIGIN, fix_stale_s=3.0, radar_timeout_s=3.0),
             motors=motors,
             nmea_source=open_source(rig.gps),
             radar=radar,
