@@ -1,10 +1,13 @@
 """Coverage planner benchmark: missed area, path length ratio, time and constraint status per field.
 
-Run: .venv/bin/python bench/bench_planner.py [WORD ...]   (only the rows whose name holds one of the words)
+Run: .venv/bin/python bench/bench_planner.py [--vehicle] [WORD ...]   (only the rows whose name holds one
+of the words; ``--vehicle``: the default vehicle profile, its body wider than its deck, instead of the deck
+alone)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import resource
 import sys
@@ -16,6 +19,8 @@ from shapely.geometry import Point, Polygon, box
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.metrics import check_constraints
 from backend.planning.sample_fields import paper_field
+from backend.planning.vehicle import plan_params
+from protocol.vehicle import VehicleProfile
 
 W, R = 1.2, 2.77
 
@@ -81,11 +86,13 @@ FIELDS = {
 }
 
 
-ONLY = sys.argv[1:]
+VEHICLE = "--vehicle" in sys.argv[1:]
+ONLY = [word for word in sys.argv[1:] if word != "--vehicle"]
 
 
-def longest_reverse_transit(segments) -> float:
-    """Metres of the longest run of segments driven in reverse with the cutter off."""
+def longest_reverse_run(segments) -> float:
+    """Metres of the longest run of consecutive segments driven in reverse with the cutter off (a swath
+    the round trip mows in reverse is the pattern, not a manoeuvre)."""
     longest = run = 0.0
     for seg in segments:
         run = run + seg.length if seg.direction == "reverse" and not seg.cutting else 0.0
@@ -93,11 +100,18 @@ def longest_reverse_transit(segments) -> float:
     return longest
 
 
+def params_for(**kw) -> PlanParams:
+    """The deck alone (W, R), or with ``--vehicle`` the default vehicle profile (its body included)."""
+    if VEHICLE:
+        return dataclasses.replace(plan_params(VehicleProfile(cut_width_m=kw.pop("cut_width_m", W))), **kw)
+    return PlanParams(cut_width_m=kw.pop("cut_width_m", W), min_turn_radius_m=R, **kw)
+
+
 def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     """One table row; planning time is the median of ``repeat`` runs (the plan itself is deterministic)."""
     if ONLY and not any(word in name for word in ONLY):
         return
-    params = PlanParams(cut_width_m=kw.pop("cut_width_m", W), min_turn_radius_m=R, **kw)
+    params = params_for(**kw)
     runs = []
     try:
         for _ in range(repeat):
@@ -114,7 +128,7 @@ def row(name: str, field: Polygon, repeat: int = 3, **kw) -> None:
     ratio = s["path_length_m"] * params.cut_width_m / s["field_area_m2"]
     status = "ok" if c["ok"] else f"BROKEN {c}"
     biggest = max((r["area_m2"] for r in s.get("unmowed_regions", [])), default=0.0)
-    back = longest_reverse_transit(plan.segments)
+    back = longest_reverse_run(plan.segments)
     print(
         f"{name:40s} {s['pattern']:13s} {s['headland_passes']:2d} {s['angle_deg']:7.1f} "
         f"{100 * s['predicted_missed_fraction']:8.3f} {ratio:7.3f} {s['planning_seconds']:7.3f} "
@@ -127,11 +141,13 @@ def main() -> None:
     print("cpu s: this process's CPU time, which a loaded machine stretches less than the wall time;")
     print("left: the largest piece left uncut (m2) that stats.unmowed_regions names;")
     print("back: the longest drive in reverse without cutting (m), consecutive segments together")
+    if VEHICLE:
+        print("vehicle: the default profile (body 1.6 m wide over a 1.2 m deck, 2.35 m long)")
     print(
         f"{'field':40s} {'pattern':13s} {'hp':>2s} {'angle':>7s} {'miss %':>8s} {'len/ideal':>7s} "
         f"{'plan s':>7s} {'sweep':>6s} {'wall s':>7s} {'cpu s':>6s} {'left':>6s} {'back':>6s}  constraints"
     )
-    plan_field(paper(), PlanParams(W, R))  # warm-up: imports and first-call set-up are not planning
+    plan_field(paper(), params_for())  # warm-up: imports and first-call set-up are not planning
     for name, (make, kw) in FIELDS.items():
         row(name, make(), repeat=1 if "100 ha" in name else 3, **kw)
     for title, group in (

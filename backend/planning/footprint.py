@@ -40,6 +40,7 @@ from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
 from backend.planning.cleanup import apart
+from backend.planning.edges import Body, edge_passes, reach_band
 from backend.planning.headland import polygons_of
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from protocol.vehicle import tractrix
@@ -255,16 +256,17 @@ def unmowed_regions(
     room: Region,
     known: list[dict[str, Any]] | None = None,
     left: BaseGeometry | None = None,
+    whole_left: bool = False,
 ) -> tuple[float, list[dict[str, Any]]]:
     """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason: the
     body's (behind a narrow gap, along the edge), else the one the planner's cleanup stage gave a piece of
     ``known`` (its ``unmowed_regions``) inside it. ``left``: what of ``room`` the segments leave uncut,
-    if the planner has swept them already."""
+    if the planner has swept them already (``whole_left``: of the whole field, edge passes included)."""
     w = params.cut_width_m
     if left is not None:
         # the planner's own sweep of the planned region; the cutter never leaves that region, so the
         # rest of the field (the band the body's margin takes off) is uncut as well
-        missed = left if room.margin <= 0 else shapely.union(left, whole.difference(room.geom))
+        missed = left if room.margin <= 0 or whole_left else shapely.union(left, whole.difference(room.geom))
         covered_area = whole.area - float(missed.area)
     else:
         lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
@@ -279,6 +281,8 @@ def unmowed_regions(
     cut_off = shapely.union_all(room.cut_off).buffer(room.margin + w) if room.cut_off else None
     band = whole.difference(whole.buffer(-(room.margin + TOLERANCE_M))) if room.margin > 0 else None
     keep = room.margin + w / 2
+    reach = reach_band(whole, params, outline(params)) if whole_left else None
+    over = Body.of(outline(params), params.reference_offset_m) if whole_left else None
     known = known or []
     at = np.array([r["at"] for r in known], dtype=float).reshape(-1, 2)
     out = []
@@ -287,6 +291,17 @@ def unmowed_regions(
             reason = (
                 f"behind a gap narrower than the mower: the cutter keeps {keep:.2f} m from every edge so "
                 "that the body stays inside, and cannot pass"
+            )
+        elif reach is not None and over is not None and g.intersection(reach).area > 0.5 * g.area:
+            reason = (
+                f"along the edge, out of the cutter's reach: the body is {over.side(w):.2f} m wider than "
+                "the deck on each side, so even a pass along the edge keeps the cutter that far from it"
+            )
+        elif over is not None and band is not None and g.intersection(band).area > 0.5 * g.area:
+            reason = (
+                "in a corner or along a short or curved edge: no straight pass fits there with the body "
+                f"inside (it reaches {over.ahead:.2f} m ahead of the deck and {over.behind:.2f} m behind "
+                f"it), and turning the cutter keeps {keep:.2f} m from the edge"
             )
         elif band is not None and g.intersection(band).area > 0.5 * g.area:
             reason = f"along the edge: the cutter keeps {keep:.2f} m from it so that the body stays inside"
@@ -322,7 +337,14 @@ def fitted(
                 f"({x:.1f}, {y:.1f}) m of the field's frame, on segment {k} ({plan.segments[k].kind})"
             )
         margin += depth + MARGIN_STEP_M
-    plan.stats.update(finish(plan, whole, params, room, result))
+    t_edges = time.perf_counter()
+    edges = with_edge_passes(plan, whole, params, room)
+    plan.stats["edge_pass_seconds"] = time.perf_counter() - t_edges
+    if edges is not None:
+        t_sweep = time.perf_counter()
+        result = sweep(plan.segments, whole, params, set(plan.exempt))  # the final route's figures
+        t_sweep = time.perf_counter() - t_sweep
+    plan.stats.update(finish(plan, whole, params, room, result, edges))
     plan.stats["body_sweep_seconds"] = t_sweep
     plan.stats["footprint_attempts"] = attempt
     plan.stats["exempt_segments"] = list(plan.exempt)  # transits between parts, outside the field by design
@@ -330,17 +352,59 @@ def fitted(
     return plan
 
 
+def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region) -> int | None:
+    """Edge passes (:mod:`.edges`) appended to ``plan`` over the band its body margin leaves along the
+    edges; ``plan.uncut`` becomes what of the whole field is left. The number of passes, or None when the
+    body does not reach beyond what the deck alone needs."""
+    if params.footprint is None or room.margin <= TOLERANCE_M or not plan.segments:
+        return None
+    left = (
+        plan.uncut if plan.uncut is not None else metrics.uncut(plan.segments, room.geom, params.cut_width_m)
+    )
+    left = shapely.union(left, whole.difference(room.geom))
+
+    def body_ok(segments: list[Segment]) -> bool:
+        return sweep(segments, whole, params, set()).worst is None
+
+    first = len(plan.segments)
+    segments, left, added = edge_passes(
+        plan.segments, whole, room.geom, params, outline(params), room.margin, left, body_ok
+    )
+    plan.segments, plan.uncut = segments, left
+    if added and plan.stats.get("cleanup_from_seq") is None:
+        plan.stats["cleanup_from_seq"] = first  # driven like the cleanup passes
+    return added
+
+
 def finish(
-    plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, result: Sweep
+    plan: Plan,
+    whole: BaseGeometry,
+    params: PlanParams,
+    room: Region,
+    result: Sweep,
+    edges: int | None = None,
 ) -> dict[str, Any]:
-    """The sweep's figures, the hard constraints and the missed area of the whole field, as stats."""
+    """The sweep's figures, the hard constraints and the missed area of the whole field, as stats;
+    ``edges``: the number of edge passes (then ``plan.uncut`` is what of the whole field is left)."""
+    # with edge passes the deck leaves the planned region (the body is checked by the sweep)
     constraints = metrics.check_constraints(
-        plan.segments, room.geom, params.cut_width_m, params.turn_radius, plan.exempt
+        plan.segments,
+        room.geom if edges is None else whole,
+        params.cut_width_m,
+        params.turn_radius,
+        plan.exempt,
     )
     fraction, regions = unmowed_regions(
-        plan.segments, whole, params, room, plan.stats.get("unmowed_regions"), plan.uncut
+        plan.segments,
+        whole,
+        params,
+        room,
+        plan.stats.get("unmowed_regions"),
+        plan.uncut,
+        whole_left=edges is not None,
     )
     return {
+        "edge_passes": edges or 0,
         "violations": result.violations,
         "body_clearance_m": round(result.clearance_m, 4) if math.isfinite(result.clearance_m) else None,
         "body_margin_m": round(room.margin, 4),

@@ -134,3 +134,30 @@ def test_the_plan_command_plans_for_a_profile_file(tmp_path, capsys):
     profile.write_text("[vehicle]\nmax_steer_deg = 30\nmin_turn_radius_m = 1\n")
     assert plan_main([str(field), "--local", "--vehicle", str(profile)]) == 2
     assert "tighter than the steering allows" in capsys.readouterr().err
+
+
+def test_a_body_wider_than_its_deck_mows_along_the_edges_and_names_the_strip_it_cannot_reach():
+    """The default mower's body is 1.6 m wide over a 1.2 m deck: turning, the cutter keeps 1.45 m from
+    the edge, so without passes along the edges a 40 x 25 m lawn keeps an uncut band of 11 %. Driven
+    straight along each edge, the body touches it and the cutter's side comes to 0.2 m from it; only
+    that strip and the corners the body's nose and tail keep the cutter out of are left, and named."""
+    lawn = box(0, 0, 40, 25)
+    vehicle = VehicleProfile()
+    plan = plan_field(lawn, plan_params(vehicle))
+    stats = plan.stats
+    assert stats.get("edge_passes", 0) >= 4 and stats["violations"] == 0 and stats["constraints"]["ok"]
+    assert stats["predicted_missed_fraction"] < 0.04
+    bodies = body_outlines(plan, vehicle)
+    assert shapely.contains(lawn.buffer(0.05), bodies).all()
+    clearance = shapely.distance(lawn.boundary, bodies).min()
+    assert abs(stats["body_clearance_m"] - clearance) < 0.1  # the figures are those of the final route
+    # what the cutter sweeps: the band from 0.3 m to 1.5 m off each edge is mowed, corners aside
+    cut = shapely.union_all(
+        [LineString(s.coords).buffer(0.6, cap_style="flat") for s in plan.segments if s.cutting]
+    )
+    band = lawn.buffer(-0.3, join_style="mitre").difference(lawn.buffer(-1.5, join_style="mitre"))
+    corners = shapely.union_all([shapely.Point(x, y).buffer(3.0) for x in (0, 40) for y in (0, 25)])
+    assert band.difference(corners).difference(cut).area < 1.0
+    strip = [r for r in stats["unmowed_regions"] if "body is 0.20 m wider than the deck" in r["reason"]]
+    assert strip and strip[0]["area_m2"] > 0.2 * 120  # the 0.2 m along the 130 m of edge, less corners
+    assert sum(r["area_m2"] for r in stats["unmowed_regions"]) <= stats["missed_area_m2"] + 1e-6
