@@ -18,6 +18,7 @@ from shapely.geometry import Point, Polygon, box
 
 from backend.planning import PlanningError, PlanParams, plan_field
 from backend.planning.metrics import check_constraints
+from backend.planning.reverse import longest_reverse_run
 from backend.planning.sample_fields import paper_field
 from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
@@ -88,16 +89,6 @@ FIELDS = {
 
 VEHICLE = "--vehicle" in sys.argv[1:]
 ONLY = [word for word in sys.argv[1:] if word != "--vehicle"]
-
-
-def longest_reverse_run(segments) -> float:
-    """Metres of the longest run of consecutive segments driven in reverse with the cutter off (a swath
-    the round trip mows in reverse is the pattern, not a manoeuvre)."""
-    longest = run = 0.0
-    for seg in segments:
-        run = run + seg.length if seg.direction == "reverse" and not seg.cutting else 0.0
-        longest = max(longest, run)
-    return longest
 
 
 def params_for(**kw) -> PlanParams:

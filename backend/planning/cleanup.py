@@ -416,6 +416,10 @@ class _Cleaner:
         return drive <= WORTH_DRIVE_W * gain / self.w
 
 
+#: the cleanup stage of one field, as :func:`cleaner_for` makes it (its router serves the edge passes too)
+Cleaner = _Cleaner
+
+
 def _split_large(piece: Polygon, todo: list[Polygon]) -> bool:
     """A piece larger than :data:`CHUNK_M` across is cut into squares of that size (added to ``todo``);
     passes reach only so far from where they start, and small pieces keep the geometry cheap."""

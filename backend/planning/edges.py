@@ -32,9 +32,11 @@ from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from backend.planning.cleanup import cleaner_for
+from backend.planning.cleanup import Cleaner, cleaner_for
 from backend.planning.geometry import straight
 from backend.planning.headland import polygons_of
+from backend.planning.reverse import MAX_REVERSE_RUN_M, longest_reverse_run
+from backend.planning.route import Router
 from backend.planning.turns import Manoeuvre, Pose, s_curve, s_curve_length
 from backend.planning.types import PlanParams, Segment
 
@@ -259,6 +261,7 @@ def edge_passes(
     reached by a transit inside the deck region (``room``), the body checked by ``body_ok``."""
     planner = EdgePlanner(whole, room, params, outline, margin, body_ok)
     cleaner = cleaner_for(segments, room, params.cut_width_m, params.turn_radius)
+    forward = Router(cleaner.ok, cleaner.r, cleaner.roads, inside=cleaner.inside, max_reverse=0.0)
     edges = planner.lines()
     # the band each edge's pass would mow, to pass over edges whose band is cut already
     bands = np.array([planner.band(a, b, length) for a, b, length in edges], dtype=object)
@@ -288,11 +291,10 @@ def edge_passes(
             if float(shapely.area(shapely.intersection(chain.strip, near))) < MIN_GAIN_M2:
                 continue
             tries[k] = tries.get(k, 0) + 1
-            cleaner.checks = 0
-            way = cleaner.router.connect(pose, chain.start) or cleaner.router.escape(pose, chain.start)
+            way = _way_to(out, chain, pose, cleaner, forward)
             if way is None:
                 continue
-            out.extend(_transit(way))
+            out.extend(way)
             out.extend(chain.segments)
             near = near.difference(chain.strip)
             touched = tree.query(chain.strip)
@@ -304,6 +306,22 @@ def edge_passes(
         else:
             break
     return out, left.difference(shapely.union_all(strips)) if strips else left, added
+
+
+def _way_to(
+    out: list[Segment], chain: Chain, pose: Pose, cleaner: Cleaner, forward: Router
+) -> list[Segment] | None:
+    """A transit from ``pose`` to the start of ``chain`` after which the backing into the pass keeps the
+    run of reverse driving to :data:`reverse.MAX_REVERSE_RUN_M`: the cleanup's router, else forward only."""
+    for router in (cleaner.router, forward):
+        cleaner.checks = 0
+        way = router.connect(pose, chain.start) or router.escape(pose, chain.start)
+        if way is None:
+            continue
+        segs = _transit(way)
+        if longest_reverse_run(out[-3:] + segs + chain.segments[:1]) <= MAX_REVERSE_RUN_M + 1e-6:
+            return segs
+    return None
 
 
 def _transit(m: Manoeuvre) -> list[Segment]:

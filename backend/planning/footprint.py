@@ -42,6 +42,13 @@ from backend.planning import metrics
 from backend.planning.cleanup import apart
 from backend.planning.edges import Body, edge_passes, reach_band
 from backend.planning.headland import polygons_of
+from backend.planning.reverse import (
+    MAX_REVERSE_RUN_M,
+    limit_reverse_runs,
+    longest_reverse_run,
+    remap,
+    routers_for,
+)
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from protocol.vehicle import tractrix
 
@@ -373,7 +380,26 @@ def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: 
     plan.segments, plan.uncut = segments, left
     if added and plan.stats.get("cleanup_from_seq") is None:
         plan.stats["cleanup_from_seq"] = first  # driven like the cleanup passes
+    if added:
+        _limit_reverse(plan, room, params)
     return added
+
+
+def _limit_reverse(plan: Plan, room: Region, params: PlanParams) -> None:
+    """The reverse runs of the route with its edge passes kept to the limit (:mod:`.reverse`), joined
+    in the planned region (where the body stays inside in any pose), the plan's indices remapped."""
+    roads = [s.coords for s in plan.segments if s.kind == "headland" and len(s.coords) > 3]
+    routers = routers_for(room.geom, params.cut_width_m, params.turn_radius, roads, MAX_REVERSE_RUN_M)
+    count = len(plan.segments)
+    plan.segments, mapping = limit_reverse_runs(plan.segments, routers)
+    if len(plan.segments) == count and all(m == [i] for i, m in enumerate(mapping)):
+        return
+    plan.exempt = remap(plan.exempt, mapping)
+    stats = plan.stats
+    stats["corner_detour_seqs"] = remap(stats.get("corner_detour_seqs") or [], mapping)
+    if stats.get("cleanup_from_seq") is not None:
+        start = stats["cleanup_from_seq"]
+        stats["cleanup_from_seq"] = min(remap(range(start, count), mapping), default=len(plan.segments))
 
 
 def finish(
@@ -405,6 +431,7 @@ def finish(
     )
     return {
         "edge_passes": edges or 0,
+        "longest_reverse_run_m": longest_reverse_run(plan.segments),
         "violations": result.violations,
         "body_clearance_m": round(result.clearance_m, 4) if math.isfinite(result.clearance_m) else None,
         "body_margin_m": round(room.margin, 4),

@@ -38,6 +38,13 @@ from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
 from backend.planning.objective import GOOD_ENOUGH_MISSED, angle_score, cusps, plan_score
 from backend.planning.patterns import CellPath, Checker, Mirror, boustrophedon, round_trip
+from backend.planning.reverse import (
+    MAX_REVERSE_RUN_M,
+    limit_reverse_runs,
+    longest_reverse_run,
+    remap,
+    routers_for,
+)
 from backend.planning.route import PartRoute, Router, cell_start_pose, part_hop
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
 from backend.planning.timing import drive_seconds
@@ -432,6 +439,14 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
     if cleaned.passes:
         segments = cleaned.segments
         missed = cleaned.missed_area_m2 / field_geom.area
+    exempt = chosen.exempt
+    # consecutive reverse manoeuvres keep to the limit together (:mod:`.reverse`)
+    routers = routers_for(field_geom, w, params.turn_radius, cleaner.roads, MAX_REVERSE_RUN_M)
+    count = len(segments)
+    segments, mapping = limit_reverse_runs(segments, routers)
+    exempt, detours = remap(exempt, mapping), remap(detours, mapping)
+    if cleanup_from is not None:
+        cleanup_from = min(remap(range(cleanup_from, count), mapping), default=len(segments))
     t_clean = time.perf_counter() - t_clean
     stats = _stats(best, segments, missed, field_geom, params)
     stats.update(
@@ -446,7 +461,7 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         }
     )
     stats["planning_seconds"] = time.perf_counter() - t0
-    return Plan(segments, stats, exempt=chosen.exempt, uncut=cleaned.left)
+    return Plan(segments, stats, exempt=exempt, uncut=cleaned.left)
 
 
 def _options(
@@ -517,6 +532,7 @@ def _stats(
         "turns": _turns(segments),
         "reversals": cusps(segments),
         "transits": sum(1 for s in segments if s.kind == "transit"),
+        "longest_reverse_run_m": longest_reverse_run(segments),
         "unresolved_transits": chosen.unresolved_transits,
         "unreachable_swaths": chosen.unreachable_swaths,
         "est_duration_s": drive_seconds(segments, params.speed_mps, params.reverse_speed_mps),
