@@ -33,7 +33,6 @@ from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
 from backend.planning.cleanup import Cleaner, cleaner_for
-from backend.planning.geometry import straight
 from backend.planning.headland import polygons_of
 from backend.planning.reverse import MAX_REVERSE_RUN_M, longest_reverse_run
 from backend.planning.route import Router
@@ -221,10 +220,9 @@ class EdgePlanner:
         if back < shift_len:
             return None
         entry = out_in[::-1].copy()  # backed in along the S: the body ends aligned with the pass
-        line = straight(float(p0[0]), float(p0[1]), heading, pass_len)
-        line[-1] = p1
-        turn = straight(float(p1[0]), float(p1[1]), heading, -back)
-        q = turn[-1]
+        u = np.array([math.cos(heading), math.sin(heading)])
+        q = p1 - back * u
+        line, turn = np.vstack([p0, p1]), np.vstack([p1, q])  # straights: their two ends
         leave = s_curve(Pose(float(q[0]), float(q[1]), heading), lateral, radius).points()
         start = Pose(float(entry[0, 0]), float(entry[0, 1]), heading)
         end = leave[-1]

@@ -41,11 +41,11 @@ from shapely.geometry.base import BaseGeometry
 from backend.planning import metrics
 from backend.planning.cleanup import apart
 from backend.planning.edges import Body, edge_passes, reach_band
+from backend.planning.figures import route_figures
 from backend.planning.headland import polygons_of
 from backend.planning.reverse import (
     MAX_REVERSE_RUN_M,
     limit_reverse_runs,
-    longest_reverse_run,
     remap,
     routers_for,
 )
@@ -345,11 +345,12 @@ def fitted(
             )
         margin += depth + MARGIN_STEP_M
     t_edges = time.perf_counter()
+    before = list(plan.segments)
     edges = with_edge_passes(plan, whole, params, room)
     plan.stats["edge_pass_seconds"] = time.perf_counter() - t_edges
-    if edges is not None:
+    if edges:
         t_sweep = time.perf_counter()
-        result = sweep(plan.segments, whole, params, set(plan.exempt))  # the final route's figures
+        result = final_sweep(before, result, plan, whole, params)
         t_sweep = time.perf_counter() - t_sweep
     plan.stats.update(finish(plan, whole, params, room, result, edges))
     plan.stats["body_sweep_seconds"] = t_sweep
@@ -357,6 +358,27 @@ def fitted(
     plan.stats["exempt_segments"] = list(plan.exempt)  # transits between parts, outside the field by design
     plan.stats["planning_seconds"] = time.perf_counter() - t0
     return plan
+
+
+def final_sweep(
+    before: list[Segment], result: Sweep, plan: Plan, whole: BaseGeometry, params: PlanParams
+) -> Sweep:
+    """The sweep's figures of the final route: ``result`` (of the route ``before`` the edge passes) with
+    the sweep of what was added, from the last segment kept as it was; the whole route swept again if an
+    earlier one was replaced."""
+    same = 0
+    while same < min(len(before), len(plan.segments)) and plan.segments[same] is before[same]:
+        same += 1
+    if same < len(before) or same == 0:
+        return sweep(plan.segments, whole, params, set(plan.exempt))
+    tail = sweep(
+        plan.segments[same - 1 :], whole, params, {i - same + 1 for i in plan.exempt if i >= same - 1}
+    )
+    worst = result.worst
+    if tail.worst is not None:
+        k, at, depth = tail.worst
+        worst = (k + same - 1, at, depth)
+    return Sweep(result.violations + tail.violations, min(result.clearance_m, tail.clearance_m), worst)
 
 
 def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region) -> int | None:
@@ -382,6 +404,7 @@ def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: 
         plan.stats["cleanup_from_seq"] = first  # driven like the cleanup passes
     if added:
         _limit_reverse(plan, room, params)
+        plan.stats.update(route_figures(plan.segments, params))  # of the route with its edge passes
     return added
 
 
@@ -389,9 +412,11 @@ def _limit_reverse(plan: Plan, room: Region, params: PlanParams) -> None:
     """The reverse runs of the route with its edge passes kept to the limit (:mod:`.reverse`), joined
     in the planned region (where the body stays inside in any pose), the plan's indices remapped."""
     roads = [s.coords for s in plan.segments if s.kind == "headland" and len(s.coords) > 3]
-    routers = routers_for(room.geom, params.cut_width_m, params.turn_radius, roads, MAX_REVERSE_RUN_M)
     count = len(plan.segments)
-    plan.segments, mapping = limit_reverse_runs(plan.segments, routers)
+    plan.segments, mapping = limit_reverse_runs(
+        plan.segments,
+        lambda: routers_for(room.geom, params.cut_width_m, params.turn_radius, roads, MAX_REVERSE_RUN_M),
+    )
     if len(plan.segments) == count and all(m == [i] for i, m in enumerate(mapping)):
         return
     plan.exempt = remap(plan.exempt, mapping)
@@ -431,7 +456,6 @@ def finish(
     )
     return {
         "edge_passes": edges or 0,
-        "longest_reverse_run_m": longest_reverse_run(plan.segments),
         "violations": result.violations,
         "body_clearance_m": round(result.clearance_m, 4) if math.isfinite(result.clearance_m) else None,
         "body_margin_m": round(room.margin, 4),

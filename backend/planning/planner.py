@@ -34,20 +34,19 @@ from backend.planning.angle import angle_cost, candidate_angles, estimate, rank_
 from backend.planning.cleanup import clean_up, cleaner_for
 from backend.planning.decompose import Cell, Swath, build_cells, clip_to_safe
 from backend.planning.detours import with_detours
+from backend.planning.figures import route_figures
 from backend.planning.geometry import SwathFrame
 from backend.planning.headland import headland_loops, inner_region, polygons_of, safe_region
-from backend.planning.objective import GOOD_ENOUGH_MISSED, angle_score, cusps, plan_score
+from backend.planning.objective import GOOD_ENOUGH_MISSED, angle_score, plan_score
 from backend.planning.patterns import CellPath, Checker, Mirror, boustrophedon, round_trip
 from backend.planning.reverse import (
     MAX_REVERSE_RUN_M,
     limit_reverse_runs,
-    longest_reverse_run,
     remap,
     routers_for,
 )
 from backend.planning.route import PartRoute, Router, cell_start_pose, part_hop
 from backend.planning.swaths import boundary_edges, line_intervals, line_positions, need_intervals
-from backend.planning.timing import drive_seconds
 from backend.planning.turns import Pose, s_curve_length
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from backend.planning.validate import check_field
@@ -339,11 +338,6 @@ def _signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]))
 
 
-def _turns(segments: list[Segment]) -> int:
-    starts = [s.kind == "turn" and (i == 0 or segments[i - 1].kind != "turn") for i, s in enumerate(segments)]
-    return sum(starts)
-
-
 @dataclass(frozen=True)
 class FieldPlan:
     """Every part of a field planned with one pattern, angle and number of passes (:func:`plan_once`)."""
@@ -441,9 +435,10 @@ def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:
         missed = cleaned.missed_area_m2 / field_geom.area
     exempt = chosen.exempt
     # consecutive reverse manoeuvres keep to the limit together (:mod:`.reverse`)
-    routers = routers_for(field_geom, w, params.turn_radius, cleaner.roads, MAX_REVERSE_RUN_M)
     count = len(segments)
-    segments, mapping = limit_reverse_runs(segments, routers)
+    segments, mapping = limit_reverse_runs(
+        segments, lambda: routers_for(field_geom, w, params.turn_radius, cleaner.roads, MAX_REVERSE_RUN_M)
+    )
     exempt, detours = remap(exempt, mapping), remap(detours, mapping)
     if cleanup_from is not None:
         cleanup_from = min(remap(range(cleanup_from, count), mapping), default=len(segments))
@@ -526,16 +521,10 @@ def _stats(
         "angle_deg": round(float(best.angle) % 180.0, 6),
         "headland_passes": chosen.headland_passes,
         "field_area_m2": float(field_geom.area),
-        "path_length_m": sum(s.length for s in segments),
-        "cutting_length_m": sum(s.length for s in segments if s.cutting),
+        **route_figures(segments, params),
         "swaths": chosen.swaths,
-        "turns": _turns(segments),
-        "reversals": cusps(segments),
-        "transits": sum(1 for s in segments if s.kind == "transit"),
-        "longest_reverse_run_m": longest_reverse_run(segments),
         "unresolved_transits": chosen.unresolved_transits,
         "unreachable_swaths": chosen.unreachable_swaths,
-        "est_duration_s": drive_seconds(segments, params.speed_mps, params.reverse_speed_mps),
         "predicted_missed_fraction": missed,
         "missed_area_m2": missed * field_geom.area,
         "cut_width_m": params.cut_width_m,

@@ -13,7 +13,7 @@ than the limit allows), inside the region the router checks.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import shapely
@@ -99,12 +99,16 @@ def routers_for(
 
 
 def limit_reverse_runs(
-    segments: list[Segment], routers: Sequence[Router], limit: float = MAX_REVERSE_RUN_M
+    segments: list[Segment],
+    make_routers: Callable[[], Sequence[Router]],
+    limit: float = MAX_REVERSE_RUN_M,
 ) -> tuple[list[Segment], list[list[int]]]:
-    """``segments`` with every reverse run longer than ``limit`` planned again by the first of
-    ``routers`` that finds a way keeping to it; and for each old segment, the new segments it became
-    (an old index to remap: the plan's exempt hops, its cleanup and detour sequences)."""
+    """``segments`` with every reverse run longer than ``limit`` planned again by the first of the
+    routers (``make_routers``, called only when a run is too long) that finds a way keeping to it; and
+    for each old segment, the new segments it became (an old index to remap: the plan's exempt hops,
+    its cleanup and detour sequences)."""
     runs = [r for r in reverse_runs(segments) if r[2] > limit + 1e-6]
+    routers = make_routers() if runs else ()
     if not runs or not routers:
         return segments, [[i] for i in range(len(segments))]
     out: list[Segment] = []

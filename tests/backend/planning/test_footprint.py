@@ -151,6 +151,7 @@ def test_a_body_wider_than_its_deck_mows_along_the_edges_and_names_the_strip_it_
     assert shapely.contains(lawn.buffer(0.05), bodies).all()
     clearance = shapely.distance(lawn.boundary, bodies).min()
     assert abs(stats["body_clearance_m"] - clearance) < 0.1  # the figures are those of the final route
+    assert stats["path_length_m"] == pytest.approx(sum(s.length for s in plan.segments))
     # what the cutter sweeps: the band from 0.3 m to 1.5 m off each edge is mowed, corners aside
     cut = shapely.union_all(
         [LineString(s.coords).buffer(0.6, cap_style="flat") for s in plan.segments if s.cutting]
