@@ -185,7 +185,28 @@ class Sweep:
     worst: tuple[int, tuple[float, float], float] | None  # the worst violation: segment, where, how far out
 
 
-def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
+@dataclass
+class Bounds:
+    """What the sweep checks hulls against, made once for many sweeps of one field."""
+
+    allowed: BaseGeometry  # the field grown by the tolerance
+    allowed_edges: np.ndarray
+    edges: np.ndarray  # the field's own boundary edges
+
+    @classmethod
+    def of(cls, whole: BaseGeometry) -> Bounds:
+        allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
+        shapely.prepare(allowed)
+        return cls(allowed, _boundary_edges(allowed), _boundary_edges(whole))
+
+
+def sweep(
+    segments: list[Segment],
+    whole: BaseGeometry,
+    params: PlanParams,
+    exempt: set[int],
+    bounds: Bounds | None = None,
+) -> Sweep:
     """Every swept hull checked against the field's boundary through a tree of the hulls: a hull is
     outside where it crosses the boundary (grown by the tolerance) or, crossing nothing, where one of its
     corners is outside; the clearance is the nearest hull to any boundary edge. Hulls are chords of the
@@ -198,16 +219,16 @@ def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exem
         return Sweep(0, math.inf, None)
     hulls, first = swept_hulls(poses, outline(params))
     seg_of = owner[first]
-    allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
+    bounds = bounds or Bounds.of(whole)
+    allowed = bounds.allowed
     tree = shapely.STRtree(hulls)
-    crossing = tree.query(_boundary_edges(allowed), predicate="intersects")[1]
+    crossing = tree.query(bounds.allowed_edges, predicate="intersects")[1]
     corner = shapely.get_coordinates(shapely.get_exterior_ring(hulls))[
         np.cumsum(np.concatenate(([0], shapely.get_num_coordinates(shapely.get_exterior_ring(hulls))[:-1])))
     ]
-    shapely.prepare(allowed)
     away = ~shapely.contains_xy(allowed, corner[:, 0], corner[:, 1])
     bad = np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
-    _, dist = tree.query_nearest(_boundary_edges(whole), return_distance=True)
+    _, dist = tree.query_nearest(bounds.edges, return_distance=True)
     clearance = 0.0 if len(bad) else float(dist.min()) if len(dist) else math.inf
     worst = None
     if len(bad):
@@ -392,8 +413,10 @@ def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: 
     )
     left = shapely.union(left, whole.difference(room.geom))
 
+    bounds = Bounds.of(whole)
+
     def body_ok(segments: list[Segment]) -> bool:
-        return sweep(segments, whole, params, set()).worst is None
+        return sweep(segments, whole, params, set(), bounds).worst is None
 
     first = len(plan.segments)
     segments, left, added = edge_passes(
