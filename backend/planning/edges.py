@@ -265,13 +265,16 @@ def edge_passes(
     bands = np.array([planner.band(a, b, length) for a, b, length in edges], dtype=object)
     if not len(bands):
         return list(segments), left, 0
-    # what is left along the edges: the bands' grass, its gains kept up to date where a pass mows
-    near = shapely.intersection(left, shapely.union_all(bands))
-    gains = np.asarray(shapely.area(shapely.intersection(bands, near)), dtype=float)
+    # what is left in each band (clipped to the band's box first: the field's uncut ground is one large
+    # geometry, and a small one's intersection with it is then cheap), kept up to date where a pass mows
+    local = np.array(
+        [shapely.intersection(b, shapely.clip_by_rect(left, *b.bounds)) for b in bands], dtype=object
+    )
+    gains = np.asarray(shapely.area(local), dtype=float)
     tree = shapely.STRtree(bands)
     chains: dict[int, Chain | None] = {}
     tries: dict[int, int] = {}  # ways looked for to each pass, from different places
-    strips = []
+    strips: list[BaseGeometry] = []
     out = list(segments)
     added = 0
     todo = list(range(len(edges)))
@@ -286,7 +289,8 @@ def edge_passes(
             chain = chains[k]
             if chain is None or tries.get(k, 0) >= MAX_TRIES:
                 continue
-            if float(shapely.area(shapely.intersection(chain.strip, near))) < MIN_GAIN_M2:
+            touched = tree.query(chain.strip)
+            if _gain(chain.strip, local[touched]) < MIN_GAIN_M2:
                 continue
             tries[k] = tries.get(k, 0) + 1
             way = _way_to(out, chain, pose, cleaner, forward)
@@ -294,9 +298,8 @@ def edge_passes(
                 continue
             out.extend(way)
             out.extend(chain.segments)
-            near = near.difference(chain.strip)
-            touched = tree.query(chain.strip)
-            gains[touched] = shapely.area(shapely.intersection(bands[touched], near))
+            local[touched] = shapely.difference(local[touched], chain.strip)
+            gains[touched] = shapely.area(local[touched])
             strips.append(chain.strip)
             added += 1
             todo.remove(k)
@@ -304,6 +307,13 @@ def edge_passes(
         else:
             break
     return out, left.difference(shapely.union_all(strips)) if strips else left, added
+
+
+def _gain(strip: BaseGeometry, pieces: np.ndarray) -> float:
+    """What a pass's strip mows of the bands' uncut ``pieces`` (which overlap where bands do)."""
+    if not len(pieces):
+        return 0.0
+    return float(shapely.area(shapely.intersection(strip, shapely.union_all(pieces))))
 
 
 def _way_to(

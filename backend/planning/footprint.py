@@ -192,12 +192,25 @@ class Bounds:
     allowed: BaseGeometry  # the field grown by the tolerance
     allowed_edges: np.ndarray
     edges: np.ndarray  # the field's own boundary edges
+    #: trees of both, to check a short piece of path against the edges near it only
+    trees: tuple[shapely.STRtree, shapely.STRtree] | None = None
 
     @classmethod
-    def of(cls, whole: BaseGeometry) -> Bounds:
+    def of(cls, whole: BaseGeometry, local: bool = False) -> Bounds:
+        """``local``: the bounds of many sweeps of short paths, each checked against the edges near it."""
         allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
         shapely.prepare(allowed)
-        return cls(allowed, _boundary_edges(allowed), _boundary_edges(whole))
+        a, e = _boundary_edges(allowed), _boundary_edges(whole)
+        return cls(allowed, a, e, (shapely.STRtree(a), shapely.STRtree(e)) if local else None)
+
+    def near(self, hulls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The allowed region's and the field's edges near ``hulls`` (all of them without trees)."""
+        if self.trees is None:
+            return self.allowed_edges, self.edges
+        box = shapely.box(*shapely.total_bounds(hulls)).buffer(1.0)
+        a = self.allowed_edges[self.trees[0].query(box)]
+        e = self.edges[self.trees[1].query(box)]
+        return a, e if len(e) else self.edges
 
 
 def sweep(
@@ -221,14 +234,15 @@ def sweep(
     seg_of = owner[first]
     bounds = bounds or Bounds.of(whole)
     allowed = bounds.allowed
+    allowed_edges, edges = bounds.near(hulls)
     tree = shapely.STRtree(hulls)
-    crossing = tree.query(bounds.allowed_edges, predicate="intersects")[1]
+    crossing = tree.query(allowed_edges, predicate="intersects")[1]
     corner = shapely.get_coordinates(shapely.get_exterior_ring(hulls))[
         np.cumsum(np.concatenate(([0], shapely.get_num_coordinates(shapely.get_exterior_ring(hulls))[:-1])))
     ]
     away = ~shapely.contains_xy(allowed, corner[:, 0], corner[:, 1])
     bad = np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
-    _, dist = tree.query_nearest(bounds.edges, return_distance=True)
+    _, dist = tree.query_nearest(edges, return_distance=True)
     clearance = 0.0 if len(bad) else float(dist.min()) if len(dist) else math.inf
     worst = None
     if len(bad):
@@ -413,7 +427,7 @@ def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: 
     )
     left = shapely.union(left, whole.difference(room.geom))
 
-    bounds = Bounds.of(whole)
+    bounds = Bounds.of(whole, local=True)
 
     def body_ok(segments: list[Segment]) -> bool:
         return sweep(segments, whole, params, set(), bounds).worst is None
