@@ -63,8 +63,10 @@ def test_a_long_run_at_the_end_of_a_route_is_planned_again_to_the_same_pose():
     second = Segment(
         np.column_stack([np.full(61, 30.0), np.linspace(20, 5, 61)]), "transit", "reverse", False
     )
-    routers = routers_for(field, W, PlanParams(W, R).turn_radius, [], MAX_REVERSE_RUN_M)
-    out, mapping = limit_reverse_runs([swath, first, second], routers)
+    out, mapping = limit_reverse_runs(
+        [swath, first, second],
+        lambda: routers_for(field, W, PlanParams(W, R).turn_radius, [], MAX_REVERSE_RUN_M),
+    )
     assert max(backed_runs(out)) <= MAX_REVERSE_RUN_M + 1e-6
     assert out[0] is swath and mapping[0] == [0] and mapping[1] == mapping[2] != []
     assert np.allclose(out[-1].coords[-1], (30.0, 5.0), atol=1e-6)  # the route still ends where it did
