@@ -119,6 +119,8 @@ class EdgePlanner:
         # where the cutter may be in any pose (the body then inside): the planned region less W/2
         self.deck_region = room.buffer(-(self.w / 2 - 5e-4), quad_segs=16)
         shapely.prepare(self.deck_region)
+        self.deck_ok = whole.buffer(-(self.w / 2 - 5e-4), quad_segs=16)  # the cutter W/2 from every edge
+        shapely.prepare(self.deck_ok)
         shapely.prepare(self.whole)
 
     def lines(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
@@ -147,8 +149,12 @@ class EdgePlanner:
         """Stations (along ``u`` from ``a``) of the longest stretch of the line where the aligned body
         is inside the field, overlapping the edge's own stretch [0, length]."""
         s = np.arange(-EXTEND_M, length + EXTEND_M + 1e-9, STATION_M)
-        bodies = self._placed(a + s[:, None] * u, heading)
-        inside = shapely.contains(self.whole, bodies)
+        cutter = a + s[:, None] * u
+        bodies = self._placed(cutter, heading)
+        # the body inside, and the deck's disc (the planner's own footprint constraint) too
+        inside = shapely.contains(self.whole, bodies) & shapely.contains_xy(
+            self.deck_ok, cutter[:, 0], cutter[:, 1]
+        )
         best: tuple[float, float] | None = None
         k = 0
         while k < len(s):
