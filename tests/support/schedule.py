@@ -52,6 +52,7 @@ SECONDS: dict[str, float] = {
     "tests/backend/planning/test_planning_plans.py::test_multipolygon_plans_every_part": 55,
     "tests/backend/planning/test_planning_plans.py::test_l_field_and_pond_field": 18,
     "tests/backend/planning/test_planning_plans.py": 4,
+    "tests/backend/planning/test_footprint.py::test_random_fields_keep_the_whole_body_inside": 26,
     "tests/backend/planning/test_fleet_split.py": 8,
     "tests/backend/planning/test_planning_parallel.py": 9,
 }
