@@ -40,7 +40,15 @@ from shapely.geometry.base import BaseGeometry
 
 from backend.planning import metrics
 from backend.planning.cleanup import apart
+from backend.planning.edges import Body, edge_passes, reach_band
+from backend.planning.figures import route_figures
 from backend.planning.headland import polygons_of
+from backend.planning.reverse import (
+    MAX_REVERSE_RUN_M,
+    limit_reverse_runs,
+    remap,
+    routers_for,
+)
 from backend.planning.types import Plan, PlanningError, PlanParams, Segment
 from protocol.vehicle import tractrix
 
@@ -177,7 +185,41 @@ class Sweep:
     worst: tuple[int, tuple[float, float], float] | None  # the worst violation: segment, where, how far out
 
 
-def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
+@dataclass
+class Bounds:
+    """What the sweep checks hulls against, made once for many sweeps of one field."""
+
+    allowed: BaseGeometry  # the field grown by the tolerance
+    allowed_edges: np.ndarray
+    edges: np.ndarray  # the field's own boundary edges
+    #: trees of both, to check a short piece of path against the edges near it only
+    trees: tuple[shapely.STRtree, shapely.STRtree] | None = None
+
+    @classmethod
+    def of(cls, whole: BaseGeometry, local: bool = False) -> Bounds:
+        """``local``: the bounds of many sweeps of short paths, each checked against the edges near it."""
+        allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
+        shapely.prepare(allowed)
+        a, e = _boundary_edges(allowed), _boundary_edges(whole)
+        return cls(allowed, a, e, (shapely.STRtree(a), shapely.STRtree(e)) if local else None)
+
+    def near(self, hulls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The allowed region's and the field's edges near ``hulls`` (all of them without trees)."""
+        if self.trees is None:
+            return self.allowed_edges, self.edges
+        box = shapely.box(*shapely.total_bounds(hulls)).buffer(1.0)
+        a = self.allowed_edges[self.trees[0].query(box)]
+        e = self.edges[self.trees[1].query(box)]
+        return a, e if len(e) else self.edges
+
+
+def sweep(
+    segments: list[Segment],
+    whole: BaseGeometry,
+    params: PlanParams,
+    exempt: set[int],
+    bounds: Bounds | None = None,
+) -> Sweep:
     """Every swept hull checked against the field's boundary through a tree of the hulls: a hull is
     outside where it crosses the boundary (grown by the tolerance) or, crossing nothing, where one of its
     corners is outside; the clearance is the nearest hull to any boundary edge. Hulls are chords of the
@@ -190,16 +232,17 @@ def sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exem
         return Sweep(0, math.inf, None)
     hulls, first = swept_hulls(poses, outline(params))
     seg_of = owner[first]
-    allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
+    bounds = bounds or Bounds.of(whole)
+    allowed = bounds.allowed
+    allowed_edges, edges = bounds.near(hulls)
     tree = shapely.STRtree(hulls)
-    crossing = tree.query(_boundary_edges(allowed), predicate="intersects")[1]
+    crossing = tree.query(allowed_edges, predicate="intersects")[1]
     corner = shapely.get_coordinates(shapely.get_exterior_ring(hulls))[
         np.cumsum(np.concatenate(([0], shapely.get_num_coordinates(shapely.get_exterior_ring(hulls))[:-1])))
     ]
-    shapely.prepare(allowed)
     away = ~shapely.contains_xy(allowed, corner[:, 0], corner[:, 1])
     bad = np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
-    _, dist = tree.query_nearest(_boundary_edges(whole), return_distance=True)
+    _, dist = tree.query_nearest(edges, return_distance=True)
     clearance = 0.0 if len(bad) else float(dist.min()) if len(dist) else math.inf
     worst = None
     if len(bad):
@@ -255,16 +298,17 @@ def unmowed_regions(
     room: Region,
     known: list[dict[str, Any]] | None = None,
     left: BaseGeometry | None = None,
+    whole_left: bool = False,
 ) -> tuple[float, list[dict[str, Any]]]:
     """Missed fraction of the whole field and its unmowed pieces, largest first, each with a reason: the
     body's (behind a narrow gap, along the edge), else the one the planner's cleanup stage gave a piece of
     ``known`` (its ``unmowed_regions``) inside it. ``left``: what of ``room`` the segments leave uncut,
-    if the planner has swept them already."""
+    if the planner has swept them already (``whole_left``: of the whole field, edge passes included)."""
     w = params.cut_width_m
     if left is not None:
         # the planner's own sweep of the planned region; the cutter never leaves that region, so the
         # rest of the field (the band the body's margin takes off) is uncut as well
-        missed = left if room.margin <= 0 else shapely.union(left, whole.difference(room.geom))
+        missed = left if room.margin <= 0 or whole_left else shapely.union(left, whole.difference(room.geom))
         covered_area = whole.area - float(missed.area)
     else:
         lines = [shapely.linestrings(s.coords) for s in segments if s.cutting and len(s.coords) > 1]
@@ -279,6 +323,8 @@ def unmowed_regions(
     cut_off = shapely.union_all(room.cut_off).buffer(room.margin + w) if room.cut_off else None
     band = whole.difference(whole.buffer(-(room.margin + TOLERANCE_M))) if room.margin > 0 else None
     keep = room.margin + w / 2
+    reach = reach_band(whole, params, outline(params)) if whole_left else None
+    over = Body.of(outline(params), params.reference_offset_m) if whole_left else None
     known = known or []
     at = np.array([r["at"] for r in known], dtype=float).reshape(-1, 2)
     out = []
@@ -287,6 +333,17 @@ def unmowed_regions(
             reason = (
                 f"behind a gap narrower than the mower: the cutter keeps {keep:.2f} m from every edge so "
                 "that the body stays inside, and cannot pass"
+            )
+        elif reach is not None and over is not None and g.intersection(reach).area > 0.5 * g.area:
+            reason = (
+                f"along the edge, out of the cutter's reach: the body is {over.side(w):.2f} m wider than "
+                "the deck on each side, so even a pass along the edge keeps the cutter that far from it"
+            )
+        elif over is not None and band is not None and g.intersection(band).area > 0.5 * g.area:
+            reason = (
+                "in a corner or along a short or curved edge: no straight pass fits there with the body "
+                f"inside (it reaches {over.ahead:.2f} m ahead of the deck and {over.behind:.2f} m behind "
+                f"it), and turning the cutter keeps {keep:.2f} m from the edge"
             )
         elif band is not None and g.intersection(band).area > 0.5 * g.area:
             reason = f"along the edge: the cutter keeps {keep:.2f} m from it so that the body stays inside"
@@ -322,7 +379,15 @@ def fitted(
                 f"({x:.1f}, {y:.1f}) m of the field's frame, on segment {k} ({plan.segments[k].kind})"
             )
         margin += depth + MARGIN_STEP_M
-    plan.stats.update(finish(plan, whole, params, room, result))
+    t_edges = time.perf_counter()
+    before = list(plan.segments)
+    edges = with_edge_passes(plan, whole, params, room)
+    plan.stats["edge_pass_seconds"] = time.perf_counter() - t_edges
+    if edges:
+        t_sweep = time.perf_counter()
+        result = final_sweep(before, result, plan, whole, params)
+        t_sweep = time.perf_counter() - t_sweep
+    plan.stats.update(finish(plan, whole, params, room, result, edges))
     plan.stats["body_sweep_seconds"] = t_sweep
     plan.stats["footprint_attempts"] = attempt
     plan.stats["exempt_segments"] = list(plan.exempt)  # transits between parts, outside the field by design
@@ -330,17 +395,104 @@ def fitted(
     return plan
 
 
+def final_sweep(
+    before: list[Segment], result: Sweep, plan: Plan, whole: BaseGeometry, params: PlanParams
+) -> Sweep:
+    """The sweep's figures of the final route: ``result`` (of the route ``before`` the edge passes) with
+    the sweep of what was added, from the last segment kept as it was; the whole route swept again if an
+    earlier one was replaced."""
+    same = 0
+    while same < min(len(before), len(plan.segments)) and plan.segments[same] is before[same]:
+        same += 1
+    if same < len(before) or same == 0:
+        return sweep(plan.segments, whole, params, set(plan.exempt))
+    tail = sweep(
+        plan.segments[same - 1 :], whole, params, {i - same + 1 for i in plan.exempt if i >= same - 1}
+    )
+    worst = result.worst
+    if tail.worst is not None:
+        k, at, depth = tail.worst
+        worst = (k + same - 1, at, depth)
+    return Sweep(result.violations + tail.violations, min(result.clearance_m, tail.clearance_m), worst)
+
+
+def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region) -> int | None:
+    """Edge passes (:mod:`.edges`) appended to ``plan`` over the band its body margin leaves along the
+    edges; ``plan.uncut`` becomes what of the whole field is left. The number of passes, or None when the
+    body does not reach beyond what the deck alone needs."""
+    if params.footprint is None or room.margin <= TOLERANCE_M or not plan.segments:
+        return None
+    left = (
+        plan.uncut if plan.uncut is not None else metrics.uncut(plan.segments, room.geom, params.cut_width_m)
+    )
+    left = shapely.union(left, whole.difference(room.geom))
+
+    bounds = Bounds.of(whole, local=True)
+
+    def body_ok(segments: list[Segment]) -> bool:
+        return sweep(segments, whole, params, set(), bounds).worst is None
+
+    first = len(plan.segments)
+    segments, left, added = edge_passes(
+        plan.segments, whole, room.geom, params, outline(params), room.margin, left, body_ok
+    )
+    plan.segments, plan.uncut = segments, left
+    if added and plan.stats.get("cleanup_from_seq") is None:
+        plan.stats["cleanup_from_seq"] = first  # driven like the cleanup passes
+    if added:
+        _limit_reverse(plan, room, params)
+        plan.stats.update(route_figures(plan.segments, params))  # of the route with its edge passes
+    return added
+
+
+def _limit_reverse(plan: Plan, room: Region, params: PlanParams) -> None:
+    """The reverse runs of the route with its edge passes kept to the limit (:mod:`.reverse`), joined
+    in the planned region (where the body stays inside in any pose), the plan's indices remapped."""
+    roads = [s.coords for s in plan.segments if s.kind == "headland" and len(s.coords) > 3]
+    count = len(plan.segments)
+    plan.segments, mapping = limit_reverse_runs(
+        plan.segments,
+        lambda: routers_for(room.geom, params.cut_width_m, params.turn_radius, roads, MAX_REVERSE_RUN_M),
+    )
+    if len(plan.segments) == count and all(m == [i] for i, m in enumerate(mapping)):
+        return
+    plan.exempt = remap(plan.exempt, mapping)
+    stats = plan.stats
+    stats["corner_detour_seqs"] = remap(stats.get("corner_detour_seqs") or [], mapping)
+    if stats.get("cleanup_from_seq") is not None:
+        start = stats["cleanup_from_seq"]
+        stats["cleanup_from_seq"] = min(remap(range(start, count), mapping), default=len(plan.segments))
+
+
 def finish(
-    plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, result: Sweep
+    plan: Plan,
+    whole: BaseGeometry,
+    params: PlanParams,
+    room: Region,
+    result: Sweep,
+    edges: int | None = None,
 ) -> dict[str, Any]:
-    """The sweep's figures, the hard constraints and the missed area of the whole field, as stats."""
+    """The sweep's figures, the hard constraints and the missed area of the whole field, as stats;
+    ``edges``: the number of edge passes (then ``plan.uncut`` is what of the whole field is left)."""
+    # with edge passes the deck leaves the planned region (the body is checked by the sweep)
     constraints = metrics.check_constraints(
-        plan.segments, room.geom, params.cut_width_m, params.turn_radius, plan.exempt
+        plan.segments,
+        room.geom if edges is None else whole,
+        params.cut_width_m,
+        params.turn_radius,
+        plan.exempt,
     )
     fraction, regions = unmowed_regions(
-        plan.segments, whole, params, room, plan.stats.get("unmowed_regions"), plan.uncut
+        plan.segments,
+        whole,
+        params,
+        room,
+        plan.stats.get("unmowed_regions"),
+        plan.uncut,
+        whole_left=edges is not None,
     )
     return {
+        "edge_passes": edges or 0,
         "violations": result.violations,
         "body_clearance_m": round(result.clearance_m, 4) if math.isfinite(result.clearance_m) else None,
         "body_margin_m": round(room.margin, 4),
