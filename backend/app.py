@@ -44,6 +44,7 @@ from backend.config import Settings, get_settings
 from backend.db.migrate import take_schema_lock, upgrade
 from backend.db.models import User
 from backend.db.session import POOL_CONNECTIONS, is_memory_sqlite, make_engine, make_session_factory
+from backend.fleet.fleet_starts import delayed_starts_loop
 from backend.fleet.hub import LiveHub
 from backend.fleet.scheduler import Scheduler
 from backend.fleet.service import FleetService
@@ -142,6 +143,7 @@ async def _start_fleet(
     app.state.fleet = fleet
     scheduler = Scheduler(make_session_factory(fleet_engine), fleet, check_s=settings.schedule_check_s)
     scheduler.start()
+    fleet.spawn(delayed_starts_loop(make_session_factory(fleet_engine), fleet))
     sims = None
     if settings.sim_mowers:
         ids = sim_ids(settings.sim_mowers)

@@ -7,6 +7,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from backend.planning.fleet_schedule import DEFAULT_SAFETY_DISTANCE_M
 from backend.planning.fleet_split import DEFAULT_MARGIN_M
 from protocol.messages import MissionState
 
@@ -38,6 +39,14 @@ class FleetPlanIn(BaseModel):
         allow_inf_nan=False,
         description="compass bearing of the lines between regions; default the field's long axis",
     )
+    safety_distance_m: float = Field(
+        default=DEFAULT_SAFETY_DISTANCE_M,
+        ge=0,
+        le=50,
+        allow_inf_nan=False,
+        description="how close two mowers' body outlines may come, metres: regions' directions and start "
+        "delays are chosen to keep them at least this far apart",
+    )
 
     @model_validator(mode="after")
     def _one_fleet(self) -> FleetPlanIn:
@@ -61,6 +70,8 @@ class FleetPlanPartOut(BaseModel):
     est_duration_s: float
     region: dict[str, Any]  # GeoJSON geometry, WGS84: what this mower mows, overlaps included
     start: tuple[float, float]  # lon, lat where its plan begins
+    #: plan seconds after the fleet mission's start at which this mower sets off (keeps mowers apart)
+    start_delay_s: float = 0.0
 
 
 class FleetPlanOut(BaseModel):
@@ -71,9 +82,11 @@ class FleetPlanOut(BaseModel):
     predicted_missed_fraction: float
     margin_m: float
     cut_bearing_deg: float
-    #: the smallest distance between two mowers' bodies if all start at once and keep the planned pace
-    #: (metres; null for one mower); the regions are not yet ordered to keep the mowers apart
-    predicted_closest_approach_m: float | None
+    safety_distance_m: float
+    #: the smallest forecast distance between two mowers' body outlines, each driving its region the way
+    #: the plan chose, after its start delay, at the planned pace (metres; null for one mower)
+    predicted_min_distance_m: float | None
+    predicted_closest_approach_m: float | None  # the same figure, under its first name
     created_by: str
     created_at: datetime
 
@@ -104,6 +117,24 @@ class FleetMissionPartOut(BaseModel):
     covered_fraction: float  # of the whole field, by this mission
     started_at: datetime | None
     ended_at: datetime | None
+    #: a waiting mission (pending, its start delayed) is dispatched at this time (UTC)
+    dispatch_at: datetime | None = None
+    takes_over_mission_id: int | None = None  # the stopped mission whose remainder this one mows
+    handed_over_to_mission_id: int | None = None  # the mission that mows this one's remainder
+
+
+class ReassignIn(BaseModel):
+    """Hand a stopped mower's unfinished part of the fleet mission to another mower."""
+
+    model_config = ConfigDict(extra="forbid")
+    from_mower_id: str = Field(min_length=1, max_length=64)
+    to_mower_id: str = Field(min_length=1, max_length=64)
+
+    @model_validator(mode="after")
+    def _two_mowers(self) -> ReassignIn:
+        if self.from_mower_id == self.to_mower_id:
+            raise ValueError("to_mower_id must be another mower than from_mower_id")
+        return self
 
 
 class FleetMissionOut(BaseModel):

@@ -128,6 +128,8 @@ class MissionRecord(Base):
     progress: Mapped[float] = mapped_column(Float, default=0.0)
     covered_fraction: Mapped[float] = mapped_column(Float, default=0.0)
     segment: Mapped[int] = mapped_column(Integer, default=0)
+    #: the plan's segment the mission starts at (a hand-over mows a plan from where another mower stopped)
+    start_segment: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     created_by: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
@@ -294,6 +296,8 @@ class FleetPlanPart(Base):
     plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="CASCADE"), index=True)
     est_duration_s: Mapped[float] = mapped_column(Float)
     region_local: Mapped[dict[str, Any]] = mapped_column()
+    #: plan seconds after the fleet's start at which this region's mower sets off (keeps mowers apart)
+    start_delay_s: Mapped[float] = mapped_column(Float, default=0.0, server_default="0")
 
     fleet_plan: Mapped[FleetPlanRecord] = relationship(back_populates="parts")
 
@@ -318,3 +322,10 @@ class FleetMissionPart(Base):
     )
     position: Mapped[int] = mapped_column(Integer)
     mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"), unique=True)
+    #: a waiting mission (pending, its start delayed) is dispatched at this time; None once sent or never
+    dispatch_at: Mapped[datetime | None] = mapped_column(nullable=True)
+    #: the mission whose unfinished part this one mows (a hand-over), None for a region's first mission
+    takes_over_mission_id: Mapped[int | None] = mapped_column(
+        ForeignKey("missions.id", ondelete="SET NULL", name="fk_fleet_mission_parts_takes_over"),
+        nullable=True,
+    )

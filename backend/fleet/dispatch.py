@@ -194,7 +194,7 @@ class Dispatcher:
             db.commit()
 
 
-def _order(db: Session, mission: MissionRecord, start_segment: int = 0) -> MissionOrder:
+def _order(db: Session, mission: MissionRecord) -> MissionOrder:
     plan = db.get_one(PlanRecord, mission.plan_id)
     fld = db.get_one(FieldRecord, plan.field_id)
     frame = frame_of(fld.origin_lon, fld.origin_lat)
@@ -208,7 +208,7 @@ def _order(db: Session, mission: MissionRecord, start_segment: int = 0) -> Missi
         cut_width_m=float(plan.params["cut_width_m"]),
         min_turn_radius_m=float(plan.params["min_turn_radius_m"]),
         speed_mps=float(plan.params.get("speed_mps", 1.5)),
-        start_segment=start_segment,
+        start_segment=mission.start_segment or 0,
         plan_hash=plan_hash(plan.geojson_local),
         vehicle=_checked_vehicle(db, mission, plan),
     )

@@ -44,6 +44,8 @@ class Member:
     position: int
     mission: MissionRecord
     plan: PlanRecord
+    dispatch_at: datetime | None = None  # a waiting mission is dispatched then
+    takes_over_mission_id: int | None = None  # the stopped mission whose remainder this one mows
 
 
 @dataclass
@@ -63,13 +65,15 @@ class FleetStatus:
 
 def members_of(db: Session, fleet_mission_id: int) -> list[Member]:
     rows = db.execute(
-        select(FleetMissionPart.position, MissionRecord, PlanRecord)
+        select(FleetMissionPart, MissionRecord, PlanRecord)
         .join(MissionRecord, MissionRecord.id == FleetMissionPart.mission_id)
         .join(PlanRecord, PlanRecord.id == MissionRecord.plan_id)
         .where(FleetMissionPart.fleet_mission_id == fleet_mission_id)
-        .order_by(FleetMissionPart.position)
+        .order_by(FleetMissionPart.position, FleetMissionPart.id)
     ).all()
-    return [Member(position=p, mission=m, plan=plan) for p, m, plan in rows]
+    return [
+        Member(part.position, m, plan, part.dispatch_at, part.takes_over_mission_id) for part, m, plan in rows
+    ]
 
 
 def _mowed(db: Session, member: Member):

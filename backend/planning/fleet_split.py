@@ -30,6 +30,7 @@ from shapely import affinity
 from shapely.geometry import MultiPolygon, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
+from backend.planning.fleet_schedule import DEFAULT_SAFETY_DISTANCE_M, Driver, Schedule, schedule
 from backend.planning.metrics import swept
 from backend.planning.planner import plan_field
 from backend.planning.types import Plan, PlanningError, PlanParams
@@ -85,12 +86,30 @@ class FleetSplit:
     field_area_m2: float
     predicted_missed_fraction: float
     rounds: list[float] = field(default_factory=list)  # makespan of each split tried
-    #: the smallest forecast distance between two mowers' bodies (:func:`closest_approach`); None for one
-    closest_approach_m: float | None = None
+    #: when and which way each region is driven so that no two mowers meet (:mod:`.fleet_schedule`),
+    #: with the forecast closest approach of two mowers' bodies
+    schedule: Schedule | None = None
+
+    @property
+    def closest_approach_m(self) -> float | None:
+        return None if self.schedule is None else self.schedule.closest_approach_m
+
+    def start_delay_s(self, region: Region) -> float:
+        """How long after the fleet's start the region's mower sets off."""
+        if self.schedule is None:
+            return 0.0
+        return self.schedule.delays_s[self.regions.index(region)]
 
     @property
     def makespan_s(self) -> float:
-        return max(r.est_duration_s for r in self.regions)
+        """The slowest region's planned time, or the forecast last finish with the start delays."""
+        planned = max(r.est_duration_s for r in self.regions)
+        if self.schedule is None:
+            return planned
+        return max(
+            planned,
+            max(d + r.est_duration_s for d, r in zip(self.schedule.delays_s, self.regions, strict=True)),
+        )
 
     def for_member(self, index: int) -> Region:
         return next(r for r in self.regions if r.member == index)
@@ -221,87 +240,6 @@ def _plan_regions(
     return regions
 
 
-def timeline(plan: Plan, params: PlanParams, step_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Where the cutter is and which way the body faces (radians, x east) every ``step_s`` of the plan:
-    each segment at its kind's speed (turns at the turn speed, reversing at the reverse speed), the whole
-    stretched to the plan's ``est_duration_s``, which counts the stops and the slowing down."""
-    pts, times, heads = [], [], []
-    t = 0.0
-    for seg in plan.segments:
-        c = seg.coords
-        if len(c) < 2:
-            continue
-        d = np.diff(c, axis=0)
-        lengths = np.hypot(d[:, 0], d[:, 1])
-        keep = lengths > 1e-9
-        if not keep.any():
-            continue
-        reverse = seg.direction == "reverse"
-        speed = (
-            params.reverse_speed_mps
-            if reverse
-            else params.turn_speed_mps
-            if seg.kind == "turn"
-            else params.speed_mps
-        )
-        heading = np.arctan2(d[keep, 1], d[keep, 0]) + (math.pi if reverse else 0.0)
-        seg_t = t + np.concatenate([[0.0], np.cumsum(lengths[keep])]) / speed
-        pts.append(np.vstack([c[:1], c[1:][keep]]))
-        times.append(seg_t)
-        heads.append(np.concatenate([heading[:1], heading]))
-        t = float(seg_t[-1])
-    if not pts:
-        return np.zeros((1, 2)), np.zeros(1)
-    xy, tt, hh = np.vstack(pts), np.concatenate(times), np.concatenate(heads)
-    total = float(plan.stats.get("est_duration_s") or t) or 1.0
-    tt = tt * (total / max(t, 1e-9))
-    tt, first = np.unique(tt, return_index=True)
-    xy, hh = xy[first], hh[first]
-    at = np.arange(0.0, total + step_s, step_s)
-    x, y = np.interp(at, tt, xy[:, 0]), np.interp(at, tt, xy[:, 1])
-    h = np.interp(at, tt, np.unwrap(hh))
-    return np.column_stack([x, y]), h
-
-
-def _bodies(params: PlanParams, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """Body outlines (shapely polygons) at the cutter positions ``xy`` facing ``heading``."""
-    if params.footprint is not None:
-        outline = np.asarray(params.footprint, dtype=float)
-    else:  # the deck alone
-        d, h = params.reference_offset_m, params.cut_width_m / 2
-        outline = np.array([(d - 0.1, -h), (d + 0.1, -h), (d + 0.1, h), (d - 0.1, h)])
-    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    rear_x = xy[:, :1] - params.reference_offset_m * c
-    rear_y = xy[:, 1:] - params.reference_offset_m * s
-    wx = rear_x + outline[None, :, 0] * c - outline[None, :, 1] * s
-    wy = rear_y + outline[None, :, 0] * s + outline[None, :, 1] * c
-    return np.asarray(shapely.polygons(np.stack([wx, wy], axis=-1)))
-
-
-def closest_approach(split: FleetSplit, members: Sequence[Member], step_s: float = 1.0) -> float:
-    """The smallest distance between two mowers' body outlines, all starting at once and each driving its
-    plan at the planned pace (``inf`` for one mower). A forecast: the real mowers keep their own pace."""
-    lines = []
-    for r in split.regions:
-        params = members[r.member].params
-        xy, h = timeline(r.plan, params, step_s)
-        lines.append((params, xy, h, body_reach(params) + params.cut_width_m / 2))
-    best = math.inf
-    for (pa, xa, ha, ra), (pb, xb, hb, rb) in itertools.combinations(lines, 2):
-        steps = np.arange(max(len(xa), len(xb)))
-        # the one that finishes first stands at its end
-        ia, ib = np.minimum(steps, len(xa) - 1), np.minimum(steps, len(xb) - 1)
-        centre = np.hypot(*(xa[ia] - xb[ib]).T)
-        lower = centre - ra - rb  # the outlines are at least this far apart
-        near = lower < min(best, float(lower.min()) + ra + rb)
-        if not near.any():
-            continue
-        a = _bodies(pa, xa[ia][near], ha[ia][near])
-        b = _bodies(pb, xb[ib][near], hb[ib][near])
-        best = min(best, float(shapely.distance(a, b).min()))
-    return best
-
-
 def union_missed_fraction(geom: BaseGeometry, plans: Sequence[tuple[Plan, float]]) -> float:
     """The share of ``geom`` that none of the plans (each with its cutting width) cuts."""
     if geom.area <= 0:
@@ -317,10 +255,13 @@ def split_field(
     cut_bearing_deg: float | None = None,
     rounds: int = 1,
     planner: Planner = plan_field,
+    safety_distance_m: float = DEFAULT_SAFETY_DISTANCE_M,
 ) -> FleetSplit:
     """Regions of ``geom`` (local metres, holes are exclusion zones), one per member, each planned for
     its member, balanced by planned time; ``rounds`` more splits after the first, each with the rates the
-    previous one measured. ``cut_bearing_deg`` fixes the cut lines' bearing (default: the long axis)."""
+    previous one measured. ``cut_bearing_deg`` fixes the cut lines' bearing (default: the long axis).
+    The regions are then scheduled (:func:`.fleet_schedule.schedule`): each one's direction and start delay
+    so that no two mowers come within ``safety_distance_m`` of each other."""
     field_geom = check_field(geom)
     n = len(members)
     if not 1 <= n <= MAX_MOWERS:
@@ -329,6 +270,12 @@ def split_field(
         raise PlanningError(f"overlap margin must be between 0 and 50 m, got {margin_m!r}")
     if isinstance(rounds, bool) or not isinstance(rounds, int) or not 0 <= rounds <= 5:
         raise PlanningError(f"rounds must be an integer from 0 to 5, got {rounds!r}")
+    if not (
+        isinstance(safety_distance_m, int | float)
+        and math.isfinite(safety_distance_m)
+        and 0 <= safety_distance_m <= 100
+    ):
+        raise PlanningError(f"safety distance must be between 0 and 100 m, got {safety_distance_m!r}")
     if cut_bearing_deg is not None and not (
         isinstance(cut_bearing_deg, int | float) and math.isfinite(cut_bearing_deg)
     ):
@@ -358,5 +305,10 @@ def split_field(
         rounds=makespans,
     )
     if n > 1:
-        split.closest_approach_m = closest_approach(split, members)
+        drivers = [
+            Driver(members[r.member].params, r.plan, r.region, members[r.member].position) for r in best
+        ]
+        split.schedule = schedule(drivers, float(safety_distance_m))
+        for region, plan in zip(best, split.schedule.plans, strict=True):
+            region.plan = plan  # driven the way the schedule chose
     return split

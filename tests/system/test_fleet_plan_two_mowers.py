@@ -6,9 +6,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+import shapely
 
-from protocol.geo import LocalFrame
+from backend.planning.fleet_schedule import bodies as outline_at
+from backend.planning.types import PlanParams
+from backend.planning.vehicle import plan_params
+from protocol.vehicle import VehicleProfile
 from tests.system.harness import wait_for
 from tests.system.test_fleet_missions import FRAME, rectangle
 
@@ -21,20 +26,24 @@ def home(xy: tuple[float, float]) -> str:
     return f"{lon:.7f},{lat:.7f}"
 
 
-def closest_approach(live, a: str, b: str, frame: LocalFrame) -> float:
-    """The smallest distance between the two mowers' reported positions, each sample against the other
-    mower's latest one, in the order the live feed brought them."""
-    last: dict[str, tuple[float, float]] = {}
-    best = math.inf
+def closest_approach(live, bodies: dict[str, PlanParams]) -> tuple[float, int]:
+    """The smallest distance between the two mowers' body outlines, placed at their reported poses (the
+    cutter centre in the field's frame and the body's heading), each sample against the other mower's
+    latest one, in the order the live feed brought them; and how many pairs were compared."""
+    last: dict[str, tuple[float, float, float]] = {}
+    best, pairs = math.inf, 0
     for msg in live.of_type("telemetry"):
-        mower = msg["mower_id"]
-        if mower not in (a, b) or not msg["telemetry"].get("mission_id"):
+        mower, t = msg["mower_id"], msg["telemetry"]
+        if mower not in bodies or not t.get("mission_id") or t.get("x") is None:
             continue
-        t = msg["telemetry"]
-        last[mower] = frame.to_local(t["lon"], t["lat"])
+        last[mower] = (t["x"], t["y"], math.radians(90.0 - t["heading_deg"]))  # compass to x east
         if len(last) == 2:
-            best = min(best, math.dist(last[a], last[b]))
-    return best
+            outlines = [
+                outline_at(bodies[m], np.array([last[m][:2]]), np.array([last[m][2]])) for m in bodies
+            ]
+            best = min(best, float(shapely.distance(outlines[0][0], outlines[1][0])))
+            pairs += 1
+    return best, pairs
 
 
 @ON_SQLITE
@@ -49,6 +58,8 @@ def test_two_mowers_share_a_field_and_mow_it_together(system):
         system.wait_online("north")
         fp = system.ok("POST", f"/fields/{field['id']}/fleet-plans", json={"mower_ids": ["north", "south"]})
         assert len(fp["plans"]) == 2
+        assert fp["safety_distance_m"] == 5.0
+        assert fp["predicted_min_distance_m"] >= fp["safety_distance_m"]
         # each mower got the region on its own side of the field
         by_mower = {p["mower_id"]: p for p in fp["plans"]}
         assert by_mower["south"]["position"] != by_mower["north"]["position"]
@@ -69,7 +80,12 @@ def test_two_mowers_share_a_field_and_mow_it_together(system):
         # together they mowed what the plan predicted, within two points, and more than either alone
         assert done["covered_fraction"] >= done["predicted_covered_fraction"] - 0.02, done
         assert done["covered_fraction"] > max(m["covered_fraction"] for m in done["missions"]) + 0.3
-        frame = LocalFrame(*field["origin"])
-        print(f"closest approach of the two mowers: {closest_approach(live, 'south', 'north', frame):.2f} m")
+        # they never came closer than the safety distance, body outline to body outline
+        profiles = {m: system.ok("GET", f"/mowers/{m}")["vehicle"] for m in ("south", "north")}
+        outlines = {m: plan_params(VehicleProfile.model_validate(v)) for m, v in profiles.items()}
+        gap, pairs = closest_approach(live, outlines)
+        print(f"closest approach of the two mowers: {gap:.2f} m over {pairs} pairs of poses")
+        assert pairs > 100
+        assert gap >= fp["safety_distance_m"], gap
     finally:
         live.close()

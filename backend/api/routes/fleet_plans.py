@@ -8,6 +8,7 @@ POST /fleet-missions, GET /fleet-missions/{id}, POST /fleet-missions/{id}/dispat
 from __future__ import annotations
 
 import asyncio
+import math
 from typing import Annotated, Any, cast
 
 import numpy as np
@@ -27,6 +28,7 @@ from backend.api.fleet_plan_schemas import (
     FleetPlanIn,
     FleetPlanOut,
     FleetPlanPartOut,
+    ReassignIn,
 )
 from backend.api.schemas import PlanIn
 from backend.api.vehicle_http import plan_vehicle
@@ -35,21 +37,27 @@ from backend.db.models import (
     FleetMissionRecord,
     FleetPlanPart,
     FleetPlanRecord,
+    MissionRecord,
     MowerRecord,
     PlanRecord,
 )
+from backend.db.types import utcnow
 from backend.fields.frames import frame_of, local_geojson, to_local_geometry
 from backend.fleet import fit
 from backend.fleet import fleet_missions as fm
+from backend.fleet.errors import FleetError
+from backend.fleet.fleet_handover import Handover, end_paused, hand_over
+from backend.fleet.fleet_starts import wall_delay
 from backend.fleet.missions import new_mission
 from backend.fleet.plan_records import plan_record
 from backend.fleet.service import FleetService
 from backend.planning import PlanningError
+from backend.planning.fleet_schedule import DEFAULT_SAFETY_DISTANCE_M
 from backend.planning.fleet_split import Member, split_field
 from backend.planning.requests import refuse_oversized, refuse_turns_that_cannot_fit
 from backend.planning.vehicle import plan_params
 from protocol.geo import LocalFrame
-from protocol.messages import MissionState
+from protocol.messages import CommandName, MissionState
 
 router = APIRouter(tags=["fleet plans"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
@@ -77,6 +85,7 @@ def fleet_plan_out(db, fp: FleetPlanRecord) -> FleetPlanOut:
                 est_duration_s=part.est_duration_s,
                 region=_wgs84(part.region_local["geometry"], frame),
                 start=(float(lon), float(lat)),
+                start_delay_s=part.start_delay_s,
             )
         )
     return FleetPlanOut(
@@ -87,6 +96,8 @@ def fleet_plan_out(db, fp: FleetPlanRecord) -> FleetPlanOut:
         predicted_missed_fraction=fp.predicted_missed_fraction,
         margin_m=float(fp.params["margin_m"]),
         cut_bearing_deg=float(fp.params["cut_bearing_deg"]),
+        safety_distance_m=float(fp.params.get("safety_distance_m", DEFAULT_SAFETY_DISTANCE_M)),
+        predicted_min_distance_m=fp.params.get("closest_approach_m"),
         predicted_closest_approach_m=fp.params.get("closest_approach_m"),
         created_by=fp.created_by,
         created_at=fp.created_at,
@@ -134,7 +145,12 @@ async def create_fleet_plan(
         members.append(Member(params, position))
     try:
         split = await asyncio.to_thread(
-            split_field, local, members, margin_m=body.margin_m, cut_bearing_deg=body.cut_bearing_deg
+            split_field,
+            local,
+            members,
+            margin_m=body.margin_m,
+            cut_bearing_deg=body.cut_bearing_deg,
+            safety_distance_m=body.safety_distance_m,
         )
     except PlanningError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"cannot split this field: {exc}") from exc
@@ -145,7 +161,11 @@ async def create_fleet_plan(
             params=body.model_dump(mode="json")
             | {
                 "cut_bearing_deg": split.cut_bearing_deg,
-                "closest_approach_m": split.closest_approach_m,
+                "closest_approach_m": (
+                    split.closest_approach_m
+                    if split.closest_approach_m is not None and math.isfinite(split.closest_approach_m)
+                    else None
+                ),
             },
             makespan_s=split.makespan_s,
             predicted_missed_fraction=split.predicted_missed_fraction,
@@ -169,6 +189,7 @@ async def create_fleet_plan(
                     vehicle_profile_id=profile_id,
                     plan_id=record.id,
                     est_duration_s=region.est_duration_s,
+                    start_delay_s=split.start_delay_s(region),
                     region_local={
                         "geometry": local_geojson(cast(Polygon | MultiPolygon, region.region)),
                         "start": list(region.start),
@@ -206,6 +227,7 @@ def read_fleet_plan(fleet_plan_id: int, db: DB, _user: Viewer) -> FleetPlanOut:
 
 def fleet_mission_out(db, record: FleetMissionRecord, errors: list[str] | None = None) -> FleetMissionOut:
     st = fm.status(db, record)
+    handed_to = {m.takes_over_mission_id: m.mission.id for m in st.members if m.takes_over_mission_id}
     return FleetMissionOut(
         id=record.id,
         fleet_plan_id=record.fleet_plan_id,
@@ -222,6 +244,9 @@ def fleet_mission_out(db, record: FleetMissionRecord, errors: list[str] | None =
                 covered_fraction=st.each_covered.get(m.mission.id, 0.0),
                 started_at=m.mission.started_at,
                 ended_at=m.mission.ended_at,
+                dispatch_at=m.dispatch_at,
+                takes_over_mission_id=m.takes_over_mission_id,
+                handed_over_to_mission_id=handed_to.get(m.mission.id),
             )
             for m in st.members
         ],
@@ -292,6 +317,7 @@ async def create_fleet_mission(body: FleetMissionIn, db: DB, fleet: Fleet, user:
         db.add(record)
         db.flush()
         missions = []
+        now = utcnow()
         for part, mower in zip(fp.parts, mowers, strict=True):
             m = new_mission(
                 db,
@@ -300,8 +326,20 @@ async def create_fleet_mission(body: FleetMissionIn, db: DB, fleet: Fleet, user:
                 user.username,
                 f"region {part.position + 1} of fleet mission {record.id}",
             )
-            db.add(FleetMissionPart(fleet_mission_id=record.id, position=part.position, mission_id=m.id))
-            missions.append(m)
+            # a delayed start waits in the database (backend/fleet/fleet_starts.py dispatches it)
+            waits = body.dispatch and part.start_delay_s > 0
+            db.add(
+                FleetMissionPart(
+                    fleet_mission_id=record.id,
+                    position=part.position,
+                    mission_id=m.id,
+                    dispatch_at=now + wall_delay(part.start_delay_s, fleet.settings.sim_time_scale)
+                    if waits
+                    else None,
+                )
+            )
+            if not waits:
+                missions.append(m)
         audit.record(
             db,
             user.username,
@@ -338,6 +376,36 @@ async def _reread(db, fleet: FleetService, fleet_mission_id: int, errors: list[s
 async def read_fleet_mission(fleet_mission_id: int, db: DB, fleet: Fleet, _user: Viewer) -> FleetMissionOut:
     await run_sync(_fleet_mission, db, fleet_mission_id)
     return await _reread(db, fleet, fleet_mission_id)
+
+
+@router.post("/fleet-missions/{fleet_mission_id}/reassign", response_model=FleetMissionOut)
+async def reassign_fleet_mission(
+    fleet_mission_id: int, body: ReassignIn, db: DB, fleet: Fleet, user: Operator
+) -> FleetMissionOut:
+    """Hands a stopped mower's unfinished part to another mower, which starts where the first stopped
+    (backend/fleet/fleet_handover.py); 409 with the reason when either mower cannot."""
+    await run_sync(_fleet_mission, db, fleet_mission_id)
+    online = fleet.is_online(body.to_mower_id)
+
+    def attempt(dry_run: bool) -> Handover:
+        db.expire_all()
+        return hand_over(
+            db, fleet_mission_id, body.from_mower_id, body.to_mower_id, online, user.username, dry_run
+        )
+
+    check = await run_sync(attempt, True)
+    errors: list[str] = []
+    if check.from_state == MissionState.paused:
+        try:  # the paused mower ends its mission (it must not resume over the other's work)
+            await fleet.mission_command(check.from_mission_id, CommandName.abort, user.username)
+        except FleetError as exc:
+            errors.append(f"mission {check.from_mission_id}: {exc.message}; ended here")
+            await run_sync(
+                end_paused, db, check.from_mission_id, user.username, f"handed over ({exc.message})"
+            )
+    done = await run_sync(attempt, False)
+    errors += await fm.act(fleet, [db.get_one(MissionRecord, done.to_mission_id)], "dispatch", user.username)
+    return await _reread(db, fleet, fleet_mission_id, errors)
 
 
 MowerQuery = Annotated[

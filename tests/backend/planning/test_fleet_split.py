@@ -9,7 +9,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from backend.planning import PlanningError, plan_field
-from backend.planning.fleet_split import FleetSplit, Member, Region, body_reach, closest_approach, split_field
+from backend.planning.fleet_split import Member, body_reach, split_field
 from backend.planning.types import Plan, Segment
 from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
@@ -98,31 +98,10 @@ def test_a_field_too_narrow_to_share_says_which_region(field):
         split_field(strip, [Member(DEFAULT)] * 4, cut_bearing_deg=90.0, rounds=0)
 
 
-def _line(y: float, x0: float, x1: float) -> Plan:
-    coords = [(x, y) for x in np.linspace(x0, x1, 81)]
-    return Plan(segments=[Segment(coords, "swath")], stats={"est_duration_s": abs(x1 - x0) / 1.5})
-
-
-def _pair(a: Plan, b: Plan) -> FleetSplit:
-    """Two mowers' plans as a split of a field that does not matter here."""
-    unit = shapely.box(0, 0, 1, 1)
-    return FleetSplit(
-        regions=[Region(0, unit, unit, a), Region(1, unit, unit, b)],
-        cut_bearing_deg=90.0,
-        margin_m=0.5,
-        field_area_m2=1.0,
-        predicted_missed_fraction=0.0,
-    )
-
-
-def test_the_forecast_distance_between_mowers_is_between_their_body_outlines():
-    members = [Member(DEFAULT), Member(DEFAULT)]
-    half = max(abs(y) for _x, y in DEFAULT.footprint)  # the body's half width
-    side_by_side = _pair(_line(0.0, 0, 40), _line(20.0, 0, 40))
-    assert closest_approach(side_by_side, members) == pytest.approx(20.0 - 2 * half, abs=0.05)
-    # head on along one line: they meet when the outlines touch, whatever their speed
-    assert closest_approach(_pair(_line(0.0, 0, 40), _line(0.0, 80, 40)), members) < 1.0
-
-
-def test_the_split_reports_how_close_its_mowers_come(two_alike):
-    assert two_alike.closest_approach_m is not None and two_alike.closest_approach_m >= 0
+def test_the_split_keeps_its_mowers_the_safety_distance_apart(two_alike):
+    assert two_alike.schedule is not None
+    assert two_alike.closest_approach_m is not None
+    assert two_alike.closest_approach_m >= two_alike.schedule.safety_distance_m == 5.0
+    # the makespan counts the start delays
+    ends = [d + r.est_duration_s for d, r in zip(two_alike.schedule.delays_s, two_alike.regions, strict=True)]
+    assert two_alike.makespan_s == pytest.approx(max(ends))
