@@ -1,6 +1,8 @@
 """Fleet plan benchmark: one field split among 1-4 mowers, the makespan against one mower's time and the
 predicted missed area of all regions together against the single-mower plan, and the smallest forecast
-distance between two mowers (each at its plan's pace; not yet measured on simulated missions).
+distance between two mowers' body outlines, each driving its region the way the schedule chose
+(backend/planning/fleet_schedule.py: directions and start delays that keep the default 5 m safety
+distance even with each mower off its forecast pace); the makespan counts the start delays.
 
 Run: .venv/bin/python bench/bench_fleet_plan.py [WORD ...]   (only the fields whose name holds a word)
 
@@ -57,7 +59,7 @@ def run(name: str, field: Polygon, profile: VehicleProfile) -> None:
     )
     print(
         f"{'mowers':>6s} {'makespan h':>10s} {'ratio':>6s} {'ideal':>6s} {'spread':>6s} "
-        f"{'miss %':>7s} {'d miss pt':>9s} {'gap m':>6s} {'plan s':>7s}"
+        f"{'miss %':>7s} {'d miss pt':>9s} {'min d m':>7s} {'delays s':>16s} {'plan s':>7s}"
     )
     for n in (1, 2, 3, 4):
         t0 = time.perf_counter()
@@ -67,16 +69,20 @@ def run(name: str, field: Polygon, profile: VehicleProfile) -> None:
         spread = max(times) / min(times)
         missed = split.predicted_missed_fraction
         gap = "-" if split.closest_approach_m is None else f"{split.closest_approach_m:.2f}"
+        delays = "-" if split.schedule is None else "/".join(f"{d:.0f}" for d in split.schedule.delays_s)
         print(
             f"{n:6d} {split.makespan_s / 3600:10.2f} {split.makespan_s / single_s:6.3f} {1 / n:6.3f} "
-            f"{spread:6.3f} {100 * missed:7.3f} {100 * (missed - single_missed):+9.3f} {gap:>6s} {wall:7.1f}"
+            f"{spread:6.3f} {100 * missed:7.3f} {100 * (missed - single_missed):+9.3f} {gap:>7s} "
+            f"{delays:>16s} {wall:7.1f}",
+            flush=True,
         )
 
 
 def main() -> None:
     print("ratio: fleet makespan / one mower's planned time; spread: slowest / fastest region;")
     print("d miss pt: predicted missed area of all regions together minus one mower's, in percentage points;")
-    print("gap m: the smallest forecast distance between two mowers' body outlines, all starting at once")
+    print("min d m: the smallest forecast distance between two mowers' body outlines (safety distance 5 m);")
+    print("delays s: each region's start delay, slab order; makespan and ratio count them")
     for name, (make, profile) in FIELDS.items():
         if ONLY and not any(word in name for word in ONLY):
             continue

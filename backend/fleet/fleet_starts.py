@@ -17,7 +17,7 @@ import logging
 from datetime import timedelta
 from typing import Protocol
 
-from sqlalchemy import CursorResult, select, update
+from sqlalchemy import CursorResult, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend import audit
@@ -28,7 +28,8 @@ from protocol.messages import MissionState
 
 log = logging.getLogger("mowfleet.fleet_starts")
 
-CHECK_S = 1.0  # how often due missions are looked for
+CHECK_S = 1.0  # how often due missions are looked for (sooner when one is due sooner)
+MIN_WAIT_S = 0.05
 
 
 class Dispatches(Protocol):
@@ -39,6 +40,13 @@ def wall_delay(delay_s: float, time_scale: float) -> timedelta:
     """The wall-clock wait for a start delay of ``delay_s`` plan seconds (simulated mowers run
     ``time_scale`` times faster than real time, so their plan seconds pass that much sooner)."""
     return timedelta(seconds=max(0.0, delay_s) / max(time_scale, 1e-9))
+
+
+def next_due_s(sf: sessionmaker[Session]) -> float | None:
+    """Seconds until the next waiting mission is due (None: none waits)."""
+    with sf() as db:
+        at = db.scalar(select(func.min(FleetMissionPart.dispatch_at)))
+        return None if at is None else (at - utcnow()).total_seconds()
 
 
 def _claim_due(sf: sessionmaker[Session]) -> list[tuple[int, str]]:
@@ -91,8 +99,12 @@ async def dispatch_due(sf: sessionmaker[Session], fleet: Dispatches) -> int:
 async def delayed_starts_loop(sf: sessionmaker[Session], fleet: Dispatches, check_s: float = CHECK_S) -> None:
     """Runs until cancelled (the fleet service's background task)."""
     while True:
+        wait = check_s
         try:
             await dispatch_due(sf, fleet)
+            until = await asyncio.to_thread(next_due_s, sf)
+            if until is not None:  # wake up when the next one is due, not up to a check later
+                wait = min(check_s, max(MIN_WAIT_S, until))
         except Exception:  # a database hiccup must not end the loop
             log.exception("delayed fleet starts")
-        await asyncio.sleep(check_s)
+        await asyncio.sleep(wait)

@@ -15,9 +15,14 @@ deck), pose by pose on a common clock (:func:`closest_approach`).
    taken only if its body stays in the region as well as the planned one does. Every combination of
    directions is tried (up to :data:`MAX_DIRECTION_MOWERS` mowers) and the one that keeps the mowers
    farthest apart, and of those the one that needs the least delay, wins;
-2. **start delay**: if still too close, mowers are given a delay one by one, longest region first (it
-   sets the makespan and starts at once): the smallest delay, on a grid of :data:`DELAY_STEP_S`, after
-   which it stays at least the safety distance from every mower placed before it.
+2. **start delay**: mowers are given a delay one by one, longest region first (it sets the makespan
+   and starts at once): the smallest delay, a multiple of :data:`DELAY_STEP_S`, with which it stays at
+   least the safety distance from every mower placed before it **even if either is off its forecast**
+   by :data:`TIMING_SLACK_S` plus :data:`TIMING_DRIFT` of the time since the start (real mowers keep
+   their own pace, and are dispatched one after another). Every pair of poses closer than the safety
+   distance in space forbids the delays that would bring the two there within that tolerance of each
+   other (an interval of delays; one mower standing at its end, or waiting where it stands, forbids
+   all delays from or up to one value), and the smallest delay outside them all is taken.
 
 What cannot be fixed (a mower that stands in another's region, say) is reported: the forecast closest
 approach is in the answer, and it may be below the safety distance.
@@ -39,7 +44,11 @@ from backend.planning.types import Plan, PlanParams, Segment
 
 DEFAULT_SAFETY_DISTANCE_M = 5.0
 STEP_S = 1.0  # s between forecast poses
-DELAY_STEP_S = 5.0  # s between the start delays tried
+DELAY_STEP_S = 5.0  # s: start delays are multiples of this
+#: a mower may be off its forecast by this much (dispatch one after another, pace) ...
+TIMING_SLACK_S = 10.0
+#: ... plus this share of the time since the fleet's start (simulated missions took 5-10 % longer)
+TIMING_DRIFT = 0.1
 #: all 2^N combinations of directions are tried up to this many mowers; beyond, the planned ones
 MAX_DIRECTION_MOWERS = 4
 
@@ -186,14 +195,6 @@ def _aligned(a: Motion, b: Motion) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(steps, len(a.xy) - 1), np.minimum(steps, len(b.xy) - 1)
 
 
-def lower_bound(a: Motion, b: Motion) -> float:
-    """A distance the outlines of ``a`` and ``b`` never come under: centre distance minus both reaches."""
-    ia, ib = _aligned(a, b)
-    if not len(ia):
-        return math.inf
-    return float(np.hypot(*(a.xy[ia] - b.xy[ib]).T).min()) - a.reach - b.reach
-
-
 def pair_distance(a: Motion, b: Motion, below: float = math.inf) -> float:
     """The smallest distance between the body outlines of ``a`` and ``b`` over time; only poses whose
     lower bound (centre distance minus both reaches) is under ``below`` and near the pair's smallest are
@@ -245,42 +246,119 @@ def _both_ways(driver: Driver) -> list[Plan]:
     return [driver.plan, back]
 
 
+def _tolerance(t: np.ndarray | float) -> np.ndarray | float:
+    """How far (s) a mower may be off its forecast ``t`` seconds after the fleet's start."""
+    return TIMING_SLACK_S + TIMING_DRIFT * t
+
+
+def _close(a_xy: np.ndarray, a_head: np.ndarray, pa: PlanParams, b_xy, b_head, pb, safety_m: float):
+    """Index pairs (into ``a_xy``, ``b_xy``) of poses whose body outlines are closer than ``safety_m``."""
+    if not len(a_xy) or not len(b_xy):
+        return np.zeros(0, int), np.zeros(0, int)
+    reach = outline_reach(pa) + outline_reach(pb)
+    tree = shapely.STRtree(shapely.points(b_xy))
+    ia, ib = tree.query(shapely.points(a_xy), predicate="dwithin", distance=safety_m + reach)
+    if not len(ia):
+        return ia, ib
+    gap = shapely.distance(bodies(pa, a_xy[ia], a_head[ia]), bodies(pb, b_xy[ib], b_head[ib]))
+    keep = gap < safety_m
+    return ia[keep], ib[keep]
+
+
+def _forbidden(placed: Motion, route: Motion, safety_m: float) -> tuple[list[tuple[float, float]], bool]:
+    """The start delays (s) of ``route`` (its motion without delay: transit and plan) that would bring it
+    closer than ``safety_m`` to ``placed`` at some time, allowing each a timing error of
+    :func:`_tolerance`: closed intervals, and whether every delay does (their ends meet)."""
+    la, lb = len(placed.xy), len(route.xy)
+    a_xy, a_h = placed.xy[placed.begin :], placed.heading[placed.begin :]
+    out: list[tuple[float, float]] = []
+    # moving past each other: pose i of the placed one and j of the other meet if i ~ d + j
+    ia, jb = _close(a_xy, a_h, placed.params, route.xy, route.heading, route.params, safety_m)
+    i = (ia + placed.begin).astype(float)
+    tol = _tolerance(i)
+    out += list(zip(i - jb - tol, i - jb + tol, strict=True))
+    end_a = placed.xy[-1:], placed.heading[-1:]
+    end_b = route.xy[-1:], route.heading[-1:]
+    # the other drives past where the placed one stands once done: from the delay la - 1 - j on
+    _, jb = _close(*end_a, placed.params, route.xy, route.heading, route.params, safety_m)
+    if len(jb):
+        out.append((float(la - 1 - jb.max() - _tolerance(la)), math.inf))
+    # the placed one drives past where the other stands once done: up to the delay i - (lb - 1)
+    ia, _ = _close(a_xy, a_h, placed.params, *end_b, route.params, safety_m)
+    if len(ia):
+        i_max = float(ia.max() + placed.begin)
+        out.append((-math.inf, i_max - (lb - 1) + float(_tolerance(i_max))))
+    both_ends = len(_close(*end_a, placed.params, *end_b, route.params, safety_m)[0]) > 0
+    return out, both_ends
+
+
+def _wait_forbidden(placed: Motion, stand: np.ndarray, heading: float, params: PlanParams, safety_m: float):
+    """Delays during which a mower waiting at ``stand`` would have ``placed`` come too close: from the
+    first time it comes by (less the tolerance) on."""
+    ia, _ = _close(
+        placed.xy[placed.begin :],
+        placed.heading[placed.begin :],
+        placed.params,
+        stand[None, :],
+        np.array([heading]),
+        params,
+        safety_m,
+    )
+    if not len(ia):
+        return []
+    first = float(ia.min() + placed.begin)
+    return [(first - float(_tolerance(first)), math.inf)]
+
+
+def _first_free(intervals: list[tuple[float, float]], step: float) -> float | None:
+    """The smallest delay >= 0, on a grid of ``step``, in none of the closed ``intervals``."""
+    d = 0.0
+    for lo, hi in sorted(intervals):
+        if hi < d:
+            continue
+        if lo > d:
+            return d
+        if math.isinf(hi):
+            return None
+        d = math.ceil((hi + 1e-9) / step) * step
+    return d
+
+
 def _delays(
     drivers: Sequence[Driver],
     plans: Sequence[Plan],
     routes: Sequence[tuple[np.ndarray, np.ndarray]],
     safety_m: float,
     step_s: float,
-) -> tuple[list[float], list[Motion]]:
-    """Start delays that keep each mower ``safety_m`` from the others, longest region first at once.
-    The search asks the cheap lower bound (:func:`lower_bound`), so a delay found is safe for certain
-    and at most a few seconds longer than the least that would be."""
+) -> tuple[list[float], list[Motion]] | None:
+    """Start delays that keep each mower ``safety_m`` from the others even if each is off its forecast by
+    :func:`_tolerance`, longest region first at once; None when no delay can (two mowers end too
+    close to each other, say)."""
     n = len(drivers)
     order = sorted(range(n), key=lambda i: -float(plans[i].stats.get("est_duration_s", 0.0)))
     delays = [0.0] * n
     placed: dict[int, Motion] = {}
     for i in order:
         d = drivers[i]
-
-        def at(delay: float, i: int = i, d: Driver = d) -> Motion:
-            return motion(plans[i], d.params, d.position, delay, step_s, routes[i])
-
-        if not placed:
-            placed[i] = at(0.0)
-            continue
-        horizon = max(len(m.xy) for m in placed.values()) * step_s
-        best_gap, best_delay = -math.inf, 0.0
-        delay = 0.0
-        while delay <= horizon + DELAY_STEP_S:
-            gap = min(lower_bound(at(delay), other) for other in placed.values())
-            if gap >= safety_m:
-                best_delay = delay
-                break
-            if gap > best_gap + 1e-6:
-                best_gap, best_delay = gap, delay
-            delay += DELAY_STEP_S
-        delays[i] = best_delay
-        placed[i] = at(best_delay)
+        moving = motion(plans[i], d.params, d.position, 0.0, step_s, routes[i])
+        moving.begin = 0
+        intervals: list[tuple[float, float]] = []
+        for other in placed.values():
+            more, stuck = _forbidden(other, moving, safety_m)
+            if stuck:
+                return None
+            intervals += [(lo * step_s, hi * step_s) for lo, hi in more]
+            if d.position is not None:
+                stand = np.asarray(d.position, dtype=float)
+                intervals += [
+                    (lo * step_s, hi * step_s)
+                    for lo, hi in _wait_forbidden(other, stand, float(moving.heading[0]), d.params, safety_m)
+                ]
+        delay = _first_free(intervals, DELAY_STEP_S) if placed else 0.0
+        if delay is None:
+            return None
+        delays[i] = delay
+        placed[i] = motion(plans[i], d.params, d.position, delay, step_s, routes[i])
     return delays, [placed[i] for i in range(n)]
 
 
@@ -306,14 +384,15 @@ def schedule(
             motion(p, d.params, d.position, 0.0, step_s, r)
             for p, d, r in zip(plans, drivers, routes, strict=True)
         ]
-        gap = closest_approach(motions)
         delays = [0.0] * n
-        if gap < safety_distance_m:
-            delays, motions = _delays(drivers, plans, routes, safety_distance_m, step_s)
-            gap = closest_approach(motions)
+        found = _delays(drivers, plans, routes, safety_distance_m, step_s)
+        robust = found is not None
+        if found is not None:
+            delays, motions = found
+        gap = closest_approach(motions)
         finish = [len(m.xy) * step_s for m in motions]
         # safe first, then the shortest makespan, then the widest gap
-        safe = gap >= safety_distance_m
+        safe = robust and gap >= safety_distance_m
         key = (safe, -max(finish) if safe else gap, gap)
         if best is None or key > best[0]:
             best = key, Schedule(plans, [c == 1 for c in choice], delays, gap, safety_distance_m, finish)

@@ -3,10 +3,15 @@ one mission per region, acted on together or one at a time, and what they mowed 
 
 from __future__ import annotations
 
+import asyncio
+from datetime import timedelta
+
 import pytest
 from sqlalchemy import func, select
 
-from backend.db.models import FleetMissionRecord, FleetPlanRecord, MissionRecord, TrackPoint
+from backend.db.models import FleetMissionPart, FleetMissionRecord, FleetPlanRecord, MissionRecord, TrackPoint
+from backend.db.types import utcnow
+from backend.fleet.fleet_starts import dispatch_due, wall_delay
 from protocol.geo import LocalFrame
 from protocol.vehicle import VehicleProfile
 from tests.support.records import FRAME, announce, rect
@@ -48,9 +53,14 @@ def test_a_field_is_split_into_one_planned_region_per_mower(client, admin_header
     assert fp["field_id"] == field_id
     assert sorted(p["mower_id"] for p in fp["plans"]) == ["east", "west"]
     assert [p["position"] for p in fp["plans"]] == [0, 1]
-    assert fp["makespan_s"] == pytest.approx(max(p["est_duration_s"] for p in fp["plans"]))
+    # the makespan counts each region's start delay (what keeps the mowers apart)
+    ends = [p["start_delay_s"] + p["est_duration_s"] for p in fp["plans"]]
+    assert fp["makespan_s"] == pytest.approx(max(ends))
+    assert min(p["start_delay_s"] for p in fp["plans"]) == 0.0
     assert 0 <= fp["predicted_missed_fraction"] < 0.1
-    assert fp["predicted_closest_approach_m"] >= 0
+    assert fp["safety_distance_m"] == 5.0
+    assert fp["predicted_min_distance_m"] >= fp["safety_distance_m"]
+    assert fp["predicted_closest_approach_m"] == fp["predicted_min_distance_m"]
     for part in fp["plans"]:
         plan = client.get(f"/api/v1/plans/{part['plan_id']}", headers=admin_headers).json()
         assert plan["field_id"] == field_id
@@ -204,3 +214,58 @@ def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fle
     each = [m["covered_fraction"] for m in got["missions"]]
     assert each == pytest.approx([one, one], rel=0.03)
     assert got["covered_fraction"] == pytest.approx(W * 1.7 / (W * H), rel=0.03)
+
+
+class Dispatches:
+    """What the delayed starts ask of the fleet service: the missions it was told to dispatch."""
+
+    def __init__(self) -> None:
+        self.sent: list[int] = []
+
+    async def dispatch(self, mission_id: int, user: str) -> None:
+        self.sent.append(mission_id)
+
+
+def test_a_waiting_mission_is_dispatched_once_when_due_from_what_the_database_holds(
+    client, admin_headers, app, fleet_plan
+):
+    r = client.post(
+        "/api/v1/fleet-missions",
+        json={"fleet_plan_id": fleet_plan["id"], "dispatch": False},
+        headers=admin_headers,
+    )
+    fm = r.json()
+    a, b = fm["missions"]
+    now = utcnow()
+    with app.state.session_factory() as db:
+        parts = {p.mission_id: p for p in db.scalars(select(FleetMissionPart))}
+        parts[a["id"]].dispatch_at = now - timedelta(seconds=1)  # due
+        parts[b["id"]].dispatch_at = now + timedelta(hours=1)  # waits
+        db.commit()
+    got = client.get(f"/api/v1/fleet-missions/{fm['id']}", headers=admin_headers).json()
+    assert [m["dispatch_at"] is not None for m in got["missions"]] == [
+        True,
+        True,
+    ]  # the operator sees both wait
+    # a fresh loop (a restarted backend) finds them in the database
+    fleet = Dispatches()
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 1
+    assert fleet.sent == [a["id"]]
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 0  # sent once only
+    got = client.get(f"/api/v1/fleet-missions/{fm['id']}", headers=admin_headers).json()
+    assert [m["dispatch_at"] is None for m in got["missions"]] == [True, False]
+    # aborted by hand while it waits: it is never sent
+    client.post(
+        f"/api/v1/fleet-missions/{fm['id']}/abort", params={"mower_id": b["mower_id"]}, headers=admin_headers
+    )
+    with app.state.session_factory() as db:
+        db.get_one(FleetMissionPart, parts[b["id"]].id).dispatch_at = now - timedelta(seconds=1)
+        db.commit()
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 0
+    assert fleet.sent == [a["id"]]
+
+
+def test_a_start_delay_in_plan_seconds_passes_as_fast_as_the_simulated_mowers_run():
+    assert wall_delay(100.0, 1.0) == timedelta(seconds=100)
+    assert wall_delay(100.0, 10.0) == timedelta(seconds=10)
+    assert wall_delay(-5.0, 1.0) == timedelta(0)

@@ -5,6 +5,7 @@ predicted."""
 from __future__ import annotations
 
 import math
+from datetime import datetime
 
 import numpy as np
 import pytest
@@ -46,6 +47,7 @@ def closest_approach(live, bodies: dict[str, PlanParams]) -> tuple[float, int]:
     return best, pairs
 
 
+@pytest.mark.timeout(900)  # whole missions of two mowers one after another: minutes on a loaded machine
 @ON_SQLITE
 def test_two_mowers_share_a_field_and_mow_it_together(system):
     for mower, at in (("south", SOUTH), ("north", NORTH)):
@@ -69,7 +71,13 @@ def test_two_mowers_share_a_field_and_mow_it_together(system):
 
         fm = system.ok("POST", "/fleet-missions", json={"fleet_plan_id": fp["id"]})
         assert fm["errors"] == []
-        assert {m["state"] for m in fm["missions"]} <= {"dispatched", "running"}
+        # a mower whose start is delayed (to keep it from meeting the other) waits, the other sets off
+        delay = {p["position"]: p["start_delay_s"] for p in fp["plans"]}
+        for m in fm["missions"]:
+            if delay[m["position"]] > 0:
+                assert m["state"] == "pending" and m["dispatch_at"] is not None, m
+            else:
+                assert m["state"] in ("dispatched", "running") and m["dispatch_at"] is None, m
         for m in fm["missions"]:
             system.wait_state(m["id"], "completed", 600)
         done = wait_for(
@@ -77,6 +85,10 @@ def test_two_mowers_share_a_field_and_mow_it_together(system):
         )
         assert [m["state"] for m in done["missions"]] == ["completed", "completed"]
         assert done["makespan_s"] > 0
+        # the waiting one was dispatched when its delay (plan seconds, at the agents' 10x) had passed
+        started = {m["position"]: datetime.fromisoformat(m["started_at"]) for m in done["missions"]}
+        lag = (max(started.values()) - min(started.values())).total_seconds()
+        assert lag >= 0.9 * max(delay.values()) / system.time_scale, (lag, delay)
         # together they mowed what the plan predicted, within two points, and more than either alone
         assert done["covered_fraction"] >= done["predicted_covered_fraction"] - 0.02, done
         assert done["covered_fraction"] > max(m["covered_fraction"] for m in done["missions"]) + 0.3

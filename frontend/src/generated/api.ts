@@ -326,6 +326,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/fleet-missions/{fleet_mission_id}/reassign": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Reassign Fleet Mission
+         * @description Hands a stopped mower's unfinished part to another mower, which starts where the first stopped
+         *     (backend/fleet/fleet_handover.py); 409 with the reason when either mower cannot.
+         */
+        post: operations["reassign_fleet_mission_api_v1_fleet_missions__fleet_mission_id__reassign_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/fleet-missions/{fleet_mission_id}/resume": {
         parameters: {
             query?: never;
@@ -1068,8 +1089,12 @@ export interface components {
         FleetMissionPartOut: {
             /** Covered Fraction */
             covered_fraction: number;
+            /** Dispatch At */
+            dispatch_at?: string | null;
             /** Ended At */
             ended_at: string | null;
+            /** Handed Over To Mission Id */
+            handed_over_to_mission_id?: number | null;
             /** Id */
             id: number;
             /** Mower Id */
@@ -1085,6 +1110,8 @@ export interface components {
             /** Started At */
             started_at: string | null;
             state: components["schemas"]["MissionState"];
+            /** Takes Over Mission Id */
+            takes_over_mission_id?: number | null;
         };
         /**
          * FleetPlanIn
@@ -1104,6 +1131,12 @@ export interface components {
             margin_m: number;
             /** Mower Ids */
             mower_ids?: string[] | null;
+            /**
+             * Safety Distance M
+             * @description how close two mowers' body outlines may come, metres: regions' directions and start delays are chosen to keep them at least this far apart
+             * @default 5
+             */
+            safety_distance_m: number;
             /** Vehicle Profile Ids */
             vehicle_profile_ids?: number[] | null;
         };
@@ -1130,8 +1163,12 @@ export interface components {
             plans: components["schemas"]["FleetPlanPartOut"][];
             /** Predicted Closest Approach M */
             predicted_closest_approach_m: number | null;
+            /** Predicted Min Distance M */
+            predicted_min_distance_m: number | null;
             /** Predicted Missed Fraction */
             predicted_missed_fraction: number;
+            /** Safety Distance M */
+            safety_distance_m: number;
         };
         /** FleetPlanPartOut */
         FleetPlanPartOut: {
@@ -1152,6 +1189,11 @@ export interface components {
                 number,
                 number
             ];
+            /**
+             * Start Delay S
+             * @default 0
+             */
+            start_delay_s: number;
             /** Vehicle Profile Id */
             vehicle_profile_id: number | null;
         };
@@ -1383,6 +1425,16 @@ export interface components {
             stats: {
                 [key: string]: unknown;
             };
+        };
+        /**
+         * ReassignIn
+         * @description Hand a stopped mower's unfinished part of the fleet mission to another mower.
+         */
+        ReassignIn: {
+            /** From Mower Id */
+            from_mower_id: string;
+            /** To Mower Id */
+            to_mower_id: string;
         };
         /**
          * Role
@@ -2374,6 +2426,41 @@ export interface operations {
             cookie?: never;
         };
         requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    reassign_fleet_mission_api_v1_fleet_missions__fleet_mission_id__reassign_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                fleet_mission_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ReassignIn"];
+            };
+        };
         responses: {
             /** @description Successful Response */
             200: {

@@ -4,6 +4,7 @@ reported as it is."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -32,8 +33,8 @@ def _line(y: float, x0: float, x1: float) -> Plan:
 
 
 def _path(*points: tuple[float, float]) -> Plan:
-    segments = [Segment([a, b], "swath") for a, b in zip(points, points[1:], strict=False)]
-    length = sum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))
+    segments = [Segment([a, b], "swath") for a, b in itertools.pairwise(points)]
+    length = sum(math.dist(a, b) for a, b in itertools.pairwise(points))
     return Plan(segments=segments, stats={"est_duration_s": length / 1.5})
 
 

@@ -3,14 +3,12 @@ the seams, the mowers finish at about the same time, and a wider, faster mower g
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import shapely
 from shapely.geometry import Polygon
 
 from backend.planning import PlanningError, plan_field
 from backend.planning.fleet_split import Member, body_reach, split_field
-from backend.planning.types import Plan, Segment
 from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
 
