@@ -24,8 +24,9 @@ deck), pose by pose on a common clock (:func:`closest_approach`).
    other (an interval of delays; one mower standing at its end, or waiting where it stands, forbids
    all delays from or up to one value), and the smallest delay outside them all is taken.
 
-What cannot be fixed (a mower that stands in another's region, say) is reported: the forecast closest
-approach is in the answer, and it may be below the safety distance.
+Where no delay does with the tolerance, delays that do at the forecast pace are taken. What cannot be
+fixed at all (two mowers whose plans end next to each other, where they stand once done) is reported:
+the forecast closest approach is in the answer, and it may be below the safety distance.
 """
 
 from __future__ import annotations
@@ -246,17 +247,26 @@ def _both_ways(driver: Driver) -> list[Plan]:
     return [driver.plan, back]
 
 
-def _tolerance(t: np.ndarray | float) -> np.ndarray | float:
-    """How far (s) a mower may be off its forecast ``t`` seconds after the fleet's start."""
-    return TIMING_SLACK_S + TIMING_DRIFT * t
+def _tolerance(t: np.ndarray | float, tolerant: bool = True) -> np.ndarray | float:
+    """How far (s) a mower may be off its forecast ``t`` seconds after the fleet's start (none when
+    not ``tolerant``: the forecast taken as it is)."""
+    return TIMING_SLACK_S + TIMING_DRIFT * t if tolerant else 0.0 * t
 
 
-def _close(a_xy: np.ndarray, a_head: np.ndarray, pa: PlanParams, b_xy, b_head, pb, safety_m: float):
+def _close(
+    a_xy: np.ndarray,
+    a_head: np.ndarray,
+    pa: PlanParams,
+    b_xy: np.ndarray,
+    b_head: np.ndarray,
+    pb: PlanParams,
+    safety_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (into ``a_xy``, ``b_xy``) of poses whose body outlines are closer than ``safety_m``."""
     if not len(a_xy) or not len(b_xy):
         return np.zeros(0, int), np.zeros(0, int)
     reach = outline_reach(pa) + outline_reach(pb)
-    tree = shapely.STRtree(shapely.points(b_xy))
+    tree = shapely.STRtree(np.asarray(shapely.points(b_xy)))
     ia, ib = tree.query(shapely.points(a_xy), predicate="dwithin", distance=safety_m + reach)
     if not len(ia):
         return ia, ib
@@ -265,7 +275,9 @@ def _close(a_xy: np.ndarray, a_head: np.ndarray, pa: PlanParams, b_xy, b_head, p
     return ia[keep], ib[keep]
 
 
-def _forbidden(placed: Motion, route: Motion, safety_m: float) -> tuple[list[tuple[float, float]], bool]:
+def _forbidden(
+    placed: Motion, route: Motion, safety_m: float, tolerant: bool = True
+) -> tuple[list[tuple[float, float]], bool]:
     """The start delays (s) of ``route`` (its motion without delay: transit and plan) that would bring it
     closer than ``safety_m`` to ``placed`` at some time, allowing each a timing error of
     :func:`_tolerance`: closed intervals, and whether every delay does (their ends meet)."""
@@ -275,24 +287,26 @@ def _forbidden(placed: Motion, route: Motion, safety_m: float) -> tuple[list[tup
     # moving past each other: pose i of the placed one and j of the other meet if i ~ d + j
     ia, jb = _close(a_xy, a_h, placed.params, route.xy, route.heading, route.params, safety_m)
     i = (ia + placed.begin).astype(float)
-    tol = _tolerance(i)
+    tol = _tolerance(i, tolerant)
     out += list(zip(i - jb - tol, i - jb + tol, strict=True))
     end_a = placed.xy[-1:], placed.heading[-1:]
     end_b = route.xy[-1:], route.heading[-1:]
     # the other drives past where the placed one stands once done: from the delay la - 1 - j on
     _, jb = _close(*end_a, placed.params, route.xy, route.heading, route.params, safety_m)
     if len(jb):
-        out.append((float(la - 1 - jb.max() - _tolerance(la)), math.inf))
+        out.append((float(la - 1 - jb.max() - _tolerance(la, tolerant)), math.inf))
     # the placed one drives past where the other stands once done: up to the delay i - (lb - 1)
     ia, _ = _close(a_xy, a_h, placed.params, *end_b, route.params, safety_m)
     if len(ia):
         i_max = float(ia.max() + placed.begin)
-        out.append((-math.inf, i_max - (lb - 1) + float(_tolerance(i_max))))
+        out.append((-math.inf, i_max - (lb - 1) + float(_tolerance(i_max, tolerant))))
     both_ends = len(_close(*end_a, placed.params, *end_b, route.params, safety_m)[0]) > 0
     return out, both_ends
 
 
-def _wait_forbidden(placed: Motion, stand: np.ndarray, heading: float, params: PlanParams, safety_m: float):
+def _wait_forbidden(
+    placed: Motion, stand: np.ndarray, heading: float, params: PlanParams, safety_m: float, tolerant: bool
+) -> list[tuple[float, float]]:
     """Delays during which a mower waiting at ``stand`` would have ``placed`` come too close: from the
     first time it comes by (less the tolerance) on."""
     ia, _ = _close(
@@ -307,7 +321,7 @@ def _wait_forbidden(placed: Motion, stand: np.ndarray, heading: float, params: P
     if not len(ia):
         return []
     first = float(ia.min() + placed.begin)
-    return [(first - float(_tolerance(first)), math.inf)]
+    return [(first - float(_tolerance(first, tolerant)), math.inf)]
 
 
 def _first_free(intervals: list[tuple[float, float]], step: float) -> float | None:
@@ -330,6 +344,7 @@ def _delays(
     routes: Sequence[tuple[np.ndarray, np.ndarray]],
     safety_m: float,
     step_s: float,
+    tolerant: bool = True,
 ) -> tuple[list[float], list[Motion]] | None:
     """Start delays that keep each mower ``safety_m`` from the others even if each is off its forecast by
     :func:`_tolerance`, longest region first at once; None when no delay can (two mowers end too
@@ -344,7 +359,7 @@ def _delays(
         moving.begin = 0
         intervals: list[tuple[float, float]] = []
         for other in placed.values():
-            more, stuck = _forbidden(other, moving, safety_m)
+            more, stuck = _forbidden(other, moving, safety_m, tolerant)
             if stuck:
                 return None
             intervals += [(lo * step_s, hi * step_s) for lo, hi in more]
@@ -352,7 +367,9 @@ def _delays(
                 stand = np.asarray(d.position, dtype=float)
                 intervals += [
                     (lo * step_s, hi * step_s)
-                    for lo, hi in _wait_forbidden(other, stand, float(moving.heading[0]), d.params, safety_m)
+                    for lo, hi in _wait_forbidden(
+                        other, stand, float(moving.heading[0]), d.params, safety_m, tolerant
+                    )
                 ]
         delay = _first_free(intervals, DELAY_STEP_S) if placed else 0.0
         if delay is None:
@@ -387,6 +404,8 @@ def schedule(
         delays = [0.0] * n
         found = _delays(drivers, plans, routes, safety_distance_m, step_s)
         robust = found is not None
+        if found is None:  # no delay keeps them apart with the tolerance: at least at the forecast pace
+            found = _delays(drivers, plans, routes, safety_distance_m, step_s, tolerant=False)
         if found is not None:
             delays, motions = found
         gap = closest_approach(motions)

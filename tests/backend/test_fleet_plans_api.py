@@ -197,13 +197,19 @@ def _drive(app, field: LocalFrame, mission_id: int, mower_id: str, y: float) -> 
         db.commit()
 
 
-def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fleet_plan):
+def _pending(client, admin_headers, fleet_plan: dict) -> dict:
+    """A fleet mission of the plan, its missions created and left pending."""
     r = client.post(
         "/api/v1/fleet-missions",
         json={"fleet_plan_id": fleet_plan["id"], "dispatch": False},
         headers=admin_headers,
     )
-    fm = r.json()
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fleet_plan):
+    fm = _pending(client, admin_headers, fleet_plan)
     a, b = fm["missions"]
     origin = client.get(f"/api/v1/fields/{fleet_plan['field_id']}", headers=admin_headers).json()["origin"]
     frame = LocalFrame(*origin)
@@ -229,12 +235,7 @@ class Dispatches:
 def test_a_waiting_mission_is_dispatched_once_when_due_from_what_the_database_holds(
     client, admin_headers, app, fleet_plan
 ):
-    r = client.post(
-        "/api/v1/fleet-missions",
-        json={"fleet_plan_id": fleet_plan["id"], "dispatch": False},
-        headers=admin_headers,
-    )
-    fm = r.json()
+    fm = _pending(client, admin_headers, fleet_plan)
     a, b = fm["missions"]
     now = utcnow()
     with app.state.session_factory() as db:

@@ -27,6 +27,13 @@ def home(xy: tuple[float, float]) -> str:
     return f"{lon:.7f},{lat:.7f}"
 
 
+def start_mowers(system, homes: dict[str, tuple[float, float]]) -> None:
+    """Registers and starts a simulated agent for each mower, waiting at its home (local metres)."""
+    for mower, at in homes.items():
+        system.register(mower)
+        system.start_agent(mower, "--home", home(at))
+
+
 def closest_approach(live, bodies: dict[str, PlanParams]) -> tuple[float, int]:
     """The smallest distance between the two mowers' body outlines, placed at their reported poses (the
     cutter centre in the field's frame and the body's heading), each sample against the other mower's
@@ -50,9 +57,7 @@ def closest_approach(live, bodies: dict[str, PlanParams]) -> tuple[float, int]:
 @pytest.mark.timeout(900)  # whole missions of two mowers one after another: minutes on a loaded machine
 @ON_SQLITE
 def test_two_mowers_share_a_field_and_mow_it_together(system):
-    for mower, at in (("south", SOUTH), ("north", NORTH)):
-        system.register(mower)
-        system.start_agent(mower, "--home", home(at))
+    start_mowers(system, {"south": SOUTH, "north": NORTH})
     live = system.live()
     try:
         field = system.ok("POST", "/fields", json={"name": "shared", "geometry": rectangle(36, 24)})

@@ -8,14 +8,8 @@ from __future__ import annotations
 import pytest
 
 from tests.system.harness import wait_for
-from tests.system.test_fleet_missions import FRAME, rectangle
-
-ON_SQLITE = pytest.mark.parametrize("database", [None], ids=["sqlite"])
-
-
-def home(xy: tuple[float, float]) -> str:
-    lon, lat = FRAME.to_wgs84(*xy)
-    return f"{lon:.7f},{lat:.7f}"
+from tests.system.test_fleet_missions import rectangle
+from tests.system.test_fleet_plan_two_mowers import ON_SQLITE, start_mowers
 
 
 def segments(live, mower_id: str, mission_id: int) -> list[int]:
@@ -32,9 +26,7 @@ def segments(live, mower_id: str, mission_id: int) -> list[int]:
 @pytest.mark.timeout(900)  # whole missions of two mowers one after another: minutes on a loaded machine
 @ON_SQLITE
 def test_a_paused_mowers_remainder_is_handed_over_and_finished_by_another(system):
-    for mower, at in (("a", (30.0, 8.0)), ("b", (30.0, 48.0))):
-        system.register(mower)
-        system.start_agent(mower, "--home", home(at))
+    start_mowers(system, {"a": (30.0, 8.0), "b": (30.0, 48.0)})
     live = system.live()
     try:
         field = system.ok("POST", "/fields", json={"name": "one", "geometry": rectangle(24, 16)})

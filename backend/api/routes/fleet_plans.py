@@ -404,7 +404,8 @@ async def reassign_fleet_mission(
                 end_paused, db, check.from_mission_id, user.username, f"handed over ({exc.message})"
             )
     done = await run_sync(attempt, False)
-    errors += await fm.act(fleet, [db.get_one(MissionRecord, done.to_mission_id)], "dispatch", user.username)
+    successor = await run_sync(db.get_one, MissionRecord, done.to_mission_id)
+    errors += await fm.act(fleet, [successor], "dispatch", user.username)
     return await _reread(db, fleet, fleet_mission_id, errors)
 
 
