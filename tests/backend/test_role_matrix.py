@@ -50,6 +50,7 @@ ACCESS: dict[str, str] = {
     "POST /api/v1/fleet-missions/{fleet_mission_id}/pause": "operator",
     "POST /api/v1/fleet-missions/{fleet_mission_id}/resume": "operator",
     "POST /api/v1/fleet-missions/{fleet_mission_id}/abort": "operator",
+    "POST /api/v1/fleet-missions/{fleet_mission_id}/reassign": "operator",
     "GET /api/v1/vehicle-profiles": "viewer",
     "POST /api/v1/vehicle-profiles": "admin",
     "GET /api/v1/vehicle-profiles/{profile_id}": "viewer",

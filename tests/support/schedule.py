@@ -22,7 +22,7 @@ SECONDS: dict[str, float] = {
     # whole missions of processes over Zenoh
     "tests/system/test_failover.py": 150,
     "tests/system/test_fleet_plan_two_mowers.py": 160,
-    "tests/system/test_fleet_reassign.py": 90,
+    "tests/system/test_fleet_reassign.py": 100,
     "tests/system/test_fleet_missions.py::test_plan_dispatch_watch_pause_resume_complete": 70,
     "tests/system/test_fleet_missions.py::test_boundary_recorded_by_driving_becomes_a_field": 30,
     "tests/system/test_fleet_missions.py": 10,
