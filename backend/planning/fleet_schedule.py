@@ -17,9 +17,10 @@ deck), pose by pose on a common clock (:func:`closest_approach`).
    farthest apart, and of those the one that needs the least delay, wins;
 2. **start delay**: mowers are given a delay one by one, longest region first (it sets the makespan
    and starts at once): the smallest delay, a multiple of :data:`DELAY_STEP_S`, with which it stays at
-   least the safety distance from every mower placed before it **even if either is off its forecast**
-   by :data:`TIMING_SLACK_S` plus :data:`TIMING_DRIFT` of the time since the start (real mowers keep
-   their own pace, and are dispatched one after another). Every pair of poses closer than the safety
+   least the safety distance from every mower placed before it **even if they are off their forecast**:
+   all slower or faster alike by :data:`PACE_ERROR`, and each off the other by :data:`TIMING_SLACK_S`
+   plus :data:`RELATIVE_DRIFT` of the time since the start (real mowers keep their own pace, and are
+   dispatched one after another). Every pair of poses closer than the safety
    distance in space forbids the delays that would bring the two there within that tolerance of each
    other (an interval of delays; one mower standing at its end, or waiting where it stands, forbids
    all delays from or up to one value), and the smallest delay outside them all is taken.
@@ -46,10 +47,13 @@ from backend.planning.types import Plan, PlanParams, Segment
 DEFAULT_SAFETY_DISTANCE_M = 5.0
 STEP_S = 1.0  # s between forecast poses
 DELAY_STEP_S = 5.0  # s: start delays are multiples of this
-#: a mower may be off its forecast by this much (dispatch one after another, pace) ...
+#: the mowers may all drive this much slower (first) or faster than forecast (simulated missions took
+#: 5-10 % longer on a loaded machine): what one does some time after another is off by that share
+PACE_ERROR = (-0.05, 0.15)
+#: and each may be off the other by this much (dispatched one after another) ...
 TIMING_SLACK_S = 10.0
-#: ... plus this share of the time since the fleet's start (simulated missions took 5-10 % longer)
-TIMING_DRIFT = 0.1
+#: ... plus this share of the time since the fleet's start
+RELATIVE_DRIFT = 0.03
 #: all 2^N combinations of directions are tried up to this many mowers; beyond, the planned ones
 MAX_DIRECTION_MOWERS = 4
 
@@ -247,10 +251,18 @@ def _both_ways(driver: Driver) -> list[Plan]:
     return [driver.plan, back]
 
 
-def _tolerance(t: np.ndarray | float, tolerant: bool = True) -> np.ndarray | float:
-    """How far (s) a mower may be off its forecast ``t`` seconds after the fleet's start (none when
-    not ``tolerant``: the forecast taken as it is)."""
-    return TIMING_SLACK_S + TIMING_DRIFT * t if tolerant else 0.0 * t
+def _span(offset: np.ndarray, at: np.ndarray, tolerant: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The start delays (s) that bring two mowers to one place together, when the placed one gets there
+    ``offset`` plan seconds after the other's route does, ``at`` plan seconds after the start. Both may
+    run slower or faster than forecast alike (:data:`PACE_ERROR`: the offset scales with it), and each
+    may be off the other by :data:`TIMING_SLACK_S` plus :data:`RELATIVE_DRIFT` of the time; none of it
+    when not ``tolerant`` (the forecast taken as it is)."""
+    offset, at = np.asarray(offset, dtype=float), np.asarray(at, dtype=float)
+    if not tolerant:
+        return offset, offset
+    lo_pace, hi_pace = (1.0 + PACE_ERROR[0]) * offset, (1.0 + PACE_ERROR[1]) * offset
+    slack = TIMING_SLACK_S + RELATIVE_DRIFT * at
+    return np.minimum(lo_pace, hi_pace) - slack, np.maximum(lo_pace, hi_pace) + slack
 
 
 def _close(
@@ -280,26 +292,28 @@ def _forbidden(
 ) -> tuple[list[tuple[float, float]], bool]:
     """The start delays (s) of ``route`` (its motion without delay: transit and plan) that would bring it
     closer than ``safety_m`` to ``placed`` at some time, allowing each a timing error of
-    :func:`_tolerance`: closed intervals, and whether every delay does (their ends meet)."""
+    :func:`_span`: closed intervals, and whether every delay does (their ends meet)."""
     la, lb = len(placed.xy), len(route.xy)
     a_xy, a_h = placed.xy[placed.begin :], placed.heading[placed.begin :]
     out: list[tuple[float, float]] = []
     # moving past each other: pose i of the placed one and j of the other meet if i ~ d + j
     ia, jb = _close(a_xy, a_h, placed.params, route.xy, route.heading, route.params, safety_m)
     i = (ia + placed.begin).astype(float)
-    tol = _tolerance(i, tolerant)
-    out += list(zip(i - jb - tol, i - jb + tol, strict=True))
+    lo, hi = _span(i - jb, np.maximum(i, jb), tolerant)
+    out += list(zip(lo.tolist(), hi.tolist(), strict=True))
     end_a = placed.xy[-1:], placed.heading[-1:]
     end_b = route.xy[-1:], route.heading[-1:]
     # the other drives past where the placed one stands once done: from the delay la - 1 - j on
     _, jb = _close(*end_a, placed.params, route.xy, route.heading, route.params, safety_m)
     if len(jb):
-        out.append((float(la - 1 - jb.max() - _tolerance(la, tolerant)), math.inf))
+        lo, _ = _span(la - 1 - jb, np.full(len(jb), la), tolerant)
+        out.append((float(lo.min()), math.inf))
     # the placed one drives past where the other stands once done: up to the delay i - (lb - 1)
     ia, _ = _close(a_xy, a_h, placed.params, *end_b, route.params, safety_m)
     if len(ia):
-        i_max = float(ia.max() + placed.begin)
-        out.append((-math.inf, i_max - (lb - 1) + float(_tolerance(i_max, tolerant))))
+        i = (ia + placed.begin).astype(float)
+        _, hi = _span(i - (lb - 1), i, tolerant)
+        out.append((-math.inf, float(hi.max())))
     both_ends = len(_close(*end_a, placed.params, *end_b, route.params, safety_m)[0]) > 0
     return out, both_ends
 
@@ -320,8 +334,9 @@ def _wait_forbidden(
     )
     if not len(ia):
         return []
-    first = float(ia.min() + placed.begin)
-    return [(first - float(_tolerance(first, tolerant)), math.inf)]
+    i = (ia + placed.begin).astype(float)
+    lo, _ = _span(i, i, tolerant)
+    return [(float(lo.min()), math.inf)]
 
 
 def _first_free(intervals: list[tuple[float, float]], step: float) -> float | None:
@@ -347,7 +362,7 @@ def _delays(
     tolerant: bool = True,
 ) -> tuple[list[float], list[Motion]] | None:
     """Start delays that keep each mower ``safety_m`` from the others even if each is off its forecast by
-    :func:`_tolerance`, longest region first at once; None when no delay can (two mowers end too
+    :func:`_span`, longest region first at once; None when no delay can (two mowers end too
     close to each other, say)."""
     n = len(drivers)
     order = sorted(range(n), key=lambda i: -float(plans[i].stats.get("est_duration_s", 0.0)))

@@ -84,6 +84,8 @@ def test_a_field_is_split_into_one_planned_region_per_mower(client, admin_header
         ({"mower_ids": ["blind"]}, 409, "has not announced its vehicle profile"),
         ({"vehicle_profile_ids": [99]}, 422, "no vehicle profile with id 99"),
         ({"mower_ids": ["a"], "margin_m": -1}, 422, "margin_m"),
+        ({"mower_ids": ["a"], "safety_distance_m": -1}, 422, "safety_distance_m"),
+        ({"mower_ids": ["a"], "safety_distance_m": 51}, 422, "safety_distance_m"),
         ({"mower_ids": [f"m{i}" for i in range(9)]}, 422, "mower_ids"),
     ],
 )
@@ -137,6 +139,36 @@ def test_one_mission_per_region_aborted_one_at_a_time_or_all(client, admin_heade
     r = client.post(f"{url}/pause", params={"mower_id": "nobody"}, headers=admin_headers)
     assert r.status_code == 422
     assert client.get("/api/v1/fleet-missions/999", headers=admin_headers).status_code == 404
+
+
+def test_only_a_stopped_mission_is_handed_over_and_nothing_changes_when_refused(
+    client, admin_headers, app, fleet_plan
+):
+    fm = _pending(client, admin_headers, fleet_plan)
+    url = f"/api/v1/fleet-missions/{fm['id']}/reassign"
+    a, b = (m["mower_id"] for m in fm["missions"])
+    before = count(app, MissionRecord)
+    for body, status, why in (
+        ({"from_mower_id": a, "to_mower_id": b}, 409, "is pending"),
+        ({"from_mower_id": a, "to_mower_id": a}, 422, "another mower"),
+        ({"from_mower_id": "nobody", "to_mower_id": b}, 404, "no mission"),
+        ({"from_mower_id": a}, 422, "to_mower_id"),
+    ):
+        r = client.post(url, json=body, headers=admin_headers)
+        assert r.status_code == status and why in r.text, (body, r.text)
+    # stopped, but the other mower's own region is not done: it cannot take more
+    client.post(f"/api/v1/fleet-missions/{fm['id']}/abort", params={"mower_id": a}, headers=admin_headers)
+    r = client.post(url, json={"from_mower_id": a, "to_mower_id": b}, headers=admin_headers)
+    assert r.status_code == 409 and "only once its own region is completed" in r.text, r.text
+    assert count(app, MissionRecord) == before
+    assert (
+        client.post(
+            "/api/v1/fleet-missions/999/reassign",
+            json={"from_mower_id": a, "to_mower_id": b},
+            headers=admin_headers,
+        ).status_code
+        == 404
+    )
 
 
 def test_a_fleet_plan_for_profiles_needs_one_mower_per_region(client, admin_headers, app, field_id):
