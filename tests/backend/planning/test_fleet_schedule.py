@@ -108,3 +108,20 @@ def test_what_cannot_be_fixed_is_reported():
 def test_a_safety_distance_must_be_a_number_of_metres():
     with pytest.raises(ValueError, match="safety distance"):
         schedule([Driver(DEFAULT, _line(0.0, 0, 40))], float("nan"))
+
+
+def _slower(plan: Plan, factor: float) -> Plan:
+    return Plan(segments=plan.segments, stats={"est_duration_s": plan.stats["est_duration_s"] * factor})
+
+
+@pytest.mark.parametrize("pace", [0.95, 1.0, 1.15])
+def test_the_delay_holds_when_both_mowers_run_slower_or_faster_than_forecast(pace):
+    # two crossings a while apart: the waiting mower must pass the second after the other has left it
+    a = Driver(DEFAULT, _path((0.0, 0.0), (60.0, 0.0), (60.0, 40.0)))
+    b = Driver(DEFAULT, _path((30.0, -30.0), (30.0, 20.0), (90.0, 20.0)))
+    s = schedule([a, b], 5.0)
+    assert s.safe and max(s.delays_s) > 0
+    driven = [
+        motion(_slower(p, pace), DEFAULT, None, delay) for p, delay in zip(s.plans, s.delays_s, strict=True)
+    ]
+    assert closest_approach(driven) >= 5.0
