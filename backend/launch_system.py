@@ -160,8 +160,6 @@ class System:
             # the mower answers a mission or a command late on a loaded machine, never wrongly
             "MOWFLEET_DISPATCH_TIMEOUT_S": "20",
             "MOWFLEET_COMMAND_TIMEOUT_S": "20",
-            # the agents run this much faster than real time: a fleet plan's start delays pass as fast
-            "MOWFLEET_SIM_TIME_SCALE": f"{self.time_scale:g}",
             **(self.extra_env or {}),
         }
         if self.database_url:

@@ -3,9 +3,14 @@
 A fleet plan may give a region's mower a start delay (:mod:`backend.planning.fleet_schedule`: the way
 to keep it from meeting a neighbour on their shared margin). Its mission is created pending with the
 time it is due (``fleet_mission_parts.dispatch_at``, in the database, so a restarted backend still sends
-it), and this loop dispatches it then. The delay counts on the plan's clock from the fleet mission's
-start, whatever the other mowers do: a mower that stops never makes the others wait forever, and the
-operator, who sees the waiting mission, may dispatch it sooner (``POST .../dispatch?mower_id=``).
+it), and this loop dispatches it when the delay has passed on the plan's clock: the clock of the mower
+that set off first, as its telemetry gives it (``t``, the agent's own clock: the wall clock on a real
+mower, the simulated one on a simulated mower, however fast that runs), since the first point of its
+track; or at ``dispatch_at`` on the backend's clock (the delay in real seconds from the fleet mission's
+creation) if that comes first. Either way it goes whatever the other mowers do (a paused mower's clock
+runs on, a stopped one's clock stops and ``dispatch_at`` comes): a mower that stops never makes the
+others wait forever, and the operator, who sees the waiting mission, may dispatch it sooner
+(``POST .../dispatch?mower_id=``).
 Each due mission is claimed by clearing its time in one compare-and-set, so two backends (or one
 restarted) send it once.
 """
@@ -14,32 +19,56 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Callable
 from datetime import timedelta
-from typing import Protocol
+from typing import Any, Protocol
 
 from sqlalchemy import CursorResult, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend import audit
-from backend.db.models import FleetMissionPart, FleetMissionRecord, MissionRecord
+from backend.db.models import FleetMissionPart, FleetMissionRecord, FleetPlanPart, MissionRecord, TrackPoint
 from backend.db.types import utcnow
 from backend.fleet.errors import FleetError
 from protocol.messages import MissionState
 
 log = logging.getLogger("mowfleet.fleet_starts")
 
-CHECK_S = 1.0  # how often due missions are looked for (sooner when one is due sooner)
+CHECK_S = 0.25  # how often due missions are looked for
 MIN_WAIT_S = 0.05
 
 
 class Dispatches(Protocol):
+    """What the loop asks of the fleet service."""
+
     async def dispatch(self, mission_id: int, user: str) -> None: ...
+    def telemetry_of(self, mower_id: str) -> dict[str, Any] | None: ...
 
 
-def wall_delay(delay_s: float, time_scale: float) -> timedelta:
-    """The wall-clock wait for a start delay of ``delay_s`` plan seconds (simulated mowers run
-    ``time_scale`` times faster than real time, so their plan seconds pass that much sooner)."""
-    return timedelta(seconds=max(0.0, delay_s) / max(time_scale, 1e-9))
+def wall_delay(delay_s: float) -> timedelta:
+    """The backend's wait for a start delay of ``delay_s`` plan seconds: as many real seconds."""
+    return timedelta(seconds=max(0.0, delay_s))
+
+
+ClockOf = Callable[[str], float | None]  # a mower's own clock, from its latest telemetry
+
+
+def _plan_seconds(db: Session, fleet_mission_id: int, clock_of: ClockOf) -> float | None:
+    """Plan seconds since the fleet mission's first mower set off, on that mower's own clock."""
+    first = db.scalars(
+        select(MissionRecord)
+        .join(FleetMissionPart, FleetMissionPart.mission_id == MissionRecord.id)
+        .where(FleetMissionPart.fleet_mission_id == fleet_mission_id, MissionRecord.started_at.is_not(None))
+        .order_by(MissionRecord.started_at)
+        .limit(1)
+    ).first()
+    if first is None:
+        return None
+    began = db.scalar(select(func.min(TrackPoint.t)).where(TrackPoint.mission_id == first.id))
+    now = clock_of(first.mower_id)
+    if began is None or now is None or now < began:
+        return None  # nothing stored yet, or the agent restarted with another clock
+    return float(now - began)
 
 
 def next_due_s(sf: sessionmaker[Session]) -> float | None:
@@ -49,16 +78,34 @@ def next_due_s(sf: sessionmaker[Session]) -> float | None:
         return None if at is None else (at - utcnow()).total_seconds()
 
 
-def _claim_due(sf: sessionmaker[Session]) -> list[tuple[int, str]]:
+def _claim_due(sf: sessionmaker[Session], clock_of: ClockOf) -> list[tuple[int, str]]:
     """(mission id, who created the fleet mission) of every waiting mission now due, each claimed."""
     with sf() as db:
         rows = db.execute(
-            select(FleetMissionPart.id, FleetMissionPart.dispatch_at, MissionRecord.id, MissionRecord.state)
+            select(
+                FleetMissionPart.id,
+                FleetMissionPart.dispatch_at,
+                FleetMissionPart.fleet_mission_id,
+                FleetPlanPart.start_delay_s,
+                MissionRecord.id,
+                MissionRecord.state,
+            )
             .join(MissionRecord, MissionRecord.id == FleetMissionPart.mission_id)
-            .where(FleetMissionPart.dispatch_at.is_not(None), FleetMissionPart.dispatch_at <= utcnow())
+            .join(FleetMissionRecord, FleetMissionRecord.id == FleetMissionPart.fleet_mission_id)
+            .join(
+                FleetPlanPart,
+                (FleetPlanPart.fleet_plan_id == FleetMissionRecord.fleet_plan_id)
+                & (FleetPlanPart.position == FleetMissionPart.position),
+            )
+            .where(FleetMissionPart.dispatch_at.is_not(None))
         ).all()
+        now = utcnow()
         due = []
-        for part_id, at, mission_id, state in rows:
+        for part_id, at, fleet_mission_id, delay_s, mission_id, state in rows:
+            if at is not None and at > now and state == MissionState.pending.value:
+                elapsed = _plan_seconds(db, fleet_mission_id, clock_of)
+                if elapsed is None or elapsed < delay_s:
+                    continue
             claimed = db.execute(
                 update(FleetMissionPart)
                 .where(FleetMissionPart.id == part_id, FleetMissionPart.dispatch_at == at)
@@ -84,9 +131,17 @@ def _record_failure(sf: sessionmaker[Session], mission_id: int, user: str, reaso
         db.commit()
 
 
+def _clock_of(fleet: Dispatches) -> ClockOf:
+    def clock(mower_id: str) -> float | None:
+        t = (fleet.telemetry_of(mower_id) or {}).get("t")
+        return None if t is None else float(t)
+
+    return clock
+
+
 async def dispatch_due(sf: sessionmaker[Session], fleet: Dispatches) -> int:
     """Dispatches every waiting mission that is due; how many were tried."""
-    due = await asyncio.to_thread(_claim_due, sf)
+    due = await asyncio.to_thread(_claim_due, sf, _clock_of(fleet))
     for mission_id, user in due:
         try:
             await fleet.dispatch(mission_id, user)
@@ -103,7 +158,7 @@ async def delayed_starts_loop(sf: sessionmaker[Session], fleet: Dispatches, chec
         try:
             await dispatch_due(sf, fleet)
             until = await asyncio.to_thread(next_due_s, sf)
-            if until is not None:  # wake up when the next one is due, not up to a check later
+            if until is not None:  # on the backend's clock: wake up then, not up to a check later
                 wait = min(check_s, max(MIN_WAIT_S, until))
         except Exception:  # a database hiccup must not end the loop
             log.exception("delayed fleet starts")

@@ -333,9 +333,7 @@ async def create_fleet_mission(body: FleetMissionIn, db: DB, fleet: Fleet, user:
                     fleet_mission_id=record.id,
                     position=part.position,
                     mission_id=m.id,
-                    dispatch_at=now + wall_delay(part.start_delay_s, fleet.settings.sim_time_scale)
-                    if waits
-                    else None,
+                    dispatch_at=now + wall_delay(part.start_delay_s) if waits else None,
                 )
             )
             if not waits:
