@@ -21,7 +21,7 @@ import asyncio
 import logging
 from collections.abc import Callable
 from datetime import timedelta
-from typing import Any, Protocol
+from typing import Protocol
 
 from sqlalchemy import CursorResult, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
@@ -42,7 +42,7 @@ class Dispatches(Protocol):
     """What the loop asks of the fleet service."""
 
     async def dispatch(self, mission_id: int, user: str) -> None: ...
-    def telemetry_of(self, mower_id: str) -> dict[str, Any] | None: ...
+    def clock_of(self, mower_id: str) -> float | None: ...
 
 
 def wall_delay(delay_s: float) -> timedelta:
@@ -131,17 +131,9 @@ def _record_failure(sf: sessionmaker[Session], mission_id: int, user: str, reaso
         db.commit()
 
 
-def _clock_of(fleet: Dispatches) -> ClockOf:
-    def clock(mower_id: str) -> float | None:
-        t = (fleet.telemetry_of(mower_id) or {}).get("t")
-        return None if t is None else float(t)
-
-    return clock
-
-
 async def dispatch_due(sf: sessionmaker[Session], fleet: Dispatches) -> int:
     """Dispatches every waiting mission that is due; how many were tried."""
-    due = await asyncio.to_thread(_claim_due, sf, _clock_of(fleet))
+    due = await asyncio.to_thread(_claim_due, sf, fleet.clock_of)
     for mission_id, user in due:
         try:
             await fleet.dispatch(mission_id, user)

@@ -270,7 +270,7 @@ class Dispatches:
     async def dispatch(self, mission_id: int, user: str) -> None:
         self.sent.append(mission_id)
 
-    def telemetry_of(self, mower_id: str) -> dict | None:
+    def clock_of(self, mower_id: str) -> float | None:
         return None  # no mower has set off: only the backend's clock counts
 
 
@@ -320,8 +320,8 @@ class Clocked(Dispatches):
         super().__init__()
         self.clocks = clocks
 
-    def telemetry_of(self, mower_id: str) -> dict | None:
-        return {"t": self.clocks[mower_id]} if mower_id in self.clocks else None
+    def clock_of(self, mower_id: str) -> float | None:
+        return self.clocks.get(mower_id)
 
 
 def test_a_waiting_mission_goes_when_its_delay_has_passed_on_the_first_mowers_own_clock(
