@@ -3,14 +3,12 @@
 A fleet plan may give a region's mower a start delay (:mod:`backend.planning.fleet_schedule`: the way
 to keep it from meeting a neighbour on their shared margin). Its mission is created pending with the
 time it is due (``fleet_mission_parts.dispatch_at``, in the database, so a restarted backend still sends
-it), and this loop dispatches it when the delay has passed on the plan's clock: the clock of the mower
-that set off first, as its telemetry gives it (``t``, the agent's own clock: the wall clock on a real
-mower, the simulated one on a simulated mower, however fast that runs), since the first point of its
-track; or at ``dispatch_at`` on the backend's clock (the delay in real seconds from the fleet mission's
-creation) if that comes first. Either way it goes whatever the other mowers do (a paused mower's clock
-runs on, a stopped one's clock stops and ``dispatch_at`` comes): a mower that stops never makes the
-others wait forever, and the operator, who sees the waiting mission, may dispatch it sooner
-(``POST .../dispatch?mower_id=``).
+it), and this loop dispatches it when the delay has passed on the plan's clock: when the mower that
+set off first is as far through its plan as the schedule has it then (its progress times its plan's
+time: a mower slower than forecast, a simulated one on a loaded machine, holds the next one back as
+long); or at ``dispatch_at`` on the backend's clock (twice the delay, in real seconds, after the fleet
+mission was created) if that comes first. So a mower that stops never makes the others wait forever,
+and the operator, who sees the waiting mission, may dispatch it sooner (``POST .../dispatch?mower_id=``).
 Each due mission is claimed by clearing its time in one compare-and-set, so two backends (or one
 restarted) send it once.
 """
@@ -19,7 +17,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable
 from datetime import timedelta
 from typing import Protocol
 
@@ -27,7 +24,7 @@ from sqlalchemy import CursorResult, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend import audit
-from backend.db.models import FleetMissionPart, FleetMissionRecord, FleetPlanPart, MissionRecord, TrackPoint
+from backend.db.models import FleetMissionPart, FleetMissionRecord, FleetPlanPart, MissionRecord, PlanRecord
 from backend.db.types import utcnow
 from backend.fleet.errors import FleetError
 from protocol.messages import MissionState
@@ -36,25 +33,24 @@ log = logging.getLogger("mowfleet.fleet_starts")
 
 CHECK_S = 0.25  # how often due missions are looked for
 MIN_WAIT_S = 0.05
+FALLBACK_FACTOR = 2.0  # the backend's clock sends a waiting mission after this many times its delay
 
 
 class Dispatches(Protocol):
     """What the loop asks of the fleet service."""
 
     async def dispatch(self, mission_id: int, user: str) -> None: ...
-    def clock_of(self, mower_id: str) -> float | None: ...
 
 
 def wall_delay(delay_s: float) -> timedelta:
-    """The backend's wait for a start delay of ``delay_s`` plan seconds: as many real seconds."""
-    return timedelta(seconds=max(0.0, delay_s))
+    """The longest the backend waits for a start delay of ``delay_s`` plan seconds: twice as many real
+    seconds (the first mower may be slower than its plan, but a stopped one must not hold the rest)."""
+    return timedelta(seconds=FALLBACK_FACTOR * max(0.0, delay_s))
 
 
-ClockOf = Callable[[str], float | None]  # a mower's own clock, from its latest telemetry
-
-
-def _plan_seconds(db: Session, fleet_mission_id: int, clock_of: ClockOf) -> float | None:
-    """Plan seconds since the fleet mission's first mower set off, on that mower's own clock."""
+def _plan_seconds(db: Session, fleet_mission_id: int) -> float | None:
+    """How far (plan seconds) the fleet mission's first mower has come: its progress times its plan's
+    time (once done, plus the real seconds since)."""
     first = db.scalars(
         select(MissionRecord)
         .join(FleetMissionPart, FleetMissionPart.mission_id == MissionRecord.id)
@@ -64,21 +60,22 @@ def _plan_seconds(db: Session, fleet_mission_id: int, clock_of: ClockOf) -> floa
     ).first()
     if first is None:
         return None
-    began = db.scalar(select(func.min(TrackPoint.t)).where(TrackPoint.mission_id == first.id))
-    now = clock_of(first.mower_id)
-    if began is None or now is None or now < began:
-        return None  # nothing stored yet, or the agent restarted with another clock
-    return float(now - began)
+    plan = db.get_one(PlanRecord, first.plan_id)
+    planned = float((plan.stats or {}).get("est_duration_s") or 0.0)
+    done = planned * min(1.0, max(0.0, float(first.progress or 0.0)))
+    if first.state == MissionState.completed.value and first.ended_at is not None:
+        done = planned + (utcnow() - first.ended_at).total_seconds()
+    return done
 
 
 def next_due_s(sf: sessionmaker[Session]) -> float | None:
-    """Seconds until the next waiting mission is due (None: none waits)."""
+    """Seconds until the next waiting mission is due on the backend's clock (None: none waits)."""
     with sf() as db:
         at = db.scalar(select(func.min(FleetMissionPart.dispatch_at)))
         return None if at is None else (at - utcnow()).total_seconds()
 
 
-def _claim_due(sf: sessionmaker[Session], clock_of: ClockOf) -> list[tuple[int, str]]:
+def _claim_due(sf: sessionmaker[Session]) -> list[tuple[int, str]]:
     """(mission id, who created the fleet mission) of every waiting mission now due, each claimed."""
     with sf() as db:
         rows = db.execute(
@@ -103,7 +100,7 @@ def _claim_due(sf: sessionmaker[Session], clock_of: ClockOf) -> list[tuple[int, 
         due = []
         for part_id, at, fleet_mission_id, delay_s, mission_id, state in rows:
             if at is not None and at > now and state == MissionState.pending.value:
-                elapsed = _plan_seconds(db, fleet_mission_id, clock_of)
+                elapsed = _plan_seconds(db, fleet_mission_id)
                 if elapsed is None or elapsed < delay_s:
                     continue
             claimed = db.execute(
@@ -133,7 +130,7 @@ def _record_failure(sf: sessionmaker[Session], mission_id: int, user: str, reaso
 
 async def dispatch_due(sf: sessionmaker[Session], fleet: Dispatches) -> int:
     """Dispatches every waiting mission that is due; how many were tried."""
-    due = await asyncio.to_thread(_claim_due, sf, fleet.clock_of)
+    due = await asyncio.to_thread(_claim_due, sf)
     for mission_id, user in due:
         try:
             await fleet.dispatch(mission_id, user)

@@ -189,11 +189,6 @@ class FleetService:
         m = self.state.mowers.get(mower_id)
         return m.telemetry if m else None
 
-    def clock_of(self, mower_id: str) -> float | None:
-        """The mower's own clock (its agent's ``t``) in its newest telemetry."""
-        m = self.state.mowers.get(mower_id)
-        return None if m is None or m.telemetry_json is None else m.telemetry_t
-
     # -- counters and state, for monitoring -----------------------------------------------------------
     @property
     def replica(self) -> Replica | None:

@@ -270,9 +270,6 @@ class Dispatches:
     async def dispatch(self, mission_id: int, user: str) -> None:
         self.sent.append(mission_id)
 
-    def clock_of(self, mower_id: str) -> float | None:
-        return None  # no mower has set off: only the backend's clock counts
-
 
 def test_a_waiting_mission_is_dispatched_once_when_due_from_what_the_database_holds(
     client, admin_headers, app, fleet_plan
@@ -308,56 +305,32 @@ def test_a_waiting_mission_is_dispatched_once_when_due_from_what_the_database_ho
     assert fleet.sent == [a["id"]]
 
 
-def test_a_start_delay_is_at_the_latest_as_many_real_seconds():
-    assert wall_delay(100.0) == timedelta(seconds=100)
+def test_a_start_delay_waits_at_the_latest_twice_as_many_real_seconds():
+    assert wall_delay(100.0) == timedelta(seconds=200)
     assert wall_delay(-5.0) == timedelta(0)
 
 
-class Clocked(Dispatches):
-    """A fleet whose mowers' latest telemetry carries their own clock ``t``."""
-
-    def __init__(self, clocks: dict[str, float]) -> None:
-        super().__init__()
-        self.clocks = clocks
-
-    def clock_of(self, mower_id: str) -> float | None:
-        return self.clocks.get(mower_id)
-
-
-def test_a_waiting_mission_goes_when_its_delay_has_passed_on_the_first_mowers_own_clock(
+def test_a_waiting_mission_goes_when_the_first_mower_is_as_far_through_its_plan_as_its_delay(
     client, admin_headers, app, fleet_plan
 ):
     fm = _pending(client, admin_headers, fleet_plan)
     a, b = fm["missions"]
+    planned = next(p["est_duration_s"] for p in fleet_plan["plans"] if p["plan_id"] == a["plan_id"])
     with app.state.session_factory() as db:
         parts = {p.mission_id: p for p in db.scalars(select(FleetMissionPart))}
         parts[b["id"]].dispatch_at = utcnow() + timedelta(hours=1)  # the backend's clock: not yet
         plan_part = db.scalars(
             select(FleetPlanPart).where(FleetPlanPart.position == parts[b["id"]].position)
         ).one()
-        plan_part.start_delay_s = 300.0
+        plan_part.start_delay_s = 0.4 * planned
         first = db.get_one(MissionRecord, a["id"])
-        first.state, first.started_at = "running", utcnow()
-        db.add(
-            TrackPoint(
-                mower_id=a["mower_id"],
-                mission_id=a["id"],
-                boot="b1",
-                seq=0,
-                t=5000.0,
-                lon=8.54,
-                lat=47.37,
-                heading_deg=0.0,
-                speed_mps=1.5,
-                fix_quality=4,
-                cutting=True,
-            )
-        )
+        first.state, first.started_at, first.progress = "running", utcnow(), 0.39
         db.commit()
-    # 299 s on the first mower's clock (a simulated mower's, however fast it runs): b still waits
-    early = Clocked({a["mower_id"]: 5299.0})
-    assert asyncio.run(dispatch_due(app.state.session_factory, early)) == 0
-    assert early.sent == []
-    on_time = Clocked({a["mower_id"]: 5300.5})
-    assert asyncio.run(dispatch_due(app.state.session_factory, on_time)) == 1
-    assert on_time.sent == [b["id"]]
+    fleet = Dispatches()
+    # the first mower is slower than forecast, however long that takes in real time: b still waits
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 0
+    with app.state.session_factory() as db:
+        db.get_one(MissionRecord, a["id"]).progress = 0.41
+        db.commit()
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 1
+    assert fleet.sent == [b["id"]]
