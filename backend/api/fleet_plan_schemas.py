@@ -117,7 +117,8 @@ class FleetMissionPartOut(BaseModel):
     covered_fraction: float  # of the whole field, by this mission
     started_at: datetime | None
     ended_at: datetime | None
-    #: a waiting mission (pending, its start delayed) is dispatched at this time (UTC)
+    #: a waiting mission (pending, its start delayed) is dispatched at the latest at this time (UTC), sooner
+    #: when the first mower is as far through its plan as the delay
     dispatch_at: datetime | None = None
     takes_over_mission_id: int | None = None  # the stopped mission whose remainder this one mows
     handed_over_to_mission_id: int | None = None  # the mission that mows this one's remainder
