@@ -3,10 +3,22 @@ one mission per region, acted on together or one at a time, and what they mowed 
 
 from __future__ import annotations
 
+import asyncio
+from datetime import timedelta
+
 import pytest
 from sqlalchemy import func, select
 
-from backend.db.models import FleetMissionRecord, FleetPlanRecord, MissionRecord, TrackPoint
+from backend.db.models import (
+    FleetMissionPart,
+    FleetMissionRecord,
+    FleetPlanPart,
+    FleetPlanRecord,
+    MissionRecord,
+    TrackPoint,
+)
+from backend.db.types import utcnow
+from backend.fleet.fleet_starts import dispatch_due, wall_delay
 from protocol.geo import LocalFrame
 from protocol.vehicle import VehicleProfile
 from tests.support.records import FRAME, announce, rect
@@ -48,9 +60,14 @@ def test_a_field_is_split_into_one_planned_region_per_mower(client, admin_header
     assert fp["field_id"] == field_id
     assert sorted(p["mower_id"] for p in fp["plans"]) == ["east", "west"]
     assert [p["position"] for p in fp["plans"]] == [0, 1]
-    assert fp["makespan_s"] == pytest.approx(max(p["est_duration_s"] for p in fp["plans"]))
+    # the makespan counts each region's start delay (what keeps the mowers apart)
+    ends = [p["start_delay_s"] + p["est_duration_s"] for p in fp["plans"]]
+    assert fp["makespan_s"] == pytest.approx(max(ends))
+    assert min(p["start_delay_s"] for p in fp["plans"]) == 0.0
     assert 0 <= fp["predicted_missed_fraction"] < 0.1
-    assert fp["predicted_closest_approach_m"] >= 0
+    assert fp["safety_distance_m"] == 5.0
+    assert fp["predicted_min_distance_m"] >= fp["safety_distance_m"]
+    assert fp["predicted_closest_approach_m"] == fp["predicted_min_distance_m"]
     for part in fp["plans"]:
         plan = client.get(f"/api/v1/plans/{part['plan_id']}", headers=admin_headers).json()
         assert plan["field_id"] == field_id
@@ -74,6 +91,8 @@ def test_a_field_is_split_into_one_planned_region_per_mower(client, admin_header
         ({"mower_ids": ["blind"]}, 409, "has not announced its vehicle profile"),
         ({"vehicle_profile_ids": [99]}, 422, "no vehicle profile with id 99"),
         ({"mower_ids": ["a"], "margin_m": -1}, 422, "margin_m"),
+        ({"mower_ids": ["a"], "safety_distance_m": -1}, 422, "safety_distance_m"),
+        ({"mower_ids": ["a"], "safety_distance_m": 51}, 422, "safety_distance_m"),
         ({"mower_ids": [f"m{i}" for i in range(9)]}, 422, "mower_ids"),
     ],
 )
@@ -127,6 +146,36 @@ def test_one_mission_per_region_aborted_one_at_a_time_or_all(client, admin_heade
     r = client.post(f"{url}/pause", params={"mower_id": "nobody"}, headers=admin_headers)
     assert r.status_code == 422
     assert client.get("/api/v1/fleet-missions/999", headers=admin_headers).status_code == 404
+
+
+def test_only_a_stopped_mission_is_handed_over_and_nothing_changes_when_refused(
+    client, admin_headers, app, fleet_plan
+):
+    fm = _pending(client, admin_headers, fleet_plan)
+    url = f"/api/v1/fleet-missions/{fm['id']}/reassign"
+    a, b = (m["mower_id"] for m in fm["missions"])
+    before = count(app, MissionRecord)
+    for body, status, why in (
+        ({"from_mower_id": a, "to_mower_id": b}, 409, "is pending"),
+        ({"from_mower_id": a, "to_mower_id": a}, 422, "another mower"),
+        ({"from_mower_id": "nobody", "to_mower_id": b}, 404, "no mission"),
+        ({"from_mower_id": a}, 422, "to_mower_id"),
+    ):
+        r = client.post(url, json=body, headers=admin_headers)
+        assert r.status_code == status and why in r.text, (body, r.text)
+    # stopped, but the other mower's own region is not done: it cannot take more
+    client.post(f"/api/v1/fleet-missions/{fm['id']}/abort", params={"mower_id": a}, headers=admin_headers)
+    r = client.post(url, json={"from_mower_id": a, "to_mower_id": b}, headers=admin_headers)
+    assert r.status_code == 409 and "only once its own region is completed" in r.text, r.text
+    assert count(app, MissionRecord) == before
+    assert (
+        client.post(
+            "/api/v1/fleet-missions/999/reassign",
+            json={"from_mower_id": a, "to_mower_id": b},
+            headers=admin_headers,
+        ).status_code
+        == 404
+    )
 
 
 def test_a_fleet_plan_for_profiles_needs_one_mower_per_region(client, admin_headers, app, field_id):
@@ -187,13 +236,19 @@ def _drive(app, field: LocalFrame, mission_id: int, mower_id: str, y: float) -> 
         db.commit()
 
 
-def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fleet_plan):
+def _pending(client, admin_headers, fleet_plan: dict) -> dict:
+    """A fleet mission of the plan, its missions created and left pending."""
     r = client.post(
         "/api/v1/fleet-missions",
         json={"fleet_plan_id": fleet_plan["id"], "dispatch": False},
         headers=admin_headers,
     )
-    fm = r.json()
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fleet_plan):
+    fm = _pending(client, admin_headers, fleet_plan)
     a, b = fm["missions"]
     origin = client.get(f"/api/v1/fields/{fleet_plan['field_id']}", headers=admin_headers).json()["origin"]
     frame = LocalFrame(*origin)
@@ -204,3 +259,78 @@ def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fle
     each = [m["covered_fraction"] for m in got["missions"]]
     assert each == pytest.approx([one, one], rel=0.03)
     assert got["covered_fraction"] == pytest.approx(W * 1.7 / (W * H), rel=0.03)
+
+
+class Dispatches:
+    """What the delayed starts ask of the fleet service: the missions it was told to dispatch."""
+
+    def __init__(self) -> None:
+        self.sent: list[int] = []
+
+    async def dispatch(self, mission_id: int, user: str) -> None:
+        self.sent.append(mission_id)
+
+
+def test_a_waiting_mission_is_dispatched_once_when_due_from_what_the_database_holds(
+    client, admin_headers, app, fleet_plan
+):
+    fm = _pending(client, admin_headers, fleet_plan)
+    a, b = fm["missions"]
+    now = utcnow()
+    with app.state.session_factory() as db:
+        parts = {p.mission_id: p for p in db.scalars(select(FleetMissionPart))}
+        parts[a["id"]].dispatch_at = now - timedelta(seconds=1)  # due
+        parts[b["id"]].dispatch_at = now + timedelta(hours=1)  # waits
+        db.commit()
+    got = client.get(f"/api/v1/fleet-missions/{fm['id']}", headers=admin_headers).json()
+    assert [m["dispatch_at"] is not None for m in got["missions"]] == [
+        True,
+        True,
+    ]  # the operator sees both wait
+    # a fresh loop (a restarted backend) finds them in the database
+    fleet = Dispatches()
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 1
+    assert fleet.sent == [a["id"]]
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 0  # sent once only
+    got = client.get(f"/api/v1/fleet-missions/{fm['id']}", headers=admin_headers).json()
+    assert [m["dispatch_at"] is None for m in got["missions"]] == [True, False]
+    # aborted by hand while it waits: it is never sent
+    client.post(
+        f"/api/v1/fleet-missions/{fm['id']}/abort", params={"mower_id": b["mower_id"]}, headers=admin_headers
+    )
+    with app.state.session_factory() as db:
+        db.get_one(FleetMissionPart, parts[b["id"]].id).dispatch_at = now - timedelta(seconds=1)
+        db.commit()
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 0
+    assert fleet.sent == [a["id"]]
+
+
+def test_a_start_delay_waits_at_the_latest_twice_as_many_real_seconds():
+    assert wall_delay(100.0) == timedelta(seconds=200)
+    assert wall_delay(-5.0) == timedelta(0)
+
+
+def test_a_waiting_mission_goes_when_the_first_mower_is_as_far_through_its_plan_as_its_delay(
+    client, admin_headers, app, fleet_plan
+):
+    fm = _pending(client, admin_headers, fleet_plan)
+    a, b = fm["missions"]
+    planned = next(p["est_duration_s"] for p in fleet_plan["plans"] if p["plan_id"] == a["plan_id"])
+    with app.state.session_factory() as db:
+        parts = {p.mission_id: p for p in db.scalars(select(FleetMissionPart))}
+        parts[b["id"]].dispatch_at = utcnow() + timedelta(hours=1)  # the backend's clock: not yet
+        plan_part = db.scalars(
+            select(FleetPlanPart).where(FleetPlanPart.position == parts[b["id"]].position)
+        ).one()
+        plan_part.start_delay_s = 0.4 * planned
+        first = db.get_one(MissionRecord, a["id"])
+        first.state, first.started_at, first.progress = "running", utcnow(), 0.39
+        db.commit()
+    fleet = Dispatches()
+    # the first mower is slower than forecast, however long that takes in real time: b still waits
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 0
+    with app.state.session_factory() as db:
+        db.get_one(MissionRecord, a["id"]).progress = 0.41
+        db.commit()
+    assert asyncio.run(dispatch_due(app.state.session_factory, fleet)) == 1
+    assert fleet.sent == [b["id"]]
