@@ -119,3 +119,23 @@ class FleetMissionOut(BaseModel):
     created_by: str
     created_at: datetime
     errors: list[str] = Field(default_factory=list)  # what an action on all missions could not do
+
+
+class FleetMissionListPartOut(BaseModel):
+    id: int
+    position: int
+    mower_id: str
+    state: MissionState
+
+
+class FleetMissionListItemOut(BaseModel):
+    """A fleet mission as the listing shows it: its missions' states, without the union coverage that
+    only GET /fleet-missions/{id} works out (from every mission's track)."""
+
+    id: int
+    fleet_plan_id: int
+    field_id: int
+    missions: list[FleetMissionListPartOut]
+    finished: bool
+    created_by: str
+    created_at: datetime

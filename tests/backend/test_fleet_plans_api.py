@@ -204,3 +204,42 @@ def test_what_the_missions_mowed_is_counted_once(client, admin_headers, app, fle
     each = [m["covered_fraction"] for m in got["missions"]]
     assert each == pytest.approx([one, one], rel=0.03)
     assert got["covered_fraction"] == pytest.approx(W * 1.7 / (W * H), rel=0.03)
+
+
+def test_a_field_lists_its_fleet_missions_newest_first_for_a_viewer(
+    client, admin_headers, make_user, fleet_plan
+):
+    """What a screen opened later finds again: the fleet missions of a field, each mower's state."""
+    made = []
+    for _ in range(2):
+        r = client.post(
+            "/api/v1/fleet-missions",
+            json={"fleet_plan_id": fleet_plan["id"], "dispatch": False},
+            headers=admin_headers,
+        )
+        assert r.status_code == 201, r.text
+        made.append(r.json())
+    client.post(f"/api/v1/fleet-missions/{made[0]['id']}/abort", headers=admin_headers).raise_for_status()
+    other = client.post(
+        "/api/v1/fields", json={"name": "other", "geometry": rect(W, H)}, headers=admin_headers
+    )
+    viewer = make_user("watcher", "viewer")
+
+    field_id = fleet_plan["field_id"]
+    r = client.get("/api/v1/fleet-missions", params={"field_id": field_id}, headers=viewer)
+    assert r.status_code == 200, r.text
+    listed = r.json()
+    assert [f["id"] for f in listed] == [made[1]["id"], made[0]["id"]]
+    assert [f["finished"] for f in listed] == [False, True]
+    assert all(f["field_id"] == field_id and f["fleet_plan_id"] == fleet_plan["id"] for f in listed)
+    assert [(m["mower_id"], m["state"]) for m in listed[1]["missions"]] == [
+        (m["mower_id"], "aborted") for m in made[0]["missions"]
+    ]
+    assert [m["id"] for m in listed[0]["missions"]] == [m["id"] for m in made[1]["missions"]]
+
+    r = client.get("/api/v1/fleet-missions", params={"field_id": other.json()["id"]}, headers=viewer)
+    assert r.json() == []
+    r = client.get("/api/v1/fleet-missions", params={"limit": 1}, headers=viewer)
+    assert [f["id"] for f in r.json()] == [made[1]["id"]]
+    assert client.get("/api/v1/fleet-missions", params={"field_id": 999}, headers=viewer).status_code == 404
+    assert client.get("/api/v1/fleet-missions", params={"field_id": 0}, headers=viewer).status_code == 422

@@ -46,6 +46,7 @@ ACCESS: dict[str, str] = {
     "GET /api/v1/fleet-plans/{fleet_plan_id}": "viewer",
     "POST /api/v1/fleet-missions": "operator",
     "GET /api/v1/fleet-missions/{fleet_mission_id}": "viewer",
+    "GET /api/v1/fleet-missions": "viewer",
     "POST /api/v1/fleet-missions/{fleet_mission_id}/dispatch": "operator",
     "POST /api/v1/fleet-missions/{fleet_mission_id}/pause": "operator",
     "POST /api/v1/fleet-missions/{fleet_mission_id}/resume": "operator",

@@ -2,7 +2,7 @@
 
 POST /fields/{id}/fleet-plans, GET /fields/{id}/fleet-plans, GET /fleet-plans/{id};
 POST /fleet-missions, GET /fleet-missions/{id}, POST /fleet-missions/{id}/dispatch|pause|resume|abort
-(all missions, or one with ``?mower_id=``).
+(all missions, or one with ``?mower_id=``); GET /fleet-missions[?field_id=] lists them, newest first.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from backend.api.deps import DB, Operator, Viewer, get_fleet
 from backend.api.field_http import get_field
 from backend.api.fleet_plan_schemas import (
     FleetMissionIn,
+    FleetMissionListItemOut,
+    FleetMissionListPartOut,
     FleetMissionOut,
     FleetMissionPartOut,
     FleetPlanIn,
@@ -50,6 +52,7 @@ from backend.planning.requests import refuse_oversized, refuse_turns_that_cannot
 from backend.planning.vehicle import plan_params
 from protocol.geo import LocalFrame
 from protocol.messages import MissionState
+from protocol.mission_states import TERMINAL
 
 router = APIRouter(tags=["fleet plans"])
 Fleet = Annotated[FleetService, Depends(get_fleet)]
@@ -389,3 +392,41 @@ for _action in fm.ACTIONS:
         name=f"fleet_mission_{_action}",
         summary=f"{_action.capitalize()} every mission of the fleet mission it applies to, or one mower's",
     )
+
+
+@router.get("/fleet-missions", response_model=list[FleetMissionListItemOut])
+def list_fleet_missions(
+    db: DB,
+    _user: Viewer,
+    field_id: Annotated[int | None, Query(ge=1, le=2**31 - 1, description="of this field only")] = None,
+    limit: Annotated[int, Query(ge=1, le=500, description="at most this many, the newest")] = 50,
+) -> list[FleetMissionListItemOut]:
+    """The fleet missions (of one field), newest first: what a screen opened later follows again."""
+    if field_id is not None:
+        get_field(db, field_id)
+    query = select(FleetMissionRecord, FleetPlanRecord.field_id).join(
+        FleetPlanRecord, FleetPlanRecord.id == FleetMissionRecord.fleet_plan_id
+    )
+    if field_id is not None:
+        query = query.where(FleetPlanRecord.field_id == field_id)
+    rows = db.execute(query.order_by(FleetMissionRecord.id.desc()).limit(limit)).all()
+    listed = []
+    for record, fld_id in rows:
+        parts = [
+            FleetMissionListPartOut(
+                id=m.mission.id, position=m.position, mower_id=m.mission.mower_id, state=m.mission.state
+            )
+            for m in fm.members_of(db, record.id)
+        ]
+        listed.append(
+            FleetMissionListItemOut(
+                id=record.id,
+                fleet_plan_id=record.fleet_plan_id,
+                field_id=fld_id,
+                missions=parts,
+                finished=all(p.state in TERMINAL for p in parts),
+                created_by=record.created_by,
+                created_at=record.created_at,
+            )
+        )
+    return listed
