@@ -7,6 +7,10 @@ import type {
   FeatureCollection,
   Field,
   FieldInput,
+  FleetCommand,
+  FleetMission,
+  FleetMissionListItem,
+  FleetPlan,
   GeoJsonObject,
   ImportFormat,
   ImportPreview,
@@ -248,6 +252,41 @@ export class Api {
   /** The track as driven, in the plan format (FeatureCollection of LineStrings). */
   missionTrack(id: number): Promise<FeatureCollection> {
     return this.call<FeatureCollection>("GET", `/missions/${id}/track`);
+  }
+
+  // fleet plans and fleet missions: one field, several mowers
+  createFleetPlan(fieldId: number, mowerIds: string[]): Promise<FleetPlan> {
+    return this.call<FleetPlan>("POST", `/fields/${fieldId}/fleet-plans`, { json: { mower_ids: mowerIds } });
+  }
+  /** The fleet plans of a field, oldest first; null when the server makes none. */
+  listFleetPlans(fieldId: number): Promise<FleetPlan[] | null> {
+    return orNullWhenMissing(this.call<FleetPlan[]>("GET", `/fields/${fieldId}/fleet-plans`));
+  }
+  getFleetPlan(id: number): Promise<FleetPlan> {
+    return this.call<FleetPlan>("GET", `/fleet-plans/${id}`);
+  }
+  /** One mission per region, dispatched together; `errors` says what one mower could not take. */
+  createFleetMission(fleetPlanId: number): Promise<FleetMission> {
+    return this.call<FleetMission>("POST", "/fleet-missions", { json: { fleet_plan_id: fleetPlanId } });
+  }
+  getFleetMission(id: number): Promise<FleetMission> {
+    return this.call<FleetMission>("GET", `/fleet-missions/${id}`);
+  }
+  /** The fleet missions (of one field), newest first; null when the server has no such listing. */
+  listFleetMissions(fieldId?: number): Promise<FleetMissionListItem[] | null> {
+    const query: Record<string, string> = fieldId === undefined ? {} : { field_id: String(fieldId) };
+    return orNullWhenMissing(this.call<FleetMissionListItem[]>("GET", "/fleet-missions", { query }));
+  }
+  /** Pause, resume or abort every mission of a fleet mission it applies to, or only one mower's. */
+  fleetMissionCommand(id: number, command: FleetCommand, mowerId?: string): Promise<FleetMission> {
+    const query: Record<string, string> = mowerId === undefined ? {} : { mower_id: mowerId };
+    return this.call<FleetMission>("POST", `/fleet-missions/${id}/${command}`, { query });
+  }
+  /** Hands what one stopped mower left of its region to another mower, which goes on from there. */
+  reassignFleetMission(id: number, fromMowerId: string, toMowerId: string): Promise<FleetMission> {
+    return this.call<FleetMission>("POST", `/fleet-missions/${id}/reassign`, {
+      json: { from_mower_id: fromMowerId, to_mower_id: toMowerId },
+    });
   }
 
   // schedules

@@ -8,6 +8,7 @@ import { EventBus } from "./events";
 import { LiveFeed, type LiveStatus } from "./live";
 import { FieldsLayer } from "./map/fields-layer";
 import { FleetLayer } from "./map/fleet-layer";
+import { FleetPlanLayer } from "./map/fleet-plan-layer";
 import { createMap, parseLatLon } from "./map/map-view";
 import { MissionLayer } from "./map/mission-layer";
 import { PlanLayer } from "./map/plan-layer";
@@ -15,6 +16,7 @@ import { AlertsBanner, alertKey } from "./panels/alerts-panel";
 import { CameraPanel } from "./panels/camera-panel";
 import { ControlPanel, stopAllButton, stopChosenButton } from "./panels/control-panel";
 import { FieldsPanel } from "./panels/fields-panel";
+import { FleetMissionView } from "./panels/fleet-mission-view";
 import { FleetPanel } from "./panels/fleet-panel";
 import { MissionsPanel } from "./panels/missions-panel";
 import { MowerStrip } from "./panels/mower-strip";
@@ -60,6 +62,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     layers: {
       fields: new FieldsLayer(map, (id) => fieldsPanel.select(id)),
       plan: new PlanLayer(map),
+      fleetPlan: new FleetPlanLayer(map),
       mission: new MissionLayer(map),
       fleet: new FleetLayer(map, (id) => showMower(id)),
     },
@@ -75,7 +78,8 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   const fieldsPanel = new FieldsPanel(ctx);
   const planPanel = new PlanPanel(ctx);
   const fleetPanel = new FleetPanel(ctx);
-  const missionsPanel = new MissionsPanel(ctx);
+  const fleetMissions = new FleetMissionView(ctx);
+  const missionsPanel = new MissionsPanel(ctx, fleetMissions.element);
   const schedulesPanel = new SchedulesPanel(ctx);
   const alerts = new AlertsBanner(ctx);
   header.insertBefore(alerts.counter, header.querySelector(".spacer"));
@@ -162,6 +166,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
     live.stop();
     fleetPanel.stop();
     missionsPanel.stop();
+    fleetMissions.stop();
     schedulesPanel.stop();
     strip.stop();
     alerts.stop();
@@ -176,6 +181,7 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
   fitWorkAfterLogin(ctx, fieldsPanel.load());
   fleetPanel.start();
   missionsPanel.start();
+  void fleetMissions.start();
   schedulesPanel.start();
   strip.start();
   alerts.start();

@@ -6,6 +6,7 @@ import { allows, type Session } from "./auth";
 import type { EventBus } from "./events";
 import type { FieldsLayer } from "./map/fields-layer";
 import type { FleetLayer } from "./map/fleet-layer";
+import type { FleetPlanLayer } from "./map/fleet-plan-layer";
 import type { MissionLayer } from "./map/mission-layer";
 import type { PlanLayer } from "./map/plan-layer";
 import type { Field, Mission, Mower, Plan, Role } from "./types";
@@ -14,6 +15,7 @@ export interface Layers {
   fields: FieldsLayer;
   plan: PlanLayer;
   fleet: FleetLayer;
+  fleetPlan: FleetPlanLayer;
   mission: MissionLayer;
 }
 

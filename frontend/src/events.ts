@@ -1,6 +1,6 @@
 // A small typed event bus between the panels and the map layers.
 
-import type { Alert, Field, Mission, Mower, Plan } from "./types";
+import type { Alert, Field, FleetMission, FleetPlan, Mission, Mower, Plan } from "./types";
 
 export interface AppEvents {
   "fields-changed": Field[];
@@ -11,6 +11,8 @@ export interface AppEvents {
   "mower-focus": string; // centre the map on the mower and highlight it
   "mower-show": string; // the same, with the fleet list in view
   "mission-changed": Mission;
+  "fleet-plan-shown": FleetPlan; // a fleet plan's regions took the map
+  "fleet-mission-follow": FleetMission; // show this fleet mission's card and follow it
   alert: Alert;
   "show-panel": string; // unfold a side bar panel and scroll it into view
   "camera-open": string; // open the mower's camera over the map

@@ -268,3 +268,18 @@ export interface Schedule extends ScheduleInput {
   next_start: string | null;
   last_result: ScheduleRun | null;
 }
+
+/** One mower's region of a fleet plan: its GeoJSON area (WGS84) and its own coverage plan. */
+export type FleetPlanPart = Omit<Schemas["FleetPlanPartOut"], "region"> & { region: FieldGeometry };
+
+/** A field split among several mowers (POST /fields/{id}/fleet-plans). */
+export type FleetPlan = Omit<Schemas["FleetPlanOut"], "plans"> & { plans: FleetPlanPart[] };
+
+/** The missions that carry out a fleet plan, watched as one (GET /fleet-missions/{id}). */
+export type FleetMission = Schemas["FleetMissionOut"];
+export type FleetMissionPart = Schemas["FleetMissionPartOut"];
+
+/** A fleet mission as GET /fleet-missions lists it: its missions' states, no coverage. */
+export type FleetMissionListItem = Schemas["FleetMissionListItemOut"];
+
+export type FleetCommand = "pause" | "resume" | "abort";

@@ -414,7 +414,10 @@ def list_fleet_missions(
     for record, fld_id in rows:
         parts = [
             FleetMissionListPartOut(
-                id=m.mission.id, position=m.position, mower_id=m.mission.mower_id, state=m.mission.state
+                id=m.mission.id,
+                position=m.position,
+                mower_id=m.mission.mower_id,
+                state=MissionState(m.mission.state),
             )
             for m in fm.members_of(db, record.id)
         ]

@@ -248,7 +248,11 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        get?: never;
+        /**
+         * List Fleet Missions
+         * @description The fleet missions (of one field), newest first: what a screen opened later follows again.
+         */
+        get: operations["list_fleet_missions_api_v1_fleet_missions_get"];
         put?: never;
         /** Create Fleet Mission */
         post: operations["create_fleet_mission_api_v1_fleet_missions_post"];
@@ -1033,6 +1037,40 @@ export interface components {
             fleet_plan_id: number;
             /** Mower Ids */
             mower_ids?: string[] | null;
+        };
+        /**
+         * FleetMissionListItemOut
+         * @description A fleet mission as the listing shows it: its missions' states, without the union coverage that
+         *     only GET /fleet-missions/{id} works out (from every mission's track).
+         */
+        FleetMissionListItemOut: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Created By */
+            created_by: string;
+            /** Field Id */
+            field_id: number;
+            /** Finished */
+            finished: boolean;
+            /** Fleet Plan Id */
+            fleet_plan_id: number;
+            /** Id */
+            id: number;
+            /** Missions */
+            missions: components["schemas"]["FleetMissionListPartOut"][];
+        };
+        /** FleetMissionListPartOut */
+        FleetMissionListPartOut: {
+            /** Id */
+            id: number;
+            /** Mower Id */
+            mower_id: string;
+            /** Position */
+            position: number;
+            state: components["schemas"]["MissionState"];
         };
         /** FleetMissionOut */
         FleetMissionOut: {
@@ -2216,6 +2254,40 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["PlanOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    list_fleet_missions_api_v1_fleet_missions_get: {
+        parameters: {
+            query?: {
+                /** @description of this field only */
+                field_id?: number | null;
+                /** @description at most this many, the newest */
+                limit?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FleetMissionListItemOut"][];
                 };
             };
             /** @description Validation Error */

@@ -48,7 +48,7 @@ export class MissionLayer {
 }
 
 /** Leaflet throws on a Feature whose geometry has no coordinates (nothing mowed yet). */
-function hasGeometry(obj: GeoJsonObject): boolean {
+export function hasGeometry(obj: GeoJsonObject): boolean {
   if (obj.type === "FeatureCollection") return Array.isArray(obj.features) && obj.features.length > 0;
   const geometry = (obj.type === "Feature" ? obj.geometry : obj) as { coordinates?: unknown } | null;
   return Array.isArray(geometry?.coordinates) && geometry.coordinates.length > 0;

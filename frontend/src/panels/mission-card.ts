@@ -7,7 +7,7 @@ import type { Mission, MissionState } from "../types";
 
 export type MissionCommand = "pause" | "resume" | "abort";
 
-const COMMANDS_BY_STATE: Record<MissionState, MissionCommand[]> = {
+export const COMMANDS_BY_STATE: Record<MissionState, MissionCommand[]> = {
   pending: ["abort"],
   dispatched: ["pause", "abort"],
   running: ["pause", "abort"],
@@ -37,6 +37,7 @@ export class MissionCard {
     class: "progress",
     testid: "mission-progress",
     role: "progressbar",
+    "aria-label": "Progress of the mission",
     "aria-valuemin": 0,
     "aria-valuemax": 100,
   });
@@ -94,6 +95,7 @@ export class MissionCard {
   }
 }
 
-function setText(el: HTMLElement, text: string): void {
+/** Sets a text only when it changed (no needless layout while the card refreshes). */
+export function setText(el: HTMLElement, text: string): void {
   if (el.textContent !== text) el.textContent = text;
 }

@@ -46,7 +46,11 @@ export class MissionsPanel {
   private cardView: MissionCard | null = null;
   private coverageQueued = false;
 
-  constructor(private readonly ctx: AppContext) {
+  /** `fleetCard`: the card of the fleet mission being followed, shown above the single mission's. */
+  constructor(
+    private readonly ctx: AppContext,
+    fleetCard?: HTMLElement,
+  ) {
     const operator = can(ctx, "operator");
     const form = h(
       "form",
@@ -65,6 +69,7 @@ export class MissionsPanel {
       { class: "panel", testid: "missions-panel" },
       operator ? form : null,
       this.error,
+      fleetCard,
       this.card,
       h("h3", { class: "list-title" }, "Mission history"),
       h(

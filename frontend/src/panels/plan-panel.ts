@@ -5,6 +5,7 @@ import { can, type AppContext } from "../context";
 import { h, replaceChildren, showError } from "../dom";
 import { formatBearing, formatDuration, formatLength, formatPercent } from "../format";
 import { SEGMENT_STYLES } from "../map/plan-layer";
+import { FleetPlanForm } from "./fleet-plan-form";
 import type { Field, Mower, Pattern, Plan, PlanParams, PlanStats, Vehicle, VehicleProfileRecord } from "../types";
 
 const CUSTOM = "custom";
@@ -123,6 +124,12 @@ export class PlanPanel {
       h("h3", { class: "list-title" }, "Plans of this field"),
       this.history,
     );
+    // after the single plan's form and figures, before its history: one field, several mowers
+    this.element.insertBefore(new FleetPlanForm(ctx).element, this.element.querySelector(".list-title"));
+    ctx.bus.on("fleet-plan-shown", (fp) => {
+      replaceChildren(this.stats);
+      this.renderHistory(fp.field_id);
+    });
     ctx.bus.on("field-selected", (f) => this.onField(f));
     ctx.bus.on("fields-changed", (fields) => this.forgetDeleted(new Set(fields.map((f) => f.id))));
     this.onField(null);
