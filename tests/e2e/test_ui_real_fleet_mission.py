@@ -206,3 +206,39 @@ def test_a_viewer_follows_the_fleet_mission_without_buttons_and_the_card_fits_a_
     phone.screenshot("real_fleet_mission_phone.png")
     card.get_by_test_id("fleet-abort-all").click()
     expect(card.get_by_test_id("fleet-mission-state")).to_have_text("finished")
+
+
+def test_hand_over_asks_the_server_and_shows_its_refusal(ui, page, server):
+    """A paused mower's part offered to the other mower: the button sends the hand-over, and what the
+    server answers when it cannot (here it has no such route yet) is shown on the card."""
+    geometry = {"type": "Polygon", "coordinates": [ring(-30, 20, 70, 36)]}
+    fld = server.api("POST", "/fields", json={"name": "Taxiway", "geometry": geometry}).json()
+    fp = server.api("POST", f"/fields/{fld['id']}/fleet-plans", json={"mower_ids": list(MOWERS)}).json()
+    fm = server.api("POST", "/fleet-missions", json={"fleet_plan_id": fp["id"]}).json()
+    first, second = MOWERS
+    try:
+        ui.login("admin")
+        page.get_by_test_id("tab-missions").click()
+        card = page.get_by_test_id("fleet-mission-card")
+        expect(card).to_contain_text(f"Fleet mission {fm['id']}")
+        row = card.locator(f"[data-mower-id={first}]")
+        expect(row.get_by_test_id("fleet-member-state")).to_have_text("running", timeout=60_000)
+        expect(row.get_by_test_id("fleet-handover")).to_be_hidden()  # a mower at work keeps its part
+        row.get_by_test_id("fleet-member-pause").click()
+        expect(row.get_by_test_id("fleet-member-state")).to_have_text("paused", timeout=60_000)
+        expect(row.get_by_test_id("fleet-handover-to").locator("option")).to_have_text(["Simulated mower 2"])
+        with page.expect_request(lambda r: r.url.endswith(f"/fleet-missions/{fm['id']}/reassign")) as sent:
+            row.get_by_test_id("fleet-handover-submit").click()
+        assert sent.value.method == "POST"
+        assert sent.value.post_data_json == {"from_mower_id": first, "to_mower_id": second}
+        error = card.get_by_test_id("fleet-mission-error")
+        expect(error).to_contain_text("Could not hand over what Simulated mower 1 left to Simulated mower 2")
+        expect(error).to_contain_text("this server cannot hand a mower's part over")
+        states = {
+            m["mower_id"]: m["state"]
+            for m in server.api("GET", f"/fleet-missions/{fm['id']}").json()["missions"]
+        }
+        assert states == {first: "paused", second: "running"}  # nothing changed hands
+        ui.screenshot("real_fleet_handover_refused.png")
+    finally:
+        server.api("POST", f"/fleet-missions/{fm['id']}/abort")

@@ -2,7 +2,7 @@
 // mower's colour and what each has mowed, refreshed while any of its missions goes on. After a reload it
 // finds the newest fleet mission that has not finished.
 
-import { messageOf } from "../api";
+import { ApiError, messageOf } from "../api";
 import { can, type AppContext } from "../context";
 import { h, showError } from "../dom";
 import type { FleetCommand, FleetMission } from "../types";
@@ -153,7 +153,9 @@ export class FleetMissionView {
       this.update(Array.isArray(after.missions) ? after : await this.ctx.api.getFleetMission(fm.id));
       this.resume(fm.id);
     } catch (err) {
-      const why = messageOf(err);
+      // a server without the hand-over answers with a bare 404 or 405: say so rather than "Not Found"
+      const bare = err instanceof ApiError && err.missing && /^(Not Found|Method Not Allowed|Not Implemented)$/.test(err.detail);
+      const why = bare ? "this server cannot hand a mower's part over (it has no such request yet)" : messageOf(err);
       showError(this.error, `Could not hand over what ${this.ctx.state.mowerName(fromMowerId)} left to ${this.ctx.state.mowerName(toMowerId)}: ${why}`);
     }
   }
