@@ -1,8 +1,8 @@
-"""One field, two mowers, in a real Chromium against the real backend and two simulated mowers over Zenoh:
+"""One field, two mowers, in a real Chromium against the real backend and simulated mowers over Zenoh:
 the operator splits the field between them in the plan panel, sees each region in its own colour with each
 mower's time and the makespan, dispatches both at once, watches both missions progress and the field mowed
-by both together grow, pauses one mower while the other goes on and resumes it; a viewer sees the same card
-without a button; and the card works on a phone."""
+by both together grow, pauses one mower while the other goes on and resumes it; hands a paused mower's
+remainder to an idle third mower; a viewer sees the same card without a button; the card works on a phone."""
 
 from __future__ import annotations
 
@@ -18,7 +18,8 @@ from tests.system.harness import wait_for
 
 HOME_LON, HOME_LAT = 8.5450, 47.3760  # where the simulated mowers are parked, 5 m apart
 FRAME = LocalFrame(HOME_LON, HOME_LAT)
-MOWERS = ("sim-1", "sim-2")
+MOWERS = ("sim-1", "sim-2")  # the fleet; a third stands idle
+IDLE = "sim-3"
 
 
 def ring(x0: float, y0: float, w: float, h: float) -> list[list[float]]:
@@ -33,11 +34,11 @@ def no_fields() -> None:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    """This module's own backend with two simulated mowers running ten times faster than real time."""
+    """This module's own backend with three simulated mowers running ten times faster than real time."""
     data = tmp_path_factory.mktemp("e2e-real-fleet-mission")
-    with one_sim_mower_server(data, (HOME_LON, HOME_LAT), extra_env={"MOWFLEET_SIM_MOWERS": "2"}) as srv:
+    with one_sim_mower_server(data, (HOME_LON, HOME_LAT), extra_env={"MOWFLEET_SIM_MOWERS": "3"}) as srv:
         srv.add_user("viewer")
-        for mower in MOWERS:
+        for mower in (*MOWERS, IDLE):
             wait_for(
                 lambda m=mower: (
                     (r := srv.api("GET", f"/mowers/{m}").json()).get("online") and r.get("vehicle")
@@ -127,8 +128,8 @@ def test_two_mowers_share_a_field_from_the_ui(ui, page, server):
     row = card.locator(f"[data-mower-id={first}]")
     row.get_by_test_id("fleet-member-pause").click()
     expect(row.get_by_test_id("fleet-member-state")).to_have_text("paused", timeout=60_000)
-    expect(row.get_by_test_id("fleet-handover")).to_be_visible()  # its remainder could go to the other mower
-    expect(row.get_by_test_id("fleet-handover-to")).to_have_value(second)
+    expect(row.get_by_test_id("fleet-handover")).to_be_visible()  # its remainder could go to the idle mower
+    expect(row.get_by_test_id("fleet-handover-to")).to_have_value(IDLE)
     paused_at, other_at = progress_of(card, first), progress_of(card, second)
     wait_for(lambda: progress_of(card, second) > other_at + 1, 120, "the other mower goes on")
     assert progress_of(card, first) <= paused_at + 1
@@ -208,9 +209,9 @@ def test_a_viewer_follows_the_fleet_mission_without_buttons_and_the_card_fits_a_
     expect(card.get_by_test_id("fleet-mission-state")).to_have_text("finished")
 
 
-def test_hand_over_asks_the_server_and_shows_its_refusal(ui, page, server):
-    """A paused mower's part offered to the other mower: the button sends the hand-over, and what the
-    server answers when it cannot (here it has no such route yet) is shown on the card."""
+def test_a_paused_mowers_part_is_handed_over_to_an_idle_mower_from_the_card(ui, page, server):
+    """The third simulated mower stands idle: the paused mower's remainder goes to it, which starts where the
+    first stopped; the other member, still on its own region, is offered but cannot take it."""
     geometry = {"type": "Polygon", "coordinates": [ring(-30, 20, 70, 36)]}
     fld = server.api("POST", "/fields", json={"name": "Taxiway", "geometry": geometry}).json()
     fp = server.api("POST", f"/fields/{fld['id']}/fleet-plans", json={"mower_ids": list(MOWERS)}).json()
@@ -224,21 +225,43 @@ def test_hand_over_asks_the_server_and_shows_its_refusal(ui, page, server):
         row = card.locator(f"[data-mower-id={first}]")
         expect(row.get_by_test_id("fleet-member-state")).to_have_text("running", timeout=60_000)
         expect(row.get_by_test_id("fleet-handover")).to_be_hidden()  # a mower at work keeps its part
+        wait_for(lambda: progress_of(card, first) >= 2, 120, "the first mower's progress")
         row.get_by_test_id("fleet-member-pause").click()
         expect(row.get_by_test_id("fleet-member-state")).to_have_text("paused", timeout=60_000)
-        expect(row.get_by_test_id("fleet-handover-to").locator("option")).to_have_text(["Simulated mower 2"])
+        target = row.get_by_test_id("fleet-handover-to")
+        expect(target.locator("option")).to_have_text(
+            ["Simulated mower 2 (its own region is not done)", "Simulated mower 3"]
+        )
+        expect(target.locator("option[value=sim-2]")).to_be_disabled()
+        expect(target).to_have_value(IDLE)
+        ui.screenshot("real_fleet_handover_offered.png")
         with page.expect_request(lambda r: r.url.endswith(f"/fleet-missions/{fm['id']}/reassign")) as sent:
             row.get_by_test_id("fleet-handover-submit").click()
-        assert sent.value.method == "POST"
-        assert sent.value.post_data_json == {"from_mower_id": first, "to_mower_id": second}
-        error = card.get_by_test_id("fleet-mission-error")
-        expect(error).to_contain_text("Could not hand over what Simulated mower 1 left to Simulated mower 2")
-        expect(error).to_contain_text("this server cannot hand a mower's part over")
-        states = {
-            m["mower_id"]: m["state"]
-            for m in server.api("GET", f"/fleet-missions/{fm['id']}").json()["missions"]
-        }
-        assert states == {first: "paused", second: "running"}  # nothing changed hands
-        ui.screenshot("real_fleet_handover_refused.png")
+        assert sent.value.post_data_json == {"from_mower_id": first, "to_mower_id": IDLE}
+
+        # the idle mower's row joins the card in the same colour, and it mows on from where the first stopped
+        taker = card.locator(f"[data-mower-id={IDLE}]")
+        expect(taker).to_contain_text("Takes over from Simulated mower 1")
+        expect(taker.get_by_test_id("fleet-member-state")).to_have_text("running", timeout=60_000)
+        expect(row.get_by_test_id("fleet-member-state")).to_have_text("aborted")
+        expect(row).to_contain_text("Handed over to Simulated mower 3")
+        expect(row.get_by_test_id("fleet-handover")).to_be_hidden()
+        assert row.evaluate("el => getComputedStyle(el).borderLeftColor") == taker.evaluate(
+            "el => getComputedStyle(el).borderLeftColor"
+        )
+        wait_for(lambda: progress_of(card, IDLE) > 0, 120, "the idle mower mows the rest")
+        expect(card.get_by_test_id("fleet-mission-error")).to_be_hidden()
+        got = server.api("GET", f"/fleet-missions/{fm['id']}").json()["missions"]
+        handed = next(m for m in got if m["mower_id"] == first)
+        took = next(m for m in got if m["mower_id"] == IDLE)
+        assert took["takes_over_mission_id"] == handed["id"] and took["plan_id"] == handed["plan_id"]
+        ui.screenshot("real_fleet_handover_done.png")
+
+        # the other member paused too: nobody is free to take its part, so the card does not ask
+        other = card.locator(f"[data-mower-id={second}]")
+        other.get_by_test_id("fleet-member-pause").click()
+        expect(other.get_by_test_id("fleet-member-state")).to_have_text("paused", timeout=60_000)
+        expect(other.get_by_test_id("fleet-handover-to").locator("option:not([disabled])")).to_have_count(0)
+        expect(other.get_by_test_id("fleet-handover-submit")).to_be_disabled()
     finally:
         server.api("POST", f"/fleet-missions/{fm['id']}/abort")

@@ -39,7 +39,7 @@ SECONDS: dict[str, float] = {
     "tests/e2e/test_ui_real_schedule.py": 75,
     "tests/e2e/test_ui_real_mission.py": 65,
     "tests/e2e/test_ui_real_fleet_mission.py::test_two_mowers_share_a_field_from_the_ui": 60,
-    "tests/e2e/test_ui_real_fleet_mission.py": 16,
+    "tests/e2e/test_ui_real_fleet_mission.py": 20,
     "tests/e2e/test_ui_real_alerts.py": 20,
     "tests/e2e/test_ui_phone.py": 15,
     "tests/e2e/test_ui_remote_control.py": 15,

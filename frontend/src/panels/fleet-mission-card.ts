@@ -6,18 +6,26 @@
 
 import { h, replaceChildren } from "../dom";
 import { fleetColour, fleetColourName } from "../fleet-colours";
-import { formatDuration, formatPercent } from "../format";
+import { formatClock, formatDuration, formatPercent } from "../format";
 import type { FleetCommand, FleetMission, FleetMissionPart, MissionState } from "../types";
 import { COMMANDS_BY_STATE, fractionOf, setText } from "./mission-card";
 
 /** What a card's buttons ask for; `mowerId` undefined means every mission it applies to. */
+/** A mower the hand-over select offers; `why` says why it cannot take over now (the option is disabled). */
+export interface HandOverTarget {
+  id: string;
+  name: string;
+  why?: string;
+}
+
 export interface FleetCardActions {
   command(cmd: FleetCommand, mowerId?: string): void;
   handOver(fromMowerId: string, toMowerId: string): void;
   close(): void;
 }
 
-/** A mower whose mission stopped before its region was done: what it left can go to another mower. */
+/** A mower whose mission stopped before its region was done: what it left can go to another mower (which
+ * starts where it stopped, backend/fleet/fleet_handover.py). */
 const HANDOVER_STATES: readonly MissionState[] = ["paused", "failed", "aborted"];
 
 const COMMAND_LABELS: Record<FleetCommand, string> = { pause: "Pause", resume: "Resume", abort: "Abort" };
@@ -86,25 +94,33 @@ class MemberRow {
     );
   }
 
-  update(m: FleetMissionPart, others: Array<{ id: string; name: string }>): void {
+  update(m: FleetMissionPart, others: HandOverTarget[], missionMower: (missionId: number) => string): void {
     setText(this.state, m.state);
     this.state.className = `state state-${m.state}`;
     const fraction = fractionOf(m.progress) ?? 0;
     this.progress.set(fraction, formatPercent(fraction, 1));
     setText(this.covered, `Mowed ${formatPercent(m.covered_fraction)} of the field`);
-    this.reason.hidden = !m.reason;
-    setText(this.reason, m.reason ?? "");
+    const notes = [
+      m.takes_over_mission_id ? `Takes over from ${missionMower(m.takes_over_mission_id)} (mission ${m.takes_over_mission_id})` : "",
+      m.handed_over_to_mission_id ? `Handed over to ${missionMower(m.handed_over_to_mission_id)} (mission ${m.handed_over_to_mission_id})` : "",
+      m.state === "pending" && m.dispatch_at ? `Waits to keep clear of the others: starts at ${formatClock(m.dispatch_at)}` : "",
+      m.handed_over_to_mission_id ? "" : m.reason,
+    ].filter(Boolean);
+    this.reason.hidden = notes.length === 0;
+    setText(this.reason, notes.join(" · "));
     const allowed = COMMANDS_BY_STATE[m.state] ?? [];
     for (const [cmd, b] of Object.entries(this.buttons) as Array<[FleetCommand, HTMLButtonElement]>) b.disabled = !allowed.includes(cmd);
-    this.handOver.hidden = !HANDOVER_STATES.includes(m.state) || others.length === 0;
+    this.handOver.hidden = !HANDOVER_STATES.includes(m.state) || Boolean(m.handed_over_to_mission_id) || others.length === 0;
     const key = JSON.stringify(others);
     if (key !== this.targetsKey) {
       // redrawn only when the choice changes: an open drop-down stays open while the card refreshes
       this.targetsKey = key;
       const keep = this.target.value;
-      replaceChildren(this.target, ...others.map((o) => h("option", { value: o.id }, o.name)));
-      if (others.some((o) => o.id === keep)) this.target.value = keep;
+      replaceChildren(this.target, ...others.map((o) => h("option", { value: o.id, disabled: Boolean(o.why) }, o.why ? `${o.name} (${o.why})` : o.name)));
+      const usable = others.filter((o) => !o.why);
+      this.target.value = usable.some((o) => o.id === keep) ? keep : (usable[0]?.id ?? "");
     }
+    this.handOverButton.disabled = !others.some((o) => !o.why);
   }
 
   get name(): string {
@@ -152,10 +168,12 @@ export class FleetMissionCard {
     );
   }
 
-  update(fm: FleetMission, fieldName: string): void {
+  /** `idle`: approved online mowers outside this fleet mission that are on no mission (they may take over). */
+  update(fm: FleetMission, fieldName: string, idle: string[] = []): void {
     setText(this.title, `Fleet mission ${fm.id}`);
     const states = fm.missions.map((m) => m.state);
-    const summary = fm.finished ? "finished" : states.every((s) => s === "paused") ? "paused" : states.some((s) => s === "running") ? "running" : states.find((s) => s !== "completed") ?? "running";
+    const open = states.filter((s) => s !== "completed" && s !== "aborted" && s !== "failed");
+    const summary = fm.finished ? "finished" : open.includes("running") ? "running" : open.every((s) => s === "paused") ? "paused" : (open[0] ?? "running");
     setText(this.summary, summary);
     this.summary.className = `state state-${summary === "finished" ? "completed" : summary}`;
     setText(this.sub, `${fieldName} · fleet plan ${fm.fleet_plan_id} · ${fm.missions.length} mowers`);
@@ -176,11 +194,19 @@ export class FleetMissionCard {
       this.members = new Map(fm.missions.map((m) => [m.id, new MemberRow(m, this.mowerName(m.mower_id), this.canCommand, this.actions)]));
       replaceChildren(this.rows, ...[...this.members.values()].map((r) => r.element));
     }
-    // a stopped mower's part can go to any other mower of this fleet mission (the server says if it can)
-    const mowers = [...new Set(fm.missions.map((m) => m.mower_id))];
+    // a stopped mower's part goes to a member whose own (newest) mission has completed, or to an idle mower
+    const newest = new Map<string, FleetMissionPart>();
+    for (const m of fm.missions) if ((newest.get(m.mower_id)?.id ?? -1) < m.id) newest.set(m.mower_id, m);
+    const byMission = new Map(fm.missions.map((m) => [m.id, m.mower_id]));
+    const missionMower = (id: number) => this.mowerName(byMission.get(id) ?? "");
     for (const m of fm.missions) {
-      const others = mowers.filter((id) => id !== m.mower_id).map((id) => ({ id, name: this.mowerName(id) }));
-      this.members.get(m.id)?.update(m, others);
+      const others: HandOverTarget[] = [
+        ...[...newest.values()]
+          .filter((o) => o.mower_id !== m.mower_id)
+          .map((o) => ({ id: o.mower_id, name: this.mowerName(o.mower_id), why: o.state === "completed" ? undefined : "its own region is not done" })),
+        ...idle.filter((id) => !newest.has(id)).map((id) => ({ id, name: this.mowerName(id) })),
+      ];
+      this.members.get(m.id)?.update(m, others, missionMower);
     }
     this.closeButton.hidden = !fm.finished;
   }

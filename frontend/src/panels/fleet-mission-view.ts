@@ -95,7 +95,8 @@ export class FleetMissionView {
       });
       this.body.replaceChildren(this.card.element);
     }
-    this.card.update(fm, this.ctx.state.fieldName(fm.field_id));
+    const idle = this.ctx.state.mowers.filter((m) => m.approved && m.online && m.vehicle && m.mission_id === null).map((m) => m.id);
+    this.card.update(fm, this.ctx.state.fieldName(fm.field_id), idle);
     this.element.hidden = false;
   }
 

@@ -223,6 +223,9 @@ export class FleetPlanForm {
               h("span", { class: "item-name" }, this.ctx.state.mowerName(p.mower_id ?? undefined)),
               h("span", { class: "item-meta" }, `region ${p.position + 1} (${fleetColourName(p.position)}) · plan ${p.plan_id}`),
               h("span", { class: "fleet-part-time", testid: "fleet-part-time" }, formatDuration(p.est_duration_s)),
+              p.start_delay_s > 0
+                ? h("span", { class: "item-meta", testid: "fleet-part-delay" }, `starts ${formatDuration(p.start_delay_s)} later to keep clear`)
+                : null,
             ),
           ),
       ),
@@ -232,8 +235,9 @@ export class FleetPlanForm {
         stat("Makespan (all done)", "fleet-makespan", formatDuration(fp.makespan_s)),
         stat("Predicted missed area", "fleet-missed", formatPercent(fp.predicted_missed_fraction, 2)),
         stat("Overlap between regions", "fleet-margin", `${fp.margin_m.toFixed(1)} m`),
-        fp.predicted_closest_approach_m !== null
-          ? stat("Closest approach (if all start at once)", "fleet-closest", `${fp.predicted_closest_approach_m.toFixed(1)} m`)
+        stat("Safety distance", "fleet-safety", `${fp.safety_distance_m.toFixed(1)} m`),
+        fp.predicted_min_distance_m !== null
+          ? stat("Closest approach (forecast)", "fleet-closest", `${fp.predicted_min_distance_m.toFixed(1)} m`)
           : null,
       ),
       can(this.ctx, "operator") && fp.plans.every((p) => p.mower_id) ? h("div", { class: "toolbar" }, dispatch) : null,
