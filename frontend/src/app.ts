@@ -180,8 +180,8 @@ export function startApp(root: HTMLElement, session: Session, config: UiConfig):
 
   fitWorkAfterLogin(ctx, fieldsPanel.load());
   fleetPanel.start();
-  missionsPanel.start();
-  void fleetMissions.start();
+  // the fleet missions first: the missions panel then knows which missions are followed on their card
+  void fleetMissions.start().finally(() => missionsPanel.start());
   schedulesPanel.start();
   strip.start();
   alerts.start();

@@ -26,6 +26,8 @@ export class AppState {
   readonly plans = new Map<number, Plan>();
   mowers: Mower[] = [];
   readonly missions = new Map<number, Mission>();
+  /** The missions of fleet missions: their own card follows them, the single mission card does not. */
+  readonly fleetMissionIds = new Set<number>();
 
   selectedField(): Field | null {
     return this.fields.find((f) => f.id === this.selectedFieldId) ?? null;

@@ -257,10 +257,11 @@ def test_a_paused_mowers_part_is_handed_over_to_an_idle_mower_from_the_card(ui, 
         assert took["takes_over_mission_id"] == handed["id"] and took["plan_id"] == handed["plan_id"]
         ui.screenshot("real_fleet_handover_done.png")
 
-        # the other member paused too: nobody is free to take its part, so the card does not ask
+        # the other member stopped too (aborted: it may still wait for its delayed start, when only abort
+        # applies): nobody is free to take its part, so the card does not ask
         other = card.locator(f"[data-mower-id={second}]")
-        other.get_by_test_id("fleet-member-pause").click()
-        expect(other.get_by_test_id("fleet-member-state")).to_have_text("paused", timeout=60_000)
+        other.get_by_test_id("fleet-member-abort").click()
+        expect(other.get_by_test_id("fleet-member-state")).to_have_text("aborted", timeout=60_000)
         expect(other.get_by_test_id("fleet-handover-to").locator("option:not([disabled])")).to_have_count(0)
         expect(other.get_by_test_id("fleet-handover-submit")).to_be_disabled()
     finally:

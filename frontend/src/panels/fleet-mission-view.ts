@@ -25,10 +25,12 @@ export class FleetMissionView {
     ctx.bus.on("fleet-mission-follow", (fm) => this.follow(fm));
   }
 
-  /** Follows the newest fleet mission still going on, if there is one. */
+  /** Follows the newest fleet mission still going on, if there is one; notes which missions belong to a
+   * fleet mission (the missions panel leaves those to this card). */
   async start(): Promise<void> {
     try {
       const listed = await this.ctx.api.listFleetMissions();
+      for (const f of listed ?? []) for (const m of f.missions) this.ctx.state.fleetMissionIds.add(m.id);
       const open = (listed ?? []).find((f) => !f.finished);
       if (open && !this.current) this.follow(await this.ctx.api.getFleetMission(open.id));
     } catch {
@@ -44,6 +46,7 @@ export class FleetMissionView {
   private follow(fm: FleetMission): void {
     this.stop();
     this.current = fm;
+    for (const m of fm.missions) this.ctx.state.fleetMissionIds.add(m.id);
     this.card = null;
     showError(this.error, fm.errors?.length ? fm.errors.join("; ") : "");
     this.render();
@@ -77,6 +80,7 @@ export class FleetMissionView {
   private update(fm: FleetMission): void {
     if (this.current?.id !== fm.id) return;
     this.current = fm;
+    for (const m of fm.missions) this.ctx.state.fleetMissionIds.add(m.id); // a hand-over adds one
     this.render();
   }
 

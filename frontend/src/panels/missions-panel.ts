@@ -237,7 +237,7 @@ export class MissionsPanel {
       this.current = m;
       this.renderCard();
       if (ended || (m.covered_fraction ?? 0) > this.coverageFetchedFraction + COVERAGE_STEP) this.coverageSoon(m.id);
-    } else if (!this.current && m.state && ACTIVE_STATES.includes(m.state)) {
+    } else if (!this.current && m.state && ACTIVE_STATES.includes(m.state) && !this.ctx.state.fleetMissionIds.has(m.id)) {
       this.track(m);
       return;
     }
@@ -318,7 +318,9 @@ export class MissionsPanel {
         this.ctx.state.missions.set(m.id, { ...(this.ctx.state.missions.get(m.id) ?? {}), ...m });
       }
       if (!this.current && !filtered) {
-        const active = (missions ?? []).filter((m) => ACTIVE_STATES.includes(m.state)).sort((a, b) => b.id - a.id)[0];
+        const active = (missions ?? [])
+          .filter((m) => ACTIVE_STATES.includes(m.state) && !this.ctx.state.fleetMissionIds.has(m.id))
+          .sort((a, b) => b.id - a.id)[0];
         if (active) this.track(active);
       }
       if (missions === null) {
