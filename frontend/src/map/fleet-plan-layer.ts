@@ -55,7 +55,7 @@ export class FleetPlanLayer {
       const layers: RegionLayers = {
         path: L.layerGroup().addTo(this.paths),
         mowed: L.geoJSON(undefined, {
-          style: () => ({ color: colour, weight: 0, fillColor: colour, fillOpacity: 0.35, className: "mf-fleet-mowed" }),
+          style: () => ({ color: colour, weight: 0, fillColor: colour, fillOpacity: 0.5, className: "mf-fleet-mowed" }),
           interactive: false,
         }).addTo(this.mowed),
       };
