@@ -44,7 +44,8 @@ BISECTION_STEPS = 60
 #: permutations tried when matching mowers to slabs by distance (N! of them; beyond, the given order)
 MAX_PERMUTED = 6
 
-Planner = Callable[[BaseGeometry, PlanParams], Plan]
+#: plans a region for a mower's parameters; the third argument is the region's ground its neighbours cover too
+Planner = Callable[[BaseGeometry, PlanParams, BaseGeometry], Plan]
 
 
 @dataclass(frozen=True)
@@ -233,7 +234,7 @@ def _plan_regions(
         if region.is_empty:
             raise PlanningError(f"the field leaves no region for mower {i + 1} of {len(order)}")
         try:
-            plan = planner(region, params)
+            plan = planner(region, params, region.difference(core))
         except PlanningError as exc:
             raise PlanningError(f"region {k + 1} of {len(order)} (mower {i + 1}): {exc}") from exc
         regions.append(Region(member=i, core=core, region=region, plan=plan))

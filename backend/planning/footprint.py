@@ -357,7 +357,10 @@ def unmowed_regions(
 
 
 def fitted(
-    whole: BaseGeometry, params: PlanParams, plan_deck: Callable[[BaseGeometry, PlanParams], Plan]
+    whole: BaseGeometry,
+    params: PlanParams,
+    plan_deck: Callable[[BaseGeometry, PlanParams], Plan],
+    shared: BaseGeometry | None = None,
 ) -> Plan:
     """Plans with ``plan_deck`` in the field less the body's margin until the body sweep passes; the
     plan's stats gain the sweep's figures. Raises :class:`PlanningError` naming the place where the body
@@ -381,7 +384,7 @@ def fitted(
         margin += depth + MARGIN_STEP_M
     t_edges = time.perf_counter()
     before = list(plan.segments)
-    edges = with_edge_passes(plan, whole, params, room)
+    edges = with_edge_passes(plan, whole, params, room, shared)
     plan.stats["edge_pass_seconds"] = time.perf_counter() - t_edges
     if edges:
         t_sweep = time.perf_counter()
@@ -416,16 +419,22 @@ def final_sweep(
     return Sweep(result.violations + tail.violations, min(result.clearance_m, tail.clearance_m), worst)
 
 
-def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region) -> int | None:
+def with_edge_passes(
+    plan: Plan, whole: BaseGeometry, params: PlanParams, room: Region, shared: BaseGeometry | None = None
+) -> int | None:
     """Edge passes (:mod:`.edges`) appended to ``plan`` over the band its body margin leaves along the
-    edges; ``plan.uncut`` becomes what of the whole field is left. The number of passes, or None when the
-    body does not reach beyond what the deck alone needs."""
+    edges, except in ``shared`` (ground another mower's plan covers: its band is that plan's to mow, and a
+    pass there would bring the two mowers together); ``plan.uncut`` becomes what of the whole field is
+    left. The number of passes, or None when the body does not reach beyond what the deck alone needs."""
     if params.footprint is None or room.margin <= TOLERANCE_M or not plan.segments:
         return None
     left = (
         plan.uncut if plan.uncut is not None else metrics.uncut(plan.segments, room.geom, params.cut_width_m)
     )
     left = shapely.union(left, whole.difference(room.geom))
+    theirs = None
+    if shared is not None and not shared.is_empty:
+        theirs, left = left.intersection(shared), left.difference(shared)
 
     bounds = Bounds.of(whole, local=True)
 
@@ -436,7 +445,7 @@ def with_edge_passes(plan: Plan, whole: BaseGeometry, params: PlanParams, room: 
     segments, left, added = edge_passes(
         plan.segments, whole, room.geom, params, outline(params), room.margin, left, body_ok
     )
-    plan.segments, plan.uncut = segments, left
+    plan.segments, plan.uncut = segments, left if theirs is None else shapely.union(left, theirs)
     if added and plan.stats.get("cleanup_from_seq") is None:
         plan.stats["cleanup_from_seq"] = first  # driven like the cleanup passes
     if added:

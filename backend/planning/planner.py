@@ -389,10 +389,12 @@ def plan_once(
     return FieldPlan(segments, exempt, swaths, unresolved, used_passes, unreachable, reangled)
 
 
-def plan_field(polygon: BaseGeometry, params: PlanParams) -> Plan:
+def plan_field(polygon: BaseGeometry, params: PlanParams, shared: BaseGeometry | None = None) -> Plan:
     """Plan a coverage path for ``polygon`` (local metres; holes are exclusion zones) whose whole
-    vehicle, body and wheels, not only its deck, stays in the field (:mod:`.footprint`)."""
-    return footprint.fitted(check_field(polygon), params, plan_deck)
+    vehicle, body and wheels, not only its deck, stays in the field (:mod:`.footprint`). ``shared``: ground
+    of the polygon that another mower's plan also covers (a fleet region's overlap with its neighbour),
+    which gets no edge passes of this plan."""
+    return footprint.fitted(check_field(polygon), params, plan_deck, shared)
 
 
 def plan_deck(field_geom: BaseGeometry, params: PlanParams) -> Plan:

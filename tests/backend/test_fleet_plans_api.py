@@ -271,8 +271,18 @@ class Dispatches:
         self.sent.append(mission_id)
 
 
+@pytest.fixture
+def own_delayed_starts(monkeypatch):
+    """The backend's own loop of delayed starts left out, so that the test alone sends what is due."""
+
+    async def idle(*_args) -> None:
+        await asyncio.Event().wait()
+
+    monkeypatch.setattr("backend.app.delayed_starts_loop", idle)
+
+
 def test_a_waiting_mission_is_dispatched_once_when_due_from_what_the_database_holds(
-    client, admin_headers, app, fleet_plan
+    own_delayed_starts, client, admin_headers, app, fleet_plan
 ):
     fm = _pending(client, admin_headers, fleet_plan)
     a, b = fm["missions"]
@@ -311,7 +321,7 @@ def test_a_start_delay_waits_at_the_latest_twice_as_many_real_seconds():
 
 
 def test_a_waiting_mission_goes_when_the_first_mower_is_as_far_through_its_plan_as_its_delay(
-    client, admin_headers, app, fleet_plan
+    own_delayed_starts, client, admin_headers, app, fleet_plan
 ):
     fm = _pending(client, admin_headers, fleet_plan)
     a, b = fm["missions"]
