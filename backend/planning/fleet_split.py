@@ -30,7 +30,12 @@ from shapely import affinity
 from shapely.geometry import MultiPolygon, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning.fleet_schedule import DEFAULT_SAFETY_DISTANCE_M, Driver, Schedule, schedule
+from backend.planning.fleet_schedule import (
+    DEFAULT_SAFETY_DISTANCE_M,
+    Driver,
+    Schedule,
+    schedule,
+)
 from backend.planning.metrics import swept
 from backend.planning.planner import plan_field
 from backend.planning.types import Plan, PlanningError, PlanParams
@@ -44,7 +49,7 @@ BISECTION_STEPS = 60
 #: permutations tried when matching mowers to slabs by distance (N! of them; beyond, the given order)
 MAX_PERMUTED = 6
 
-#: plans a region for a mower's parameters; the third argument is the region's ground its neighbours cover too
+#: plans a region for a mower's parameters; the third argument: the ground that gets no edge passes
 Planner = Callable[[BaseGeometry, PlanParams, BaseGeometry], Plan]
 
 
@@ -220,21 +225,29 @@ def _plan_regions(
     margin_m: float,
     planner: Planner,
 ) -> list[Region]:
+    """Each member's slab, overlapping its neighbours', planned for it, without edge passes (a body wider
+    than its deck, :mod:`.edges`): the passes, appended at a plan's end and each driven along a whole edge,
+    end it beside the obstacles and the seam, where a neighbour's plan also mows or stands once done, and
+    no start delay then keeps the two mowers apart; they also mow little for the time they take, so a
+    mower paused half way would leave far less than half of its region to hand over."""
     cuts = _cuts(slabs, rates)
     lo = [slabs.u0 - 1, *cuts]
     hi = [*cuts, slabs.u1 + 1]
-    regions = []
+    slabs_of = []
     for k, i in enumerate(order):
         params = members[i].params
         reach = margin_m / 2 + body_reach(params)
         core = slabs.slab(lo[k], hi[k])
         a = lo[k] - (reach if k > 0 else 0.0)
         b = hi[k] + (reach if k < len(order) - 1 else 0.0)
-        region = slabs.slab(a, b)
+        slabs_of.append((k, i, core, slabs.slab(a, b)))
+    regions = []
+    for k, i, core, region in slabs_of:
+        params = members[i].params
         if region.is_empty:
             raise PlanningError(f"the field leaves no region for mower {i + 1} of {len(order)}")
         try:
-            plan = planner(region, params, region.difference(core))
+            plan = planner(region, params, region)  # no edge passes yet: see above
         except PlanningError as exc:
             raise PlanningError(f"region {k + 1} of {len(order)} (mower {i + 1}): {exc}") from exc
         regions.append(Region(member=i, core=core, region=region, plan=plan))

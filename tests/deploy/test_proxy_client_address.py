@@ -3,6 +3,8 @@ client and not all clients as one; without a configured proxy a client cannot na
 
 from __future__ import annotations
 
+import secrets
+
 import httpx
 from sqlalchemy import create_engine, text
 
@@ -10,7 +12,7 @@ from backend.launch import serve_backend
 from tests.system.harness import wait_for
 from tests.system.replicas import Nginx
 
-ADMIN_PASSWORD = "proxy-test-admin-pass"
+ADMIN_PASSWORD = secrets.token_urlsafe(16)  # a fixed one would be a known value: the backend refuses it
 ATTEMPTS = 3  # MOWFLEET_LOGIN_ATTEMPTS_PER_MINUTE of these backends
 
 

@@ -50,7 +50,9 @@ def test_the_regions_cover_the_field_and_overlap_only_at_the_seam(field, two_ali
 def test_two_alike_mowers_finish_at_about_the_same_time_and_in_about_half_the_time(field, two_alike):
     times = [r.est_duration_s for r in two_alike.regions]
     assert max(times) <= 1.15 * min(times)
-    alone = plan_field(field, DEFAULT)
+    # one mower alone, planned as the regions are (no edge passes: see fleet_split._plan_regions)
+    alone = plan_field(field, DEFAULT, shared=field)
+    assert alone.stats["edge_passes"] == 0
     assert max(times) < 0.65 * alone.stats["est_duration_s"]
     # on a field this small keeping them 5 m apart costs a start delay, never more than a third of the time
     assert two_alike.makespan_s < 0.8 * alone.stats["est_duration_s"]
