@@ -233,17 +233,14 @@ def _plan_regions(
     cuts = _cuts(slabs, rates)
     lo = [slabs.u0 - 1, *cuts]
     hi = [*cuts, slabs.u1 + 1]
-    slabs_of = []
+    regions = []
     for k, i in enumerate(order):
         params = members[i].params
         reach = margin_m / 2 + body_reach(params)
         core = slabs.slab(lo[k], hi[k])
         a = lo[k] - (reach if k > 0 else 0.0)
         b = hi[k] + (reach if k < len(order) - 1 else 0.0)
-        slabs_of.append((k, i, core, slabs.slab(a, b)))
-    regions = []
-    for k, i, core, region in slabs_of:
-        params = members[i].params
+        region = slabs.slab(a, b)
         if region.is_empty:
             raise PlanningError(f"the field leaves no region for mower {i + 1} of {len(order)}")
         try:
