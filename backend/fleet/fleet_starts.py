@@ -31,7 +31,8 @@ from protocol.messages import MissionState
 
 log = logging.getLogger("mowfleet.fleet_starts")
 
-CHECK_S = 0.25  # how often due missions are looked for
+CHECK_S = 0.25  # how often due missions are looked for while some wait
+IDLE_CHECK_S = 1.0  # how often the loop looks whether any waits at all (one small query)
 MIN_WAIT_S = 0.05
 FALLBACK_FACTOR = 2.0  # the backend's clock sends a waiting mission after this many times its delay
 
@@ -140,13 +141,20 @@ async def dispatch_due(sf: sessionmaker[Session], fleet: Dispatches) -> int:
     return len(due)
 
 
-async def delayed_starts_loop(sf: sessionmaker[Session], fleet: Dispatches, check_s: float = CHECK_S) -> None:
-    """Runs until cancelled (the fleet service's background task)."""
+async def delayed_starts_loop(
+    sf: sessionmaker[Session], fleet: Dispatches, check_s: float = CHECK_S, idle_s: float = IDLE_CHECK_S
+) -> None:
+    """Runs until cancelled (the fleet service's background task). While no mission waits it looks once
+    every ``idle_s`` (a start delay is never shorter than that matters: tens of seconds), so an idle
+    backend does not spend its event loop and database on the joins of `_claim_due` four times a
+    second."""
     while True:
-        wait = check_s
+        wait = idle_s
         try:
-            await dispatch_due(sf, fleet)
             until = await asyncio.to_thread(next_due_s, sf)
+            if until is not None:
+                await dispatch_due(sf, fleet)
+                until = await asyncio.to_thread(next_due_s, sf)
             if until is not None:  # on the backend's clock: wake up then, not up to a check later
                 wait = min(check_s, max(MIN_WAIT_S, until))
         except Exception:  # a database hiccup must not end the loop

@@ -102,7 +102,17 @@ def _insert_track_points(db: Session, rows: list[tuple]) -> None:
         f"INSERT INTO track_points ({', '.join(TRACK_COLUMNS)}) "
         f"VALUES ({', '.join([mark] * len(TRACK_COLUMNS))}) ON CONFLICT (mower_id, boot, seq) DO NOTHING"
     )
-    conn.exec_driver_sql(sql, rows)
+    # the driver's own executemany on the session's connection, in its transaction: the rows are plain
+    # numbers and strings, so SQLAlchemy's per-row parameter processing would only copy them
+    driver = conn.connection.driver_connection
+    assert driver is not None
+    cur = driver.cursor()
+    try:
+        cur.executemany(sql, rows)
+    except conn.dialect.loaded_dbapi.Error as exc:
+        raise DBAPIError.instance(sql, None, exc, conn.dialect.loaded_dbapi.Error) from exc
+    finally:
+        cur.close()
 
 
 def _mower_rows(mowers: list[MowerLive]) -> list[dict[str, Any]]:
