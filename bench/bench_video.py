@@ -1,7 +1,7 @@
 """Video link benchmark: glass-to-glass latency, the backend's CPU per stream, and telemetry beside it.
 
     .venv/bin/python bench/bench_video.py [--seconds 20] [--warmup 5] [--rounds 3] [--size 640x480] [--fps 10]
-                                          [--browser-nice 10]
+                                          [--browser-policy idle|nice] [--browser-nice 10]
 
 Runs the real backend (`mowfleet serve`, temp SQLite, the built UI from frontend/dist) and three simulated
 mowers (`mower-agent run --sim`, real time) over Zenoh TCP on 127.0.0.1, and Debian's Chromium headless
@@ -14,16 +14,19 @@ with two pages of the real UI logged in. Phases of --seconds each, alternated --
    each frame drawn on its canvas, the capture time from the frame's header and the time drawImage
    returned. Glass-to-glass = drawn - captured. Telemetry latency and backend CPU are measured again.
 
-The browser (Playwright's driver and Chromium, every thread) runs at --browser-nice: in a deployment it is
-on the operator's machine, here it shares the cores with the backend and the mowers whose telemetry is
-measured. The mowers' camera processes run at nice 10 as they do on a mower.
+The browser (Playwright's driver and Chromium, every thread) runs under SCHED_IDLE (--browser-policy idle,
+the default) or at --browser-nice (--browser-policy nice): in a deployment it is on the operator's machine,
+here it shares the cores with the backend and the mowers whose telemetry is measured. A niced process keeps
+the CPU for its time slice when another thread wakes, so a niced browser still delays the backend's
+telemetry by up to a slice per picture it decodes; under SCHED_IDLE it yields at once. The mowers' camera
+processes run under SCHED_IDLE as they do on a mower (onboard_agent/video/worker.py).
 
 Prints a table, then the same figures as one JSON object:
 glass-to-glass p50/p99/max (ms) and frames drawn, the backend's CPU (percent of
 one core, from its process time) with no stream and with two and the difference per stream, telemetry
 latency p50/p99 (ms) in both phases and the change of p50 and p99 (over all rounds, and each round against
-its own baseline with the median over the rounds), and the load average (other processes share the cores:
-the figures move with it).
+its own baseline with the median over the rounds; and apart for the two watched mowers and the one nobody
+watches), and the load average (other processes share the cores: the figures move with it).
 """
 
 from __future__ import annotations
@@ -64,25 +67,26 @@ class TelemetryProbe(SocketThread):
     """/api/v1/live on its own thread: (arrival - sample time) of every telemetry sample, in seconds."""
 
     def __init__(self, url: str, token: str) -> None:
-        self.latencies: list[tuple[float, float]] = []  # (arrival, latency)
+        self.latencies: list[tuple[float, float, str]] = []  # (arrival, latency, mower id)
         super().__init__(url, token, self._record)
 
     def _record(self, msg: str | bytes) -> None:
         now = time.time()
         data = json.loads(msg)
         if data.get("type") == "telemetry" and not data["telemetry"].get("replayed"):
-            self.latencies.append((now, now - data["telemetry"]["t"]))
+            self.latencies.append((now, now - data["telemetry"]["t"], data["mower_id"]))
 
-    def window(self, start: float, end: float) -> list[float]:
-        return [lat for at, lat in list(self.latencies) if start <= at < end]
+    def window(self, start: float, end: float, mowers: tuple[str, ...] = MOWERS) -> list[float]:
+        return [lat for at, lat, m in list(self.latencies) if start <= at < end and m in mowers]
 
 
-def measure(system: System, probe: TelemetryProbe, seconds: float) -> tuple[float, float, list[float]]:
+def measure(system: System, probe: TelemetryProbe, seconds: float) -> tuple[float, float, float]:
+    """(start, end, the backend's CPU in % of a core) of a phase of `seconds`."""
     assert system.backend is not None
     start, cpu0 = time.time(), cpu_seconds(system.backend.pid)
     time.sleep(seconds)
     end, cpu1 = time.time(), cpu_seconds(system.backend.pid)
-    return start, 100 * (cpu1 - cpu0) / (end - start), probe.window(start, end)
+    return start, end, 100 * (cpu1 - cpu0) / (end - start)
 
 
 def descendants(pid: int) -> list[int]:
@@ -102,10 +106,11 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
-def renice_browser(nice: int) -> int:
-    """Playwright's driver and the Chromium it runs (every thread of every process below the driver) at
-    this nice value; returns how many threads. In a deployment the browser is on the operator's machine;
-    here it shares the cores with the backend and the mowers it measures, and must not take their CPU."""
+def deprioritise_browser(policy: str, nice: int) -> int:
+    """Playwright's driver and the Chromium it runs (every thread of every process below the driver) under
+    SCHED_IDLE (`policy` "idle") or at this nice value; returns how many threads. In a deployment the
+    browser is on the operator's machine; here it shares the cores with the backend and the mowers it
+    measures, and must not take their CPU. Threads and processes started later inherit it."""
     n = 0
     for pid in descendants(os.getpid()):
         try:
@@ -117,7 +122,10 @@ def renice_browser(nice: int) -> int:
         for proc in [pid, *descendants(pid)]:
             for task in Path(f"/proc/{proc}/task").glob("[0-9]*"):
                 try:
-                    os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
+                    if policy == "idle":
+                        os.sched_setscheduler(int(task.name), os.SCHED_IDLE, os.sched_param(0))
+                    else:
+                        os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
                     n += 1
                 except OSError:
                     pass
@@ -152,6 +160,9 @@ class Results:
     cpu_streams: float = 0.0
     tel_idle: list[float] = field(default_factory=list)  # telemetry latencies (s), all rounds
     tel_streams: list[float] = field(default_factory=list)
+    # the same, apart for the watched mowers and the one nobody watches
+    watched: tuple[list[float], list[float]] = field(default_factory=lambda: ([], []))
+    unwatched: tuple[list[float], list[float]] = field(default_factory=lambda: ([], []))
     g2g: list[float] = field(default_factory=list)  # glass-to-glass (ms)
     rounds: list[tuple[list[float], list[float]]] = field(default_factory=list)  # (no stream, two) each
 
@@ -209,14 +220,18 @@ def run_rounds(
     res = Results()
     for _ in range(args.rounds):
         time.sleep(args.warmup)
-        _, cpu, idle = measure(system, probe, args.seconds)
+        start0, end0, cpu = measure(system, probe, args.seconds)
         res.cpu_idle += cpu / args.rounds
         viewers.open()
         time.sleep(args.warmup)
-        start1, cpu, streams = measure(system, probe, args.seconds)
+        start1, end1, cpu = measure(system, probe, args.seconds)
         res.cpu_streams += cpu / args.rounds
+        idle, streams = probe.window(start0, end0), probe.window(start1, end1)
         res.tel_idle += idle
         res.tel_streams += streams
+        for i, (s, e) in enumerate(((start0, end0), (start1, end1))):
+            res.watched[i].extend(probe.window(s, e, MOWERS[1:]))
+            res.unwatched[i].extend(probe.window(s, e, MOWERS[:1]))
         res.rounds.append((idle, streams))
         res.g2g += viewers.close(start1)
     return res
@@ -240,9 +255,9 @@ def run(args: argparse.Namespace) -> Results:
                     browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
                     # the same pages in both phases (logged in, the map and fleet drawn): only the cameras
                     # differ
-                    renice_browser(args.browser_nice)
+                    deprioritise_browser(args.browser_policy, args.browser_nice)
                     pages = [login_page(browser, system.base) for _ in MOWERS[1:]]
-                    renice_browser(args.browser_nice)  # the pages' renderers too
+                    deprioritise_browser(args.browser_policy, args.browser_nice)  # the pages' renderers too
                     res = run_rounds(system, probe, BrowserViewers(pages), args)
                     browser.close()
             probe.close()
@@ -289,15 +304,22 @@ def summary(res: Results, args: argparse.Namespace) -> dict:
             "per_round_change_pct": [{"p50": a, "p99": b} for a, b in paired],
             "median_round_p50_change_pct": _median([a for a, _ in paired]),
             "median_round_p99_change_pct": _median([b for _, b in paired]),
+            "watched_mowers_change_pct": _changes(res.watched),
+            "unwatched_mower_change_pct": _changes(res.unwatched),
         },
         "mean_telemetry_latency_ms": {
             "no_stream": round(statistics.fmean(t0), 1) if t0 else None,
             "two_streams": round(statistics.fmean(t2), 1) if t2 else None,
         },
         "viewers": args.viewers,
-        "browser_nice": args.browser_nice,
+        "browser": "SCHED_IDLE" if args.browser_policy == "idle" else f"nice {args.browser_nice}",
         "loadavg": os.getloadavg(),
     }
+
+
+def _changes(phases: tuple[list[float], list[float]]) -> dict[str, float | None]:
+    before, after = phases
+    return {"p50": change_pct(before, after, 50), "p99": change_pct(before, after, 99)}
 
 
 def _median(values: list[float | None]) -> float | None:
@@ -307,6 +329,7 @@ def _median(values: list[float | None]) -> float | None:
 
 def print_table(out: dict, res: Results) -> None:
     g, c, t = out["glass_to_glass_ms"], out["backend_cpu_pct_of_one_core"], out["telemetry_latency_ms"]
+    w, u = t["watched_mowers_change_pct"], t["unwatched_mower_change_pct"]
     t0p, t2p = t["no_stream"], t["two_streams"]
     latency = (
         "glass-to-glass latency p50 / p99 (ms)"
@@ -325,6 +348,10 @@ def print_table(out: dict, res: Results) -> None:
             "telemetry latency change, median of rounds p50 / p99 (%)",
             f"{t['median_round_p50_change_pct']} / {t['median_round_p99_change_pct']}  (<= 10)",
         ),
+        (
+            "  of the two watched mowers | of the other p50 / p99 (%)",
+            f"{w['p50']} / {w['p99']} | {u['p50']} / {u['p99']}",
+        ),
     ]
     for i, (idle, streams) in enumerate(res.rounds, 1):
         a, b = [1000 * v for v in idle], [1000 * v for v in streams]
@@ -335,7 +362,7 @@ def print_table(out: dict, res: Results) -> None:
             )
         )
     rows.append(("load average", " ".join(f"{v:.2f}" for v in out["loadavg"])))
-    rows.append(("browser's nice value", str(out["browser_nice"])))
+    rows.append(("the browser runs at", out["browser"]))
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
@@ -356,7 +383,13 @@ def main() -> int:
         "clients (capture to arrival, no browser beside the system)",
     )
     ap.add_argument(
-        "--browser-nice", type=int, default=10, help="the browser's nice value (0: as the system it measures)"
+        "--browser-policy",
+        choices=["idle", "nice"],
+        default="idle",
+        help="the browser under SCHED_IDLE (it yields the CPU to the system at once), or at --browser-nice",
+    )
+    ap.add_argument(
+        "--browser-nice", type=int, default=10, help="the browser's nice value with --browser-policy nice"
     )
     args = ap.parse_args()
     if not (DIST / "index.html").exists():

@@ -3,7 +3,7 @@
 - On demand only: the backend holds the liveliness token ``mowfleet/v1/server/video-watch/{id}`` while at
   least one person has the mower's camera open; the streamer takes pictures only while it sees the token
   (and stops when it goes, also when the backend dies or the link drops).
-- Its own process for capture and encoding (worker.py: off the agent's GIL, at nice 10), and its own
+- Its own process for capture and encoding (worker.py: off the agent's GIL, under SCHED_IDLE), and its own
   thread that asks it for each frame and publishes it: no picture is drawn or encoded on the control loop
   or the link's threads, nor in their interpreter. That thread is not niced: it holds the agent's GIL
   for a moment per frame, and a niced thread the kernel keeps waiting while it holds the GIL would keep
@@ -125,7 +125,7 @@ class VideoStreamer:
     def _run(self) -> None:
         # not niced: this thread takes the agent's GIL (briefly, per frame), and a thread the kernel keeps
         # waiting while it holds the GIL would keep the control loop waiting too; the CPU-heavy part,
-        # capture and encoding, runs niced in the camera's own process
+        # capture and encoding, runs under SCHED_IDLE in the camera's own process
         opened = self._open_camera()
         self._opened.set()
         if not opened:

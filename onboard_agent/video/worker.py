@@ -3,10 +3,16 @@
 The agent's control loop, its link's callbacks and the video streamer share one GIL. Drawing and encoding
 a 640 x 480 picture holds it for milliseconds at a time, so in the agent's own process each frame would
 delay the next control tick and telemetry sample. Here the camera (a V4L2 device or the simulated one)
-lives in a child process (a fresh interpreter, never a fork: the parent runs Zenoh's threads) at nice 10,
-below the agent for the kernel too. The streamer asks for one frame at a time over a socket pair (the
-JPEG quality and, for the simulated camera, the newest pose) and gets the encoded bytes back: the parent
-only copies them out of the socket and hands them to Zenoh.
+lives in a child process (a fresh interpreter, never a fork: the parent runs Zenoh's threads) under the
+kernel's SCHED_IDLE policy: it gets the CPU only when nothing else wants it, and any other thread that
+wakes (the control loop, the link's threads, on a shared machine the backend) takes the CPU from it at
+once. A nice value is not enough for that: a niced process keeps the CPU for its time slice after another
+thread wakes, and each frame drawn and encoded then delays telemetry by up to a slice (measured with
+bench/bench_video.py). Where SCHED_IDLE is not available the process runs at nice 10.
+
+The streamer asks for one frame at a time over a socket pair (the JPEG quality and, for the simulated
+camera, the newest pose) and gets the encoded bytes back: the parent only copies them out of the socket and
+hands them to Zenoh.
 
 Newest wins here as well: the child takes a picture when it is asked, so no frame waits between capture
 and publishing. When the child dies (a driver crash), ``capture`` raises OSError and the next call starts
@@ -35,7 +41,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("mower.video")
 
-WORKER_NICE = 10  # the camera process's nice value: capture and encoding get the CPU after the agent
+WORKER_NICE = 10  # the camera process's nice value where SCHED_IDLE is not available
 START_TIMEOUT_S = 30.0  # the child imports Pillow/OpenCV and opens the device
 CAPTURE_TIMEOUT_S = 5.0  # one frame; a camera that takes longer has hung
 
@@ -61,10 +67,19 @@ def _open(spec: CameraSpec, pose: Callable[[], Telemetry | None]) -> CameraSourc
     return V4l2Camera(spec.device, spec.width, spec.height, spec.fps)
 
 
+def run_idle() -> None:
+    """This process below every other for the kernel: SCHED_IDLE (an unprivileged process may lower its
+    policy so), else nice 10."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        with contextlib.suppress(OSError):
+            os.nice(WORKER_NICE)
+
+
 def _serve(spec: CameraSpec, conn: Connection) -> None:
     """The child: open the camera, say so, then answer each request with one capture."""
-    with contextlib.suppress(OSError):
-        os.nice(WORKER_NICE)
+    run_idle()
     pose: list[Telemetry | None] = [None]
     try:
         camera = _open(spec, lambda: pose[0])

@@ -91,12 +91,14 @@ def test_video_a_bad_camera_setting_in_the_config_file_says_where_and_what(tmp_p
         camera_options(_run_args(), config)
 
 
-def test_video_the_simulated_camera_draws_and_encodes_in_a_process_of_its_own():
+def test_video_the_simulated_camera_draws_and_encodes_in_a_process_of_its_own_below_every_other():
     tel = Telemetry(mower_id="m1", boot="b", seq=1, t=0.0, lon=8.54, lat=47.37, heading_deg=90)
     cam = CameraProcess(CameraSpec("sim", "m1", 320, 240, 10), lambda: tel)
     try:
         cam.wait_ready()
         assert cam.pid is not None and cam.pid != os.getpid()
+        # the kernel runs it only when nothing else wants the CPU: control and telemetry never wait for it
+        assert os.sched_getscheduler(cam.pid) == os.SCHED_IDLE
         before = time.time()
         high, low = cam.capture(90), cam.capture(30)
         for cap in (high, low):
@@ -106,6 +108,7 @@ def test_video_the_simulated_camera_draws_and_encodes_in_a_process_of_its_own():
         os.kill(cam.pid, signal.SIGKILL)  # the camera's process dies: the next picture starts it again
         wait_for(lambda: cam._proc is not None and cam._proc.poll() is not None, 30, "the process to end")
         assert Image.open(io.BytesIO(cam.capture(75).jpeg)).size == (320, 240)
+        assert os.sched_getscheduler(cam.pid) == os.SCHED_IDLE
     finally:
         cam.close()
 
