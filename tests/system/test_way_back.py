@@ -58,7 +58,8 @@ def test_a_paused_mower_drives_back_round_the_pond_to_its_mission_start(system):
         m = system.ok("POST", "/missions", json={"plan_id": plan["id"], "mower_id": "m1"})
         system.ok("POST", f"/missions/{m['id']}/dispatch")
         system.wait_state(m["id"], "running", 60)
-        wait_for(lambda: system.mission(m["id"])["progress"] > 0.3, 300, "progress")
+        # paused a tenth of the way in: the way back is driven from wherever the mission left the mower
+        wait_for(lambda: system.mission(m["id"])["progress"] > 0.1, 300, "progress")
 
         r = system.api("POST", "/mowers/m1/commands", json={"command": "return_to_start"})
         assert r.status_code == 409 and "pause it first" in r.json()["detail"], r.text
