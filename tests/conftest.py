@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from _pytest.nodeid import NodeId
 from hypothesis import settings
-from sqlalchemy import create_engine, text
+from sqlalchemy import Engine, create_engine, text
 
 from backend.db.models import Base
 from tests.support.ports import free_port
@@ -102,6 +102,12 @@ def empty_database_url(request, tmp_path) -> Iterator[str]:
         yield from _pg_database()
 
 
+# The engine that empties a session database's tables after each test, one per database for the session: a
+# new engine for each test made a new connection (and on PostgreSQL its start-up) every time, several times
+# the cost of the DELETEs themselves.
+_EMPTYING: dict[str, Engine] = {}
+
+
 @pytest.fixture(scope="session", params=BACKENDS)
 def database_url(request, tmp_path_factory) -> Iterator[str]:
     """One migrated database per backend for the session; tables are emptied after every test."""
@@ -110,21 +116,28 @@ def database_url(request, tmp_path_factory) -> Iterator[str]:
     if request.param == "sqlite":
         url = f"sqlite:///{tmp_path_factory.mktemp('db') / 'mowfleet.db'}"
         upgrade(url)
+        _EMPTYING[url] = create_engine(url)
         yield url
+        _EMPTYING.pop(url).dispose()
     else:
         gen = _pg_database()
         url = next(gen)
         upgrade(url)
+        _EMPTYING[url] = create_engine(url)
         yield url
+        _EMPTYING.pop(url).dispose()  # before the database is dropped
         gen.close()
 
 
 def _empty_all_tables(url: str) -> None:
-    engine = create_engine(url)
+    engine = _EMPTYING.get(url)
+    own = engine is None
+    engine = create_engine(url) if engine is None else engine
     with engine.begin() as conn:
         for table in reversed(Base.metadata.sorted_tables):
             conn.execute(table.delete())
-    engine.dispose()
+    if own:
+        engine.dispose()
 
 
 @pytest.fixture
