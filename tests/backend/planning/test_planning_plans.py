@@ -231,23 +231,26 @@ RANDOM_FIELDS = (
 
 
 def _regression_examples(test):
+    # each is kept for what once went wrong on it (an undrivable or a half-mowed plan), not for determinism,
+    # which the drawn fields check: planned once
     for text, pattern in REGRESSIONS:
-        test = example(field=wkt.loads(text), pattern=pattern)(test)
+        test = example(field=wkt.loads(text), pattern=pattern, replan=False)(test)
     return test
 
 
 @pytest.mark.timeout(0 if WIDE else 300)
 @RANDOM_FIELDS
-@given(field=fields(), pattern=st.sampled_from(["round_trip", "boustrophedon"]))
+@given(field=fields(), pattern=st.sampled_from(["round_trip", "boustrophedon"]), replan=st.just(True))
 @_regression_examples
-def test_random_fields_keep_constraints_and_coverage(field, pattern):
+def test_random_fields_keep_constraints_and_coverage(field, pattern, replan):
     note(field.wkt)
     params = PlanParams(W, R, pattern=pattern)
     plan = plan_field(field, params)
     assert_drivable(plan, field)
     assert plan.stats["predicted_missed_fraction"] < 0.05
-    again = plan_field(field, params)
-    assert [s.coords.tolist() for s in again.segments] == [s.coords.tolist() for s in plan.segments]
+    if replan:  # the same field planned again gives the same plan
+        again = plan_field(field, params)
+        assert [s.coords.tolist() for s in again.segments] == [s.coords.tolist() for s in plan.segments]
 
 
 def test_a_swath_ending_at_a_slit_tip_is_entered_from_its_other_end():
