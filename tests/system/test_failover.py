@@ -2,7 +2,8 @@
 zenoh-python router, simulated agents on missions. A replica is SIGKILLed mid-mission; the other takes
 its mowers over. No mower halts (the heartbeat it watches is the service's), every sample the agents
 published is stored once, the missions complete, and a live client through the proxy keeps receiving the
-whole fleet's telemetry."""
+whole fleet's telemetry. Before the kill, a client of the replica that does not own a mower sees that
+mower's covered fraction, relayed by its owner."""
 
 from __future__ import annotations
 
@@ -19,9 +20,10 @@ from tests.system.test_faults import PLAN, assert_every_published_sample_stored
 from tests.system.test_fleet_missions import field_and_plan
 
 MOWERS = ("m1", "m2")
-# 16 x 10 m: about 300 m of driving, 40 s of the wall clock at the cluster's five times real time, of which
-# a replica or a router dies at 15 % and the rest is driven through the survivor
-FIELD = (16, 10)
+# 12 x 8 m: seven swaths there and back (two 12 x 8 m lawns are the smallest the mower's body turns on in
+# tests/system/test_multipart_field.py), about 25 s of the wall clock at the cluster's five times real time,
+# of which a replica or a router dies at 15 % and the rest is driven through the survivor
+FIELD = (12, 8)
 
 
 @pytest.fixture
@@ -50,6 +52,13 @@ def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster
     # the fleet is shared: each replica owns one of the two mowers
     wait_for(lambda: {c.owner(m) for m in MOWERS} == set(c.replicas), 60, "one mower leased per replica")
     live = ReconnectingLive(f"ws://127.0.0.1:{c.port}/api/v1/live?token={c.token}")
+    # before the kill: a client of each replica itself (not through the proxy), for m1's covered fraction
+    first_owner = c.owner("m1")
+    assert first_owner is not None
+    on_owner, on_other = (
+        ReconnectingLive(f"ws://127.0.0.1:{c.replica_ports[r]}/api/v1/live?token={c.token}")
+        for r in (first_owner, next(r for r in c.replicas if r != first_owner))
+    )
     try:
         missions = {}
         for mid in MOWERS:
@@ -74,6 +83,9 @@ def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster
                 f"mission {mission_id} on the live feed",
             )
         wait_for(lambda: c.mission(missions["m1"])["progress"] > 0.15, 120, "progress")
+        relayed_coverage(on_owner, on_other, c.mission(missions["m1"])["covered_fraction"])
+        on_owner.close()
+        on_other.close()
 
         victim = c.owner("m1")
         assert victim is not None
@@ -115,6 +127,29 @@ def test_failover_replica_killed_mid_mission_no_mower_halts_nothing_lost(cluster
         assert live.connects <= 2
     finally:
         live.close()
+        on_owner.close()
+        on_other.close()
+
+
+def _covered_m1(live: ReconnectingLive) -> list[float]:
+    """m1's covered fraction in each live telemetry message the client got."""
+    return [
+        m["covered_fraction"]
+        for m in list(live.messages)
+        if m.get("type") == "telemetry" and m.get("mower_id") == "m1" and "covered_fraction" in m
+    ]
+
+
+def relayed_coverage(on_owner: ReconnectingLive, on_other: ReconnectingLive, stored: float) -> None:
+    """Only the owner of a mower keeps its mission's coverage; a client of the other replica sees it too,
+    relayed: between 0 and 1, never going back, and never ahead of what the owner showed by then."""
+    wait_for(lambda: [f for f in _covered_m1(on_other) if f > 0.05], 180, "m1's covered fraction relayed")
+    seen = _covered_m1(on_other)
+    assert all(0.0 <= f <= 1.0 for f in seen)
+    assert seen == sorted(seen), "the relayed covered fraction went back"
+    # it is the owner's figure, a moment late: never ahead of what the owner showed by then
+    assert max(seen) <= max(_covered_m1(on_owner)) + 1e-9
+    print(f"relayed coverage: m1 {max(seen):.3f} on the other replica, {stored:.3f} by the API")
 
 
 def _start_missions(c: Cluster) -> dict[str, int]:
@@ -205,39 +240,3 @@ def test_failover_router_killed_mid_mission_no_mower_halts_nothing_lost(mesh, pg
             )
     finally:
         live.close()
-
-
-@pytest.mark.timeout(900)
-def test_failover_live_client_on_the_other_replica_sees_the_covered_fraction(cluster):
-    """Only the owner of a mower keeps its mission's coverage; a client of the other replica sees it too."""
-    c = cluster
-    for mid in MOWERS:
-        c.register(mid)
-        c.start_agent(mid)
-    wait_for(lambda: {c.owner(m) for m in MOWERS} == set(c.replicas), 60, "one mower leased per replica")
-    owner = c.owner("m1")
-    other = next(r for r in c.replicas if r != owner)
-    token = c.token
-    on_owner = ReconnectingLive(f"ws://127.0.0.1:{c.replica_ports[owner]}/api/v1/live?token={token}")
-    on_other = ReconnectingLive(f"ws://127.0.0.1:{c.replica_ports[other]}/api/v1/live?token={token}")
-    try:
-        missions = _start_missions(c)
-
-        def covered(live: ReconnectingLive) -> list[float]:
-            return [
-                m["covered_fraction"]
-                for m in list(live.messages)
-                if m.get("type") == "telemetry" and m.get("mower_id") == "m1" and "covered_fraction" in m
-            ]
-
-        wait_for(lambda: [f for f in covered(on_other) if f > 0.05], 180, f"m1's covered fraction on {other}")
-        seen = covered(on_other)
-        assert all(0.0 <= f <= 1.0 for f in seen)
-        assert seen == sorted(seen), "the relayed covered fraction went back"
-        # it is the owner's figure, a moment late: never ahead of what the owner showed by then
-        assert max(seen) <= max(covered(on_owner)) + 1e-9
-        stored = c.mission(missions["m1"])["covered_fraction"]
-        print(f"relayed coverage: m1 {max(seen):.3f} on {other}, {stored:.3f} by the API")
-    finally:
-        on_owner.close()
-        on_other.close()
