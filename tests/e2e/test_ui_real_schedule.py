@@ -31,8 +31,9 @@ def server(tmp_path_factory):
 
 
 def small_field(server) -> int:
-    """A 24 m by 16 m lawn just north of where the mower is parked."""
-    ring = FRAME.coords_to_wgs84([(-12, 6), (12, 6), (12, 22), (-12, 22), (-12, 6)])
+    """A 14 m by 10 m lawn just north of where the mower is parked: headland, swaths and turns in about
+    570 s of the mower's time (its plan predicts 11 % missed in the corners the body cannot reach)."""
+    ring = FRAME.coords_to_wgs84([(-7, 6), (7, 6), (7, 16), (-7, 16), (-7, 6)])
     body = {
         "name": "Schedule lawn",
         "geometry": {"type": "Polygon", "coordinates": [[list(p) for p in ring]]},
