@@ -20,9 +20,8 @@ T = TypeVar("T")
 # unloaded one's); only their order matters.
 SECONDS: dict[str, float] = {
     # whole missions of processes over Zenoh
-    "tests/system/test_failover.py": 95,
-    "tests/system/test_failover.py::test_failover_router_killed": 95,
-    "tests/system/test_failover.py::test_failover_live_client": 40,
+    "tests/system/test_failover.py": 55,
+    "tests/system/test_failover.py::test_failover_router_killed": 50,
     "tests/system/test_fleet_plan_two_mowers.py": 160,
     "tests/system/test_fleet_reassign.py": 100,
     "tests/system/test_fleet_missions.py::test_plan_dispatch_watch_pause_resume_complete": 70,
@@ -34,12 +33,12 @@ SECONDS: dict[str, float] = {
     "tests/system/test_faults.py::test_link_cut": 35,
     "tests/system/test_faults.py": 22,
     "tests/system/test_db_stall.py": 20,
-    "tests/system/test_way_back.py::test_a_paused_mower_drives_back_round_the_pond_to_its_mission_start": 75,
+    "tests/system/test_way_back.py::test_a_paused_mower_drives_back_round_the_pond_to_its_mission_start": 45,
     "tests/system/test_video.py::test_video_on_a_congested_link": 60,
     "tests/system/test_video.py": 16,
     "tests/system/": 10,
     # browser tests: a module's own server and mower, or the session's server
-    "tests/e2e/test_ui_real_schedule.py": 75,
+    "tests/e2e/test_ui_real_schedule.py": 52,
     "tests/e2e/test_ui_real_mission.py": 40,
     "tests/e2e/test_ui_real_fleet_mission.py::test_two_mowers_share_a_field_from_the_ui": 60,
     "tests/e2e/test_ui_real_fleet_mission.py": 20,
@@ -56,7 +55,8 @@ SECONDS: dict[str, float] = {
     "tests/onboard_agent/test_agent.py": 3,
     "tests/onboard_agent/test_hardware_path.py": 40,
     # the planner on real fields
-    "tests/backend/planning/test_planning_plans.py::test_multipolygon_plans_every_part": 55,
+    "tests/backend/planning/test_planning_plans.py::test_multipolygon_plans_every_part": 8,
+    "tests/backend/planning/test_planning_plans.py::test_random_fields_keep_constraints_and_coverage": 13,
     "tests/backend/planning/test_planning_plans.py::test_l_field_and_pond_field": 18,
     "tests/backend/planning/test_planning_plans.py": 4,
     "tests/backend/planning/test_footprint.py::test_random_fields_keep_the_whole_body_inside": 26,
