@@ -7,9 +7,12 @@ finds the schema at head. SQLite is one file of one process: nothing to take."""
 
 from __future__ import annotations
 
+from functools import cache
+
 from alembic import command
 from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
+from alembic.script import ScriptDirectory
 from sqlalchemy import Connection, Engine, text
 
 from backend.config import REPO_ROOT, get_settings
@@ -33,12 +36,23 @@ def take_schema_lock(conn: Connection) -> None:
         conn.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": SCHEMA_LOCK})
 
 
+@cache
+def head_revision() -> str | None:
+    """The newest migration's revision, read from the scripts once per process (they do not change
+    while it runs)."""
+    return ScriptDirectory.from_config(alembic_config("sqlite://")).get_current_head()
+
+
 def upgrade(url: str | None = None, engine: Engine | None = None) -> None:
+    """Migrates the database to the newest revision; a database already there is left as it is without
+    loading Alembic's environment and every migration script again (each start of the app calls this)."""
     url = url or get_settings().resolved_database_url()
     cfg = alembic_config(url)
     engine = engine or make_engine(url)
     with engine.begin() as conn:
         take_schema_lock(conn)  # the first statement: what it reads next is what the previous holder left
+        if MigrationContext.configure(conn).get_current_revision() == head_revision():
+            return
         cfg.attributes["connection"] = conn
         command.upgrade(cfg, "head")
 
