@@ -260,13 +260,15 @@ def tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tu
     The rear axle moves along the body axis, ``r = c - d b``, ``r' || b``. On each straight edge (unit
     ``u``) the angle ``phi`` from ``u`` to the body obeys ``phi' = -sin(phi) / d``, so ``tan(phi / 2)``
     decays as ``exp(-s / d)``: the edge is integrated in closed form, sampled every ``step`` while the
-    body still turns, and every edge end is kept.
+    body still turns, and every edge end is kept. An edge no longer than ``step`` (a curve's) has its
+    end alone; a long one's samples are computed at once.
     """
     rx, ry = float(cutter[0][0] - d * body0[0]), float(cutter[0][1] - d * body0[1])
-    rear = [(rx, ry)]
-    station = [0.0]
+    xs, ys, stations = [rx], [ry], [0.0]
     s0 = 0.0
-    for (ax, ay), (bx, by) in itertools.pairwise(cutter.tolist()):
+    atan, exp, cos, sin = math.atan, math.exp, math.cos, math.sin
+    pts = cutter.tolist()
+    for (ax, ay), (bx, by) in itertools.pairwise(pts):
         length = math.hypot(bx - ax, by - ay)
         if length <= 0:
             continue
@@ -276,12 +278,21 @@ def tractrix(cutter: np.ndarray, d: float, body0: np.ndarray, step: float) -> tu
         t0 = math.tan(phi0 / 2.0) if abs(phi0) < math.pi - 1e-9 else math.copysign(1e9, phi0)
         settle = d * math.log(max(abs(t0), 1e-12) / 1e-9) if abs(t0) > 1e-9 else 0.0
         n = math.ceil(min(length, settle) / step)
-        samples = [i * step for i in range(1, n + 1) if i * step < length] + [length]
-        for s in samples:
-            phi = 2.0 * math.atan(t0 * math.exp(-s / d))
-            c, sn = math.cos(phi), math.sin(phi)
-            rx, ry = ax + s * ux - d * (c * ux - sn * uy), ay + s * uy - d * (sn * ux + c * uy)
-            rear.append((rx, ry))
-            station.append(s0 + s)
+        if n == 0 or length <= step:  # the edge's end alone
+            phi = 2.0 * atan(t0 * exp(-length / d))
+            c, sn = cos(phi), sin(phi)
+            rx, ry = ax + length * ux - d * (c * ux - sn * uy), ay + length * uy - d * (sn * ux + c * uy)
+            xs.append(rx)
+            ys.append(ry)
+            stations.append(s0 + length)
+        else:
+            s = np.arange(1, n + 1) * step
+            s = np.append(s[s < length], length)
+            phi_s = 2.0 * np.arctan(t0 * np.exp(-s / d))
+            c_s, sn_s = np.cos(phi_s), np.sin(phi_s)
+            xs.extend((ax + s * ux - d * (c_s * ux - sn_s * uy)).tolist())
+            ys.extend((ay + s * uy - d * (sn_s * ux + c_s * uy)).tolist())
+            stations.extend((s0 + s).tolist())
+            rx, ry = xs[-1], ys[-1]
         s0 += length
-    return np.asarray(rear), np.asarray(station)
+    return np.column_stack([xs, ys]), np.asarray(stations)

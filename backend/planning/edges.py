@@ -288,7 +288,8 @@ def edge_passes(
         todo = [k for k in todo if gains[k] >= MIN_GAIN_M2]
         pose = _end_pose(out[-1])
         here = shapely.Point(pose[0], pose[1])
-        todo.sort(key=lambda k: float(shapely.distance(bands[k], here)))
+        near = np.asarray(shapely.distance(bands[todo], here), dtype=float)
+        todo = [todo[i] for i in np.argsort(near, kind="stable")]
         for k in todo:
             if k not in chains:
                 chains[k] = planner.chains(*edges[k])

@@ -60,6 +60,12 @@ MAX_REGIONS = 50
 MAX_ATTEMPTS = 3
 MARGIN_STEP_M = 0.02  # added to how far the body reached out, when the margin grows
 CHORD_SLACK_M = 0.005
+#: pairs of poses whose cutter points are at most this far apart (m) and deep inside the field are not
+#: checked one by one: their hulls cannot reach the edge (:func:`_near_edges`)
+DEEP_STEP_M = 0.5
+#: how much farther than the body's reach (m) such a pair keeps from every edge: more than the inset's
+#: chords fall short of its arcs, and the least clearance a skipped hull can have
+DEEP_CLEARANCE_M = 0.05
 
 
 def outline(params: PlanParams) -> np.ndarray:
@@ -167,13 +173,17 @@ def body_poses(segments: list[Segment], d: float, exempt: set[int]) -> tuple[np.
     return np.vstack(poses), np.concatenate(owner)
 
 
-def swept_hulls(poses: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Convex hulls of the outline at each two consecutive poses, and the index of the first pose."""
+def swept_hulls(
+    poses: np.ndarray, pts: np.ndarray, near: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hulls of the outline at each two consecutive poses, and the index of the first pose;
+    ``near``, if given: only the pairs it marks (by their first pose)."""
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
     xs = poses[:, 0:1] + c * pts[:, 0] - s * pts[:, 1]
     ys = poses[:, 1:2] + s * pts[:, 0] + c * pts[:, 1]
     corners = np.stack([xs, ys], axis=-1)  # (N, K, 2)
-    first = np.nonzero(np.isfinite(poses[:-1, 0]) & np.isfinite(poses[1:, 0]))[0]
+    pair = np.isfinite(poses[:-1, 0]) & np.isfinite(poses[1:, 0])
+    first = np.nonzero(pair if near is None else pair & near)[0]
     pairs = np.concatenate([corners[first], corners[first + 1]], axis=1)
     return shapely.convex_hull(shapely.multipoints(pairs)), first
 
@@ -189,11 +199,14 @@ class Sweep:
 class Bounds:
     """What the sweep checks hulls against, made once for many sweeps of one field."""
 
+    whole: BaseGeometry  # the field
     allowed: BaseGeometry  # the field grown by the tolerance
     allowed_edges: np.ndarray
     edges: np.ndarray  # the field's own boundary edges
     #: trees of both, to check a short piece of path against the edges near it only
     trees: tuple[shapely.STRtree, shapely.STRtree] | None = None
+    #: the field less a band of each width asked for (:meth:`deep`), prepared
+    insets: dict[float, BaseGeometry] = field(default_factory=dict)
 
     @classmethod
     def of(cls, whole: BaseGeometry, local: bool = False) -> Bounds:
@@ -201,7 +214,16 @@ class Bounds:
         allowed = whole.buffer(TOLERANCE_M, quad_segs=16)
         shapely.prepare(allowed)
         a, e = _boundary_edges(allowed), _boundary_edges(whole)
-        return cls(allowed, a, e, (shapely.STRtree(a), shapely.STRtree(e)) if local else None)
+        return cls(whole, allowed, a, e, (shapely.STRtree(a), shapely.STRtree(e)) if local else None)
+
+    def deep(self, width: float) -> BaseGeometry:
+        """Where a point is more than ``width`` from every edge of the field (a little less where the
+        inset's arcs are chords), prepared."""
+        if width not in self.insets:
+            inset = self.whole.buffer(-width, quad_segs=16)
+            shapely.prepare(inset)
+            self.insets[width] = inset
+        return self.insets[width]
 
     def near(self, hulls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The allowed region's and the field's edges near ``hulls`` (all of them without trees)."""
@@ -230,18 +252,58 @@ def sweep(
     poses, owner = body_poses(segments, params.reference_offset_m, exempt)
     if len(poses) < 2:
         return Sweep(0, math.inf, None)
-    hulls, first = swept_hulls(poses, outline(params))
-    seg_of = owner[first]
+    pts = outline(params)
     bounds = bounds or Bounds.of(whole)
+    near = _near_edges(poses, pts, params.reference_offset_m, bounds)
+    result = _hull_check(poses, owner, pts, bounds, near)
+    if near is not None and result.worst is None and result.clearance_m > DEEP_CLEARANCE_M:
+        # nothing came near the edge: the clearance is that of a hull left out, so all are checked
+        result = _hull_check(poses, owner, pts, bounds, None)
+    return result
+
+
+def fits(
+    segments: list[Segment], whole: BaseGeometry, params: PlanParams, bounds: Bounds | None = None
+) -> bool:
+    """Whether the body swept along ``segments`` stays in the field: :func:`sweep` without its figures
+    (the clearance and the worst place), as a planner asks of a candidate manoeuvre."""
+    if params.footprint is None:
+        return _deck_sweep(segments, whole, params, set()).worst is None
+    poses, _ = body_poses(segments, params.reference_offset_m, set())
+    if len(poses) < 2:
+        return True
+    pts = outline(params)
+    bounds = bounds or Bounds.of(whole)
+    hulls, _ = swept_hulls(poses, pts, _near_edges(poses, pts, params.reference_offset_m, bounds))
+    return not len(hulls) or not len(_outside(hulls, bounds))
+
+
+def _outside(hulls: np.ndarray, bounds: Bounds, tree: shapely.STRtree | None = None) -> np.ndarray:
+    """Indices of the hulls that leave the allowed region: crossing its boundary, or (crossing nothing)
+    with a corner outside it."""
     allowed = bounds.allowed
-    allowed_edges, edges = bounds.near(hulls)
-    tree = shapely.STRtree(hulls)
+    allowed_edges, _ = bounds.near(hulls)
+    tree = tree or shapely.STRtree(hulls)
     crossing = tree.query(allowed_edges, predicate="intersects")[1]
     corner = shapely.get_coordinates(shapely.get_exterior_ring(hulls))[
         np.cumsum(np.concatenate(([0], shapely.get_num_coordinates(shapely.get_exterior_ring(hulls))[:-1])))
     ]
     away = ~shapely.contains_xy(allowed, corner[:, 0], corner[:, 1])
-    bad = np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
+    return np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
+
+
+def _hull_check(
+    poses: np.ndarray, owner: np.ndarray, pts: np.ndarray, bounds: Bounds, near: np.ndarray | None
+) -> Sweep:
+    """:func:`sweep`'s checks of the hulls between consecutive ``poses`` (those ``near`` marks)."""
+    hulls, first = swept_hulls(poses, pts, near)
+    if not len(hulls):
+        return Sweep(0, math.inf, None)
+    seg_of = owner[first]
+    allowed = bounds.allowed
+    _, edges = bounds.near(hulls)
+    tree = shapely.STRtree(hulls)
+    bad = _outside(hulls, bounds, tree)
     _, dist = tree.query_nearest(edges, return_distance=True)
     clearance = 0.0 if len(bad) else float(dist.min()) if len(dist) else math.inf
     worst = None
@@ -254,6 +316,27 @@ def sweep(
         c = outs[k].centroid if not outs[k].is_empty else hulls[bad[k]].centroid
         worst = (int(seg_of[bad[k]]), (c.x, c.y), float(depths[k]))
     return Sweep(len(set(seg_of[bad].tolist())), clearance, worst)
+
+
+def _near_edges(poses: np.ndarray, pts: np.ndarray, d: float, bounds: Bounds) -> np.ndarray | None:
+    """Which pairs of consecutive poses (by the first) the body may sweep near the field's edge: all
+    but those whose cutter points lie at most :data:`DEEP_STEP_M` apart and both deeper in the field than
+    the body reaches from its cutter, plus :data:`DEEP_STEP_M` and the slack of the inset's chords (the
+    hull of two outlines lies within that reach of the chord between their cutters, so it cannot reach
+    the edge). None when there is nothing deep to leave out."""
+    rho = float(np.hypot(pts[:, 0] - d, pts[:, 1]).max())
+    deep = bounds.deep(round(rho + DEEP_STEP_M + DEEP_CLEARANCE_M, 3))
+    x0, y0, x1, y1 = shapely.bounds(deep)
+    if not np.isfinite(x0):
+        return None
+    cx = poses[:, 0] + d * np.cos(poses[:, 2])
+    cy = poses[:, 1] + d * np.sin(poses[:, 2])
+    box = (cx > x0) & (cx < x1) & (cy > y0) & (cy < y1)  # NaN rows (between legs) are never inside
+    inside = np.zeros(len(poses), dtype=bool)
+    inside[box] = shapely.contains_xy(deep, cx[box], cy[box])
+    step = np.hypot(np.diff(cx), np.diff(cy))
+    skip = inside[:-1] & inside[1:] & (step <= DEEP_STEP_M)
+    return ~skip if skip.any() else None
 
 
 def _deck_sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
@@ -439,7 +522,7 @@ def with_edge_passes(
     bounds = Bounds.of(whole, local=True)
 
     def body_ok(segments: list[Segment]) -> bool:
-        return sweep(segments, whole, params, set(), bounds).worst is None
+        return fits(segments, whole, params, bounds)
 
     first = len(plan.segments)
     segments, left, added = edge_passes(
