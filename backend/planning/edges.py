@@ -32,6 +32,7 @@ from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
+from backend.planning import parallel
 from backend.planning.cleanup import Cleaner, cleaner_for
 from backend.planning.headland import polygons_of
 from backend.planning.reverse import MAX_REVERSE_RUN_M, longest_reverse_run
@@ -110,8 +111,13 @@ class EdgePlanner:
         outline: np.ndarray,
         margin: float,
         body_ok: Callable[[list[Segment]], bool],
+        shareable: bool = False,
     ) -> None:
+        """``shareable``: ``body_ok`` is :func:`footprint.body_check`'s, which a worker process can make
+        again (then candidates may be made there)."""
         self.whole, self.p, self.outline = whole, params, outline
+        self.room, self.margin = room, margin
+        self.shareable = shareable
         self.w, self.r, self.d = params.cut_width_m, params.turn_radius, params.reference_offset_m
         self.body = Body.of(outline, self.d)
         self.body_ok = body_ok
@@ -259,11 +265,13 @@ def edge_passes(
     margin: float,
     left: BaseGeometry,
     body_ok: Callable[[list[Segment]], bool],
+    shareable: bool = False,
 ) -> tuple[list[Segment], BaseGeometry, int]:
     """``segments`` with edge passes appended over what of ``left`` (the field's uncut ground) lies in
     the band along the edges; the ground still uncut; the number of passes. The nearest pass next, each
-    reached by a transit inside the deck region (``room``), the body checked by ``body_ok``."""
-    planner = EdgePlanner(whole, room, params, outline, margin, body_ok)
+    reached by a transit inside the deck region (``room``), the body checked by ``body_ok``
+    (``shareable``: it is :func:`footprint.body_check`'s, and the candidates may be made in a worker)."""
+    planner = EdgePlanner(whole, room, params, outline, margin, body_ok, shareable)
     cleaner = cleaner_for(segments, room, params.cut_width_m, params.turn_radius)
     forward = Router(cleaner.ok, cleaner.r, cleaner.roads, inside=cleaner.inside, max_reverse=0.0)
     edges = planner.lines()
@@ -278,7 +286,7 @@ def edge_passes(
     )
     gains = np.asarray(shapely.area(local), dtype=float)
     tree = shapely.STRtree(bands)
-    chains: dict[int, Chain | None] = {}
+    chains = _chains_ahead(planner, edges, [k for k in range(len(edges)) if gains[k] >= MIN_GAIN_M2])
     tries: dict[int, int] = {}  # ways looked for to each pass, from different places
     strips: list[BaseGeometry] = []
     out = list(segments)
@@ -314,6 +322,41 @@ def edge_passes(
         else:
             break
     return out, left.difference(shapely.union_all(strips)) if strips else left, added
+
+
+Line = tuple[np.ndarray, np.ndarray, float]
+
+
+def _chains_ahead(planner: EdgePlanner, edges: list[Line], wanted: list[int]) -> dict[int, Chain | None]:
+    """The chains of the ``wanted`` edges made before the passes are ordered, shared with the planner's
+    worker process (:func:`parallel.shared_map`), when there are many; else none (each is made when it
+    is first asked for). A chain depends on its edge and the field alone, so it is the same either way."""
+    if len(wanted) < parallel.SHARE_MIN_ITEMS or not planner.shareable:
+        return {}
+    lines = [edges[k] for k in wanted]
+    made = parallel.shared_map(
+        lines,
+        lambda part: [planner.chains(*line) for line in part],
+        _chains_in_worker,
+        (planner.whole, planner.room, planner.p, planner.outline, planner.margin),
+    )
+    return dict(zip(wanted, made, strict=True))
+
+
+def _chains_in_worker(
+    whole: BaseGeometry,
+    room: BaseGeometry,
+    params: PlanParams,
+    outline: np.ndarray,
+    margin: float,
+    lines: list[Line],
+) -> list[Chain | None]:
+    """:meth:`EdgePlanner.chains` of ``lines`` in a worker process, the body checked as the planner
+    checks it (:func:`footprint.body_check`)."""
+    from backend.planning.footprint import body_check
+
+    planner = EdgePlanner(whole, room, params, outline, margin, body_check(whole, params))
+    return [planner.chains(*line) for line in lines]
 
 
 def _gain(strip: BaseGeometry, pieces: np.ndarray) -> float:

@@ -519,14 +519,17 @@ def with_edge_passes(
     if shared is not None and not shared.is_empty:
         theirs, left = left.intersection(shared), left.difference(shared)
 
-    bounds = Bounds.of(whole, local=True)
-
-    def body_ok(segments: list[Segment]) -> bool:
-        return fits(segments, whole, params, bounds)
-
     first = len(plan.segments)
     segments, left, added = edge_passes(
-        plan.segments, whole, room.geom, params, outline(params), room.margin, left, body_ok
+        plan.segments,
+        whole,
+        room.geom,
+        params,
+        outline(params),
+        room.margin,
+        left,
+        body_check(whole, params),
+        shareable=True,
     )
     plan.segments, plan.uncut = segments, left if theirs is None else shapely.union(left, theirs)
     if added and plan.stats.get("cleanup_from_seq") is None:
@@ -535,6 +538,16 @@ def with_edge_passes(
         _limit_reverse(plan, room, params)
         plan.stats.update(route_figures(plan.segments, params))  # of the route with its edge passes
     return added
+
+
+def body_check(whole: BaseGeometry, params: PlanParams) -> Callable[[list[Segment]], bool]:
+    """:func:`fits` for many short manoeuvres in ``whole``, each checked against the edges near it."""
+    bounds = Bounds.of(whole, local=True)
+
+    def body_ok(segments: list[Segment]) -> bool:
+        return fits(segments, whole, params, bounds)
+
+    return body_ok
 
 
 def _limit_reverse(plan: Plan, room: Region, params: PlanParams) -> None:

@@ -1,8 +1,12 @@
-"""Large fields plan their shortlisted swath angles side by side; the plan is the same either way."""
+"""Large fields plan their shortlisted swath angles side by side, and many edge passes share their
+candidates with a worker; the plan is the same either way."""
 
 import pytest
 
 from backend.planning import PlanParams, parallel, plan_field
+from backend.planning.sample_fields import lawn_obstacle
+from backend.planning.vehicle import plan_params
+from protocol.vehicle import VehicleProfile
 
 W, R = 1.2, 2.77
 
@@ -34,3 +38,22 @@ def _counting(calls):
         return submit(self, fn, *args, **kwargs)
 
     return wrapped
+
+
+@pytest.mark.timeout(300)
+def test_edge_passes_made_partly_in_the_worker_equal_those_made_alone(monkeypatch):
+    # a body wider than its deck: the field's edges get passes, their candidates shared with the worker
+    params = plan_params(VehicleProfile())
+    field = lawn_obstacle()
+    monkeypatch.setenv(parallel.WORKERS_ENV, "0")
+    alone = plan_field(field, params)
+    assert alone.stats["edge_passes"] > 2
+    monkeypatch.setenv(parallel.WORKERS_ENV, "1")
+    monkeypatch.setattr(parallel, "SHARE_MIN_ITEMS", 2)  # the lawn's eight edges count as many
+    monkeypatch.setattr(parallel, "SHARE_CHUNK", 1)
+    calls = []
+    monkeypatch.setattr(parallel.ProcessPoolExecutor, "submit", _counting(calls))
+    shared = plan_field(field, params)
+    assert calls, "no edge pass was handed to the worker"
+    assert _coords(shared) == _coords(alone)
+    assert shared.stats["predicted_missed_fraction"] == alone.stats["predicted_missed_fraction"]
