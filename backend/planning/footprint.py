@@ -27,9 +27,10 @@ exactly, as the planner's own footprint constraint does.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -38,7 +39,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from backend.planning import metrics
+from backend.planning import metrics, parallel
 from backend.planning.cleanup import apart
 from backend.planning.edges import Body, edge_passes, reach_band
 from backend.planning.figures import route_figures
@@ -292,6 +293,60 @@ def _outside(hulls: np.ndarray, bounds: Bounds, tree: shapely.STRtree | None = N
     return np.union1d(np.unique(crossing), np.nonzero(away)[0]).astype(int)
 
 
+#: a route of at least this many segments is swept in pieces, shared with the planner's worker
+SHARED_SWEEP_SEGMENTS = 300
+SWEEP_PIECES = 8
+
+
+def shared_sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParams, exempt: set[int]) -> Sweep:
+    """:func:`sweep` of a long route, in pieces that begin where a reverse leg does (the body's poses on
+    it are found from its end, so a piece is swept alone as it is in the route), half of them in the
+    planner's worker (:func:`parallel.shared_map`); the same figures as one sweep."""
+    cuts = _piece_starts(segments, exempt) if len(segments) >= SHARED_SWEEP_SEGMENTS else [0]
+    if len(cuts) < 2:
+        return sweep(segments, whole, params, exempt)
+    pieces = [
+        (a, segments[a:b], {i - a for i in exempt if a <= i < b})
+        for a, b in itertools.pairwise([*cuts, len(segments)])
+    ]
+    parts = parallel.shared_map(
+        pieces, lambda ps: _sweep_pieces(whole, params, ps), _sweep_pieces, (whole, params), 2, 1
+    )
+    worst, depth = None, -math.inf
+    for (a, _, _), part in zip(pieces, parts, strict=True):
+        if part.worst is not None and part.worst[2] > depth:
+            k, at, depth = part.worst
+            worst = (k + a, at, depth)
+    return Sweep(sum(p.violations for p in parts), min(p.clearance_m for p in parts), worst)
+
+
+def _sweep_pieces(
+    whole: BaseGeometry, params: PlanParams, pieces: Sequence[tuple[int, list[Segment], set[int]]]
+) -> list[Sweep]:
+    bounds = Bounds.of(whole)
+    return [sweep(segs, whole, params, ex, bounds) for _, segs, ex in pieces]
+
+
+def _piece_starts(segments: list[Segment], exempt: set[int]) -> list[int]:
+    """0 and up to :data:`SWEEP_PIECES` - 1 indices, evenly spread, where a reverse leg begins."""
+
+    def drives(i: int) -> bool:
+        return i not in exempt and len(segments[i].coords) > 1
+
+    starts = [
+        i
+        for i in range(1, len(segments))
+        if drives(i)
+        and segments[i].direction == "reverse"
+        and not (drives(i - 1) and segments[i - 1].direction == "reverse")
+    ]
+    if not starts:
+        return [0]
+    want = np.linspace(0, len(segments), SWEEP_PIECES + 1)[1:-1]
+    picked = sorted({starts[int(np.argmin(np.abs(np.asarray(starts) - w)))] for w in want})
+    return [0, *picked]
+
+
 def _hull_check(
     poses: np.ndarray, owner: np.ndarray, pts: np.ndarray, bounds: Bounds, near: np.ndarray | None
 ) -> Sweep:
@@ -454,7 +509,7 @@ def fitted(
         room = planning_region(whole, margin, params.cut_width_m)
         plan = plan_deck(room.geom, params)
         t_sweep = time.perf_counter()
-        result = sweep(plan.segments, whole, params, set(plan.exempt))
+        result = shared_sweep(plan.segments, whole, params, set(plan.exempt))
         t_sweep = time.perf_counter() - t_sweep
         if result.worst is None:
             break
@@ -491,8 +546,8 @@ def final_sweep(
     while same < min(len(before), len(plan.segments)) and plan.segments[same] is before[same]:
         same += 1
     if same < len(before) or same == 0:
-        return sweep(plan.segments, whole, params, set(plan.exempt))
-    tail = sweep(
+        return shared_sweep(plan.segments, whole, params, set(plan.exempt))
+    tail = shared_sweep(
         plan.segments[same - 1 :], whole, params, {i - same + 1 for i in plan.exempt if i >= same - 1}
     )
     worst = result.worst

@@ -103,15 +103,19 @@ def shared_map(
     local: Callable[[Sequence[T]], list[R]],
     remote: Callable[..., list[R]],
     args: tuple[Any, ...],
+    min_items: int | None = None,
+    chunk: int | None = None,
 ) -> list[R]:
     """``local(items)``, its results in order, with the second half of ``items`` handed in chunks to the
     worker as ``remote(*args, chunk)`` (a module-level function that must give what ``local`` gives)
-    when the list is long (:data:`SHARE_MIN_ITEMS`) and a worker may be used."""
-    pool = _executor() if len(items) >= SHARE_MIN_ITEMS else None
+    when the list is long (``min_items``, default :data:`SHARE_MIN_ITEMS`; chunks of ``chunk``, default
+    :data:`SHARE_CHUNK`) and a worker may be used."""
+    size = chunk or SHARE_CHUNK
+    pool = _executor() if len(items) >= (min_items or SHARE_MIN_ITEMS) else None
     if pool is None:
         return local(items)
     half = len(items) // 2
-    chunks = [items[i : i + SHARE_CHUNK] for i in range(half, len(items), SHARE_CHUNK)]
+    chunks = [items[i : i + size] for i in range(half, len(items), size)]
     try:
         futures = [pool.submit(remote, *args, chunk) for chunk in chunks]
     except RuntimeError:  # the pool was shut down (interpreter exit)

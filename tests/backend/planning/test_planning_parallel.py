@@ -1,9 +1,12 @@
 """Large fields plan their shortlisted swath angles side by side, and many edge passes share their
 candidates with a worker; the plan is the same either way."""
 
+import dataclasses
+
+import numpy as np
 import pytest
 
-from backend.planning import PlanParams, parallel, plan_field
+from backend.planning import PlanParams, footprint, parallel, plan_field
 from backend.planning.sample_fields import lawn_obstacle
 from backend.planning.vehicle import plan_params
 from protocol.vehicle import VehicleProfile
@@ -57,3 +60,28 @@ def test_edge_passes_made_partly_in_the_worker_equal_those_made_alone(monkeypatc
     assert calls, "no edge pass was handed to the worker"
     assert _coords(shared) == _coords(alone)
     assert shared.stats["predicted_missed_fraction"] == alone.stats["predicted_missed_fraction"]
+
+
+@pytest.mark.timeout(300)
+def test_a_route_swept_in_pieces_with_the_worker_gives_the_figures_of_one_sweep(monkeypatch):
+    params = plan_params(VehicleProfile())
+    field = lawn_obstacle()
+    monkeypatch.setenv(parallel.WORKERS_ENV, "0")
+    plan = plan_field(field, params)
+    # three segments moved so that the body leaves the field along them, one by far the most
+    route = list(plan.segments)
+    for k, dx in ((len(route) // 4, 2.0), (len(route) // 2, 9.0), (3 * len(route) // 4, 4.0)):
+        route[k] = dataclasses.replace(route[k], coords=route[k].coords + np.array([dx, 0.0]))
+    exempt = set(plan.exempt)
+    whole = footprint.sweep(route, field, params, exempt)
+    assert whole.violations >= 2 and whole.worst is not None
+    monkeypatch.setenv(parallel.WORKERS_ENV, "1")
+    monkeypatch.setattr(footprint, "SHARED_SWEEP_SEGMENTS", 10)
+    calls = []
+    monkeypatch.setattr(parallel.ProcessPoolExecutor, "submit", _counting(calls))
+    pieces = footprint.shared_sweep(route, field, params, exempt)
+    assert calls, "no piece was handed to the worker"
+    assert pieces == whole
+    assert footprint.shared_sweep(plan.segments, field, params, exempt) == footprint.sweep(
+        plan.segments, field, params, exempt
+    )
