@@ -302,7 +302,8 @@ def shared_sweep(segments: list[Segment], whole: BaseGeometry, params: PlanParam
     """:func:`sweep` of a long route, in pieces that begin where a reverse leg does (the body's poses on
     it are found from its end, so a piece is swept alone as it is in the route), half of them in the
     planner's worker (:func:`parallel.shared_map`); the same figures as one sweep."""
-    cuts = _piece_starts(segments, exempt) if len(segments) >= SHARED_SWEEP_SEGMENTS else [0]
+    long = params.footprint is not None and len(segments) >= SHARED_SWEEP_SEGMENTS
+    cuts = _piece_starts(segments, exempt) if long else [0]  # the deck alone is swept at once
     if len(cuts) < 2:
         return sweep(segments, whole, params, exempt)
     pieces = [
