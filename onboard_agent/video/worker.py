@@ -43,7 +43,9 @@ log = logging.getLogger("mower.video")
 
 WORKER_NICE = 10  # the camera process's nice value where SCHED_IDLE is not available
 START_TIMEOUT_S = 30.0  # the child imports Pillow/OpenCV and opens the device
-CAPTURE_TIMEOUT_S = 5.0  # one frame; a camera that takes longer has hung
+# one frame; a camera that takes longer has hung (the idle-policy process may wait for the CPU a few
+# seconds on a busy machine: that is not a hang)
+CAPTURE_TIMEOUT_S = 15.0
 
 
 @dataclass(frozen=True)
@@ -78,14 +80,17 @@ def run_idle() -> None:
 
 
 def _serve(spec: CameraSpec, conn: Connection) -> None:
-    """The child: open the camera, say so, then answer each request with one capture."""
-    run_idle()
+    """The child: open the camera, say so, then answer each request with one capture. It opens the
+    camera (imports and the device) at the agent's own priority, and only then goes below every other
+    process: on a busy machine an idle-policy process may wait seconds for the CPU, and the operator is
+    told at once that a camera is missing, not after the machine falls quiet."""
     pose: list[Telemetry | None] = [None]
     try:
         camera = _open(spec, lambda: pose[0])
     except (OSError, ImportError) as exc:
         conn.send(("error", str(exc)))
         return
+    run_idle()
     conn.send(("ready", (camera.kind, camera.width, camera.height)))
     try:
         while True:
