@@ -67,6 +67,19 @@ def centre(locator) -> tuple[float, float]:
     return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
 
 
+def settled_centre(locator) -> tuple[float, float]:
+    """The centre of an element that may still be moving (the sheet's height eases in 0.18 s, longer on
+    a busy machine): read once two reads 0.1 s apart agree, so a drag starts where the element will be."""
+    last = None
+    for _ in range(100):
+        here = centre(locator)
+        if here == last:
+            return here
+        last = here
+        locator.page.wait_for_timeout(100)
+    raise AssertionError(f"{locator} never stood still: last at {last}")
+
+
 def on_top(page, locator) -> bool:
     """Whether the element is what a tap at its centre reaches (nothing covers it)."""
     x, y = centre(locator)
@@ -117,14 +130,14 @@ def test_on_a_phone_the_map_fills_the_screen_and_the_sheet_is_pulled_up_by_touch
 
     finger = Finger(pg)
     handle = pg.get_by_test_id("sheet-handle")
-    x, y = centre(handle)
+    x, y = settled_centre(handle)
     finger.drag((x, y), (x, 844 * 0.25))
     expect(sheet).to_have_attribute("data-sheet", "full")
+    x, y = settled_centre(handle)
     assert sheet.bounding_box()["height"] > 0.7 * 844
     expect(pg.get_by_test_id("fleet-panel")).to_be_visible()
     # the emergency stop and the mower's state stay where a thumb finds them
     assert on_top(pg, pg.get_by_test_id("estop-all"))
-    x, y = centre(handle)
     finger.drag((x, y), (x, 800))
     expect(sheet).to_have_attribute("data-sheet", "peek")
     # a tap on the handle opens it half way; choosing a mower there names it in the strip
