@@ -21,16 +21,27 @@ def _coords(plan):
 @pytest.mark.timeout(300)
 def test_a_plan_made_with_a_worker_process_equals_the_one_made_alone(paper_field, monkeypatch):
     params = PlanParams(W, R, pattern="round_trip")
+    # the paper field counts as large
+    _planned_alone_and_with_the_worker(
+        paper_field, params, monkeypatch, {"PARALLEL_MIN_AREA_M2": 0.0}, "the second angle"
+    )
+
+
+def _planned_alone_and_with_the_worker(field, params, monkeypatch, shared_settings, what):
+    """The field planned in one process, then with a worker (``parallel``'s settings as given, so that it
+    is handed work); asserts the worker was given work and the two plans are the same. The first plan."""
     monkeypatch.setenv(parallel.WORKERS_ENV, "0")
-    alone = plan_field(paper_field, params)
+    alone = plan_field(field, params)
     monkeypatch.setenv(parallel.WORKERS_ENV, "1")
-    monkeypatch.setattr(parallel, "PARALLEL_MIN_AREA_M2", 0.0)  # the paper field counts as large
+    for name, value in shared_settings.items():
+        monkeypatch.setattr(parallel, name, value)
     calls = []
     monkeypatch.setattr(parallel.ProcessPoolExecutor, "submit", _counting(calls))
-    shared = plan_field(paper_field, params)
-    assert calls, "the second angle was not handed to the worker"
+    shared = plan_field(field, params)
+    assert calls, f"{what} was not handed to the worker"
     assert _coords(shared) == _coords(alone)
     assert shared.stats["predicted_missed_fraction"] == alone.stats["predicted_missed_fraction"]
+    return alone
 
 
 def _counting(calls):
@@ -46,20 +57,15 @@ def _counting(calls):
 @pytest.mark.timeout(300)
 def test_edge_passes_made_partly_in_the_worker_equal_those_made_alone(monkeypatch):
     # a body wider than its deck: the field's edges get passes, their candidates shared with the worker
-    params = plan_params(VehicleProfile())
-    field = lawn_obstacle()
-    monkeypatch.setenv(parallel.WORKERS_ENV, "0")
-    alone = plan_field(field, params)
+    # the lawn's eight edges count as many
+    alone = _planned_alone_and_with_the_worker(
+        lawn_obstacle(),
+        plan_params(VehicleProfile()),
+        monkeypatch,
+        {"SHARE_MIN_ITEMS": 2, "SHARE_CHUNK": 1},
+        "an edge pass",
+    )
     assert alone.stats["edge_passes"] > 2
-    monkeypatch.setenv(parallel.WORKERS_ENV, "1")
-    monkeypatch.setattr(parallel, "SHARE_MIN_ITEMS", 2)  # the lawn's eight edges count as many
-    monkeypatch.setattr(parallel, "SHARE_CHUNK", 1)
-    calls = []
-    monkeypatch.setattr(parallel.ProcessPoolExecutor, "submit", _counting(calls))
-    shared = plan_field(field, params)
-    assert calls, "no edge pass was handed to the worker"
-    assert _coords(shared) == _coords(alone)
-    assert shared.stats["predicted_missed_fraction"] == alone.stats["predicted_missed_fraction"]
 
 
 @pytest.mark.timeout(300)
